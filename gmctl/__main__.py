@@ -1,0 +1,3 @@
+from gmctl.cli.main import main
+
+main()

@@ -1,0 +1,1 @@
+"""gmctl.objects."""

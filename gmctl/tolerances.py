@@ -1,0 +1,18 @@
+"""Numerical tolerances and fixed scales, in one place (trimesh style).
+
+Units are metres and radians everywhere.
+"""
+
+#: Q1 below this is treated as no force closure (qhull noise, joggled hulls).
+Q1_MIN = 1e-6
+#: Singular values of a wrench set below this (relative) make it rank deficient.
+WRENCH_RANK_RTOL = 1e-9
+#: A normal shorter than this is refused as zero length.
+NORMAL_MIN_NORM = 1e-9
+#: Smallest and largest object extent accepted without ``--scale`` (m).
+OBJECT_MIN_EXTENT = 0.005
+OBJECT_MAX_EXTENT = 2.0
+#: A planned contact must lie this close to the surface (m).
+SURFACE_TOL = 1e-3
+#: Realised fingertips must lie this close to the contacts after post-optimisation (m).
+REALISED_TOL = 2e-3
