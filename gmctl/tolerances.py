@@ -16,3 +16,6 @@ OBJECT_MAX_EXTENT = 2.0
 SURFACE_TOL = 1e-3
 #: Realised fingertips must lie this close to the contacts after post-optimisation (m).
 REALISED_TOL = 2e-3
+#: A distal (fingertip) link may penetrate the object this deep before it counts as an object
+#: collision (m); other links must not touch at all (gmctl.planner.realise).
+FINGERTIP_PENETRATION_TOL = 5e-3

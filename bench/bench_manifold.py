@@ -1,0 +1,199 @@
+"""Benchmark and calibration of the manifold evolution (Alg. 1 and 2).
+
+``run()`` times one dreaming step at N_i = 10^5 with 40 experiences (GMM/BIC
+and sampling separately), checks that BIC picks the same m on the 2*10^4
+subsample as on the full set for a known mixture, and runs the short
+multi-generation simulation the defaults were chosen with
+(docs/manifold-defaults.md). ``simulate`` is reusable:
+``python -c "from bench.bench_manifold import simulate; ..."``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from bench.util import figure
+
+#: Two clusters of experiences, as grasps on two objects (rivella: spherical-ish knuckle pi/3,
+#: box: parallel fingers, knuckle 0). Joint order of gmctl.hand.model.JOINT_NAMES.
+CLUSTER_CENTRES = np.array(
+    [
+        [0.0, 0.3, 0.6, 0.3, 0.6, 0.3, 0.6],
+        [np.pi / 3, -0.1, 0.9, -0.1, 0.9, -0.1, 0.9],
+    ]
+)
+#: Spread (rad, standard deviation per joint) of the experiences within one cluster.
+CLUSTER_STD = 0.15
+#: A manifold sample within this distance (rad, Euclidean in 7-D) of a cluster centre counts as "in" it.
+CLUSTER_RADIUS = 0.6
+
+
+class BallChecker:
+    """A stand-in for SelfCollisionChecker: configurations inside a joint-space ball collide."""
+
+    def __init__(self, center, radius):
+        self.center = np.asarray(center, dtype=float)
+        self.radius = float(radius)
+
+    def in_collision(self, joints):
+        return np.linalg.norm(np.asarray(joints) - self.center, axis=1) < self.radius
+
+
+def fake_checker():
+    """The ball checker used when the real one is missing: fingers curled hard inwards collide."""
+    return BallChecker([0.8, 1.4, 1.4, 1.4, 1.4, 1.4, 1.4], 1.0)
+
+
+def get_checker():
+    """The real SelfCollisionChecker and sample_free if importable, else the fake and a uniform sampler."""
+    from gmctl.hand.model import LOWER, UPPER
+
+    try:
+        from gmctl.hand.collision import SelfCollisionChecker, sample_free
+
+        checker = SelfCollisionChecker()
+        return checker, (lambda n, seed: sample_free(n, seed=seed, checker=checker)), "real"
+    except Exception as exc:  # the hand module may not exist yet
+        print(f"   note: using a fake ball checker ({type(exc).__name__}: {exc})", flush=True)
+        checker = fake_checker()
+
+        def uniform_free(n, seed):
+            rng = np.random.default_rng(seed)
+            out = np.empty((0, 7))
+            while len(out) < n:
+                draw = rng.uniform(LOWER, UPPER, (2 * n, 7))
+                out = np.concatenate([out, draw[~checker.in_collision(draw)]])
+            return out[:n]
+
+        return checker, uniform_free, "fake"
+
+
+def draw_experiences(rng, per_cluster=20, checker=None, centres=CLUSTER_CENTRES, std=CLUSTER_STD):
+    """Experiences in clusters: per_cluster draws of N(centre, std^2 I) inside limits and C_free.
+
+    Returns
+    -------
+    ndarray, shape (len(centres) * per_cluster, 7)
+    """
+    from gmctl.hand.model import LOWER, UPPER
+
+    out = []
+    for centre in centres:
+        got = np.empty((0, 7))
+        while len(got) < per_cluster:
+            draw = np.clip(rng.normal(centre, std, (2 * per_cluster, 7)), LOWER, UPPER)
+            if checker is not None:
+                draw = draw[~checker.in_collision(draw)]
+            got = np.concatenate([got, draw])
+        out.append(got[:per_cluster])
+    return np.concatenate(out)
+
+
+def fraction_near(samples, centres=CLUSTER_CENTRES, radius=CLUSTER_RADIUS):
+    """Fraction of the samples within ``radius`` of any centre."""
+    dist = np.linalg.norm(samples[:, None, :] - centres[None, :, :], axis=2).min(axis=1)
+    return float(np.mean(dist < radius))
+
+
+def simulate(params, n_generations, initial, checker, seed=0, per_cluster=20, log=None):
+    """Run Alg. 1 for several generations with experiences drawn afresh from the two clusters.
+
+    Parameters
+    ----------
+    params : EvolutionParams
+    n_generations : int
+    initial : ndarray, shape (N, 7)
+        The bootstrap manifold (uniform in C_free).
+    checker : object with ``in_collision``
+    seed : int
+    per_cluster : int
+        Experiences per cluster per generation (|M_E| = 2 * per_cluster).
+    log : callable or None
+        Called with each generation's row dict.
+
+    Returns
+    -------
+    list of dict
+        Per generation: ``generation``, ``m``, ``new_samples``, ``n_r_median``, ``n_r_max``,
+        ``zero_fraction`` (experiences with N_r = 0), ``near_fraction`` (of the new manifold),
+        ``gmm_s``, ``sampling_s``.
+    """
+    from gmctl.manifold.evolve import evolve
+
+    rng = np.random.default_rng(seed)
+    samples = initial
+    rows = []
+    for generation in range(1, n_generations + 1):
+        experiences = draw_experiences(rng, per_cluster, checker)
+        result = evolve(samples, experiences, params, rng, checker)
+        samples = result.samples
+        row = {
+            "generation": generation,
+            "m": result.components,
+            "new_samples": result.new_samples,
+            "n_r_median": float(np.median(result.n_r)),
+            "n_r_max": int(result.n_r.max()),
+            "zero_fraction": float(np.mean(result.n_r == 0)),
+            "near_fraction": fraction_near(samples),
+            "gmm_s": result.timings_s["gmm"],
+            "sampling_s": result.timings_s["sampling"],
+        }
+        rows.append(row)
+        if log is not None:
+            log(row)
+    return rows
+
+
+def _bic_subsample_check():
+    """m chosen on a 2*10^4 subsample vs on all 10^5 points of a known 3-component 7-D mixture."""
+    from gmctl.manifold.gmm import fit_gmm_bic
+
+    rng = np.random.default_rng(7)
+    means = rng.uniform(-1.0, 1.0, (3, 7))
+    points = np.concatenate([rng.normal(mu, 0.15, (n, 7)) for mu, n in zip(means, (50_000, 30_000, 20_000))])
+    sub, _ = fit_gmm_bic(points, m_max=6, seed=1)
+    full, _ = fit_gmm_bic(points, m_max=6, seed=1, max_fit_samples=None)
+    return sub.n_components, full.n_components
+
+
+def run():
+    from gmctl.manifold.evolve import PRESETS, evolve
+
+    checker, sample_free, kind = get_checker()
+    n_i = 100_000
+    start = time.perf_counter()
+    initial = sample_free(n_i, 0)
+    figure(f"bootstrap: {n_i} uniform C_free samples ({kind} checker)", time.perf_counter() - start, "s")
+
+    params = PRESETS["balanced"]
+    rng = np.random.default_rng(1)
+    experiences = draw_experiences(rng, 20, checker)
+    result = evolve(initial, experiences, params, rng, checker)
+    total = result.timings_s["gmm"] + result.timings_s["sampling"] + result.timings_s["resample"]
+    figure("dream step N_i=1e5, 40 exp: GMM/BIC + Eq. 6", result.timings_s["gmm"], "s")
+    figure("dream step N_i=1e5, 40 exp: Gaussian sampling", result.timings_s["sampling"], "s")
+    figure("dream step N_i=1e5, 40 exp: total (no forest)", total, "s", "< 30 s")
+    figure("  components m chosen on the uniform manifold", result.components, "")
+    figure("  |S_n| first generation (balanced)", result.new_samples, "samples")
+    figure("  N_r median per novel experience (balanced)", float(np.median(result.n_r)), "samples", "hundreds")
+
+    sub_m, full_m = _bic_subsample_check()
+    figure("BIC m, known 3-comp mixture, 2e4 subsample", sub_m, "", "3")
+    figure("BIC m, known 3-comp mixture, all 1e5", full_m, "", "3")
+
+    # Calibration: the dynamics depend on |M_M| only through fractions, so N_i = 2*10^4
+    # (= the EM subsample, so BIC sees the same number of points as at 10^5) stands for 10^5.
+    initial = sample_free(20_000, 2)
+    for name in ("aggressive", "balanced", "conservative"):
+        rows = simulate(PRESETS[name].with_(n_samples=20_000), 15, initial, checker, seed=3)
+        sizes = [r["new_samples"] for r in rows]
+        figure(f"{name}: |S_n| gen 1 -> 15 (per 2e4)", sizes[0], "samples")
+        figure(f"{name}: |S_n| mean of gens 13-15 (per 2e4)", float(np.mean(sizes[-3:])), "samples")
+        figure(f"{name}: fraction of M_M near the clusters, gen 15", rows[-1]["near_fraction"], "")
+        figure(f"{name}: experiences with N_r = 0, gen 15", rows[-1]["zero_fraction"], "")
+
+
+if __name__ == "__main__":
+    run()

@@ -1,0 +1,70 @@
+"""``gmctl dream``: evolve the grasping manifold from the pending experiences (Alg. 1)."""
+
+from __future__ import annotations
+
+import click
+
+from gmctl.cli.common import emit, info, json_option, progress, seed_option, store_option
+from gmctl.manifold.evolve import PRESETS
+
+
+@click.command("dream")
+@store_option
+@seed_option
+@click.option("--preset", type=click.Choice(sorted(PRESETS)), default="balanced", show_default=True,
+              help="Evolution speed preset of the paper (Sec. IV-A).")
+@click.option("--beta", type=float, default=None, help="Evolution speed beta (overrides the preset).")
+@click.option("--rho", type=float, default=None, help="Relaxation rho >= beta (overrides the preset).")
+@click.option("--sigma", type=float, default=None,
+              help="Variance (rad^2) of the neighbourhood Gaussian N(Theta_E, sigma I).")
+@click.option("--samples", "n_samples", type=click.IntRange(min=100), default=None,
+              help="N_i, manifold samples per generation (default 100000).")
+@click.option("--m-max", type=click.IntRange(min=1), default=None,
+              help="Largest number of GMM components tried by BIC.")
+@click.option("--trees", type=click.IntRange(min=1), default=10, show_default=True, help="Forest size T.")
+@click.option("--depth", type=click.IntRange(min=1), default=10, show_default=True, help="Tree depth.")
+@click.option("--wait", type=click.FloatRange(min=0), default=0.0, show_default=True,
+              help="Seconds to wait for the store's writer lock (then exit 5).")
+@json_option
+def command(store_dir, seed, preset, beta, rho, sigma, n_samples, m_max, trees, depth, wait, as_json):
+    """Evolve the grasping manifold from the pending experiences (for cron).
+
+    On an empty store it bootstraps generation 0 (N_i uniform collision-free
+    configurations and the forest R trained on them). Otherwise it fits a GMM
+    to the manifold (BIC), draws new samples around each novel experience
+    (Eq. 6), resamples N_i, retrains R and writes the next generation as its own
+    file. With no pending experiences it writes nothing and exits 0.
+
+    \b
+    Example:
+      gmctl plan --object box -n 40 | gmctl execute
+      gmctl dream --json
+      # crontab: */30 * * * *  cd /data && gmctl dream --wait 60
+    """
+    from gmctl.manifold.dream import dream
+    from gmctl.store import Store
+
+    changes = {k: v for k, v in {"beta": beta, "rho": rho, "sigma": sigma, "n_samples": n_samples,
+                                 "m_max": m_max}.items() if v is not None}
+    params = PRESETS[preset].with_(**changes) if changes else PRESETS[preset].validate()
+    forest_settings = {"n_trees": trees, "max_depth": depth}
+    store = Store(store_dir)
+    with store.lock(timeout=wait):
+        if store.latest_generation() is None:
+            info(f"gmctl dream: empty store {store_dir}: bootstrapping generation 0 "
+                 f"({params.n_samples} uniform C_free samples)")
+            with progress("sampling C_free", params.n_samples) as advance:
+                summary = dream(store, params, seed, forest_settings, progress=advance)
+        else:
+            summary = dream(store, params, seed, forest_settings)
+    if summary is None:
+        info(f"gmctl dream: no pending experiences in {store_dir}; nothing written")
+        return
+    if as_json:
+        emit(summary.record())
+    else:
+        what = "bootstrapped" if summary.bootstrapped else "evolved"
+        info(f"gmctl dream: {what} generation {summary.generation}: {summary.samples} samples, "
+             f"|S_n| = {summary.new_samples}, {summary.components} GMM components, "
+             f"{summary.experiences} experiences; holdout error {summary.holdout_error_m * 1000:.2f} mm "
+             f"(kd-tree {summary.kdtree_holdout_error_m * 1000:.2f} mm)")

@@ -1,0 +1,177 @@
+"""``gmctl hand``: the SDH model (joints and limits), forward kinematics, C_free samples."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import click
+
+from gmctl.cli.common import console, emit, json_option, progress, seed_option
+from gmctl.errors import InputError
+
+
+def _hand_record() -> dict:
+    from gmctl.hand.model import FINGERTIP_NAMES, JOINT_NAMES, LOWER, UPPER
+
+    return {
+        "schema": "gmctl.hand/1",
+        "joints": [{"name": name, "lower": float(lo), "upper": float(hi)}
+                   for name, lo, hi in zip(JOINT_NAMES, LOWER, UPPER)],
+        "fingertips": list(FINGERTIP_NAMES),
+        "joint_order": list(JOINT_NAMES),
+    }
+
+
+@click.group(invoke_without_command=True)
+@json_option
+@click.pass_context
+def command(ctx, as_json):
+    """The Schunk SDH: joint names and limits (rad), fingertip names.
+
+    Joint order everywhere: knuckle, finger1_proximal, finger1_distal,
+    thumb_proximal, thumb_distal, finger2_proximal, finger2_distal.
+
+    \b
+    Examples:
+      gmctl hand --json
+      gmctl hand fk --joints 0,0.3,0.3,0.3,0.3,0.3,0.3 --json
+      gmctl hand sample -n 100000 --seed 0 -o cfree.h5
+    """
+    if ctx.invoked_subcommand is not None:
+        return
+    record = _hand_record()
+    if as_json:
+        emit(record)
+        return
+    from rich.table import Table
+
+    table = Table(title="Schunk SDH joints (rad)")
+    for column in ("#", "joint", "lower", "upper"):
+        table.add_column(column, justify="right" if column in ("#", "lower", "upper") else "left")
+    for index, joint in enumerate(record["joints"]):
+        table.add_row(str(index), joint["name"], f"{joint['lower']:.4f}", f"{joint['upper']:.4f}")
+    out = console()
+    out.print(table)
+    out.print("fingertips (contacts c1, c2, c3): " + ", ".join(record["fingertips"]))
+
+
+def _parse_joints(text: str):
+    """``K,A1,A2,T1,T2,B1,B2`` -> validated (7,) array (``InputError`` naming the joint)."""
+    from gmctl.hand.model import validate_joints
+
+    items = [item.strip() for item in text.split(",")]
+    return validate_joints(items)
+
+
+@command.command("fk")
+@click.option("--joints", "joints_text", required=True, metavar="K,A1,A2,T1,T2,B1,B2",
+              help="7 joint angles (rad), comma-separated, in the joint order.")
+@json_option
+def fk_command(joints_text, as_json):
+    """Fingertip positions (m) and pad normals in the palm frame, and self-collision.
+
+    Rows are the fingertips finger1, thumb, finger2. Values outside the joint
+    limits are refused (exit 3).
+
+    \b
+    Example:
+      gmctl hand fk --joints 0,0.3,0.3,0.3,0.3,0.3,0.3 --json
+    """
+    from gmctl.hand.collision import SelfCollisionChecker
+    from gmctl.hand.kinematics import forward_kinematics
+    from gmctl.hand.model import FINGERTIP_NAMES, JOINT_NAMES
+
+    joints = _parse_joints(joints_text)
+    positions, normals = forward_kinematics(joints)
+    with SelfCollisionChecker() as checker:
+        collides = bool(checker.in_collision(joints))
+    record = {
+        "schema": "gmctl.fk/1",
+        "joints": joints.tolist(),
+        "joint_order": list(JOINT_NAMES),
+        "fingertips": list(FINGERTIP_NAMES),
+        "positions": positions.tolist(),
+        "normals": normals.tolist(),
+        "self_collision": collides,
+    }
+    if as_json:
+        emit(record)
+        return
+    from rich.table import Table
+
+    table = Table(title="fingertips in the palm frame")
+    for column in ("fingertip", "x (m)", "y (m)", "z (m)", "nx", "ny", "nz"):
+        table.add_column(column, justify="left" if column == "fingertip" else "right")
+    for name, point, normal in zip(FINGERTIP_NAMES, positions, normals):
+        table.add_row(name, *(f"{v:.5f}" for v in point), *(f"{v:+.4f}" for v in normal))
+    out = console()
+    out.print(table)
+    out.print(f"self-collision: {'yes' if collides else 'no'}")
+
+
+@command.command("sample")
+@click.option("-n", "count", type=click.IntRange(min=1), required=True,
+              help="Number of collision-free configurations (>= 1).")
+@seed_option
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="HDF5 file to write (dataset 'joints' (N, 7)).")
+@click.option("--force", is_flag=True, help="Replace OUTPUT if it exists.")
+@json_option
+def sample_command(count, seed, output, force, as_json):
+    """Draw N configurations uniformly from C_free into an HDF5 file.
+
+    Uniform within the joint limits, self-colliding draws redrawn; the same
+    seed gives the same file contents. The file is written atomically.
+
+    \b
+    Example:
+      gmctl hand sample -n 100000 --seed 0 -o cfree.h5 --json
+    """
+    import numpy as np
+
+    from gmctl import __version__
+    from gmctl.hand.collision import sample_free
+    from gmctl.hand.model import JOINT_NAMES, LOWER, UPPER
+    from gmctl.store.atomic import write_h5_atomic
+
+    if output.exists() and not force:
+        raise InputError(f"{output} exists; pass --force to replace it or choose another -o")
+    if output.is_dir():
+        raise InputError(f"{output} is a folder; give a file name for -o")
+    start = time.perf_counter()
+    with progress("sampling C_free", total=count) as advance:
+        joints = sample_free(count, seed=seed, progress=advance)
+    seconds = time.perf_counter() - start
+
+    def fill(h5):
+        dataset = h5.create_dataset("joints", data=joints.astype(np.float64))
+        dataset.attrs["units"] = "rad"
+        h5.attrs["schema"] = "gmctl.samples/1"
+        h5.attrs["seed"] = int(seed)
+        h5.attrs["joint_names"] = list(JOINT_NAMES)
+        h5.attrs["lower"] = LOWER
+        h5.attrs["upper"] = UPPER
+        h5.attrs["gmctl_version"] = __version__
+
+    try:
+        write_h5_atomic(output, fill, overwrite=force)
+    except FileExistsError:
+        raise InputError(f"{output} exists; pass --force to replace it or choose another -o") from None
+    except OSError as exc:
+        raise InputError(f"cannot write {output}: {exc.strerror or exc}") from None
+    summary = {
+        "schema": "gmctl.samples/1",
+        "path": str(output),
+        "n": int(joints.shape[0]),
+        "seed": int(seed),
+        "joint_names": list(JOINT_NAMES),
+        "gmctl_version": __version__,
+        "datasets": {"joints": {"shape": list(joints.shape), "dtype": "float64", "units": "rad"}},
+        "seconds": round(seconds, 3),
+    }
+    if as_json:
+        emit(summary)
+    else:
+        click.echo(f"wrote {summary['n']} collision-free configurations to {output} "
+                   f"(seed {seed}, {seconds:.1f} s)", err=True)

@@ -1,0 +1,117 @@
+"""``gmctl ik``: multi-fingered inverse kinematics for three given contacts."""
+
+from __future__ import annotations
+
+import click
+import numpy as np
+
+from gmctl.cli.common import console, emit, json_option, read_json, seed_option, store_option
+from gmctl.errors import EXIT_FAILURE
+
+HEURISTICS = ("forest", "kdtree")
+
+
+def solve_ik(record: dict, store_dir, kind: str, seed: int) -> dict:
+    """The ``gmctl.ik/1`` record for one contact record (the core of the command).
+
+    Parameters
+    ----------
+    record : dict
+        A contact record, as ``gmctl quality`` reads it.
+    store_dir : path
+        The store whose newest generation supplies the heuristic.
+    kind : {"forest", "kdtree"}
+    seed : int
+        Seeds the restarts of the post-optimisation.
+    """
+    from gmctl.grasp.code import grasp_code
+    from gmctl.grasp.contacts import parse_contact_record
+    from gmctl.heuristic.loading import load_heuristic
+    from gmctl.hand.model import JOINT_NAMES
+    from gmctl.planner.realise import realise_grasp
+
+    contacts = parse_contact_record(record)
+    positions = np.asarray(contacts.positions, dtype=float)
+    normals = np.asarray(contacts.normals, dtype=float)
+    obj = None
+    object_name = _object_name(contacts)
+    if object_name is not None:
+        from gmctl.objects import load_object
+
+        obj = load_object(object_name)
+    heuristic, generation = load_heuristic(store_dir, kind)
+    code = grasp_code(positions, normals)
+    theta, reach = heuristic.predict(code[None])
+    realisation = realise_grasp(positions, normals, theta[0], obj, rng=np.random.default_rng(seed))
+    return {
+        "schema": "gmctl.ik/1",
+        **realisation.to_dict(),
+        "joint_names": list(JOINT_NAMES),
+        "object": object_name,
+        "heuristic": kind,
+        "generation": int(generation),
+        "reach": float(reach[0]),
+        "seed": int(seed),
+        "code": [float(v) for v in code],
+    }
+
+
+def _object_name(contacts):
+    name = getattr(contacts, "object_name", None)
+    if name is None:
+        name = getattr(contacts, "object", None)
+    if name is not None and not isinstance(name, str):
+        name = getattr(name, "name", None)
+    return name
+
+
+def _table(result: dict) -> None:
+    from rich.table import Table
+
+    table = Table(title=f"ik ({result['heuristic']}, generation {result['generation']})")
+    table.add_column("quantity")
+    table.add_column("value")
+    table.add_row("valid", "yes" if result["valid"] else f"no ({result['reason']})")
+    table.add_row("error before / after (mm)",
+                  f"{1000 * result['error_before_m']:.2f} / {1000 * result['error_after_m']:.3f}")
+    table.add_row("normal error (deg)", f"{np.degrees(result['normal_error_rad']):.1f}")
+    table.add_row("joints (deg)", " ".join(f"{np.degrees(v):.1f}" for v in result["joints"]))
+    table.add_row("palm position (m)", " ".join(f"{v:.4f}" for v in result["position"]))
+    table.add_row("palm quaternion x y z w", " ".join(f"{v:.4f}" for v in result["quaternion"]))
+    checked = "yes" if result["object_checked"] else "no (no object given, only a centre)"
+    table.add_row("object checked", checked)
+    if result["object_collision"]:
+        table.add_row("links touching the object", ", ".join(result["object_collision"]))
+    console().print(table)
+
+
+@click.command()
+@click.argument("source", metavar="[FILE|-]", default="-", required=False)
+@click.option("--heuristic", "kind", type=click.Choice(HEURISTICS), default="forest", show_default=True,
+              help="Heuristic that proposes the start configuration: the forest R or the kd-tree baseline.")
+@store_option
+@seed_option
+@json_option
+def command(source, kind, store_dir, seed, as_json):
+    """Joints and palm pose that put the fingertips on three contacts.
+
+    Reads one contact record (the format of `gmctl quality`: positions and outward normals
+    of the contacts for finger1, thumb, finger2, and an object name or a centre). The
+    heuristic of the newest generation proposes the joints, a least-squares fit places the
+    palm, and a bounded post-optimisation refines both. With an object name, links other
+    than the fingertips must not touch the object; with only a centre, that check is
+    skipped (object_checked: false). Exit 0 when the result is valid, 1 when it is not
+    (the record is printed either way), 3 on a malformed record.
+
+    \b
+    Example:
+      gmctl ik contacts.json --json
+      gmctl ik - --heuristic kdtree --json < contacts.json | jq .error_after_m
+    """
+    result = solve_ik(read_json(source, what="contact record"), store_dir, kind, seed)
+    if as_json:
+        emit(result)
+    else:
+        _table(result)
+    if not result["valid"]:
+        raise click.exceptions.Exit(EXIT_FAILURE)

@@ -1,0 +1,177 @@
+"""``gmctl objects``: the built-in objects, a mesh's properties, exporting a mesh."""
+
+from __future__ import annotations
+
+import os
+import uuid
+from pathlib import Path
+
+import click
+
+from gmctl.cli.common import console, emit, info, json_option
+from gmctl.errors import InputError
+from gmctl.objects import catalogue, load_object
+
+#: Formats ``gmctl objects export`` writes.
+EXPORT_EXTENSIONS = ("stl", "obj", "ply")
+
+scale_option = click.option("--scale", type=float, default=1.0, show_default=True,
+                            help="Factor applied to the mesh, e.g. 0.001 for a file in millimetres.")
+
+
+def object_info(obj) -> dict:
+    """The ``gmctl.object_info/1`` record of a loaded object."""
+    return {
+        "schema": "gmctl.object_info/1",
+        "name": obj.name,
+        "source": obj.source,
+        "scale": obj.scale,
+        "extents_m": [float(e) for e in obj.extents],
+        "bounds_m": [[float(c) for c in row] for row in obj.mesh.bounds],
+        "center_mass": [float(c) for c in obj.center_mass],
+        "volume_m3": obj.volume,
+        "area_m2": obj.area,
+        "watertight": obj.watertight,
+        "mesh_hash": obj.mesh_hash,
+        "torque_scale": obj.torque_scale,
+        "vertex_count": int(len(obj.mesh.vertices)),
+        "face_count": int(len(obj.mesh.faces)),
+    }
+
+
+def _cm(value: float) -> str:
+    return f"{100 * value:.1f}"
+
+
+@click.group(invoke_without_command=True)
+@json_option
+@click.pass_context
+def command(ctx, as_json):
+    """The built-in objects (a table on stderr, or JSON with --json) and user meshes.
+
+    Built-in objects are single watertight meshes in metres with the centre of mass at
+    the origin. Anywhere an object is asked for, a mesh file (OBJ, STL, PLY, GLB, OFF)
+    is accepted too.
+
+    \b
+    Example:
+      gmctl objects
+      gmctl objects --json | jq -r '.[].name'
+      gmctl objects show jug --json
+      gmctl objects export rivella -o rivella.stl
+    """
+    if ctx.invoked_subcommand is not None:
+        return
+    records = [{"schema": "gmctl.object/1", **entry} for entry in catalogue()]
+    if as_json:
+        emit(records)
+        return
+    from rich.table import Table
+
+    table = Table(title="built-in objects (dimensions in cm)")
+    for column in ("name", "extents x y z", "dimensions", "description"):
+        table.add_column(column)
+    for record in records:
+        dims = ", ".join(f"{key} {_cm(value)}" for key, value in record["dimensions_m"].items())
+        table.add_row(record["name"], " x ".join(_cm(e) for e in record["extents_m"]), dims,
+                      record["description"])
+    console().print(table)
+
+
+@command.command("show")
+@click.argument("name_or_path")
+@scale_option
+@json_option
+def show(name_or_path, scale, as_json):
+    """Properties of a built-in object or a mesh file, after the checks gmctl makes.
+
+    Extents, bounds, centre of mass, volume, area, watertightness, the mesh hash and
+    the torque scale (largest distance from the centre of mass to a vertex).
+
+    \b
+    Example:
+      gmctl objects show rivella
+      gmctl objects show part_in_mm.stl --scale 0.001 --json
+    """
+    record = object_info(load_object(name_or_path, scale=scale))
+    if as_json:
+        emit(record)
+        return
+    from rich.table import Table
+
+    table = Table(title=f"object {record['name']}", show_header=False)
+    table.add_column("property")
+    table.add_column("value", overflow="fold")  # the full mesh hash, never an ellipsis
+    volume = record["volume_m3"]
+    rows = [
+        ("source", record["source"]),
+        ("scale", f"{record['scale']:g}"),
+        ("extents (m)", "  ".join(f"{e:.4f}" for e in record["extents_m"])),
+        ("centre of mass (m)", "  ".join(f"{c:.4f}" for c in record["center_mass"])),
+        ("volume", "n/a (not watertight)" if volume is None else f"{volume:.4g} m^3 ({1000 * volume:.3g} l)"),
+        ("area (m^2)", f"{record['area_m2']:.4g}"),
+        ("watertight", str(record["watertight"]).lower()),
+        ("torque scale (m)", f"{record['torque_scale']:.4f}"),
+        ("vertices / faces", f"{record['vertex_count']} / {record['face_count']}"),
+        ("mesh hash", record["mesh_hash"]),
+    ]
+    for row in rows:
+        table.add_row(*row)
+    console().print(table)
+
+
+@command.command("export")
+@click.argument("name_or_path")
+@click.option("-o", "--output", required=True, type=click.Path(dir_okay=False, path_type=Path),
+              help="File to write: .stl, .obj or .ply.")
+@scale_option
+@click.option("--force", is_flag=True, help="Overwrite the output file if it exists.")
+@json_option
+def export(name_or_path, output, scale, force, as_json):
+    """Write an object's mesh (as gmctl uses it: metres, checked) to a file.
+
+    The file is written under a temporary name in the same folder and renamed, so it
+    is never seen half-written. An existing file is only replaced with --force.
+
+    \b
+    Example:
+      gmctl objects export jug -o jug.stl
+      gmctl objects export part_in_mm.obj --scale 0.001 -o part.ply --force
+    """
+    extension = output.suffix.lower().lstrip(".")
+    if extension not in EXPORT_EXTENSIONS:
+        raise InputError(f"cannot export to '{output.suffix or output.name}': use a file name ending in "
+                         f"{', '.join('.' + e for e in EXPORT_EXTENSIONS)}")
+    folder = output.parent
+    if not folder.is_dir():
+        raise InputError(f"folder {folder} does not exist; create it or choose another output path")
+    if output.exists() and not force:
+        raise InputError(f"{output} exists; pass --force to overwrite it")
+    obj = load_object(name_or_path, scale=scale)
+    _write_atomic(obj.mesh, output, extension, overwrite=force)
+    info(f"wrote {output} ({len(obj.mesh.vertices)} vertices, {len(obj.mesh.faces)} faces)")
+    if as_json:
+        emit({**object_info(obj), "path": str(output)})
+
+
+def _write_atomic(mesh, output: Path, extension: str, overwrite: bool) -> None:
+    temp = output.parent / f".tmp-{output.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}"
+    try:
+        try:
+            mesh.export(str(temp), file_type=extension)
+        except OSError as exc:
+            raise InputError(f"cannot write {output}: {exc.strerror or exc}") from None
+        if overwrite:
+            os.replace(temp, output)
+        else:
+            try:
+                os.link(temp, output)  # fails if the name was taken meanwhile: never clobber
+            except FileExistsError:
+                raise InputError(f"{output} exists; pass --force to overwrite it") from None
+            except OSError:  # file systems without hard links
+                if output.exists():
+                    raise InputError(f"{output} exists; pass --force to overwrite it") from None
+                os.replace(temp, output)
+    finally:
+        if temp.exists():
+            temp.unlink()

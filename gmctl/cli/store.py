@@ -1,0 +1,147 @@
+"""``gmctl store``: verify the store, list its generations, describe its layout, clean leftovers."""
+
+from __future__ import annotations
+
+import click
+
+from gmctl.cli.common import console, emit, info, json_option, store_option
+from gmctl.errors import StoreError
+from gmctl.store import Store, describe_store, verify_store
+
+
+def wait_option(f):
+    """``--wait SECONDS``: how long to wait for the writer lock (0: fail at once)."""
+    return click.option("--wait", "wait_s", type=click.FloatRange(min=0), default=0.0, show_default=True,
+                        metavar="SECONDS", help="Wait this long for the store's writer lock.")(f)
+
+
+@click.group()
+def command():
+    """Verify the store, list its generations, describe its layout.
+
+    \b
+    Example:
+      gmctl store verify && gmctl store log
+      gmctl store log --json | jq .new_samples
+    """
+
+
+@command.command()
+@store_option
+@json_option
+def verify(store_dir, as_json):
+    """Check every file of the store; exit 0 when sound, 4 on any damage.
+
+    Checks each file's schema version, its content_sha256 against its content, the
+    expected datasets and shapes, and the lineage (parents present with the recorded
+    checksum, indices contiguous from 0, consumed experience batches present). One line
+    per problem on stderr; leftover .tmp-* files and stray files are warnings.
+
+    \b
+    Example:
+      gmctl store verify --store ./store
+      gmctl store verify --json | jq '.problems[].message'
+    """
+    report = verify_store(store_dir)
+    for problem in report.problems:
+        info(problem.line())
+    if as_json:
+        emit(report.to_record())
+    if not report.sound:
+        raise StoreError(f"{store_dir} is damaged: {len(report.errors)} error(s), "
+                         f"{len(report.warnings)} warning(s) (listed above)")
+    info(f"{store_dir}: sound ({report.files_checked} files: {report.generations} generations, "
+         f"{report.experience_batches} experience batches, {report.rstar_models} R* models, "
+         f"{report.cache_files} cache files; {len(report.warnings)} warning(s))")
+
+
+def log_record(generation) -> dict:
+    """The ``gmctl.store_log/1`` record of a ``GenerationInfo``."""
+    stats = generation.stats or {}
+
+    def number(name, kind):
+        value = stats.get(name)
+        return kind(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else None
+
+    return {"schema": "gmctl.store_log/1", "generation": generation.index, "parent": generation.parent,
+            "created": generation.created, "samples": generation.n_samples,
+            "experiences": generation.n_experiences, "batches": len(generation.consumed),
+            "new_samples": number("new_samples", int), "components": number("components", int),
+            "holdout_error_m": number("holdout_error_m", float),
+            "kdtree_holdout_error_m": number("kdtree_holdout_error_m", float),
+            "seed": generation.seed, "sha256": generation.sha256, "path": str(generation.path)}
+
+
+@command.command()
+@store_option
+@json_option
+def log(store_dir, as_json):
+    """The generations, oldest first: a table on stderr, or NDJSON with --json.
+
+    Each line: index, created, manifold samples, consumed experiences, new samples
+    |S_n|, GMM components, seed. Reads only attributes (fast on large stores).
+
+    \b
+    Example:
+      gmctl store log
+      gmctl store log --json | jq -c '[.generation, .samples, .new_samples]'
+    """
+    if not store_dir.is_dir():
+        raise StoreError(f"{store_dir} is not a store (no such folder); pass --store DIR or set GMCTL_STORE")
+    records = [log_record(g) for g in Store(store_dir).generations()]
+    if as_json:
+        for record in records:
+            emit(record)
+        return
+    if not records:
+        info(f"{store_dir}: no generations yet; run gmctl dream")
+        return
+    from rich.table import Table
+
+    table = Table(title=f"generations in {store_dir}")
+    for column in ("gen", "created (UTC)", "samples", "experiences", "|S_n|", "components", "seed"):
+        table.add_column(column, justify="left" if column == "created (UTC)" else "right")
+    shown = lambda v: "-" if v is None else str(v)  # noqa: E731
+    for r in records:
+        table.add_row(str(r["generation"]), r["created"][:19].replace("T", " "), str(r["samples"]),
+                      str(r["experiences"]), shown(r["new_samples"]), shown(r["components"]), str(r["seed"]))
+    console().print(table)
+
+
+@command.command()
+@store_option
+def describe(store_dir):
+    """The store's files, groups, datasets (dtype, shape) and attributes as one JSON document.
+
+    The document follows schemas/gmctl.store.v1.json, the written form of the layout.
+
+    \b
+    Example:
+      gmctl store describe | jq '.files[] | {path, datasets}'
+    """
+    emit(describe_store(store_dir))
+
+
+@command.command()
+@store_option
+@wait_option
+@click.option("--cache", "drop_cache", is_flag=True, help="Also delete the cache (rebuilt on demand).")
+def clean(store_dir, wait_s, drop_cache):
+    """Delete leftovers of interrupted writes (.tmp-* files) whose writer is gone.
+
+    Takes the writer lock (fails with exit 5 while a dream or training runs, unless
+    --wait gives it time). Temporary files of live processes are kept.
+
+    \b
+    Example:
+      gmctl store clean --wait 60
+      gmctl store clean --cache
+    """
+    if not store_dir.is_dir():
+        raise StoreError(f"{store_dir} is not a store (no such folder); pass --store DIR or set GMCTL_STORE")
+    store = Store(store_dir)
+    with store.lock(timeout=wait_s):
+        removed = store.clean(cache=drop_cache)
+    for path in removed:
+        info(f"removed {path}")
+    emit({"schema": "gmctl.store_clean/1", "store": str(store_dir), "removed": [str(p) for p in removed]})

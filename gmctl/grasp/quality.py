@@ -1,0 +1,291 @@
+"""Ferrari-Canny Q1 (the L1 "epsilon" measure) of point contacts with Coulomb friction.
+
+Definition used everywhere in gmctl (search, validation, reports)
+-----------------------------------------------------------------
+- Friction coefficient ``DEFAULT_MU = 1.0`` unless a caller passes another.
+- Each contact's friction cone is linearised by ``DEFAULT_EDGES = 8`` edges. An edge
+  force has **unit normal component**: ``f = -n + mu * (cos a * t1 + sin a * t2)``,
+  ``a = 2 pi j / edges``, with ``n`` the OUTWARD unit surface normal (the fingers push
+  inwards, along ``-n``) and ``t1, t2`` a tangent basis. This is Ferrari and Canny's L1
+  bound (the normal forces sum to at most 1); it makes Q1 non-decreasing in ``mu``
+  for an even edge count, because every old edge lies in the new, wider polygon.
+- The tangent basis is built from the contacts themselves (``t1`` is the next contact's
+  direction projected on the tangent plane, then the previous one's, then the centre's,
+  then a fixed axis), so Q1 does not change under a rigid motion of object and contacts.
+- The wrench of edge force ``f`` at contact ``p`` is ``(f, (p - c) x f / L)`` with ``c``
+  the centre of mass and ``L`` the torque scale: the object's largest distance from the
+  centre of mass to a vertex (``GraspObject.torque_scale``). Scaling the object, the
+  contacts and ``L`` together leaves Q1 unchanged.
+- Q1 is the distance from the origin to the nearest facet of the convex hull of all
+  edge wrenches (read off qhull's facet offsets), when the origin is strictly inside.
+- Degenerate wrench sets (fewer than three contacts, coincident contacts, zero normals,
+  rank below 6 by an SVD with relative tolerance ``WRENCH_RANK_RTOL``, a qhull failure)
+  give Q1 = 0, never an exception. Q1 below ``Q1_MIN`` is reported as 0 (no force
+  closure). Qhull's joggle option is never used (it invents force closure on flat sets).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from gmctl.errors import InputError
+from gmctl.tolerances import NORMAL_MIN_NORM, Q1_MIN, WRENCH_RANK_RTOL
+
+#: Coulomb friction coefficient used by search, validation and reports alike.
+DEFAULT_MU = 1.0
+#: Edges per linearised friction cone.
+DEFAULT_EDGES = 8
+
+# A tangent candidate shorter than this fraction of its length is parallel to the normal.
+_TANGENT_RTOL = 1e-6
+# Absolute floor (m) below which two points coincide for choosing a tangent.
+_TANGENT_ATOL = 1e-12
+# Qhull options tried in turn. "Q0" (no facet merging) is about 3x faster on 24 wrenches
+# and gives the same offsets, but refuses nearly coplanar (symmetric) sets with a
+# precision error; those are retried with merging ("Qt", triangulated output; only the
+# offsets are read), then allowing wide merges ("Q12"). Never "QJ" (joggle).
+_QHULL_ATTEMPTS = ("Q0", "Qt", "Qt Q12")
+
+
+def _check_inputs(positions, normals, center, torque_scale, mu, edges):
+    positions = np.asarray(positions, dtype=float)
+    normals = np.asarray(normals, dtype=float)
+    center = np.asarray(center, dtype=float)
+    if positions.ndim != 3 or positions.shape[-1] != 3 or positions.shape != normals.shape:
+        raise InputError(f"positions and normals must both have shape (N, k, 3), got "
+                         f"{positions.shape} and {normals.shape}")
+    if center.shape != (3,) or not np.all(np.isfinite(center)):
+        raise InputError(f"center must be 3 finite numbers, got {center.tolist()}")
+    if not (np.isfinite(torque_scale) and torque_scale > 0):
+        raise InputError(f"torque_scale must be a positive number, got {torque_scale}")
+    if not (np.isfinite(mu) and mu > 0):
+        raise InputError(f"mu must be a positive number, got {mu}")
+    if int(edges) != edges or edges < 3:
+        raise InputError(f"edges must be an integer of at least 3, got {edges}")
+    return positions, normals, center, float(torque_scale), float(mu), int(edges)
+
+
+def _project_on_tangent(vectors: np.ndarray, normals: np.ndarray):
+    """Component of ``vectors`` (..., 3) orthogonal to unit ``normals`` and whether it is usable."""
+    tangent = vectors - np.sum(vectors * normals, axis=-1, keepdims=True) * normals
+    length = np.linalg.norm(tangent, axis=-1)
+    usable = (length > _TANGENT_RTOL * np.linalg.norm(vectors, axis=-1)) & (length > _TANGENT_ATOL)
+    return tangent, length, usable
+
+
+def tangent_basis(positions, normals, center):
+    """Tangent bases of each contact, chosen from the contacts so they move with them.
+
+    Parameters
+    ----------
+    positions, normals : ndarray, shape (N, k, 3)
+        Contacts and their unit outward normals.
+    center : ndarray, shape (3,)
+        Centre of mass.
+
+    Returns
+    -------
+    t1, t2 : ndarray, shape (N, k, 3)
+        Orthonormal tangents with ``t2 = n x t1``.
+    """
+    candidates = [np.roll(positions, -1, axis=1) - positions,  # towards the next contact
+                  np.roll(positions, 1, axis=1) - positions,   # towards the previous one
+                  center - positions]                          # towards the centre of mass
+    # Last resort (coincident contacts on the normal through the centre): the world axis
+    # least aligned with n. Not rigid-motion invariant, but such sets have Q1 = 0 anyway.
+    axis_index = np.argmin(np.abs(normals), axis=-1)
+    candidates.append(np.eye(3)[axis_index])
+    t1 = np.zeros_like(normals)
+    chosen = np.zeros(normals.shape[:-1], dtype=bool)
+    for vectors in candidates:
+        tangent, length, usable = _project_on_tangent(vectors, normals)
+        take = usable & ~chosen
+        t1[take] = tangent[take] / length[take, None]
+        chosen |= take
+    t2 = np.cross(normals, t1)
+    return t1, t2
+
+
+def contact_wrenches(positions, normals, center, torque_scale, mu=DEFAULT_MU, edges=DEFAULT_EDGES):
+    """The edge wrenches of every contact, vectorised.
+
+    Parameters
+    ----------
+    positions : array_like, shape (N, k, 3)
+        Contact positions (object frame, metres).
+    normals : array_like, shape (N, k, 3)
+        OUTWARD surface normals (normalised here; zero-length ones flag the set as degenerate).
+    center : array_like, shape (3,)
+        Centre of mass.
+    torque_scale : float
+        L, torques are divided by it (m).
+    mu : float
+        Coulomb friction coefficient.
+    edges : int
+        Edges per friction cone.
+
+    Returns
+    -------
+    wrenches : ndarray, shape (N, k * edges, 6)
+        (force, torque / L) of each edge force with unit normal component.
+    valid : ndarray of bool, shape (N,)
+        False where some normal had (near) zero length or an input was not finite.
+    """
+    positions, normals, center, torque_scale, mu, edges = _check_inputs(
+        positions, normals, center, torque_scale, mu, edges)
+    # Non-finite sets are degenerate too: zero them so the SVD and qhull never see NaN.
+    finite = np.all(np.isfinite(positions), axis=(1, 2)) & np.all(np.isfinite(normals), axis=(1, 2))
+    positions = np.where(finite[:, None, None], positions, 0.0)
+    normals = np.where(finite[:, None, None], normals, 0.0)
+    length = np.linalg.norm(normals, axis=-1)
+    valid_normals = finite & np.all(length > NORMAL_MIN_NORM, axis=-1)
+    normals = normals / np.where(length > NORMAL_MIN_NORM, length, 1.0)[..., None]
+    t1, t2 = tangent_basis(positions, normals, center)
+    angles = 2.0 * np.pi * np.arange(edges) / edges
+    ring = (np.cos(angles)[:, None] * t1[:, :, None, :]
+            + np.sin(angles)[:, None] * t2[:, :, None, :])           # (N, k, E, 3)
+    forces = -normals[:, :, None, :] + mu * ring                     # push inwards
+    lever = (positions - center)[:, :, None, :]
+    torques = np.cross(np.broadcast_to(lever, forces.shape), forces) / torque_scale
+    wrenches = np.concatenate([forces, torques], axis=-1)
+    n_grasps = positions.shape[0]
+    return wrenches.reshape(n_grasps, -1, 6), valid_normals
+
+
+def _full_rank(wrenches: np.ndarray) -> np.ndarray:
+    """(N,) bool: the wrench matrix (N, M, 6) has rank 6 (relative tolerance WRENCH_RANK_RTOL)."""
+    if wrenches.shape[1] < 6:
+        return np.zeros(wrenches.shape[0], dtype=bool)
+    singular = np.linalg.svd(wrenches, compute_uv=False)             # (N, 6), descending
+    return singular[:, -1] > WRENCH_RANK_RTOL * singular[:, 0]
+
+
+def _hull_q1(wrenches: np.ndarray) -> float:
+    """Q1 of one full-rank wrench set (M, 6); 0.0 if qhull fails or the origin is outside."""
+    for options in _QHULL_ATTEMPTS:
+        try:
+            hull = ConvexHull(wrenches, qhull_options=options)
+            break
+        except (QhullError, ValueError):
+            continue
+    else:
+        return 0.0
+    # Facets satisfy normal . x + offset <= 0 inside, with unit normals: the origin's
+    # distance to the nearest facet is -max(offset), positive only if strictly inside.
+    q1 = -float(hull.equations[:, -1].max())
+    return q1 if q1 >= Q1_MIN else 0.0
+
+
+def _probe_directions(normals: np.ndarray) -> np.ndarray:
+    """Directions (N, P, 6) along which some wrench must have a positive component."""
+    n_grasps = normals.shape[0]
+    summed = normals.sum(axis=1)
+    summed /= np.maximum(np.linalg.norm(summed, axis=-1, keepdims=True), NORMAL_MIN_NORM)
+    force_probes = np.concatenate([normals, summed[:, None, :]], axis=1)   # (N, k+1, 3)
+    force_probes = np.concatenate([force_probes, np.zeros_like(force_probes)], axis=-1)
+    axes = np.concatenate([np.eye(6), -np.eye(6)])                          # (12, 6)
+    return np.concatenate([force_probes, np.broadcast_to(axes, (n_grasps, 12, 6))], axis=1)
+
+
+def force_closure_possible(positions, normals, center, torque_scale, mu=DEFAULT_MU,
+                           edges=DEFAULT_EDGES) -> np.ndarray:
+    """Cheap NECESSARY condition for force closure, to skip qhull on hopeless sets.
+
+    True does not mean force closure; False means none (Q1 would be 0). A set fails
+    when it has fewer than 3 contacts, a zero normal, a wrench matrix of rank below 6,
+    or a probe direction ``d`` with ``d . w <= 0`` for every edge wrench ``w`` (the
+    origin is then not inside the hull). Probes: each outward normal and the sum of
+    the outward normals in force space (e.g. all contacts on one face fail), and the
+    12 signed coordinate axes of wrench space.
+
+    Parameters
+    ----------
+    positions, normals : array_like, shape (N, k, 3)
+    center : array_like, shape (3,)
+    torque_scale, mu, edges : as for ``ferrari_canny``.
+
+    Returns
+    -------
+    possible : ndarray of bool, shape (N,)
+    """
+    wrenches, valid = contact_wrenches(positions, normals, center, torque_scale, mu, edges)
+    return _possible_from_wrenches(wrenches, valid, np.asarray(normals, dtype=float))
+
+
+def _possible_from_wrenches(wrenches, valid, normals):
+    if normals.shape[1] < 3:
+        return np.zeros(normals.shape[0], dtype=bool)
+    unit = normals / np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), NORMAL_MIN_NORM)
+    probes = _probe_directions(unit)                                   # (N, P, 6)
+    support = np.einsum("npd,nmd->npm", probes, wrenches).max(axis=-1)  # (N, P)
+    scale = np.abs(wrenches).max(axis=(1, 2))
+    # Only a clearly non-positive support rules closure out (necessary condition).
+    separated = np.any(support <= WRENCH_RANK_RTOL * scale[:, None], axis=1)
+    return valid & ~separated & _full_rank(wrenches)
+
+
+def ferrari_canny_batch(positions, normals, center, torque_scale, mu=DEFAULT_MU,
+                        edges=DEFAULT_EDGES) -> np.ndarray:
+    """Ferrari-Canny Q1 of N contact sets (definition in the module docstring).
+
+    The wrenches, the rank test and the necessary-condition pre-check are vectorised;
+    only the qhull calls loop.
+
+    Parameters
+    ----------
+    positions : array_like, shape (N, k, 3)
+        Contact positions, object frame (metres).
+    normals : array_like, shape (N, k, 3)
+        OUTWARD unit surface normals.
+    center : array_like, shape (3,)
+        Centre of mass of the object.
+    torque_scale : float
+        L (m): the object's largest distance from the centre of mass to a vertex.
+    mu : float, default DEFAULT_MU
+        Coulomb friction coefficient.
+    edges : int, default DEFAULT_EDGES
+        Edges per friction cone.
+
+    Returns
+    -------
+    q1 : ndarray, shape (N,)
+        Q1 >= Q1_MIN for force closure, exactly 0.0 otherwise (degenerate sets included).
+    """
+    wrenches, valid = contact_wrenches(positions, normals, center, torque_scale, mu, edges)
+    possible = _possible_from_wrenches(wrenches, valid, np.asarray(normals, dtype=float))
+    q1 = np.zeros(wrenches.shape[0])
+    for index in np.flatnonzero(possible):
+        q1[index] = _hull_q1(wrenches[index])
+    return q1
+
+
+def ferrari_canny(positions, normals, center, torque_scale, mu=DEFAULT_MU,
+                  edges=DEFAULT_EDGES) -> float:
+    """Ferrari-Canny Q1 of one contact set (definition in the module docstring).
+
+    Parameters
+    ----------
+    positions : array_like, shape (k, 3)
+        Contact positions, object frame (metres).
+    normals : array_like, shape (k, 3)
+        OUTWARD unit surface normals (forces push along -n).
+    center : array_like, shape (3,)
+        Centre of mass.
+    torque_scale : float
+        L (m), ``GraspObject.torque_scale``.
+    mu : float, default DEFAULT_MU
+    edges : int, default DEFAULT_EDGES
+
+    Returns
+    -------
+    q1 : float
+        Positive for force closure (>= Q1_MIN), 0.0 otherwise; never raises on degenerate sets.
+    """
+    positions = np.asarray(positions, dtype=float)
+    normals = np.asarray(normals, dtype=float)
+    if positions.ndim != 2 or normals.ndim != 2:
+        raise InputError(f"positions and normals must have shape (k, 3), got {positions.shape} "
+                         f"and {normals.shape}; use ferrari_canny_batch for (N, k, 3)")
+    return float(ferrari_canny_batch(positions[None], normals[None], center, torque_scale,
+                                     mu, edges)[0])

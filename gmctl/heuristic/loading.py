@@ -1,0 +1,105 @@
+"""Load the heuristic a planner uses from the store: R, the kd-tree baseline, or R*.
+
+An empty store is bootstrapped first (generation 0, as ``gmctl dream`` would).
+Readers take no lock; only the bootstrap does.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gmctl.errors import InputError, InsufficientDataError
+
+KINDS = ("forest", "kdtree", "rstar")
+#: How long a planner waits for another process's bootstrap or dream (s).
+BOOTSTRAP_WAIT_S = 900.0
+
+
+def ensure_generation(store, params=None, seed: int = 0, on_bootstrap=None, progress=None):
+    """The newest generation, bootstrapping generation 0 on an empty store.
+
+    Parameters
+    ----------
+    store : gmctl.store.Store
+    params : EvolutionParams, optional
+        Bootstrap parameters (N_i); the balanced preset by default.
+    seed : int
+    on_bootstrap : callable, optional
+        Called with a message before bootstrapping (the CLI prints it on stderr).
+    progress : callable, optional
+        Passed to the sampler.
+
+    Returns
+    -------
+    Generation
+    """
+    latest = store.latest_generation()
+    if latest is not None:
+        return latest
+    from gmctl.manifold.dream import bootstrap
+    from gmctl.manifold.evolve import EvolutionParams
+
+    params = params or EvolutionParams()
+    with store.lock(timeout=BOOTSTRAP_WAIT_S):
+        latest = store.latest_generation()  # another process may have bootstrapped meanwhile
+        if latest is None:
+            if on_bootstrap is not None:
+                on_bootstrap(f"empty store {store.root}: bootstrapping generation 0 with "
+                             f"{params.n_samples} uniform C_free samples (once)")
+            bootstrap(store, params, seed, progress=progress)
+            latest = store.latest_generation()
+    return latest
+
+
+def load_heuristic(store, kind: str, *, params=None, seed: int = 0, on_bootstrap=None, progress=None):
+    """The heuristic of the given kind from the newest generation of ``store``.
+
+    Parameters
+    ----------
+    store : gmctl.store.Store
+    kind : {"forest", "kdtree", "rstar"}
+        ``forest``: R of the newest generation; ``kdtree``: the baseline of ref. [14] on
+        generation 0's uniform samples; ``rstar``: the newest R* (``gmctl train``).
+    params, seed, on_bootstrap, progress
+        For the bootstrap of an empty store (see :func:`ensure_generation`).
+
+    Returns
+    -------
+    heuristic : object with ``predict(X) -> (theta (N, 7), reach (N,))``
+    generation : int
+        Index of the generation it belongs to (for R*, the newest generation at training).
+    """
+    if kind not in KINDS:
+        raise InputError(f"unknown heuristic {kind!r}; choose one of {', '.join(KINDS)}")
+    latest = ensure_generation(store, params, seed, on_bootstrap, progress)
+    if kind == "forest":
+        from gmctl.heuristic.forest import ProbabilisticForest
+
+        return ProbabilisticForest.from_arrays(latest.forest_arrays), latest.index
+    if kind == "kdtree":
+        from gmctl.heuristic.training import train_kdtree
+
+        return train_kdtree(store.load_generation(0).samples), latest.index
+    return load_rstar(store)
+
+
+def load_rstar(store):
+    """The newest R* model and the generation it was trained at.
+
+    Returns
+    -------
+    rstar : RStar
+    generation : int
+
+    Raises
+    ------
+    InsufficientDataError
+        No R* has been trained in this store.
+    """
+    from gmctl.heuristic.rstar import RStar
+
+    found = store.latest_rstar()
+    if found is None:
+        raise InsufficientDataError(f"no R* in {store.root}; train one first with 'gmctl train'")
+    model = RStar.from_stored(found)
+    return model, model.generation

@@ -1,0 +1,121 @@
+"""Training sets and held-out accuracy of the reachability heuristics.
+
+The training set of R is T = {(C(F(Theta)), Theta) : Theta in M_M} (paper Eq. 7);
+R* adds r, the distance of the contacts' centre from the object's centre of mass
+(Eq. 12). Accuracy is measured as the paper measures the heuristic: the fingertip
+positioning error epsilon of the predicted configuration after the best rigid fit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gmctl.grasp.code import grasp_code
+from gmctl.grasp.pose import positioning_error
+from gmctl.hand.kinematics import forward_kinematics
+
+#: The paper's forest settings (Sec. IV): T = 10 trees, depth 10, 20 samples to split.
+FOREST_SETTINGS = {"n_trees": 10, "max_depth": 10, "min_samples_split": 20}
+#: Configurations held out of a generation's training set for its accuracy figures.
+HOLDOUT_SIZE = 1000
+
+
+def fingertip_codes(joints) -> np.ndarray:
+    """Grasp codes of hand configurations.
+
+    Parameters
+    ----------
+    joints : array_like, shape (N, 7)
+
+    Returns
+    -------
+    ndarray, shape (N, 6)
+        C(F(Theta)) for each configuration (paper Eq. 1).
+    """
+    positions, normals = forward_kinematics(np.asarray(joints, dtype=float))
+    return grasp_code(positions, normals)
+
+
+def split_holdout(samples, size: int, rng: np.random.Generator):
+    """Split manifold samples into a training set and a held-out set.
+
+    Parameters
+    ----------
+    samples : ndarray, shape (N, 7)
+    size : int
+        Held-out rows (at most N // 10, so small test stores still train on most samples).
+    rng : numpy.random.Generator
+
+    Returns
+    -------
+    train : ndarray, shape (N - h, 7)
+    holdout : ndarray, shape (h, 7)
+    """
+    samples = np.asarray(samples, dtype=float)
+    size = int(min(size, samples.shape[0] // 10))
+    order = rng.permutation(samples.shape[0])
+    return samples[np.sort(order[size:])], samples[np.sort(order[:size])]
+
+
+def train_forest(samples, seed: int, settings: dict | None = None):
+    """Train the forest R on manifold samples (Eq. 7).
+
+    Parameters
+    ----------
+    samples : ndarray, shape (N, 7)
+    seed : int
+    settings : dict, optional
+        ``n_trees``, ``max_depth``, ``min_samples_split`` (default :data:`FOREST_SETTINGS`).
+
+    Returns
+    -------
+    ProbabilisticForest
+        Fitted, mapping codes (6,) to configurations (7,).
+    """
+    from gmctl.heuristic.forest import ProbabilisticForest
+
+    settings = dict(FOREST_SETTINGS, **(settings or {}))
+    forest = ProbabilisticForest(random_state=seed, **settings)
+    return forest.fit(fingertip_codes(samples), np.asarray(samples, dtype=float))
+
+
+def train_kdtree(samples):
+    """The kd-tree baseline of ref. [14] on (uniform) configurations.
+
+    Parameters
+    ----------
+    samples : ndarray, shape (N, 7)
+
+    Returns
+    -------
+    KdTreeHeuristic
+    """
+    from gmctl.heuristic.kdtree import KdTreeHeuristic
+
+    return KdTreeHeuristic().fit(fingertip_codes(samples), np.asarray(samples, dtype=float))
+
+
+def holdout_error(heuristic, holdout) -> float:
+    """Mean fingertip positioning error of a heuristic on held-out configurations.
+
+    For each held-out Theta, the heuristic predicts Theta_gamma from C(F(Theta));
+    the error is the mean distance of F(Theta_gamma)'s fingertips to F(Theta)'s
+    after the best rigid fit (the paper's epsilon, before post-optimisation).
+
+    Parameters
+    ----------
+    heuristic : object with ``predict(codes (N, 6)) -> (theta (N, 7), reach (N,))``
+    holdout : ndarray, shape (H, 7)
+
+    Returns
+    -------
+    float
+        Mean error in metres (NaN for an empty hold-out set).
+    """
+    holdout = np.asarray(holdout, dtype=float)
+    if holdout.shape[0] == 0:
+        return float("nan")
+    target, _ = forward_kinematics(holdout)
+    predicted, _ = heuristic.predict(fingertip_codes(holdout))
+    reached, _ = forward_kinematics(predicted)
+    return float(np.mean(positioning_error(reached, target)))

@@ -1,0 +1,154 @@
+"""Dreaming (Algorithm 1) against the store: bootstrap and one evolution step.
+
+This is the offline module of the paper's Fig. 3. It takes the writer lock, reads
+the newest generation and the pending experience batches, evolves the manifold
+(``gmctl.manifold.evolve``), retrains the forest R on it and writes the next
+generation as its own file. Killed at any moment, it leaves the previous
+generation intact (the new file appears only by an atomic rename), and the next
+dream redoes the work: the pending batches are consumed only by the file that
+records them.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gmctl.hand.collision import SelfCollisionChecker, sample_free
+from gmctl.hand.model import LOWER, UPPER
+from gmctl.heuristic.training import (FOREST_SETTINGS, HOLDOUT_SIZE, holdout_error, split_holdout,
+                                      train_forest, train_kdtree)
+from gmctl.manifold.evolve import EvolutionParams, evolve
+from gmctl.store.generations import GenerationData
+
+
+@dataclass
+class DreamSummary:
+    """What a dream did (printed by ``gmctl dream --json`` as ``gmctl.dream/1``)."""
+
+    generation: int
+    samples: int
+    new_samples: int
+    components: int
+    experiences: int
+    batches: list
+    seed: int
+    holdout_error_m: float
+    kdtree_holdout_error_m: float
+    timings_s: dict = field(default_factory=dict)
+    bootstrapped: bool = False
+
+    def record(self) -> dict:
+        """The JSON record ``gmctl.dream/1``."""
+        return {"schema": "gmctl.dream/1", "generation": self.generation, "samples": self.samples,
+                "new_samples": self.new_samples, "components": self.components,
+                "experiences": self.experiences, "batches": list(self.batches), "seed": self.seed,
+                "holdout_error_m": self.holdout_error_m,
+                "kdtree_holdout_error_m": self.kdtree_holdout_error_m,
+                "bootstrapped": self.bootstrapped, "timings_s": dict(self.timings_s)}
+
+
+def generation_rng(seed: int, index: int) -> np.random.Generator:
+    """The random generator of generation ``index`` under the user's ``seed``.
+
+    Each generation gets its own stream, so a cron job with the default seed still
+    draws new samples every night, and the same (seed, index) gives the same file.
+    """
+    return np.random.default_rng(np.random.SeedSequence([int(seed), int(index)]))
+
+
+def bootstrap(store, params: EvolutionParams, seed: int, forest_settings: dict | None = None,
+              progress=None) -> DreamSummary:
+    """Write generation 0: N_i uniform C_free samples and R trained on them (Alg. 1, line 3).
+
+    The caller holds the store's writer lock.
+
+    Parameters
+    ----------
+    store : gmctl.store.Store
+    params : EvolutionParams
+        ``n_samples`` is N_i.
+    seed : int
+    forest_settings : dict, optional
+    progress : callable, optional
+        ``progress(k)`` after each batch of accepted samples.
+    """
+    timings = {}
+    rng = generation_rng(seed, 0)
+    start = time.perf_counter()
+    with SelfCollisionChecker() as checker:
+        samples = sample_free(params.n_samples, rng=rng, checker=checker, progress=progress)
+    timings["sampling"] = time.perf_counter() - start
+    return _train_and_write(store, samples, params, seed, forest_settings, rng, timings,
+                            parent=-1, parent_sha256=None, gmm=None, n_r=np.zeros(0, np.int64),
+                            experience_joints=np.zeros((0, 7)), batches=[], new_samples=0,
+                            components=0, kdtree_samples=samples, bootstrapped=True)
+
+
+def dream(store, params: EvolutionParams, seed: int, forest_settings: dict | None = None,
+          progress=None) -> DreamSummary | None:
+    """One dreaming phase: bootstrap an empty store, else evolve from the pending experiences.
+
+    The caller holds the store's writer lock.
+
+    Returns
+    -------
+    DreamSummary or None
+        None when the store has a generation and no pending experiences (nothing written).
+    """
+    latest = store.latest_generation()
+    if latest is None:
+        return bootstrap(store, params, seed, forest_settings, progress)
+    batches = store.pending_batches()
+    if not batches:
+        return None
+    experiences = store.load_experiences(batches)
+    index = latest.index + 1
+    rng = generation_rng(seed, index)
+    with SelfCollisionChecker() as checker:
+        result = evolve(latest.samples, experiences.joints, params, rng, checker, LOWER, UPPER)
+    gmm = {"weights": result.mixture.weights, "means": result.mixture.means,
+           "covariances": result.mixture.covariances}
+    baseline = store.load_generation(0).samples
+    return _train_and_write(store, result.samples, params, seed, forest_settings, rng,
+                            dict(result.timings_s), parent=latest.index,
+                            parent_sha256=latest.info.sha256, gmm=gmm, n_r=result.n_r,
+                            experience_joints=experiences.joints, batches=batches,
+                            new_samples=result.new_samples, components=result.components,
+                            kdtree_samples=baseline, bootstrapped=False)
+
+
+def _train_and_write(store, samples, params, seed, forest_settings, rng, timings, *, parent,
+                     parent_sha256, gmm, n_r, experience_joints, batches, new_samples, components,
+                     kdtree_samples, bootstrapped) -> DreamSummary:
+    settings = dict(FOREST_SETTINGS, **(forest_settings or {}))
+    train, holdout = split_holdout(samples, HOLDOUT_SIZE, rng)
+    start = time.perf_counter()
+    forest = train_forest(train, seed=int(rng.integers(2**31 - 1)), settings=settings)
+    timings["forest"] = time.perf_counter() - start
+    start = time.perf_counter()
+    # the baseline always stands on generation 0's uniform samples, as in ref. [14]
+    forest_error = holdout_error(forest, holdout)
+    kdtree_error = holdout_error(train_kdtree(kdtree_samples), holdout)
+    timings["holdout"] = time.perf_counter() - start
+    stats = {"new_samples": int(new_samples), "components": int(components),
+             "experiences": int(experience_joints.shape[0]),
+             "holdout_error_m": forest_error, "kdtree_holdout_error_m": kdtree_error,
+             "timings_s": {k: round(float(v), 4) for k, v in timings.items()}}
+    data = GenerationData(samples=samples, forest_arrays=forest.to_arrays(), holdout=holdout,
+                          seed=int(seed), params={**params.to_dict(), "forest": settings},
+                          parent=parent, parent_sha256=parent_sha256, gmm=gmm, n_r=n_r,
+                          experience_joints=experience_joints, consumed_batches=list(batches),
+                          stats=stats)
+    start = time.perf_counter()
+    path = store.write_generation(data)
+    timings["write"] = time.perf_counter() - start
+    return DreamSummary(generation=parent + 1, samples=int(samples.shape[0]),
+                        new_samples=int(new_samples), components=int(components),
+                        experiences=int(experience_joints.shape[0]), batches=list(batches),
+                        seed=int(seed), holdout_error_m=forest_error,
+                        kdtree_holdout_error_m=kdtree_error,
+                        timings_s={k: round(float(v), 4) for k, v in timings.items()},
+                        bootstrapped=bootstrapped)

@@ -1,0 +1,488 @@
+"""Realising a fingertip grasp: hand configuration, hand pose, post-optimisation, validity.
+
+Given three contacts (positions and outward surface normals in the object frame) and a hand
+configuration ``theta0`` from the heuristic (Eq. 5), this module
+
+1. fits the hand pose H0 that puts the fingertips F(theta0) onto the contacts in the
+   least-squares sense (Kabsch, :func:`gmctl.grasp.pose.fit_rigid`) and measures the heuristic's
+   positioning error epsilon = mean_i |c_i - T_O(F(theta0), H0)_i| (the paper's measure, Fig. 7-9);
+2. post-optimises the 7 joints and the 6-D pose together (bounded least squares,
+   ``scipy.optimize.least_squares``, method "trf", joint limits as bounds) to minimise the
+   fingertip position error plus the misalignment of each fingertip pad normal (turned by H)
+   against the inward contact normal -n_i, weighted by ``normal_weight``;
+3. judges validity: position error after <= ``tolerance``, no self-collision, and no contact of
+   a non-fingertip link with the object (the pybullet scene of :mod:`gmctl.sim.scene`).
+
+Pose convention: ``pose`` is the 4x4 homogeneous transform of the palm frame in the object
+frame, x_object = R x_palm + t.
+
+Parameterisation of the optimiser (13 parameters): the 7 joints, a rotation vector omega that
+turns the initial rotation R0 (R = exp([omega]x) R0, so the start omega = 0 is far from the
+rotation-vector singularity at |omega| = pi) and the translation t. The Jacobian is analytic in
+omega and t (the left Jacobian of SO(3)) and a central finite difference in the joints, from one
+batched forward-kinematics call of the 14 perturbed configurations.
+
+Object contact rule (documented choice): links other than the three distal links must keep a
+signed distance > ``clearance`` (default 0: touching counts) from the object; the distal links
+(which carry the fingertips) may touch, but must not penetrate deeper than
+``gmctl.tolerances.FINGERTIP_PENETRATION_TOL`` (5 mm: the fingertip may sit up to
+``REALISED_TOL`` inside the surface and the pad rounds off towards the tip).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from gmctl import tolerances
+from gmctl.errors import InputError
+from gmctl.grasp.pose import fit_rigid
+from gmctl.hand.kinematics import forward_kinematics
+from gmctl.hand.model import LOWER, UPPER, N_JOINTS
+
+#: Weight of the normal residuals (metres per unit of normal difference): a pad normal off by
+#: 0.1 rad costs as much as a fingertip 1 mm off its contact. Positions decide validity, so
+#: normals are a soft preference that must not pull the fingertips off the contacts.
+DEFAULT_NORMAL_WEIGHT = 0.01
+#: Residual evaluations allowed per post-optimisation run.
+DEFAULT_MAX_NFEV = 60
+#: Extra post-optimisation runs from perturbed starts when the first one misses the tolerance.
+DEFAULT_RESTARTS = 2
+#: Standard deviation (rad) of the joint perturbation of a restart.
+RESTART_SIGMA = 0.35
+#: Central-difference step (rad) of the joint Jacobian.
+_JOINT_STEP = 1e-6
+
+REASON_ERROR = "error_above_tolerance"
+REASON_SELF = "self_collision"
+REASON_OBJECT = "object_collision"
+REASONS = (REASON_ERROR, REASON_SELF, REASON_OBJECT)
+
+
+@dataclass
+class Realisation:
+    """A realised grasp: the hand configuration, its pose and the verdict.
+
+    Attributes
+    ----------
+    joints : ndarray (7,)
+        Post-optimised joint angles (rad), within the joint limits.
+    pose : ndarray (4, 4)
+        Palm frame in the object frame after post-optimisation (proper rotation).
+    error_before_m : float
+        Heuristic's positioning error epsilon (m): mean fingertip-to-contact distance of
+        F(theta0) after the least-squares rigid fit H0.
+    error_after_m : float
+        The same after post-optimisation (m).
+    normal_error : float
+        Mean angle (rad) between the turned fingertip pad normals and the inward contact normals.
+    valid : bool
+        True when the error is within the tolerance and no collision was found.
+    reason : str or None
+        None when valid, else the first failure of ``"error_above_tolerance"``,
+        ``"self_collision"``, ``"object_collision"``.
+    self_collision : bool
+        The hand collides with itself in ``joints``.
+    object_collision : tuple of str
+        Names of the links that touch the object although they must not (non-fingertip links
+        touching, distal links penetrating too deep).
+    object_checked : bool
+        False when no object was given (only contacts are known): no object check was done.
+    theta0 : ndarray (7,)
+        The start configuration (clipped to the joint limits).
+    pose0 : ndarray (4, 4)
+        The initial rigid fit H0.
+    nfev : int
+        Residual evaluations spent in post-optimisation (all runs).
+    """
+
+    joints: np.ndarray
+    pose: np.ndarray
+    error_before_m: float
+    error_after_m: float
+    normal_error: float
+    valid: bool
+    reason: str | None
+    self_collision: bool
+    object_collision: tuple = ()
+    object_checked: bool = True
+    theta0: np.ndarray = field(default_factory=lambda: np.zeros(N_JOINTS))
+    pose0: np.ndarray = field(default_factory=lambda: np.eye(4))
+    nfev: int = 0
+
+    def to_dict(self) -> dict:
+        """The realisation as plain JSON-ready fields (shared by ``gmctl ik`` and grasp records).
+
+        Returns
+        -------
+        dict
+            ``joints`` (7), ``pose`` (4x4 rows), ``position`` (3), ``quaternion`` (x, y, z, w),
+            ``error_before_m``, ``error_after_m``, ``normal_error_rad``, ``valid``, ``reason``,
+            ``self_collision``, ``object_collision`` (list), ``object_checked``.
+        """
+        from scipy.spatial.transform import Rotation
+
+        return {
+            "joints": [float(v) for v in self.joints],
+            "pose": [[float(v) for v in row] for row in self.pose],
+            "position": [float(v) for v in self.pose[:3, 3]],
+            "quaternion": [float(v) for v in Rotation.from_matrix(self.pose[:3, :3]).as_quat()],
+            "error_before_m": float(self.error_before_m),
+            "error_after_m": float(self.error_after_m),
+            "normal_error_rad": float(self.normal_error),
+            "valid": bool(self.valid),
+            "reason": self.reason,
+            "self_collision": bool(self.self_collision),
+            "object_collision": list(self.object_collision),
+            "object_checked": bool(self.object_checked),
+        }
+
+
+# ------------------------------------------------------------------ rotation maths
+def _skew(vectors):
+    """Cross-product matrices [v]x of vectors (..., 3) -> (..., 3, 3)."""
+    x, y, z = vectors[..., 0], vectors[..., 1], vectors[..., 2]
+    zero = np.zeros_like(x)
+    return np.stack([np.stack([zero, -z, y], -1),
+                     np.stack([z, zero, -x], -1),
+                     np.stack([-y, x, zero], -1)], -2)
+
+
+def rotation_from_vector(omega):
+    """Rodrigues' formula: rotation vector (3,) -> rotation matrix (3, 3)."""
+    omega = np.asarray(omega, dtype=float)
+    angle = float(np.linalg.norm(omega))
+    K = _skew(omega)
+    if angle < 1e-8:
+        return np.eye(3) + K + 0.5 * K @ K
+    return (np.eye(3) + np.sin(angle) / angle * K
+            + (1.0 - np.cos(angle)) / angle**2 * K @ K)
+
+
+def _left_jacobian(omega):
+    """Left Jacobian J_l (3, 3) of SO(3): exp(omega + d) ~ exp(J_l d) exp(omega)."""
+    angle = float(np.linalg.norm(omega))
+    K = _skew(omega)
+    if angle < 1e-6:
+        return np.eye(3) + 0.5 * K + K @ K / 6.0
+    return (np.eye(3) + (1.0 - np.cos(angle)) / angle**2 * K
+            + (angle - np.sin(angle)) / angle**3 * K @ K)
+
+
+def _pose_matrix(rotation, translation):
+    pose = np.eye(4)
+    pose[:3, :3] = rotation
+    pose[:3, 3] = translation
+    return pose
+
+
+# ------------------------------------------------------------------ residuals
+class _GraspResiduals:
+    """Residuals (18,) and Jacobian (18, 13) of the post-optimisation.
+
+    x = (theta (7), omega (3), t (3)); R = exp([omega]x) R0.
+    Residuals: 9 position components R p_i(theta) + t - c_i, then 9 weighted normal
+    components w (R n_i(theta) + n_c_i) (zero when the pad normal points along -n_c_i).
+    """
+
+    def __init__(self, contacts, contact_normals, rotation0, normal_weight):
+        self.contacts = contacts
+        self.contact_normals = contact_normals
+        self.rotation0 = rotation0
+        self.weight = float(normal_weight)
+        self.nfev = 0
+        steps = _JOINT_STEP * np.eye(N_JOINTS)
+        self._steps = np.concatenate([steps, -steps])  # (14, 7)
+
+    def unpack(self, x):
+        return x[:N_JOINTS], rotation_from_vector(x[7:10]) @ self.rotation0, x[10:13]
+
+    def __call__(self, x):
+        self.nfev += 1
+        theta, rotation, translation = self.unpack(x)
+        tips, pads = forward_kinematics(theta[None])
+        r_pos = tips[0] @ rotation.T + translation - self.contacts
+        r_nrm = self.weight * (pads[0] @ rotation.T + self.contact_normals)
+        return np.concatenate([r_pos.ravel(), r_nrm.ravel()])
+
+    def jacobian(self, x):
+        theta, rotation, translation = self.unpack(x)
+        tips, pads = forward_kinematics(theta[None] + self._steps)  # (14, 3, 3) each
+        d_tips = (tips[:N_JOINTS] - tips[N_JOINTS:]) / (2 * _JOINT_STEP)  # (7, 3, 3)
+        d_pads = (pads[:N_JOINTS] - pads[N_JOINTS:]) / (2 * _JOINT_STEP)
+        jac = np.zeros((18, 13))
+        # joints: R dp/dtheta_j, columns per joint
+        jac[:9, :7] = (d_tips @ rotation.T).reshape(N_JOINTS, 9).T
+        jac[9:, :7] = self.weight * (d_pads @ rotation.T).reshape(N_JOINTS, 9).T
+        # rotation: d(R u)/d omega = -[R u]x J_l(omega)
+        left = _left_jacobian(x[7:10])
+        base_tips = 0.5 * (tips[0] + tips[N_JOINTS])  # F(theta) to O(h^2)
+        base_pads = 0.5 * (pads[0] + pads[N_JOINTS])
+        jac[:9, 7:10] = (-_skew(base_tips @ rotation.T) @ left).reshape(9, 3)
+        jac[9:, 7:10] = self.weight * (-_skew(base_pads @ rotation.T) @ left).reshape(9, 3)
+        # translation
+        jac[:9, 10:13] = np.tile(np.eye(3), (3, 1))
+        return jac
+
+
+# ------------------------------------------------------------------ public API
+def initial_pose(theta, positions):
+    """The hand pose H0 that fits the fingertips F(theta) onto the contacts.
+
+    Parameters
+    ----------
+    theta : ndarray (7,)
+        Hand configuration.
+    positions : ndarray (3, 3)
+        Contact positions in the object frame (rows finger1, thumb, finger2).
+
+    Returns
+    -------
+    pose : ndarray (4, 4)
+        Palm frame in the object frame (least squares over the three point pairs).
+    error : float
+        Mean fingertip-to-contact distance after the fit (m): epsilon.
+    """
+    tips, _ = forward_kinematics(np.asarray(theta, dtype=float)[None])
+    rotation, translation = fit_rigid(tips, np.asarray(positions, dtype=float)[None])
+    pose = _pose_matrix(rotation[0], translation[0])
+    return pose, fingertip_error(theta, pose, positions)
+
+
+def fingertip_error(theta, pose, positions):
+    """Mean distance (m) between the fingertips of ``theta`` placed by ``pose`` and the contacts.
+
+    Parameters
+    ----------
+    theta : ndarray (7,)
+    pose : ndarray (4, 4)
+        Palm frame in the object frame.
+    positions : ndarray (3, 3)
+        Contact positions in the object frame.
+    """
+    tips, _ = forward_kinematics(np.asarray(theta, dtype=float)[None])
+    placed = tips[0] @ pose[:3, :3].T + pose[:3, 3]
+    return float(np.mean(np.linalg.norm(placed - positions, axis=1)))
+
+
+def normal_misalignment(theta, pose, normals):
+    """Mean angle (rad) between the turned fingertip pad normals and the inward normals -n_i.
+
+    Parameters
+    ----------
+    theta : ndarray (7,)
+    pose : ndarray (4, 4)
+    normals : ndarray (3, 3)
+        Outward unit contact normals in the object frame.
+    """
+    _, pads = forward_kinematics(np.asarray(theta, dtype=float)[None])
+    turned = pads[0] @ pose[:3, :3].T
+    cosines = np.clip(np.sum(turned * -normals, axis=1), -1.0, 1.0)
+    return float(np.mean(np.arccos(cosines)))
+
+
+def post_optimise(positions, normals, theta0, pose0, *, normal_weight=DEFAULT_NORMAL_WEIGHT,
+                  max_nfev=DEFAULT_MAX_NFEV):
+    """Bounded least-squares refinement of the joints and the hand pose.
+
+    Parameters
+    ----------
+    positions : ndarray (3, 3)
+        Contact positions in the object frame.
+    normals : ndarray (3, 3)
+        Outward unit contact normals in the object frame.
+    theta0 : ndarray (7,)
+        Start configuration, within the joint limits.
+    pose0 : ndarray (4, 4)
+        Start pose (palm in object frame).
+    normal_weight : float
+        Weight (m) of the normal residuals against the position residuals.
+    max_nfev : int
+        Residual evaluations allowed.
+
+    Returns
+    -------
+    joints : ndarray (7,)
+    pose : ndarray (4, 4)
+    nfev : int
+    """
+    residuals = _GraspResiduals(positions, normals, pose0[:3, :3], normal_weight)
+    x0 = np.concatenate([theta0, np.zeros(3), pose0[:3, 3]])
+    lower = np.concatenate([LOWER, np.full(6, -np.inf)])
+    upper = np.concatenate([UPPER, np.full(6, np.inf)])
+    result = least_squares(residuals, x0, jac=residuals.jacobian, bounds=(lower, upper),
+                           method="trf", x_scale="jac", max_nfev=max_nfev,
+                           ftol=1e-10, xtol=1e-10, gtol=1e-10)
+    theta, rotation, translation = residuals.unpack(result.x)
+    # trf keeps iterates strictly inside; clip guards the last ulp
+    joints = np.clip(theta, LOWER, UPPER)
+    return joints, _pose_matrix(_orthonormalise(rotation), translation), residuals.nfev
+
+
+def _orthonormalise(rotation):
+    """Nearest proper rotation (removes round-off of the composed rotations)."""
+    u, _, vt = np.linalg.svd(rotation)
+    fixed = u @ vt
+    if np.linalg.det(fixed) < 0:
+        u[:, -1] *= -1
+        fixed = u @ vt
+    return fixed
+
+
+def _check_contacts(positions, normals):
+    positions = np.asarray(positions, dtype=float)
+    normals = np.asarray(normals, dtype=float)
+    if positions.shape != (3, 3) or normals.shape != (3, 3):
+        raise InputError(f"expected 3 contact positions and 3 normals of shape (3, 3), got "
+                         f"{positions.shape} and {normals.shape}; give one contact per fingertip")
+    if not (np.all(np.isfinite(positions)) and np.all(np.isfinite(normals))):
+        raise InputError("contact positions and normals must be finite numbers")
+    lengths = np.linalg.norm(normals, axis=1)
+    if np.any(lengths < tolerances.NORMAL_MIN_NORM):
+        raise InputError(f"contact normal {int(np.argmin(lengths)) + 1} has zero length; "
+                         "give outward unit surface normals")
+    return positions, normals / lengths[:, None]
+
+
+def _check_theta(theta0):
+    theta0 = np.asarray(theta0, dtype=float).reshape(-1)
+    if theta0.shape != (N_JOINTS,) or not np.all(np.isfinite(theta0)):
+        raise InputError(f"theta0 must be {N_JOINTS} finite joint angles, got shape {theta0.shape}")
+    # a heuristic's mean may sit an ulp outside: clip rather than refuse
+    return np.clip(theta0, LOWER, UPPER)
+
+
+def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=None, rng=None,
+                  tolerance=tolerances.REALISED_TOL, normal_weight=DEFAULT_NORMAL_WEIGHT,
+                  max_nfev=DEFAULT_MAX_NFEV, restarts=DEFAULT_RESTARTS,
+                  clearance=0.0) -> Realisation:
+    """Realise a fingertip grasp: H0, epsilon, post-optimisation, validity.
+
+    Never raises for an unreachable grasp: it comes back with ``valid=False`` and a reason.
+
+    Parameters
+    ----------
+    positions : ndarray (3, 3)
+        Contact positions in the object frame (rows finger1, thumb, finger2).
+    normals : ndarray (3, 3)
+        Outward surface normals at the contacts (normalised here).
+    theta0 : ndarray (7,)
+        Hand configuration from the heuristic (clipped to the joint limits).
+    obj : GraspObject, optional
+        The object; None skips the object check (``object_checked=False``).
+    scene : HandObjectScene, optional
+        Scene to check object contacts in; default the process's cached scene of ``obj``.
+    checker : SelfCollisionChecker, optional
+        Default: one created (and cached) for this process.
+    rng : numpy.random.Generator, optional
+        Draws the restart perturbations; default ``default_rng(0)`` (deterministic).
+    tolerance : float
+        Largest accepted mean fingertip error after post-optimisation (m).
+    normal_weight : float
+        Weight (m) of the normal residuals; 0 ignores normals.
+    max_nfev : int
+        Residual evaluations per post-optimisation run.
+    restarts : int
+        Extra runs from perturbed starts when a run ends above the tolerance (best one kept).
+    clearance : float
+        Non-fingertip links closer than this to the object (m) count as touching it.
+
+    Returns
+    -------
+    Realisation
+
+    Raises
+    ------
+    InputError
+        Malformed contacts or ``theta0`` (wrong shapes, non-finite, zero normals).
+    """
+    positions, normals = _check_contacts(positions, normals)
+    theta0 = _check_theta(theta0)
+    rng = np.random.default_rng(0) if rng is None else rng
+
+    pose0, error_before = initial_pose(theta0, positions)
+    joints, pose, nfev = post_optimise(positions, normals, theta0, pose0,
+                                       normal_weight=normal_weight, max_nfev=max_nfev)
+    error_after = fingertip_error(joints, pose, positions)
+    for _ in range(restarts):
+        if error_after <= tolerance:
+            break
+        start = np.clip(theta0 + rng.normal(0.0, RESTART_SIGMA, N_JOINTS), LOWER, UPPER)
+        start_pose, _ = initial_pose(start, positions)
+        cand_joints, cand_pose, cand_nfev = post_optimise(
+            positions, normals, start, start_pose, normal_weight=normal_weight, max_nfev=max_nfev)
+        nfev += cand_nfev
+        cand_error = fingertip_error(cand_joints, cand_pose, positions)
+        if cand_error < error_after:
+            joints, pose, error_after = cand_joints, cand_pose, cand_error
+
+    checker = _default_checker() if checker is None else checker
+    self_collision = bool(np.asarray(checker.in_collision(joints[None]))[0])
+    touching: tuple = ()
+    if obj is not None or scene is not None:
+        if scene is None:
+            from gmctl.sim.scene import get_scene
+
+            scene = get_scene(obj)
+        touching = object_collisions(scene, joints, pose, clearance=clearance)
+
+    reason = None
+    if error_after > tolerance:
+        reason = REASON_ERROR
+    elif self_collision:
+        reason = REASON_SELF
+    elif touching:
+        reason = REASON_OBJECT
+    return Realisation(
+        joints=joints, pose=pose, error_before_m=float(error_before),
+        error_after_m=float(error_after),
+        normal_error=normal_misalignment(joints, pose, normals), valid=reason is None,
+        reason=reason, self_collision=self_collision, object_collision=touching,
+        object_checked=obj is not None or scene is not None, theta0=theta0, pose0=pose0,
+        nfev=int(nfev))
+
+
+def object_collisions(scene, joints, pose, *, clearance=0.0):
+    """Names of the links that touch the object against the rule of this module.
+
+    Parameters
+    ----------
+    scene : HandObjectScene
+    joints : ndarray (7,)
+    pose : ndarray (4, 4)
+        Palm frame in the object frame.
+    clearance : float
+        Non-fingertip links closer than this (m) count as touching.
+
+    Returns
+    -------
+    tuple of str
+        Offending link names, sorted (empty when the hand is clear).
+    """
+    scene.set_hand(joints, pose)
+    query = max(clearance, 0.0) + 1e-9
+    distances = scene.link_contacts(distance=query)
+    fingertip_links = set(scene.fingertip_links)
+    bad = []
+    for name, distance in distances.items():
+        if name in fingertip_links:
+            if distance < -tolerances.FINGERTIP_PENETRATION_TOL:
+                bad.append(name)
+        elif distance <= clearance:
+            bad.append(name)
+    return tuple(sorted(bad))
+
+
+_CHECKER = None
+
+
+def _default_checker():
+    """One self-collision checker per process (it owns a pybullet client)."""
+    global _CHECKER
+    if _CHECKER is None:
+        from gmctl.hand.collision import SelfCollisionChecker
+
+        _CHECKER = SelfCollisionChecker()
+    return _CHECKER

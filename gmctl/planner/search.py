@@ -1,0 +1,439 @@
+"""Stochastic search for a fingertip grasp down the HFTS, maximising Gamma = Q + alpha R (Eq. 4).
+
+The algorithm is that of the HFTS planner (``shared/reference/hfts-planner.md``): a grasp node is
+one HFTS node per fingertip (finger1, thumb, finger2), three distinct contacts. Start at a random
+triple of distinct top-level nodes; at each level run ``iterations`` (40, the paper's value) of
+stochastic hill climbing, each proposing a neighbour (one finger moves to another node of its
+level under the same parent; at the top level a finger may also swap nodes with another finger)
+and accepting it when Gamma improves; then descend: each finger's node is replaced by one of its
+children (a leaf stays), the triple of children with the highest bound on Gamma.
+
+Objective. ``Q`` is the Ferrari-Canny Q1 of the three node contacts
+(:func:`gmctl.grasp.quality.ferrari_canny`: torques divided by ``obj.torque_scale`` about
+``obj.center_mass``, ``mu = DEFAULT_MU``, the one definition of gmctl). ``R`` is the heuristic's
+reach for the contacts' grasp code (``forest``: log density, ``kdtree``: minus the distance).
+``kind="rstar"`` makes the objective R*'s posterior alone (Sec. III-D): no Q, and the input is
+(code, r). ``alpha`` defaults per heuristic (:data:`DEFAULT_ALPHA`) so that alpha R spans about
+what Q spans (measured, see the constant).
+
+Speed. A level's neighbours live in a small table: at the top level all ordered triples of
+distinct top-level nodes (12 * 11 * 10 = 1320), below it the product of the three fingers'
+sibling sets (at most 4**3 = 64). The search evaluates a level's whole table at once: one
+heuristic call, one vectorised necessary condition for force closure
+(:func:`~gmctl.grasp.quality.force_closure_possible`; where it fails Q is exactly 0) and one
+vectorised upper bound on Q1 (the support function of the wrench hull in a few refined
+directions, since Q1 = min over unit d of max_i d . w_i). The 40 hill-climbing iterations then run
+on that table, and qhull (about 2 ms) runs only for a proposal whose bound
+``Q_upper + alpha R`` beats the current Gamma. Exact Q1 values are cached per contact triple
+(up to a cyclic rotation, under which Q1 is unchanged) and tables per parent triple, so later
+attempts and grasps on the same object reuse them. The Gamma compared is always exact, so the
+search takes the same steps as one that ran qhull on every proposal.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gmctl.errors import InputError, PlanningError
+from gmctl.grasp.code import contact_radius, grasp_code
+from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, contact_wrenches, ferrari_canny, force_closure_possible
+
+#: Heuristic kinds the search accepts.
+KINDS = ("forest", "kdtree", "rstar")
+#: HFTS iterations per level (the paper's value).
+DEFAULT_ITERATIONS = 40
+#: Default alpha per heuristic: alpha R should span about what Q spans. Measured on the built-in
+#: objects with generation-0 heuristics (bench/bench_plan.py prints the ranges): over the top-level
+#: table Q1 has a 90th percentile of about 0.05-0.1; the forest's log density spans about 10-20
+#: between its 10th and 90th percentiles, the kd-tree's minus distance about 0.3.
+#: R* has no Q to balance: its alpha is unused (None).
+DEFAULT_ALPHA = {"forest": 0.005, "kdtree": 0.2, "rstar": None}
+#: Subgradient steps of the Q1 upper bound (more: tighter bound, fewer qhull calls, more numpy).
+BOUND_ITERATIONS = 30
+
+_AXES = np.concatenate([np.eye(6), -np.eye(6)])
+
+
+def default_alpha(kind: str) -> float | None:
+    """The default alpha of a heuristic kind (None for ``rstar``)."""
+    check_kind(kind)
+    return DEFAULT_ALPHA[kind]
+
+
+def check_kind(kind: str) -> str:
+    if kind not in KINDS:
+        raise InputError(f"unknown heuristic {kind!r}; use one of {', '.join(KINDS)}")
+    return kind
+
+
+# ------------------------------------------------------------------ Q1 bound
+def q1_upper_bound(wrenches: np.ndarray, iterations: int = BOUND_ITERATIONS) -> np.ndarray:
+    """An upper bound on Q1 for each wrench set, vectorised.
+
+    For a hull that contains the origin, Q1 (the distance to its nearest facet) equals
+    ``min over unit d of h(d)``, ``h(d) = max_i d . w_i``; any direction gives an upper bound. We
+    start from the 12 signed axes of wrench space and take projected subgradient steps on the
+    sphere (the subgradient of h at d is the maximising wrench), keeping the smallest h seen.
+
+    Parameters
+    ----------
+    wrenches : np.ndarray, shape (K, M, 6)
+    iterations : int
+
+    Returns
+    -------
+    np.ndarray, shape (K,)
+        ``>= Q1`` of each set (when the origin is inside; otherwise Q1 is 0 and so is its bound
+        after ``force_closure_possible``).
+    """
+    k = wrenches.shape[0]
+    if k == 0:
+        return np.zeros(0)
+    directions = np.broadcast_to(_AXES, (k,) + _AXES.shape).copy()    # (K, S, 6)
+    rows = np.arange(k)[:, None]
+    best = np.full(k, np.inf)
+    scale = np.abs(wrenches).max(axis=(1, 2))[:, None, None]
+    for step in range(iterations + 1):
+        support = np.einsum("ksd,kmd->ksm", directions, wrenches)      # (K, S, M)
+        arg = support.argmax(axis=-1)                                  # (K, S)
+        h = np.take_along_axis(support, arg[..., None], axis=-1)[..., 0]
+        best = np.minimum(best, h.min(axis=-1))
+        if step == iterations:
+            break
+        grad = wrenches[rows, arg]                                     # (K, S, 6)
+        grad = grad - np.sum(grad * directions, axis=-1, keepdims=True) * directions
+        directions = directions - (0.6 * 0.92 ** step) * grad / scale
+        directions /= np.linalg.norm(directions, axis=-1, keepdims=True)
+    return np.maximum(best, 0.0)
+
+
+# ------------------------------------------------------------------ the search space
+@dataclass
+class LevelTable:
+    """All candidate triples of one level of the search, evaluated at once.
+
+    Attributes
+    ----------
+    lists : tuple of 3 np.ndarray
+        Each finger's candidate nodes; the table is their product, flat index
+        ``(i * len(b) + j) * len(c) + k``.
+    nodes : np.ndarray, shape (K, 3)
+        Node triple of every row.
+    valid : np.ndarray, shape (K,), bool
+        The three nodes are distinct.
+    reach : np.ndarray, shape (K,)
+        Heuristic reach R (-inf where invalid).
+    theta : np.ndarray, shape (K, 7)
+        Heuristic hand configuration.
+    possible : np.ndarray, shape (K,), bool
+        Force closure is possible (Q is exactly 0 where not).
+    q_upper : np.ndarray, shape (K,)
+        Upper bound on Q1 (0 where not possible).
+    """
+
+    lists: tuple
+    nodes: np.ndarray
+    valid: np.ndarray
+    reach: np.ndarray
+    theta: np.ndarray
+    possible: np.ndarray
+    q_upper: np.ndarray
+
+    @property
+    def shape(self) -> tuple:
+        return tuple(len(values) for values in self.lists)
+
+
+@dataclass
+class SearchResult:
+    """One search's grasp.
+
+    Attributes
+    ----------
+    nodes : np.ndarray, shape (3,), int
+        HFTS node per fingertip (finger1, thumb, finger2).
+    positions, normals : np.ndarray, shape (3, 3)
+        The contacts (node means) and their outward unit normals, object frame.
+    code : np.ndarray, shape (6,)
+    r : float
+        Contact radius (Sec. III-D).
+    theta : np.ndarray, shape (7,)
+        The heuristic's hand configuration for the contacts.
+    reach : float
+        The heuristic's R (R* posterior for ``rstar``).
+    quality : float or None
+        Exact Q1 of the contacts (None for ``rstar``, which does not compute it).
+    objective : float
+        Gamma of the grasp.
+    levels : int
+        Levels searched.
+    proposals : int
+        Proposals looked at (all levels).
+    exact_evaluations : int
+        Proposals whose exact Gamma was needed (the rest were pruned by the bound).
+    """
+
+    nodes: np.ndarray
+    positions: np.ndarray
+    normals: np.ndarray
+    code: np.ndarray
+    r: float
+    theta: np.ndarray
+    reach: float
+    quality: float | None
+    objective: float
+    levels: int
+    proposals: int
+    exact_evaluations: int
+
+
+@dataclass
+class SearchStats:
+    """Counters and time (s) spent, accumulated over every search of a space."""
+
+    heuristic_calls: int = 0
+    heuristic_rows: int = 0
+    qhull_calls: int = 0
+    q_cache_hits: int = 0
+    table_hits: int = 0
+    time_heuristic: float = 0.0
+    time_q1: float = 0.0
+    time_bound: float = 0.0
+    time_search: float = 0.0
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+class SearchSpace:
+    """A hierarchy, an object and a heuristic: everything a search needs, with its caches.
+
+    Parameters
+    ----------
+    hierarchy : gmctl.planner.hfts.Hierarchy
+    center : np.ndarray, shape (3,)
+        The object's centre of mass (torque origin of Q1; r is measured from it).
+    torque_scale : float
+        The object's torque scale L (m).
+    heuristic : object
+        ``predict(X (K, p)) -> theta (K, 7), reach (K,)``; p = 6 (forest, kdtree) or 7 (rstar).
+    kind : {"forest", "kdtree", "rstar"}
+    alpha : float, optional
+        Weight of R (default :data:`DEFAULT_ALPHA`); unused for ``rstar``.
+    mu : float
+        Friction coefficient of Q1 (default: gmctl's one ``DEFAULT_MU``).
+    bound_iterations : int
+        Refinement steps of the Q1 upper bound.
+    """
+
+    def __init__(self, hierarchy, center, torque_scale, heuristic, kind, alpha=None, mu=DEFAULT_MU,
+                 edges=DEFAULT_EDGES, bound_iterations=BOUND_ITERATIONS):
+        self.kind = check_kind(kind)
+        self.tree = hierarchy
+        self.center = np.asarray(center, float)
+        self.torque_scale = float(torque_scale)
+        self.heuristic = heuristic
+        self.uses_quality = kind != "rstar"
+        self.alpha = float(DEFAULT_ALPHA[kind] if alpha is None else alpha) if self.uses_quality else None
+        if self.uses_quality and not np.isfinite(self.alpha):
+            raise InputError(f"alpha must be a finite number, got {alpha}")
+        self.mu = float(mu)
+        self.edges = int(edges)
+        self.bound_iterations = int(bound_iterations)
+        self.stats = SearchStats()
+        self._q1 = {}
+        self._tables = {}
+        self.start_level, self.start_nodes = self._find_start_level()
+
+    @classmethod
+    def for_object(cls, hierarchy, obj, heuristic, kind, alpha=None, **kwargs) -> "SearchSpace":
+        """The search space of a ``GraspObject`` (its centre of mass and torque scale)."""
+        return cls(hierarchy, obj.center_mass, obj.torque_scale, heuristic, kind, alpha=alpha, **kwargs)
+
+    def _find_start_level(self):
+        tree = self.tree
+        for level in range(1, tree.depth + 1):
+            nodes = tree.nodes_at(level)
+            if nodes.shape[0] >= 3:
+                return level, nodes
+        raise PlanningError(f"the object's surface gave fewer than 3 distinct contact clusters "
+                            f"({tree.meta.get('points_used', '?')} points); sample more surface points "
+                            "or use a larger mesh")
+
+    # -------------------------------------------------------------- exact values
+    def exact_quality(self, nodes) -> float:
+        """Exact Q1 of a node triple (cached up to a cyclic rotation, which leaves Q1 unchanged)."""
+        a, b, c = (int(v) for v in nodes)
+        key = min((a, b, c), (b, c, a), (c, a, b))
+        value = self._q1.get(key)
+        if value is not None:
+            self.stats.q_cache_hits += 1
+            return value
+        start = time.perf_counter()
+        idx = np.array([a, b, c])
+        value = ferrari_canny(self.tree.position[idx], self.tree.normal[idx], self.center, self.torque_scale,
+                              mu=self.mu, edges=self.edges)
+        self.stats.time_q1 += time.perf_counter() - start
+        self.stats.qhull_calls += 1
+        self._q1[key] = value
+        return value
+
+    def exact_gamma(self, table: LevelTable, row: int) -> tuple[float, float | None]:
+        """Exact Gamma of a table row and its Q (None for ``rstar``)."""
+        if not self.uses_quality:
+            return float(table.reach[row]), None
+        q = self.exact_quality(table.nodes[row]) if table.possible[row] else 0.0
+        return q + self.alpha * float(table.reach[row]), q
+
+    def gamma_upper(self, table: LevelTable) -> np.ndarray:
+        """Upper bound on Gamma of every row, shape (K,) (exact for ``rstar``)."""
+        if not self.uses_quality:
+            return table.reach
+        return table.q_upper + self.alpha * table.reach
+
+    # -------------------------------------------------------------- tables
+    def inputs(self, positions: np.ndarray, normals: np.ndarray) -> np.ndarray:
+        """Heuristic input of contact triples (K, 3, 3): the code (K, 6), plus r for R* (K, 7)."""
+        code = grasp_code(positions, normals)
+        if self.kind == "rstar":
+            return np.hstack([code, contact_radius(positions, self.center)[:, None]])
+        return code
+
+    def table(self, lists) -> LevelTable:
+        """The (cached) table of the product of three candidate lists."""
+        lists = tuple(np.asarray(values, dtype=np.int64) for values in lists)
+        key = tuple(tuple(values.tolist()) for values in lists)
+        found = self._tables.get(key)
+        if found is not None:
+            self.stats.table_hits += 1
+            return found
+        grid = np.stack(np.meshgrid(*lists, indexing="ij"), axis=-1).reshape(-1, 3)
+        valid = (grid[:, 0] != grid[:, 1]) & (grid[:, 1] != grid[:, 2]) & (grid[:, 0] != grid[:, 2])
+        k = grid.shape[0]
+        reach = np.full(k, -np.inf)
+        theta = np.zeros((k, 7))
+        possible = np.zeros(k, dtype=bool)
+        q_upper = np.zeros(k)
+        rows = np.flatnonzero(valid)
+        if rows.size:
+            positions = self.tree.position[grid[rows]]
+            normals = self.tree.normal[grid[rows]]
+            start = time.perf_counter()
+            theta_rows, reach_rows = self.heuristic.predict(self.inputs(positions, normals))
+            self.stats.time_heuristic += time.perf_counter() - start
+            self.stats.heuristic_calls += 1
+            self.stats.heuristic_rows += rows.size
+            theta[rows] = np.asarray(theta_rows, float)
+            reach_rows = np.asarray(reach_rows, float)
+            # a heuristic may say -inf (unreachable); keep the comparison well defined
+            reach[rows] = np.where(np.isfinite(reach_rows), reach_rows, np.finfo(float).min / 4)
+            if self.uses_quality:
+                start = time.perf_counter()
+                possible[rows] = force_closure_possible(positions, normals, self.center, self.torque_scale,
+                                                        mu=self.mu, edges=self.edges)
+                hopeful = rows[possible[rows]]
+                if hopeful.size:
+                    wrenches, _ = contact_wrenches(self.tree.position[grid[hopeful]],
+                                                   self.tree.normal[grid[hopeful]], self.center,
+                                                   self.torque_scale, mu=self.mu, edges=self.edges)
+                    q_upper[hopeful] = q1_upper_bound(wrenches, self.bound_iterations)
+                self.stats.time_bound += time.perf_counter() - start
+        table = LevelTable(lists=lists, nodes=grid, valid=valid, reach=reach, theta=theta, possible=possible,
+                           q_upper=q_upper)
+        self._tables[key] = table
+        return table
+
+    def candidates(self, node: int) -> np.ndarray:
+        """A finger's candidates one level down: the node's children, or the node if a leaf."""
+        children = self.tree.children(node)
+        return children if children.size else np.array([node], dtype=np.int64)
+
+
+# ------------------------------------------------------------------ the search
+def _hill_climb(space: SearchSpace, table: LevelTable, start: int, iterations: int, rng, swaps: bool):
+    """40-iteration (``iterations``) stochastic hill climbing on one level's table.
+
+    Returns (row, gamma, q, proposals, exact_evaluations).
+    """
+    shape = np.array(table.shape)
+    strides = np.array([shape[1] * shape[2], shape[2], 1])
+    upper = space.gamma_upper(table)
+    row = int(start)
+    gamma, q = space.exact_gamma(table, row)
+    exact = 1
+    proposals = 0
+    movable = np.flatnonzero(shape > 1)
+    if movable.size == 0 or iterations <= 0:
+        return row, gamma, q, proposals, exact
+    fingers = movable[rng.integers(0, movable.size, size=iterations)]
+    fractions = rng.random(iterations)
+    for finger, fraction in zip(fingers, fractions):
+        index = np.array(np.unravel_index(row, shape))
+        size = shape[finger]
+        new_value = (index[finger] + 1 + int(fraction * (size - 1))) % size
+        if swaps:
+            # top level: taking another finger's node swaps the two (keeps the contacts distinct)
+            other = np.flatnonzero(index == new_value)
+            if other.size:
+                index[other[0]] = index[finger]
+        index[finger] = new_value
+        new_row = int(index @ strides)
+        proposals += 1
+        if new_row == row or not table.valid[new_row] or upper[new_row] <= gamma:
+            continue
+        new_gamma, new_q = space.exact_gamma(table, new_row)
+        exact += 1
+        if new_gamma > gamma:
+            row, gamma, q = new_row, new_gamma, new_q
+    return row, gamma, q, proposals, exact
+
+
+def search_grasp(space: SearchSpace, rng: np.random.Generator, iterations: int = DEFAULT_ITERATIONS) -> SearchResult:
+    """One stochastic HFTS search from a random start.
+
+    Parameters
+    ----------
+    space : SearchSpace
+    rng : np.random.Generator
+        Draws the start and the proposals (same generator state -> same grasp).
+    iterations : int
+        Hill-climbing iterations per level (the paper's 40).
+
+    Returns
+    -------
+    SearchResult
+    """
+    if int(iterations) < 0:
+        raise InputError(f"iterations must be >= 0, got {iterations}")
+    started = time.perf_counter()
+    top = space.start_nodes
+    n_top = top.shape[0]
+    table = space.table((top, top, top))
+    start = rng.choice(n_top, size=3, replace=False)
+    row = int((start[0] * n_top + start[1]) * n_top + start[2])
+    proposals = exact = 0
+    levels = 0
+    swaps = True
+    while True:
+        row, gamma, q, p, e = _hill_climb(space, table, row, int(iterations), rng, swaps)
+        proposals += p
+        exact += e
+        levels += 1
+        nodes = table.nodes[row]
+        if all(space.tree.first_child[n] < 0 for n in nodes):
+            break
+        table = space.table([space.candidates(n) for n in nodes])
+        upper = np.where(table.valid, space.gamma_upper(table), -np.inf)
+        row = int(np.argmax(upper))
+        swaps = False
+    tree = space.tree
+    positions = tree.position[nodes]
+    normals = tree.normal[nodes]
+    space.stats.time_search += time.perf_counter() - started
+    return SearchResult(nodes=nodes.copy(), positions=positions.copy(), normals=normals.copy(),
+                        code=grasp_code(positions, normals), r=float(contact_radius(positions, space.center)),
+                        theta=table.theta[row].copy(), reach=float(table.reach[row]), quality=q,
+                        objective=float(gamma), levels=levels, proposals=proposals, exact_evaluations=exact)

@@ -1,0 +1,444 @@
+"""A pybullet scene of the SDH hand and one object, for contact queries and finger closing.
+
+Each :class:`HandObjectScene` owns its own pybullet DIRECT client, so several independent
+scenes can live in one process (and beside the self-collision checker's client). The object is
+a static concave triangle mesh (mass 0) whose frame is the world frame; the hand is our SDH
+URDF with a fixed base, placed by a 4x4 pose of the palm frame in the object frame.
+
+What it is for
+- :mod:`gmctl.planner.realise`: is any link touching the object? (:meth:`link_contacts`)
+- ``gmctl execute``: closing the fingers until they touch (:meth:`close_until_contact`),
+  opening them until the hand is free (:meth:`open_until_free`), single kinematic steps
+  (:meth:`step_close`). For dynamics, ``client``, ``hand_id``, ``object_id`` and
+  :meth:`joint_indices` expose the raw pybullet handles; the knuckle DoF drives two URDF joints
+  (``gmctl.hand.kinematics.pybullet_joint_arrays``), so a dynamic simulation must drive both.
+
+pybullet pitfalls handled here
+- The base of a pybullet body is placed by its *inertial* frame, not by its URDF link frame:
+  :meth:`set_hand` composes the palm pose with the palm's local inertial frame.
+- A mesh shape has a 1 mm collision margin by default; it is set to 0 so distances are exact.
+- A triangle mesh has no inside for the collision detector: a link wholly inside a closed
+  object touches no triangle and reports no contact. :meth:`link_contacts` therefore also tests
+  the centre of every link's collision shape against the mesh (when the mesh is watertight) and
+  reports a link inside it with the (negative) depth of that centre. For a link that crosses
+  the surface, pybullet's penetration depth is the shortest way out through the nearest
+  triangle (either side), so deep crossings are under-reported: the sign is what to trust.
+
+Scenes cost a mesh collision shape to build; :func:`get_scene` keeps a few per process, keyed
+by the object's mesh hash (and the process id: pybullet clients do not survive ``fork``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from collections import OrderedDict
+from pathlib import Path
+
+import numpy as np
+
+from gmctl.errors import InputError
+from gmctl.hand.kinematics import (FINGER_JOINTS, PYBULLET_TIP_LINKS, pybullet_joint_arrays,
+                                   pybullet_load_flags)
+from gmctl.hand.model import FINGERTIP_NAMES, LOWER, N_JOINTS, UPPER
+
+#: Links that carry the fingertips: they may touch the object (rows finger1, thumb, finger2).
+FINGERTIP_LINKS = ("finger1_distal", "thumb_distal", "finger2_distal")
+#: Links of each finger (rows finger1, thumb, finger2), used to stop a closing finger.
+FINGER_LINKS = (("finger1_proximal", "finger1_distal"),
+                ("thumb_proximal", "thumb_distal"),
+                ("finger2_proximal", "finger2_distal"))
+#: Direction of closing in joint space: proximal and distal joints of every finger, no knuckle.
+CLOSE_DIRECTION = np.array([0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+#: Scenes kept per process by :func:`get_scene`.
+SCENE_CACHE_SIZE = 4
+
+
+def _urdf_path() -> Path:
+    try:
+        from gmctl.hand import urdf_path
+    except ImportError:  # the hand package exports it; the file sits beside the kinematics
+        return Path(__file__).resolve().parent.parent / "hand" / "sdh.urdf"
+    return Path(urdf_path())
+
+
+def _check_pose(pose) -> np.ndarray:
+    pose = np.asarray(pose, dtype=float)
+    if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
+        raise InputError(f"hand pose must be a finite 4x4 matrix, got shape {pose.shape}")
+    rotation = pose[:3, :3]
+    if (not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-6)
+            or np.linalg.det(rotation) < 0):
+        raise InputError("hand pose rotation is not a proper rotation (orthonormal, det +1)")
+    return pose
+
+
+def _check_joints(joints) -> np.ndarray:
+    joints = np.asarray(joints, dtype=float).reshape(-1)
+    if joints.shape != (N_JOINTS,) or not np.all(np.isfinite(joints)):
+        raise InputError(f"expected {N_JOINTS} finite joint angles, got shape {joints.shape}")
+    return joints
+
+
+def _quaternion_xyzw(rotation) -> list:
+    from scipy.spatial.transform import Rotation
+
+    return list(Rotation.from_matrix(rotation).as_quat())
+
+
+class HandObjectScene:
+    """The SDH and one static object in a private pybullet DIRECT client.
+
+    Parameters
+    ----------
+    obj : GraspObject or trimesh.Trimesh
+        The object (its ``mesh`` in the object frame, metres). The object frame is the world.
+
+    Attributes
+    ----------
+    client : int
+        pybullet physics client id of this scene.
+    hand_id, object_id : int
+        pybullet body ids.
+    link_names : tuple of str
+        Names of the hand links with collision geometry.
+    fingertip_links : tuple of str
+        The distal links (allowed to touch the object).
+    joints : ndarray (7,)
+        The configuration last set.
+    pose : ndarray (4, 4)
+        The palm pose last set (palm frame in the object frame).
+    """
+
+    fingertip_links = FINGERTIP_LINKS
+
+    def __init__(self, obj):
+        import pybullet
+
+        self._p = pybullet
+        mesh = getattr(obj, "mesh", obj)
+        if not hasattr(mesh, "vertices") or not hasattr(mesh, "faces"):
+            raise InputError("the scene needs an object with a triangle mesh (GraspObject or trimesh)")
+        self.mesh = mesh
+        self.client = pybullet.connect(pybullet.DIRECT)
+        try:
+            self._build(mesh)
+        except Exception:
+            self.close()
+            raise
+
+    # ------------------------------------------------------------- building
+    def _build(self, mesh):
+        p, cid = self._p, self.client
+        self.hand_id = p.loadURDF(str(_urdf_path()), useFixedBase=True,
+                                  flags=pybullet_load_flags(), physicsClientId=cid)
+        vertices = np.asarray(mesh.vertices, dtype=float)
+        faces = np.asarray(mesh.faces, dtype=np.int64)
+        shape = p.createCollisionShape(p.GEOM_MESH, vertices=vertices.tolist(),
+                                       indices=faces.reshape(-1).tolist(),
+                                       flags=p.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=cid)
+        if shape < 0:
+            raise InputError("pybullet could not build a collision shape from the object mesh")
+        self.object_id = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=shape,
+                                           basePosition=[0, 0, 0], physicsClientId=cid)
+        # a mesh's default 1 mm collision margin shifts every distance: distances must be exact
+        p.changeDynamics(self.object_id, -1, collisionMargin=0.0, physicsClientId=cid)
+        # link index -> name, for the links with collision geometry (tips are frames only)
+        names = {-1: p.getBodyInfo(self.hand_id, physicsClientId=cid)[0].decode()}
+        for index in range(p.getNumJoints(self.hand_id, physicsClientId=cid)):
+            names[index] = p.getJointInfo(self.hand_id, index, physicsClientId=cid)[12].decode()
+        self._link_index = {}
+        self._shape_centres = {}  # link index -> (k, 3) collision-shape centres in the link frame
+        for index, name in names.items():
+            shapes = p.getCollisionShapeData(self.hand_id, index, physicsClientId=cid)
+            if shapes:
+                self._link_index[name] = index
+                self._shape_centres[index] = np.array([s[5] for s in shapes], dtype=float)
+        self.link_names = tuple(self._link_index)
+        self._names_of = {i: n for n, i in self._link_index.items()}
+        # pybullet places a base by its inertial frame: keep the palm's local inertial offset
+        dynamics = p.getDynamicsInfo(self.hand_id, -1, physicsClientId=cid)
+        self._base_inertial = _transform(dynamics[3], dynamics[4])
+        # the inside test needs a closed mesh; an open one is checked on its triangles only
+        self._can_test_inside = bool(getattr(mesh, "is_watertight", False))
+        self.joints = np.zeros(N_JOINTS)
+        self.pose = np.eye(4)
+        self.set_hand(self.joints, self.pose)
+
+    # --------------------------------------------------------------- state
+    def joint_indices(self):
+        """pybullet joint indices and 7-vector columns that drive them.
+
+        Returns
+        -------
+        indices : ndarray (8,) int
+            Revolute joints of the URDF (the knuckle appears twice: both knuckle joints).
+        angles_of : callable
+            ``angles_of(joints (7,)) -> (8,)`` angles for those indices.
+        """
+        indices, _ = pybullet_joint_arrays(np.zeros(N_JOINTS))
+        return indices, lambda joints: pybullet_joint_arrays(joints)[1]
+
+    def set_hand(self, joints, pose) -> None:
+        """Place the hand kinematically (no dynamics): joint angles and palm pose.
+
+        Parameters
+        ----------
+        joints : ndarray (7,)
+            Joint angles (rad), order of ``JOINT_NAMES``; the knuckle drives both knuckle joints.
+        pose : ndarray (4, 4)
+            Palm frame in the object (world) frame.
+        """
+        joints = _check_joints(joints)
+        pose = _check_pose(pose)
+        p, cid = self._p, self.client
+        indices, angles = pybullet_joint_arrays(joints)
+        for index, angle in zip(indices, angles):
+            p.resetJointState(self.hand_id, int(index), float(angle), 0.0, physicsClientId=cid)
+        base = pose @ self._base_inertial
+        p.resetBasePositionAndOrientation(self.hand_id, base[:3, 3].tolist(),
+                                          _quaternion_xyzw(base[:3, :3]), physicsClientId=cid)
+        self.joints = joints.copy()
+        self.pose = pose.copy()
+
+    # ------------------------------------------------------------- queries
+    def link_contacts(self, distance: float = 0.0) -> dict:
+        """Links closer to the object than ``distance`` and their smallest signed distance.
+
+        Parameters
+        ----------
+        distance : float
+            Query radius (m); 0 reports touching and penetrating links only.
+
+        Returns
+        -------
+        dict[str, float]
+            ``{link name: min signed distance (m)}`` (negative = penetration), only for links
+            within ``distance``. A link whose collision-shape centre lies inside a watertight
+            object but touches no triangle is reported with minus the depth of that centre.
+        """
+        p, cid = self._p, self.client
+        found = {}
+        for name, index in self._link_index.items():
+            points = p.getClosestPoints(self.hand_id, self.object_id, float(distance),
+                                        linkIndexA=index, physicsClientId=cid)
+            if points:
+                found[name] = float(min(point[8] for point in points))
+        if self._can_test_inside:
+            self._add_links_inside(found)
+        return found
+
+    def _add_links_inside(self, found: dict) -> None:
+        missing = [i for n, i in self._link_index.items() if n not in found]
+        if not missing:
+            return
+        centres, owners = [], []
+        for index in missing:
+            frame = self._link_frame(index)
+            for centre in self._shape_centres[index]:
+                centres.append(frame[:3, :3] @ centre + frame[:3, 3])
+                owners.append(index)
+        centres = np.array(centres)
+        # cheap reject: only centres inside the object's bounding box can be inside it
+        lo, hi = self.mesh.bounds
+        near = np.all((centres >= lo) & (centres <= hi), axis=1)
+        if not np.any(near):
+            return
+        from trimesh.proximity import signed_distance
+
+        inside = np.zeros(len(centres), dtype=bool)
+        inside[near] = self.mesh.contains(centres[near])
+        if not np.any(inside):
+            return
+        depth = signed_distance(self.mesh, centres[inside])  # trimesh: positive inside
+        for index, d in zip(np.array(owners)[inside], depth):
+            name = self._names_of[int(index)]
+            found[name] = min(found.get(name, np.inf), -float(d))
+
+    def _link_frame(self, index: int) -> np.ndarray:
+        p, cid = self._p, self.client
+        if index == -1:
+            return self.pose.copy()
+        state = p.getLinkState(self.hand_id, index, computeForwardKinematics=True,
+                               physicsClientId=cid)
+        return _transform(state[4], state[5])
+
+    def fingertip_positions(self) -> np.ndarray:
+        """Fingertip contact points from pybullet, in the object frame.
+
+        Returns
+        -------
+        ndarray (3, 3)
+            Rows finger1, thumb, finger2 (the URDF's fingertip frame links).
+        """
+        p, cid = self._p, self.client
+        states = p.getLinkStates(self.hand_id, list(PYBULLET_TIP_LINKS), computeForwardKinematics=True,
+                                 physicsClientId=cid)
+        return np.array([state[4] for state in states], dtype=float)
+
+    def fingertip_normals(self) -> np.ndarray:
+        """Fingertip pad normals (the tip frames' x axes) from pybullet, object frame, (3, 3)."""
+        p, cid = self._p, self.client
+        states = p.getLinkStates(self.hand_id, list(PYBULLET_TIP_LINKS), computeForwardKinematics=True,
+                                 physicsClientId=cid)
+        return np.array([_transform(s[4], s[5])[:3, 0] for s in states])
+
+    # ------------------------------------------------------------ closing
+    def step_close(self, joint_deltas, distance: float = 0.0) -> dict:
+        """Move the joints by ``joint_deltas`` (clipped to the limits) and report contacts.
+
+        Parameters
+        ----------
+        joint_deltas : ndarray (7,)
+            Increments (rad); positive proximal/distal angles close the hand.
+        distance : float
+            Query radius of :meth:`link_contacts`.
+
+        Returns
+        -------
+        dict[str, float]
+            :meth:`link_contacts` after the step.
+        """
+        deltas = _check_joints(joint_deltas)
+        self.set_hand(np.clip(self.joints + deltas, LOWER, UPPER), self.pose)
+        return self.link_contacts(distance)
+
+    def close_until_contact(self, step: float = 0.01, max_steps: int = 200,
+                            direction=CLOSE_DIRECTION):
+        """Close each finger along ``direction`` until one of its links touches the object.
+
+        Fingers move together; a finger stops at the first step where one of its links is in
+        contact (or its joints reach their limits). The hand pose stays fixed.
+
+        Parameters
+        ----------
+        step : float
+            Joint increment per step (rad), times ``direction``.
+        max_steps : int
+        direction : ndarray (7,)
+            Joint-space direction; the knuckle column is ignored (it moves no finger alone).
+
+        Returns
+        -------
+        joints : ndarray (7,)
+            The final configuration (also the scene's state).
+        touched : ndarray (3,) bool
+            Which fingers (finger1, thumb, finger2) touch the object.
+        """
+        return self._move_fingers(+1.0, step, max_steps, direction)
+
+    def open_until_free(self, step: float = 0.01, max_steps: int = 200,
+                        direction=CLOSE_DIRECTION):
+        """Open each finger (against ``direction``) until none of its links touches the object.
+
+        Returns
+        -------
+        joints : ndarray (7,)
+        free : ndarray (3,) bool
+            Which fingers are free of the object at the end.
+        """
+        joints, touching = self._move_fingers(-1.0, step, max_steps, direction)
+        return joints, ~touching
+
+    def _move_fingers(self, sign, step, max_steps, direction):
+        direction = _check_joints(direction)
+        touching = self._fingers_touching(self.link_contacts())
+        # closing stops at contact; opening stops once free
+        moving = ~touching if sign > 0 else touching.copy()
+        for _ in range(int(max_steps)):
+            if not np.any(moving):
+                break
+            deltas = np.zeros(N_JOINTS)
+            for finger in np.flatnonzero(moving):
+                columns = FINGER_JOINTS[finger, 1:]
+                deltas[columns] = sign * step * direction[columns]
+            before = self.joints.copy()
+            contacts = self.step_close(deltas)
+            touching = self._fingers_touching(contacts)
+            stuck = np.array([np.allclose(before[FINGER_JOINTS[f, 1:]], self.joints[FINGER_JOINTS[f, 1:]])
+                              for f in range(3)])
+            moving &= (~touching if sign > 0 else touching) & ~stuck
+        return self.joints.copy(), touching
+
+    def _fingers_touching(self, contacts: dict) -> np.ndarray:
+        return np.array([any(name in contacts for name in links) for links in FINGER_LINKS])
+
+    # ------------------------------------------------------------- closing
+    def close(self) -> None:
+        """Disconnect the pybullet client (idempotent)."""
+        if getattr(self, "client", None) is not None:
+            try:
+                self._p.disconnect(physicsClientId=self.client)
+            except Exception:  # noqa: BLE001 - already gone (e.g. after fork)
+                pass
+            self.client = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _transform(position, quaternion_xyzw) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    out = np.eye(4)
+    out[:3, :3] = Rotation.from_quat(np.asarray(quaternion_xyzw, dtype=float)).as_matrix()
+    out[:3, 3] = position
+    return out
+
+
+# ---------------------------------------------------------------- cache
+_CACHE: "OrderedDict[str, HandObjectScene]" = OrderedDict()
+_CACHE_PID = os.getpid()
+
+
+def _mesh_key(obj) -> str:
+    key = getattr(obj, "mesh_hash", None)
+    if key:
+        return str(key)
+    mesh = getattr(obj, "mesh", obj)
+    digest = hashlib.sha256(np.ascontiguousarray(mesh.vertices, dtype=float).tobytes())
+    digest.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
+    return digest.hexdigest()
+
+
+def get_scene(obj) -> HandObjectScene:
+    """The process's scene for ``obj`` (built once, then reused; up to ``SCENE_CACHE_SIZE``).
+
+    Parameters
+    ----------
+    obj : GraspObject or trimesh.Trimesh
+
+    Returns
+    -------
+    HandObjectScene
+        Shared: its hand state is whatever the last caller set.
+    """
+    global _CACHE_PID
+    if os.getpid() != _CACHE_PID:  # a forked child: the parent's clients are not ours
+        _CACHE.clear()
+        _CACHE_PID = os.getpid()
+    key = _mesh_key(obj)
+    scene = _CACHE.get(key)
+    if scene is not None and scene.client is not None:
+        _CACHE.move_to_end(key)
+        return scene
+    scene = HandObjectScene(obj)
+    _CACHE[key] = scene
+    while len(_CACHE) > SCENE_CACHE_SIZE:
+        _, old = _CACHE.popitem(last=False)
+        old.close()
+    return scene
+
+
+def clear_scene_cache() -> None:
+    """Close and forget every cached scene."""
+    while _CACHE:
+        _, scene = _CACHE.popitem()
+        scene.close()
+
+
+__all__ = ["CLOSE_DIRECTION", "FINGERTIP_LINKS", "FINGERTIP_NAMES", "HandObjectScene",
+           "clear_scene_cache", "get_scene"]

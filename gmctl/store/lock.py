@@ -1,0 +1,141 @@
+"""The store's writer lock: ``fcntl.flock`` on ``STORE/LOCK``.
+
+Dreaming and training hold it while they write; readers (plan, report) and experience
+writers (each writes its own file) take none. The holder writes its pid, host, command line
+and start time into the file so that a refused writer can say who holds it. The kernel
+releases a flock when its process dies, so a killed ``gmctl dream`` never leaves a stale lock.
+"""
+
+from __future__ import annotations
+
+import errno
+import fcntl
+import json
+import os
+import socket
+import sys
+import time
+from pathlib import Path
+
+from gmctl.errors import LockedError, StoreError
+from gmctl.store.h5io import utc_now
+
+#: Seconds between attempts while waiting for the lock.
+POLL_INTERVAL_S = 0.05
+
+
+def _command_line() -> str:
+    argv = list(sys.argv) or ["python"]
+    name = Path(argv[0]).name
+    if name in ("__main__.py", "-c", "") and len(argv) >= 1:
+        name = "python"
+    return " ".join([name] + argv[1:])
+
+
+def read_holder(lock_path: str | os.PathLike) -> dict:
+    """What the holder wrote into the lock file (empty dict if nothing readable)."""
+    try:
+        text = Path(lock_path).read_text(encoding="utf-8")
+        holder = json.loads(text) if text.strip() else {}
+        return holder if isinstance(holder, dict) else {}
+    except (OSError, ValueError):
+        return {}
+
+
+def describe_holder(holder: dict) -> str:
+    """``pid 4242 (gmctl dream) since 2026-...`` (what is known of it)."""
+    if not holder.get("pid"):
+        return "another process (it has not written its name yet)"
+    text = f"pid {holder['pid']}"
+    host = holder.get("host")
+    if host and host != socket.gethostname():
+        text += f" on {host}"
+    command = str(holder.get("command", "")).strip()
+    if command:
+        if len(command) > 60:
+            command = command[:57] + "..."
+        text += f" ({command})"
+    if holder.get("since"):
+        text += f" since {holder['since']}"
+    return text
+
+
+class WriterLock:
+    """An exclusive, non-reentrant flock on a lock file.
+
+    Parameters
+    ----------
+    path : path-like
+        The lock file (created if missing, never deleted: deleting a flocked file races).
+    """
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = Path(path)
+        self._fd: int | None = None
+        self._pid: int | None = None
+
+    @property
+    def held(self) -> bool:
+        """True when this process holds it through this object."""
+        return self._fd is not None and self._pid == os.getpid()
+
+    def acquire(self, timeout: float = 0.0) -> None:
+        """Take the lock, polling until ``timeout`` seconds have passed.
+
+        Raises
+        ------
+        LockedError
+            Held by another process after the timeout; the message names the holder.
+        StoreError
+            The lock file cannot be created (no such folder, no permission).
+        """
+        if self.held:
+            raise RuntimeError(f"{self.path} is already held by this process")
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise StoreError(f"cannot create the lock file {self.path} ({exc.strerror}); "
+                             "check the store folder and its permissions") from None
+        deadline = time.monotonic() + max(0.0, float(timeout))
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except OSError as exc:
+                if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                    os.close(fd)
+                    raise StoreError(f"cannot lock {self.path} ({exc.strerror}); the file system "
+                                     "may not support flock, use a local folder for the store") from None
+                if time.monotonic() >= deadline:
+                    os.close(fd)
+                    holder = describe_holder(read_holder(self.path))
+                    waited = f" after waiting {timeout:g} s" if timeout > 0 else ""
+                    raise LockedError(f"{self.path} is held by {holder}{waited}; "
+                                      "wait for it or pass --wait SECONDS") from None
+                time.sleep(POLL_INTERVAL_S)
+        holder = {"pid": os.getpid(), "host": socket.gethostname(), "command": _command_line(),
+                  "since": utc_now()}
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, (json.dumps(holder) + "\n").encode("utf-8"), 0)
+        self._fd, self._pid = fd, os.getpid()
+
+    def release(self) -> None:
+        """Give the lock up (clear the holder note first, so nobody reads a stale name)."""
+        if not self.held:
+            return
+        fd, self._fd, self._pid = self._fd, None, None
+        try:
+            os.ftruncate(fd, 0)
+        except OSError:
+            pass
+        finally:
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            os.close(fd)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.release()
+        return False

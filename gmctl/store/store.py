@@ -1,0 +1,352 @@
+"""The ``Store``: one folder of immutable HDF5 files, the memory of gmctl.
+
+Readers take no lock and never see a half-written file (every file is written to a
+``.tmp-*`` name and renamed; readers ignore those). Dreaming and training hold the writer
+lock (``Store.lock``) while they write generations and R* models; experience writers need
+no lock, since each writes its own batch file.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from contextlib import contextmanager
+from pathlib import Path
+
+from gmctl.errors import InputError, StoreError
+from gmctl.store.atomic import write_h5_atomic
+from gmctl.store.cache import CacheEntry, check_key, fill_cache, read_cache
+from gmctl.store.experiences import ExperienceBatch, Experiences, fill_batch, new_batch_name, read_batch
+from gmctl.store.generations import Generation, GenerationData, GenerationInfo, fill_generation, read_info
+from gmctl.store.layout import (BATCH_NAME, CACHE_DIR, EXPERIENCES_DIR, GENERATION_NAME, GENERATIONS_DIR,
+                                LOCK_NAME, RSTAR_DIR, RSTAR_NAME, generation_file_name, is_temporary,
+                                rstar_file_name)
+from gmctl.store.lock import WriterLock
+from gmctl.store.rstar import RStarModel, fill_rstar, read_rstar
+from gmctl.store.verify import VerifyReport, verify_store
+
+#: Attempts at a fresh name when a concurrent writer took the one chosen.
+NAME_ATTEMPTS = 20
+_TEMP_PID = re.compile(r"\.(\d+)\.[0-9a-f]{8}$")
+
+
+class Store:
+    """A gmctl store folder (created on the first write).
+
+    Parameters
+    ----------
+    path : path-like
+        The store folder, e.g. ``./store``. Paths in messages are shown as given.
+
+    Raises
+    ------
+    StoreError
+        ``path`` exists and is not a folder.
+    """
+
+    def __init__(self, path: str | os.PathLike = "store"):
+        self.root = Path(path)
+        if self.root.exists() and not self.root.is_dir():
+            raise StoreError(f"{self.root} is a file, not a store folder; pass --store DIR")
+        self._lock = WriterLock(self.root / LOCK_NAME)
+        self._lock_depth = 0
+
+    def __repr__(self):
+        return f"Store({str(self.root)!r})"
+
+    @property
+    def path(self) -> Path:
+        """The store folder (as given)."""
+        return self.root
+
+    @property
+    def lock_path(self) -> Path:
+        return self.root / LOCK_NAME
+
+    def _files(self, folder: str, pattern) -> list[Path]:
+        directory = self.root / folder
+        if not directory.is_dir():
+            return []
+        return sorted(p for p in directory.iterdir()
+                      if not is_temporary(p.name) and pattern(p.name) and p.is_file())
+
+    # ------------------------------------------------------------------ lock
+    @contextmanager
+    def lock(self, timeout: float = 0.0):
+        """Hold the writer lock for the block (reentrant within this ``Store``).
+
+        Parameters
+        ----------
+        timeout : float
+            Seconds to keep trying while another process holds it (0: try once).
+
+        Raises
+        ------
+        LockedError
+            Still held by another process after ``timeout``; names the lock file and holder.
+        """
+        if self._lock.held:
+            self._lock_depth += 1
+            try:
+                yield self
+            finally:
+                self._lock_depth -= 1
+            return
+        self._lock.acquire(timeout)
+        try:
+            yield self
+        finally:
+            self._lock.release()
+
+    @property
+    def locked_by_me(self) -> bool:
+        """True while this process holds the writer lock through this ``Store``."""
+        return self._lock.held
+
+    def _require_lock(self, what: str) -> None:
+        if not self._lock.held:
+            raise RuntimeError(f"{what} needs the store's writer lock: wrap it in `with store.lock():`")
+
+    # ------------------------------------------------------------------ generations
+    def generations(self) -> list[GenerationInfo]:
+        """Every generation, oldest first, from the files' attributes (no big arrays read).
+
+        Raises
+        ------
+        StoreError
+            A generation file is foreign, of an unknown version or damaged.
+        """
+        return [read_info(p) for p in self._files(GENERATIONS_DIR, GENERATION_NAME.match)]
+
+    def _generation_path(self, index: int) -> Path:
+        return self.root / GENERATIONS_DIR / generation_file_name(index)
+
+    def _newest_generation_path(self) -> Path | None:
+        paths = self._files(GENERATIONS_DIR, GENERATION_NAME.match)
+        return max(paths, key=lambda p: int(GENERATION_NAME.match(p.name).group(1))) if paths else None
+
+    def latest_generation(self, eager: bool = False) -> Generation | None:
+        """The newest generation (highest index), or None in an empty store."""
+        path = self._newest_generation_path()
+        return Generation(read_info(path), eager=eager) if path is not None else None
+
+    def load_generation(self, index: int, eager: bool = False) -> Generation:
+        """Generation ``index`` (arrays read lazily unless ``eager``).
+
+        Raises
+        ------
+        InputError
+            No such generation.
+        """
+        path = self._generation_path(int(index))
+        if not path.is_file():
+            newest = self._newest_generation_path()
+            hint = (f"the newest is {int(GENERATION_NAME.match(newest.name).group(1))}" if newest
+                    else "the store has no generations yet; run gmctl dream")
+            raise InputError(f"no generation {index} in {self.root}; {hint}")
+        return Generation(read_info(path), eager=eager)
+
+    def write_generation(self, data: GenerationData) -> Path:
+        """Write the next generation (index = newest + 1, or 0) as a new immutable file.
+
+        Needs the writer lock (``with store.lock():``). ``data.parent`` must be the newest
+        generation's index (-1 in an empty store) and, when given, ``data.parent_sha256`` its
+        ``content_sha256``: a dream whose parent changed meanwhile is refused.
+
+        Returns
+        -------
+        Path
+            The new file.
+
+        Raises
+        ------
+        StoreError
+            The parent changed meanwhile, or a consumed batch is missing or consumed already.
+        InputError
+            Arrays of the wrong shape.
+        """
+        self._require_lock("write_generation")
+        data = data.checked()
+        infos = self.generations()
+        newest = infos[-1] if infos else None
+        newest_index = newest.index if newest else -1
+        if data.parent != newest_index:
+            raise StoreError(f"the newest generation in {self.root} is {newest_index}, but this one was "
+                             f"derived from {data.parent}; the store changed meanwhile, run the dream again")
+        if newest is not None and data.parent_sha256 is not None and data.parent_sha256 != newest.sha256:
+            raise StoreError(f"generation {newest_index} in {self.root} was replaced after the dream read it; "
+                             "run the dream again")
+        known = set(self.experience_batches())
+        consumed_already = {b for info in infos for b in info.consumed}
+        for batch in data.consumed_batches:
+            if batch not in known:
+                raise StoreError(f"experience batch {batch} is not in {self.root / EXPERIENCES_DIR}; "
+                                 "consume only pending batches")
+            if batch in consumed_already:
+                raise StoreError(f"experience batch {batch} was consumed by an earlier generation; "
+                                 "consume only pending batches")
+        index = newest_index + 1
+        path = self._generation_path(index)
+        try:
+            return write_h5_atomic(path, fill_generation(data, index, newest.sha256 if newest else ""))
+        except FileExistsError:
+            raise StoreError(f"{path} appeared while writing (another writer ignored the lock); "
+                             "run gmctl store verify") from None
+
+    # ------------------------------------------------------------------ experiences
+    def add_experiences(self, batch: ExperienceBatch | dict, source: str = "simulation") -> str | None:
+        """Write experiences as a new immutable batch file; no lock needed.
+
+        Parameters
+        ----------
+        batch : ExperienceBatch or dict of arrays
+            See :meth:`ExperienceBatch.from_arrays` for the fields and defaults.
+        source : str
+            "simulation" or "import", for rows that carry no ``source`` of their own.
+
+        Returns
+        -------
+        str or None
+            The batch name; None for an empty batch (nothing is written).
+        """
+        arrays = batch.to_arrays() if isinstance(batch, ExperienceBatch) else dict(batch)
+        checked = ExperienceBatch.from_arrays(arrays, source=source)
+        if len(checked) == 0:
+            return None
+        for _ in range(NAME_ATTEMPTS):
+            name = new_batch_name()
+            try:
+                write_h5_atomic(self.root / EXPERIENCES_DIR / f"{name}.h5", fill_batch(checked))
+                return name
+            except FileExistsError:
+                continue  # the same microsecond, pid and suffix: draw another suffix
+        raise StoreError(f"could not find a free batch name in {self.root / EXPERIENCES_DIR}")
+
+    def experience_batches(self) -> list[str]:
+        """Names of every experience batch (M_E*), oldest first."""
+        return [p.name[:-3] for p in
+                self._files(EXPERIENCES_DIR, lambda n: n.endswith(".h5") and BATCH_NAME.match(n[:-3]))]
+
+    def consumed_batches(self) -> set[str]:
+        """Batches listed in some generation's ``consumed_batches``."""
+        return {b for info in self.generations() for b in info.consumed}
+
+    def pending_batches(self) -> list[str]:
+        """Batches no generation has consumed yet (M_E), oldest first."""
+        consumed = self.consumed_batches()
+        return [b for b in self.experience_batches() if b not in consumed]
+
+    def load_experiences(self, batches: list[str] | None = None) -> Experiences:
+        """The rows of ``batches`` (default: all, M_E*) concatenated, with ``batch`` per row.
+
+        Raises
+        ------
+        InputError
+            A named batch does not exist.
+        """
+        names = self.experience_batches() if batches is None else list(batches)
+        parts = []
+        for name in names:
+            path = self.root / EXPERIENCES_DIR / f"{name}.h5"
+            if not BATCH_NAME.match(str(name)) or not path.is_file():
+                raise InputError(f"no experience batch {name!r} in {self.root / EXPERIENCES_DIR}")
+            parts.append(read_batch(path))
+        return Experiences.concatenate(parts, names)
+
+    # ------------------------------------------------------------------ R*
+    def rstar_models(self) -> list[Path]:
+        """R* files, oldest version first."""
+        return self._files(RSTAR_DIR, RSTAR_NAME.match)
+
+    def write_rstar(self, arrays: dict, meta: dict, batches: list[str]) -> Path:
+        """Write a new R* version (newest + 1, from 1) with the batches it was trained on.
+
+        Raises
+        ------
+        StoreError
+            A batch is not in the store.
+        """
+        known = set(self.experience_batches())
+        missing = [b for b in batches if b not in known]
+        if missing:
+            raise StoreError(f"R* was trained on experience batch {missing[0]}, which is not in "
+                             f"{self.root / EXPERIENCES_DIR}")
+        for _ in range(NAME_ATTEMPTS):
+            existing = self.rstar_models()
+            version = int(RSTAR_NAME.match(existing[-1].name).group(1)) + 1 if existing else 1
+            try:
+                return write_h5_atomic(self.root / RSTAR_DIR / rstar_file_name(version),
+                                       fill_rstar(arrays, meta, batches, version))
+            except FileExistsError:
+                continue  # another trainer took this version: take the next
+        raise StoreError(f"could not find a free R* version in {self.root / RSTAR_DIR}")
+
+    def latest_rstar(self) -> RStarModel | None:
+        """The newest R* model, or None when none was trained."""
+        existing = self.rstar_models()
+        return read_rstar(existing[-1]) if existing else None
+
+    # ------------------------------------------------------------------ cache
+    def cache_path(self, key: str) -> Path:
+        return self.root / CACHE_DIR / f"{check_key(key)}.h5"
+
+    def cache_get(self, key: str) -> CacheEntry | None:
+        """The cached arrays for ``key`` (a dict with ``.meta``), None if missing or damaged."""
+        return read_cache(self.cache_path(key), key)
+
+    def cache_put(self, key: str, arrays: dict, meta: dict | None = None) -> Path:
+        """Store derived arrays under ``key``, replacing what was there (atomically)."""
+        return write_h5_atomic(self.cache_path(key), fill_cache(key, arrays, meta or {}), overwrite=True)
+
+    # ------------------------------------------------------------------ upkeep
+    def verify(self) -> VerifyReport:
+        """Check every file; see :func:`gmctl.store.verify.verify_store`."""
+        return verify_store(self.root)
+
+    def leftover_temporaries(self) -> list[Path]:
+        """``.tmp-*`` files of interrupted writes in the store's folders."""
+        found = []
+        for folder in (GENERATIONS_DIR, EXPERIENCES_DIR, RSTAR_DIR, CACHE_DIR):
+            directory = self.root / folder
+            if directory.is_dir():
+                found += sorted(p for p in directory.iterdir() if is_temporary(p.name))
+        return found
+
+    def clean(self, cache: bool = False) -> list[Path]:
+        """Delete leftovers of interrupted writes whose writer is gone (and the cache if asked).
+
+        Needs the writer lock. A temporary file of a live process on this host is kept
+        (an experience writer may be filling it).
+
+        Returns
+        -------
+        list of Path
+            What was deleted.
+        """
+        self._require_lock("clean")
+        removed = []
+        for path in self.leftover_temporaries():
+            match = _TEMP_PID.search(path.name)
+            if match and _process_alive(int(match.group(1))):
+                continue
+            path.unlink(missing_ok=True)
+            removed.append(path)
+        if cache and (self.root / CACHE_DIR).is_dir():
+            for path in sorted((self.root / CACHE_DIR).iterdir()):
+                if path.is_file() and path.suffix == ".h5":
+                    path.unlink(missing_ok=True)
+                    removed.append(path)
+        return removed
+
+
+def _process_alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
