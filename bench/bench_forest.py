@@ -32,10 +32,12 @@ def run():
     codes, joints = synthetic_training_set()
     queries = codes[np.random.default_rng(1).choice(len(codes), 1000, replace=False)]
 
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     forest = ProbabilisticForest(random_state=0).fit(codes, joints)
     figure("forest fit, 10 trees, 1e5 x (6 -> 7), 1 process", time.perf_counter() - start, "s",
            "< 10 s")
+    # CPU time says less about what other processes on the machine are doing.
+    figure("forest fit, 1 process, CPU time", time.process_time() - cpu_start, "s")
     figure("forest nodes (all trees)", forest.node_feature_.shape[0], "")
     figure("forest leaves (all trees)", forest.leaf_weights_.shape[0], "")
     start = time.perf_counter()

@@ -16,12 +16,13 @@ import numpy as np
 
 from bench.util import figure
 
-#: Two clusters of experiences, as grasps on two objects (rivella: spherical-ish knuckle pi/3,
-#: box: parallel fingers, knuckle 0). Joint order of gmctl.hand.model.JOINT_NAMES.
+#: Two clusters of experiences, as grasps on two objects: a parallel grasp (knuckle 0, fingers
+#: closing) and a wide round grasp (knuckle pi/3, proximals opened). Both lie in C_free of the
+#: project's SDH model (85 % and 96 % of N(centre, 0.15^2 I) is free). Joint order: JOINT_NAMES.
 CLUSTER_CENTRES = np.array(
     [
         [0.0, 0.3, 0.6, 0.3, 0.6, 0.3, 0.6],
-        [np.pi / 3, -0.1, 0.9, -0.1, 0.9, -0.1, 0.9],
+        [np.pi / 3, -0.3, 0.6, -0.3, 0.6, -0.3, 0.6],
     ]
 )
 #: Spread (rad, standard deviation per joint) of the experiences within one cluster.

@@ -47,6 +47,7 @@ def test_recovers_piecewise_linear_map(data, forest):
 def test_density_integrates_to_one_over_the_output(forest, x):
     x = np.array([x])
     means, scales, leaves = forest.predict_components(x)
+    assert np.all(np.tril(forest.leaf_precision_factor_, -1) == 0)  # Cholesky factor of Sigma^-1
     sigma = np.linalg.inv(np.swapaxes(forest.leaf_precision_factor_[leaves[0]], 1, 2)
                           @ forest.leaf_precision_factor_[leaves[0]])
     spread = np.sqrt(np.max(sigma[:, [0, 1], [0, 1]] * scales[0][:, None]))

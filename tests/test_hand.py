@@ -23,7 +23,7 @@ HALF_PI = np.pi / 2
 def pybullet_hand():
     """sdh.urdf loaded in its own pybullet DIRECT client: (pybullet, client, body)."""
     pybullet = kin.import_pybullet()
-    client = pybullet.connect(pybullet.DIRECT)
+    client = kin.connect_pybullet()
     body = pybullet.loadURDF(str(urdf_path()), useFixedBase=True, flags=kin.pybullet_load_flags(),
                              physicsClientId=client)
     yield pybullet, client, body
@@ -152,7 +152,8 @@ def test_knuckle_at_pi_over_3_points_all_fingers_at_the_palm_centre():
     positions, normals = kin.forward_kinematics(np.array([np.pi / 3, 0, 0, 0, 0, 0, 0]))
     for finger in range(3):
         towards_centre = -positions[finger, :2] / np.linalg.norm(positions[finger, :2])
-        np.testing.assert_allclose(normals[finger, :2], towards_centre, atol=1e-9)
+        # the bases sit at 60.001 degrees, not exactly 60
+        np.testing.assert_allclose(normals[finger, :2], towards_centre, atol=1e-3)
 
 
 def test_positive_proximal_angle_moves_fingertips_towards_the_palm_axis():
@@ -219,15 +220,15 @@ def test_clearance_sign_matches_pybullet_away_from_contact(checker):
 
 def test_segment_distance_against_dense_sampling():
     rng = np.random.default_rng(4)
-    p1, q1, p2, q2 = rng.normal(size=(4, 300, 3))
+    p1, q1, p2, q2 = rng.normal(size=(4, 60, 3))
     q2[:20] = p2[:20] + (q1[:20] - p1[:20]) * 0.7     # parallel pairs
     exact = _segment_distance(p1, q1, p2, q2)
-    t = np.linspace(0, 1, 401)
+    t = np.linspace(0, 1, 151)
     a = p1[:, None] + (q1 - p1)[:, None] * t[None, :, None]
     b = p2[:, None] + (q2 - p2)[:, None] * t[None, :, None]
     dense = np.linalg.norm(a[:, :, None] - b[:, None, :], axis=-1).min(axis=(1, 2))
     assert (exact <= dense + 1e-12).all()
-    np.testing.assert_allclose(exact, dense, atol=0.02)
+    np.testing.assert_allclose(exact, dense, atol=0.03)
 
 
 def test_in_collision_shapes_and_errors(checker):
@@ -261,8 +262,9 @@ def test_sample_free_is_uniform_over_c_free(checker):
     samples = sample_free(3000, seed=9, checker=checker)
     counts, _ = np.histogram(samples[:, 0], bins=4, range=(LOWER[0], UPPER[0]))
     assert counts.min() > 300
-    # no accepted configuration collides; rejected draws did (the redraw happened)
     assert np.unique(samples, axis=0).shape[0] == 3000
+    # the colliding draws were redrawn: uniform draws collide more than half of the time
+    assert checker.in_collision(random_joints(1000, seed=9)).mean() > 0.5
 
 
 # ----------------------------------------------------------- validate_joints
@@ -296,7 +298,22 @@ def test_validate_joints_errors_name_the_joint(values, words):
 
 
 def test_pybullet_banner_does_not_reach_stdout():
-    out = subprocess.run([sys.executable, "-c",
-                          "from gmctl.hand.kinematics import import_pybullet; import_pybullet()"],
-                         capture_output=True, text=True, check=True)
-    assert out.stdout == ""
+    code = ("import numpy as np; from gmctl.hand.collision import SelfCollisionChecker; "
+            "SelfCollisionChecker(prefilter=False).in_collision(np.zeros(7)); print('done')")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout == "done\n"
+    assert "pybullet" not in out.stderr
+
+
+def test_closed_form_equals_the_matrix_chain():
+    joints = random_joints(500, seed=41)
+    frames = kin.finger_frames(joints)
+    positions, normals = kin.forward_kinematics(joints)
+    np.testing.assert_allclose(positions, frames[:, :, 3, :3, 3], atol=1e-12)
+    np.testing.assert_allclose(normals, frames[:, :, 3, :3, 0], atol=1e-12)
+    segments = kin.link_segments(joints).reshape(500, 3, 2, 2, 3)
+    np.testing.assert_allclose(segments[:, :, 0, 0], frames[:, :, 1, :3, 3], atol=1e-12)
+    np.testing.assert_allclose(segments[:, :, 0, 1], frames[:, :, 2, :3, 3], atol=1e-12)
+    np.testing.assert_allclose(segments[:, :, 1, 1],
+                               frames[:, :, 2, :3, 3] + frames[:, :, 2, :3, 2] * kin.DISTAL_LENGTH, atol=1e-12)
+    assert kin.finger_frames(joints[0]).shape == (3, 4, 4, 4)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import click
 import numpy as np
 
-from gmctl.cli.common import console, emit, json_option, read_json, seed_option, store_option
+from gmctl.cli.common import console, emit, info, json_option, read_json, seed_option, store_option
 from gmctl.errors import EXIT_FAILURE
 
 HEURISTICS = ("forest", "kdtree")
@@ -17,9 +17,10 @@ def solve_ik(record: dict, store_dir, kind: str, seed: int) -> dict:
     Parameters
     ----------
     record : dict
-        A contact record, as ``gmctl quality`` reads it.
+        A contact record (``schemas/gmctl.contacts.v1.json``), as ``gmctl quality`` reads it.
     store_dir : path
-        The store whose newest generation supplies the heuristic.
+        The store whose newest generation supplies the heuristic (an empty store is
+        bootstrapped first, as ``gmctl dream`` would).
     kind : {"forest", "kdtree"}
     seed : int
         Seeds the restarts of the post-optimisation.
@@ -34,12 +35,14 @@ def solve_ik(record: dict, store_dir, kind: str, seed: int) -> dict:
     positions = np.asarray(contacts.positions, dtype=float)
     normals = np.asarray(contacts.normals, dtype=float)
     obj = None
-    object_name = _object_name(contacts)
+    object_name = contacts.object_name
     if object_name is not None:
         from gmctl.objects import load_object
 
         obj = load_object(object_name)
-    heuristic, generation = load_heuristic(store_dir, kind)
+    from gmctl.store import Store
+
+    heuristic, generation = load_heuristic(Store(store_dir), kind, seed=seed, on_bootstrap=info)
     code = grasp_code(positions, normals)
     theta, reach = heuristic.predict(code[None])
     realisation = realise_grasp(positions, normals, theta[0], obj, rng=np.random.default_rng(seed))
@@ -54,15 +57,6 @@ def solve_ik(record: dict, store_dir, kind: str, seed: int) -> dict:
         "seed": int(seed),
         "code": [float(v) for v in code],
     }
-
-
-def _object_name(contacts):
-    name = getattr(contacts, "object_name", None)
-    if name is None:
-        name = getattr(contacts, "object", None)
-    if name is not None and not isinstance(name, str):
-        name = getattr(name, "name", None)
-    return name
 
 
 def _table(result: dict) -> None:

@@ -100,7 +100,7 @@ def log(store_dir, as_json):
 
     table = Table(title=f"generations in {store_dir}")
     for column in ("gen", "created (UTC)", "samples", "experiences", "|S_n|", "components", "seed"):
-        table.add_column(column, justify="left" if column == "created (UTC)" else "right")
+        table.add_column(column, justify="left" if column == "created (UTC)" else "right", no_wrap=True)
     shown = lambda v: "-" if v is None else str(v)  # noqa: E731
     for r in records:
         table.add_row(str(r["generation"]), r["created"][:19].replace("T", " "), str(r["samples"]),

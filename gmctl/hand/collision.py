@@ -2,7 +2,7 @@
 
 The reference is pybullet (DIRECT mode, its own client) on ``sdh.urdf``: a
 configuration collides when two links that are not parent and child penetrate
-(contact distance below zero). pybullet costs about 60 us per configuration, and
+(contact distance below zero). pybullet costs 25-60 us per configuration, and
 about 60 % of uniform configurations collide, so batches are first sorted by a
 numpy clearance of the same primitive shapes (capsules, the palm box, the base
 cylinders): configurations clearly free or clearly colliding are decided there,
@@ -198,7 +198,7 @@ class SelfCollisionChecker:
 
         pybullet = kin.import_pybullet()
 
-        self._client = pybullet.connect(pybullet.DIRECT)
+        self._client = kin.connect_pybullet()
         flags = (kin.pybullet_load_flags() | pybullet.URDF_USE_SELF_COLLISION
                  | pybullet.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT)
         self._body = pybullet.loadURDF(str(urdf_path()), useFixedBase=True, flags=flags,

@@ -4,8 +4,11 @@ Every function takes a batch of joint vectors ``(N, 7)`` (or one ``(7,)``) in th
 order of :data:`gmctl.hand.model.JOINT_NAMES` and works on the whole batch at
 once: each finger is a chain of batched 4x4 homogeneous transforms
 (palm -> base -> proximal -> distal -> fingertip), the same chain as
-``gmctl/hand/sdh.urdf``. Results are in the palm frame (z = palm normal, towards
-the fingers), metres. Fingertip rows are (finger1, thumb, finger2).
+``gmctl/hand/sdh.urdf`` (:func:`finger_frames`). :func:`forward_kinematics` and
+:func:`link_segments` use that chain multiplied out (each finger is planar after
+its base yaw), which is several times faster on large batches. Results are in
+the palm frame (z = palm normal, towards the fingers), metres. Fingertip rows
+are (finger1, thumb, finger2).
 
 The numbers are those of ``shared/reference/sdh-hand.md``; the URDF is written
 from the same numbers and a test checks both agree with pybullet to 1e-6 m.
@@ -13,6 +16,7 @@ from the same numbers and a test checks both agree with pybullet to 1e-6 m.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import os
 import sys
@@ -72,15 +76,43 @@ PYBULLET_JOINT_INDEX = {
 #: pybullet link index of each fingertip frame link (rows finger1, thumb, finger2).
 PYBULLET_TIP_LINKS = (3, 7, 11)
 #: For each pybullet-driven joint, the column of the 7-vector that sets it (the knuckle twice).
-_PYBULLET_INDICES = np.array([0, 1, 2, 5, 6, 8, 9, 10])
-_PYBULLET_COLUMNS = np.array([0, 1, 2, 3, 4, 0, 5, 6])
+_PYBULLET_INDICES = np.array(list(PYBULLET_JOINT_INDEX.values()))
+_PYBULLET_COLUMNS = np.array([0 if name == "knuckle_mirror" else JOINT_NAMES.index(name)
+                              for name in PYBULLET_JOINT_INDEX])
+
+
+@contextlib.contextmanager
+def quiet_c_output():
+    """Send what C code prints on file descriptors 1 and 2 to /dev/null meanwhile.
+
+    pybullet prints "pybullet build time: ..." on stderr each time it connects; stdout
+    carries data and stderr is for people, so the banner goes nowhere.
+    """
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        saved = [os.dup(1), os.dup(2)]
+    except (OSError, ValueError, AttributeError):
+        yield
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        try:
+            ctypes.CDLL(None).fflush(None)   # the text may still sit in C's stdio buffers
+        except (OSError, AttributeError, TypeError):
+            pass
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in saved + [devnull]:
+            os.close(fd)
 
 
 def import_pybullet():
-    """Import pybullet without its build-time banner on stdout (stdout carries data only).
-
-    pybullet's C code prints "pybullet build time: ..." with printf when first imported;
-    the banner is sent to /dev/null by pointing file descriptor 1 there meanwhile.
+    """Import pybullet (quietly).
 
     Returns
     -------
@@ -89,27 +121,22 @@ def import_pybullet():
     """
     if "pybullet" in sys.modules:
         return sys.modules["pybullet"]
-    try:
-        sys.stdout.flush()
-        saved = os.dup(1)
-    except (OSError, ValueError, AttributeError):
+    with quiet_c_output():
         import pybullet
-
-        return pybullet
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, 1)
-        import pybullet
-
-        try:
-            ctypes.CDLL(None).fflush(None)   # the banner sits in C's stdio buffer
-        except (OSError, AttributeError):
-            pass
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(devnull)
     return pybullet
+
+
+def connect_pybullet() -> int:
+    """A new pybullet client in DIRECT mode, without its banner on stdout.
+
+    Returns
+    -------
+    int
+        The client id (pass it as ``physicsClientId``; ``pybullet.disconnect`` it when done).
+    """
+    pybullet = import_pybullet()
+    with quiet_c_output():
+        return pybullet.connect(pybullet.DIRECT)
 
 
 def pybullet_load_flags() -> int:
@@ -217,6 +244,36 @@ def finger_frames(joints) -> np.ndarray:
     return frames[0] if single else frames
 
 
+def _planar_chain(joints):
+    """The finger chains multiplied out, for speed.
+
+    Each finger moves in the plane spanned by its base frame's x and z axes: after the
+    base yaw psi, the products of the y rotations are rotations by q1 and q1 + q2. The
+    result equals :func:`finger_frames` (a test checks), at a fraction of its cost.
+
+    Returns
+    -------
+    single : bool
+    yaw : (N, 3) base yaw of each finger (rad)
+    proximal_angle, distal_angle : (N, 3) q1 and q1 + q2 of each finger (rad)
+    """
+    q, single = _as_batch(joints)
+    yaw = BASE_YAW[None, :] + KNUCKLE_SIGN[None, :] * q[:, 0:1]
+    proximal_angle = q[:, FINGER_JOINTS[:, 1]]
+    distal_angle = proximal_angle + q[:, FINGER_JOINTS[:, 2]]
+    return single, yaw, proximal_angle, distal_angle
+
+
+def _to_palm(yaw_cos, yaw_sin, planar_x, planar_z, out=None):
+    """Points (x, 0, z) of the base frames to the palm frame, (N, 3) each -> (N, 3, 3)."""
+    if out is None:
+        out = np.empty(np.shape(planar_x) + (3,))
+    out[..., 0] = BASE_ORIGINS[:, 0] + yaw_cos * planar_x
+    out[..., 1] = BASE_ORIGINS[:, 1] + yaw_sin * planar_x
+    out[..., 2] = BASE_ORIGINS[:, 2] + planar_z
+    return out
+
+
 def forward_kinematics(joints) -> tuple[np.ndarray, np.ndarray]:
     """Fingertip contact points and pad normals in the palm frame.
 
@@ -231,11 +288,26 @@ def forward_kinematics(joints) -> tuple[np.ndarray, np.ndarray]:
         Fingertip points (m), rows (finger1, thumb, finger2).
     normals : np.ndarray, shape (N, 3, 3) (or (3, 3))
         Unit pad normals (pointing out of the pad), same rows.
+
+    Notes
+    -----
+    The chain of :func:`finger_frames` multiplied out (fingers are planar after the
+    base yaw): elementwise over the batch, no loop and no 4x4 products.
     """
-    frames = finger_frames(joints)
-    tip = frames[..., 3, :, :]
-    positions = tip[..., :3, 3].copy()
-    normals = tip[..., :3, :3] @ PAD_NORMAL
+    single, yaw, proximal_angle, distal_angle = _planar_chain(joints)
+    yaw_cos, yaw_sin = np.cos(yaw), np.sin(yaw)
+    c1, s1 = np.cos(proximal_angle), np.sin(proximal_angle)
+    c2, s2 = np.cos(distal_angle), np.sin(distal_angle)
+    tip_x, tip_z = FINGERTIP_POINT[0], FINGERTIP_POINT[2]
+    planar_x = DISTAL_OFFSET * s1 + tip_x * c2 + tip_z * s2
+    planar_z = PROXIMAL_OFFSET + DISTAL_OFFSET * c1 - tip_x * s2 + tip_z * c2
+    positions = _to_palm(yaw_cos, yaw_sin, planar_x, planar_z)
+    normals = np.empty_like(positions)                        # Ry(q1 + q2) applied to +x
+    normals[..., 0] = yaw_cos * c2
+    normals[..., 1] = yaw_sin * c2
+    normals[..., 2] = -s2
+    if single:
+        return positions[0], normals[0]
     return positions, normals
 
 
@@ -251,19 +323,21 @@ def link_segments(joints) -> np.ndarray:
     np.ndarray, shape (N, 6, 2, 3) (or (6, 2, 3))
         End points (start, end) of each link's capsule axis, links in ``LINK_NAMES``
         order; the capsule radii are ``LINK_RADII``. Together with ``PALM_BOX`` (and the
-        base cylinders) this is the hand's collision geometry.
+        base cylinders of :func:`base_axes`) this is the hand's collision geometry.
     """
-    frames = finger_frames(joints)
-    proximal = frames[..., 1, :, :]
-    distal = frames[..., 2, :, :]
-    prox_start = proximal[..., :3, 3]
-    dist_start = distal[..., :3, 3]
-    dist_end = dist_start + distal[..., :3, 2] * DISTAL_LENGTH
-    segments = np.stack([
-        np.stack([prox_start, dist_start], axis=-2),
-        np.stack([dist_start, dist_end], axis=-2),
-    ], axis=-3)                                               # (..., 3 fingers, 2 links, 2, 3)
-    return segments.reshape(segments.shape[:-4] + (len(LINK_NAMES), 2, 3))
+    single, yaw, proximal_angle, distal_angle = _planar_chain(joints)
+    yaw_cos, yaw_sin = np.cos(yaw), np.sin(yaw)
+    s1, c1 = np.sin(proximal_angle), np.cos(proximal_angle)
+    s2, c2 = np.sin(distal_angle), np.cos(distal_angle)
+    segments = np.empty(s1.shape + (2, 2, 3))                 # (N, 3 fingers, 2 links, 2 ends, 3)
+    _to_palm(yaw_cos, yaw_sin, 0.0, PROXIMAL_OFFSET, out=segments[:, :, 0, 0])
+    _to_palm(yaw_cos, yaw_sin, DISTAL_OFFSET * s1, PROXIMAL_OFFSET + DISTAL_OFFSET * c1,
+             out=segments[:, :, 0, 1])
+    segments[:, :, 1, 0] = segments[:, :, 0, 1]
+    _to_palm(yaw_cos, yaw_sin, DISTAL_OFFSET * s1 + DISTAL_LENGTH * s2,
+             PROXIMAL_OFFSET + DISTAL_OFFSET * c1 + DISTAL_LENGTH * c2, out=segments[:, :, 1, 1])
+    segments = segments.reshape(segments.shape[0], len(LINK_NAMES), 2, 3)
+    return segments[0] if single else segments
 
 
 def base_axes(joints) -> np.ndarray:
@@ -290,6 +364,7 @@ def base_axes(joints) -> np.ndarray:
 __all__ = [
     "BASE_ORIGINS", "BASE_RADIUS", "BASE_Z_RANGE", "FINGERTIP_NAMES", "FINGERTIP_POINT", "LINK_NAMES",
     "LINK_RADII", "PALM_BOX", "PAD_NORMAL", "PYBULLET_JOINT_INDEX", "PYBULLET_TIP_LINKS",
-    "base_axes", "finger_frames", "import_pybullet", "forward_kinematics", "link_segments", "pybullet_joint_arrays",
-    "pybullet_joint_targets", "pybullet_load_flags",
+    "base_axes", "connect_pybullet", "finger_frames", "forward_kinematics", "import_pybullet",
+    "link_segments", "pybullet_joint_arrays", "pybullet_joint_targets", "pybullet_load_flags",
+    "quiet_c_output",
 ]

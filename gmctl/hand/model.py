@@ -74,8 +74,11 @@ def validate_joints(values) -> np.ndarray:
             raise InputError(f"joint {name} = {shown} is not a finite number; give an angle in radians")
         lower, upper = LOWER[index], UPPER[index]
         if number < lower - LIMIT_TOL or number > upper + LIMIT_TOL:
+            limit = float(lower if number < lower else upper)
+            # 1.5708 looks like pi/2 at 4 decimals: say where the limit really is
+            exact = f" (the limit is {limit!r})" if f"{number:.4f}" == f"{limit:.4f}" else ""
             raise InputError(f"joint {name} = {number!r} is outside its limits "
-                             f"[{lower:.4f}, {upper:.4f}] rad")
+                             f"[{lower:.4f}, {upper:.4f}] rad{exact}")
         out[index] = min(max(number, lower), upper)
     return out
 

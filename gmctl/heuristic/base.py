@@ -35,7 +35,7 @@ class Heuristic(ABC):
 
     @abstractmethod
     def predict(self, X) -> tuple[np.ndarray, np.ndarray]:
-        """Return ``theta (M, d)`` and ``reach (M,)`` (larger is more reachable) for ``X (M, p)``."""
+        """Return ``theta (M, d)`` and ``reach (M,)`` (larger: more reachable) for ``X (M, p)``."""
 
     @abstractmethod
     def to_arrays(self) -> dict[str, np.ndarray]:
@@ -123,11 +123,11 @@ def check_training_data(X, Y, min_samples: int = 2) -> tuple[np.ndarray, np.ndar
         With fewer than ``min_samples`` rows.
     """
     X = check_inputs(X, name="X")
-    Y = np.asarray(Y, dtype=np.float64) if _is_numeric(Y) else None
-    if Y is None:
-        raise InputError("Y must be a numeric array of shape (N, d)")
-    if Y.ndim == 1:
-        Y = Y[:, None]
+    try:
+        if np.ndim(Y) == 1:
+            Y = np.reshape(Y, (-1, 1))
+    except ValueError:
+        pass  # ragged: check_inputs names the problem
     Y = check_inputs(Y, name="Y")
     if X.shape[0] != Y.shape[0]:
         raise InputError(
@@ -140,14 +140,6 @@ def check_training_data(X, Y, min_samples: int = 2) -> tuple[np.ndarray, np.ndar
     if X.shape[1] == 0 or Y.shape[1] == 0:
         raise InputError("X and Y need at least one column each")
     return X, Y
-
-
-def _is_numeric(values) -> bool:
-    try:
-        np.asarray(values, dtype=np.float64)
-    except (TypeError, ValueError):
-        return False
-    return True
 
 
 def require_arrays(arrays: Mapping[str, np.ndarray], keys, owner: str, version: int) -> None:

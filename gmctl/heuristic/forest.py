@@ -43,7 +43,7 @@ from typing import Mapping
 import numpy as np
 import scipy.sparse
 
-from gmctl.errors import InputError
+from gmctl.errors import InputError, InsufficientDataError
 from gmctl.heuristic.base import Heuristic, check_inputs, check_training_data, require_arrays
 
 #: Ridge added to the (whitened) output covariance of a node before its log-determinant.
@@ -107,7 +107,8 @@ class ProbabilisticForest(Heuristic):
     leaf_a_inv_ : numpy.ndarray, shape (L, p + 1, p + 1)
         A^-1 of each leaf.
     leaf_precision_factor_ : numpy.ndarray, shape (L, d, d)
-        Lower-triangular F with F^T F = Sigma^-1 (F = inverse of Sigma's Cholesky factor).
+        Upper-triangular R with R^T R = Sigma^-1 (the Cholesky factor of Sigma^-1), so the
+        Mahalanobis term is |R (y - mean)|^2.
     leaf_log_det_sigma_ : numpy.ndarray, shape (L,)
         log |Sigma| of each leaf.
     leaf_n_samples_ : numpy.ndarray, shape (L,)
@@ -170,9 +171,13 @@ class ProbabilisticForest(Heuristic):
         X, Y = check_training_data(X, Y, min_samples=2)
         n, p = X.shape
         d = Y.shape[1]
+        if n < p + 2:
+            raise InsufficientDataError(
+                f"{n} training samples are too few for {p} input features: at least {p + 2} "
+                "are needed for a leaf regression"
+            )
         self._check_settings()
         min_leaf = 2 * (p + 1) if self.min_samples_leaf is None else int(self.min_samples_leaf)
-        check_training_data(X, Y, min_samples=p + 2)
 
         x_mean = X.mean(axis=0)
         x_scale = X.std(axis=0)
@@ -204,6 +209,7 @@ class ProbabilisticForest(Heuristic):
             x_mean=x_mean,
             x_scale=x_scale,
             y_mean=y_mean,
+            y_to_white=y_to_white,
             white_to_y=white_to_y,
             n_outputs=d,
             min_leaf=min_leaf,
@@ -212,7 +218,8 @@ class ProbabilisticForest(Heuristic):
 
     def _check_settings(self) -> None:
         def positive_int(name, value, smallest):
-            if not isinstance(value, numbers.Integral) or isinstance(value, bool) or value < smallest:
+            integral = isinstance(value, numbers.Integral) and not isinstance(value, bool)
+            if not integral or value < smallest:
                 raise InputError(f"{name} must be an integer >= {smallest}, got {value!r}")
 
         positive_int("n_trees", self.n_trees, 1)
@@ -227,17 +234,23 @@ class ProbabilisticForest(Heuristic):
             if not isinstance(value, numbers.Real) or not np.isfinite(value) or value <= 0:
                 raise InputError(f"{name} must be a positive number, got {value!r}")
 
-    def _set_fitted(self, tree_arrays, x_mean, x_scale, y_mean, white_to_y, n_outputs, min_leaf):
+    def _set_fitted(self, tree_arrays, x_mean, x_scale, y_mean, y_to_white, white_to_y,
+                    n_outputs, min_leaf):
         """Map the whitened leaf models to joint space and store the flat arrays."""
         (roots, feature, threshold, left, right, leaf, depth,
          w_white, a_inv, sigma_white, leaf_count) = tree_arrays
         p = x_mean.shape[0]
         weights = w_white @ white_to_y.T  # (L, p+1, d): y = y_mean + white_to_y @ y_white
         weights[:, p, :] += y_mean
-        sigma = white_to_y @ sigma_white @ white_to_y.T
-        chol = np.linalg.cholesky(sigma)
-        self.leaf_precision_factor_ = np.linalg.inv(chol)
-        self.leaf_log_det_sigma_ = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
+        # Sigma = B S B^T with B = white_to_y, so Sigma^-1 = F^T F for F = chol(S)^-1 B^-1.
+        # Factorising S (well conditioned) and triangularising F by QR stays accurate even
+        # when joint space has nearly constant directions.
+        factor = np.linalg.inv(np.linalg.cholesky(sigma_white)) @ y_to_white
+        upper = np.linalg.qr(factor, mode="r")
+        signs = np.sign(np.diagonal(upper, axis1=1, axis2=2))
+        upper = upper * np.where(signs == 0, 1.0, signs)[:, :, None]
+        self.leaf_precision_factor_ = upper
+        self.leaf_log_det_sigma_ = -2.0 * np.log(np.diagonal(upper, axis1=1, axis2=2)).sum(axis=1)
         self.leaf_weights_ = weights
         self.leaf_a_inv_ = a_inv
         self.leaf_n_samples_ = leaf_count
@@ -472,7 +485,8 @@ def _tree_seeds(random_state, n_trees: int) -> list[np.random.SeedSequence]:
         if entropy is not None and entropy < 0:
             raise InputError(f"random_state must be >= 0, got {random_state}")
     else:
-        raise InputError(f"random_state must be an int, a numpy Generator or None, not {random_state!r}")
+        raise InputError(
+            f"random_state must be an int, a numpy Generator or None, not {random_state!r}")
     return np.random.SeedSequence(entropy).spawn(n_trees)
 
 
@@ -522,16 +536,19 @@ def _grow(X, Yw, weight, settings):
     """
     n, p = X.shape
     d = Yw.shape[1]
-    max_depth, min_split, min_leaf = settings["max_depth"], settings["min_split"], settings["min_leaf"]
+    max_depth, min_split = settings["max_depth"], settings["min_split"]
+    min_leaf = settings["min_leaf"]
     n_thr = settings["n_thresholds"]
     upper_i, upper_j = np.triu_indices(d)
-    # Per-sample sufficient statistics: distinct count, weight, weighted y, weighted y y^T.
-    stats = np.empty((n, 2 + d + upper_i.size))
-    stats[:, 0] = 1.0
-    stats[:, 1] = weight
-    stats[:, 2:2 + d] = weight[:, None] * Yw
-    stats[:, 2 + d:] = stats[:, 2 + upper_i] * Yw[:, upper_j]
-    order_by_feature = [np.argsort(X[:, j], kind="stable") for j in range(p)]
+    # Per-sample sufficient statistics: weight, weighted y, weighted y y^T (packed upper).
+    stats = np.empty((n, 1 + d + upper_i.size))
+    stats[:, 0] = weight
+    stats[:, 1:1 + d] = weight[:, None] * Yw
+    stats[:, 1 + d:] = stats[:, 1 + upper_i] * Yw[:, upper_j]
+    X_by_feature = np.ascontiguousarray(X.T)  # (p, n): one feature's values are contiguous
+    order_by_feature = [np.argsort(X_by_feature[j], kind="stable") for j in range(p)]
+    has_ties = [bool(np.any(np.diff(X_by_feature[j, order]) == 0))
+                for j, order in enumerate(order_by_feature)]
 
     feature, threshold, left, right, leaf = [], [], [], [], []
     node_of = np.zeros(n, dtype=np.intp)  # level-local node of each sample; -1 once in a leaf
@@ -546,7 +563,8 @@ def _grow(X, Yw, weight, settings):
         splits = np.zeros(n_level, dtype=bool)
         if can_split.any():
             cand = np.flatnonzero(can_split)
-            gain, feat, thr = _best_splits(X, stats, node_of, cand, count[cand], order_by_feature,
+            gain, feat, thr = _best_splits(X_by_feature, stats, node_of, cand, count[cand],
+                                           order_by_feature, has_ties,
                                            n_thr, min_leaf, d)
             ok = gain > MIN_SPLIT_GAIN
             splits[cand[ok]] = True
@@ -582,7 +600,8 @@ def _grow(X, Yw, weight, settings):
     return nodes, sample_leaf
 
 
-def _best_splits(X, stats, node_of, cand, cand_count, order_by_feature, n_thr, min_leaf, d):
+def _best_splits(X_by_feature, stats, node_of, cand, cand_count, order_by_feature, has_ties,
+                 n_thr, min_leaf, d):
     """The best (feature, threshold) of each candidate node, all features in one pass.
 
     For every feature the node's samples are taken in feature order; the ``n_thr`` quantile
@@ -590,11 +609,30 @@ def _best_splits(X, stats, node_of, cand, cand_count, order_by_feature, n_thr, m
     bins; one sparse product sums the statistics per (feature, node, bin) and cumulative sums
     over the bins give every candidate's left part.
 
+    Parameters
+    ----------
+    X_by_feature : numpy.ndarray, shape (p, n)
+        Inputs, one feature per row.
+    stats : numpy.ndarray, shape (n, K)
+        Per-sample weight, weighted whitened output and packed weighted outer product.
+    node_of : numpy.ndarray of int, shape (n,)
+        Level-local node of each sample (-1: already in a leaf).
+    cand : numpy.ndarray of int, shape (m,)
+        The level-local nodes to consider, ascending.
+    cand_count : numpy.ndarray of int, shape (m,)
+        Their numbers of distinct samples.
+    order_by_feature : list of p arrays of int, shape (n,)
+        Samples sorted by each feature (fixed for the tree).
+    has_ties : list of p bool
+        Whether a feature has repeated values (otherwise the tie handling is skipped).
+    n_thr, min_leaf, d : int
+        Candidates per feature, fewest distinct samples per side, output dimension.
+
     Returns
     -------
     gain, feature, threshold : numpy.ndarray, shape (len(cand),)
     """
-    n, p = X.shape
+    p, n = X_by_feature.shape
     m = cand.size
     compact = np.full(int(node_of.max()) + 2, -1, dtype=np.intp)  # node -> candidate index
     compact[cand] = np.arange(m)
@@ -614,12 +652,14 @@ def _best_splits(X, stats, node_of, cand, cand_count, order_by_feature, n_thr, m
         order = order_by_feature[j]
         order = order[member[order] >= 0]
         order = order[np.argsort(member[order].astype(sort_dtype), kind="stable")]
-        values = X[order, j]
-        run_start = np.ones(n_sel, dtype=bool)
-        run_start[1:] = values[1:] != values[:-1]
-        run_start[starts] = True
-        run_start = np.maximum.accumulate(np.where(run_start, index, 0))
-        cut = run_start[positions]  # first sorted position right of the threshold
+        values = X_by_feature[j, order]
+        if has_ties[j]:  # move each cut back to the start of its run of equal values
+            run_start = np.ones(n_sel, dtype=bool)
+            run_start[1:] = values[1:] != values[:-1]
+            run_start[starts] = True
+            cut = np.maximum.accumulate(np.where(run_start, index, 0))[positions]
+        else:
+            cut = positions  # first sorted position right of the threshold
         left_count[j] = cut - starts[:, None]
         below = values[np.maximum(cut - 1, 0)]
         above = values[cut]
@@ -637,15 +677,19 @@ def _best_splits(X, stats, node_of, cand, cand_count, order_by_feature, n_thr, m
     cumulative = np.cumsum(binned, axis=2)
     total = cumulative[0, :, -1, :]  # (m, K)
     left_stats = cumulative[:, :, :-1, :]  # (p, m, n_thr, K)
-    right_stats = total[None, :, None, :] - left_stats
-    log_det_total = _log_det(total, d)
-    log_det_left = _log_det(left_stats, d)
-    log_det_right = _log_det(right_stats, d)
-    w_total = total[:, 1][None, :, None]
-    gain = 0.5 * (log_det_total[None, :, None]
-                  - (left_stats[..., 1] * log_det_left + right_stats[..., 1] * log_det_right) / w_total)
+    # Log-determinants only where both sides are large enough (deep nodes have few such cuts).
     valid = (left_count >= min_leaf) & (cand_count[None, :, None] - left_count >= min_leaf)
-    gain = np.where(valid & np.isfinite(gain), gain, -np.inf)
+    w_total = total[:, 0]
+    log_det_total = _log_det(total, d)
+    node_of_valid = np.nonzero(valid)[1]
+    left_valid = left_stats[valid]  # (V, K)
+    right_valid = total[node_of_valid] - left_valid
+    gain = np.full((p, m, n_thr), -np.inf)
+    gain[valid] = 0.5 * (log_det_total[node_of_valid]
+                         - (left_valid[:, 0] * _log_det(left_valid, d)
+                            + right_valid[:, 0] * _log_det(right_valid, d))
+                         / w_total[node_of_valid])
+    gain[~np.isfinite(gain)] = -np.inf
     flat = gain.transpose(1, 0, 2).reshape(m, p * n_thr)
     best = np.argmax(flat, axis=1)
     best_feature, best_q = np.divmod(best, n_thr)
@@ -654,11 +698,23 @@ def _best_splits(X, stats, node_of, cand, cand_count, order_by_feature, n_thr, m
 
 
 def _log_det(summed, d):
-    """log |Lambda + ridge I| of the weighted outputs summarised in ``summed`` (..., K)."""
-    w = np.maximum(summed[..., 1], 1e-300)[..., None]
-    mean = summed[..., 2:2 + d] / w
+    """log |Lambda + ridge I| of the weighted outputs summarised in ``summed``.
+
+    Parameters
+    ----------
+    summed : numpy.ndarray, shape (..., 1 + d + d (d + 1) / 2)
+        Sums of weight, weight * y and weight * y y^T (packed upper triangle).
+    d : int
+
+    Returns
+    -------
+    numpy.ndarray, shape (...)
+        NaN where the matrix is not positive definite.
+    """
+    w = np.maximum(summed[..., 0], 1e-300)[..., None]
+    mean = summed[..., 1:1 + d] / w
     # Gather the packed upper triangle into full matrices in one take (no scatter).
-    cov = np.take(summed, 2 + d + _packed_index(d), axis=-1) / w[..., None]
+    cov = np.take(summed, 1 + d + _packed_index(d), axis=-1) / w[..., None]
     cov -= mean[..., :, None] * mean[..., None, :]
     cov += SPLIT_COV_RIDGE * np.eye(d)
     sign, log_det = np.linalg.slogdet(cov)

@@ -59,7 +59,7 @@ def load_heuristic(store, kind: str, *, params=None, seed: int = 0, on_bootstrap
     store : gmctl.store.Store
     kind : {"forest", "kdtree", "rstar"}
         ``forest``: R of the newest generation; ``kdtree``: the baseline of ref. [14] on
-        generation 0's uniform samples; ``rstar``: the newest R* (``gmctl train``).
+        generation 0's uniform baseline samples; ``rstar``: the newest R* (``gmctl train``).
     params, seed, on_bootstrap, progress
         For the bootstrap of an empty store (see :func:`ensure_generation`).
 
@@ -79,7 +79,7 @@ def load_heuristic(store, kind: str, *, params=None, seed: int = 0, on_bootstrap
     if kind == "kdtree":
         from gmctl.heuristic.training import train_kdtree
 
-        return train_kdtree(store.load_generation(0).samples), latest.index
+        return train_kdtree(store.load_generation(0).baseline), latest.index
     return load_rstar(store)
 
 

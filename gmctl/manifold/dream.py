@@ -23,6 +23,9 @@ from gmctl.heuristic.training import (FOREST_SETTINGS, HOLDOUT_SIZE, holdout_err
 from gmctl.manifold.evolve import EvolutionParams, evolve
 from gmctl.store.generations import GenerationData
 
+#: Third word of the baseline's seed sequence, apart from every generation's stream.
+BASELINE_STREAM = 7919
+
 
 @dataclass
 class DreamSummary:
@@ -77,14 +80,18 @@ def bootstrap(store, params: EvolutionParams, seed: int, forest_settings: dict |
     """
     timings = {}
     rng = generation_rng(seed, 0)
+    # The kd-tree baseline of ref. [14] gets its own uniform samples, as many as the
+    # manifold has: held-out manifold configurations are then new to it as well.
+    baseline_rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0, BASELINE_STREAM]))
     start = time.perf_counter()
     with SelfCollisionChecker() as checker:
         samples = sample_free(params.n_samples, rng=rng, checker=checker, progress=progress)
+        baseline = sample_free(params.n_samples, rng=baseline_rng, checker=checker)
     timings["sampling"] = time.perf_counter() - start
     return _train_and_write(store, samples, params, seed, forest_settings, rng, timings,
                             parent=-1, parent_sha256=None, gmm=None, n_r=np.zeros(0, np.int64),
                             experience_joints=np.zeros((0, 7)), batches=[], new_samples=0,
-                            components=0, kdtree_samples=samples, bootstrapped=True)
+                            components=0, kdtree_samples=baseline, bootstrapped=True)
 
 
 def dream(store, params: EvolutionParams, seed: int, forest_settings: dict | None = None,
@@ -111,7 +118,7 @@ def dream(store, params: EvolutionParams, seed: int, forest_settings: dict | Non
         result = evolve(latest.samples, experiences.joints, params, rng, checker, LOWER, UPPER)
     gmm = {"weights": result.mixture.weights, "means": result.mixture.means,
            "covariances": result.mixture.covariances}
-    baseline = store.load_generation(0).samples
+    baseline = store.load_generation(0).baseline
     return _train_and_write(store, result.samples, params, seed, forest_settings, rng,
                             dict(result.timings_s), parent=latest.index,
                             parent_sha256=latest.info.sha256, gmm=gmm, n_r=result.n_r,
@@ -129,9 +136,10 @@ def _train_and_write(store, samples, params, seed, forest_settings, rng, timings
     forest = train_forest(train, seed=int(rng.integers(2**31 - 1)), settings=settings)
     timings["forest"] = time.perf_counter() - start
     start = time.perf_counter()
-    # the baseline always stands on generation 0's uniform samples, as in ref. [14]
+    # the baseline always stands on generation 0's uniform baseline samples, as in ref. [14]
     forest_error = holdout_error(forest, holdout)
     kdtree_error = holdout_error(train_kdtree(kdtree_samples), holdout)
+    baseline = kdtree_samples if bootstrapped else np.zeros((0, 7))
     timings["holdout"] = time.perf_counter() - start
     stats = {"new_samples": int(new_samples), "components": int(components),
              "experiences": int(experience_joints.shape[0]),
@@ -141,7 +149,7 @@ def _train_and_write(store, samples, params, seed, forest_settings, rng, timings
                           seed=int(seed), params={**params.to_dict(), "forest": settings},
                           parent=parent, parent_sha256=parent_sha256, gmm=gmm, n_r=n_r,
                           experience_joints=experience_joints, consumed_batches=list(batches),
-                          stats=stats)
+                          stats=stats, baseline=baseline)
     start = time.perf_counter()
     path = store.write_generation(data)
     timings["write"] = time.perf_counter() - start

@@ -207,6 +207,7 @@ def fit_gmm_bic(
         Fewer than 2 samples, or fewer samples than one component's parameters.
     """
     from sklearn.mixture import GaussianMixture
+    from threadpoolctl import threadpool_limits
 
     X = np.asarray(samples, dtype=float)
     if X.ndim != 2 or X.shape[1] < 1:
@@ -244,8 +245,10 @@ def fit_gmm_bic(
             init_params="k-means++",
             random_state=_component_seed(seed, m),
         )
-        gm.fit(X)
-        bic[m - 1] = gm.bic(X)
+        # EM's arrays are small (n x d, d = 7): BLAS threads only contend on a shared machine.
+        with threadpool_limits(limits=1):
+            gm.fit(X)
+            bic[m - 1] = gm.bic(X)
         if bic[m - 1] < best_bic:
             best, best_bic = gm, bic[m - 1]
         rises = rises + 1 if bic[m - 1] > previous else 0

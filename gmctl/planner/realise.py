@@ -143,11 +143,13 @@ class Realisation:
 # ------------------------------------------------------------------ rotation maths
 def _skew(vectors):
     """Cross-product matrices [v]x of vectors (..., 3) -> (..., 3, 3)."""
+    vectors = np.asarray(vectors, dtype=float)
+    out = np.zeros(vectors.shape + (3,))
     x, y, z = vectors[..., 0], vectors[..., 1], vectors[..., 2]
-    zero = np.zeros_like(x)
-    return np.stack([np.stack([zero, -z, y], -1),
-                     np.stack([z, zero, -x], -1),
-                     np.stack([-y, x, zero], -1)], -2)
+    out[..., 0, 1], out[..., 0, 2] = -z, y
+    out[..., 1, 0], out[..., 1, 2] = z, -x
+    out[..., 2, 0], out[..., 2, 1] = -y, x
+    return out
 
 
 def rotation_from_vector(omega):

@@ -39,7 +39,10 @@ import numpy as np
 
 from gmctl.errors import InputError, PlanningError
 from gmctl.grasp.code import contact_radius, grasp_code
-from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, contact_wrenches, ferrari_canny, force_closure_possible
+from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, contact_wrenches, force_closure_possible
+# Q1 of one wrench set, the last step of ferrari_canny: the search reuses the table's wrenches
+# instead of rebuilding them (and re-running the necessary condition) per call.
+from gmctl.grasp.quality import _hull_q1 as hull_q1
 
 #: Heuristic kinds the search accepts.
 KINDS = ("forest", "kdtree", "rstar")
@@ -51,10 +54,16 @@ DEFAULT_ITERATIONS = 40
 #: between its 10th and 90th percentiles, the kd-tree's minus distance about 0.3.
 #: R* has no Q to balance: its alpha is unused (None).
 DEFAULT_ALPHA = {"forest": 0.005, "kdtree": 0.2, "rstar": None}
-#: Subgradient steps of the Q1 upper bound (more: tighter bound, fewer qhull calls, more numpy).
+#: Subgradient steps of the Q1 upper bound on the lower levels' small tables (more: a tighter bound
+#: and fewer qhull calls, but more numpy per table), and on the top-level table (built once per
+#: object and search space, so it can afford a tight bound).
 BOUND_ITERATIONS = 30
+TOP_BOUND_ITERATIONS = 80
 
 _AXES = np.concatenate([np.eye(6), -np.eye(6)])
+# step size (relative to the largest wrench component) and its geometric decay
+_BOUND_STEP = 1.0
+_BOUND_DECAY = 0.9
 
 
 def default_alpha(kind: str) -> float | None:
@@ -70,44 +79,63 @@ def check_kind(kind: str) -> str:
 
 
 # ------------------------------------------------------------------ Q1 bound
-def q1_upper_bound(wrenches: np.ndarray, iterations: int = BOUND_ITERATIONS) -> np.ndarray:
+def q1_upper_bound(wrenches: np.ndarray, iterations: int = BOUND_ITERATIONS,
+                   starts: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """An upper bound on Q1 for each wrench set, vectorised.
 
     For a hull that contains the origin, Q1 (the distance to its nearest facet) equals
     ``min over unit d of h(d)``, ``h(d) = max_i d . w_i``; any direction gives an upper bound. We
-    start from the 12 signed axes of wrench space and take projected subgradient steps on the
-    sphere (the subgradient of h at d is the maximising wrench), keeping the smallest h seen.
+    start from the 12 signed axes of wrench space (and any ``starts``) and take projected
+    subgradient steps on the sphere (the subgradient of h at d is the maximising wrench), keeping
+    the smallest h seen.
 
     Parameters
     ----------
     wrenches : np.ndarray, shape (K, M, 6)
     iterations : int
+    starts : np.ndarray, shape (K, s, 6) or (s, 6), optional
+        Extra start directions (e.g. the best direction of the parent grasp, whose children's
+        hulls are close to its own).
 
     Returns
     -------
-    np.ndarray, shape (K,)
+    bound : np.ndarray, shape (K,)
         ``>= Q1`` of each set (when the origin is inside; otherwise Q1 is 0 and so is its bound
         after ``force_closure_possible``).
+    direction : np.ndarray, shape (K, 6)
+        The unit direction that gave each bound.
     """
     k = wrenches.shape[0]
     if k == 0:
-        return np.zeros(0)
-    directions = np.broadcast_to(_AXES, (k,) + _AXES.shape).copy()    # (K, S, 6)
+        return np.zeros(0), np.zeros((0, 6))
+    directions = np.broadcast_to(_AXES, (k,) + _AXES.shape)
+    if starts is not None:
+        starts = np.asarray(starts, float)
+        starts = np.broadcast_to(starts[None] if starts.ndim == 2 else starts, (k,) + starts.shape[-2:])
+        starts = starts / np.maximum(np.linalg.norm(starts, axis=-1, keepdims=True), 1e-12)
+        directions = np.concatenate([directions, starts], axis=1)
+    directions = np.array(directions, dtype=float)                     # (K, S, 6)
+    transposed = wrenches.transpose(0, 2, 1)                           # (K, 6, M)
     rows = np.arange(k)[:, None]
     best = np.full(k, np.inf)
+    best_direction = directions[:, 0].copy()
     scale = np.abs(wrenches).max(axis=(1, 2))[:, None, None]
-    for step in range(iterations + 1):
-        support = np.einsum("ksd,kmd->ksm", directions, wrenches)      # (K, S, M)
+    for step in range(int(iterations) + 1):
+        support = directions @ transposed                              # (K, S, M)
         arg = support.argmax(axis=-1)                                  # (K, S)
         h = np.take_along_axis(support, arg[..., None], axis=-1)[..., 0]
-        best = np.minimum(best, h.min(axis=-1))
+        which = h.argmin(axis=-1)
+        h_min = h[np.arange(k), which]
+        better = h_min < best
+        best[better] = h_min[better]
+        best_direction[better] = directions[better, which[better]]
         if step == iterations:
             break
         grad = wrenches[rows, arg]                                     # (K, S, 6)
-        grad = grad - np.sum(grad * directions, axis=-1, keepdims=True) * directions
-        directions = directions - (0.6 * 0.92 ** step) * grad / scale
+        grad -= np.sum(grad * directions, axis=-1, keepdims=True) * directions
+        directions -= (_BOUND_STEP * _BOUND_DECAY ** step) * grad / scale
         directions /= np.linalg.norm(directions, axis=-1, keepdims=True)
-    return np.maximum(best, 0.0)
+    return np.maximum(best, 0.0), best_direction
 
 
 # ------------------------------------------------------------------ the search space
@@ -132,6 +160,10 @@ class LevelTable:
         Force closure is possible (Q is exactly 0 where not).
     q_upper : np.ndarray, shape (K,)
         Upper bound on Q1 (0 where not possible).
+    wrenches : np.ndarray, shape (K, M, 6)
+        Contact wrenches of the rows where force closure is possible (zeros elsewhere).
+    directions : np.ndarray, shape (K, 6)
+        The wrench-space direction that gave each row's bound (a start for its children's).
     """
 
     lists: tuple
@@ -141,6 +173,8 @@ class LevelTable:
     theta: np.ndarray
     possible: np.ndarray
     q_upper: np.ndarray
+    wrenches: np.ndarray
+    directions: np.ndarray
 
     @property
     def shape(self) -> tuple:
@@ -225,12 +259,18 @@ class SearchSpace:
         Weight of R (default :data:`DEFAULT_ALPHA`); unused for ``rstar``.
     mu : float
         Friction coefficient of Q1 (default: gmctl's one ``DEFAULT_MU``).
-    bound_iterations : int
-        Refinement steps of the Q1 upper bound.
+    edges : int
+        Friction cone edges of Q1.
+    bound_iterations, top_bound_iterations : int
+        Refinement steps of the Q1 upper bound below the top level and at it.
+    prune : bool
+        Skip qhull for proposals whose bound cannot beat the current Gamma (True). False runs
+        qhull on every proposal: slower, and the same grasps (the tests check that).
     """
 
     def __init__(self, hierarchy, center, torque_scale, heuristic, kind, alpha=None, mu=DEFAULT_MU,
-                 edges=DEFAULT_EDGES, bound_iterations=BOUND_ITERATIONS):
+                 edges=DEFAULT_EDGES, bound_iterations=BOUND_ITERATIONS,
+                 top_bound_iterations=TOP_BOUND_ITERATIONS, prune=True):
         self.kind = check_kind(kind)
         self.tree = hierarchy
         self.center = np.asarray(center, float)
@@ -243,6 +283,8 @@ class SearchSpace:
         self.mu = float(mu)
         self.edges = int(edges)
         self.bound_iterations = int(bound_iterations)
+        self.top_bound_iterations = int(top_bound_iterations)
+        self.prune = bool(prune)
         self.stats = SearchStats()
         self._q1 = {}
         self._tables = {}
@@ -264,18 +306,22 @@ class SearchSpace:
                             "or use a larger mesh")
 
     # -------------------------------------------------------------- exact values
-    def exact_quality(self, nodes) -> float:
-        """Exact Q1 of a node triple (cached up to a cyclic rotation, which leaves Q1 unchanged)."""
-        a, b, c = (int(v) for v in nodes)
+    def exact_quality(self, table: LevelTable, row: int) -> float:
+        """Exact Q1 of a table row: ``ferrari_canny`` of its contacts, from the table's wrenches.
+
+        Cached per node triple up to a cyclic rotation (which leaves the wrench set, hence Q1,
+        unchanged: each contact's tangent basis is built from its neighbours in the cycle).
+        """
+        if not table.possible[row]:
+            return 0.0  # ferrari_canny gives exactly 0 where the necessary condition fails
+        a, b, c = (int(v) for v in table.nodes[row])
         key = min((a, b, c), (b, c, a), (c, a, b))
         value = self._q1.get(key)
         if value is not None:
             self.stats.q_cache_hits += 1
             return value
         start = time.perf_counter()
-        idx = np.array([a, b, c])
-        value = ferrari_canny(self.tree.position[idx], self.tree.normal[idx], self.center, self.torque_scale,
-                              mu=self.mu, edges=self.edges)
+        value = float(hull_q1(table.wrenches[row]))
         self.stats.time_q1 += time.perf_counter() - start
         self.stats.qhull_calls += 1
         self._q1[key] = value
@@ -285,13 +331,15 @@ class SearchSpace:
         """Exact Gamma of a table row and its Q (None for ``rstar``)."""
         if not self.uses_quality:
             return float(table.reach[row]), None
-        q = self.exact_quality(table.nodes[row]) if table.possible[row] else 0.0
+        q = self.exact_quality(table, row)
         return q + self.alpha * float(table.reach[row]), q
 
     def gamma_upper(self, table: LevelTable) -> np.ndarray:
         """Upper bound on Gamma of every row, shape (K,) (exact for ``rstar``)."""
         if not self.uses_quality:
             return table.reach
+        if not self.prune:
+            return np.full(table.reach.shape, np.inf)
         return table.q_upper + self.alpha * table.reach
 
     # -------------------------------------------------------------- tables
@@ -302,8 +350,19 @@ class SearchSpace:
             return np.hstack([code, contact_radius(positions, self.center)[:, None]])
         return code
 
-    def table(self, lists) -> LevelTable:
-        """The (cached) table of the product of three candidate lists."""
+    def table(self, lists, bound_iterations: int | None = None, hint: np.ndarray | None = None) -> LevelTable:
+        """The (cached) table of the product of three candidate lists.
+
+        Parameters
+        ----------
+        lists : sequence of 3 int arrays
+            Each finger's candidate nodes.
+        bound_iterations : int, optional
+            Refinement steps of the Q1 bound (default ``self.bound_iterations``).
+        hint : np.ndarray, shape (6,), optional
+            An extra start direction of the bound (the parent grasp's); it changes only how
+            tight the bound is, never the search's decisions.
+        """
         lists = tuple(np.asarray(values, dtype=np.int64) for values in lists)
         key = tuple(tuple(values.tolist()) for values in lists)
         found = self._tables.get(key)
@@ -317,6 +376,8 @@ class SearchSpace:
         theta = np.zeros((k, 7))
         possible = np.zeros(k, dtype=bool)
         q_upper = np.zeros(k)
+        directions = np.zeros((k, 6))
+        wrenches = np.zeros((k, 3 * self.edges, 6)) if self.uses_quality else np.zeros((k, 0, 6))
         rows = np.flatnonzero(valid)
         if rows.size:
             positions = self.tree.position[grid[rows]]
@@ -336,13 +397,15 @@ class SearchSpace:
                                                         mu=self.mu, edges=self.edges)
                 hopeful = rows[possible[rows]]
                 if hopeful.size:
-                    wrenches, _ = contact_wrenches(self.tree.position[grid[hopeful]],
-                                                   self.tree.normal[grid[hopeful]], self.center,
-                                                   self.torque_scale, mu=self.mu, edges=self.edges)
-                    q_upper[hopeful] = q1_upper_bound(wrenches, self.bound_iterations)
+                    wrenches[hopeful], _ = contact_wrenches(self.tree.position[grid[hopeful]],
+                                                            self.tree.normal[grid[hopeful]], self.center,
+                                                            self.torque_scale, mu=self.mu, edges=self.edges)
+                    iterations = self.bound_iterations if bound_iterations is None else bound_iterations
+                    starts = None if hint is None else np.asarray(hint, float)[None]
+                    q_upper[hopeful], directions[hopeful] = q1_upper_bound(wrenches[hopeful], iterations, starts)
                 self.stats.time_bound += time.perf_counter() - start
         table = LevelTable(lists=lists, nodes=grid, valid=valid, reach=reach, theta=theta, possible=possible,
-                           q_upper=q_upper)
+                           q_upper=q_upper, wrenches=wrenches, directions=directions)
         self._tables[key] = table
         return table
 
@@ -411,7 +474,7 @@ def search_grasp(space: SearchSpace, rng: np.random.Generator, iterations: int =
     started = time.perf_counter()
     top = space.start_nodes
     n_top = top.shape[0]
-    table = space.table((top, top, top))
+    table = space.table((top, top, top), bound_iterations=space.top_bound_iterations)
     start = rng.choice(n_top, size=3, replace=False)
     row = int((start[0] * n_top + start[1]) * n_top + start[2])
     proposals = exact = 0
@@ -425,9 +488,11 @@ def search_grasp(space: SearchSpace, rng: np.random.Generator, iterations: int =
         nodes = table.nodes[row]
         if all(space.tree.first_child[n] < 0 for n in nodes):
             break
-        table = space.table([space.candidates(n) for n in nodes])
-        upper = np.where(table.valid, space.gamma_upper(table), -np.inf)
-        row = int(np.argmax(upper))
+        hint = table.directions[row] if table.possible[row] else None
+        table = space.table([space.candidates(n) for n in nodes], hint=hint)
+        # descend to the children the heuristic likes best (a choice that does not depend on the
+        # Q1 bound, so the grasp does not depend on what the caches hold)
+        row = int(np.argmax(np.where(table.valid, table.reach, -np.inf)))
         swaps = False
     tree = space.tree
     positions = tree.position[nodes]

@@ -63,11 +63,11 @@ class ExperienceBatch:
         return int(np.asarray(self.joints).shape[0])
 
     @classmethod
-    def from_arrays(cls, arrays: dict, source: str | None = None) -> "ExperienceBatch":
+    def from_arrays(cls, arrays: dict, source: str = "simulation") -> "ExperienceBatch":
         """A checked batch from a dict of arrays.
 
         ``joints`` and ``object`` are required (one object name may stand for all rows);
-        ``mesh_hash`` defaults to '', ``r`` and ``quality`` to NaN, ``generation`` and ``seed``
+        XX ``quality`` to NaN, ``generation`` and ``seed``
         to -1, ``source`` to the ``source`` argument. ``code`` is required when there are rows.
 
         Raises

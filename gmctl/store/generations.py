@@ -52,6 +52,9 @@ class GenerationData:
         The experiences consumed.
     consumed_batches : list of str
         Names of the experience batches consumed.
+    baseline : ndarray, shape (B, 7)
+        Uniform C_free configurations of the kd-tree baseline, drawn independently of
+        ``samples`` (generation 0 only; no rows in later generations).
     stats : dict
         new_samples (|S_n|), components, holdout_error_m, kdtree_holdout_error_m, timings_s {...}.
     """
@@ -68,11 +71,13 @@ class GenerationData:
     experience_joints: np.ndarray = field(default_factory=lambda: np.zeros((0, N_JOINTS)))
     consumed_batches: list = field(default_factory=list)
     stats: dict = field(default_factory=dict)
+    baseline: np.ndarray = field(default_factory=lambda: np.zeros((0, N_JOINTS)))
 
     def checked(self) -> "GenerationData":
         """A copy with arrays of the right dtype; raises ``InputError`` on a wrong shape."""
         samples = _float_array(self.samples, (None, N_JOINTS), "samples")
         holdout = _float_array(self.holdout, (None, N_JOINTS), "holdout")
+        baseline = _float_array(self.baseline, (None, N_JOINTS), "baseline")
         experience_joints = _float_array(self.experience_joints, (None, N_JOINTS), "experience_joints")
         n_r = np.asarray(self.n_r)
         if n_r.ndim != 1 or n_r.shape[0] != experience_joints.shape[0]:
@@ -96,7 +101,7 @@ class GenerationData:
                               parent_sha256=self.parent_sha256,
                               gmm={"weights": weights, "means": means, "covariances": covariances},
                               n_r=n_r.astype(np.int64), experience_joints=experience_joints,
-                              consumed_batches=consumed, stats=dict(self.stats))
+                              consumed_batches=consumed, stats=dict(self.stats), baseline=baseline)
 
 
 def _float_array(value, shape, what) -> np.ndarray:
@@ -116,6 +121,7 @@ def fill_generation(data: GenerationData, index: int, parent_sha256: str):
             h5.create_dataset(f"gmm/{name}", data=data.gmm[name])
         write_arrays(h5.require_group("forest"), data.forest_arrays, "forest_arrays")
         h5.create_dataset("holdout/joints", data=data.holdout)
+        h5.create_dataset("baseline/joints", data=data.baseline)
         h5.create_dataset("stats/n_r", data=data.n_r)
         h5.create_dataset("stats/experience_joints", data=data.experience_joints)
         stamp(h5, GENERATION_SCHEMA, {
@@ -231,6 +237,7 @@ class Generation:
             self._cache["gmm"] = _gmm(h5)
             self._cache["forest_arrays"] = read_arrays(h5["forest"])
             self._cache["holdout"] = read_dataset(h5["holdout/joints"])
+            self._cache["baseline"] = read_dataset(h5["baseline/joints"])
             self._cache["n_r"] = read_dataset(h5["stats/n_r"])
             self._cache["experience_joints"] = read_dataset(h5["stats/experience_joints"])
         return self
@@ -256,6 +263,11 @@ class Generation:
     @property
     def holdout(self) -> np.ndarray:
         return self._get("holdout", lambda h5: read_dataset(h5["holdout/joints"]))
+
+    @property
+    def baseline(self) -> np.ndarray:
+        """Uniform C_free samples of the kd-tree baseline (generation 0; empty elsewhere)."""
+        return self._get("baseline", lambda h5: read_dataset(h5["baseline/joints"]))
 
     @property
     def n_r(self) -> np.ndarray:

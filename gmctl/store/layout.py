@@ -78,6 +78,7 @@ GENERATION_DATASETS = {
     "gmm/means": ("f", ("m", 7)),
     "gmm/covariances": ("f", ("m", 7, 7)),
     "holdout/joints": ("f", ("H", 7)),
+    "baseline/joints": ("f", ("B", 7)),
     "stats/n_r": ("iu", ("n",)),
     "stats/experience_joints": ("f", ("n", 7)),
 }

@@ -25,11 +25,11 @@ POLL_INTERVAL_S = 0.05
 
 
 def _command_line() -> str:
+    """``gmctl dream --store x`` (the program's base name, then its arguments)."""
     argv = list(sys.argv) or ["python"]
-    name = Path(argv[0]).name
-    if name in ("__main__.py", "-c", "") and len(argv) >= 1:
-        name = "python"
-    return " ".join([name] + argv[1:])
+    program = Path(argv[0])
+    name = program.parent.name if program.name == "__main__.py" else program.name  # python -m gmctl
+    return " ".join([name or "python"] + argv[1:])
 
 
 def read_holder(lock_path: str | os.PathLike) -> dict:

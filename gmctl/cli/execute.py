@@ -1,0 +1,144 @@
+"""``gmctl execute``: try planned grasps in pybullet and record the successes as experiences."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from gmctl.cli.common import emit, info, iter_ndjson, progress, store_option
+from gmctl.errors import InputError
+from gmctl.sim.execute import DEFAULT_MIN_QUALITY, DEFAULT_OPEN_BY, DEFAULT_STEP
+
+
+class ObjectResolver:
+    """Finds the object of each grasp record: a built-in by name, or the ``--mesh`` file.
+
+    A record's ``object.mesh_hash`` (when given) must match the mesh it is executed on.
+
+    Parameters
+    ----------
+    mesh : path or None
+        The user mesh given with ``--mesh``.
+    scale : float
+        Its ``--scale``.
+    """
+
+    def __init__(self, mesh: Path | None, scale: float):
+        from gmctl.objects import load_object
+
+        self.user = load_object(mesh, scale=scale) if mesh is not None else None
+        self.mesh = mesh
+        self._builtins = {}
+
+    def _builtin(self, name):
+        from gmctl.objects import builtin_names, load_object
+
+        if name not in builtin_names():
+            return None
+        if name not in self._builtins:
+            self._builtins[name] = load_object(name)
+        return self._builtins[name]
+
+    def resolve(self, name, mesh_hash):
+        """The GraspObject for a record's ``object`` {name, mesh_hash}; ``InputError`` if none fits."""
+        user = self.user
+        if user is not None:
+            if mesh_hash == user.mesh_hash or (mesh_hash is None and name in (None, user.name)):
+                return user
+        builtin = self._builtin(name) if name is not None else None
+        if builtin is not None and (mesh_hash is None or mesh_hash == builtin.mesh_hash):
+            return builtin
+        if self.user is not None:
+            return self._refuse(name, mesh_hash, f"--mesh {self.mesh} (mesh_hash {self.user.mesh_hash[:12]}...)")
+        if builtin is not None:
+            return self._refuse(name, mesh_hash, f"the built-in object {name!r} "
+                                f"(mesh_hash {builtin.mesh_hash[:12]}...)")
+        if name is None:
+            raise InputError("the record names no object; give object {name, mesh_hash} or pass --mesh PATH")
+        raise InputError(f"object {name!r} is not a built-in object; pass its mesh with --mesh PATH "
+                         "(and --scale S)")
+
+    @staticmethod
+    def _refuse(name, mesh_hash, against):
+        shown = "none" if mesh_hash is None else f"{mesh_hash[:12]}..."
+        raise InputError(f"mesh_hash {shown} of object {name!r} does not match {against}; the grasp was "
+                         "planned on another mesh: pass that mesh with --mesh PATH --scale S")
+
+
+def read_grasps(source: str, resolver: ObjectResolver):
+    """Check every grasp record of the input first; ``(line, PlannedGrasp, GraspObject)`` list.
+
+    Raises
+    ------
+    InputError
+        ``line N: ...`` for the first malformed record (nothing has been executed or written).
+    """
+    from gmctl.sim.execute import planned_grasp
+
+    grasps = []
+    for line, record in iter_ndjson(source, "grasp record (gmctl.grasp/1)"):
+        try:
+            planned = planned_grasp(record)
+            obj = resolver.resolve(planned.object_name, planned.mesh_hash)
+        except InputError as exc:
+            raise InputError(f"line {line}: {exc}") from None
+        grasps.append((line, planned, obj))
+    return grasps
+
+
+@click.command("execute")
+@click.argument("source", metavar="[FILE|-]", default="-")
+@store_option
+@click.option("--mesh", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Mesh file of a user object (its mesh_hash must match the records').")
+@click.option("--scale", type=float, default=1.0, show_default=True, help="Scale of --mesh (e.g. 0.001 for mm).")
+@click.option("--min-quality", type=click.FloatRange(min=0.0), default=DEFAULT_MIN_QUALITY, show_default=True,
+              help="Smallest Q1 at the reached contacts that counts as a stable grasp.")
+@click.option("--open-by", type=click.FloatRange(min=0.0), default=DEFAULT_OPEN_BY, show_default=True,
+              help="Opening (rad) of every finger joint before closing.")
+@click.option("--step", type=click.FloatRange(min=1e-4, max=0.5), default=DEFAULT_STEP, show_default=True,
+              help="Largest joint step (rad) while opening and closing.")
+@click.option("--no-record", is_flag=True, help="Judge the grasps but write nothing to the store.")
+def command(source, store_dir, mesh, scale, min_quality, open_by, step, no_record):
+    """Execute planned grasps in pybullet; record the successes as experiences.
+
+    Reads grasp records (NDJSON, gmctl.grasp/1, as gmctl plan prints them) from FILE
+    or stdin. Every record is checked first; a malformed one fails the command
+    (exit 3, naming its line) before anything is executed or written. For each grasp
+    the hand is placed at its pose with the fingers opened by --open-by, the fingers
+    close until each fingertip touches, and the grasp is judged at the contacts reached:
+    force closure with Q1 >= --min-quality, no self-collision, no link but the
+    fingertips touching. One gmctl.outcome/1 record a grasp goes to stdout (reason
+    null on success, else invalid_plan, cannot_open, link_collision, no_contact,
+    self_collision, no_force_closure or low_quality). The successes are written to the
+    store as one experience batch at the end, pending for the next gmctl dream. Failed
+    grasps are data: the exit code is 0 unless the input is bad (3).
+
+    \b
+    Example:
+      gmctl plan --object box -n 40 | gmctl execute
+      gmctl execute grasps.ndjson --no-record | jq -c '{success, reason, quality}'
+      gmctl plan --object ./cup.stl -n 10 | gmctl execute --mesh ./cup.stl
+    """
+    from gmctl.sim.execute import execute_grasp, experience_arrays
+
+    grasps = read_grasps(source, ObjectResolver(mesh, scale))
+    outcomes = []
+    with progress("executing grasps", len(grasps)) as advance:
+        for line, planned, obj in grasps:
+            outcome = execute_grasp(planned, obj, open_by=open_by, step=step, min_quality=min_quality)
+            emit(outcome.to_record(index=line))
+            outcomes.append(outcome)
+            advance()
+    successes = sum(outcome.success for outcome in outcomes)
+    summary = f"{successes}/{len(outcomes)} grasps succeeded"
+    if no_record:
+        info(f"{summary}; nothing recorded (--no-record)")
+        return
+    batch = None
+    if successes:
+        from gmctl.store import Store
+
+        batch = Store(store_dir).add_experiences(experience_arrays(outcomes), source="simulation")
+    info(f"{summary}; recorded batch {batch}" if batch else f"{summary}; nothing recorded")

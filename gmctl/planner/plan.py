@@ -1,0 +1,179 @@
+"""Planning grasps on an object: HFTS search, realisation, re-planning, grasp records.
+
+``plan_grasps`` yields one ``gmctl.grasp/1`` record (``schemas/gmctl.grasp.v1.json``) per grasp:
+for grasp k it searches the object's HFTS (``search.py``) from a random start, realises the
+contacts with the heuristic's hand configuration (``realise.py``: hand pose, post-optimisation,
+validity) and, while the realisation is invalid, re-plans from a new random start, up to
+``attempts`` times. The record says how many attempts were needed; when none was valid it is the
+attempt whose fingertips came closest (``valid`` false, ``reason`` why).
+
+Grasp k draws from its own generator, ``SeedSequence(seed, spawn_key=(k,))``, so grasp k is the
+same whatever n. The search's caches (Q1 per contact triple, evaluated level tables) are shared by
+the n grasps of one call: they change the time, never the grasps.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Iterator
+
+import numpy as np
+
+from gmctl.errors import InputError
+from gmctl.grasp.quality import DEFAULT_MU, ferrari_canny
+from gmctl.planner.hfts import HftsParams, load_or_build_hierarchy
+from gmctl.planner.search import DEFAULT_ITERATIONS, SearchSpace, check_kind, search_grasp
+
+GRASP_SCHEMA = "gmctl.grasp/1"
+#: Re-planning attempts per grasp (the reference implementation used up to 10).
+DEFAULT_ATTEMPTS = 10
+
+
+def grasp_rng(seed: int, index: int) -> np.random.Generator:
+    """The generator of grasp ``index`` of a command run with ``seed``."""
+    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(int(index),)))
+
+
+def quaternion_xyzw(rotation: np.ndarray) -> np.ndarray:
+    """Unit quaternion (x, y, z, w) of a rotation matrix (3, 3), with w >= 0."""
+    from scipy.spatial.transform import Rotation
+
+    quat = Rotation.from_matrix(np.asarray(rotation, float)).as_quat()
+    return -quat if quat[3] < 0 else quat
+
+
+def _check_arguments(n, seed, iterations, attempts):
+    for name, value, smallest in (("n", n, 0), ("seed", seed, 0), ("iterations", iterations, 0),
+                                  ("attempts", attempts, 1)):
+        if isinstance(value, bool) or int(value) != value or value < smallest:
+            raise InputError(f"{name} must be an integer >= {smallest}, got {value!r}")
+
+
+def _finite(value):
+    """A float for JSON (None for NaN / infinity, which JSON cannot carry)."""
+    value = float(value)
+    return value if np.isfinite(value) else None
+
+
+def plan_grasps(obj, heuristic, kind: str, n: int, seed: int, alpha: float | None = None,
+                iterations: int = DEFAULT_ITERATIONS, attempts: int = DEFAULT_ATTEMPTS, generation: int = -1,
+                cache=None, *, params: HftsParams = HftsParams(), realise=None, scene=None,
+                checker=None) -> Iterator[dict]:
+    """Plan ``n`` grasps on an object; yield one ``gmctl.grasp/1`` record per grasp.
+
+    Parameters
+    ----------
+    obj : gmctl.objects.GraspObject
+    heuristic : object
+        ``predict(X (K, p)) -> theta (K, 7), reach (K,)``: the forest R, the kd-tree baseline
+        (p = 6, the grasp code) or R* (p = 7, code and r).
+    kind : {"forest", "kdtree", "rstar"}
+        Which one ``heuristic`` is: sets the objective (Q + alpha R, or R* alone) and the input.
+    n : int
+        Number of grasps.
+    seed : int
+        Command seed (>= 0); grasp k uses ``SeedSequence(seed, spawn_key=(k,))``.
+    alpha : float, optional
+        Weight of R in Gamma = Q + alpha R (default per heuristic,
+        :data:`gmctl.planner.search.DEFAULT_ALPHA`; unused for ``rstar``).
+    iterations : int
+        Hill-climbing iterations per HFTS level (40, the paper's value).
+    attempts : int
+        Searches per grasp until one realises validly.
+    generation : int
+        Generation the heuristic belongs to (recorded; -1 when it is not from a store).
+    cache : object with ``cache_get`` / ``cache_put``, optional
+        Where the object's HFTS is cached (a ``gmctl.store.Store``); None builds it.
+    params : HftsParams
+        Parameters of the hierarchy.
+    realise : callable, optional
+        ``realise(positions, normals, theta0, obj, rng=...) -> Realisation``; default
+        :func:`gmctl.planner.realise.realise_grasp` (with ``scene`` and ``checker`` passed on).
+    scene, checker : optional
+        Passed to the default ``realise_grasp``.
+
+    Yields
+    ------
+    dict
+        A grasp record (fields in ``schemas/gmctl.grasp.v1.json``).
+
+    Raises
+    ------
+    InputError
+        Bad arguments.
+    PlanningError
+        The object's surface gave fewer than three contact clusters.
+    """
+    check_kind(kind)
+    _check_arguments(n, seed, iterations, attempts)
+    if realise is None:
+        from gmctl.planner.realise import realise_grasp
+
+        def realise(positions, normals, theta0, obj, rng=None):
+            return realise_grasp(positions, normals, theta0, obj, rng=rng, scene=scene, checker=checker)
+
+    tree, _ = load_or_build_hierarchy(obj, params, cache)
+    space = SearchSpace.for_object(tree, obj, heuristic, kind, alpha=alpha, mu=DEFAULT_MU)
+    for index in range(int(n)):
+        yield plan_one(space, obj, realise, seed, index, iterations, attempts, generation)
+
+
+def plan_one(space: SearchSpace, obj, realise, seed: int, index: int, iterations: int = DEFAULT_ITERATIONS,
+             attempts: int = DEFAULT_ATTEMPTS, generation: int = -1) -> dict:
+    """Plan grasp ``index`` in a prepared search space; return its record (see ``plan_grasps``)."""
+    started = time.perf_counter()
+    rng = grasp_rng(seed, index)
+    stats_before = space.stats.as_dict()
+    realise_time = 0.0
+    best = None
+    used = 0
+    for attempt in range(1, int(attempts) + 1):
+        used = attempt
+        found = search_grasp(space, rng, iterations)
+        clock = time.perf_counter()
+        realisation = realise(found.positions, found.normals, found.theta, obj, rng=rng)
+        realise_time += time.perf_counter() - clock
+        if best is None or realisation.valid or realisation.error_after_m < best[1].error_after_m:
+            best = (found, realisation)
+        if realisation.valid:
+            break
+    found, realisation = best
+    clock = time.perf_counter()
+    quality = ferrari_canny(found.positions, found.normals, obj.center_mass, obj.torque_scale, mu=space.mu,
+                            edges=space.edges)
+    stats = space.stats.as_dict()
+    quality_time = time.perf_counter() - clock + stats["time_q1"] - stats_before["time_q1"]
+    pose = np.asarray(realisation.pose, float)
+    return {
+        "schema": GRASP_SCHEMA,
+        "object": {"name": obj.name, "mesh_hash": obj.mesh_hash},
+        "index": int(index),
+        "positions": found.positions.tolist(),
+        "normals": found.normals.tolist(),
+        "code": found.code.tolist(),
+        "r": float(found.r),
+        "joints": np.asarray(realisation.joints, float).tolist(),
+        "pose": pose.tolist(),
+        "position": pose[:3, 3].tolist(),
+        "quaternion": quaternion_xyzw(pose[:3, :3]).tolist(),
+        "quality": float(quality),
+        "reachability": _finite(found.reach),
+        "error_before_m": float(realisation.error_before_m),
+        "error_after_m": float(realisation.error_after_m),
+        "valid": bool(realisation.valid),
+        "reason": realisation.reason,
+        "attempts": int(used),
+        "time_s": time.perf_counter() - started,
+        "timings": {
+            "search_s": stats["time_search"] - stats_before["time_search"],
+            "q1_s": quality_time,
+            "heuristic_s": stats["time_heuristic"] - stats_before["time_heuristic"],
+            "bound_s": stats["time_bound"] - stats_before["time_bound"],
+            "realise_s": realise_time,
+        },
+        "heuristic": space.kind,
+        "generation": int(generation),
+        "seed": int(seed),
+        "alpha": space.alpha,
+        "iterations": int(iterations),
+    }

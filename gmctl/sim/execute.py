@@ -1,0 +1,561 @@
+"""Executing a planned grasp in pybullet: open, close until the fingertips touch, judge.
+
+This is the paper's "stable grasp evaluated in simulation using [4]" (Sec. IV): the hand is
+put at the planned pose H with the fingers opened a little, the fingers are closed until each
+fingertip touches the object, and the grasp is judged at the contacts actually reached by
+Ferrari and Canny's Q1 (:func:`gmctl.grasp.quality.ferrari_canny`, the one mu and torque
+scale of gmctl), with no self-collision and no contact of a non-fingertip link.
+
+The execution is kinematic (joint positions are set, no dynamics): contacts are found by
+pybullet's closest-point queries of the links against the object's triangle mesh in a
+:class:`gmctl.sim.scene.HandObjectScene`.
+
+Steps
+-----
+1. ``invalid_plan``: a record with ``valid = false`` is not executed.
+2. Open: every finger's proximal and distal joints move towards open by ``open_by`` (rad,
+   clipped to the limits). A finger that still touches the object opens further in steps of
+   ``step`` until it is free or at its limit. When any link still touches the object (also
+   the palm and the finger bases, which opening cannot free, and links wholly inside a closed
+   object) the grasp fails with ``cannot_open``.
+3. Close: each finger closes alone (its proximal and distal joints together), by conservative
+   advancement: a step is never longer than the link's distance to the object divided by
+   ``LINK_SPEED`` (the fastest any point of the finger moves per radian), and at most ``step``,
+   so no link passes through a surface and the stop is within ``TOUCH_TOL`` of the first touch.
+   The finger stops when its distal link touches (``TOUCH_TOL``); its proximal link touching
+   first gives ``link_collision``; both joints at their limits without a touch gives
+   ``no_contact``.
+4. Judge at the reached configuration: a non-fingertip link touching -> ``link_collision``;
+   self-collision -> ``self_collision``; the contact points are pybullet's closest points on
+   the object to the distal links, the normals the outward normals of the mesh faces nearest to
+   them; Q1 = 0 -> ``no_force_closure``; Q1 < ``min_quality`` -> ``low_quality``.
+
+The first failing check names the reason (the order of :data:`REASONS`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gmctl.errors import InputError
+from gmctl.grasp.code import contact_radius, grasp_code
+from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, ferrari_canny
+from gmctl.hand.kinematics import FINGER_JOINTS, forward_kinematics
+from gmctl.hand.model import LOWER, N_JOINTS, UPPER, validate_joints
+
+#: Joint angle (rad) by which every finger's proximal and distal joints open before closing.
+DEFAULT_OPEN_BY = 0.15
+#: Largest joint step (rad) while opening and closing a finger.
+DEFAULT_STEP = 0.02
+#: Smallest Q1 accepted as a stable grasp. Q1 of a good three-finger grasp of the built-in
+#: objects is 0.05-0.3 (mu = 1, torques over the torque scale); 0.01 rejects grasps that are in
+#: force closure only by a hair (e.g. two fingertips nearly opposite and the third on an edge).
+DEFAULT_MIN_QUALITY = 0.01
+#: A link this close to the object (m) touches it.
+TOUCH_TOL = 1e-4
+#: Upper bound (m/rad) of the speed of any point of a finger's links when its proximal and
+#: distal joints turn together by one radian: the distal capsule's far end lies at most
+#: 0.0865 + 0.0545 + 2 * 0.014 m from the proximal axis and 0.0545 + 2 * 0.014 m from the
+#: distal axis (0.253 m), rounded up.
+LINK_SPEED = 0.26
+#: Smallest closing step, as a fraction of ``step`` (bounds the steps spent hovering near a
+#: surface; the overshoot it allows is below ``step / 64 * LINK_SPEED`` = 0.08 mm).
+MIN_STEP_FRACTION = 1.0 / 64.0
+
+REASON_INVALID = "invalid_plan"
+REASON_OPEN = "cannot_open"
+REASON_LINK = "link_collision"
+REASON_NO_CONTACT = "no_contact"
+REASON_SELF = "self_collision"
+REASON_NO_FC = "no_force_closure"
+REASON_LOW_Q = "low_quality"
+#: Failure reasons, in the order they are checked.
+REASONS = (REASON_INVALID, REASON_OPEN, REASON_LINK, REASON_NO_CONTACT, REASON_SELF, REASON_NO_FC,
+           REASON_LOW_Q)
+
+#: How far (rad) a finger joint may be from its limit and count as at the limit.
+_LIMIT_EPS = 1e-9
+#: Rotation parts of a pose must be orthonormal to this.
+POSE_TOL = 1e-6
+
+
+# --------------------------------------------------------------------- records
+@dataclass
+class PlannedGrasp:
+    """The part of a grasp record (``gmctl.grasp/1``) that execution uses.
+
+    Attributes
+    ----------
+    joints : ndarray (7,)
+        Planned hand configuration (rad).
+    pose : ndarray (4, 4)
+        Palm frame in the object frame (proper rotation).
+    valid : bool
+        The planner's verdict; invalid plans are not executed.
+    quality : float or None
+        Q1 the planner predicted at the planned contacts.
+    generation, seed : int
+        The generation whose heuristic planned it and the planning seed (-1 if unknown).
+    object_name : str or None
+        ``object.name`` of the record.
+    mesh_hash : str or None
+        ``object.mesh_hash`` of the record.
+    """
+
+    joints: np.ndarray
+    pose: np.ndarray
+    valid: bool = True
+    quality: float | None = None
+    generation: int = -1
+    seed: int = -1
+    object_name: str | None = None
+    mesh_hash: str | None = None
+
+
+def check_pose(pose) -> np.ndarray:
+    """A 4x4 homogeneous pose with a proper rotation, as floats (4, 4).
+
+    Raises
+    ------
+    InputError
+        Wrong shape, non-finite entries, last row not (0, 0, 0, 1), rotation not orthonormal
+        (to ``POSE_TOL``) or a reflection.
+    """
+    try:
+        pose = np.asarray(pose, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError("pose must be a 4x4 matrix of numbers (rows of the palm pose)") from None
+    if pose.shape != (4, 4):
+        raise InputError(f"pose must be a 4x4 matrix, got shape {pose.shape}")
+    if not np.all(np.isfinite(pose)):
+        raise InputError("pose must hold finite numbers")
+    if not np.allclose(pose[3], [0.0, 0.0, 0.0, 1.0], atol=POSE_TOL):
+        raise InputError("pose must be homogeneous: its last row must be 0 0 0 1")
+    rotation = pose[:3, :3]
+    if not np.allclose(rotation.T @ rotation, np.eye(3), atol=POSE_TOL) or np.linalg.det(rotation) < 0:
+        raise InputError("pose's rotation part is not a proper rotation (orthonormal, det +1)")
+    return pose
+
+
+def _optional_int(record, name) -> int:
+    value = record.get(name, -1)
+    if value is None:
+        return -1
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < -1:
+        raise InputError(f"{name} must be an integer >= -1, got {value!r}")
+    return int(value)
+
+
+def planned_grasp(record) -> PlannedGrasp:
+    """Check a grasp record (a dict as ``gmctl plan`` prints it) and take what execution uses.
+
+    Parameters
+    ----------
+    record : dict
+        Needs ``joints`` (7 angles within the limits) and ``pose`` (4x4, palm in object frame);
+        optional ``valid`` (bool, default true), ``quality`` (number or null), ``generation``
+        and ``seed`` (integers >= -1), ``object`` ({name, mesh_hash}).
+
+    Returns
+    -------
+    PlannedGrasp
+
+    Raises
+    ------
+    InputError
+        A missing or malformed field, named in the message.
+    """
+    if not isinstance(record, dict):
+        raise InputError(f"a grasp record must be a JSON object, got {type(record).__name__}")
+    schema = record.get("schema")
+    if schema is not None and schema != "gmctl.grasp/1":
+        raise InputError(f"schema {schema!r} is not gmctl.grasp/1; pipe the output of gmctl plan")
+    for name in ("joints", "pose"):
+        if name not in record:
+            raise InputError(f"the field {name!r} is missing; a grasp record (gmctl.grasp/1) needs "
+                             "joints and pose")
+    joints = validate_joints(record["joints"])
+    pose = check_pose(record["pose"])
+    valid = record.get("valid", True)
+    if not isinstance(valid, bool):
+        raise InputError(f"valid must be true or false, got {valid!r}")
+    quality = record.get("quality")
+    if quality is not None:
+        if isinstance(quality, bool) or not isinstance(quality, (int, float)) or not np.isfinite(quality):
+            raise InputError(f"quality must be a number or null, got {quality!r}")
+        quality = float(quality)
+    name = mesh_hash = None
+    obj = record.get("object")
+    if obj is not None:
+        if not isinstance(obj, dict):
+            raise InputError("object must be a JSON object {\"name\": ..., \"mesh_hash\": ...}")
+        name, mesh_hash = obj.get("name"), obj.get("mesh_hash")
+        if name is not None and (not isinstance(name, str) or not name):
+            raise InputError(f"object.name must be a non-empty string, got {name!r}")
+        if mesh_hash is not None and not isinstance(mesh_hash, str):
+            raise InputError(f"object.mesh_hash must be a string, got {mesh_hash!r}")
+    return PlannedGrasp(joints=joints, pose=pose, valid=valid, quality=quality,
+                        generation=_optional_int(record, "generation"), seed=_optional_int(record, "seed"),
+                        object_name=name, mesh_hash=mesh_hash)
+
+
+def _as_planned(record_or_arrays) -> PlannedGrasp:
+    if isinstance(record_or_arrays, PlannedGrasp):
+        return record_or_arrays
+    if isinstance(record_or_arrays, dict):
+        return planned_grasp(record_or_arrays)
+    if isinstance(record_or_arrays, (tuple, list)) and len(record_or_arrays) == 2:
+        joints, pose = record_or_arrays
+        return PlannedGrasp(joints=validate_joints(joints), pose=check_pose(pose))
+    raise InputError("execute_grasp needs a grasp record (dict), a PlannedGrasp or (joints, pose)")
+
+
+# --------------------------------------------------------------------- outcome
+@dataclass
+class Outcome:
+    """The result of executing one grasp.
+
+    Attributes
+    ----------
+    success : bool
+        A stable grasp: every check passed.
+    reason : str or None
+        None on success, else one of :data:`REASONS`.
+    joints : ndarray (7,)
+        The configuration reached (the planned one for ``invalid_plan`` and ``cannot_open``:
+        the fingers as far open as they went).
+    pose : ndarray (4, 4)
+        The palm pose (as planned).
+    positions : ndarray (3, 3) or None
+        Contact points on the object (object frame, rows finger1, thumb, finger2); None unless
+        every fingertip touched.
+    normals : ndarray (3, 3) or None
+        Outward unit surface normals at those points.
+    quality : float or None
+        Q1 at the reached contacts (None unless every fingertip touched).
+    force_closure : bool
+        Q1 > 0 at the reached contacts.
+    planned_quality : float or None
+        Q1 the planner predicted.
+    generation, seed : int
+        From the plan (-1 if unknown).
+    touched : dict
+        ``{finger name: link that stopped it}`` (finger1, thumb, finger2; absent: no touch).
+    colliding_links : tuple of str
+        Links touching the object that must not (non-fingertip links).
+    r : float
+        Distance (m) from the object's centre of mass to the contacts' centroid (NaN if unknown).
+    code : ndarray (6,)
+        Grasp code of the fingertips at the reached joints (Eq. 1, forward kinematics).
+    object_name, mesh_hash : str
+        The object executed on.
+    steps : int
+        Kinematic steps taken (opening and closing).
+    """
+
+    success: bool
+    reason: str | None
+    joints: np.ndarray
+    pose: np.ndarray
+    positions: np.ndarray | None = None
+    normals: np.ndarray | None = None
+    quality: float | None = None
+    force_closure: bool = False
+    planned_quality: float | None = None
+    generation: int = -1
+    seed: int = -1
+    touched: dict = field(default_factory=dict)
+    colliding_links: tuple = ()
+    r: float = float("nan")
+    code: np.ndarray = field(default_factory=lambda: np.full(6, np.nan))
+    object_name: str = ""
+    mesh_hash: str = ""
+    steps: int = 0
+
+    def to_record(self, index: int | None = None) -> dict:
+        """The outcome as a ``gmctl.outcome/1`` record (JSON-ready).
+
+        Parameters
+        ----------
+        index : int, optional
+            Line number of the grasp record in the input (1-based); None if not from a file.
+        """
+        def rows(array):
+            return None if array is None else [[float(v) for v in row] for row in array]
+
+        return {
+            "schema": "gmctl.outcome/1",
+            "index": index,
+            "object": {"name": self.object_name, "mesh_hash": self.mesh_hash},
+            "success": bool(self.success),
+            "reason": self.reason,
+            "quality": None if self.quality is None else float(self.quality),
+            "force_closure": bool(self.force_closure),
+            "positions": rows(self.positions),
+            "normals": rows(self.normals),
+            "joints": [float(v) for v in self.joints],
+            "pose": rows(self.pose),
+            "touched": {k: v for k, v in self.touched.items()},
+            "colliding_links": list(self.colliding_links),
+            "r": None if not np.isfinite(self.r) else float(self.r),
+            "planned_quality": None if self.planned_quality is None else float(self.planned_quality),
+            "generation": int(self.generation),
+            "seed": int(self.seed),
+            "steps": int(self.steps),
+        }
+
+
+def experience_arrays(outcomes) -> dict:
+    """The successful outcomes as arrays for :meth:`gmctl.store.Store.add_experiences`.
+
+    Parameters
+    ----------
+    outcomes : iterable of Outcome
+
+    Returns
+    -------
+    dict
+        ``joints`` (n, 7) reached, ``object`` (n,), ``mesh_hash`` (n,), ``r`` (n,) from the
+        reached contacts, ``code`` (n, 6) of the fingertips, ``quality`` (n,) Q1 at the reached
+        contacts, ``source`` "simulation", ``generation`` (n,), ``seed`` (n,). n may be 0.
+    """
+    good = [o for o in outcomes if o.success]
+    return {
+        "joints": np.array([o.joints for o in good], dtype=float).reshape(-1, N_JOINTS),
+        "object": np.array([o.object_name for o in good], dtype=str),
+        "mesh_hash": np.array([o.mesh_hash for o in good], dtype=str),
+        "r": np.array([o.r for o in good], dtype=float),
+        "code": np.array([o.code for o in good], dtype=float).reshape(-1, 6),
+        "quality": np.array([o.quality for o in good], dtype=float),
+        "source": np.array(["simulation"] * len(good), dtype=str),
+        "generation": np.array([o.generation for o in good], dtype=np.int64),
+        "seed": np.array([o.seed for o in good], dtype=np.int64),
+    }
+
+
+# ------------------------------------------------------------------- the scene
+class _FingerQueries:
+    """pybullet link indices of a scene's hand, per finger, and closest-point queries."""
+
+    def __init__(self, scene):
+        import pybullet
+
+        self.p = pybullet
+        self.scene = scene
+        names = {}
+        for index in range(pybullet.getNumJoints(scene.hand_id, physicsClientId=scene.client)):
+            names[pybullet.getJointInfo(scene.hand_id, index, physicsClientId=scene.client)[12].decode()] = index
+        from gmctl.sim.scene import FINGER_LINKS
+
+        self.finger_links = FINGER_LINKS
+        self.index = np.array([[names[proximal], names[distal]] for proximal, distal in FINGER_LINKS])
+
+    def distance(self, link_index: int, radius: float) -> float:
+        """Smallest signed distance (m) of one link to the object, or inf beyond ``radius``."""
+        points = self.p.getClosestPoints(self.scene.hand_id, self.scene.object_id, float(radius),
+                                         linkIndexA=int(link_index), physicsClientId=self.scene.client)
+        return min((point[8] for point in points), default=np.inf)
+
+    def contact(self, link_index: int, radius: float):
+        """Closest point on the object (3,) to one link, or None beyond ``radius``."""
+        points = self.p.getClosestPoints(self.scene.hand_id, self.scene.object_id, float(radius),
+                                         linkIndexA=int(link_index), physicsClientId=self.scene.client)
+        if not points:
+            return None
+        best = min(points, key=lambda point: point[8])
+        return np.array(best[6], dtype=float)
+
+
+_QUERIES: dict = {}
+_CHECKER = None
+
+
+def _queries(scene) -> _FingerQueries:
+    key = (id(scene), scene.client)
+    found = _QUERIES.get(key)
+    if found is None or found.scene is not scene:
+        if len(_QUERIES) > 8:
+            _QUERIES.clear()
+        found = _QUERIES[key] = _FingerQueries(scene)
+    return found
+
+
+def _default_checker():
+    """One self-collision checker per process (it owns a pybullet client)."""
+    global _CHECKER
+    if _CHECKER is None:
+        from gmctl.hand.collision import SelfCollisionChecker
+
+        _CHECKER = SelfCollisionChecker()
+    return _CHECKER
+
+
+def surface_normals(mesh, points) -> np.ndarray:
+    """Outward unit normals (k, 3) of the mesh faces nearest to ``points`` (k, 3)."""
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    _, _, triangles = mesh.nearest.on_surface(points)
+    normals = np.asarray(mesh.face_normals, dtype=float)[np.asarray(triangles, dtype=int)]
+    return normals / np.linalg.norm(normals, axis=1, keepdims=True)
+
+
+# ------------------------------------------------------------------ executing
+def _finger_columns(finger: int) -> np.ndarray:
+    return FINGER_JOINTS[finger, 1:]
+
+
+def _open(scene, joints, pose, open_by, step):
+    """Open the fingers by ``open_by``, then further until free; returns joints, contacts, steps."""
+    joints = joints.copy()
+    for finger in range(3):
+        columns = _finger_columns(finger)
+        joints[columns] = np.maximum(joints[columns] - open_by, LOWER[columns])
+    scene.set_hand(joints, pose)
+    contacts = scene.link_contacts(0.0)
+    steps = 1
+    queries = None
+    while contacts:
+        queries = queries or _queries(scene)
+        moved = False
+        for finger, links in enumerate(queries.finger_links):
+            columns = _finger_columns(finger)
+            if any(name in contacts for name in links) and np.any(joints[columns] > LOWER[columns] + _LIMIT_EPS):
+                joints[columns] = np.maximum(joints[columns] - step, LOWER[columns])
+                moved = True
+        if not moved:  # the palm, a base, or fingers at their limits: opening cannot free the hand
+            break
+        scene.set_hand(joints, pose)
+        contacts = scene.link_contacts(0.0)
+        steps += 1
+    return joints, contacts, steps
+
+
+def _close_finger(scene, queries, joints, pose, finger, step):
+    """Close one finger by conservative advancement; returns (link name or None, steps)."""
+    columns = _finger_columns(finger)
+    proximal, distal = queries.index[finger]
+    names = queries.finger_links[finger]
+    radius = step * LINK_SPEED + TOUCH_TOL  # the farthest a link moves in one full step
+    min_step = step * MIN_STEP_FRACTION
+    steps = 0
+    while True:
+        distances = (queries.distance(proximal, radius), queries.distance(distal, radius))
+        if distances[1] <= TOUCH_TOL:
+            # the distal link touches; its proximal link touching as well is a link collision
+            return (names[0] if distances[0] <= TOUCH_TOL else names[1]), steps
+        if distances[0] <= TOUCH_TOL:
+            return names[0], steps
+        if np.all(joints[columns] >= UPPER[columns] - _LIMIT_EPS):
+            return None, steps
+        nearest = min(distances)
+        delta = step if not np.isfinite(nearest) else float(np.clip(nearest / LINK_SPEED, min_step, step))
+        joints[columns] = np.minimum(joints[columns] + delta, UPPER[columns])
+        scene.set_hand(joints, pose)
+        steps += 1
+
+
+def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT_OPEN_BY,
+                  step: float = DEFAULT_STEP, min_quality: float = DEFAULT_MIN_QUALITY,
+                  mu: float = DEFAULT_MU, edges: int = DEFAULT_EDGES, checker=None) -> Outcome:
+    """Execute one planned grasp kinematically in pybullet and judge it (module docstring).
+
+    Parameters
+    ----------
+    record_or_arrays : dict, PlannedGrasp or (joints (7,), pose (4, 4))
+        A grasp record as ``gmctl plan`` prints it (``joints``, ``pose``, optional ``valid``,
+        ``quality``, ``generation``, ``seed``), or the planned joints and palm pose.
+    obj : GraspObject
+        The object (mesh in the object frame, ``center_mass``, ``torque_scale``).
+    scene : HandObjectScene, optional
+        A scene of ``obj``; default the process's cached one (:func:`gmctl.sim.scene.get_scene`).
+    open_by : float
+        Opening (rad) of each finger's proximal and distal joints before closing, >= 0.
+    step : float
+        Largest joint step (rad) while opening and closing, > 0.
+    min_quality : float
+        Smallest Q1 of a success, >= 0.
+    mu, edges : float, int
+        Friction coefficient and friction-cone edges of Q1 (gmctl's defaults).
+    checker : SelfCollisionChecker, optional
+        Default: one per process.
+
+    Returns
+    -------
+    Outcome
+        Never raises for a grasp that fails: the failure is the ``reason``.
+
+    Raises
+    ------
+    InputError
+        A malformed record or bad parameters.
+    """
+    planned = _as_planned(record_or_arrays)
+    if not (np.isfinite(open_by) and open_by >= 0):
+        raise InputError(f"open_by must be a finite angle >= 0 rad, got {open_by}")
+    if not (np.isfinite(step) and step > 0):
+        raise InputError(f"step must be a positive angle in rad, got {step}")
+    if not (np.isfinite(min_quality) and min_quality >= 0):
+        raise InputError(f"min_quality must be a number >= 0, got {min_quality}")
+    if scene is None:
+        from gmctl.sim.scene import get_scene
+
+        scene = get_scene(obj)
+    common = dict(pose=planned.pose.copy(), planned_quality=planned.quality, generation=planned.generation,
+                  seed=planned.seed, object_name=str(getattr(obj, "name", "")),
+                  mesh_hash=str(getattr(obj, "mesh_hash", "")))
+    if not planned.valid:
+        return Outcome(success=False, reason=REASON_INVALID, joints=planned.joints.copy(), **common)
+
+    joints, contacts, steps = _open(scene, planned.joints, planned.pose, open_by, step)
+    if contacts:
+        return Outcome(success=False, reason=REASON_OPEN, joints=joints, colliding_links=tuple(sorted(contacts)),
+                       steps=steps, **common)
+
+    queries = _queries(scene)
+    touched = {}
+    from gmctl.hand.model import FINGERTIP_NAMES
+
+    for finger in range(3):
+        link, finger_steps = _close_finger(scene, queries, joints, planned.pose, finger, step)
+        steps += finger_steps
+        if link is not None:
+            touched[FINGERTIP_NAMES[finger]] = link
+    scene.set_hand(joints, planned.pose)
+
+    # every link at the end: a non-fingertip link touching fails the grasp
+    final = scene.link_contacts(TOUCH_TOL)
+    fingertip_links = set(scene.fingertip_links)
+    colliding = tuple(sorted(name for name in final if name not in fingertip_links))
+    all_touch = all(touched.get(name) == queries.finger_links[f][1] for f, name in enumerate(FINGERTIP_NAMES))
+    tips, pads = forward_kinematics(joints)
+    result = Outcome(success=False, reason=None, joints=joints, touched=touched, colliding_links=colliding,
+                     code=grasp_code(tips, pads), steps=steps, **common)
+
+    if all_touch:
+        points = np.array([queries.contact(queries.index[f, 1], 2 * TOUCH_TOL) for f in range(3)])
+        normals = surface_normals(scene.mesh, points)
+        result.positions, result.normals = points, normals
+        result.quality = float(ferrari_canny(points, normals, obj.center_mass, obj.torque_scale, mu=mu,
+                                             edges=edges))
+        result.force_closure = result.quality > 0.0
+        result.r = float(contact_radius(points, obj.center_mass))
+
+    checker = _default_checker() if checker is None else checker
+    if colliding:
+        result.reason = REASON_LINK
+    elif not all_touch:
+        result.reason = REASON_NO_CONTACT
+    elif bool(np.asarray(checker.in_collision(joints[None]))[0]):
+        result.reason = REASON_SELF
+    elif not result.force_closure:
+        result.reason = REASON_NO_FC
+    elif result.quality < min_quality:
+        result.reason = REASON_LOW_Q
+    result.success = result.reason is None
+    return result
+
+
+__all__ = ["DEFAULT_MIN_QUALITY", "DEFAULT_OPEN_BY", "DEFAULT_STEP", "LINK_SPEED", "Outcome", "PlannedGrasp",
+           "REASONS", "TOUCH_TOL", "check_pose", "execute_grasp", "experience_arrays", "planned_grasp",
+           "surface_normals"]
