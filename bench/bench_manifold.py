@@ -116,10 +116,12 @@ def simulate(params, n_generations, initial, checker, seed=0, per_cluster=20, lo
 
     Returns
     -------
-    list of dict
+    rows : list of dict
         Per generation: ``generation``, ``m``, ``new_samples``, ``n_r_median``, ``n_r_max``,
         ``zero_fraction`` (experiences with N_r = 0), ``near_fraction`` (of the new manifold),
         ``gmm_s``, ``sampling_s``.
+    samples : ndarray, shape (N_i, 7)
+        The last manifold.
     """
     from gmctl.manifold.evolve import evolve
 
@@ -144,7 +146,7 @@ def simulate(params, n_generations, initial, checker, seed=0, per_cluster=20, lo
         rows.append(row)
         if log is not None:
             log(row)
-    return rows
+    return rows, samples
 
 
 def _bic_subsample_check():
@@ -185,16 +187,71 @@ def run():
     figure("BIC m, known 3-comp mixture, all 1e5", full_m, "", "3")
 
     # Calibration: the dynamics depend on |M_M| only through fractions, so N_i = 2*10^4
-    # (= the EM subsample, so BIC sees the same number of points as at 10^5) stands for 10^5.
+    # (= the EM subsample, so BIC sees the same number of points as at 10^5) stands for 10^5;
+    # multiply |S_n| by 5 for the 10^5 figures.
     initial = sample_free(20_000, 2)
     for name in ("aggressive", "balanced", "conservative"):
-        rows = simulate(PRESETS[name].with_(n_samples=20_000), 15, initial, checker, seed=3)
-        sizes = [r["new_samples"] for r in rows]
-        figure(f"{name}: |S_n| gen 1 -> 15 (per 2e4)", sizes[0], "samples")
-        figure(f"{name}: |S_n| mean of gens 13-15 (per 2e4)", float(np.mean(sizes[-3:])), "samples")
-        figure(f"{name}: fraction of M_M near the clusters, gen 15", rows[-1]["near_fraction"], "")
-        figure(f"{name}: experiences with N_r = 0, gen 15", rows[-1]["zero_fraction"], "")
+        params = PRESETS[name].with_(n_samples=20_000)
+        rows, last = simulate(params, N_GENERATIONS, initial, checker, seed=3)
+        summary = summarise(rows)
+        figure(f"{name}: |S_n| gen 1 (x5 for N_i = 1e5)", summary["first"], "samples per 2e4")
+        figure(f"{name}: |S_n| mean of the last 3 gens", summary["last3"], "samples per 2e4")
+        figure(f"{name}: |S_n| last 3 / gen 1", summary["ratio"], "", "falls; aggressive < conservative")
+        figure(f"{name}: first gen with |S_n| <= gen 1 / 2", summary["halved_at"], "gen")
+        figure(f"{name}: experiences with N_r = 0, last gen", summary["zero_last"], "")
+        figure(f"{name}: fraction of M_M near the clusters, last gen", summary["near_last"], "")
+        familiar, novel = novel_versus_familiar(last, params, checker, seed=4)
+        figure(f"{name}: then N_r median, 38 familiar exp. (x5 for 1e5)", familiar, "samples per 2e4", "few or none")
+        figure(f"{name}: then N_r median, 2 novel exp. (x5 for 1e5)", novel, "samples per 2e4", "many")
 
+
+#: Generations of the calibration run in ``run()``.
+N_GENERATIONS = 12
+
+
+#: A third kind of grasp, unlike both clusters: knuckle wide, proximals opened far (a big disk, as P.3).
+NOVEL_CENTRE = np.array([1.5, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0])
+
+
+def novel_versus_familiar(samples, params, checker, seed):
+    """Median N_r (Eq. 6) for 38 experiences from the two clusters and 2 from a new kind of grasp.
+
+    Parameters
+    ----------
+    samples : ndarray, shape (N, 7)
+        An evolved manifold.
+
+    Returns
+    -------
+    familiar, novel : float
+    """
+    from gmctl.manifold.gmm import fit_gmm_bic
+    from gmctl.manifold.novelty import neighbourhood_integral, new_sample_counts
+
+    rng = np.random.default_rng(seed)
+    familiar = draw_experiences(rng, 19, checker)
+    novel = draw_experiences(rng, 2, checker, centres=NOVEL_CENTRE[None], std=0.05)
+    experiences = np.concatenate([familiar, novel])
+    mixture, _ = fit_gmm_bic(samples, m_max=params.m_max, seed=seed, max_fit_samples=params.max_fit_samples)
+    integral = neighbourhood_integral(experiences, mixture, params.sigma)
+    n_r = new_sample_counts(integral, len(samples), len(experiences), params.beta, params.rho, mixture.n_components)
+    return float(np.median(n_r[:-2])), float(np.median(n_r[-2:]))
+
+
+def summarise(rows):
+    """Key figures of a ``simulate`` run: first |S_n|, mean of the last 3, their ratio, etc."""
+    sizes = np.array([r["new_samples"] for r in rows], dtype=float)
+    halved = np.flatnonzero(sizes <= sizes[0] / 2)
+    return {
+        "first": sizes[0],
+        "last3": float(sizes[-3:].mean()),
+        "ratio": float(sizes[-3:].mean() / max(sizes[0], 1.0)),
+        "halved_at": int(halved[0]) + 1 if halved.size else float("nan"),
+        "zero_last": rows[-1]["zero_fraction"],
+        "near_last": rows[-1]["near_fraction"],
+        "m": [r["m"] for r in rows],
+        "sizes": sizes.astype(int).tolist(),
+    }
 
 if __name__ == "__main__":
     run()

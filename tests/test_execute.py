@@ -8,11 +8,11 @@ import trimesh
 
 from gmctl.errors import InputError
 from gmctl.grasp.code import grasp_code
-from gmctl.hand.kinematics import forward_kinematics, link_segments
+from gmctl.hand.kinematics import PALM_BOX, forward_kinematics, link_segments
 from gmctl.objects import load_object
 from gmctl.planner.realise import realise_grasp
-from gmctl.sim.execute import (DEFAULT_MIN_QUALITY, REASONS, TOUCH_TOL, Outcome, check_pose, execute_grasp,
-                               experience_arrays, planned_grasp)
+from gmctl.sim.execute import (DEFAULT_MIN_QUALITY, DEFAULT_OPEN_BY, REASONS, TOUCH_TOL, Outcome, check_pose,
+                               execute_grasp, experience_arrays, planned_grasp, surface_normals)
 from gmctl.sim.scene import HandObjectScene
 
 BALL_RADIUS = 0.035
@@ -116,13 +116,13 @@ def test_palm_inside_the_object_cannot_open(ball, scene, good):
 
 
 def test_palm_pushed_into_the_ball_is_refused(ball, scene, good):
-    # the palm moved 2 cm towards the ball: it touches the surface, opening cannot help
+    # the palm moved along its normal until it sits 2 cm deep in the ball: opening cannot help
     pose = np.array(good["pose"])
-    towards = ball.center_mass - pose[:3, 3]
-    towards /= np.linalg.norm(towards)
-    outcome = execute_grasp(moved(good, 0.2 * towards * 0 + towards * (np.linalg.norm(
-        ball.center_mass - pose[:3, 3]) - BALL_RADIUS)), ball, scene)
-    assert outcome.reason in ("cannot_open", "link_collision") and not outcome.success
+    palm_top = pose[:3, :3] @ [0.0, 0.0, PALM_BOX[1, 2]] + pose[:3, 3]
+    gap = np.linalg.norm(ball.center_mass - palm_top) - BALL_RADIUS
+    outcome = execute_grasp(moved(good, pose[:3, 2] * (gap + 0.02)), ball, scene)
+    assert outcome.reason == "cannot_open" and not outcome.success
+    assert "palm" in outcome.colliding_links
 
 
 def test_invalid_plan_is_not_executed(ball, scene, good):
@@ -137,12 +137,23 @@ def test_quality_threshold(ball, scene, good):
     assert execute_grasp(good, ball, scene, min_quality=reached * 0.99).success
 
 
-def test_fingertips_on_one_side_have_no_force_closure(ball, scene):
-    # all three contacts bunched on one side of the ball: no force closure at the reached contacts
-    record = ball_grasp_record(ball, angles_deg=(200.0, 160.0, 180.0), height=0.0)
-    outcome = execute_grasp(record, ball, scene)
-    assert outcome.reason in ("no_force_closure", "low_quality", "link_collision", "self_collision")
-    assert not outcome.success
+def test_fingertips_on_one_face_have_no_force_closure(tmp_path):
+    # the hand above a wide slab, palm down, fingers splayed: closing brings the three fingertips
+    # down onto the top face, whose normals are all +z: no force closure
+    slab = _object_from(trimesh.creation.box(extents=[0.4, 0.4, 0.05]), tmp_path, "slab")
+    planned = np.array([np.pi / 3, -0.5, 0.0, -0.5, 0.0, -0.5, 0.0])
+    # opened by DEFAULT_OPEN_BY, then closed (proximal and distal together) by 0.2 rad
+    touching = planned + (0.2 - DEFAULT_OPEN_BY) * np.array([0, 1, 1, 1, 1, 1, 1])
+    lowest = (link_segments(touching)[[1, 3, 5], :, 2].max() + 0.014)  # palm z of the lowest tip point
+    pose = np.diag([1.0, -1.0, -1.0, 1.0])     # palm normal pointing down (-z)
+    pose[2, 3] = 0.025 + lowest
+    with HandObjectScene(slab) as scene:
+        outcome = execute_grasp((planned, pose), slab, scene)
+    assert outcome.touched == {"finger1": "finger1_distal", "thumb": "thumb_distal", "finger2": "finger2_distal"}
+    assert outcome.reason == "no_force_closure" and outcome.quality == 0.0 and not outcome.force_closure
+    np.testing.assert_allclose(outcome.normals, np.tile([0.0, 0.0, 1.0], (3, 1)), atol=1e-9)
+    np.testing.assert_allclose(outcome.positions[:, 2], 0.025, atol=1e-6)
+    np.testing.assert_allclose(outcome.joints, touching, atol=0.01)
 
 
 def _object_from(mesh, tmp_path, name):
@@ -225,3 +236,21 @@ def test_bad_parameters_are_refused(ball, scene, good):
         execute_grasp(good, ball, scene, step=0.0)
     with pytest.raises(InputError, match="min_quality"):
         execute_grasp(good, ball, scene, min_quality=-1.0)
+
+
+def test_normals_at_an_edge_follow_the_contact_normal():
+    cube = trimesh.creation.box(extents=[0.1, 0.1, 0.1])
+    edge = np.array([[0.05, 0.05, 0.0]])          # on the edge of the +x and +y faces
+    diagonal = np.array([[1.0, 1.0, 0.0]]) / np.sqrt(2.0)
+    np.testing.assert_allclose(surface_normals(cube, edge, hints=diagonal), diagonal)
+    # inside a face, the face normal wins over a slightly tilted hint
+    face = np.array([[0.05, 0.0, 0.01]])
+    tilted = np.array([[1.0, 0.05, 0.0]])
+    np.testing.assert_allclose(surface_normals(cube, face, hints=tilted), [[1.0, 0.0, 0.0]])
+
+
+def test_a_near_miss_closes_step_by_step_to_the_limit(ball, scene, good):
+    # the ball 10 cm to the side: the fingers could reach that far (no shortcut), but curl away
+    outcome = execute_grasp(moved(good, [0.1, 0.0, 0.0]), ball, scene)
+    assert outcome.reason == "no_contact" and outcome.steps > 100 and outcome.touched == {}
+    assert outcome.joints[[1, 2, 3, 4, 5, 6]] == pytest.approx(np.pi / 2)

@@ -59,6 +59,17 @@ def test_density_integrates_to_one_over_the_output(forest, x):
     assert density.sum() * cell == pytest.approx(1.0, abs=0.03)
 
 
+def test_density_is_calibrated_to_the_noise(data, forest):
+    # Held-out noisy outputs: the mean log density should be that of the true noise,
+    # E[log N(e; 0, s^2 I)] = -log(2 pi s^2) - d / 2 for d = 2.
+    _, _, X_test, Y_test = data
+    noisy = Y_test + NOISE * np.random.default_rng(5).normal(size=Y_test.shape)
+    away_from_jump = np.abs(X_test[:, 0] - 0.5) > 0.05
+    expected = -np.log(2 * np.pi * NOISE**2) - 1.0
+    observed = forest.log_density(X_test, noisy)[away_from_jump].mean()
+    assert observed == pytest.approx(expected, abs=0.4)
+
+
 def test_reach_is_its_own_log_density_at_the_mean(data, forest):
     _, _, X_test, _ = data
     theta, reach = forest.predict(X_test[:50])

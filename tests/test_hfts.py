@@ -185,3 +185,9 @@ def test_bad_input_is_refused():
         build_hierarchy_from_points(np.full((4, 3), np.nan), np.ones((4, 3)))
     with pytest.raises(InputError):
         Hierarchy.from_arrays({"level": np.zeros(2)})
+
+
+def test_copies_of_one_point_make_a_leaf():
+    tree = build_hierarchy_from_points(np.zeros((5, 3)), np.tile([0.0, 0.0, 1.0], (5, 1)))
+    check_structure(tree)
+    assert tree.n_nodes == 1 and tree.first_child[0] == -1

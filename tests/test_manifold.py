@@ -256,6 +256,7 @@ def test_sample_gaussian_free_stays_inside_limits_and_c_free(checker):
     assert points.shape == (500, 7)
     assert np.all(points >= LOWER) and np.all(points <= UPPER)
     assert not checker.in_collision(points).any()
+    assert checker.calls >= 3  # rejected draws were redrawn in further rounds
     # The samples are spread around the centre as N(center, sigma I) truncated to the limits.
     assert np.all(np.abs(np.median(points, axis=0)[1:5] - center[1:5]) < 0.1)
     assert 0.1 < points[:, 3].std() < 0.25

@@ -215,3 +215,28 @@ def test_q1_unchanged_when_object_contacts_and_torque_scale_scale_together(value
     assume(q1 == 0.0 or q1 > 1e-4)
     scaled = ferrari_canny(scale * positions, normals, scale * center, scale * RADIUS)
     assert scaled == pytest.approx(q1, rel=1e-7, abs=1e-9)
+
+
+def test_edge_wrenches_have_unit_normal_component_and_scaled_torque():
+    positions, normals = _equator_triple()
+    center = np.array([0.0, 0.01, 0.02])
+    mu, edges, scale = 0.7, 6, 0.08
+    wrenches, valid = contact_wrenches(positions[None], normals[None], center, scale, mu=mu, edges=edges)
+    assert valid[0] and wrenches.shape == (1, 3 * edges, 6)
+    forces = wrenches[0, :, :3].reshape(3, edges, 3)
+    torques = wrenches[0, :, 3:].reshape(3, edges, 3)
+    along_normal = np.einsum("ked,kd->ke", forces, normals)
+    np.testing.assert_allclose(along_normal, -1.0)                      # pushing inwards
+    tangential = forces + normals[:, None, :]
+    np.testing.assert_allclose(np.linalg.norm(tangential, axis=-1), mu)  # on the cone's rim
+    np.testing.assert_allclose(tangential.sum(axis=1), 0.0, atol=1e-12)  # evenly spread ring
+    lever = (positions - center)[:, None, :]
+    np.testing.assert_allclose(torques, np.cross(lever, forces) / scale, atol=1e-12)
+
+
+def test_precheck_passes_when_normals_cancel_exactly():
+    # Opposite pairs whose outward normals sum to exactly zero: no degenerate probe.
+    normals = np.array([[1.0, 0, 0], [-1.0, 0, 0], [0, 1.0, 0], [0, -1.0, 0]])
+    positions = 0.03 * normals
+    assert force_closure_possible(positions[None], normals[None], ORIGIN, 0.05)[0]
+    assert ferrari_canny(positions, normals, ORIGIN, 0.05) > Q1_MIN

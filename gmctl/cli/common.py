@@ -40,6 +40,12 @@ def store_option(f):
                         help="Store folder (also GMCTL_STORE).")(f)
 
 
+def wait_option(f):
+    """``--wait SECONDS``: how long to wait for the store's writer lock (0: fail at once, exit 5)."""
+    return click.option("--wait", "wait_s", type=click.FloatRange(min=0), default=0.0, show_default=True,
+                        metavar="SECONDS", help="Wait this long for the store's writer lock.")(f)
+
+
 # ------------------------------------------------------------------ output
 def _default(o):
     if isinstance(o, np.ndarray):

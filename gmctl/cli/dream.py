@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from gmctl.cli.common import emit, info, json_option, progress, seed_option, store_option
+from gmctl.cli.common import emit, info, json_option, progress, seed_option, store_option, wait_option
 from gmctl.manifold.evolve import PRESETS
 
 
@@ -23,10 +23,9 @@ from gmctl.manifold.evolve import PRESETS
               help="Largest number of GMM components tried by BIC.")
 @click.option("--trees", type=click.IntRange(min=1), default=10, show_default=True, help="Forest size T.")
 @click.option("--depth", type=click.IntRange(min=1), default=10, show_default=True, help="Tree depth.")
-@click.option("--wait", type=click.FloatRange(min=0), default=0.0, show_default=True,
-              help="Seconds to wait for the store's writer lock (then exit 5).")
+@wait_option
 @json_option
-def command(store_dir, seed, preset, beta, rho, sigma, n_samples, m_max, trees, depth, wait, as_json):
+def command(store_dir, seed, preset, beta, rho, sigma, n_samples, m_max, trees, depth, wait_s, as_json):
     """Evolve the grasping manifold from the pending experiences (for cron).
 
     On an empty store it bootstraps generation 0 (N_i uniform collision-free
@@ -49,7 +48,7 @@ def command(store_dir, seed, preset, beta, rho, sigma, n_samples, m_max, trees, 
     params = PRESETS[preset].with_(**changes) if changes else PRESETS[preset].validate()
     forest_settings = {"n_trees": trees, "max_depth": depth}
     store = Store(store_dir)
-    with store.lock(timeout=wait):
+    with store.lock(timeout=wait_s):
         if store.latest_generation() is None:
             info(f"gmctl dream: empty store {store_dir}: bootstrapping generation 0 "
                  f"({params.n_samples} uniform C_free samples)")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 import click
 import numpy as np
 
@@ -108,4 +110,6 @@ def command(source, kind, store_dir, seed, as_json):
     else:
         _table(result)
     if not result["valid"]:
-        raise click.exceptions.Exit(EXIT_FAILURE)
+        # SystemExit, not click's Exit: click's non-standalone main returns Exit's code and
+        # gmctl's main would drop it
+        sys.exit(EXIT_FAILURE)

@@ -87,7 +87,10 @@ def main(argv=None) -> int:
     """Entry point of the console script; returns the exit code."""
     _import_pybullet_quietly()
     try:
-        cli.main(args=argv, prog_name="gmctl", standalone_mode=False)
+        # standalone_mode=False returns the code of ctx.exit(code) instead of exiting
+        code = cli.main(args=argv, prog_name="gmctl", standalone_mode=False)
+        if isinstance(code, int) and code:
+            sys.exit(code)
     except GmctlError as exc:
         click.echo(f"gmctl: error: {exc}", err=True)
         sys.exit(exc.exit_code)

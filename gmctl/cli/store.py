@@ -4,15 +4,10 @@ from __future__ import annotations
 
 import click
 
-from gmctl.cli.common import console, emit, info, json_option, store_option
+from gmctl.cli.common import console, emit, info, json_option, store_option, wait_option
 from gmctl.errors import StoreError
 from gmctl.store import Store, describe_store, verify_store
 
-
-def wait_option(f):
-    """``--wait SECONDS``: how long to wait for the writer lock (0: fail at once)."""
-    return click.option("--wait", "wait_s", type=click.FloatRange(min=0), default=0.0, show_default=True,
-                        metavar="SECONDS", help="Wait this long for the store's writer lock.")(f)
 
 
 @click.group()

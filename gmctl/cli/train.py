@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from gmctl.cli.common import emit, info, json_option, seed_option, store_option
+from gmctl.cli.common import emit, info, json_option, seed_option, store_option, wait_option
 
 
 @click.command("train")
@@ -12,10 +12,9 @@ from gmctl.cli.common import emit, info, json_option, seed_option, store_option
 @seed_option
 @click.option("--min-experiences", type=click.IntRange(min=1), default=None,
               help="Fewest experiences with a known r to train on (default 100).")
-@click.option("--wait", type=click.FloatRange(min=0), default=0.0, show_default=True,
-              help="Seconds to wait for the store's writer lock (then exit 5).")
+@wait_option
 @json_option
-def command(store_dir, seed, min_experiences, wait, as_json):
+def command(store_dir, seed, min_experiences, wait_s, as_json):
     """Train R*, the heuristic that also predicts quality, on all experiences.
 
     R* maps (grasp code, r) to a hand configuration and its posterior; with
@@ -32,7 +31,7 @@ def command(store_dir, seed, min_experiences, wait, as_json):
     from gmctl.store import Store
 
     store = Store(store_dir)
-    with store.lock(timeout=wait):
+    with store.lock(timeout=wait_s):
         batches = store.experience_batches()
         experiences = store.load_experiences(batches)
         latest = store.latest_generation()

@@ -161,8 +161,23 @@ def _full_rank(wrenches: np.ndarray) -> np.ndarray:
     return singular[:, -1] > WRENCH_RANK_RTOL * singular[:, 0]
 
 
-def _hull_q1(wrenches: np.ndarray) -> float:
-    """Q1 of one full-rank wrench set (M, 6); 0.0 if qhull fails or the origin is outside."""
+def hull_q1(wrenches: np.ndarray) -> float:
+    """Q1 of one wrench set read off its convex hull (the last step of ``ferrari_canny``).
+
+    For callers that already hold the wrenches of ``contact_wrenches`` and have applied
+    ``force_closure_possible`` (which also tests the rank); a flat set that reaches
+    qhull still gives 0.0, never an exception.
+
+    Parameters
+    ----------
+    wrenches : ndarray, shape (M, 6)
+
+    Returns
+    -------
+    q1 : float
+        Distance from the origin to the nearest facet, or 0.0 if the origin is not
+        strictly inside (below ``Q1_MIN``) or qhull fails.
+    """
     for options in _QHULL_ATTEMPTS:
         try:
             hull = ConvexHull(wrenches, qhull_options=options)
@@ -177,11 +192,16 @@ def _hull_q1(wrenches: np.ndarray) -> float:
     return q1 if q1 >= Q1_MIN else 0.0
 
 
+_hull_q1 = hull_q1  # the name gmctl.planner.search imports
+
+
 def _probe_directions(normals: np.ndarray) -> np.ndarray:
     """Directions (N, P, 6) along which some wrench must have a positive component."""
     n_grasps = normals.shape[0]
     summed = normals.sum(axis=1)
-    summed /= np.maximum(np.linalg.norm(summed, axis=-1, keepdims=True), NORMAL_MIN_NORM)
+    length = np.linalg.norm(summed, axis=-1, keepdims=True)
+    # Normals that cancel (e.g. symmetric contacts) give no probe: repeat the first normal.
+    summed = np.where(length > 1e-6, summed / np.maximum(length, NORMAL_MIN_NORM), normals[:, 0])
     force_probes = np.concatenate([normals, summed[:, None, :]], axis=1)   # (N, k+1, 3)
     force_probes = np.concatenate([force_probes, np.zeros_like(force_probes)], axis=-1)
     axes = np.concatenate([np.eye(6), -np.eye(6)])                          # (12, 6)
@@ -256,7 +276,7 @@ def ferrari_canny_batch(positions, normals, center, torque_scale, mu=DEFAULT_MU,
     possible = _possible_from_wrenches(wrenches, valid, np.asarray(normals, dtype=float))
     q1 = np.zeros(wrenches.shape[0])
     for index in np.flatnonzero(possible):
-        q1[index] = _hull_q1(wrenches[index])
+        q1[index] = hull_q1(wrenches[index])
     return q1
 
 

@@ -320,15 +320,17 @@ class ProbabilisticForest(Heuristic):
         phi = np.empty((X.shape[0], X.shape[1] + 1))
         np.divide(X - self.x_mean_, self.x_scale_, out=phi[:, :-1])
         phi[:, -1] = 1.0
-        means = np.einsum("nk,ntkd->ntd", phi, self.leaf_weights_[leaves])
-        scales = 1.0 + np.einsum("nk,ntkl,nl->nt", phi, self.leaf_a_inv_[leaves], phi)
+        # Batched matmul is about twice as fast as einsum for these small stacks.
+        row = phi[:, None, None, :]  # (N, 1, 1, k)
+        means = (row @ self.leaf_weights_[leaves])[:, :, 0, :]
+        scales = 1.0 + (row @ self.leaf_a_inv_[leaves] @ row.swapaxes(2, 3))[:, :, 0, 0]
         return means, scales, leaves
 
     def _log_density_given(self, Y, means, scales, leaves):
         """log (1/T) sum_t N(Y; mean_t, Sigma_t scale_t), shape (N,)."""
         d = means.shape[2]
         residual = Y[:, None, :] - means
-        whitened = np.einsum("ntij,ntj->nti", self.leaf_precision_factor_[leaves], residual)
+        whitened = (self.leaf_precision_factor_[leaves] @ residual[..., None])[..., 0]
         mahalanobis = np.einsum("nti,nti->nt", whitened, whitened) / scales
         log_tree = -0.5 * (d * _LOG_2PI + self.leaf_log_det_sigma_[leaves]
                            + d * np.log(scales) + mahalanobis)

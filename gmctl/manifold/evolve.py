@@ -59,8 +59,8 @@ class EvolutionParams:
         EM runs on a seeded subsample of this many manifold samples (None: all).
     """
 
-    beta: float = 2.0e-3
-    rho: float = 4.0e-3
+    beta: float = 0.032
+    rho: float = 0.05
     sigma: float = 0.01
     n_samples: int = 100_000
     m_max: int = DEFAULT_M_MAX
@@ -97,8 +97,8 @@ class EvolutionParams:
 #: The paper's presets (Sec. IV-A): balanced, aggressive (larger beta), conservative (smaller beta).
 PRESETS: dict[str, EvolutionParams] = {
     "balanced": EvolutionParams(),
-    "aggressive": EvolutionParams(beta=4.0e-3),
-    "conservative": EvolutionParams(beta=1.0e-3),
+    "aggressive": EvolutionParams(beta=0.05),
+    "conservative": EvolutionParams(beta=0.016),
 }
 
 

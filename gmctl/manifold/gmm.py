@@ -6,12 +6,15 @@ the README can state them:
 
 - EM runs on a seeded subsample of at most ``max_fit_samples`` points
   (default 20 000 of the paper's N_i = 10^5). With 36 free parameters per 7-D
-  component, 2*10^4 points give > 50 points per parameter at m = 10; the
+  component, 2*10^4 points give about 70 points per parameter at m = 8; the
   benchmark and the tests show the chosen m equals the one on the full set for
   a known mixture. BIC values are those of the subsample.
-- The m loop stops early once BIC has risen for ``patience`` (default 2)
-  consecutive m. Alg. 2 tries every m; this is a deliberate deviation (set
-  ``patience=None`` to try every m). Untried m have BIC = NaN.
+- Optionally (``patience=k``) the m loop stops once BIC has risen for k
+  consecutive m, a deviation from Alg. 2. It is off by default: on manifold
+  samples (C_free is far from Gaussian) BIC keeps falling up to m_max but is
+  noisy from EM's local optima, so an early stop ends at a random m (m = 4 of
+  8 seen at N_i = 10^5), and m enters Eq. 6 through 1/(rho m). Untried m have
+  BIC = NaN.
 """
 
 from __future__ import annotations
@@ -23,17 +26,17 @@ import numpy as np
 from gmctl.errors import InputError, InsufficientDataError
 
 #: Largest number of components tried (Alg. 2 leaves it open; see docs/manifold-defaults.md).
-DEFAULT_M_MAX = 10
+DEFAULT_M_MAX = 8
 #: EM runs on at most this many (seeded, uniformly drawn) samples.
 DEFAULT_MAX_FIT_SAMPLES = 20_000
-#: Stop the m loop after BIC has risen this many consecutive times (None: try all m).
-DEFAULT_PATIENCE = 2
+#: Stop the m loop after BIC has risen this many consecutive times (None: try all m, as Alg. 2).
+DEFAULT_PATIENCE = None
 #: Added to the covariance diagonals by EM (rad^2); keeps them positive definite.
 REG_COVAR = 1e-6
 #: EM stops when the mean log-likelihood gain per iteration falls below this ...
 EM_TOL = 1e-3
 #: ... or after this many iterations.
-EM_MAX_ITER = 200
+EM_MAX_ITER = 100
 
 _LOG_2PI = np.log(2.0 * np.pi)
 
@@ -189,7 +192,7 @@ def fit_gmm_bic(
     max_fit_samples : int or None
         EM runs on a uniform subsample of this many points (None: all points).
     patience : int or None
-        Stop once BIC has risen for this many consecutive m (None: try all, as Alg. 2).
+        Stop once BIC has risen for this many consecutive m (default None: try all, as Alg. 2).
 
     Returns
     -------

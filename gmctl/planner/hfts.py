@@ -22,7 +22,8 @@ from the object's oriented surface points:
    ``branching`` (12 at the top, then 4: ``(12, 4, 4, 4)``; the first level's value is honoured).
 
 Small or empty clusters are handled per node: a node with fewer points than its level's branching
-gets one child per point, a node with one point is a leaf, and empty k-means clusters are dropped.
+gets one child per (distinct) point, a node with one point is a leaf, and empty k-means clusters are
+dropped.
 The depth of the rest of the tree is never cut, and no node is ever NaN.
 
 The tree is stored as flat arrays (breadth first; node 0 is the root, whose children are the top
@@ -257,13 +258,17 @@ def _unit_rows(vectors: np.ndarray, fallback: np.ndarray) -> np.ndarray:
 
 def _split(features: np.ndarray, k: int, n_init: int, seed: int) -> np.ndarray:
     """Cluster labels (n,) of one node's points into at most k non-empty groups (0..k'-1)."""
-    n = features.shape[0]
-    if n <= k:
-        return np.arange(n)  # one child per point
+    distinct, inverse = np.unique(features, axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    if distinct.shape[0] <= k:
+        # one child per (distinct) point: k-means could only return empty clusters
+        _, first = np.unique(inverse, return_index=True)
+        order = np.argsort(np.argsort(first))  # number the children in order of appearance
+        return order[inverse]
     from sklearn.cluster import KMeans
 
     labels = KMeans(n_clusters=k, n_init=n_init, random_state=seed).fit(features).labels_
-    # drop empty clusters (duplicate points) and renumber densely
+    # drop clusters k-means left empty and renumber densely
     _, dense = np.unique(labels, return_inverse=True)
     return dense.reshape(-1)
 
@@ -321,6 +326,8 @@ def build_hierarchy_from_points(positions: np.ndarray, normals: np.ndarray, para
                 labels = _split(features[idx], k, params.kmeans_n_init,
                                 int(node_seed.generate_state(1)[0] % (2 ** 31)))
                 n_children = int(labels.max()) + 1
+                if n_children == 1:
+                    continue  # copies of one point: a leaf, not a chain of single children
                 first_child[node] = len(level)
                 child_count[node] = n_children
                 for c in range(n_children):

@@ -11,7 +11,11 @@ configuration ``theta0`` from the heuristic (Eq. 5), this module
    fingertip position error plus the misalignment of each fingertip pad normal (turned by H)
    against the inward contact normal -n_i, weighted by ``normal_weight``;
 3. judges validity: position error after <= ``tolerance``, no self-collision, and no contact of
-   a non-fingertip link with the object (the pybullet scene of :mod:`gmctl.sim.scene`).
+   a non-fingertip link with the object (the pybullet scene of :mod:`gmctl.sim.scene`);
+4. when the result is not valid, restarts from perturbed starts (seeded by ``rng``) and keeps
+   the first valid result, else the best. Collisions are checked after each run, not kept
+   away during it (the checks cost about 1 ms; a penalty inside the optimiser would need the
+   object's distance field at every residual evaluation).
 
 Pose convention: ``pose`` is the 4x4 homogeneous transform of the palm frame in the object
 frame, x_object = R x_palm + t.
@@ -48,10 +52,10 @@ from gmctl.hand.model import LOWER, UPPER, N_JOINTS
 DEFAULT_NORMAL_WEIGHT = 0.01
 #: Residual evaluations allowed per post-optimisation run.
 DEFAULT_MAX_NFEV = 60
-#: Extra post-optimisation runs from perturbed starts when the first one misses the tolerance.
-DEFAULT_RESTARTS = 2
-#: Standard deviation (rad) of the joint perturbation of a restart.
-RESTART_SIGMA = 0.35
+#: Extra post-optimisation runs from perturbed starts when the first result is not valid.
+DEFAULT_RESTARTS = 4
+#: Standard deviation (rad) of the joint perturbation of restart k is k times this.
+RESTART_SIGMA = 0.25
 #: Central-difference step (rad) of the joint Jacobian.
 _JOINT_STEP = 1e-6
 
@@ -387,7 +391,9 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
     max_nfev : int
         Residual evaluations per post-optimisation run.
     restarts : int
-        Extra runs from perturbed starts when a run ends above the tolerance (best one kept).
+        Extra runs from perturbed starts (standard deviation ``k * RESTART_SIGMA`` for run k)
+        while the result is not valid; the first valid one is kept, else the best (collisions
+        rank before misses, ties by the error).
     clearance : float
         Non-fingertip links closer than this to the object (m) count as touching it.
 
@@ -405,45 +411,50 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
     rng = np.random.default_rng(0) if rng is None else rng
 
     pose0, error_before = initial_pose(theta0, positions)
-    joints, pose, nfev = post_optimise(positions, normals, theta0, pose0,
-                                       normal_weight=normal_weight, max_nfev=max_nfev)
-    error_after = fingertip_error(joints, pose, positions)
-    for _ in range(restarts):
-        if error_after <= tolerance:
-            break
-        start = np.clip(theta0 + rng.normal(0.0, RESTART_SIGMA, N_JOINTS), LOWER, UPPER)
-        start_pose, _ = initial_pose(start, positions)
-        cand_joints, cand_pose, cand_nfev = post_optimise(
-            positions, normals, start, start_pose, normal_weight=normal_weight, max_nfev=max_nfev)
-        nfev += cand_nfev
-        cand_error = fingertip_error(cand_joints, cand_pose, positions)
-        if cand_error < error_after:
-            joints, pose, error_after = cand_joints, cand_pose, cand_error
-
     checker = _default_checker() if checker is None else checker
-    self_collision = bool(np.asarray(checker.in_collision(joints[None]))[0])
-    touching: tuple = ()
-    if obj is not None or scene is not None:
-        if scene is None:
-            from gmctl.sim.scene import get_scene
+    object_checked = obj is not None or scene is not None
+    if obj is not None and scene is None:
+        from gmctl.sim.scene import get_scene
 
-            scene = get_scene(obj)
-        touching = object_collisions(scene, joints, pose, clearance=clearance)
+        scene = get_scene(obj)
 
-    reason = None
-    if error_after > tolerance:
-        reason = REASON_ERROR
-    elif self_collision:
-        reason = REASON_SELF
-    elif touching:
-        reason = REASON_OBJECT
+    best, nfev = None, 0
+    for attempt in range(1 + max(int(restarts), 0)):
+        if attempt == 0:
+            start, start_pose = theta0, pose0
+        else:  # wider and wider around the heuristic's answer
+            sigma = RESTART_SIGMA * attempt
+            start = np.clip(theta0 + rng.normal(0.0, sigma, N_JOINTS), LOWER, UPPER)
+            start_pose, _ = initial_pose(start, positions)
+        joints, pose, used = post_optimise(positions, normals, start, start_pose,
+                                           normal_weight=normal_weight, max_nfev=max_nfev)
+        nfev += used
+        error = fingertip_error(joints, pose, positions)
+        self_collision = bool(np.asarray(checker.in_collision(joints[None])).reshape(-1)[0])
+        touching = (object_collisions(scene, joints, pose, clearance=clearance)
+                    if scene is not None else ())
+        if error > tolerance:
+            reason = REASON_ERROR
+        elif self_collision:
+            reason = REASON_SELF
+        elif touching:
+            reason = REASON_OBJECT
+        else:
+            reason = None
+        # valid first, then collisions, then misses; ties by the error
+        rank = (0 if reason is None else 2 if reason == REASON_ERROR else 1, error)
+        if best is None or rank < best[0]:
+            best = (rank, joints, pose, error, reason, self_collision, touching)
+        if reason is None:
+            break
+
+    _, joints, pose, error_after, reason, self_collision, touching = best
     return Realisation(
         joints=joints, pose=pose, error_before_m=float(error_before),
         error_after_m=float(error_after),
         normal_error=normal_misalignment(joints, pose, normals), valid=reason is None,
         reason=reason, self_collision=self_collision, object_collision=touching,
-        object_checked=obj is not None or scene is not None, theta0=theta0, pose0=pose0,
-        nfev=int(nfev))
+        object_checked=object_checked, theta0=theta0, pose0=pose0, nfev=int(nfev))
 
 
 def object_collisions(scene, joints, pose, *, clearance=0.0):

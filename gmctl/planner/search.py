@@ -60,7 +60,10 @@ DEFAULT_ALPHA = {"forest": 0.005, "kdtree": 0.2, "rstar": None}
 BOUND_ITERATIONS = 30
 TOP_BOUND_ITERATIONS = 80
 
-_AXES = np.concatenate([np.eye(6), -np.eye(6)])
+# Start directions of the bound: the signed torque axes of wrench space. The nearest facet of a
+# three-contact hull is nearly always a torque limit; starting from the force axes as well found
+# the same bounds on rivella and box at twice the cost.
+_STARTS = np.concatenate([np.eye(6)[3:], -np.eye(6)[3:]])
 # step size (relative to the largest wrench component) and its geometric decay
 _BOUND_STEP = 1.0
 _BOUND_DECAY = 0.9
@@ -85,7 +88,7 @@ def q1_upper_bound(wrenches: np.ndarray, iterations: int = BOUND_ITERATIONS,
 
     For a hull that contains the origin, Q1 (the distance to its nearest facet) equals
     ``min over unit d of h(d)``, ``h(d) = max_i d . w_i``; any direction gives an upper bound. We
-    start from the 12 signed axes of wrench space (and any ``starts``) and take projected
+    start from the 6 signed torque axes of wrench space (and any ``starts``) and take projected
     subgradient steps on the sphere (the subgradient of h at d is the maximising wrench), keeping
     the smallest h seen.
 
@@ -108,7 +111,7 @@ def q1_upper_bound(wrenches: np.ndarray, iterations: int = BOUND_ITERATIONS,
     k = wrenches.shape[0]
     if k == 0:
         return np.zeros(0), np.zeros((0, 6))
-    directions = np.broadcast_to(_AXES, (k,) + _AXES.shape)
+    directions = np.broadcast_to(_STARTS, (k,) + _STARTS.shape)
     if starts is not None:
         starts = np.asarray(starts, float)
         starts = np.broadcast_to(starts[None] if starts.ndim == 2 else starts, (k,) + starts.shape[-2:])
@@ -163,7 +166,7 @@ class LevelTable:
     wrenches : np.ndarray, shape (K, M, 6)
         Contact wrenches of the rows where force closure is possible (zeros elsewhere).
     directions : np.ndarray, shape (K, 6)
-        The wrench-space direction that gave each row's bound (a start for its children's).
+        The wrench-space direction that gave each row's bound.
     """
 
     lists: tuple
@@ -339,8 +342,10 @@ class SearchSpace:
         if not self.uses_quality:
             return table.reach
         if not self.prune:
-            return np.full(table.reach.shape, np.inf)
-        return table.q_upper + self.alpha * table.reach
+            return np.where(table.valid, np.inf, -np.inf)
+        with np.errstate(invalid="ignore"):  # alpha = 0 times the -inf of invalid rows
+            upper = table.q_upper + self.alpha * table.reach
+        return np.where(table.valid, upper, -np.inf)
 
     # -------------------------------------------------------------- tables
     def inputs(self, positions: np.ndarray, normals: np.ndarray) -> np.ndarray:
@@ -350,7 +355,7 @@ class SearchSpace:
             return np.hstack([code, contact_radius(positions, self.center)[:, None]])
         return code
 
-    def table(self, lists, bound_iterations: int | None = None, hint: np.ndarray | None = None) -> LevelTable:
+    def table(self, lists, bound_iterations: int | None = None) -> LevelTable:
         """The (cached) table of the product of three candidate lists.
 
         Parameters
@@ -359,9 +364,6 @@ class SearchSpace:
             Each finger's candidate nodes.
         bound_iterations : int, optional
             Refinement steps of the Q1 bound (default ``self.bound_iterations``).
-        hint : np.ndarray, shape (6,), optional
-            An extra start direction of the bound (the parent grasp's); it changes only how
-            tight the bound is, never the search's decisions.
         """
         lists = tuple(np.asarray(values, dtype=np.int64) for values in lists)
         key = tuple(tuple(values.tolist()) for values in lists)
@@ -401,8 +403,7 @@ class SearchSpace:
                                                             self.tree.normal[grid[hopeful]], self.center,
                                                             self.torque_scale, mu=self.mu, edges=self.edges)
                     iterations = self.bound_iterations if bound_iterations is None else bound_iterations
-                    starts = None if hint is None else np.asarray(hint, float)[None]
-                    q_upper[hopeful], directions[hopeful] = q1_upper_bound(wrenches[hopeful], iterations, starts)
+                    q_upper[hopeful], directions[hopeful] = q1_upper_bound(wrenches[hopeful], iterations)
                 self.stats.time_bound += time.perf_counter() - start
         table = LevelTable(lists=lists, nodes=grid, valid=valid, reach=reach, theta=theta, possible=possible,
                            q_upper=q_upper, wrenches=wrenches, directions=directions)
@@ -488,8 +489,7 @@ def search_grasp(space: SearchSpace, rng: np.random.Generator, iterations: int =
         nodes = table.nodes[row]
         if all(space.tree.first_child[n] < 0 for n in nodes):
             break
-        hint = table.directions[row] if table.possible[row] else None
-        table = space.table([space.candidates(n) for n in nodes], hint=hint)
+        table = space.table([space.candidates(n) for n in nodes])
         # descend to the children the heuristic likes best (a choice that does not depend on the
         # Q1 bound, so the grasp does not depend on what the caches hold)
         row = int(np.argmax(np.where(table.valid, table.reach, -np.inf)))

@@ -24,17 +24,24 @@ Steps
    so no link passes through a surface and the stop is within ``TOUCH_TOL`` of the first touch.
    The finger stops when its distal link touches (``TOUCH_TOL``); its proximal link touching
    first gives ``link_collision``; both joints at their limits without a touch gives
-   ``no_contact``.
-4. Judge at the reached configuration: a non-fingertip link touching -> ``link_collision``;
-   self-collision -> ``self_collision``; the contact points are pybullet's closest points on
-   the object to the distal links, the normals the outward normals of the mesh faces nearest to
-   them; Q1 = 0 -> ``no_force_closure``; Q1 < ``min_quality`` -> ``low_quality``.
+   ``no_contact`` (a finger whose every point stays farther than the object's bounding sphere
+   goes straight to its limits).
+4. Judge at the reached configuration: a non-fingertip link touching -> ``link_collision``
+   (the planner's distal-penetration allowance does not apply: nothing penetrates here);
+   all three distal links touching is required, else ``no_contact``; self-collision ->
+   ``self_collision``. The contact of each fingertip is pybullet's closest point on the
+   object to its distal link (a pad lying flat on a face touches along a line: of the touching
+   points the one nearest the fingertip's pad point); its normal is the outward normal of the
+   nearest mesh face, or pybullet's contact normal where the two differ by more than
+   ``EDGE_ANGLE`` (an edge or a corner). Q1 = 0 -> ``no_force_closure``; Q1 < ``min_quality``
+   -> ``low_quality``.
 
 The first failing check names the reason (the order of :data:`REASONS`).
 """
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,7 +49,8 @@ import numpy as np
 from gmctl.errors import InputError
 from gmctl.grasp.code import contact_radius, grasp_code
 from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, ferrari_canny
-from gmctl.hand.kinematics import FINGER_JOINTS, forward_kinematics
+from gmctl.hand.kinematics import (DISTAL_LENGTH, FINGER_JOINTS, LINK_RADIUS, PROXIMAL_LENGTH, finger_frames,
+                                   forward_kinematics)
 from gmctl.hand.model import LOWER, N_JOINTS, UPPER, validate_joints
 
 #: Joint angle (rad) by which every finger's proximal and distal joints open before closing.
@@ -60,6 +68,8 @@ TOUCH_TOL = 1e-4
 #: 0.0865 + 0.0545 + 2 * 0.014 m from the proximal axis and 0.0545 + 2 * 0.014 m from the
 #: distal axis (0.253 m), rounded up.
 LINK_SPEED = 0.26
+#: Every point of a finger's links lies within this (m) of its proximal joint (both capsules).
+FINGER_REACH = PROXIMAL_LENGTH + DISTAL_LENGTH + LINK_RADIUS + 1e-3
 #: Smallest closing step, as a fraction of ``step`` (bounds the steps spent hovering near a
 #: surface; the overshoot it allows is below ``step / 64 * LINK_SPEED`` = 0.08 mm).
 MIN_STEP_FRACTION = 1.0 / 64.0
@@ -77,6 +87,9 @@ REASONS = (REASON_INVALID, REASON_OPEN, REASON_LINK, REASON_NO_CONTACT, REASON_S
 
 #: How far (rad) a finger joint may be from its limit and count as at the limit.
 _LIMIT_EPS = 1e-9
+#: At an edge, pybullet's contact normal replaces the nearest face's normal when they differ
+#: by more than this (rad).
+EDGE_ANGLE = np.radians(10.0)
 #: Rotation parts of a pose must be orthonormal to this.
 POSE_TOL = 1e-6
 
@@ -340,45 +353,52 @@ class _FingerQueries:
     """pybullet link indices of a scene's hand, per finger, and closest-point queries."""
 
     def __init__(self, scene):
-        import pybullet
+        from gmctl.hand.kinematics import import_pybullet
 
-        self.p = pybullet
-        self.scene = scene
+        self.p = pybullet = import_pybullet()   # without its banner on stdout
         names = {}
         for index in range(pybullet.getNumJoints(scene.hand_id, physicsClientId=scene.client)):
             names[pybullet.getJointInfo(scene.hand_id, index, physicsClientId=scene.client)[12].decode()] = index
         from gmctl.sim.scene import FINGER_LINKS
 
         self.finger_links = FINGER_LINKS
+        vertices = np.asarray(scene.mesh.vertices, dtype=float)
+        centre = vertices.min(axis=0) / 2 + vertices.max(axis=0) / 2
+        self.sphere = (centre, float(np.linalg.norm(vertices - centre, axis=1).max()))
+        self.finger_link_names = frozenset(name for links in FINGER_LINKS for name in links)
         self.index = np.array([[names[proximal], names[distal]] for proximal, distal in FINGER_LINKS])
 
-    def distance(self, link_index: int, radius: float) -> float:
+    def distance(self, scene, link_index: int, radius: float) -> float:
         """Smallest signed distance (m) of one link to the object, or inf beyond ``radius``."""
-        points = self.p.getClosestPoints(self.scene.hand_id, self.scene.object_id, float(radius),
-                                         linkIndexA=int(link_index), physicsClientId=self.scene.client)
+        points = self.p.getClosestPoints(scene.hand_id, scene.object_id, float(radius),
+                                         linkIndexA=int(link_index), physicsClientId=scene.client)
         return min((point[8] for point in points), default=np.inf)
 
-    def contact(self, link_index: int, radius: float):
-        """Closest point on the object (3,) to one link, or None beyond ``radius``."""
-        points = self.p.getClosestPoints(self.scene.hand_id, self.scene.object_id, float(radius),
-                                         linkIndexA=int(link_index), physicsClientId=self.scene.client)
+    def contact(self, scene, link_index: int, radius: float, near):
+        """Where one link touches the object: the point (3,) on the object and pybullet's normal (3,).
+
+        A pad lying flat on a face touches it along a line, and pybullet reports one point per
+        triangle; of the points within ``TOUCH_TOL`` of the closest one, the one nearest to
+        ``near`` (the fingertip's pad point, object frame) is taken. None beyond ``radius``.
+        """
+        points = self.p.getClosestPoints(scene.hand_id, scene.object_id, float(radius),
+                                         linkIndexA=int(link_index), physicsClientId=scene.client)
         if not points:
             return None
-        best = min(points, key=lambda point: point[8])
-        return np.array(best[6], dtype=float)
+        closest = min(point[8] for point in points)
+        touching = [point for point in points if point[8] <= closest + TOUCH_TOL]
+        best = min(touching, key=lambda point: float(np.sum((np.array(point[6]) - near) ** 2)))
+        return np.array(best[6], dtype=float), np.array(best[7], dtype=float)
 
 
-_QUERIES: dict = {}
+_QUERIES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 _CHECKER = None
 
 
 def _queries(scene) -> _FingerQueries:
-    key = (id(scene), scene.client)
-    found = _QUERIES.get(key)
-    if found is None or found.scene is not scene:
-        if len(_QUERIES) > 8:
-            _QUERIES.clear()
-        found = _QUERIES[key] = _FingerQueries(scene)
+    found = _QUERIES.get(scene)
+    if found is None:
+        found = _QUERIES[scene] = _FingerQueries(scene)
     return found
 
 
@@ -392,12 +412,26 @@ def _default_checker():
     return _CHECKER
 
 
-def surface_normals(mesh, points) -> np.ndarray:
-    """Outward unit normals (k, 3) of the mesh faces nearest to ``points`` (k, 3)."""
+def surface_normals(mesh, points, hints=None, max_angle: float = EDGE_ANGLE) -> np.ndarray:
+    """Outward unit normals (k, 3) at contact points (k, 3) on a mesh.
+
+    The normal of the face nearest to each point; at an edge or a corner the nearest face is
+    any one of those that meet there, so where a ``hints`` normal (pybullet's contact normal,
+    the direction the link was pushed away in) is more than ``max_angle`` (rad) from that face
+    normal, the hint is taken instead.
+    """
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     _, _, triangles = mesh.nearest.on_surface(points)
     normals = np.asarray(mesh.face_normals, dtype=float)[np.asarray(triangles, dtype=int)]
-    return normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    normals = normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    if hints is not None:
+        hints = np.asarray(hints, dtype=float).reshape(-1, 3)
+        length = np.linalg.norm(hints, axis=1)
+        usable = length > 0.5
+        hints = hints / np.where(usable, length, 1.0)[:, None]
+        off = usable & (np.sum(hints * normals, axis=1) < np.cos(max_angle))
+        normals[off] = hints[off]
+    return normals
 
 
 # ------------------------------------------------------------------ executing
@@ -417,6 +451,8 @@ def _open(scene, joints, pose, open_by, step):
     queries = None
     while contacts:
         queries = queries or _queries(scene)
+        if any(name not in queries.finger_link_names for name in contacts):
+            break  # the palm or a finger base touches: opening the fingers cannot free it
         moved = False
         for finger, links in enumerate(queries.finger_links):
             columns = _finger_columns(finger)
@@ -431,6 +467,18 @@ def _open(scene, joints, pose, open_by, step):
     return joints, contacts, steps
 
 
+def _out_of_reach(queries, joints, pose, finger) -> bool:
+    """Whether no point of the finger can reach the object whatever its proximal and distal angles.
+
+    The object lies in a sphere about its bounding box centre that holds every vertex; every
+    point of the finger's links lies within ``FINGER_REACH`` of its proximal joint.
+    """
+    obj_centre, obj_radius = queries.sphere
+    proximal_origin = finger_frames(joints)[finger, 1, :3, 3]
+    origin = pose[:3, :3] @ proximal_origin + pose[:3, 3]
+    return float(np.linalg.norm(origin - obj_centre)) > obj_radius + FINGER_REACH
+
+
 def _close_finger(scene, queries, joints, pose, finger, step):
     """Close one finger by conservative advancement; returns (link name or None, steps)."""
     columns = _finger_columns(finger)
@@ -439,8 +487,12 @@ def _close_finger(scene, queries, joints, pose, finger, step):
     radius = step * LINK_SPEED + TOUCH_TOL  # the farthest a link moves in one full step
     min_step = step * MIN_STEP_FRACTION
     steps = 0
+    if _out_of_reach(queries, joints, pose, finger):
+        joints[columns] = UPPER[columns]   # nothing to touch anywhere on the way: straight to the limit
+        scene.set_hand(joints, pose)
+        return None, 1
     while True:
-        distances = (queries.distance(proximal, radius), queries.distance(distal, radius))
+        distances = (queries.distance(scene, proximal, radius), queries.distance(scene, distal, radius))
         if distances[1] <= TOUCH_TOL:
             # the distal link touches; its proximal link touching as well is a link collision
             return (names[0] if distances[0] <= TOUCH_TOL else names[1]), steps
@@ -533,8 +585,10 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
                      code=grasp_code(tips, pads), steps=steps, **common)
 
     if all_touch:
-        points = np.array([queries.contact(queries.index[f, 1], 2 * TOUCH_TOL) for f in range(3)])
-        normals = surface_normals(scene.mesh, points)
+        pad_points = tips @ planned.pose[:3, :3].T + planned.pose[:3, 3]   # object frame
+        found = [queries.contact(scene, queries.index[f, 1], 2 * TOUCH_TOL, pad_points[f]) for f in range(3)]
+        points = np.array([point for point, _ in found])
+        normals = surface_normals(scene.mesh, points, hints=np.array([normal for _, normal in found]))
         result.positions, result.normals = points, normals
         result.quality = float(ferrari_canny(points, normals, obj.center_mass, obj.torque_scale, mu=mu,
                                              edges=edges))

@@ -363,7 +363,7 @@ class HandObjectScene:
     def _fingers_touching(self, contacts: dict) -> np.ndarray:
         return np.array([any(name in contacts for name in links) for links in FINGER_LINKS])
 
-    # ------------------------------------------------------------- closing
+    # ------------------------------------------------------------ lifetime
     def close(self) -> None:
         """Disconnect the pybullet client (idempotent)."""
         if getattr(self, "client", None) is not None:
@@ -377,6 +377,9 @@ class HandObjectScene:
         return self
 
     def __exit__(self, *exc):
+        self.close()
+
+    def __del__(self):
         self.close()
 
 

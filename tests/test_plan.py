@@ -1,0 +1,188 @@
+"""Planning grasps end to end on built-in objects: records, realisation, re-planning, seeds."""
+
+from __future__ import annotations
+
+import json
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from gmctl.errors import InputError
+from gmctl.grasp.code import contact_radius, grasp_code
+from gmctl.grasp.quality import ferrari_canny
+from gmctl.hand.model import LOWER, UPPER
+from gmctl.objects import load_object
+from gmctl.planner.plan import plan_grasps, quaternion_xyzw
+from gmctl.schemas import validate
+from gmctl.tolerances import REALISED_TOL, SURFACE_TOL
+
+#: Fields that depend on the clock, not on the seed.
+TIMED = ("time_s", "timings")
+
+
+@pytest.fixture(scope="module")
+def samples():
+    from gmctl.hand.collision import sample_free
+
+    return sample_free(3000, seed=5)
+
+
+@pytest.fixture(scope="module")
+def forest(samples):
+    from gmctl.heuristic.training import train_forest
+
+    return train_forest(samples, seed=0)
+
+
+@pytest.fixture(scope="module")
+def kdtree(samples):
+    from gmctl.heuristic.training import train_kdtree
+
+    return train_kdtree(samples)
+
+
+@pytest.fixture(scope="module")
+def objects():
+    return {name: load_object(name) for name in ("rivella", "box")}
+
+
+@pytest.fixture(scope="module")
+def planned(objects, forest):
+    """Three grasps per object with the forest (shared by the checks below)."""
+    return {name: list(plan_grasps(obj, forest, "forest", 3, seed=4, generation=0))
+            for name, obj in objects.items()}
+
+
+def untimed(record):
+    return {k: v for k, v in record.items() if k not in TIMED}
+
+
+def check_grasp(record, obj):
+    """What must hold for every valid planned grasp."""
+    validate(record)
+    positions, normals = np.array(record["positions"]), np.array(record["normals"])
+    # contacts on the surface, outward unit normals
+    assert np.abs(obj.mesh.nearest.signed_distance(positions)).max() <= SURFACE_TOL
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-9)
+    outward = np.sum((positions - obj.center_mass) * normals, axis=1)
+    assert np.all(outward > 0) or not obj.mesh.is_convex
+    # joints within limits, H a proper rotation, position and quaternion agree with H
+    joints = np.array(record["joints"])
+    assert joints.shape == (7,) and np.all(joints >= LOWER - 1e-12) and np.all(joints <= UPPER + 1e-12)
+    pose = np.array(record["pose"])
+    rotation = pose[:3, :3]
+    np.testing.assert_allclose(rotation @ rotation.T, np.eye(3), atol=1e-9)
+    assert np.linalg.det(rotation) == pytest.approx(1.0, abs=1e-9)
+    np.testing.assert_array_equal(pose[3], [0, 0, 0, 1])
+    np.testing.assert_allclose(record["position"], pose[:3, 3])
+    np.testing.assert_allclose(record["quaternion"], quaternion_xyzw(rotation), atol=1e-12)
+    # fingertips on the contacts after post-optimisation
+    from gmctl.hand.kinematics import forward_kinematics
+
+    tips, _ = forward_kinematics(joints[None])
+    placed = tips[0] @ rotation.T + pose[:3, 3]
+    error = np.mean(np.linalg.norm(placed - positions, axis=1))
+    assert error == pytest.approx(record["error_after_m"], abs=1e-9)
+    assert record["error_after_m"] <= REALISED_TOL
+    # Q1 exact, code and r of these contacts
+    q = ferrari_canny(positions, normals, obj.center_mass, obj.torque_scale)
+    assert record["quality"] == pytest.approx(q, abs=1e-12)
+    np.testing.assert_allclose(record["code"], grasp_code(positions, normals), atol=1e-12)
+    assert record["r"] == pytest.approx(float(contact_radius(positions, obj.center_mass)))
+    assert record["reason"] is None
+
+
+@pytest.mark.parametrize("name", ["rivella", "box"])
+def test_planned_grasps_are_sound(planned, objects, name):
+    records = planned[name]
+    assert [r["index"] for r in records] == [0, 1, 2]
+    valid = [r for r in records if r["valid"]]
+    assert valid, [r["reason"] for r in records]
+    for record in valid:
+        check_grasp(record, objects[name])
+        assert record["quality"] > 0
+    for record in records:
+        validate(record)
+        assert 1 <= record["attempts"] <= 10
+        assert record["object"] == {"name": name, "mesh_hash": objects[name].mesh_hash}
+        assert record["heuristic"] == "forest" and record["generation"] == 0 and record["seed"] == 4
+
+
+def test_same_seed_same_grasps_and_grasp_k_whatever_n(planned, objects, forest):
+    again = list(plan_grasps(objects["box"], forest, "forest", 2, seed=4, generation=0))
+    for first, second in zip(planned["box"], again):
+        assert untimed(first) == untimed(second)
+    other = next(plan_grasps(objects["box"], forest, "forest", 1, seed=5, generation=0))
+    assert other["positions"] != planned["box"][0]["positions"]
+
+
+def test_kdtree_grasps_are_sound(objects, kdtree):
+    records = list(plan_grasps(objects["box"], kdtree, "kdtree", 2, seed=1))
+    assert any(r["valid"] for r in records)
+    for record in records:
+        if record["valid"]:
+            check_grasp(record, objects["box"])
+        assert record["heuristic"] == "kdtree" and record["reachability"] <= 0
+
+
+def test_invalid_realisations_are_replanned(objects, forest):
+    calls = []
+
+    def never_valid(positions, normals, theta0, obj, rng=None):
+        calls.append(np.array(positions))
+        return SimpleNamespace(joints=np.clip(theta0, LOWER, UPPER), pose=np.eye(4), error_before_m=0.01,
+                               error_after_m=0.01 + 0.001 * len(calls), valid=False, reason="self_collision")
+
+    record = next(plan_grasps(objects["box"], forest, "forest", 1, seed=0, attempts=3, realise=never_valid))
+    validate(record)
+    assert len(calls) == 3 and record["attempts"] == 3
+    assert record["valid"] is False and record["reason"] == "self_collision"
+    assert record["error_after_m"] == pytest.approx(0.011)  # the closest attempt is reported
+    assert record["positions"] == calls[0].tolist()
+    # each attempt searched from a new random start
+    assert len({c.tobytes() for c in calls}) > 1
+
+
+def test_valid_first_attempt_stops_replanning(objects, forest):
+    calls = []
+
+    def always_valid(positions, normals, theta0, obj, rng=None):
+        calls.append(1)
+        return SimpleNamespace(joints=np.clip(theta0, LOWER, UPPER), pose=np.eye(4), error_before_m=0.0,
+                               error_after_m=0.0, valid=True, reason=None)
+
+    records = list(plan_grasps(objects["box"], forest, "forest", 2, seed=0, attempts=5, realise=always_valid))
+    assert len(calls) == 2 and all(r["attempts"] == 1 for r in records)
+
+
+def test_hierarchy_is_cached_in_the_store(tmp_path, objects, forest):
+    from gmctl.planner.hfts import HftsParams, load_or_build_hierarchy
+    from gmctl.store import Store
+
+    store = Store(tmp_path / "store")
+    first = next(plan_grasps(objects["box"], forest, "forest", 1, seed=2, cache=store))
+    _, hit = load_or_build_hierarchy(objects["box"], HftsParams(), store)
+    assert hit
+    second = next(plan_grasps(objects["box"], forest, "forest", 1, seed=2, cache=store))
+    assert untimed(first) == untimed(second)
+
+
+def test_quality_matches_gmctl_quality(cli, planned, tmp_path):
+    record = planned["box"][0]
+    contacts = {"positions": record["positions"], "normals": record["normals"], "object": "box"}
+    path = tmp_path / "contacts.json"
+    path.write_text(json.dumps(contacts))
+    result = cli(["quality", str(path)])
+    assert result.exit_code == 0, result.stderr
+    assert result.json()["q1"] == pytest.approx(record["quality"], abs=1e-12)
+
+
+def test_bad_arguments(objects, forest):
+    with pytest.raises(InputError, match="attempts"):
+        next(plan_grasps(objects["box"], forest, "forest", 1, seed=0, attempts=0))
+    with pytest.raises(InputError, match="seed"):
+        next(plan_grasps(objects["box"], forest, "forest", 1, seed=-1))
+    with pytest.raises(InputError, match="heuristic"):
+        next(plan_grasps(objects["box"], forest, "svm", 1, seed=0))
+    assert list(plan_grasps(objects["box"], forest, "forest", 0, seed=0)) == []

@@ -1,0 +1,179 @@
+"""The stochastic HFTS search: objective, exact pruning, determinism, R* mode."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gmctl.errors import InputError, PlanningError
+from gmctl.grasp.code import contact_radius, grasp_code
+from gmctl.grasp.quality import contact_wrenches, ferrari_canny, ferrari_canny_batch
+from gmctl.objects import load_object
+from gmctl.planner.hfts import HftsParams, build_hierarchy, build_hierarchy_from_points
+from gmctl.planner.search import DEFAULT_ALPHA, SearchSpace, q1_upper_bound, search_grasp
+
+
+@pytest.fixture(scope="module")
+def samples():
+    from gmctl.hand.collision import sample_free
+
+    return sample_free(2500, seed=11)
+
+
+@pytest.fixture(scope="module")
+def forest(samples):
+    from gmctl.heuristic.training import train_forest
+
+    return train_forest(samples, seed=0)
+
+
+@pytest.fixture(scope="module")
+def box():
+    return load_object("box")
+
+
+@pytest.fixture(scope="module")
+def box_tree(box):
+    return build_hierarchy(box)
+
+
+@pytest.fixture(scope="module")
+def rstar(samples):
+    """A forest on (code, r) inputs, as R* is (Sec. III-D): synthetic r for the samples."""
+    from gmctl.hand.kinematics import forward_kinematics
+    from gmctl.heuristic.forest import ProbabilisticForest
+
+    tips, pads = forward_kinematics(samples)
+    X = np.hstack([grasp_code(tips, pads), contact_radius(tips, np.zeros(3))[:, None] * 0.2])
+    return ProbabilisticForest(n_trees=4, max_depth=6, random_state=0).fit(X, samples)
+
+
+def test_q1_upper_bound_is_an_upper_bound(box_tree, box):
+    rng = np.random.default_rng(0)
+    leaves = np.flatnonzero(box_tree.first_child < 0)
+    triples = np.stack([rng.choice(leaves, 3, replace=False) for _ in range(300)])
+    positions, normals = box_tree.position[triples], box_tree.normal[triples]
+    exact = ferrari_canny_batch(positions, normals, box.center_mass, box.torque_scale)
+    wrenches, _ = contact_wrenches(positions, normals, box.center_mass, box.torque_scale)
+    bound, direction = q1_upper_bound(wrenches, 30)
+    closure = exact > 0
+    assert closure.sum() > 30
+    assert np.all(bound[closure] >= exact[closure] - 1e-12)
+    np.testing.assert_allclose(np.linalg.norm(direction, axis=1), 1.0)
+    # and it is not vacuous: within a factor 2 for most grasps
+    assert np.median(bound[closure] / exact[closure]) < 2.0
+
+
+def test_search_returns_distinct_exact_contacts(box_tree, box, forest):
+    space = SearchSpace.for_object(box_tree, box, forest, "forest")
+    result = search_grasp(space, np.random.default_rng(3))
+    assert len(set(result.nodes.tolist())) == 3
+    np.testing.assert_array_equal(result.positions, box_tree.position[result.nodes])
+    np.testing.assert_array_equal(result.normals, box_tree.normal[result.nodes])
+    assert result.levels == box_tree.depth
+    # Q exact, R the heuristic's, Gamma = Q + alpha R
+    q = ferrari_canny(result.positions, result.normals, box.center_mass, box.torque_scale)
+    assert result.quality == pytest.approx(q, abs=1e-12)
+    theta, reach = forest.predict(grasp_code(result.positions, result.normals)[None])
+    assert result.reach == pytest.approx(reach[0], rel=1e-9, abs=1e-9)
+    np.testing.assert_allclose(result.theta, theta[0], atol=1e-9)
+    assert result.objective == pytest.approx(q + DEFAULT_ALPHA["forest"] * reach[0], rel=1e-9)
+    assert result.exact_evaluations < result.proposals  # the bound pruned some proposals
+
+
+def test_pruning_does_not_change_the_grasp(box_tree, box, forest):
+    pruned = SearchSpace.for_object(box_tree, box, forest, "forest")
+    plain = SearchSpace.for_object(box_tree, box, forest, "forest", prune=False)
+    for seed in (0, 1):
+        a = search_grasp(pruned, np.random.default_rng(seed))
+        b = search_grasp(plain, np.random.default_rng(seed))
+        np.testing.assert_array_equal(a.nodes, b.nodes)
+        assert a.objective == b.objective
+    assert pruned.stats.qhull_calls < plain.stats.qhull_calls
+
+
+def test_same_seed_same_grasp_whatever_the_caches_hold(box_tree, box, forest):
+    warm = SearchSpace.for_object(box_tree, box, forest, "forest")
+    for seed in range(4):
+        search_grasp(warm, np.random.default_rng(100 + seed))
+    cold = SearchSpace.for_object(box_tree, box, forest, "forest")
+    a = search_grasp(warm, np.random.default_rng(7))
+    b = search_grasp(cold, np.random.default_rng(7))
+    np.testing.assert_array_equal(a.nodes, b.nodes)
+    others = {tuple(search_grasp(cold, np.random.default_rng(s)).nodes) for s in range(4)}
+    assert len(others) > 1  # different starts, different grasps
+
+
+def test_search_beats_random_contacts(box_tree, box, forest):
+    space = SearchSpace.for_object(box_tree, box, forest, "forest")
+    found = [search_grasp(space, np.random.default_rng(s)).objective for s in range(4)]
+    rng = np.random.default_rng(1)
+    leaves = np.flatnonzero(box_tree.first_child < 0)
+    triples = np.stack([rng.choice(leaves, 3, replace=False) for _ in range(200)])
+    positions, normals = box_tree.position[triples], box_tree.normal[triples]
+    q = ferrari_canny_batch(positions, normals, box.center_mass, box.torque_scale)
+    _, reach = forest.predict(grasp_code(positions, normals))
+    random_gamma = q + DEFAULT_ALPHA["forest"] * reach
+    assert np.min(found) > np.percentile(random_gamma, 90)
+
+
+def test_alpha_weighs_reachability(box_tree, box, forest):
+    heavy = SearchSpace.for_object(box_tree, box, forest, "forest", alpha=1.0)
+    none = SearchSpace.for_object(box_tree, box, forest, "forest", alpha=0.0)
+    seeds = range(3)
+    reach_heavy = np.mean([search_grasp(heavy, np.random.default_rng(s)).reach for s in seeds])
+    reach_none = np.mean([search_grasp(none, np.random.default_rng(s)).reach for s in seeds])
+    q_heavy = np.mean([search_grasp(heavy, np.random.default_rng(s)).quality for s in seeds])
+    q_none = np.mean([search_grasp(none, np.random.default_rng(s)).quality for s in seeds])
+    assert reach_heavy > reach_none
+    assert q_none > q_heavy
+
+
+def test_rstar_objective_is_its_posterior_alone(box_tree, box, rstar):
+    space = SearchSpace.for_object(box_tree, box, rstar, "rstar", alpha=123.0)
+    assert space.alpha is None
+    result = search_grasp(space, np.random.default_rng(0))
+    assert result.quality is None
+    assert space.stats.qhull_calls == 0
+    X = np.hstack([grasp_code(result.positions, result.normals), [result.r]])[None]
+    _, reach = rstar.predict(X)
+    assert result.objective == pytest.approx(reach[0], rel=1e-9, abs=1e-9)
+    assert result.r == pytest.approx(float(contact_radius(result.positions, box.center_mass)))
+
+
+def test_kdtree_kind(box_tree, box, samples):
+    from gmctl.heuristic.training import train_kdtree
+
+    kd = train_kdtree(samples)
+    space = SearchSpace.for_object(box_tree, box, kd, "kdtree")
+    result = search_grasp(space, np.random.default_rng(0))
+    assert result.reach <= 0  # minus a distance
+    assert result.quality >= 0
+
+
+def test_bad_arguments(box_tree, box, forest):
+    with pytest.raises(InputError, match="heuristic"):
+        SearchSpace.for_object(box_tree, box, forest, "gp")
+    with pytest.raises(InputError):
+        SearchSpace.for_object(box_tree, box, forest, "forest", alpha=float("nan"))
+    space = SearchSpace.for_object(box_tree, box, forest, "forest")
+    with pytest.raises(InputError):
+        search_grasp(space, np.random.default_rng(0), iterations=-1)
+
+
+def test_too_few_clusters_is_a_planning_error(box, forest):
+    tree = build_hierarchy_from_points(np.array([[0.0, 0, 0], [0.01, 0, 0]]),
+                                       np.array([[0, 0, 1.0], [0, 0, 1.0]]), HftsParams())
+    with pytest.raises(PlanningError, match="fewer than 3"):
+        SearchSpace.for_object(tree, box, forest, "forest")
+
+
+def test_tiny_object_can_be_searched(box, forest):
+    rng = np.random.default_rng(0)
+    positions = rng.normal(size=(5, 3))
+    positions /= np.linalg.norm(positions, axis=1, keepdims=True)
+    tree = build_hierarchy_from_points(0.02 * positions, positions, HftsParams())
+    space = SearchSpace(tree, np.zeros(3), 0.02, forest, "forest")
+    result = search_grasp(space, np.random.default_rng(0))
+    assert len(set(result.nodes.tolist())) == 3
+    assert np.all(np.isfinite(result.positions))
