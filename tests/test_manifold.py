@@ -368,3 +368,28 @@ def test_evolution_moves_towards_experiences_and_new_samples_fall(checker):
     for result, samples in history:
         assert not checker.in_collision(samples).any()
         assert np.all(samples >= LOWER) and np.all(samples <= UPPER)
+
+
+def test_presets_order_the_first_step_by_beta(checker):
+    """On the same manifold and experiences a larger beta draws more new samples."""
+    samples = uniform_free(2000, checker, 30)
+    experiences = cluster_experiences(np.random.default_rng(31))
+    sizes = {
+        name: evolve(samples, experiences, PRESETS[name].with_(n_samples=2000, m_max=4, max_fit_samples=None),
+                     np.random.default_rng(32), checker).new_samples
+        for name in ("aggressive", "balanced", "conservative")
+    }
+    assert sizes["aggressive"] > sizes["balanced"] > sizes["conservative"] > 0
+
+
+def test_evolve_reports_a_sampling_shortfall(caplog):
+    """Experiences whose whole neighbourhood collides: fewer new samples, reported, no crash."""
+    checker = BallChecker(CENTRES[0], 1.0)  # everything near the first cluster 'collides'
+    samples = uniform_free(1000, checker, 40)
+    experiences = np.tile(CENTRES[0], (3, 1))
+    with caplog.at_level(logging.WARNING, logger="gmctl.manifold.evolve"):
+        result = evolve(samples, experiences, small_params(n_samples=1000, m_max=2), np.random.default_rng(0), checker)
+    assert result.n_r.sum() > 0
+    assert result.new_samples + result.shortfall == result.n_r.sum()
+    assert result.shortfall > 0 and "could not be found in C_free" in caplog.text
+    assert not checker.in_collision(result.samples).any()

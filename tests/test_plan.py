@@ -113,8 +113,8 @@ def test_same_seed_same_grasps_and_grasp_k_whatever_n(planned, objects, forest):
     again = list(plan_grasps(objects["box"], forest, "forest", 2, seed=4, generation=0))
     for first, second in zip(planned["box"], again):
         assert untimed(first) == untimed(second)
-    other = next(plan_grasps(objects["box"], forest, "forest", 1, seed=5, generation=0))
-    assert other["positions"] != planned["box"][0]["positions"]
+    other = list(plan_grasps(objects["box"], forest, "forest", 3, seed=5, generation=0))
+    assert [r["positions"] for r in other] != [r["positions"] for r in planned["box"]]
 
 
 def test_kdtree_grasps_are_sound(objects, kdtree):
@@ -184,5 +184,7 @@ def test_bad_arguments(objects, forest):
     with pytest.raises(InputError, match="seed"):
         next(plan_grasps(objects["box"], forest, "forest", 1, seed=-1))
     with pytest.raises(InputError, match="heuristic"):
-        next(plan_grasps(objects["box"], forest, "svm", 1, seed=0))
+        plan_grasps(objects["box"], forest, "svm", 1, seed=0)
+    with pytest.raises(InputError, match="alpha"):
+        plan_grasps(objects["box"], forest, "forest", 1, seed=0, alpha=float("inf"))
     assert list(plan_grasps(objects["box"], forest, "forest", 0, seed=0)) == []

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import click
@@ -74,6 +75,8 @@ def command(ctx, object_name, mesh, scale, count, kind, alpha, iterations, attem
         raise click.UsageError("give exactly one of --object NAME or --mesh PATH", ctx=ctx)
     if seed < 0:
         raise click.BadParameter(f"the seed must be >= 0, got {seed}", ctx=ctx, param_hint="'--seed'")
+    if alpha is not None and not math.isfinite(alpha):
+        raise click.BadParameter(f"alpha must be a finite number, got {alpha}", ctx=ctx, param_hint="'--alpha'")
     # the object first: a bad one fails before anything is read or written
     obj = load_object(object_name if object_name is not None else mesh, scale=scale)
     store = Store(store_dir)

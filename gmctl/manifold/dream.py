@@ -124,12 +124,14 @@ def dream(store, params: EvolutionParams, seed: int, forest_settings: dict | Non
                             parent_sha256=latest.info.sha256, gmm=gmm, n_r=result.n_r,
                             experience_joints=experiences.joints, batches=batches,
                             new_samples=result.new_samples, components=result.components,
-                            kdtree_samples=baseline, bootstrapped=False)
+                            kdtree_samples=baseline, bootstrapped=False,
+                            extra_stats={"shortfall": int(result.shortfall),
+                                         "bic": [None if not np.isfinite(b) else float(b) for b in result.bic]})
 
 
 def _train_and_write(store, samples, params, seed, forest_settings, rng, timings, *, parent,
                      parent_sha256, gmm, n_r, experience_joints, batches, new_samples, components,
-                     kdtree_samples, bootstrapped) -> DreamSummary:
+                     kdtree_samples, bootstrapped, extra_stats=None) -> DreamSummary:
     settings = dict(FOREST_SETTINGS, **(forest_settings or {}))
     train, holdout = split_holdout(samples, HOLDOUT_SIZE, rng)
     start = time.perf_counter()
@@ -144,7 +146,8 @@ def _train_and_write(store, samples, params, seed, forest_settings, rng, timings
     stats = {"new_samples": int(new_samples), "components": int(components),
              "experiences": int(experience_joints.shape[0]),
              "holdout_error_m": forest_error, "kdtree_holdout_error_m": kdtree_error,
-             "timings_s": {k: round(float(v), 4) for k, v in timings.items()}}
+             "timings_s": {k: round(float(v), 4) for k, v in timings.items()},
+             **(extra_stats or {})}
     data = GenerationData(samples=samples, forest_arrays=forest.to_arrays(), holdout=holdout,
                           seed=int(seed), params={**params.to_dict(), "forest": settings},
                           parent=parent, parent_sha256=parent_sha256, gmm=gmm, n_r=n_r,

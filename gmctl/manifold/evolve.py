@@ -35,13 +35,18 @@ class EvolutionParams:
 
     The paper gives no numbers for beta, rho, sigma. The defaults ("balanced")
     were chosen by simulation (``bench/bench_manifold.py``, written up in
-    ``docs/manifold-defaults.md``) so that, with N_i = 10^5 uniform C_free
-    samples and 40 experiences in two clusters, a novel experience gets hundreds
-    of new samples, a familiar one few or none, and |S_n| falls over generations.
-    I(Theta_E) is a density (rad^-7): 1/(rho m) is the density at which an
-    experience counts as familiar; beta/rho sets how many samples a wholly novel
-    experience gets (beta |M_M| / (rho m |M_E|)); beta alone sets how fast N_r
-    falls as the density grows.
+    ``docs/manifold-defaults.md``). I(Theta_E) is a density (rad^-7), so:
+
+    - 1/(rho m) is the density at which an experience counts as familiar
+      (rho = 0.05, m = 8: 2.5 rad^-7, ~1500x the bootstrap density of C_free);
+    - a wholly novel experience gets about (beta/rho) |M_M| / (|M_E| m) samples,
+      at most 312 for N_i = 10^5, |M_E| = 40, m = 8 (rho >= beta): balanced 199;
+    - beta sets how fast N_r falls as the density grows (P.1).
+
+    With 40 experiences per generation from two clusters, |S_n| falls to about
+    a quarter of its first value within 12 generations; familiar experiences
+    then get 0 (median) and a new kind of grasp ~225 (at 10^5). The presets share
+    rho (the same target manifold) and differ in beta only.
 
     Attributes
     ----------

@@ -59,7 +59,7 @@ def plan_grasps(obj, heuristic, kind: str, n: int, seed: int, alpha: float | Non
                 iterations: int = DEFAULT_ITERATIONS, attempts: int = DEFAULT_ATTEMPTS, generation: int = -1,
                 cache=None, *, params: HftsParams = HftsParams(), realise=None, scene=None,
                 checker=None) -> Iterator[dict]:
-    """Plan ``n`` grasps on an object; yield one ``gmctl.grasp/1`` record per grasp.
+    """Plan ``n`` grasps on an object: an iterator of ``gmctl.grasp/1`` records, one per grasp.
 
     Parameters
     ----------
@@ -92,20 +92,29 @@ def plan_grasps(obj, heuristic, kind: str, n: int, seed: int, alpha: float | Non
     scene, checker : optional
         Passed to the default ``realise_grasp``.
 
-    Yields
-    ------
-    dict
-        A grasp record (fields in ``schemas/gmctl.grasp.v1.json``).
+    Returns
+    -------
+    iterator of dict
+        One grasp record per grasp (fields in ``schemas/gmctl.grasp.v1.json``), planned lazily.
 
     Raises
     ------
     InputError
-        Bad arguments.
+        Bad arguments (at once, before anything is planned).
     PlanningError
-        The object's surface gave fewer than three contact clusters.
+        The object's surface gave fewer than three contact clusters (at the first grasp).
     """
+    # checked now, not at the first next(): a caller learns of bad arguments before it starts
     check_kind(kind)
     _check_arguments(n, seed, iterations, attempts)
+    if alpha is not None and not np.isfinite(alpha):
+        raise InputError(f"alpha must be a finite number, got {alpha}")
+    return _plan(obj, heuristic, kind, int(n), int(seed), alpha, int(iterations), int(attempts), int(generation),
+                 cache, params, realise, scene, checker)
+
+
+def _plan(obj, heuristic, kind, n, seed, alpha, iterations, attempts, generation, cache, params, realise, scene,
+          checker):
     if realise is None:
         from gmctl.planner.realise import realise_grasp
 

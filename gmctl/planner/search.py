@@ -33,7 +33,7 @@ search takes the same steps as one that ran qhull on every proposal.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -48,17 +48,19 @@ from gmctl.grasp.quality import _hull_q1 as hull_q1
 KINDS = ("forest", "kdtree", "rstar")
 #: HFTS iterations per level (the paper's value).
 DEFAULT_ITERATIONS = 40
-#: Default alpha per heuristic: alpha R should span about what Q spans. Measured on the built-in
-#: objects with generation-0 heuristics (bench/bench_plan.py prints the ranges): over the top-level
-#: table Q1 has a 90th percentile of about 0.05-0.1; the forest's log density spans about 10-20
-#: between its 10th and 90th percentiles, the kd-tree's minus distance about 0.3.
+#: Default alpha per heuristic: alpha R should span what Q spans. Measured over the top-level
+#: tables (all 1320 ordered triples of top-level nodes) of rivella and box with generation-0
+#: heuristics (10^5 uniform C_free samples; ``python -m bench plan`` prints these ranges):
+#: Q1 (its upper bound, within ~10%) has a 10th percentile of 0 and a 90th of 0.06-0.12; the
+#: forest's log density spans 2.5-3.4 between its 10th and 90th percentiles, the kd-tree's minus
+#: distance 0.18-0.26. alpha = Q span / R span: forest 0.026-0.035, kd-tree 0.36-0.46.
 #: R* has no Q to balance: its alpha is unused (None).
-DEFAULT_ALPHA = {"forest": 0.005, "kdtree": 0.2, "rstar": None}
+DEFAULT_ALPHA = {"forest": 0.03, "kdtree": 0.4, "rstar": None}
 #: Subgradient steps of the Q1 upper bound on the lower levels' small tables (more: a tighter bound
 #: and fewer qhull calls, but more numpy per table), and on the top-level table (built once per
 #: object and search space, so it can afford a tight bound).
-BOUND_ITERATIONS = 30
-TOP_BOUND_ITERATIONS = 80
+BOUND_ITERATIONS = 50
+TOP_BOUND_ITERATIONS = 40
 
 # Start directions of the bound: the signed torque axes of wrench space. The nearest facet of a
 # three-contact hull is nearly always a torque limit; starting from the force axes as well found
@@ -118,27 +120,31 @@ def q1_upper_bound(wrenches: np.ndarray, iterations: int = BOUND_ITERATIONS,
         starts = starts / np.maximum(np.linalg.norm(starts, axis=-1, keepdims=True), 1e-12)
         directions = np.concatenate([directions, starts], axis=1)
     directions = np.array(directions, dtype=float)                     # (K, S, 6)
+    s = directions.shape[1]
     transposed = wrenches.transpose(0, 2, 1)                           # (K, 6, M)
-    rows = np.arange(k)[:, None]
-    best = np.full(k, np.inf)
-    best_direction = directions[:, 0].copy()
+    flat_wrenches = wrenches.reshape(-1, 6)
+    offsets = (np.arange(k) * wrenches.shape[1])[:, None]              # row starts in flat_wrenches
     scale = np.abs(wrenches).max(axis=(1, 2))[:, None, None]
+    best = np.full((k, s), np.inf)
+    best_direction = directions.copy()
+    step_size = _BOUND_STEP
     for step in range(int(iterations) + 1):
         support = directions @ transposed                              # (K, S, M)
         arg = support.argmax(axis=-1)                                  # (K, S)
-        h = np.take_along_axis(support, arg[..., None], axis=-1)[..., 0]
-        which = h.argmin(axis=-1)
-        h_min = h[np.arange(k), which]
-        better = h_min < best
-        best[better] = h_min[better]
-        best_direction[better] = directions[better, which[better]]
+        h = support.max(axis=-1)
+        better = h < best
+        best = np.where(better, h, best)
+        best_direction[better] = directions[better]
         if step == iterations:
             break
-        grad = wrenches[rows, arg]                                     # (K, S, 6)
-        grad -= np.sum(grad * directions, axis=-1, keepdims=True) * directions
-        directions -= (_BOUND_STEP * _BOUND_DECAY ** step) * grad / scale
-        directions /= np.linalg.norm(directions, axis=-1, keepdims=True)
-    return np.maximum(best, 0.0), best_direction
+        grad = flat_wrenches[arg + offsets]                            # (K, S, 6)
+        grad -= np.einsum("ksd,ksd->ks", grad, directions)[..., None] * directions
+        directions -= (step_size / scale) * grad
+        directions /= np.sqrt(np.einsum("ksd,ksd->ks", directions, directions))[..., None]
+        step_size *= _BOUND_DECAY
+    which = best.argmin(axis=-1)
+    rows = np.arange(k)
+    return np.maximum(best[rows, which], 0.0), best_direction[rows, which]
 
 
 # ------------------------------------------------------------------ the search space
@@ -410,6 +416,20 @@ class SearchSpace:
         self._tables[key] = table
         return table
 
+    def descent_start(self, table: LevelTable) -> int:
+        """Where the hill climbing of a lower level starts: the children with the best bound on Gamma.
+
+        The bound is a fixed function of the table (not of what the caches hold, nor of
+        ``prune``), so the grasp of a seed stays the same. Starting there rather than at the
+        best R alone gave a higher final Gamma with half the qhull calls on rivella and box.
+        """
+        if not self.uses_quality:
+            score = table.reach
+        else:
+            with np.errstate(invalid="ignore"):
+                score = table.q_upper + self.alpha * table.reach
+        return int(np.argmax(np.where(table.valid, score, -np.inf)))
+
     def candidates(self, node: int) -> np.ndarray:
         """A finger's candidates one level down: the node's children, or the node if a leaf."""
         children = self.tree.children(node)
@@ -490,9 +510,7 @@ def search_grasp(space: SearchSpace, rng: np.random.Generator, iterations: int =
         if all(space.tree.first_child[n] < 0 for n in nodes):
             break
         table = space.table([space.candidates(n) for n in nodes])
-        # descend to the children the heuristic likes best (a choice that does not depend on the
-        # Q1 bound, so the grasp does not depend on what the caches hold)
-        row = int(np.argmax(np.where(table.valid, table.reach, -np.inf)))
+        row = space.descent_start(table)
         swaps = False
     tree = space.tree
     positions = tree.position[nodes]

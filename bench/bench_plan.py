@@ -1,0 +1,129 @@
+"""Planning time per grasp with the forest R, the kd-tree baseline and R*, on rivella and box.
+
+Generation 0 as ``gmctl dream`` bootstraps it: the forest on 10^5 uniform C_free samples, the
+kd-tree on another 10^5. R* is a forest on (code, r) of the experiences the forest and kd-tree
+plans produce here (their valid grasps, 80 at most), marked as trained on both objects. Each heuristic plans ``N_GRASPS`` grasps per
+object in one call (one search space: the caches warm up as in ``gmctl plan -n N``); the times
+are per grasp, all attempts and the realisation included. Beside them: epsilon (the heuristic's
+positioning error before post-optimisation, ``error_before_m``), the valid fraction, the time
+split and the ranges of Q and R that set the default alpha.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from bench.util import figure
+
+N_SAMPLES = 100_000
+N_GRASPS = 20
+OBJECTS = ("rivella", "box")
+TARGET_S = 0.05
+
+
+def _generation_zero():
+    from gmctl.hand.collision import SelfCollisionChecker, sample_free
+    from gmctl.heuristic.training import train_forest, train_kdtree
+
+    start = time.perf_counter()
+    with SelfCollisionChecker() as checker:
+        manifold = sample_free(N_SAMPLES, seed=0, checker=checker)
+        baseline = sample_free(N_SAMPLES, seed=1, checker=checker)
+    forest = train_forest(manifold, seed=0)
+    kdtree = train_kdtree(baseline)
+    figure("generation 0 (2 x 1e5 samples, forest, kd-tree)", time.perf_counter() - start, "s")
+    return manifold, forest, kdtree
+
+
+def _rstar(records, objects):
+    """R* trained on the experiences the forest and kd-tree plans produced (their valid grasps)."""
+    from gmctl.heuristic.forest import ProbabilisticForest
+    from gmctl.heuristic.rstar import RStar
+    from gmctl.heuristic.training import FOREST_SETTINGS, fingertip_codes
+
+    valid = [r for r in records if r["valid"]]
+    joints = np.array([r["joints"] for r in valid])
+    X = np.column_stack([fingertip_codes(joints), [r["r"] for r in valid]])
+    forest = ProbabilisticForest(random_state=0, **FOREST_SETTINGS).fit(X, joints)
+    figure(f"R*: trained on {len(valid)} planned grasps (experiences)", len(valid), "")
+    return RStar(forest, [obj.mesh_hash for obj in objects.values()], generation=0)
+
+
+def _report(label, records, kind):
+    times = np.array([r["time_s"] for r in records])
+    figure(f"{label}: time per grasp, median", np.median(times), "s", f"< {TARGET_S} s")
+    figure(f"{label}: time per grasp, p90", np.percentile(times, 90), "s")
+    figure(f"{label}: valid fraction ({len(records)} grasps)", np.mean([r["valid"] for r in records]), "")
+    figure(f"{label}: attempts per grasp, mean", np.mean([r["attempts"] for r in records]), "")
+    figure(f"{label}: Q1, mean", np.mean([r["quality"] for r in records]), "")
+    if kind != "rstar":
+        figure(f"{label}: epsilon (error_before_m), mean", np.mean([r["error_before_m"] for r in records]), "m")
+    for part in ("search_s", "q1_s", "heuristic_s", "bound_s", "realise_s"):
+        figure(f"{label}: split {part[:-2]}, mean per grasp", np.mean([r["timings"][part] for r in records]), "s")
+
+
+def _alpha_ranges(objects, trees, forest, kdtree):
+    """The Q and R spans over the top-level tables, and the alpha they imply."""
+    from gmctl.planner.search import SearchSpace
+
+    for name, obj in objects.items():
+        for kind, heuristic in (("forest", forest), ("kdtree", kdtree)):
+            space = SearchSpace.for_object(trees[name], obj, heuristic, kind)
+            top = space.table((space.start_nodes,) * 3, bound_iterations=80)
+            q = top.q_upper[top.valid]
+            reach = top.reach[top.valid]
+            q_span = np.percentile(q, 90) - np.percentile(q, 10)
+            r_span = np.percentile(reach, 90) - np.percentile(reach, 10)
+            figure(f"{name} {kind}: R span p10-p90", r_span, "")
+            figure(f"{name} {kind}: implied alpha (Q span {q_span:.3f} / R span)", q_span / r_span, "")
+
+
+def run():
+    from gmctl.objects import load_object
+    from gmctl.planner.hfts import build_hierarchy
+    from gmctl.planner.plan import plan_grasps
+
+    _, forest, kdtree = _generation_zero()
+    objects = {name: load_object(name) for name in OBJECTS}
+    trees = {}
+    for name, obj in objects.items():
+        start = time.perf_counter()
+        trees[name] = build_hierarchy(obj)
+        figure(f"{name}: HFTS build ({trees[name].n_nodes} nodes, cached after)", time.perf_counter() - start, "s")
+    _alpha_ranges(objects, trees, forest, kdtree)
+
+    cache = _TreeCache(trees)
+    # warm up the process-wide pieces (pybullet scene and checker) outside the figures
+    list(plan_grasps(objects["box"], forest, "forest", 1, seed=999, cache=cache))
+    experiences = []
+    for kind, heuristic in (("forest", forest), ("kdtree", kdtree)):
+        for name, obj in objects.items():
+            records = list(plan_grasps(obj, heuristic, kind, N_GRASPS, seed=0, generation=0, cache=cache))
+            _report(f"{name} {kind}", records, kind)
+            experiences += records
+    rstar = _rstar(experiences, objects)
+    for name, obj in objects.items():
+        records = list(plan_grasps(obj, rstar, "rstar", N_GRASPS, seed=0, generation=0, cache=cache))
+        _report(f"{name} rstar", records, "rstar")
+
+
+class _TreeCache:
+    """Serves the hierarchies built above, as the store's cache does after the first plan."""
+
+    def __init__(self, trees):
+        from gmctl.planner.hfts import HftsParams, hierarchy_key
+
+        self.entries = {hierarchy_key(tree.meta["mesh_hash"], HftsParams()): (tree.to_arrays(), tree.meta)
+                        for tree in trees.values()}
+
+    def cache_get(self, key):
+        return self.entries.get(key)
+
+    def cache_put(self, key, arrays, meta=None):
+        self.entries[key] = (arrays, meta or {})
+
+
+if __name__ == "__main__":
+    run()
