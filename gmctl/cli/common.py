@@ -63,9 +63,20 @@ def to_json(record) -> str:
 
 
 def emit(record) -> None:
-    """Print one record as one line of JSON on stdout, flushed (pipelines read it at once)."""
-    sys.stdout.write(to_json(record) + "\n")
-    sys.stdout.flush()
+    """Print one record as one line of JSON on stdout, flushed (pipelines read it at once).
+
+    When the reader has gone (``gmctl plan ... | head``) there is no one left to work for:
+    exit 0 quietly, as a well-behaved pipeline stage does.
+    """
+    try:
+        sys.stdout.write(to_json(record) + "\n")
+        sys.stdout.flush()
+    except BrokenPipeError:
+        # later flushes (at exit) must not fail again on the closed pipe
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+        raise SystemExit(0) from None
 
 
 def console():

@@ -192,7 +192,6 @@ def hull_q1(wrenches: np.ndarray) -> float:
     return q1 if q1 >= Q1_MIN else 0.0
 
 
-_hull_q1 = hull_q1  # the name gmctl.planner.search imports
 
 
 def _probe_directions(normals: np.ndarray) -> np.ndarray:

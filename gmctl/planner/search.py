@@ -42,7 +42,7 @@ from gmctl.grasp.code import contact_radius, grasp_code
 from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, contact_wrenches, force_closure_possible
 # Q1 of one wrench set, the last step of ferrari_canny: the search reuses the table's wrenches
 # instead of rebuilding them (and re-running the necessary condition) per call.
-from gmctl.grasp.quality import _hull_q1 as hull_q1
+from gmctl.grasp.quality import hull_q1
 
 #: Heuristic kinds the search accepts.
 KINDS = ("forest", "kdtree", "rstar")
