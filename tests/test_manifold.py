@@ -365,7 +365,7 @@ def test_evolution_moves_towards_experiences_and_new_samples_fall(checker):
     assert sizes[-3:].mean() < 0.5 * sizes[0]
     # Familiar experiences get few or none at the end.
     assert np.median(history[-1][0].n_r) < 0.25 * np.median(history[0][0].n_r)
-    for result, samples in history:
+    for _, samples in history:
         assert not checker.in_collision(samples).any()
         assert np.all(samples >= LOWER) and np.all(samples <= UPPER)
 

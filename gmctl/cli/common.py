@@ -108,6 +108,16 @@ def progress(description: str, total: int | None):
         yield lambda n=1: bar.advance(task, n)
 
 
+@contextmanager
+def status(message: str):
+    """A rich spinner with a message on stderr when it is a terminal; silent otherwise (cron)."""
+    if not sys.stderr.isatty():
+        yield
+        return
+    with console().status(message):
+        yield
+
+
 # ------------------------------------------------------------------- input
 def read_text(source: str) -> str:
     """Read a whole file, or stdin for ``-``; an unreadable file is an ``InputError``."""

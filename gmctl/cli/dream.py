@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from gmctl.cli.common import emit, info, json_option, progress, seed_option, store_option, wait_option
+from gmctl.cli.common import emit, info, json_option, progress, seed_option, status, store_option, wait_option
 from gmctl.manifold.evolve import PRESETS
 
 
@@ -55,7 +55,8 @@ def command(store_dir, seed, preset, beta, rho, sigma, n_samples, m_max, trees, 
             with progress("sampling C_free", params.n_samples) as advance:
                 summary = dream(store, params, seed, forest_settings, progress=advance)
         else:
-            summary = dream(store, params, seed, forest_settings)
+            with status("dreaming: GMM/BIC, new samples around the experiences, forest R"):
+                summary = dream(store, params, seed, forest_settings)
     if summary is None:
         info(f"gmctl dream: no pending experiences in {store_dir}; nothing written")
         return

@@ -22,7 +22,11 @@ def load_planner_heuristic(store, kind: str, obj, seed: int):
     """
     from gmctl.heuristic.loading import load_heuristic
 
-    heuristic, generation = load_heuristic(store, kind, seed=seed, on_bootstrap=info)
+    if store.latest_generation() is None:
+        with progress("bootstrapping: sampling C_free", None) as advance:
+            heuristic, generation = load_heuristic(store, kind, seed=seed, on_bootstrap=info, progress=advance)
+    else:
+        heuristic, generation = load_heuristic(store, kind, seed=seed, on_bootstrap=info)
     if kind == "rstar" and not heuristic.knows(obj.mesh_hash):
         note = (f"R* was not trained on {obj.name!r} (mesh {obj.mesh_hash[:12]}...); "
                 "planning with the forest R instead")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from gmctl.cli.common import emit, info, json_option, seed_option, store_option, wait_option
+from gmctl.cli.common import emit, info, json_option, seed_option, status, store_option, wait_option
 
 
 @click.command("train")
@@ -36,8 +36,9 @@ def command(store_dir, seed, min_experiences, wait_s, as_json):
         experiences = store.load_experiences(batches)
         latest = store.latest_generation()
         generation = latest.index if latest is not None else -1
-        model = train_rstar(experiences, seed=seed, generation=generation,
-                            min_experiences=min_experiences or MIN_EXPERIENCES)
+        with status(f"training R* on {len(experiences)} experiences"):
+            model = train_rstar(experiences, seed=seed, generation=generation,
+                                min_experiences=min_experiences or MIN_EXPERIENCES)
         path = store.write_rstar(model.forest.to_arrays(), model.meta, batches)
     record = {"schema": "gmctl.train/1", "path": str(path), "experiences": model.meta["experiences"],
               "objects": model.meta["objects"], "generation": generation, "seed": seed,

@@ -6,7 +6,6 @@ Readers take no lock; only the bootstrap does.
 
 from __future__ import annotations
 
-import numpy as np
 
 from gmctl.errors import InputError, InsufficientDataError
 

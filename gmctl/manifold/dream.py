@@ -154,7 +154,7 @@ def _train_and_write(store, samples, params, seed, forest_settings, rng, timings
                           experience_joints=experience_joints, consumed_batches=list(batches),
                           stats=stats, baseline=baseline)
     start = time.perf_counter()
-    path = store.write_generation(data)
+    store.write_generation(data)
     timings["write"] = time.perf_counter() - start
     return DreamSummary(generation=parent + 1, samples=int(samples.shape[0]),
                         new_samples=int(new_samples), components=int(components),
