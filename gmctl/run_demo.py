@@ -2,8 +2,8 @@
 
 A few rounds of the paper's loop on rivella and box, as a user would type them:
 
-    gmctl plan --object rivella -n 20 --seed S | gmctl execute
-    gmctl plan --object box     -n 20 --seed S | gmctl execute
+    gmctl plan --object rivella -n 20 --seed S | gmctl execute --physics
+    gmctl plan --object box     -n 20 --seed S | gmctl execute --physics
     gmctl dream
 then ``gmctl report``. The store is ``./store`` (or ``GMCTL_STORE``), bootstrapped
 if empty; ``GMCTL_RUN_ROUNDS`` sets the rounds (default 3), ``GMCTL_RUN_GRASPS`` the
@@ -27,7 +27,7 @@ def _gmctl(*args) -> list[str]:
 def _pipeline(plan_args, store) -> int:
     """``gmctl plan ... | gmctl execute``; returns the worst exit code."""
     plan = subprocess.Popen(_gmctl("plan", "--store", store, *plan_args), stdout=subprocess.PIPE)
-    execute = subprocess.Popen(_gmctl("execute", "--store", store), stdin=plan.stdout,
+    execute = subprocess.Popen(_gmctl("execute", "--store", store, "--physics"), stdin=plan.stdout,
                                stdout=subprocess.DEVNULL)
     plan.stdout.close()
     execute.wait()
@@ -45,7 +45,7 @@ def main() -> int:
         for k, name in enumerate(OBJECTS):
             seed = 1000 * round_index + k
             print(f"== round {round_index + 1}/{rounds}: gmctl plan --object {name} -n {grasps} "
-                  f"--seed {seed} | gmctl execute", file=sys.stderr, flush=True)
+                  f"--seed {seed} | gmctl execute --physics", file=sys.stderr, flush=True)
             code = _pipeline(["--object", name, "-n", str(grasps), "--seed", str(seed)], store)
             if code:
                 return code

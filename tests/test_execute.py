@@ -199,7 +199,7 @@ def test_arrays_input_and_defaults(ball, scene, good):
 
 def test_reasons_are_the_documented_set():
     assert REASONS == ("invalid_plan", "cannot_open", "link_collision", "no_contact", "self_collision",
-                       "no_force_closure", "low_quality")
+                       "no_force_closure", "low_quality", "physics_drop")
 
 
 @pytest.mark.parametrize("change, words", [

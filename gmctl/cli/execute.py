@@ -9,6 +9,7 @@ import click
 from gmctl.cli.common import emit, info, iter_ndjson, progress, store_option
 from gmctl.errors import InputError
 from gmctl.sim.execute import DEFAULT_MIN_QUALITY, DEFAULT_OPEN_BY, DEFAULT_STEP
+from gmctl.sim.physics import DEFAULT_LOAD_FACTOR
 
 
 class ObjectResolver:
@@ -99,8 +100,12 @@ def read_grasps(source: str, resolver: ObjectResolver):
               help="Opening (rad) of every finger joint before closing.")
 @click.option("--step", type=click.FloatRange(min=1e-4, max=0.5), default=DEFAULT_STEP, show_default=True,
               help="Largest joint step (rad) while opening and closing.")
+@click.option("--physics", is_flag=True,
+              help="Also check each analytically good grasp in physics simulation (0.1-0.3 s a grasp).")
+@click.option("--physics-load", type=click.FloatRange(min=0.0), default=DEFAULT_LOAD_FACTOR, show_default=True,
+              help="With --physics: the pull on the object in each direction, in object weights.")
 @click.option("--no-record", is_flag=True, help="Judge the grasps but write nothing to the store.")
-def command(source, store_dir, mesh, scale, min_quality, open_by, step, no_record):
+def command(source, store_dir, mesh, scale, min_quality, open_by, step, physics, physics_load, no_record):
     """Execute planned grasps in pybullet; record the successes as experiences.
 
     Reads grasp records (NDJSON, gmctl.grasp/1, as gmctl plan prints them) from FILE
@@ -111,15 +116,22 @@ def command(source, store_dir, mesh, scale, min_quality, open_by, step, no_recor
     force closure with Q1 >= --min-quality, no self-collision, no link but the
     fingertips touching. One gmctl.outcome/1 record a grasp goes to stdout (reason
     null on success, else invalid_plan, cannot_open, link_collision, no_contact,
-    self_collision, no_force_closure or low_quality). The successes are written to the
-    store as one experience batch at the end, pending for the next gmctl dream. Failed
-    grasps are data: the exit code is 0 unless the input is bad (3).
+    self_collision, no_force_closure or low_quality). With --physics, a grasp that passed
+    all of these is also held in a pybullet dynamics simulation (the object a dynamic
+    body of 500 kg/m^3, the fingers squeezing 0.05 rad further with 2 N m) and pulled by
+    --physics-load times its weight along +x, -x, +y, -y, +z, -z in turn; if it moves
+    more than 2 cm or turns more than 0.5 rad in any direction the grasp fails with
+    physics_drop (the record's physics field says how: unstable_start, dropped or
+    slipped). Only grasps that passed every check run are written to the store, as one
+    experience batch at the end, pending for the next gmctl dream. Failed grasps are
+    data: the exit code is 0 unless the input is bad (3).
 
     \b
     Example:
       gmctl plan --object box -n 40 | gmctl execute
       gmctl execute grasps.ndjson --no-record | jq -c '{success, reason, quality}'
       gmctl plan --object ./cup.stl -n 10 | gmctl execute --mesh ./cup.stl
+      gmctl plan --object box -n 20 | gmctl execute --physics --physics-load 2
     """
     from gmctl.sim.execute import execute_grasp, experience_arrays
 
@@ -127,12 +139,16 @@ def command(source, store_dir, mesh, scale, min_quality, open_by, step, no_recor
     outcomes = []
     with progress("executing grasps", len(grasps)) as advance:
         for line, planned, obj in grasps:
-            outcome = execute_grasp(planned, obj, open_by=open_by, step=step, min_quality=min_quality)
+            outcome = execute_grasp(planned, obj, open_by=open_by, step=step, min_quality=min_quality,
+                                    physics=physics, physics_options={"load_factor": physics_load})
             emit(outcome.to_record(index=line))
             outcomes.append(outcome)
             advance()
     successes = sum(outcome.success for outcome in outcomes)
     summary = f"{successes}/{len(outcomes)} grasps succeeded"
+    if physics:
+        dropped = sum(outcome.reason == "physics_drop" for outcome in outcomes)
+        summary += f" ({dropped} dropped in physics)"
     if no_record:
         info(f"{summary}; nothing recorded (--no-record)")
         return

@@ -36,6 +36,12 @@ Steps
    ``EDGE_ANGLE`` (an edge or a corner). Q1 = 0 -> ``no_force_closure``; Q1 < ``min_quality``
    -> ``low_quality``.
 
+5. Optionally (``physics=True``), when every analytic check passed: the dynamic check of
+   :func:`gmctl.sim.physics.physics_check` at the reached configuration (the object a dynamic
+   body, the fingers squeezing, pulled by its weight along +-x, +-y, +-z in turn). A grasp that
+   physics drops (``unstable_start``, ``dropped`` or ``slipped``) fails with ``physics_drop``;
+   the outcome carries the physics result either way (``physics``, None when not run).
+
 The first failing check names the reason (the order of :data:`REASONS`).
 """
 
@@ -43,6 +49,7 @@ from __future__ import annotations
 
 import weakref
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -52,6 +59,9 @@ from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, ferrari_canny
 from gmctl.hand.kinematics import (DISTAL_LENGTH, FINGER_JOINTS, LINK_RADIUS, PROXIMAL_LENGTH, finger_frames,
                                    forward_kinematics)
 from gmctl.hand.model import LOWER, N_JOINTS, UPPER, validate_joints
+
+if TYPE_CHECKING:
+    from gmctl.sim.physics import PhysicsResult
 
 #: Joint angle (rad) by which every finger's proximal and distal joints open before closing.
 DEFAULT_OPEN_BY = 0.15
@@ -81,9 +91,11 @@ REASON_NO_CONTACT = "no_contact"
 REASON_SELF = "self_collision"
 REASON_NO_FC = "no_force_closure"
 REASON_LOW_Q = "low_quality"
-#: Failure reasons, in the order they are checked.
+#: The dynamic check (``physics=True``) dropped the object; after every analytic reason.
+REASON_PHYSICS = "physics_drop"
+#: Failure reasons, in the order they are checked (``physics_drop`` only with ``physics=True``).
 REASONS = (REASON_INVALID, REASON_OPEN, REASON_LINK, REASON_NO_CONTACT, REASON_SELF, REASON_NO_FC,
-           REASON_LOW_Q)
+           REASON_LOW_Q, REASON_PHYSICS)
 
 #: How far (rad) a finger joint may be from its limit and count as at the limit.
 _LIMIT_EPS = 1e-9
@@ -266,6 +278,9 @@ class Outcome:
         The object executed on.
     steps : int
         Kinematic steps taken (opening and closing).
+    physics : PhysicsResult or None
+        The dynamic check (:func:`gmctl.sim.physics.physics_check`); None when it was not run
+        (``physics=False``, or an analytic check failed first).
     """
 
     success: bool
@@ -286,6 +301,7 @@ class Outcome:
     object_name: str = ""
     mesh_hash: str = ""
     steps: int = 0
+    physics: PhysicsResult | None = None
 
     def to_record(self, index: int | None = None) -> dict:
         """The outcome as a ``gmctl.outcome/1`` record (JSON-ready).
@@ -317,6 +333,7 @@ class Outcome:
             "generation": int(self.generation),
             "seed": int(self.seed),
             "steps": int(self.steps),
+            "physics": None if self.physics is None else self.physics.to_record(),
         }
 
 
@@ -509,7 +526,8 @@ def _close_finger(scene, queries, joints, pose, finger, step):
 
 def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT_OPEN_BY,
                   step: float = DEFAULT_STEP, min_quality: float = DEFAULT_MIN_QUALITY,
-                  mu: float = DEFAULT_MU, edges: int = DEFAULT_EDGES, checker=None) -> Outcome:
+                  mu: float = DEFAULT_MU, edges: int = DEFAULT_EDGES, checker=None, physics: bool = False,
+                  physics_options: dict | None = None) -> Outcome:
     """Execute one planned grasp kinematically in pybullet and judge it (module docstring).
 
     Parameters
@@ -531,6 +549,13 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
         Friction coefficient and friction-cone edges of Q1 (gmctl's defaults).
     checker : SelfCollisionChecker, optional
         Default: one per process.
+    physics : bool
+        Also run the dynamic check (:func:`gmctl.sim.physics.physics_check`) when every analytic
+        check passed; a drop fails the grasp with ``physics_drop``. Off by default (0.1-0.3 s
+        a grasp, against a few ms for the analytic check).
+    physics_options : dict, optional
+        Keyword arguments of ``physics_check`` (e.g. ``load_factor``); ``mu`` defaults to this
+        call's ``mu``.
 
     Returns
     -------
@@ -549,6 +574,16 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
         raise InputError(f"step must be a positive angle in rad, got {step}")
     if not (np.isfinite(min_quality) and min_quality >= 0):
         raise InputError(f"min_quality must be a number >= 0, got {min_quality}")
+    if physics_options:
+        import inspect
+
+        from gmctl.sim.physics import physics_check
+
+        known = {name for name, p in inspect.signature(physics_check).parameters.items()
+                 if p.kind is inspect.Parameter.KEYWORD_ONLY}
+        unknown = sorted(set(physics_options) - known)
+        if unknown:
+            raise InputError(f"unknown physics option(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
     if scene is None:
         from gmctl.sim.scene import get_scene
 
@@ -606,10 +641,17 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
         result.reason = REASON_NO_FC
     elif result.quality < min_quality:
         result.reason = REASON_LOW_Q
+    if result.reason is None and physics:
+        from gmctl.sim.physics import physics_check
+
+        options = {"mu": mu, **(physics_options or {})}
+        result.physics = physics_check(obj, joints, planned.pose, **options)
+        if not result.physics.stable:
+            result.reason = REASON_PHYSICS
     result.success = result.reason is None
     return result
 
 
 __all__ = ["DEFAULT_MIN_QUALITY", "DEFAULT_OPEN_BY", "DEFAULT_STEP", "LINK_SPEED", "Outcome", "PlannedGrasp",
-           "REASONS", "TOUCH_TOL", "check_pose", "execute_grasp", "experience_arrays", "planned_grasp",
-           "surface_normals"]
+           "REASONS", "REASON_PHYSICS", "TOUCH_TOL", "check_pose", "execute_grasp", "experience_arrays",
+           "planned_grasp", "surface_normals"]

@@ -1,0 +1,483 @@
+"""A dynamic check of an executed grasp: would physics drop the object? (``gmctl execute --physics``)
+
+The analytic check of :mod:`gmctl.sim.execute` (force closure, Q1 at the reached contacts) says
+the contacts *could* resist any wrench; this check asks whether the hand at the reached
+configuration, squeezing with finite motor torques, actually holds the object when it is
+pulled in turn along +x, -x, +y, -y, +z and -z (object frame = world frame), as DexGraspNet
+and BODex validate grasps.
+
+The simulation (its own pybullet DIRECT client, never the shared scene's)
+- time step 1/240 s, ``SOLVER_ITERATIONS`` solver iterations, no gravity (the load is an
+  external force on the object alone, so the fingers do not sag under their own weight);
+- the object is a DYNAMIC body: mass = volume x ``density`` (500 kg/m^3), raised to
+  ``min_mass`` (50 g); inertia from trimesh (``mesh.moment_inertia`` at that density) in its
+  principal axes; collision shape the object's **convex hull** (pybullet has no convex
+  decomposition here). When volume / hull volume < ``CONVEXITY_MIN`` (0.9) the hull is a coarse
+  stand-in: the result says so (``hull_approximation``);
+- friction set explicitly: pybullet combines lateral friction as the product of the two
+  bodies' coefficients and spinning / rolling friction as ``s_a mu_b + s_b mu_a``, so the object
+  carries ``mu`` (gmctl's one ``DEFAULT_MU``), spinning ``SPINNING_FRICTION`` and rolling
+  ``ROLLING_FRICTION``, and every hand link lateral 1, spinning and rolling 0: every contact
+  then has exactly friction ``mu``, spinning 0.1 and rolling 1e-4;
+- the hand has a fixed base at the palm pose H; its 8 revolute joints (the knuckle DoF drives
+  both knuckle joints) are position controlled: the knuckle holds its reached angle, every
+  proximal and distal joint is driven ``squeeze`` (0.05 rad) beyond its reached angle, like the
+  paper's real hand closing the fingers a little further after the touch, with at most
+  ``finger_torque`` (2 N m, about the SDH's own) - moderate, so the fingers neither penetrate
+  and explode (very high forces) nor drift.
+
+Steps
+1. Squeeze (``settle_s``, no load). If the object moves more than ``max_displacement`` or turns
+   more than ``max_rotation`` already, the grasp is ``unstable_start`` (the fingers push it
+   away: squeezed out of an unstable grasp, or the convex hull overlapping the fingers).
+2. The squeezed state is saved; for each direction it is restored (pybullet's saveState /
+   restoreState, contacts included) and a force of ``load_factor`` x the object's weight pulls
+   the object's centre of mass along that direction for ``duration_s`` seconds. The load
+   factor is 1 by default: the object's own weight in each direction, as in DexGraspNet's six
+   gravity directions (BODex's 10 x weight assumes a squeeze designed for it; use
+   ``load_factor`` for a safety margin against the arm's accelerations).
+3. In each direction the object's displacement (of its centre of mass) and rotation from the
+   squeezed pose are measured at the end. A direction stops early once the object is
+   ``DROP_DISTANCE`` away, or once, after ``REST_AFTER_S`` of load, it is at rest
+   (``REST_SPEED``, ``REST_SPIN``): static friction holds it there. Stable if every direction
+   stays within ``max_displacement`` (2 cm) and ``max_rotation`` (0.5 rad); otherwise
+   ``dropped`` if in some direction the object was farther than ``DROP_DISTANCE`` or touched no
+   link of the hand at the end, else ``slipped``.
+
+pybullet in DIRECT mode is deterministic when everything is built afresh: each check builds its
+own world, so the same input gives the same numbers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gmctl.errors import InputError
+from gmctl.grasp.quality import DEFAULT_MU
+from gmctl.hand.model import UPPER, validate_joints
+
+#: Simulation time step (s) and constraint-solver iterations (VGN and BURG use these values).
+TIME_STEP = 1.0 / 240.0
+SOLVER_ITERATIONS = 150
+#: Object density (kg/m^3) and the smallest mass (kg) of a simulated object (BURG's 50 g).
+DEFAULT_DENSITY = 500.0
+DEFAULT_MIN_MASS = 0.05
+#: Gravitational acceleration (m/s^2): the load is ``load_factor`` x mass x G.
+G = 9.81
+DEFAULT_LOAD_FACTOR = 1.0
+#: Joint angle (rad) by which the proximal and distal targets lie beyond the reached angles.
+DEFAULT_SQUEEZE = 0.05
+#: Largest motor torque (N m) of every joint (the SDH's finger joints give about 2 N m).
+DEFAULT_FINGER_TORQUE = 2.0
+#: Seconds of squeezing before the load, and of load in each direction.
+DEFAULT_SETTLE_S = 0.25
+DEFAULT_DURATION_S = 0.5
+#: A grasp moves the object less than this (m) and turns it less than this (rad) under load.
+DEFAULT_MAX_DISPLACEMENT = 0.02
+DEFAULT_MAX_ROTATION = 0.5
+#: An object this far (m) from its squeezed pose has left the hand ("dropped").
+DROP_DISTANCE = 0.05
+#: A direction ends early once the object, loaded at least ``REST_AFTER_S`` seconds, moves
+#: slower than ``REST_SPEED`` (m/s) and turns slower than ``REST_SPIN`` (rad/s) (tested every
+#: ``REST_EVERY`` steps): held in static friction, it stays (a creep that slow would take 10 s
+#: to reach the 2 cm threshold).
+REST_AFTER_S = 0.2
+REST_SPEED = 2e-3
+REST_SPIN = 2e-2
+REST_EVERY = 12
+#: volume / hull volume below this: the convex hull collision shape is a coarse stand-in.
+CONVEXITY_MIN = 0.9
+#: Spinning and rolling friction of every contact (BURG toolkit's values).
+SPINNING_FRICTION = 0.1
+ROLLING_FRICTION = 1e-4
+#: Collision margin (m) of the object's hull: small, so a touching fingertip is not pushed away
+#: at the start, but not 0 (convex-convex queries need a little margin to be robust).
+HULL_MARGIN = 5e-4
+
+#: The load directions, in order, and their names.
+DIRECTIONS = np.array([[1.0, 0, 0], [-1.0, 0, 0], [0, 1.0, 0], [0, -1.0, 0], [0, 0, 1.0], [0, 0, -1.0]])
+DIRECTION_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")
+
+REASON_UNSTABLE = "unstable_start"
+REASON_SLIPPED = "slipped"
+REASON_DROPPED = "dropped"
+#: Reasons a physics check fails, in the order they are checked.
+PHYSICS_REASONS = (REASON_UNSTABLE, REASON_DROPPED, REASON_SLIPPED)
+
+
+@dataclass
+class PhysicsResult:
+    """The verdict of :func:`physics_check`.
+
+    Attributes
+    ----------
+    stable : bool
+        The object stayed within the thresholds in every direction.
+    reason : str or None
+        None when stable, else ``unstable_start``, ``dropped`` or ``slipped``.
+    max_displacement_m, max_rotation_rad : float
+        Largest displacement (m) and rotation (rad) over the directions (over the squeeze for
+        ``unstable_start``, when no load was applied).
+    directions : tuple of str
+        Names of the load directions ("+x", ...), k of them (0 for ``unstable_start``).
+    displacements_m, rotations_rad : ndarray (k,)
+        Per direction, from the squeezed pose.
+    contact : ndarray (k,) bool
+        Per direction, whether the object still touched the hand at the end.
+    settle_displacement_m, settle_rotation_rad : float
+        How far the squeeze alone moved and turned the object from its start pose.
+    mass_kg : float
+        Simulated mass.
+    load_n : float
+        The pulling force (N).
+    convexity : float
+        Object volume / convex hull volume (1 for convex objects; NaN for an open mesh).
+    hull_approximation : bool
+        ``convexity < CONVEXITY_MIN`` (or unknown): the convex hull stood in for a clearly
+        non-convex object.
+    steps : int
+        Simulation steps taken.
+    """
+
+    stable: bool
+    reason: str | None
+    max_displacement_m: float
+    max_rotation_rad: float
+    directions: tuple = ()
+    displacements_m: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    rotations_rad: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    contact: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    settle_displacement_m: float = 0.0
+    settle_rotation_rad: float = 0.0
+    mass_kg: float = 0.0
+    load_n: float = 0.0
+    convexity: float = 1.0
+    hull_approximation: bool = False
+    steps: int = 0
+
+    def to_record(self) -> dict:
+        """The result as JSON-ready dict (the ``physics`` field of ``gmctl.outcome/1``)."""
+        return {
+            "stable": bool(self.stable),
+            "reason": self.reason,
+            "max_displacement_m": float(self.max_displacement_m),
+            "max_rotation_rad": float(self.max_rotation_rad),
+            "directions": {name: {"displacement_m": float(d), "rotation_rad": float(r), "contact": bool(c)}
+                           for name, d, r, c in zip(self.directions, self.displacements_m, self.rotations_rad,
+                                                    self.contact)},
+            "settle_displacement_m": float(self.settle_displacement_m),
+            "settle_rotation_rad": float(self.settle_rotation_rad),
+            "mass_kg": float(self.mass_kg),
+            "load_n": float(self.load_n),
+            "convexity": float(self.convexity) if np.isfinite(self.convexity) else None,
+            "hull_approximation": bool(self.hull_approximation),
+            "steps": int(self.steps),
+        }
+
+
+# ------------------------------------------------------------------ helpers
+def _directions(directions) -> tuple[np.ndarray, tuple]:
+    """Load directions (k, 3) unit and their names, from an int k <= 6 or an array (k, 3)."""
+    if isinstance(directions, (int, np.integer)) and not isinstance(directions, bool):
+        if not 1 <= directions <= len(DIRECTIONS):
+            raise InputError(f"directions must be 1 to 6 (the first of +x -x +y -y +z -z), got {directions}")
+        return DIRECTIONS[:directions].copy(), DIRECTION_NAMES[:directions]
+    try:
+        array = np.asarray(directions, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError("directions must be a count 1-6 or an array of 3-vectors") from None
+    if array.ndim != 2 or array.shape[1] != 3 or len(array) == 0 or not np.all(np.isfinite(array)):
+        raise InputError(f"directions must be a count 1-6 or a (k, 3) array, got shape {array.shape}")
+    length = np.linalg.norm(array, axis=1)
+    if np.any(length < 1e-9):
+        raise InputError("directions must not contain a zero vector")
+    array = array / length[:, None]
+    return array, tuple(np.array2string(row, precision=3, separator=",") for row in array)
+
+
+def _positive(name, value, allow_zero=False):
+    value = float(value)
+    if not np.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
+        raise InputError(f"{name} must be a {'non-negative' if allow_zero else 'positive'} number, got {value}")
+    return value
+
+
+def _rotation_angle(q_from, q_to) -> float:
+    """Angle (rad) of the rotation between two xyzw quaternions."""
+    dot = abs(float(np.dot(q_from, q_to)))
+    return 2.0 * float(np.arccos(min(1.0, dot)))
+
+
+def mass_properties(mesh, density: float = DEFAULT_DENSITY, min_mass: float = DEFAULT_MIN_MASS):
+    """Mass, centre of mass and principal inertia of a mesh at a density.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+    density : float
+        kg/m^3.
+    min_mass : float
+        Lighter objects are raised to this mass (kg); the inertia scales with it.
+
+    Returns
+    -------
+    mass : float
+    center : ndarray (3,)
+        Centre of mass (object frame).
+    inertia_diagonal : ndarray (3,)
+        Principal moments (kg m^2).
+    axes : ndarray (3, 3)
+        Principal axes as columns (a proper rotation, object frame).
+    """
+    volume = float(abs(mesh.volume)) if mesh.is_watertight else 0.0
+    if not volume > 0:
+        volume = float(mesh.convex_hull.volume)   # an open mesh has no volume: its hull's
+        source = mesh.convex_hull
+    else:
+        source = mesh
+    mass = max(density * volume, min_mass)
+    # trimesh's moment_inertia is at unit density about the centre of mass, object axes
+    inertia = np.asarray(source.moment_inertia, dtype=float) * (mass / volume)
+    moments, axes = np.linalg.eigh((inertia + inertia.T) / 2)
+    if np.linalg.det(axes) < 0:
+        axes[:, 2] = -axes[:, 2]
+    return mass, np.asarray(source.center_mass, dtype=float), np.maximum(moments, 1e-12), axes
+
+
+# ------------------------------------------------------------------ the world
+class _World:
+    """One physics world: the fixed hand at the palm pose and the dynamic object."""
+
+    def __init__(self, mesh, joints, pose, *, density, min_mass, mu, finger_torque):
+        from scipy.spatial.transform import Rotation
+
+        from gmctl.hand.kinematics import connect_pybullet, import_pybullet, pybullet_joint_arrays, \
+            pybullet_load_flags
+        from gmctl.sim.scene import _urdf_path
+
+        self.p = p = import_pybullet()
+        self.cid = cid = connect_pybullet()
+        try:
+            p.setPhysicsEngineParameter(fixedTimeStep=TIME_STEP, numSolverIterations=SOLVER_ITERATIONS,
+                                        deterministicOverlappingPairs=1, physicsClientId=cid)
+            p.setGravity(0.0, 0.0, 0.0, physicsClientId=cid)
+            # the hand, base placed by its inertial frame (the pitfall of gmctl.sim.scene)
+            self.hand = p.loadURDF(str(_urdf_path()), useFixedBase=True, flags=pybullet_load_flags(),
+                                   physicsClientId=cid)
+            inertial = p.getDynamicsInfo(self.hand, -1, physicsClientId=cid)
+            local = np.eye(4)
+            local[:3, :3] = Rotation.from_quat(inertial[4]).as_matrix()
+            local[:3, 3] = inertial[3]
+            base = pose @ local
+            p.resetBasePositionAndOrientation(self.hand, base[:3, 3].tolist(),
+                                              Rotation.from_matrix(base[:3, :3]).as_quat().tolist(),
+                                              physicsClientId=cid)
+            self.joint_indices, angles = pybullet_joint_arrays(joints)
+            self.joint_indices = [int(i) for i in self.joint_indices]
+            for index, angle in zip(self.joint_indices, angles):
+                p.resetJointState(self.hand, index, float(angle), 0.0, physicsClientId=cid)
+            for link in range(-1, p.getNumJoints(self.hand, physicsClientId=cid)):
+                # neutral multipliers: the object's coefficients are then those of every contact
+                p.changeDynamics(self.hand, link, lateralFriction=1.0, spinningFriction=0.0,
+                                 rollingFriction=0.0, physicsClientId=cid)
+            self.joints = np.asarray(joints, dtype=float).copy()
+            self.finger_torque = finger_torque
+
+            # the object: the convex hull, centre of mass and principal axes as inertial frame
+            mass, center, moments, axes = mass_properties(mesh, density, min_mass)
+            hull = mesh.convex_hull
+            shape = p.createCollisionShape(p.GEOM_MESH, vertices=np.asarray(hull.vertices, float).tolist(),
+                                           physicsClientId=cid)
+            if shape < 0:
+                raise InputError("pybullet could not build a convex collision shape of the object")
+            self.inertial_quat = Rotation.from_matrix(axes).as_quat()
+            self.center = center
+            self.mass = mass
+            self.object = p.createMultiBody(baseMass=mass, baseCollisionShapeIndex=shape,
+                                            baseInertialFramePosition=center.tolist(),
+                                            baseInertialFrameOrientation=self.inertial_quat.tolist(),
+                                            basePosition=[0.0, 0.0, 0.0], physicsClientId=cid)
+            p.changeDynamics(self.object, -1, localInertiaDiagonal=moments.tolist(), lateralFriction=mu,
+                             spinningFriction=SPINNING_FRICTION, rollingFriction=ROLLING_FRICTION,
+                             linearDamping=0.0, angularDamping=0.0, collisionMargin=HULL_MARGIN,
+                             physicsClientId=cid)
+        except Exception:
+            self.close()
+            raise
+
+    def drive(self, squeeze):
+        """Position control of all 8 joints: the knuckle (both joints) held, the fingers squeezing."""
+        from gmctl.hand.kinematics import pybullet_joint_arrays
+
+        p = self.p
+        squeezed = self.joints.copy()
+        squeezed[1:] = np.minimum(squeezed[1:] + squeeze, UPPER[1:])   # no knuckle: it only spreads
+        targets = pybullet_joint_arrays(squeezed)[1]
+        p.setJointMotorControlArray(self.hand, self.joint_indices, p.POSITION_CONTROL,
+                                    targetPositions=[float(t) for t in targets],
+                                    targetVelocities=[0.0] * len(targets),
+                                    forces=[self.finger_torque] * len(targets), physicsClientId=self.cid)
+
+    def object_pose(self):
+        position, quat = self.p.getBasePositionAndOrientation(self.object, physicsClientId=self.cid)
+        return np.array(position), np.array(quat)
+
+    def touching(self) -> bool:
+        return bool(self.p.getContactPoints(self.hand, self.object, physicsClientId=self.cid))
+
+    def step(self, force=None, at=None):
+        """One time step; ``force`` (3,) N on the object's centre of mass ``at`` (3,), world frame."""
+        p = self.p
+        if force is not None:
+            # pybullet clears external forces after every step: apply it each time
+            p.applyExternalForce(self.object, -1, force, at, p.WORLD_FRAME, physicsClientId=self.cid)
+        p.stepSimulation(physicsClientId=self.cid)
+
+    def at_rest(self) -> bool:
+        """Whether the object moves slower than ``REST_SPEED`` and turns slower than ``REST_SPIN``."""
+        linear, angular = self.p.getBaseVelocity(self.object, physicsClientId=self.cid)
+        return bool(np.linalg.norm(linear) < REST_SPEED and np.linalg.norm(angular) < REST_SPIN)
+
+    def close(self):
+        if getattr(self, "cid", None) is not None:
+            try:
+                self.p.disconnect(physicsClientId=self.cid)
+            except Exception:  # already gone
+                pass
+            self.cid = None
+
+
+def physics_check(obj, joints, pose, *, directions=6, duration_s: float = DEFAULT_DURATION_S,
+                  settle_s: float = DEFAULT_SETTLE_S, load_factor: float = DEFAULT_LOAD_FACTOR,
+                  squeeze: float = DEFAULT_SQUEEZE, finger_torque: float = DEFAULT_FINGER_TORQUE,
+                  density: float = DEFAULT_DENSITY, min_mass: float = DEFAULT_MIN_MASS, mu: float = DEFAULT_MU,
+                  max_displacement: float = DEFAULT_MAX_DISPLACEMENT,
+                  max_rotation: float = DEFAULT_MAX_ROTATION) -> PhysicsResult:
+    """Hold the object with the hand at ``joints``, ``pose`` and pull it along each direction.
+
+    Parameters
+    ----------
+    obj : GraspObject or trimesh.Trimesh
+        The object (mesh in the object frame = the world frame).
+    joints : array_like (7,)
+        The reached configuration (fingertips touching), order of ``JOINT_NAMES``.
+    pose : array_like (4, 4)
+        Palm frame in the object frame.
+    directions : int or array_like (k, 3)
+        The first k of +x, -x, +y, -y, +z, -z (6: all), or k direction vectors.
+    duration_s : float
+        Seconds of load in each direction (> 0).
+    settle_s : float
+        Seconds of squeezing before the load (>= 0).
+    load_factor : float
+        The pull as a multiple of the object's weight (>= 0).
+    squeeze : float
+        Joint angle (rad) the proximal and distal targets lie beyond ``joints`` (>= 0).
+    finger_torque : float
+        Largest motor torque of every joint (N m, > 0).
+    density, min_mass : float
+        Object density (kg/m^3) and smallest mass (kg).
+    mu : float
+        Friction coefficient of every hand-object contact.
+    max_displacement, max_rotation : float
+        Thresholds (m, rad) of a stable grasp.
+
+    Returns
+    -------
+    PhysicsResult
+
+    Raises
+    ------
+    InputError
+        Bad joints, pose or parameters.
+    """
+    from gmctl.sim.execute import check_pose
+
+    mesh = getattr(obj, "mesh", obj)
+    if not hasattr(mesh, "vertices") or not hasattr(mesh, "faces"):
+        raise InputError("physics_check needs an object with a triangle mesh (GraspObject or trimesh)")
+    joints = validate_joints(joints)
+    pose = check_pose(pose)
+    units, names = _directions(directions)
+    duration_s = _positive("duration_s", duration_s)
+    settle_s = _positive("settle_s", settle_s, allow_zero=True)
+    load_factor = _positive("load_factor", load_factor, allow_zero=True)
+    squeeze = _positive("squeeze", squeeze, allow_zero=True)
+    finger_torque = _positive("finger_torque", finger_torque)
+    density = _positive("density", density)
+    min_mass = _positive("min_mass", min_mass, allow_zero=True)
+    mu = _positive("mu", mu, allow_zero=True)
+    max_displacement = _positive("max_displacement", max_displacement)
+    max_rotation = _positive("max_rotation", max_rotation)
+
+    hull_volume = float(mesh.convex_hull.volume)
+    # an open mesh has no volume to compare: its convexity is unknown (NaN, and the hull stands in)
+    convexity = float(abs(mesh.volume)) / hull_volume if mesh.is_watertight and hull_volume > 0 else float("nan")
+    world = _World(mesh, joints, pose, density=density, min_mass=min_mass, mu=mu, finger_torque=finger_torque)
+    try:
+        return _run(world, units, names, duration_s, settle_s, load_factor, squeeze, max_displacement,
+                    max_rotation, convexity)
+    finally:
+        world.close()
+
+
+def _run(world, units, names, duration_s, settle_s, load_factor, squeeze, max_displacement, max_rotation,
+         convexity) -> PhysicsResult:
+    p, cid = world.p, world.cid
+    start_position, start_quat = world.object_pose()
+    common = dict(mass_kg=world.mass, load_n=load_factor * world.mass * G, convexity=convexity,
+                  hull_approximation=not convexity >= CONVEXITY_MIN)
+    world.drive(squeeze)
+    steps = 0
+    for _ in range(int(round(settle_s / TIME_STEP))):
+        world.step()
+        steps += 1
+    settled_position, settled_quat = world.object_pose()
+    settle_displacement = float(np.linalg.norm(settled_position - start_position))
+    settle_rotation = _rotation_angle(start_quat, settled_quat)
+    common.update(settle_displacement_m=settle_displacement, settle_rotation_rad=settle_rotation)
+    if settle_displacement > max_displacement or settle_rotation > max_rotation:
+        return PhysicsResult(stable=False, reason=REASON_UNSTABLE, max_displacement_m=settle_displacement,
+                             max_rotation_rad=settle_rotation, steps=steps, **common)
+
+    saved = p.saveState(physicsClientId=cid)
+    load = load_factor * world.mass * G
+    n_steps = max(1, int(round(duration_s / TIME_STEP)))
+    min_steps = int(round(REST_AFTER_S / TIME_STEP))
+    displacements, rotations, contact = [], [], []
+    for unit in units:
+        p.restoreState(stateId=saved, physicsClientId=cid)
+        world.drive(squeeze)
+        force = (unit * load).tolist()
+        position = settled_position
+        for step in range(1, n_steps + 1):
+            world.step(force, position.tolist())
+            steps += 1
+            position, _ = world.object_pose()
+            if np.linalg.norm(position - settled_position) > DROP_DISTANCE:
+                break
+            # held at rest under the load: static friction keeps it there
+            if step >= min_steps and step % REST_EVERY == 0 and world.at_rest():
+                break
+        position, quat = world.object_pose()
+        displacements.append(float(np.linalg.norm(position - settled_position)))
+        rotations.append(_rotation_angle(settled_quat, quat))
+        contact.append(world.touching())
+    displacements, rotations, contact = np.array(displacements), np.array(rotations), np.array(contact)
+    moved = (displacements > max_displacement) | (rotations > max_rotation)
+    reason = None
+    if np.any(moved & ((displacements > DROP_DISTANCE) | ~contact)):
+        reason = REASON_DROPPED
+    elif np.any(moved):
+        reason = REASON_SLIPPED
+    return PhysicsResult(stable=reason is None, reason=reason, max_displacement_m=float(displacements.max()),
+                         max_rotation_rad=float(rotations.max()), directions=tuple(names),
+                         displacements_m=displacements, rotations_rad=rotations, contact=contact, steps=steps,
+                         **common)
+
+
+__all__ = ["CONVEXITY_MIN", "DEFAULT_DURATION_S", "DEFAULT_FINGER_TORQUE", "DEFAULT_LOAD_FACTOR",
+           "DEFAULT_MAX_DISPLACEMENT", "DEFAULT_MAX_ROTATION", "DEFAULT_SQUEEZE", "DIRECTIONS", "DIRECTION_NAMES",
+           "PHYSICS_REASONS", "PhysicsResult", "mass_properties", "physics_check"]
