@@ -27,6 +27,8 @@ from gmctl.planner.search import DEFAULT_ITERATIONS, SearchSpace, check_kind, se
 GRASP_SCHEMA = "gmctl.grasp/1"
 #: Re-planning attempts per grasp (the reference implementation used up to 10).
 DEFAULT_ATTEMPTS = 10
+#: Reason of a realisable grasp whose contacts are not in force closure (Q1 = 0).
+NO_FORCE_CLOSURE = "no_force_closure"
 
 
 def grasp_rng(seed: int, index: int) -> np.random.Generator:
@@ -134,24 +136,30 @@ def plan_one(space: SearchSpace, obj, realise, seed: int, index: int, iterations
     rng = grasp_rng(seed, index)
     stats_before = space.stats.as_dict()
     realise_time = 0.0
+    quality_time = 0.0
     best = None
     used = 0
     for attempt in range(1, int(attempts) + 1):
         used = attempt
         found = search_grasp(space, rng, iterations)
         clock = time.perf_counter()
+        # exact Q1 of the contacts (R* searches without Q): without force closure no hand
+        # configuration makes the grasp stable, so it is not valid however well it is realised
+        quality = ferrari_canny(found.positions, found.normals, obj.center_mass, obj.torque_scale,
+                                mu=space.mu, edges=space.edges)
+        quality_time += time.perf_counter() - clock
+        clock = time.perf_counter()
         realisation = realise(found.positions, found.normals, found.theta, obj, rng=rng)
         realise_time += time.perf_counter() - clock
-        if best is None or realisation.valid or realisation.error_after_m < best[1].error_after_m:
-            best = (found, realisation)
-        if realisation.valid:
+        valid = bool(realisation.valid) and quality > 0.0
+        reason = realisation.reason if not realisation.valid else (None if valid else NO_FORCE_CLOSURE)
+        if best is None or valid or realisation.error_after_m < best[1].error_after_m:
+            best = (found, realisation, quality, valid, reason)
+        if valid:
             break
-    found, realisation = best
-    clock = time.perf_counter()
-    quality = ferrari_canny(found.positions, found.normals, obj.center_mass, obj.torque_scale, mu=space.mu,
-                            edges=space.edges)
+    found, realisation, quality, valid, reason = best
     stats = space.stats.as_dict()
-    quality_time = time.perf_counter() - clock + stats["time_q1"] - stats_before["time_q1"]
+    quality_time += stats["time_q1"] - stats_before["time_q1"]
     pose = np.asarray(realisation.pose, float)
     return {
         "schema": GRASP_SCHEMA,
@@ -169,8 +177,8 @@ def plan_one(space: SearchSpace, obj, realise, seed: int, index: int, iterations
         "reachability": _finite(found.reach),
         "error_before_m": float(realisation.error_before_m),
         "error_after_m": float(realisation.error_after_m),
-        "valid": bool(realisation.valid),
-        "reason": realisation.reason,
+        "valid": valid,
+        "reason": reason,
         "attempts": int(used),
         "time_s": time.perf_counter() - started,
         "timings": {

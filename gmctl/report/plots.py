@@ -4,6 +4,10 @@
 - ``holdout_error.png``: R's and the kd-tree's held-out positioning error (P.2, Fig. 7).
 - ``manifold_pca.png``: manifold samples of a few generations projected on the first two
   principal components of the newest generation (Fig. 4), experiences marked.
+- ``epsilon_per_object.png`` (``gmctl report --evaluate``): R's planned epsilon per object and
+  generation, one line per object, the kd-tree baseline in grey, new objects' introductions
+  marked (Fig. 7, 8).
+- ``rstar_vs_r.png`` (``--rstar``): bars of Err, Q and time of R and R* per object (Fig. 9).
 """
 
 from __future__ import annotations
@@ -84,5 +88,85 @@ def plot_report(store, rows: list[dict], folder, max_panels: int = 6) -> list[Pa
         fig.suptitle(f"manifold on the PCA of generation {newest.index} "
                      f"({100 * pca.explained_variance_ratio_.sum():.0f}% of the variance)")
         written.append(_save(fig, folder / "manifold_pca.png"))
+        plt.close(fig)
+    return written
+
+
+def plot_evaluation(records: list[dict], p3: dict, folder) -> list[Path]:
+    """Write the evaluation's PNG files into ``folder``; return their paths.
+
+    Parameters
+    ----------
+    records : list of dict
+        ``gmctl.evaluation/1`` records.
+    p3 : dict
+        The ``p3`` verdict of :func:`gmctl.report.evaluate.evaluation_properties` (its
+        ``introductions`` are drawn as vertical lines).
+    """
+    plt = _pyplot()
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    names = list(dict.fromkeys(r["object"]["name"] for r in records))
+
+    def series(kind, name):
+        rows = sorted((r for r in records if r["heuristic"] == kind and r["object"]["name"] == name),
+                      key=lambda r: r["generation"])
+        mean = [np.nan if r["error_before_m"]["mean"] is None else 1000 * r["error_before_m"]["mean"] for r in rows]
+        std = [np.nan if r["error_before_m"]["std"] is None else 1000 * r["error_before_m"]["std"] for r in rows]
+        return np.array([r["generation"] for r in rows]), np.array(mean), np.array(std)
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for number, name in enumerate(names):
+        x, mean, std = series("kdtree", name)
+        if x.size:
+            ax.plot(x, mean, "--", color="grey", linewidth=0.8, label="kd-tree [14]" if number == 0 else None)
+    for name in names:
+        x, mean, std = series("forest", name)
+        if x.size:
+            ax.plot(x, mean, "o-", markersize=3, label=name)  # no std bands: with 7 objects they hide the lines
+    for intro in p3.get("introductions", []):
+        ax.axvline(intro["generation"], color="k", linestyle=":", linewidth=0.8)
+        ax.annotate(", ".join(intro["objects"]), (intro["generation"], 1), xycoords=("data", "axes fraction"),
+                    rotation=90, va="top", ha="right", fontsize=7)
+    ax.set_xlabel("generation")
+    ax.set_ylabel("epsilon before post-optimisation (mm)")
+    ax.set_ylim(bottom=0)
+    ax.set_title("P.2 / P.3: positioning error of R per object")
+    ax.legend(fontsize=7, ncol=2)
+    ax.grid(alpha=0.3)
+    written.append(_save(fig, folder / "epsilon_per_object.png"))
+    plt.close(fig)
+
+    stars = [r for r in records if r["heuristic"] == "rstar"]
+    if stars:
+        generation = stars[0]["generation"]
+        plain = {r["object"]["name"]: r for r in records
+                 if r["heuristic"] == "forest" and r["generation"] == generation}
+        shown = [r["object"]["name"] for r in stars if r["object"]["name"] in plain]
+        x = np.arange(len(shown))
+        fig, axes = plt.subplots(1, 3, figsize=(12, 3.5))
+        panels = (("error_before_m", 100, "Err (cm)"), ("quality", 1, "Q (Q1)"), ("time_s", 1, "Time (s)"))
+        by_name = {r["object"]["name"]: r for r in stars}
+        for ax, (field, scale, label) in zip(axes, panels):
+            for offset, source, name, colour in ((-0.2, plain, "R", "tab:blue"), (0.2, by_name, "R*", "tab:orange")):
+                mean = [np.nan if source[o][field]["mean"] is None else scale * source[o][field]["mean"]
+                        for o in shown]
+                std = [np.nan if source[o][field]["std"] is None else scale * source[o][field]["std"] for o in shown]
+                bars = ax.bar(x + offset, mean, 0.4, yerr=std, label=name, color=colour, capsize=2)
+                if source is by_name:  # R* bars that are really R's (fallback) are hatched
+                    for bar, o in zip(bars, shown):
+                        if by_name[o]["fallback"]:
+                            bar.set_hatch("//")
+                            bar.set_alpha(0.5)
+            ax.set_xticks(x)
+            ax.set_xticklabels(shown, rotation=30, fontsize=8)
+            ax.set_title(label)
+            ax.grid(alpha=0.3, axis="y")
+        axes[0].legend()
+        fell_back = [r["object"]["name"] for r in stars if r["fallback"]]
+        fig.suptitle(f"P.4: R vs R* at generation {generation}"
+                     + (f" (hatched: R* fell back to R on {', '.join(fell_back)})" if fell_back else ""), y=1.04)
+        written.append(_save(fig, folder / "rstar_vs_r.png"))
         plt.close(fig)
     return written

@@ -1,0 +1,535 @@
+"""Per-object evaluation of the heuristics by planning: the evidence of P.2, P.3 and P.4.
+
+The paper measures a heuristic by planning grasps with it (Sec. IV, Fig. 7-9): per object and
+generation, the positioning error epsilon of the heuristic's hand configuration before
+post-optimisation over simulated grasps, and for R against R* also Q1 and the planning time.
+:func:`evaluate_generation` does this for one generation of a store and returns one
+``gmctl.evaluation/1`` record (``schemas/gmctl.evaluation.v1.json``) per object and heuristic;
+:func:`evaluation_properties` turns the records of several generations into the verdicts.
+
+Choices made here (the paper leaves them open):
+
+- Every generation, object and heuristic plans with the same command seed, so grasp k of every
+  evaluation starts from the same random stream (``gmctl.planner.plan.grasp_rng``).
+- The errors (``error_before_m``, ``error_after_m``) are over all planned grasps: an invalid grasp
+  still measures the heuristic (its record is the attempt that came closest). Q1 is over the valid
+  grasps only, since an invalid grasp is not one the hand can make.
+- The kd-tree baseline lives on generation 0's uniform samples and does not evolve: it is planned
+  once (cached under generation 0's checksum) and its record repeated for every generation.
+- ``rstar``: the newest R* on the objects it was trained on; elsewhere the planner falls back to
+  R, and so does the record (``fallback: true``, the same grasps as the ``forest`` record).
+- Each evaluation's per-grasp outcomes are cached in the store (``cache/evaluation-*.h5``) under a
+  key made of the heuristic's source checksum (generation or R* file), the object's mesh hash, the
+  heuristic, the number of grasps, the seed, the planner settings and the gmctl version. A second
+  report reads them and never replans; a damaged entry is planned again and rewritten. Timing
+  figures therefore come from the run that filled the cache.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+
+import numpy as np
+
+from gmctl import __version__
+from gmctl.errors import InputError
+from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
+from gmctl.planner.search import DEFAULT_ITERATIONS
+
+EVALUATION_SCHEMA = "gmctl.evaluation/1"
+#: The six objects of the paper's Fig. 7 and 9.
+DEFAULT_OBJECTS = ("rivella", "box", "pen", "jug", "ball", "key")
+#: Grasps per object, heuristic and generation (the paper used 100).
+DEFAULT_GRASPS = 10
+HEURISTICS = ("forest", "kdtree", "rstar")
+#: P.3: an earlier object's epsilon "does not rise" when the least-squares line over the
+#: generations from a new object's introduction on rises by at most this much (m) over them.
+P3_RISE_TOLERANCE_M = 1e-3
+#: P.4: R*'s mean Q1 counts as equal to R's when it is at least (1 - this) times R's.
+P4_QUALITY_TOLERANCE = 0.1
+#: Prefix of the cache keys of evaluations.
+CACHE_PREFIX = "evaluation-"
+
+
+# ---------------------------------------------------------------------------- per-grasp outcomes
+@dataclass(frozen=True)
+class GraspOutcomes:
+    """The figures of ``n`` planned grasps that an evaluation summarises (what is cached).
+
+    Attributes
+    ----------
+    error_before_m, error_after_m : ndarray, shape (n,)
+        Positioning error epsilon before and after post-optimisation (m).
+    quality : ndarray, shape (n,)
+        Ferrari-Canny Q1 of the planned contacts.
+    valid : ndarray of bool, shape (n,)
+    attempts : ndarray of int, shape (n,)
+        Searches the grasp needed.
+    time_s : ndarray, shape (n,)
+        Planning time per grasp (s), every attempt included.
+    """
+
+    error_before_m: np.ndarray
+    error_after_m: np.ndarray
+    quality: np.ndarray
+    valid: np.ndarray
+    attempts: np.ndarray
+    time_s: np.ndarray
+
+    FLOAT_FIELDS = ("error_before_m", "error_after_m", "quality", "time_s")
+
+    @classmethod
+    def from_records(cls, records: list[dict]) -> "GraspOutcomes":
+        """From ``gmctl.grasp/1`` records."""
+        def column(name, dtype):
+            return np.array([record[name] for record in records], dtype=dtype).reshape(len(records))
+
+        return cls(error_before_m=column("error_before_m", float), error_after_m=column("error_after_m", float),
+                   quality=column("quality", float), valid=column("valid", bool),
+                   attempts=column("attempts", np.int64), time_s=column("time_s", float))
+
+    def to_arrays(self) -> dict:
+        return {"error_before_m": self.error_before_m, "error_after_m": self.error_after_m,
+                "quality": self.quality, "valid": self.valid.astype(np.int8),
+                "attempts": self.attempts, "time_s": self.time_s}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict, n: int) -> "GraspOutcomes | None":
+        """From cached arrays; None when they are not ``n`` sound rows (the entry is then replanned)."""
+        try:
+            columns = {name: np.asarray(arrays[name]) for name in
+                       ("error_before_m", "error_after_m", "quality", "valid", "attempts", "time_s")}
+        except KeyError:
+            return None
+        if any(c.shape != (n,) for c in columns.values()):
+            return None
+        floats = {name: columns[name].astype(float) for name in cls.FLOAT_FIELDS}
+        if not all(np.all(np.isfinite(v)) for v in floats.values()) or np.any(columns["attempts"] < 1):
+            return None
+        return cls(valid=columns["valid"].astype(bool), attempts=columns["attempts"].astype(np.int64), **floats)
+
+
+def _stat(values) -> dict:
+    """``{"mean", "std", "n"}`` of a 1-D sample (population std; None for an empty one)."""
+    values = np.asarray(values, dtype=float)
+    if values.size == 0:
+        return {"mean": None, "std": None, "n": 0}
+    return {"mean": float(values.mean()), "std": float(values.std()), "n": int(values.size)}
+
+
+def summarise(outcomes: GraspOutcomes) -> dict:
+    """The statistics of an evaluation record from its grasps' outcomes.
+
+    Returns
+    -------
+    dict
+        ``valid`` (count), ``valid_share``, ``error_before_m``, ``error_after_m`` (over all grasps),
+        ``quality`` (over the valid grasps), each ``{"mean", "std", "n"}``; ``attempts_mean``;
+        ``time_s`` ``{"mean", "std", "median", "p90"}``.
+    """
+    n = outcomes.valid.size
+    times = outcomes.time_s
+    return {
+        "valid": int(outcomes.valid.sum()),
+        "valid_share": float(outcomes.valid.mean()) if n else None,
+        "error_before_m": _stat(outcomes.error_before_m),
+        "error_after_m": _stat(outcomes.error_after_m),
+        "quality": _stat(outcomes.quality[outcomes.valid]),
+        "attempts_mean": float(outcomes.attempts.mean()) if n else None,
+        "time_s": {"mean": float(times.mean()), "std": float(times.std()),
+                   "median": float(np.median(times)), "p90": float(np.percentile(times, 90))} if n else
+                  {"mean": None, "std": None, "median": None, "p90": None},
+    }
+
+
+def cache_key(parts: dict) -> str:
+    """A store cache key for an evaluation (a digest of everything that determines its grasps)."""
+    digest = hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
+    return f"{CACHE_PREFIX}{digest[:40]}"
+
+
+# ---------------------------------------------------------------------------- the evaluator
+def _file_checksum(path) -> str:
+    from gmctl.store.h5io import attr_str, open_checked
+    from gmctl.store.layout import CHECKSUM_ATTRIBUTE
+
+    with open_checked(path) as h5:
+        return attr_str(h5, CHECKSUM_ATTRIBUTE, path)
+
+
+class Evaluator:
+    """Evaluates heuristics of one store by planning; loads objects and heuristics once, lazily.
+
+    Parameters
+    ----------
+    store : gmctl.store.Store
+    grasps : int
+        Grasps per (generation, object, heuristic), >= 1.
+    seed : int
+        Planning seed, the same for every generation, object and heuristic.
+    iterations, attempts : int
+        Planner settings (see :func:`gmctl.planner.plan.plan_grasps`).
+    use_cache : bool
+        Read and write the store cache (False: always plan, write nothing).
+    """
+
+    def __init__(self, store, grasps: int = DEFAULT_GRASPS, seed: int = 0, iterations: int = DEFAULT_ITERATIONS,
+                 attempts: int = DEFAULT_ATTEMPTS, use_cache: bool = True):
+        for name, value, smallest in (("grasps", grasps, 1), ("seed", seed, 0), ("iterations", iterations, 0),
+                                      ("attempts", attempts, 1)):
+            if isinstance(value, bool) or int(value) != value or value < smallest:
+                raise InputError(f"{name} must be an integer >= {smallest}, got {value!r}")
+        self.store = store
+        self.grasps, self.seed = int(grasps), int(seed)
+        self.iterations, self.attempts = int(iterations), int(attempts)
+        self.use_cache = bool(use_cache)
+        self.planned = 0  # evaluations planned (not read from the cache), for the log
+        self.cached = 0
+        self._objects: dict = {}
+        self._generations: dict = {}
+        self._forests: dict = {}
+        self._kdtree = None
+        self._rstar = None
+
+    # ---- lazily loaded pieces
+    def grasp_object(self, obj):
+        """A ``GraspObject`` from a built-in name (loaded once) or the object itself."""
+        if not isinstance(obj, str):
+            return obj
+        if obj not in self._objects:
+            from gmctl.objects import load_object
+
+            self._objects[obj] = load_object(obj)
+        return self._objects[obj]
+
+    def generation(self, index: int):
+        if index not in self._generations:
+            self._generations[index] = self.store.load_generation(index)
+        return self._generations[index]
+
+    def _forest(self, index: int):
+        if index not in self._forests:
+            from gmctl.heuristic.forest import ProbabilisticForest
+
+            self._forests[index] = ProbabilisticForest.from_arrays(self.generation(index).forest_arrays)
+        return self._forests[index]
+
+    def _kd(self):
+        if self._kdtree is None:
+            from gmctl.heuristic.training import train_kdtree
+
+            self._kdtree = train_kdtree(self.generation(0).baseline)
+        return self._kdtree
+
+    def rstar(self):
+        """``(RStar, version, checksum)`` of the newest R*.
+
+        Raises
+        ------
+        InsufficientDataError
+            The store has no R* (train one with ``gmctl train``).
+        """
+        if self._rstar is None:
+            from gmctl.heuristic.loading import load_rstar
+            from gmctl.heuristic.rstar import RStar
+
+            stored = self.store.latest_rstar()
+            if stored is None:
+                load_rstar(self.store)  # raises InsufficientDataError with the usual message
+            self._rstar = (RStar.from_stored(stored), int(stored.version), _file_checksum(stored.path))
+        return self._rstar
+
+    # ---- planning, through the cache
+    def _outcomes(self, source_sha: str, obj, kind: str, heuristic_loader, generation: int) -> GraspOutcomes:
+        parts = {"source": source_sha, "mesh": obj.mesh_hash, "heuristic": kind, "grasps": self.grasps,
+                 "seed": self.seed, "iterations": self.iterations, "attempts": self.attempts,
+                 "gmctl": __version__}
+        key = cache_key(parts)
+        if self.use_cache:
+            entry = self.store.cache_get(key)
+            if entry is not None and entry.meta.get("parts") == parts:
+                outcomes = GraspOutcomes.from_arrays(entry, self.grasps)
+                if outcomes is not None:
+                    self.cached += 1
+                    return outcomes
+        records = list(plan_grasps(obj, heuristic_loader(), kind, self.grasps, self.seed,
+                                   iterations=self.iterations, attempts=self.attempts, generation=generation,
+                                   cache=self.store))
+        outcomes = GraspOutcomes.from_records(records)
+        self.planned += 1
+        if self.use_cache:
+            self.store.cache_put(key, outcomes.to_arrays(), {"parts": parts, "object": obj.name})
+        return outcomes
+
+    def evaluate(self, index: int, obj, kind: str) -> dict:
+        """The ``gmctl.evaluation/1`` record of heuristic ``kind`` at generation ``index`` on ``obj``."""
+        if kind not in HEURISTICS:
+            raise InputError(f"unknown heuristic {kind!r}; choose from {', '.join(HEURISTICS)}")
+        obj = self.grasp_object(obj)
+        generation = self.generation(int(index))
+        used, fallback, rstar_version = kind, False, None
+        if kind == "rstar":
+            model, rstar_version, rstar_sha = self.rstar()
+            if model.knows(obj.mesh_hash):
+                outcomes = self._outcomes(rstar_sha, obj, "rstar", lambda: model, generation.index)
+            else:
+                used, fallback = "forest", True
+        if used == "forest":
+            outcomes = self._outcomes(generation.sha256, obj, "forest", lambda: self._forest(generation.index),
+                                      generation.index)
+        elif used == "kdtree":
+            outcomes = self._outcomes(self.generation(0).sha256, obj, "kdtree", self._kd, generation.index)
+        return {
+            "schema": EVALUATION_SCHEMA,
+            "generation": generation.index,
+            "generation_sha256": generation.sha256,
+            "object": {"name": obj.name, "mesh_hash": obj.mesh_hash},
+            "heuristic": kind,
+            "heuristic_used": used,
+            "fallback": fallback,
+            "rstar_version": rstar_version,
+            "grasps": self.grasps,
+            "seed": self.seed,
+            "iterations": self.iterations,
+            "max_attempts": self.attempts,
+            **summarise(outcomes),
+            "gmctl_version": __version__,
+        }
+
+
+def evaluate_generation(store, index: int, objects, grasps: int = DEFAULT_GRASPS, seed: int = 0,
+                        heuristics=("forest", "kdtree"), *, iterations: int = DEFAULT_ITERATIONS,
+                        attempts: int = DEFAULT_ATTEMPTS, evaluator: Evaluator | None = None,
+                        progress=None) -> list[dict]:
+    """Plan ``grasps`` grasps per object with each heuristic of generation ``index``; summarise them.
+
+    Parameters
+    ----------
+    store : gmctl.store.Store
+    index : int
+        The generation whose forest R is evaluated (``forest``; ``rstar`` falls back to it).
+    objects : sequence of str or GraspObject
+        Built-in names (see ``gmctl objects``) or loaded objects.
+    grasps : int
+        Grasps per object and heuristic (>= 1).
+    seed : int
+        Planning seed (>= 0), the same for every generation, so each sees the same planning seeds.
+    heuristics : sequence of {"forest", "kdtree", "rstar"}
+    iterations, attempts : int
+        Planner settings.
+    evaluator : Evaluator, optional
+        Shares loaded objects and heuristics between calls (its grasps, seed and settings win).
+    progress : callable, optional
+        Called once per record made (``advance()``).
+
+    Returns
+    -------
+    list of dict
+        One ``gmctl.evaluation/1`` record per (object, heuristic), objects outer.
+
+    Raises
+    ------
+    InputError
+        No such generation, an unknown object or heuristic, bad counts.
+    InsufficientDataError
+        ``rstar`` asked for and the store has no R*.
+    """
+    evaluator = evaluator or Evaluator(store, grasps, seed, iterations, attempts)
+    heuristics = list(heuristics)
+    unknown = [h for h in heuristics if h not in HEURISTICS]
+    if unknown:
+        raise InputError(f"unknown heuristic {unknown[0]!r}; choose from {', '.join(HEURISTICS)}")
+    evaluator.generation(int(index))  # a missing generation fails before anything is planned
+    if "rstar" in heuristics:
+        evaluator.rstar()
+    records = []
+    for obj in objects:
+        for kind in heuristics:
+            records.append(evaluator.evaluate(index, obj, kind))
+            if progress is not None:
+                progress()
+    return records
+
+
+# ---------------------------------------------------------------------------- selections
+def parse_generations(text: str, available: list[int]) -> list[int]:
+    """The generations named by ``all``, ``last``, a list ``0,5,10`` or a range ``0-100:10``.
+
+    Parameters
+    ----------
+    text : str
+    available : list of int
+        The store's generations.
+
+    Raises
+    ------
+    InputError
+        Malformed text, or a generation the store does not have.
+    """
+    text = str(text).strip().lower()
+    if not available:
+        return []
+    if text == "all":
+        return sorted(available)
+    if text == "last":
+        return [max(available)]
+    chosen = set()
+    try:
+        for part in (p.strip() for p in text.split(",")):
+            if "-" in part:
+                span, _, step = part.partition(":")
+                first, last = (int(v) for v in span.split("-", 1))
+                step = int(step) if step else 1
+                if step < 1 or last < first:
+                    raise ValueError(part)
+                chosen |= {g for g in available if first <= g <= last and (g - first) % step == 0}
+            else:
+                chosen.add(int(part))
+    except ValueError:
+        raise InputError(f"--generations {text!r}: expected all, last, a list like 0,5,10 or a range "
+                         "like 0-100:10") from None
+    missing = sorted(chosen - set(available))
+    if missing:
+        raise InputError(f"no generation {missing[0]} in the store (it has {min(available)} to "
+                         f"{max(available)}); pick from those")
+    if not chosen:
+        raise InputError(f"--generations {text!r} names none of the store's generations")
+    return sorted(chosen)
+
+
+def experienced_objects(store) -> dict[int, list[str]]:
+    """The objects each generation's dream experienced (from its consumed batches), per generation."""
+    found = {}
+    for info in store.generations():
+        names = store.load_experiences(list(info.consumed)).object if info.consumed else []
+        found[info.index] = sorted({str(n) for n in np.asarray(names)})
+    return found
+
+
+# ---------------------------------------------------------------------------- verdicts
+def _slope(xs, ys):
+    """Least-squares slope of ys (None entries dropped) against xs; None for fewer than 2 points."""
+    points = [(x, y) for x, y in zip(xs, ys) if y is not None]
+    if len(points) < 2 or len({x for x, _ in points}) < 2:
+        return None
+    x, y = np.array(points, dtype=float).T
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def _all_or_none(verdicts):
+    known = [v for v in verdicts if v is not None]
+    return None if not known else all(known)
+
+
+def _series(records, kind, name):
+    """{generation: mean epsilon before} of heuristic ``kind`` on object ``name``."""
+    return {r["generation"]: r["error_before_m"]["mean"] for r in records
+            if r["heuristic"] == kind and r["object"]["name"] == name}
+
+
+def evaluation_properties(records: list[dict], experienced: dict[int, list[str]],
+                          rise_tolerance_m: float = P3_RISE_TOLERANCE_M,
+                          quality_tolerance: float = P4_QUALITY_TOLERANCE) -> dict:
+    """The verdicts of P.2, P.3 and P.4 from evaluation records.
+
+    Parameters
+    ----------
+    records : list of dict
+        ``gmctl.evaluation/1`` records of some generations.
+    experienced : dict of int -> list of str
+        Objects each generation experienced (:func:`experienced_objects`), every generation.
+    rise_tolerance_m, quality_tolerance : float
+        See :data:`P3_RISE_TOLERANCE_M` and :data:`P4_QUALITY_TOLERANCE`.
+
+    Returns
+    -------
+    dict
+        ``p2``: per object the least-squares slope of R's mean epsilon over the evaluated
+        generations (m per generation), whether the object was experienced (``trained``), and
+        ``holds`` / ``training_objects_hold`` / ``other_objects_hold`` (slope < 0).
+        ``p3``: per object introduced after the first experiences (``introductions``), the
+        earlier objects' slope and fitted rise over the generations from the one before the
+        introduction on (holds when rise <= ``rise_tolerance_m``), and the new objects' slope.
+        ``p4``: per object R vs R* at the generation evaluated with R* (faster: lower median time;
+        equal quality: mean Q1 >= (1 - ``quality_tolerance``) x R's); None without R* records.
+        Verdicts are True / False, or None when there are too few numbers to say.
+    """
+    generations = sorted({r["generation"] for r in records})
+    names = list(dict.fromkeys(r["object"]["name"] for r in records))
+    last = generations[-1] if generations else -1
+    trained_names = {o for g, objs in experienced.items() if g <= last for o in objs}
+
+    p2_objects = []
+    for name in names:
+        series = _series(records, "forest", name)
+        if not series:
+            continue
+        kd = [v for v in _series(records, "kdtree", name).values() if v is not None]
+        slope = _slope(list(series), list(series.values()))
+        first, final = series[min(series)], series[max(series)]
+        kd_m = float(np.mean(kd)) if kd else None
+        p2_objects.append({
+            "object": name, "trained": name in trained_names, "generations": len(series),
+            "slope_m_per_generation": slope, "first_m": first, "last_m": final, "kdtree_m": kd_m,
+            "falls": None if slope is None else bool(slope < 0),
+            "beats_kdtree": None if final is None or kd_m is None else bool(final < kd_m),
+        })
+    training = _all_or_none([o["falls"] for o in p2_objects if o["trained"]])
+    others = _all_or_none([o["falls"] for o in p2_objects if not o["trained"]])
+    p2 = {"holds": _all_or_none([training, others]), "training_objects_hold": training,
+          "other_objects_hold": others, "objects": p2_objects}
+
+    first_seen = {}
+    for g in sorted(experienced):
+        for o in experienced[g]:
+            first_seen.setdefault(o, g)
+    start = min(first_seen.values()) if first_seen else None
+    introductions = []
+    for g in sorted({v for v in first_seen.values() if v != start}):
+        new = sorted(o for o, v in first_seen.items() if v == g)
+        earlier_names = [n for n in names if first_seen.get(n, g) < g]
+        before = [x for x in generations if x < g]
+        window = [x for x in generations if x >= (before[-1] if before else g)]
+        earlier = []
+        for name in earlier_names:
+            series = _series(records, "forest", name)
+            xs = [x for x in window if x in series]
+            slope = _slope(xs, [series[x] for x in xs])
+            rise = None if slope is None else slope * (xs[-1] - xs[0])
+            earlier.append({"object": name, "slope_m_per_generation": slope, "rise_m": rise,
+                            "holds": None if rise is None else bool(rise <= rise_tolerance_m)})
+        adapting = []
+        for name in (n for n in new if n in names):
+            series = _series(records, "forest", name)
+            xs = [x for x in window if x in series]
+            slope = _slope(xs, [series[x] for x in xs])
+            adapting.append({"object": name, "slope_m_per_generation": slope,
+                             "falls": None if slope is None else bool(slope < 0)})
+        introductions.append({"generation": g, "objects": new, "window": window, "earlier": earlier,
+                              "new": adapting, "holds": _all_or_none([e["holds"] for e in earlier])})
+    p3 = {"holds": _all_or_none([i["holds"] for i in introductions]), "rise_tolerance_m": rise_tolerance_m,
+          "introductions": introductions,
+          "experienced": [{"generation": g, "objects": experienced[g]} for g in sorted(experienced)]}
+
+    p4 = None
+    rstar_records = [r for r in records if r["heuristic"] == "rstar"]
+    if rstar_records:
+        rows = []
+        for star in rstar_records:
+            plain = next((r for r in records if r["heuristic"] == "forest" and r["generation"] == star["generation"]
+                          and r["object"]["name"] == star["object"]["name"]), None)
+            faster = equal = None
+            if plain is not None and not star["fallback"]:
+                t_star, t_plain = star["time_s"]["median"], plain["time_s"]["median"]
+                faster = None if t_star is None or t_plain is None else bool(t_star < t_plain)
+                q_star, q_plain = star["quality"]["mean"], plain["quality"]["mean"]
+                equal = (None if q_star is None or q_plain is None
+                         else bool(q_star >= (1 - quality_tolerance) * q_plain))
+            rows.append({"object": star["object"]["name"], "generation": star["generation"],
+                         "known": not star["fallback"], "faster": faster, "quality_equal": equal,
+                         "holds": None if faster is None or equal is None else bool(faster and equal)})
+        p4 = {"holds": _all_or_none([r["holds"] for r in rows]), "quality_tolerance": quality_tolerance,
+              "objects": rows}
+    return {"p2": p2, "p3": p3, "p4": p4}

@@ -1,0 +1,327 @@
+"""Evaluation of the heuristics by planning (P.2-P.4 in gmctl report --evaluate)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gmctl.errors import EXIT_INPUT, EXIT_INSUFFICIENT, EXIT_USAGE, InputError
+from gmctl.report import evaluate as evaluation
+from gmctl.report.evaluate import (Evaluator, GraspOutcomes, evaluate_generation, evaluation_properties,
+                                   parse_generations, summarise)
+from gmctl.schemas import validate
+from gmctl.store import Store
+from tests.conftest import assert_clean_error, run_cli
+from tests.test_dream import SMALL, experiences
+
+OBJECTS = ["rivella", "box", "ball"]
+GRASPS = 2
+
+
+def _without_times(records):
+    return [{k: v for k, v in r.items() if k != "time_s"} for r in records]
+
+
+@pytest.fixture(scope="module")
+def store_dir(tmp_path_factory):
+    """Generation 0; 1 after experiences on rivella and box; 2 after ones adding ball; an R*."""
+    from gmctl.objects import load_object
+
+    path = tmp_path_factory.mktemp("evaluate") / "s"
+    assert run_cli(["dream", "--store", path, *SMALL]).exit_code == 0
+    store = Store(path)
+    hashes = {name: load_object(name).mesh_hash for name in ("rivella", "box")}
+    first = experiences(60, seed=1)
+    first["mesh_hash"] = np.array([hashes[o] for o in first["object"]])
+    store.add_experiences(first, source="import")
+    assert run_cli(["dream", "--store", path, *SMALL, "--seed", "1"]).exit_code == 0
+    second = experiences(60, seed=2)
+    second["object"] = np.where(np.arange(60) % 3 == 0, "ball", second["object"])  # a new object
+    store.add_experiences(second, source="import")
+    assert run_cli(["dream", "--store", path, *SMALL, "--seed", "2"]).exit_code == 0
+    assert run_cli(["train", "--store", path]).exit_code == 0
+    return path
+
+
+@pytest.fixture
+def bare_store(tmp_path):
+    """Generation 0 only, no R*."""
+    assert run_cli(["dream", "--store", tmp_path / "b", *SMALL]).exit_code == 0
+    return tmp_path / "b"
+
+
+# ------------------------------------------------------------------ the summary
+def test_summary_of_known_outcomes():
+    outcomes = GraspOutcomes(error_before_m=np.array([0.01, 0.02, 0.03, 0.06]),
+                             error_after_m=np.array([0.001, 0.001, 0.002, 0.004]),
+                             quality=np.array([0.1, 0.3, 9.0, 0.2]), valid=np.array([True, True, False, True]),
+                             attempts=np.array([1, 2, 10, 3]), time_s=np.array([0.1, 0.2, 0.3, 1.0]))
+    summary = summarise(outcomes)
+    assert summary["valid"] == 3 and summary["valid_share"] == 0.75
+    assert summary["error_before_m"] == {"mean": pytest.approx(0.03), "std": pytest.approx(np.std([1, 2, 3, 6]) / 100),
+                                         "n": 4}
+    # Q1 only over the valid grasps: the invalid grasp's 9.0 does not count
+    assert summary["quality"]["mean"] == pytest.approx(0.2) and summary["quality"]["n"] == 3
+    assert summary["attempts_mean"] == 4.0
+    assert summary["time_s"]["median"] == pytest.approx(0.25)
+    assert summary["time_s"]["p90"] == pytest.approx(np.percentile([0.1, 0.2, 0.3, 1.0], 90))
+    none_valid = summarise(GraspOutcomes(**{**outcomes.__dict__, "valid": np.zeros(4, bool)}))
+    assert none_valid["quality"] == {"mean": None, "std": None, "n": 0} and none_valid["valid_share"] == 0.0
+
+
+def test_cached_arrays_of_the_wrong_size_are_refused():
+    outcomes = GraspOutcomes.from_records([{"error_before_m": 0.01, "error_after_m": 0.001, "quality": 0.2,
+                                            "valid": True, "attempts": 1, "time_s": 0.1}])
+    assert summarise(GraspOutcomes.from_arrays(outcomes.to_arrays(), 1)) == summarise(outcomes)
+    assert GraspOutcomes.from_arrays(outcomes.to_arrays(), 2) is None
+    assert GraspOutcomes.from_arrays({"error_before_m": np.zeros(1)}, 1) is None
+
+
+# ------------------------------------------------------------------ planning and the cache
+def test_records_validate_and_agree_with_the_planner(store_dir, monkeypatch):
+    seen = []
+    real = evaluation.plan_grasps
+
+    def spy(*args, **kwargs):
+        records = list(real(*args, **kwargs))
+        seen.append(records)
+        return records
+
+    monkeypatch.setattr(evaluation, "plan_grasps", spy)
+    records = evaluate_generation(Store(store_dir), 1, ["box"], GRASPS, seed=11)
+    assert [(r["object"]["name"], r["heuristic"]) for r in records] == [("box", "forest"), ("box", "kdtree")]
+    for record, planned in zip(records, seen):
+        validate(record)
+        assert record["generation"] == 1 and record["grasps"] == GRASPS and record["seed"] == 11
+        assert all(p["seed"] == 11 for p in planned)
+        errors = [p["error_before_m"] for p in planned]
+        assert record["error_before_m"]["mean"] == pytest.approx(np.mean(errors))
+        assert record["valid"] == sum(p["valid"] for p in planned)
+        assert record["attempts_mean"] == pytest.approx(np.mean([p["attempts"] for p in planned]))
+        assert 0 < record["error_before_m"]["mean"] < 0.1
+
+
+def test_second_evaluation_reads_the_cache_and_never_plans(store_dir, monkeypatch):
+    store = Store(store_dir)
+    first = evaluate_generation(store, 0, ["rivella"], GRASPS, seed=21)
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("planned although the evaluation is cached")
+
+    monkeypatch.setattr(evaluation, "plan_grasps", refuse)
+    assert evaluate_generation(store, 0, ["rivella"], GRASPS, seed=21) == first
+    with pytest.raises(AssertionError, match="planned although"):  # another seed is another evaluation
+        evaluate_generation(store, 0, ["rivella"], GRASPS, seed=22)
+
+
+def test_damaged_cache_entry_is_planned_again(store_dir, monkeypatch):
+    store = Store(store_dir)
+    first = evaluate_generation(store, 0, ["box"], GRASPS, seed=31, heuristics=("forest",))
+    entries = sorted((store_dir / "cache").glob("evaluation-*.h5"), key=lambda p: p.stat().st_mtime)
+    newest = entries[-1]
+    newest.write_bytes(newest.read_bytes()[:200] + b"damaged")
+    calls = []
+    real = evaluation.plan_grasps
+    monkeypatch.setattr(evaluation, "plan_grasps", lambda *a, **k: calls.append(1) or real(*a, **k))
+    again = evaluate_generation(store, 0, ["box"], GRASPS, seed=31, heuristics=("forest",))
+    assert calls == [1]
+    assert _without_times(again) == _without_times(first)
+    calls.clear()
+    assert evaluate_generation(store, 0, ["box"], GRASPS, seed=31, heuristics=("forest",)) == again
+    assert calls == []  # rewritten, so read again
+
+
+def test_same_seed_same_records(store_dir):
+    store = Store(store_dir)
+    runs = [evaluate_generation(store, 2, ["rivella"], GRASPS, seed=41,
+                                evaluator=Evaluator(store, GRASPS, 41, use_cache=False)) for _ in range(2)]
+    assert _without_times(runs[0]) == _without_times(runs[1])
+    other = evaluate_generation(store, 2, ["rivella"], GRASPS, seed=42,
+                                evaluator=Evaluator(store, GRASPS, 42, use_cache=False))
+    assert other[0]["error_before_m"] != runs[0][0]["error_before_m"]
+
+
+def test_kdtree_is_planned_once_for_all_generations(store_dir, monkeypatch):
+    store = Store(store_dir)
+    kinds = []
+    real = evaluation.plan_grasps
+    monkeypatch.setattr(evaluation, "plan_grasps", lambda obj, h, kind, *a, **k: kinds.append(kind) or
+                        real(obj, h, kind, *a, **k))
+    evaluator = Evaluator(store, GRASPS, 51)
+    records = [evaluate_generation(store, g, ["ball"], evaluator=evaluator)[1] for g in (0, 1, 2)]
+    assert sorted(kinds) == ["forest"] * 3 + ["kdtree"]
+    assert [r["generation"] for r in records] == [0, 1, 2]
+    assert len({str(_without_times([r])[0]["error_before_m"]) for r in records}) == 1
+
+
+def test_rstar_on_known_and_unknown_objects(store_dir):
+    store = Store(store_dir)
+    records = evaluate_generation(store, 2, ["rivella", "ball"], GRASPS, seed=61, heuristics=("forest", "rstar"))
+    by = {(r["object"]["name"], r["heuristic"]): r for r in records}
+    for record in records:
+        validate(record)
+    known = by[("rivella", "rstar")]
+    assert not known["fallback"] and known["heuristic_used"] == "rstar" and known["rstar_version"] == 1
+    fallback = by[("ball", "rstar")]
+    assert fallback["fallback"] and fallback["heuristic_used"] == "forest"
+    # the fallback plans what the planner plans: R's grasps
+    assert fallback["error_before_m"] == by[("ball", "forest")]["error_before_m"]
+
+
+def test_rstar_without_a_model_is_insufficient_data(bare_store):
+    from gmctl.errors import InsufficientDataError
+
+    with pytest.raises(InsufficientDataError, match="gmctl train"):
+        evaluate_generation(Store(bare_store), 0, ["box"], GRASPS, heuristics=("forest", "rstar"))
+
+
+def test_bad_arguments(bare_store):
+    store = Store(bare_store)
+    with pytest.raises(InputError, match="no generation 4"):
+        evaluate_generation(store, 4, ["box"], GRASPS)
+    with pytest.raises(InputError, match="grasps"):
+        evaluate_generation(store, 0, ["box"], 0)
+    with pytest.raises(InputError, match="unknown heuristic"):
+        evaluate_generation(store, 0, ["box"], GRASPS, heuristics=("magic",))
+
+
+def test_parse_generations():
+    available = [0, 1, 2, 5, 10, 20]
+    assert parse_generations("all", available) == available
+    assert parse_generations("last", available) == [20]
+    assert parse_generations("0,5, 10", available) == [0, 5, 10]
+    assert parse_generations("0-20:10", available) == [0, 10, 20]
+    assert parse_generations("1-5", available) == [1, 2, 5]
+    for bad in ("three", "5-1", "0-10:0"):
+        with pytest.raises(InputError, match="expected all, last"):
+            parse_generations(bad, available)
+    with pytest.raises(InputError, match="no generation 7"):
+        parse_generations("0,7", available)
+
+
+# ------------------------------------------------------------------ verdicts
+def _record(generation, name, kind, error, quality=0.2, time_s=0.5, fallback=False):
+    return {"generation": generation, "object": {"name": name, "mesh_hash": "0" * 64}, "heuristic": kind,
+            "fallback": fallback, "error_before_m": {"mean": error, "std": 0.0, "n": 2},
+            "quality": {"mean": quality, "std": 0.0, "n": 2},
+            "time_s": {"mean": time_s, "std": 0.0, "median": time_s, "p90": time_s}}
+
+
+def test_p2_verdicts_follow_the_slopes():
+    records = [_record(g, "rivella", "forest", 0.010 - 0.002 * g) for g in range(4)]
+    records += [_record(g, "pen", "forest", 0.008 + 0.0005 * g) for g in range(4)]
+    records += [_record(g, name, "kdtree", 0.005) for g in range(4) for name in ("rivella", "pen")]
+    verdicts = evaluation_properties(records, {0: [], 1: ["rivella"], 2: ["rivella"], 3: ["rivella"]})
+    p2 = {o["object"]: o for o in verdicts["p2"]["objects"]}
+    assert p2["rivella"]["trained"] and not p2["pen"]["trained"]
+    assert p2["rivella"]["slope_m_per_generation"] == pytest.approx(-0.002)
+    assert p2["rivella"]["falls"] is True and p2["pen"]["falls"] is False
+    assert p2["rivella"]["beats_kdtree"] is True and p2["pen"]["beats_kdtree"] is False
+    assert verdicts["p2"]["training_objects_hold"] is True
+    assert verdicts["p2"]["other_objects_hold"] is False and verdicts["p2"]["holds"] is False
+    assert verdicts["p3"]["introductions"] == [] and verdicts["p3"]["holds"] is None
+    assert verdicts["p4"] is None
+    single = evaluation_properties([_record(0, "box", "forest", 0.01)], {0: []})
+    assert single["p2"]["holds"] is None and single["p2"]["objects"][0]["falls"] is None
+
+
+def test_p3_checks_earlier_objects_after_an_introduction():
+    experienced = {0: [], 1: ["box"], 2: ["box"], 3: ["box", "disk"], 4: ["box", "disk"], 5: ["box", "disk"]}
+    flat = [_record(g, "box", "forest", 0.004 + (0.002 if g == 0 else 0.0)) for g in range(6)]
+    disk = [_record(g, "disk", "forest", 0.02 - 0.002 * g) for g in range(6)]
+    verdicts = evaluation_properties(flat + disk, experienced)
+    [intro] = verdicts["p3"]["introductions"]
+    assert intro["generation"] == 3 and intro["objects"] == ["disk"] and intro["window"] == [2, 3, 4, 5]
+    assert intro["earlier"][0]["object"] == "box" and intro["earlier"][0]["rise_m"] == pytest.approx(0.0)
+    assert intro["holds"] is True and verdicts["p3"]["holds"] is True
+    assert intro["new"][0]["falls"] is True
+    rising = [_record(g, "box", "forest", 0.004 + (0.001 * (g - 2) if g > 2 else 0.0)) for g in range(6)]
+    verdicts = evaluation_properties(rising + disk, experienced)
+    assert verdicts["p3"]["introductions"][0]["earlier"][0]["rise_m"] > 1e-3
+    assert verdicts["p3"]["holds"] is False
+
+
+def test_p4_compares_time_and_quality():
+    records = [_record(5, "box", "forest", 0.004, quality=0.30, time_s=1.0),
+               _record(5, "box", "rstar", 0.004, quality=0.29, time_s=0.3),
+               _record(5, "key", "forest", 0.004, quality=0.30, time_s=1.0),
+               _record(5, "key", "rstar", 0.004, quality=0.10, time_s=0.3),
+               _record(5, "pen", "forest", 0.004),
+               _record(5, "pen", "rstar", 0.004, fallback=True)]
+    p4 = {o["object"]: o for o in evaluation_properties(records, {5: ["box"]})["p4"]["objects"]}
+    assert p4["box"]["faster"] and p4["box"]["quality_equal"] and p4["box"]["holds"]
+    assert p4["key"]["faster"] and p4["key"]["quality_equal"] is False and p4["key"]["holds"] is False
+    assert not p4["pen"]["known"] and p4["pen"]["holds"] is None
+
+
+# ------------------------------------------------------------------ the command
+def test_report_evaluate_json(store_dir, cli):
+    result = cli(["report", "--store", store_dir, "--evaluate", "--objects", ",".join(OBJECTS),
+                  "--grasps", GRASPS, "--json"])
+    assert result.exit_code == 0, result.stderr
+    full = result.json()
+    validate(full)
+    assert [r["generation"] for r in full["generations"]] == [0, 1, 2]
+    for record in full["generations"]:
+        validate(record)
+    assert len(full["evaluation"]) == 3 * len(OBJECTS) * 2
+    for record in full["evaluation"]:
+        validate(record)
+    p2 = {o["object"]: o for o in full["properties"]["p2"]["objects"]}
+    for name in OBJECTS:
+        series = sorted((r["generation"], r["error_before_m"]["mean"]) for r in full["evaluation"]
+                        if r["heuristic"] == "forest" and r["object"]["name"] == name)
+        slope = np.polyfit(*np.array(series).T, 1)[0]
+        assert p2[name]["slope_m_per_generation"] == pytest.approx(slope)
+        assert p2[name]["falls"] is bool(slope < 0)
+    assert p2["rivella"]["trained"] and p2["ball"]["trained"]
+    experienced = {e["generation"]: e["objects"] for e in full["properties"]["p3"]["experienced"]}
+    assert experienced == {0: [], 1: ["box", "rivella"], 2: ["ball", "box", "rivella"]}
+    [intro] = full["properties"]["p3"]["introductions"]
+    assert intro["generation"] == 2 and intro["objects"] == ["ball"]
+    assert {e["object"] for e in intro["earlier"]} == {"rivella", "box"}
+    assert full["properties"]["p4"] is None
+    # the table form reads the same cache: nothing on stdout, the tables on stderr
+    table = cli(["report", "--store", store_dir, "--evaluate", "--objects", ",".join(OBJECTS), "--grasps", GRASPS])
+    assert table.exit_code == 0 and table.stdout == ""
+    text = " ".join(table.stderr.split())
+    assert "epsilon before post-optimisation" in text and "P.3 ball introduced at generation 2" in text
+    assert f"{3 * len(OBJECTS) * 2} from the cache, 0 planned" in text
+
+
+def test_report_rstar_table_and_plots(store_dir, cli, tmp_path):
+    result = cli(["report", "--store", store_dir, "--rstar", "--objects", "rivella,ball", "--grasps", GRASPS,
+                  "--generations", "1,2", "--plot", tmp_path / "plots"])
+    assert result.exit_code == 0, result.stderr
+    text = " ".join(result.stderr.split())  # rich wraps long lines
+    assert "R vs R* at generation 2" in text and "R* not trained on ball, so R planned" in text
+    assert {"epsilon_per_object.png", "rstar_vs_r.png"} <= {p.name for p in (tmp_path / "plots").iterdir()}
+    full = cli(["report", "--store", store_dir, "--rstar", "--objects", "rivella,ball", "--grasps", GRASPS,
+                "--generations", "1,2", "--json"]).json()
+    validate(full)
+    p4 = {o["object"]: o for o in full["properties"]["p4"]["objects"]}
+    assert p4["rivella"]["known"] and not p4["ball"]["known"] and p4["ball"]["holds"] is None
+    assert full["settings"]["rstar_generation"] == 2
+
+
+def test_report_rstar_without_a_model_exits_6(bare_store, cli):
+    result = cli(["report", "--store", bare_store, "--rstar", "--objects", "box", "--grasps", 1])
+    assert_clean_error(result, EXIT_INSUFFICIENT, "no R*", "gmctl train")
+    assert not (bare_store / "cache").exists() or not list((bare_store / "cache").glob("evaluation-*"))
+
+
+def test_report_refuses_bad_evaluation_options(bare_store, cli):
+    assert_clean_error(cli(["report", "--store", bare_store, "--grasps", 3]), EXIT_USAGE, "--grasps", "--evaluate")
+    assert_clean_error(cli(["report", "--store", bare_store, "--evaluate", "--objects", "teapot"]), EXIT_INPUT,
+                       "teapot")
+    assert_clean_error(cli(["report", "--store", bare_store, "--evaluate", "--generations", "3"]), EXIT_INPUT,
+                       "no generation 3")
+    assert_clean_error(cli(["report", "--store", bare_store, "--evaluate", "--grasps", 0]), EXIT_USAGE, "grasps")
+
+
+def test_report_evaluate_on_an_empty_store(tmp_path, cli):
+    result = cli(["report", "--store", tmp_path / "empty", "--evaluate", "--json"])
+    assert result.exit_code == 0
+    full = result.json()
+    validate(full)
+    assert full["evaluation"] == [] and full["generations"] == []
