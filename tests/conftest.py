@@ -40,6 +40,37 @@ def run_cli(args, input=None, env=None) -> CliResult:
     return CliResult(code, stdout, stderr)
 
 
+@pytest.fixture(scope="session")
+def samples():
+    """3000 uniform collision-free configurations (a small generation 0)."""
+    from gmctl.hand.collision import sample_free
+
+    return sample_free(3000, seed=5)
+
+
+@pytest.fixture(scope="session")
+def forest(samples):
+    """The forest R trained on ``samples`` (the paper's settings)."""
+    from gmctl.heuristic.training import train_forest
+
+    return train_forest(samples, seed=0)
+
+
+@pytest.fixture(scope="session")
+def box():
+    from gmctl.objects import load_object
+
+    return load_object("box")
+
+
+@pytest.fixture(scope="session")
+def box_tree(box):
+    """The HFTS of the box with the default parameters."""
+    from gmctl.planner.hfts import build_hierarchy
+
+    return build_hierarchy(box)
+
+
 @pytest.fixture
 def cli():
     """The CLI runner: ``cli(["hand", "--json"])`` -> CliResult."""

@@ -7,7 +7,6 @@ import pytest
 import trimesh
 
 from gmctl.errors import InputError
-from gmctl.objects import load_object
 from gmctl.planner.hfts import (HftsParams, Hierarchy, build_hierarchy, build_hierarchy_from_points,
                                 hierarchy_key, load_or_build_hierarchy, smooth_mask)
 
@@ -26,16 +25,6 @@ class DictCache:
     def cache_put(self, key, arrays, meta=None):
         self.puts += 1
         self.entries[key] = ({k: np.array(v) for k, v in arrays.items()}, dict(meta or {}))
-
-
-@pytest.fixture(scope="module")
-def box():
-    return load_object("box")
-
-
-@pytest.fixture(scope="module")
-def box_tree(box):
-    return build_hierarchy(box)
 
 
 def check_structure(tree: Hierarchy):

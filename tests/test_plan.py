@@ -22,20 +22,6 @@ TIMED = ("time_s", "timings")
 
 
 @pytest.fixture(scope="module")
-def samples():
-    from gmctl.hand.collision import sample_free
-
-    return sample_free(3000, seed=5)
-
-
-@pytest.fixture(scope="module")
-def forest(samples):
-    from gmctl.heuristic.training import train_forest
-
-    return train_forest(samples, seed=0)
-
-
-@pytest.fixture(scope="module")
 def kdtree(samples):
     from gmctl.heuristic.training import train_kdtree
 

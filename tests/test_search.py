@@ -8,33 +8,8 @@ import pytest
 from gmctl.errors import InputError, PlanningError
 from gmctl.grasp.code import contact_radius, grasp_code
 from gmctl.grasp.quality import contact_wrenches, ferrari_canny, ferrari_canny_batch
-from gmctl.objects import load_object
-from gmctl.planner.hfts import HftsParams, build_hierarchy, build_hierarchy_from_points
+from gmctl.planner.hfts import HftsParams, build_hierarchy_from_points
 from gmctl.planner.search import DEFAULT_ALPHA, SearchSpace, q1_upper_bound, search_grasp
-
-
-@pytest.fixture(scope="module")
-def samples():
-    from gmctl.hand.collision import sample_free
-
-    return sample_free(2500, seed=11)
-
-
-@pytest.fixture(scope="module")
-def forest(samples):
-    from gmctl.heuristic.training import train_forest
-
-    return train_forest(samples, seed=0)
-
-
-@pytest.fixture(scope="module")
-def box():
-    return load_object("box")
-
-
-@pytest.fixture(scope="module")
-def box_tree(box):
-    return build_hierarchy(box)
 
 
 @pytest.fixture(scope="module")

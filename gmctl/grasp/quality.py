@@ -192,8 +192,6 @@ def hull_q1(wrenches: np.ndarray) -> float:
     return q1 if q1 >= Q1_MIN else 0.0
 
 
-
-
 def _probe_directions(normals: np.ndarray) -> np.ndarray:
     """Directions (N, P, 6) along which some wrench must have a positive component."""
     n_grasps = normals.shape[0]
