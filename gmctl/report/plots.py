@@ -81,12 +81,13 @@ def plot_report(store, rows: list[dict], folder, max_panels: int = 6) -> list[Pa
             experiences = generation.experience_joints
             if experiences.shape[0]:
                 e = pca.transform(experiences)
-                ax.scatter(e[:, 0], e[:, 1], s=12, color="tab:blue", edgecolor="k", linewidth=0.3)
+                ax.scatter(e[:, 0], e[:, 1], s=12, color="tab:red", edgecolor="k", linewidth=0.3)
             ax.set_title(f"generation {generation.index}")
             ax.set_xticks([])
             ax.set_yticks([])
         fig.suptitle(f"manifold on the PCA of generation {newest.index} "
-                     f"({100 * pca.explained_variance_ratio_.sum():.0f}% of the variance)")
+                     f"({100 * pca.explained_variance_ratio_.sum():.0f}% of the variance); experiences in red",
+                     y=1.06)
         written.append(_save(fig, folder / "manifold_pca.png"))
         plt.close(fig)
     return written
