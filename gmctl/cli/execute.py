@@ -8,7 +8,7 @@ import click
 
 from gmctl.cli.common import emit, info, iter_ndjson, progress, store_option
 from gmctl.errors import InputError
-from gmctl.sim.execute import DEFAULT_MIN_QUALITY, DEFAULT_OPEN_BY, DEFAULT_STEP
+from gmctl.sim.execute import DEFAULT_MIN_QUALITY, DEFAULT_OPEN_BY, DEFAULT_STEP, REASON_PHYSICS
 from gmctl.sim.physics import DEFAULT_LOAD_FACTOR
 
 
@@ -147,7 +147,7 @@ def command(source, store_dir, mesh, scale, min_quality, open_by, step, physics,
     successes = sum(outcome.success for outcome in outcomes)
     summary = f"{successes}/{len(outcomes)} grasps succeeded"
     if physics:
-        dropped = sum(outcome.reason == "physics_drop" for outcome in outcomes)
+        dropped = sum(outcome.reason == REASON_PHYSICS for outcome in outcomes)
         summary += f" ({dropped} dropped in physics)"
     if no_record:
         info(f"{summary}; nothing recorded (--no-record)")

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import sys
-
 import click
 import numpy as np
 
@@ -88,7 +86,8 @@ def _table(result: dict) -> None:
 @store_option
 @seed_option
 @json_option
-def command(source, kind, store_dir, seed, as_json):
+@click.pass_context
+def command(ctx, source, kind, store_dir, seed, as_json):
     """Joints and palm pose that put the fingertips on three contacts.
 
     Reads one contact record (the format of `gmctl quality`: positions and outward normals
@@ -110,6 +109,4 @@ def command(source, kind, store_dir, seed, as_json):
     else:
         _table(result)
     if not result["valid"]:
-        # SystemExit, not click's Exit: click's non-standalone main returns Exit's code and
-        # gmctl's main would drop it
-        sys.exit(EXIT_FAILURE)
+        ctx.exit(EXIT_FAILURE)

@@ -8,7 +8,6 @@ usage errors become one line and exit 2; anything else is a bug (exit 70).
 from __future__ import annotations
 
 import importlib
-import os
 import sys
 
 import click
@@ -61,31 +60,8 @@ def cli():
     """
 
 
-def _import_pybullet_quietly() -> None:
-    """Import pybullet once with stderr silenced: its C module prints a build-time banner."""
-    if "pybullet" in sys.modules:
-        return
-    try:
-        sys.stderr.flush()
-        saved = os.dup(2)
-    except (OSError, ValueError):
-        return
-    try:
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, 2)
-        os.close(devnull)
-        try:
-            import pybullet  # noqa: F401
-        except ImportError:
-            pass
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
-
-
 def main(argv=None) -> int:
     """Entry point of the console script; returns the exit code."""
-    _import_pybullet_quietly()
     try:
         # standalone_mode=False returns the code of ctx.exit(code) instead of exiting
         code = cli.main(args=argv, prog_name="gmctl", standalone_mode=False)

@@ -10,6 +10,7 @@ from click.core import ParameterSource
 from gmctl.cli.common import console, emit, info, json_option, progress, seed_option, store_option
 from gmctl.planner.plan import DEFAULT_ATTEMPTS
 from gmctl.planner.search import DEFAULT_ITERATIONS
+from gmctl.report.evaluate import DEFAULT_GRASPS
 
 #: Options that only mean something with --evaluate.
 EVALUATION_OPTIONS = ("objects", "grasps", "generations", "iterations", "attempts", "seed")
@@ -33,7 +34,7 @@ def _verdict(value):
 @click.option("--objects", default=None, metavar="A,B,...",
               help="Objects to plan on (default rivella,box,pen,jug,ball,key and every built-in object "
                    "the store has experiences on).")
-@click.option("--grasps", type=click.IntRange(min=1), default=10, show_default=True,
+@click.option("--grasps", type=click.IntRange(min=1), default=DEFAULT_GRASPS, show_default=True,
               help="Grasps per object, heuristic and generation.")
 @click.option("--generations", default="all", show_default=True, metavar="all|last|0,5,10|0-100:10",
               help="Generations to evaluate.")

@@ -7,7 +7,7 @@ import click
 from gmctl.cli.common import console, emit, info, json_option, store_option, wait_option
 from gmctl.errors import StoreError
 from gmctl.store import Store, describe_store, verify_store
-
+from gmctl.store.layout import require_store_folder
 
 
 @click.group()
@@ -81,8 +81,7 @@ def log(store_dir, as_json):
       gmctl store log
       gmctl store log --json | jq -c '[.generation, .samples, .new_samples]'
     """
-    if not store_dir.is_dir():
-        raise StoreError(f"{store_dir} is not a store (no such folder); pass --store DIR or set GMCTL_STORE")
+    require_store_folder(store_dir)
     records = [log_record(g) for g in Store(store_dir).generations()]
     if as_json:
         for record in records:
@@ -132,8 +131,7 @@ def clean(store_dir, wait_s, drop_cache):
       gmctl store clean --wait 60
       gmctl store clean --cache
     """
-    if not store_dir.is_dir():
-        raise StoreError(f"{store_dir} is not a store (no such folder); pass --store DIR or set GMCTL_STORE")
+    require_store_folder(store_dir)
     store = Store(store_dir)
     with store.lock(timeout=wait_s):
         removed = store.clean(cache=drop_cache)

@@ -18,7 +18,7 @@ import numpy as np
 
 from gmctl.errors import InputError
 from gmctl.hand import kinematics as kin
-from gmctl.hand.model import JOINT_NAMES, LOWER, N_JOINTS, UPPER
+from gmctl.hand.model import LOWER, N_JOINTS, UPPER
 
 #: Configurations whose numpy clearance is within this of zero (m) are decided by pybullet.
 BORDER_BAND = 2e-3
@@ -298,8 +298,7 @@ class SelfCollisionChecker:
         -------
         np.ndarray of bool, shape (N,) (or a bool for one vector)
         """
-        single = np.ndim(joints) == 1
-        q = _as_batch(joints)
+        q, single = kin._as_batch(joints)
         if not self.prefilter:
             result = self.pybullet_in_collision(q)
         else:
@@ -312,13 +311,8 @@ class SelfCollisionChecker:
 
 
 def _as_batch(joints) -> np.ndarray:
-    q = np.asarray(joints, dtype=float)
-    if q.ndim == 1:
-        q = q[None, :]
-    if q.ndim != 2 or q.shape[1] != N_JOINTS:
-        raise InputError(f"joint array has shape {np.shape(joints)}; expected (N, {N_JOINTS}) "
-                         f"in the order {', '.join(JOINT_NAMES)}")
-    return q
+    """Joint vectors as a float (N, 7) array (``InputError`` on another shape)."""
+    return kin._as_batch(joints)[0]
 
 
 # ------------------------------------------------------------------ sampling

@@ -115,7 +115,7 @@ def holdout_error(heuristic, holdout) -> float:
     holdout = np.asarray(holdout, dtype=float)
     if holdout.shape[0] == 0:
         return float("nan")
-    target, _ = forward_kinematics(holdout)
-    predicted, _ = heuristic.predict(fingertip_codes(holdout))
+    target, target_normals = forward_kinematics(holdout)
+    predicted, _ = heuristic.predict(grasp_code(target, target_normals))
     reached, _ = forward_kinematics(predicted)
     return float(np.mean(positioning_error(reached, target)))

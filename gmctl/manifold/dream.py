@@ -116,12 +116,10 @@ def dream(store, params: EvolutionParams, seed: int, forest_settings: dict | Non
     rng = generation_rng(seed, index)
     with SelfCollisionChecker() as checker:
         result = evolve(latest.samples, experiences.joints, params, rng, checker, LOWER, UPPER)
-    gmm = {"weights": result.mixture.weights, "means": result.mixture.means,
-           "covariances": result.mixture.covariances}
     baseline = store.load_generation(0).baseline
     return _train_and_write(store, result.samples, params, seed, forest_settings, rng,
                             dict(result.timings_s), parent=latest.index,
-                            parent_sha256=latest.info.sha256, gmm=gmm, n_r=result.n_r,
+                            parent_sha256=latest.info.sha256, gmm=result.mixture.to_arrays(), n_r=result.n_r,
                             experience_joints=experiences.joints, batches=batches,
                             new_samples=result.new_samples, components=result.components,
                             kdtree_samples=baseline, bootstrapped=False,

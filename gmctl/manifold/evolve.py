@@ -17,7 +17,7 @@ from scipy.special import ndtr, ndtri
 
 from gmctl.errors import InputError, InsufficientDataError
 from gmctl.manifold.gmm import DEFAULT_M_MAX, DEFAULT_MAX_FIT_SAMPLES, Mixture, fit_gmm_bic
-from gmctl.manifold.novelty import log_neighbourhood_integral, new_sample_counts
+from gmctl.manifold.novelty import neighbourhood_integral, new_sample_counts
 
 log = logging.getLogger(__name__)
 
@@ -312,7 +312,7 @@ def evolve(samples, experiences, params: EvolutionParams, rng, checker, lower=No
     mixture, bic = fit_gmm_bic(
         samples, m_max=params.m_max, seed=int(rng.integers(0, 2**32)), max_fit_samples=params.max_fit_samples
     )
-    integral = np.exp(log_neighbourhood_integral(experiences, mixture, params.sigma))
+    integral = neighbourhood_integral(experiences, mixture, params.sigma)
     n_r = new_sample_counts(integral, len(samples), len(experiences), params.beta, params.rho, mixture.n_components)
     timings["gmm"] = time.perf_counter() - start
 

@@ -20,7 +20,8 @@ from typing import Iterator
 import numpy as np
 
 from gmctl.errors import InputError
-from gmctl.grasp.quality import DEFAULT_MU, ferrari_canny
+from gmctl.grasp.pose import matrix_to_quaternion
+from gmctl.grasp.quality import ferrari_canny
 from gmctl.planner.hfts import HftsParams, load_or_build_hierarchy
 from gmctl.planner.search import DEFAULT_ITERATIONS, SearchSpace, check_kind, search_grasp
 
@@ -38,10 +39,7 @@ def grasp_rng(seed: int, index: int) -> np.random.Generator:
 
 def quaternion_xyzw(rotation: np.ndarray) -> np.ndarray:
     """Unit quaternion (x, y, z, w) of a rotation matrix (3, 3), with w >= 0."""
-    from scipy.spatial.transform import Rotation
-
-    quat = Rotation.from_matrix(np.asarray(rotation, float)).as_quat()
-    return -quat if quat[3] < 0 else quat
+    return matrix_to_quaternion(rotation)[0]
 
 
 def _check_arguments(n, seed, iterations, attempts):
@@ -124,7 +122,7 @@ def _plan(obj, heuristic, kind, n, seed, alpha, iterations, attempts, generation
             return realise_grasp(positions, normals, theta0, obj, rng=rng, scene=scene, checker=checker)
 
     tree, _ = load_or_build_hierarchy(obj, params, cache)
-    space = SearchSpace.for_object(tree, obj, heuristic, kind, alpha=alpha, mu=DEFAULT_MU)
+    space = SearchSpace.for_object(tree, obj, heuristic, kind, alpha=alpha)
     for index in range(int(n)):
         yield plan_one(space, obj, realise, seed, index, iterations, attempts, generation)
 
@@ -142,12 +140,14 @@ def plan_one(space: SearchSpace, obj, realise, seed: int, index: int, iterations
     for attempt in range(1, int(attempts) + 1):
         used = attempt
         found = search_grasp(space, rng, iterations)
-        clock = time.perf_counter()
-        # exact Q1 of the contacts (R* searches without Q): without force closure no hand
-        # configuration makes the grasp stable, so it is not valid however well it is realised
-        quality = ferrari_canny(found.positions, found.normals, obj.center_mass, obj.torque_scale,
-                                mu=space.mu, edges=space.edges)
-        quality_time += time.perf_counter() - clock
+        # exact Q1 of the contacts: without force closure no hand configuration makes the grasp
+        # stable, so it is not valid however well it is realised. The search has it, except R*'s
+        quality = found.quality
+        if quality is None:
+            clock = time.perf_counter()
+            quality = ferrari_canny(found.positions, found.normals, obj.center_mass, obj.torque_scale,
+                                    mu=space.mu, edges=space.edges)
+            quality_time += time.perf_counter() - clock
         clock = time.perf_counter()
         realisation = realise(found.positions, found.normals, found.theta, obj, rng=rng)
         realise_time += time.perf_counter() - clock

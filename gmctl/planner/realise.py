@@ -42,7 +42,7 @@ from scipy.optimize import least_squares
 
 from gmctl import tolerances
 from gmctl.errors import InputError
-from gmctl.grasp.pose import fit_rigid
+from gmctl.grasp.pose import fit_rigid, matrix_to_quaternion, pose_matrix
 from gmctl.hand.kinematics import forward_kinematics
 from gmctl.hand.model import LOWER, UPPER, N_JOINTS
 
@@ -126,13 +126,12 @@ class Realisation:
             ``error_before_m``, ``error_after_m``, ``normal_error_rad``, ``valid``, ``reason``,
             ``self_collision``, ``object_collision`` (list), ``object_checked``.
         """
-        from scipy.spatial.transform import Rotation
-
         return {
             "joints": [float(v) for v in self.joints],
             "pose": [[float(v) for v in row] for row in self.pose],
             "position": [float(v) for v in self.pose[:3, 3]],
-            "quaternion": [float(v) for v in Rotation.from_matrix(self.pose[:3, :3]).as_quat()],
+            # w >= 0, as in the grasp records of gmctl plan
+            "quaternion": [float(v) for v in matrix_to_quaternion(self.pose[:3, :3])[0]],
             "error_before_m": float(self.error_before_m),
             "error_after_m": float(self.error_after_m),
             "normal_error_rad": float(self.normal_error),
@@ -175,13 +174,6 @@ def _left_jacobian(omega):
         return np.eye(3) + 0.5 * K + K @ K / 6.0
     return (np.eye(3) + (1.0 - np.cos(angle)) / angle**2 * K
             + (angle - np.sin(angle)) / angle**3 * K @ K)
-
-
-def _pose_matrix(rotation, translation):
-    pose = np.eye(4)
-    pose[:3, :3] = rotation
-    pose[:3, 3] = translation
-    return pose
 
 
 # ------------------------------------------------------------------ residuals
@@ -252,9 +244,10 @@ def initial_pose(theta, positions):
         Mean fingertip-to-contact distance after the fit (m): epsilon.
     """
     tips, _ = forward_kinematics(np.asarray(theta, dtype=float)[None])
-    rotation, translation = fit_rigid(tips, np.asarray(positions, dtype=float)[None])
-    pose = _pose_matrix(rotation[0], translation[0])
-    return pose, fingertip_error(theta, pose, positions)
+    positions = np.asarray(positions, dtype=float)
+    rotation, translation = fit_rigid(tips, positions[None])
+    pose = pose_matrix(rotation, translation)[0]
+    return pose, _placed_error(tips[0], pose, positions)
 
 
 def fingertip_error(theta, pose, positions):
@@ -269,7 +262,12 @@ def fingertip_error(theta, pose, positions):
         Contact positions in the object frame.
     """
     tips, _ = forward_kinematics(np.asarray(theta, dtype=float)[None])
-    placed = tips[0] @ pose[:3, :3].T + pose[:3, 3]
+    return _placed_error(tips[0], pose, positions)
+
+
+def _placed_error(tips, pose, positions):
+    """Mean distance (m) between fingertips (3, 3) in the palm frame placed by ``pose`` and the contacts."""
+    placed = tips @ pose[:3, :3].T + pose[:3, 3]
     return float(np.mean(np.linalg.norm(placed - positions, axis=1)))
 
 
@@ -324,7 +322,7 @@ def post_optimise(positions, normals, theta0, pose0, *, normal_weight=DEFAULT_NO
     theta, rotation, translation = residuals.unpack(result.x)
     # trf keeps iterates strictly inside; clip guards the last ulp
     joints = np.clip(theta, LOWER, UPPER)
-    return joints, _pose_matrix(_orthonormalise(rotation), translation), residuals.nfev
+    return joints, pose_matrix(_orthonormalise(rotation), translation)[0], residuals.nfev
 
 
 def _orthonormalise(rotation):
@@ -411,7 +409,10 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
     rng = np.random.default_rng(0) if rng is None else rng
 
     pose0, error_before = initial_pose(theta0, positions)
-    checker = _default_checker() if checker is None else checker
+    if checker is None:
+        from gmctl.sim.scene import default_checker
+
+        checker = default_checker()
     object_checked = obj is not None or scene is not None
     if obj is not None and scene is None:
         from gmctl.sim.scene import get_scene
@@ -487,15 +488,3 @@ def object_collisions(scene, joints, pose, *, clearance=0.0):
             bad.append(name)
     return tuple(sorted(bad))
 
-
-_CHECKER = None
-
-
-def _default_checker():
-    """One self-collision checker per process (it owns a pybullet client)."""
-    global _CHECKER
-    if _CHECKER is None:
-        from gmctl.hand.collision import SelfCollisionChecker
-
-        _CHECKER = SelfCollisionChecker()
-    return _CHECKER

@@ -37,6 +37,7 @@ from gmctl import __version__
 from gmctl.errors import InputError
 from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
 from gmctl.planner.search import DEFAULT_ITERATIONS
+from gmctl.report.metrics import slope as _slope
 
 EVALUATION_SCHEMA = "gmctl.evaluation/1"
 #: The six objects of the paper's Fig. 7 and 9.
@@ -409,15 +410,6 @@ def experienced_objects(store) -> dict[int, list[str]]:
 
 
 # ---------------------------------------------------------------------------- verdicts
-def _slope(xs, ys):
-    """Least-squares slope of ys (None entries dropped) against xs; None for fewer than 2 points."""
-    points = [(x, y) for x, y in zip(xs, ys) if y is not None]
-    if len(points) < 2 or len({x for x, _ in points}) < 2:
-        return None
-    x, y = np.array(points, dtype=float).T
-    return float(np.polyfit(x, y, 1)[0])
-
-
 def _all_or_none(verdicts):
     known = [v for v in verdicts if v is not None]
     return None if not known else all(known)

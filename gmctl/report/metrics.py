@@ -40,14 +40,22 @@ def _finite_or_none(value):
     return value if math.isfinite(value) else None
 
 
+def slope(xs, ys) -> float | None:
+    """Least-squares slope of ``ys`` against ``xs``, None and non-finite ``ys`` dropped.
+
+    None for fewer than 2 points left, or fewer than 2 distinct ``xs`` among them.
+    """
+    points = [(x, y) for x, y in zip(xs, ys) if y is not None and math.isfinite(y)]
+    if len(points) < 2 or len({x for x, _ in points}) < 2:
+        return None
+    x, y = np.array(points, dtype=float).T
+    return float(np.polyfit(x, y, 1)[0])
+
+
 def trend(values) -> float | None:
     """Least-squares slope of ``values`` against their index (None for fewer than 2 finite)."""
-    y = np.array([np.nan if v is None else v for v in values], dtype=float)
-    x = np.arange(y.size, dtype=float)
-    keep = np.isfinite(y)
-    if keep.sum() < 2:
-        return None
-    return float(np.polyfit(x[keep], y[keep], 1)[0])
+    values = list(values)
+    return slope(range(len(values)), values)
 
 
 def properties(rows: list[dict]) -> dict:

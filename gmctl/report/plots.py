@@ -73,7 +73,8 @@ def plot_report(store, rows: list[dict], folder, max_panels: int = 6) -> list[Pa
         fig, axes = plt.subplots(1, len(picks), figsize=(3 * len(picks), 3), squeeze=False)
         rng = np.random.default_rng(0)
         for ax, pick in zip(axes[0], picks):
-            generation = store.load_generation(rows[pick]["generation"])
+            index = rows[pick]["generation"]
+            generation = newest if index == newest.index else store.load_generation(index)
             samples = generation.samples
             shown = samples[rng.choice(samples.shape[0], min(5000, samples.shape[0]), replace=False)]
             xy = pca.transform(shown)
@@ -114,16 +115,15 @@ def plot_evaluation(records: list[dict], p3: dict, folder) -> list[Path]:
         rows = sorted((r for r in records if r["heuristic"] == kind and r["object"]["name"] == name),
                       key=lambda r: r["generation"])
         mean = [np.nan if r["error_before_m"]["mean"] is None else 1000 * r["error_before_m"]["mean"] for r in rows]
-        std = [np.nan if r["error_before_m"]["std"] is None else 1000 * r["error_before_m"]["std"] for r in rows]
-        return np.array([r["generation"] for r in rows]), np.array(mean), np.array(std)
+        return np.array([r["generation"] for r in rows]), np.array(mean)
 
     fig, ax = plt.subplots(figsize=(7, 4))
     for number, name in enumerate(names):
-        x, mean, std = series("kdtree", name)
+        x, mean = series("kdtree", name)
         if x.size:
             ax.plot(x, mean, "--", color="grey", linewidth=0.8, label="kd-tree [14]" if number == 0 else None)
     for name in names:
-        x, mean, std = series("forest", name)
+        x, mean = series("forest", name)
         if x.size:
             ax.plot(x, mean, "o-", markersize=3, label=name)  # no std bands: with 7 objects they hide the lines
     for intro in p3.get("introductions", []):

@@ -58,7 +58,7 @@ from gmctl.grasp.code import contact_radius, grasp_code
 from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, ferrari_canny
 from gmctl.hand.kinematics import (DISTAL_LENGTH, FINGER_JOINTS, LINK_RADIUS, PROXIMAL_LENGTH, finger_frames,
                                    forward_kinematics)
-from gmctl.hand.model import LOWER, N_JOINTS, UPPER, validate_joints
+from gmctl.hand.model import FINGERTIP_NAMES, LOWER, N_JOINTS, UPPER, validate_joints
 
 if TYPE_CHECKING:
     from gmctl.sim.physics import PhysicsResult
@@ -371,13 +371,10 @@ class _FingerQueries:
 
     def __init__(self, scene):
         from gmctl.hand.kinematics import import_pybullet
-
-        self.p = pybullet = import_pybullet()   # without its banner on stdout
-        names = {}
-        for index in range(pybullet.getNumJoints(scene.hand_id, physicsClientId=scene.client)):
-            names[pybullet.getJointInfo(scene.hand_id, index, physicsClientId=scene.client)[12].decode()] = index
         from gmctl.sim.scene import FINGER_LINKS
 
+        self.p = import_pybullet()   # without its banner on stdout
+        names = scene.link_index
         self.finger_links = FINGER_LINKS
         vertices = np.asarray(scene.mesh.vertices, dtype=float)
         centre = vertices.min(axis=0) / 2 + vertices.max(axis=0) / 2
@@ -409,7 +406,6 @@ class _FingerQueries:
 
 
 _QUERIES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
-_CHECKER = None
 
 
 def _queries(scene) -> _FingerQueries:
@@ -417,16 +413,6 @@ def _queries(scene) -> _FingerQueries:
     if found is None:
         found = _QUERIES[scene] = _FingerQueries(scene)
     return found
-
-
-def _default_checker():
-    """One self-collision checker per process (it owns a pybullet client)."""
-    global _CHECKER
-    if _CHECKER is None:
-        from gmctl.hand.collision import SelfCollisionChecker
-
-        _CHECKER = SelfCollisionChecker()
-    return _CHECKER
 
 
 def surface_normals(mesh, points, hints=None, max_angle: float = EDGE_ANGLE) -> np.ndarray:
@@ -601,8 +587,6 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
 
     queries = _queries(scene)
     touched = {}
-    from gmctl.hand.model import FINGERTIP_NAMES
-
     for finger in range(3):
         link, finger_steps = _close_finger(scene, queries, joints, planned.pose, finger, step)
         steps += finger_steps
@@ -630,7 +614,10 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
         result.force_closure = result.quality > 0.0
         result.r = float(contact_radius(points, obj.center_mass))
 
-    checker = _default_checker() if checker is None else checker
+    if checker is None:
+        from gmctl.sim.scene import default_checker
+
+        checker = default_checker()
     if colliding:
         result.reason = REASON_LINK
     elif not all_touch:

@@ -253,9 +253,9 @@ class _World:
     def __init__(self, mesh, joints, pose, *, density, min_mass, mu, finger_torque):
         from scipy.spatial.transform import Rotation
 
+        from gmctl.hand import urdf_path
         from gmctl.hand.kinematics import connect_pybullet, import_pybullet, pybullet_joint_arrays, \
             pybullet_load_flags
-        from gmctl.sim.scene import _urdf_path
 
         self.p = p = import_pybullet()
         self.cid = cid = connect_pybullet()
@@ -264,7 +264,7 @@ class _World:
                                         deterministicOverlappingPairs=1, physicsClientId=cid)
             p.setGravity(0.0, 0.0, 0.0, physicsClientId=cid)
             # the hand, base placed by its inertial frame (the pitfall of gmctl.sim.scene)
-            self.hand = p.loadURDF(str(_urdf_path()), useFixedBase=True, flags=pybullet_load_flags(),
+            self.hand = p.loadURDF(str(urdf_path()), useFixedBase=True, flags=pybullet_load_flags(),
                                    physicsClientId=cid)
             inertial = p.getDynamicsInfo(self.hand, -1, physicsClientId=cid)
             local = np.eye(4)

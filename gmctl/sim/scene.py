@@ -30,16 +30,15 @@ by the object's mesh hash (and the process id: pybullet clients do not survive `
 
 from __future__ import annotations
 
-import hashlib
 import os
 from collections import OrderedDict
-from pathlib import Path
 
 import numpy as np
 
 from gmctl.errors import InputError
-from gmctl.hand.kinematics import (FINGER_JOINTS, PYBULLET_TIP_LINKS, pybullet_joint_arrays,
-                                   pybullet_load_flags)
+from gmctl.hand import urdf_path
+from gmctl.hand.kinematics import (FINGER_JOINTS, PYBULLET_TIP_LINKS, connect_pybullet, import_pybullet,
+                                   pybullet_joint_arrays, pybullet_load_flags)
 from gmctl.hand.model import FINGERTIP_NAMES, LOWER, N_JOINTS, UPPER
 
 #: Links that carry the fingertips: they may touch the object (rows finger1, thumb, finger2).
@@ -52,14 +51,6 @@ FINGER_LINKS = (("finger1_proximal", "finger1_distal"),
 CLOSE_DIRECTION = np.array([0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
 #: Scenes kept per process by :func:`get_scene`.
 SCENE_CACHE_SIZE = 4
-
-
-def _urdf_path() -> Path:
-    try:
-        from gmctl.hand import urdf_path
-    except ImportError:  # the hand package exports it; the file sits beside the kinematics
-        return Path(__file__).resolve().parent.parent / "hand" / "sdh.urdf"
-    return Path(urdf_path())
 
 
 def _check_pose(pose) -> np.ndarray:
@@ -102,6 +93,8 @@ class HandObjectScene:
         pybullet body ids.
     link_names : tuple of str
         Names of the hand links with collision geometry.
+    link_index : dict[str, int]
+        pybullet link index of each of those links.
     fingertip_links : tuple of str
         The distal links (allowed to touch the object).
     joints : ndarray (7,)
@@ -113,14 +106,12 @@ class HandObjectScene:
     fingertip_links = FINGERTIP_LINKS
 
     def __init__(self, obj):
-        import pybullet
-
-        self._p = pybullet
+        self._p = import_pybullet()   # without its banner
         mesh = getattr(obj, "mesh", obj)
         if not hasattr(mesh, "vertices") or not hasattr(mesh, "faces"):
             raise InputError("the scene needs an object with a triangle mesh (GraspObject or trimesh)")
         self.mesh = mesh
-        self.client = pybullet.connect(pybullet.DIRECT)
+        self.client = connect_pybullet()
         try:
             self._build(mesh)
         except Exception:
@@ -130,7 +121,7 @@ class HandObjectScene:
     # ------------------------------------------------------------- building
     def _build(self, mesh):
         p, cid = self._p, self.client
-        self.hand_id = p.loadURDF(str(_urdf_path()), useFixedBase=True,
+        self.hand_id = p.loadURDF(str(urdf_path()), useFixedBase=True,
                                   flags=pybullet_load_flags(), physicsClientId=cid)
         vertices = np.asarray(mesh.vertices, dtype=float)
         faces = np.asarray(mesh.faces, dtype=np.int64)
@@ -147,15 +138,15 @@ class HandObjectScene:
         names = {-1: p.getBodyInfo(self.hand_id, physicsClientId=cid)[0].decode()}
         for index in range(p.getNumJoints(self.hand_id, physicsClientId=cid)):
             names[index] = p.getJointInfo(self.hand_id, index, physicsClientId=cid)[12].decode()
-        self._link_index = {}
+        self.link_index = {}
         self._shape_centres = {}  # link index -> (k, 3) collision-shape centres in the link frame
         for index, name in names.items():
             shapes = p.getCollisionShapeData(self.hand_id, index, physicsClientId=cid)
             if shapes:
-                self._link_index[name] = index
+                self.link_index[name] = index
                 self._shape_centres[index] = np.array([s[5] for s in shapes], dtype=float)
-        self.link_names = tuple(self._link_index)
-        self._names_of = {i: n for n, i in self._link_index.items()}
+        self.link_names = tuple(self.link_index)
+        self._names_of = {i: n for n, i in self.link_index.items()}
         # pybullet places a base by its inertial frame: keep the palm's local inertial offset
         dynamics = p.getDynamicsInfo(self.hand_id, -1, physicsClientId=cid)
         self._base_inertial = _transform(dynamics[3], dynamics[4])
@@ -219,7 +210,7 @@ class HandObjectScene:
         """
         p, cid = self._p, self.client
         found = {}
-        for name, index in self._link_index.items():
+        for name, index in self.link_index.items():
             points = p.getClosestPoints(self.hand_id, self.object_id, float(distance),
                                         linkIndexA=index, physicsClientId=cid)
             if points:
@@ -229,7 +220,7 @@ class HandObjectScene:
         return found
 
     def _add_links_inside(self, found: dict) -> None:
-        missing = [i for n, i in self._link_index.items() if n not in found]
+        missing = [i for n, i in self.link_index.items() if n not in found]
         if not missing:
             return
         centres, owners = [], []
@@ -401,10 +392,9 @@ def _mesh_key(obj) -> str:
     key = getattr(obj, "mesh_hash", None)
     if key:
         return str(key)
-    mesh = getattr(obj, "mesh", obj)
-    digest = hashlib.sha256(np.ascontiguousarray(mesh.vertices, dtype=float).tobytes())
-    digest.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
-    return digest.hexdigest()
+    from gmctl.objects import mesh_hash
+
+    return mesh_hash(getattr(obj, "mesh", obj))
 
 
 def get_scene(obj) -> HandObjectScene:
@@ -436,6 +426,22 @@ def get_scene(obj) -> HandObjectScene:
     return scene
 
 
+_CHECKER = None
+
+
+def default_checker():
+    """The process's self-collision checker (it owns a pybullet client), created once.
+
+    Shared by the realisation of planned grasps and their execution.
+    """
+    global _CHECKER
+    if _CHECKER is None:
+        from gmctl.hand.collision import SelfCollisionChecker
+
+        _CHECKER = SelfCollisionChecker()
+    return _CHECKER
+
+
 def clear_scene_cache() -> None:
     """Close and forget every cached scene."""
     while _CACHE:
@@ -444,4 +450,4 @@ def clear_scene_cache() -> None:
 
 
 __all__ = ["CLOSE_DIRECTION", "FINGERTIP_LINKS", "FINGERTIP_NAMES", "HandObjectScene",
-           "clear_scene_cache", "get_scene"]
+           "clear_scene_cache", "default_checker", "get_scene"]

@@ -12,9 +12,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from gmctl.errors import StoreError
 from gmctl.store.h5io import open_checked
-from gmctl.store.layout import FOLDERS, SCHEMA_OF_FOLDER, is_temporary
+from gmctl.store.layout import FOLDERS, SCHEMA_OF_FOLDER, is_temporary, require_store_folder
 
 
 def _attribute(value):
@@ -65,9 +64,7 @@ def describe_store(root: str | Path) -> dict:
     dict
         ``{"schema": "gmctl.store/1", "store": ..., "files": [describe_file(...), ...]}``.
     """
-    root = Path(root)
-    if not root.is_dir():
-        raise StoreError(f"{root} is not a store (no such folder); pass --store DIR or set GMCTL_STORE")
+    root = require_store_folder(root)
     files = []
     for folder in FOLDERS:
         directory = root / folder

@@ -67,8 +67,9 @@ class ExperienceBatch:
         """A checked batch from a dict of arrays.
 
         ``joints`` and ``object`` are required (one object name may stand for all rows);
-        XX ``quality`` to NaN, ``generation`` and ``seed``
-        to -1, ``source`` to the ``source`` argument. ``code`` is required when there are rows.
+        the others default: ``mesh_hash`` to "", ``r`` and ``quality`` to NaN, ``generation``
+        and ``seed`` to -1, ``source`` to the ``source`` argument. ``code`` is required when
+        there are rows.
 
         Raises
         ------

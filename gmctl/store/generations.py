@@ -233,49 +233,44 @@ class Generation:
     def load(self) -> "Generation":
         """Read every array into memory; returns self."""
         with open_checked(self.path, GENERATION_SCHEMA) as h5:
-            self._cache["samples"] = read_dataset(h5["manifold/samples"])
-            self._cache["gmm"] = _gmm(h5)
-            self._cache["forest_arrays"] = read_arrays(h5["forest"])
-            self._cache["holdout"] = read_dataset(h5["holdout/joints"])
-            self._cache["baseline"] = read_dataset(h5["baseline/joints"])
-            self._cache["n_r"] = read_dataset(h5["stats/n_r"])
-            self._cache["experience_joints"] = read_dataset(h5["stats/experience_joints"])
+            for name, read in _READERS.items():
+                self._cache[name] = read(h5)
         return self
 
-    def _get(self, name: str, read):
+    def _get(self, name: str):
         if name not in self._cache:
             with open_checked(self.path, GENERATION_SCHEMA) as h5:
-                self._cache[name] = read(h5)
+                self._cache[name] = _READERS[name](h5)
         return self._cache[name]
 
     @property
     def samples(self) -> np.ndarray:
-        return self._get("samples", lambda h5: read_dataset(h5["manifold/samples"]))
+        return self._get("samples")
 
     @property
     def gmm(self) -> dict | None:
-        return self._get("gmm", _gmm)
+        return self._get("gmm")
 
     @property
     def forest_arrays(self) -> dict:
-        return self._get("forest_arrays", lambda h5: read_arrays(h5["forest"]))
+        return self._get("forest_arrays")
 
     @property
     def holdout(self) -> np.ndarray:
-        return self._get("holdout", lambda h5: read_dataset(h5["holdout/joints"]))
+        return self._get("holdout")
 
     @property
     def baseline(self) -> np.ndarray:
         """Uniform C_free samples of the kd-tree baseline (generation 0; empty elsewhere)."""
-        return self._get("baseline", lambda h5: read_dataset(h5["baseline/joints"]))
+        return self._get("baseline")
 
     @property
     def n_r(self) -> np.ndarray:
-        return self._get("n_r", lambda h5: read_dataset(h5["stats/n_r"]))
+        return self._get("n_r")
 
     @property
     def experience_joints(self) -> np.ndarray:
-        return self._get("experience_joints", lambda h5: read_dataset(h5["stats/experience_joints"]))
+        return self._get("experience_joints")
 
     def __repr__(self):
         return f"Generation({self.index}, {self.info.n_samples} samples, {self.path})"
@@ -285,3 +280,15 @@ def _gmm(h5) -> dict | None:
     if "gmm/weights" not in h5 or h5["gmm/weights"].shape[0] == 0:
         return None
     return {name: read_dataset(h5[f"gmm/{name}"]) for name in ("weights", "means", "covariances")}
+
+
+#: How each array of a generation file is read, by attribute name of ``Generation``.
+_READERS = {
+    "samples": lambda h5: read_dataset(h5["manifold/samples"]),
+    "gmm": _gmm,
+    "forest_arrays": lambda h5: read_arrays(h5["forest"]),
+    "holdout": lambda h5: read_dataset(h5["holdout/joints"]),
+    "baseline": lambda h5: read_dataset(h5["baseline/joints"]),
+    "n_r": lambda h5: read_dataset(h5["stats/n_r"]),
+    "experience_joints": lambda h5: read_dataset(h5["stats/experience_joints"]),
+}

@@ -15,7 +15,9 @@ Every file carries the attributes of :data:`COMMON_ATTRIBUTES`.
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
+from gmctl.errors import StoreError
 from gmctl.store.atomic import TEMP_PREFIX
 
 GENERATIONS_DIR = "generations"
@@ -63,6 +65,14 @@ def generation_file_name(index: int) -> str:
 def rstar_file_name(version: int) -> str:
     """``rstar-000001.h5`` for version 1."""
     return f"rstar-{version:06d}.h5"
+
+
+def require_store_folder(root) -> Path:
+    """``root`` as a Path; a ``StoreError`` when it is not an existing folder (for readers)."""
+    root = Path(root)
+    if not root.is_dir():
+        raise StoreError(f"{root} is not a store (no such folder); pass --store DIR or set GMCTL_STORE")
+    return root
 
 
 def is_temporary(name: str) -> bool:

@@ -49,7 +49,6 @@ class Store:
         if self.root.exists() and not self.root.is_dir():
             raise StoreError(f"{self.root} is a file, not a store folder; pass --store DIR")
         self._lock = WriterLock(self.root / LOCK_NAME)
-        self._lock_depth = 0
 
     def __repr__(self):
         return f"Store({str(self.root)!r})"
@@ -86,11 +85,7 @@ class Store:
             Still held by another process after ``timeout``; names the lock file and holder.
         """
         if self._lock.held:
-            self._lock_depth += 1
-            try:
-                yield self
-            finally:
-                self._lock_depth -= 1
+            yield self
             return
         self._lock.acquire(timeout)
         try:

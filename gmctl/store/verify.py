@@ -19,7 +19,7 @@ from gmctl.store.h5io import attr_int, attr_str, content_digest, loads_attr, ope
 from gmctl.store.layout import (BATCH_NAME, CACHE_DIR, CACHE_SCHEMA, CHECKSUM_ATTRIBUTE, COMMON_ATTRIBUTES,
                                 EXPECTED, EXPERIENCE_SOURCES, EXPERIENCES_DIR, EXPERIENCES_SCHEMA,
                                 GENERATION_NAME, GENERATION_SCHEMA, GENERATIONS_DIR, RSTAR_DIR, RSTAR_NAME,
-                                RSTAR_SCHEMA, is_temporary)
+                                RSTAR_SCHEMA, is_temporary, require_store_folder)
 
 ERROR = "error"
 WARNING = "warning"
@@ -299,7 +299,5 @@ def verify_store(root: str | Path) -> VerifyReport:
     StoreError
         ``root`` is not a folder.
     """
-    root = Path(root)
-    if not root.is_dir():
-        raise StoreError(f"{root} is not a store (no such folder); pass --store DIR or set GMCTL_STORE")
+    root = require_store_folder(root)
     return _Checker(root).run()
