@@ -35,6 +35,14 @@ def load_planner_heuristic(store, kind: str, obj, seed: int):
     return heuristic, kind, generation, None
 
 
+def planner_options(f):
+    """``--iterations`` and ``--attempts``: the planner's settings (also used by ``gmctl report``)."""
+    f = click.option("--attempts", type=click.IntRange(min=1), default=DEFAULT_ATTEMPTS, show_default=True,
+                     help="Searches per grasp until one is realised validly.")(f)
+    return click.option("--iterations", type=click.IntRange(min=0), default=DEFAULT_ITERATIONS,
+                        show_default=True, help="Hill-climbing iterations per HFTS level.")(f)
+
+
 @click.command("plan")
 @click.option("--object", "object_name", metavar="NAME", default=None,
               help="A built-in object (see 'gmctl objects').")
@@ -48,10 +56,7 @@ def load_planner_heuristic(store, kind: str, obj, seed: int):
 @click.option("--alpha", type=float, default=None,
               help=f"Weight of R in Gamma = Q + alpha R (default forest {DEFAULT_ALPHA['forest']}, "
                    f"kdtree {DEFAULT_ALPHA['kdtree']}; unused by rstar).")
-@click.option("--iterations", type=click.IntRange(min=0), default=DEFAULT_ITERATIONS, show_default=True,
-              help="Hill-climbing iterations per HFTS level.")
-@click.option("--attempts", type=click.IntRange(min=1), default=DEFAULT_ATTEMPTS, show_default=True,
-              help="Searches per grasp until one is realised validly.")
+@planner_options
 @store_option
 @seed_option
 @click.pass_context

@@ -8,8 +8,7 @@ import click
 from click.core import ParameterSource
 
 from gmctl.cli.common import console, emit, info, json_option, progress, seed_option, store_option
-from gmctl.planner.plan import DEFAULT_ATTEMPTS
-from gmctl.planner.search import DEFAULT_ITERATIONS
+from gmctl.cli.plan import planner_options
 from gmctl.report.evaluate import DEFAULT_GRASPS
 
 #: Options that only mean something with --evaluate.
@@ -41,10 +40,7 @@ def _verdict(value):
 @click.option("--rstar", is_flag=True,
               help="Also compare R with the newest R* at the last evaluated generation (Fig. 9); "
                    "implies --evaluate. Exit 6 when the store has no R*.")
-@click.option("--iterations", type=click.IntRange(min=0), default=DEFAULT_ITERATIONS, show_default=True,
-              help="Planner: hill-climbing iterations per HFTS level.")
-@click.option("--attempts", type=click.IntRange(min=1), default=DEFAULT_ATTEMPTS, show_default=True,
-              help="Planner: searches per grasp until one is realised validly.")
+@planner_options
 @seed_option
 @json_option
 @click.pass_context
