@@ -85,7 +85,7 @@ def test_dream_evolves_towards_experiences(small_store, cli):
     assert near(after.samples) > near(before) + 0.01
     # the consumed experiences and their N_r are recorded
     assert after.experience_joints.shape == (40, 7)
-    assert after.n_r.sum() >= record["new_samples"] - 0  # S_n never exceeds what Eq. 6 asked
+    assert after.n_r.sum() >= record["new_samples"]  # S_n never exceeds what Eq. 6 asked
 
 
 def test_same_seed_same_generation_bit_for_bit(tmp_path, cli):
