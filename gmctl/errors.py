@@ -37,6 +37,12 @@ class InputError(GmctlError, ValueError):
     exit_code = EXIT_INPUT
 
 
+class EmptyInputError(GmctlError):
+    """The input holds no record at all (a broken upstream stage of a pipeline, an empty file)."""
+
+    exit_code = EXIT_FAILURE
+
+
 class StoreError(GmctlError):
     """A store file that is damaged, foreign or of an unknown schema version."""
 

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import csv
+import io
+
 import h5py
 import numpy as np
 import pytest
@@ -26,11 +29,14 @@ def test_hand_json_lists_joints_and_fingertips(cli):
     assert record["fingertips"] == ["finger1", "thumb", "finger2"]
 
 
-def test_hand_table_goes_to_stderr(cli):
+def test_hand_table_is_the_output(cli):
     result = cli(["hand"])
     assert result.exit_code == 0
-    assert result.stdout == ""
-    assert "finger1_distal" in result.stderr and "1.5708" in result.stderr
+    assert result.stderr == ""
+    assert "finger1_distal" in result.stdout and "1.5708" in result.stdout
+    rows = list(csv.reader(io.StringIO(cli(["hand", "--csv"]).stdout)))
+    assert rows[0] == ["#", "joint", "lower", "upper"] and len(rows) == 8
+    assert rows[2][1] == "finger1_proximal" and float(rows[2][2]) == pytest.approx(-1.5708)
 
 
 def test_fk_json_matches_the_kinematics(cli):
@@ -54,11 +60,15 @@ def test_fk_reports_self_collision(cli):
     assert result.json()["self_collision"] is True
 
 
-def test_fk_table_keeps_stdout_empty(cli):
+def test_fk_table_is_the_output(cli):
     result = cli(["hand", "fk", "--joints", "0,0,0,0,0,0,0"])
     assert result.exit_code == 0
-    assert result.stdout == ""
-    assert "thumb" in result.stderr and "self-collision: no" in result.stderr
+    assert result.stderr == ""
+    assert "thumb" in result.stdout and "self-collision: no" in result.stdout
+    as_csv = cli(["hand", "fk", "--joints", "0,0,0,0,0,0,0", "--csv"])
+    rows = list(csv.reader(io.StringIO(as_csv.stdout)))
+    assert [r[0] for r in rows] == ["fingertip", "finger1", "thumb", "finger2"]
+    assert "self-collision: no" in as_csv.stderr  # the note stays out of the CSV
 
 
 @pytest.mark.parametrize("joints, words", [

@@ -83,11 +83,10 @@ def test_same_seed_same_record(store):
     assert first.stdout == second.stdout
 
 
-def test_table_goes_to_stderr(store):
+def test_table_is_the_output(store):
     result = run_cli(["ik", "-", "--store", store], input=json.dumps(BOX_PINCH))
     assert result.exit_code == 0, result.stderr
-    assert result.stdout == ""
-    assert "error before" in result.stderr
+    assert "error before" in result.stdout
 
 
 @pytest.mark.parametrize("text, words", [

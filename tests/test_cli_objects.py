@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import csv
+import io
+
 import numpy as np
 import pytest
 import trimesh
@@ -24,12 +27,14 @@ def test_catalogue_json_lists_every_object_with_its_dimensions(cli):
     assert pen["dimensions_m"] == {"diameter": 0.012, "length": 0.14}
 
 
-def test_catalogue_table_goes_to_stderr(cli):
+def test_catalogue_table_is_the_output(cli):
     result = cli(["objects"])
     assert result.exit_code == 0
-    assert result.stdout == ""
+    assert result.stderr == ""
     for name in builtin_names():
-        assert name in result.stderr
+        assert name in result.stdout
+    rows = list(csv.reader(io.StringIO(cli(["objects", "--csv"]).stdout)))
+    assert rows[0][0] == "name" and [r[0] for r in rows[1:]] == list(builtin_names())
 
 
 def test_show_json_validates_and_reports_the_object(cli):
@@ -66,11 +71,13 @@ def test_show_an_open_mesh_reports_no_volume(cli, tmp_path):
     assert record["watertight"] is False and record["volume_m3"] is None
 
 
-def test_show_table_goes_to_stderr(cli):
+def test_show_table_is_the_output(cli):
     result = cli(["objects", "show", "ball"])
     assert result.exit_code == 0
-    assert result.stdout == ""
-    assert "watertight" in result.stderr and "torque scale" in result.stderr
+    assert result.stderr == ""
+    assert "watertight" in result.stdout and "torque scale" in result.stdout
+    rows = dict(csv.reader(io.StringIO(cli(["objects", "show", "ball", "--csv"]).stdout)))
+    assert rows["watertight"] == "true" and len(rows["mesh hash"]) == 64
 
 
 @pytest.mark.parametrize("extension", ["stl", "obj", "ply"])

@@ -105,8 +105,11 @@ def test_log_json_and_table(cli, tmp_path):
     assert [r["experiences"] for r in records] == [0, 3, 3]
     assert records[1]["holdout_error_m"] == 0.02 and records[1]["kdtree_holdout_error_m"] is None
     table = cli(["store", "log", "--store", tmp_path])
-    assert table.exit_code == 0 and table.stdout == ""  # people's table on stderr only
-    assert "generations in" in table.stderr and "components" in table.stderr
+    assert table.exit_code == 0 and table.stderr == ""  # the table asked for is the output
+    assert "generations in" in table.stdout and "components" in table.stdout
+    rows = cli(["store", "log", "--store", tmp_path, "--csv"]).stdout.splitlines()
+    assert rows[0] == "gen,created (UTC),samples,experiences,|S_n|,components,seed"
+    assert [r.split(",")[4] for r in rows[1:]] == ["0", "3", "6"]
 
 
 def test_log_of_an_empty_store_and_a_damaged_one(cli, tmp_path):

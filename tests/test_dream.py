@@ -56,9 +56,14 @@ def test_bootstrap_writes_generation_zero(small_store, cli):
 def test_dream_without_pending_experiences_writes_nothing(small_store, cli):
     result = cli(["dream", "--store", small_store, *SMALL, "--json"])
     assert result.exit_code == 0
-    assert result.stdout == ""
+    record = result.json()  # --json always prints a record, null generation when none was written
+    validate(record)
+    assert record["generation"] is None and record["newest"] == 0
+    assert record["reason"] == "no pending experiences" and record["experiences"] == 0
     assert "no pending experiences" in result.stderr
     assert len(Store(small_store).generations()) == 1
+    plain = cli(["dream", "--store", small_store, *SMALL])
+    assert plain.exit_code == 0 and plain.stdout == ""
 
 
 def test_dream_evolves_towards_experiences(small_store, cli):
@@ -204,8 +209,9 @@ def test_report_lists_generations(small_store, cli, tmp_path):
         validate(row)
     assert rows[1]["new_samples"] > 0 and rows[1]["experiences"] == 40
     table = cli(["report", "--store", small_store, "--plot", tmp_path / "plots"])
-    assert table.exit_code == 0 and table.stdout == ""
-    assert "generations in" in table.stderr
+    assert table.exit_code == 0
+    assert "generations in" in table.stdout and "P.1" in table.stdout  # the table is the output
+    assert "wrote" in table.stderr and "generations in" not in table.stderr  # notes on stderr
     assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == [
         "holdout_error.png", "manifold_pca.png", "new_samples.png"]
 

@@ -281,19 +281,19 @@ def test_report_evaluate_json(store_dir, cli):
     assert intro["generation"] == 2 and intro["objects"] == ["ball"]
     assert {e["object"] for e in intro["earlier"]} == {"rivella", "box"}
     assert full["properties"]["p4"] is None
-    # the table form reads the same cache: nothing on stdout, the tables on stderr
+    # the table form reads the same cache: the tables on stdout, the notes on stderr
     table = cli(["report", "--store", store_dir, "--evaluate", "--objects", ",".join(OBJECTS), "--grasps", GRASPS])
-    assert table.exit_code == 0 and table.stdout == ""
-    text = " ".join(table.stderr.split())
+    assert table.exit_code == 0
+    text = " ".join(table.stdout.split())
     assert "epsilon before post-optimisation" in text and "P.3 ball introduced at generation 2" in text
-    assert f"{3 * len(OBJECTS) * 2} from the cache, 0 planned" in text
+    assert f"{3 * len(OBJECTS) * 2} from the cache, 0 planned" in table.stderr
 
 
 def test_report_rstar_table_and_plots(store_dir, cli, tmp_path):
     result = cli(["report", "--store", store_dir, "--rstar", "--objects", "rivella,ball", "--grasps", GRASPS,
                   "--generations", "1,2", "--plot", tmp_path / "plots"])
     assert result.exit_code == 0, result.stderr
-    text = " ".join(result.stderr.split())  # rich wraps long lines
+    text = " ".join(result.stdout.split())  # rich wraps long lines
     assert "R vs R* at generation 2" in text and "R* not trained on ball, so R planned" in text
     assert {"epsilon_per_object.png", "rstar_vs_r.png"} <= {p.name for p in (tmp_path / "plots").iterdir()}
     full = cli(["report", "--store", store_dir, "--rstar", "--objects", "rivella,ball", "--grasps", GRASPS,

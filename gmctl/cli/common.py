@@ -1,12 +1,14 @@
 """Shared pieces of the command line: options, output, input, progress.
 
 The only place besides the command modules that knows click and rich.
-stdout carries data (JSON / NDJSON with a ``schema`` field); everything for
-people (tables, progress, logs) goes to stderr.
+stdout carries the result the user asked for: JSON / NDJSON with a ``schema`` field,
+or a table (CSV with ``--csv``); progress displays, logs and notes go to stderr, and
+``-q/--quiet`` silences the notes.
 """
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 import sys
@@ -23,8 +25,29 @@ DEFAULT_STORE = "store"
 
 # ----------------------------------------------------------------- options
 def json_option(f):
-    """``--json``: print data on stdout instead of a table on stderr."""
+    """``--json``: print JSON on stdout instead of a table."""
     return click.option("--json", "as_json", is_flag=True, help="Print JSON on stdout instead of a table.")(f)
+
+
+def csv_option(f):
+    """``--csv``: print the table as CSV on stdout."""
+    return click.option("--csv", "as_csv", is_flag=True, help="Print the table as CSV on stdout.")(f)
+
+
+#: Set by ``-q/--quiet`` (any command, or the group): notes and progress stay silent.
+QUIET = {"on": False}
+
+
+def _set_quiet(ctx, param, value):
+    if value:
+        QUIET["on"] = True
+    return value
+
+
+def quiet_option() -> click.Option:
+    """``-q/--quiet``: no notes or progress on stderr (errors are still shown)."""
+    return click.Option(["-q", "--quiet"], is_flag=True, expose_value=False, is_eager=True,
+                        callback=_set_quiet, help="No notes or progress on stderr (errors still shown).")
 
 
 def seed_option(f):
@@ -80,15 +103,64 @@ def emit(record) -> None:
 
 
 def console():
-    """A rich console on stderr."""
+    """A rich console on stderr (for displays that are not the result)."""
     from rich.console import Console
 
     return Console(stderr=True)
 
 
+def table_console():
+    """A rich console on stdout, for a table the user asked for.
+
+    On a terminal it fits the window; into a file or a pipe it prints plain text, wide
+    enough that columns do not wrap.
+    """
+    from rich.console import Console
+
+    return Console(file=sys.stdout, width=None if sys.stdout.isatty() else 200, soft_wrap=False)
+
+
+def print_table(title: str, columns, rows, as_csv: bool = False, notes=(), right=()) -> None:
+    """The table the user asked for, on stdout: rich text, or CSV with ``as_csv``.
+
+    Parameters
+    ----------
+    title : str
+        Shown above the table (not in CSV).
+    columns : sequence of str
+        Column headers (the CSV header row).
+    rows : sequence of sequence of str
+        The cells, already formatted.
+    notes : sequence of str
+        Lines printed under the table (on stderr with ``as_csv``, so the CSV stays pure).
+    right : collection of str
+        Columns to right-justify (numbers).
+    """
+    if as_csv:
+        writer = csv.writer(sys.stdout, lineterminator="\n")
+        writer.writerow(list(columns))
+        writer.writerows([list(row) for row in rows])
+        sys.stdout.flush()
+        for note in notes:
+            info(note)
+        return
+    from rich.table import Table
+
+    table = Table(title=title)
+    for column in columns:
+        table.add_column(column, justify="right" if column in right else "left", overflow="fold")
+    for row in rows:
+        table.add_row(*row)
+    out = table_console()
+    out.print(table)
+    for note in notes:
+        out.print(note, markup=False, highlight=False)
+
+
 def info(message: str) -> None:
-    """A log line for people, on stderr."""
-    click.echo(message, err=True)
+    """A note for people, on stderr (silent with ``-q``)."""
+    if not QUIET["on"]:
+        click.echo(message, err=True)
 
 
 @contextmanager
@@ -97,13 +169,16 @@ def progress(description: str, total: int | None):
 
     Yields a callable ``advance(n=1)``.
     """
-    if not sys.stderr.isatty():
+    if QUIET["on"] or not sys.stderr.isatty():
         yield lambda n=1: None
         return
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+    # redirect_stdout=False: rich would otherwise capture stdout into its display, and records
+    # printed meanwhile (`gmctl plan > grasps.ndjson` at a terminal) would never reach the file
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TimeElapsedColumn(), console=console(), transient=True) as bar:
+                  TimeElapsedColumn(), console=console(), transient=True,
+                  redirect_stdout=False, redirect_stderr=False) as bar:
         task = bar.add_task(description, total=total)
         yield lambda n=1: bar.advance(task, n)
 
@@ -111,10 +186,15 @@ def progress(description: str, total: int | None):
 @contextmanager
 def status(message: str):
     """A rich spinner with a message on stderr when it is a terminal; silent otherwise (cron)."""
-    if not sys.stderr.isatty():
+    if QUIET["on"] or not sys.stderr.isatty():
         yield
         return
-    with console().status(message):
+    from rich.live import Live
+    from rich.spinner import Spinner
+
+    # a Live display of our own: Console.status() would capture stdout (see progress())
+    with Live(Spinner("dots", text=message), console=console(), transient=True,
+              redirect_stdout=False, redirect_stderr=False):
         yield
 
 

@@ -59,6 +59,12 @@ def command(store_dir, seed, preset, beta, rho, sigma, n_samples, m_max, trees, 
                 summary = dream(store, params, seed, forest_settings)
     if summary is None:
         info(f"gmctl dream: no pending experiences in {store_dir}; nothing written")
+        if as_json:  # a script always gets its record, and can tell "nothing to do" from a failure
+            newest = store.latest_generation()
+            emit({"schema": "gmctl.dream/1", "generation": None, "newest": newest.index if newest else None,
+                  "reason": "no pending experiences", "samples": 0, "new_samples": 0, "components": 0,
+                  "experiences": 0, "batches": [], "seed": seed, "holdout_error_m": None,
+                  "kdtree_holdout_error_m": None, "bootstrapped": False, "timings_s": {}})
         return
     if as_json:
         emit(summary.record())

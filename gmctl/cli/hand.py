@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from gmctl.cli.common import console, emit, json_option, progress, seed_option
+from gmctl.cli.common import csv_option, emit, json_option, print_table, progress, seed_option
 from gmctl.errors import InputError
 
 
@@ -25,8 +25,9 @@ def _hand_record() -> dict:
 
 @click.group(invoke_without_command=True)
 @json_option
+@csv_option
 @click.pass_context
-def command(ctx, as_json):
+def command(ctx, as_json, as_csv):
     """The Schunk SDH: joint names and limits (rad), fingertip names.
 
     Joint order everywhere: knuckle, finger1_proximal, finger1_distal,
@@ -44,16 +45,10 @@ def command(ctx, as_json):
     if as_json:
         emit(record)
         return
-    from rich.table import Table
-
-    table = Table(title="Schunk SDH joints (rad)")
-    for column in ("#", "joint", "lower", "upper"):
-        table.add_column(column, justify="right" if column in ("#", "lower", "upper") else "left")
-    for index, joint in enumerate(record["joints"]):
-        table.add_row(str(index), joint["name"], f"{joint['lower']:.4f}", f"{joint['upper']:.4f}")
-    out = console()
-    out.print(table)
-    out.print("fingertips (contacts c1, c2, c3): " + ", ".join(record["fingertips"]))
+    rows = [(str(i), j["name"], f"{j['lower']:.4f}", f"{j['upper']:.4f}") for i, j in enumerate(record["joints"])]
+    print_table("Schunk SDH joints (rad)", ("#", "joint", "lower", "upper"), rows, as_csv,
+                notes=["fingertips (contacts c1, c2, c3): " + ", ".join(record["fingertips"])],
+                right=("#", "lower", "upper"))
 
 
 def _parse_joints(text: str):
@@ -68,7 +63,8 @@ def _parse_joints(text: str):
 @click.option("--joints", "joints_text", required=True, metavar="K,A1,A2,T1,T2,B1,B2",
               help="7 joint angles (rad), comma-separated, in the joint order.")
 @json_option
-def fk_command(joints_text, as_json):
+@csv_option
+def fk_command(joints_text, as_json, as_csv):
     """Fingertip positions (m) and pad normals in the palm frame, and self-collision.
 
     Rows are the fingertips finger1, thumb, finger2. Values outside the joint
@@ -98,16 +94,11 @@ def fk_command(joints_text, as_json):
     if as_json:
         emit(record)
         return
-    from rich.table import Table
-
-    table = Table(title="fingertips in the palm frame")
-    for column in ("fingertip", "x (m)", "y (m)", "z (m)", "nx", "ny", "nz"):
-        table.add_column(column, justify="left" if column == "fingertip" else "right")
-    for name, point, normal in zip(FINGERTIP_NAMES, positions, normals):
-        table.add_row(name, *(f"{v:.5f}" for v in point), *(f"{v:+.4f}" for v in normal))
-    out = console()
-    out.print(table)
-    out.print(f"self-collision: {'yes' if collides else 'no'}")
+    rows = [(name, *(f"{v:.5f}" for v in point), *(f"{v:+.4f}" for v in normal))
+            for name, point, normal in zip(FINGERTIP_NAMES, positions, normals)]
+    columns = ("fingertip", "x (m)", "y (m)", "z (m)", "nx", "ny", "nz")
+    print_table("fingertips in the palm frame", columns, rows, as_csv,
+                notes=[f"self-collision: {'yes' if collides else 'no'}"], right=columns[1:])
 
 
 @command.command("sample")
@@ -155,7 +146,7 @@ def sample_command(count, seed, output, force, as_json):
         h5.attrs["gmctl_version"] = __version__
 
     try:
-        write_h5_atomic(output, fill, overwrite=force)
+        write_h5_atomic(output, fill, overwrite=force, in_store=False)
     except FileExistsError:
         raise InputError(f"{output} exists; pass --force to replace it or choose another -o") from None
     except OSError as exc:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import click
 import numpy as np
 
-from gmctl.cli.common import console, emit, info, json_option, read_json, seed_option, store_option
+from gmctl.cli.common import emit, info, json_option, read_json, seed_option, store_option, table_console
 from gmctl.errors import EXIT_FAILURE
 
 HEURISTICS = ("forest", "kdtree")
@@ -76,7 +76,7 @@ def _table(result: dict) -> None:
     table.add_row("object checked", checked)
     if result["object_collision"]:
         table.add_row("links touching the object", ", ".join(result["object_collision"]))
-    console().print(table)
+    table_console().print(table)
 
 
 @click.command()

@@ -41,6 +41,7 @@ class LazyGroup(click.Group):
         if name not in SUBCOMMANDS:
             return None
         module = importlib.import_module(f"gmctl.cli.{name}")
+        _add_quiet(module.command)
         return module.command
 
     def format_commands(self, ctx, formatter):
@@ -49,8 +50,21 @@ class LazyGroup(click.Group):
             formatter.write_dl(rows)
 
 
+def _add_quiet(command: click.Command) -> None:
+    """Give a command (and its subcommands) the shared ``-q/--quiet`` option, once."""
+    from gmctl.cli.common import quiet_option
+
+    if not any(p.name == "quiet" for p in command.params):
+        command.params.append(quiet_option())
+    for sub in getattr(command, "commands", {}).values():
+        _add_quiet(sub)
+
+
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="gmctl")
+@click.option("-q", "--quiet", is_flag=True, expose_value=False, is_eager=True,
+              callback=lambda ctx, param, value: _quiet(value),
+              help="No notes or progress on stderr (errors still shown).")
 def cli():
     """Fingertip grasp planning for the Schunk SDH on an evolving grasping manifold.
 
@@ -60,8 +74,18 @@ def cli():
     """
 
 
+def _quiet(value: bool) -> bool:
+    from gmctl.cli.common import QUIET
+
+    QUIET["on"] = QUIET["on"] or bool(value)
+    return value
+
+
 def main(argv=None) -> int:
     """Entry point of the console script; returns the exit code."""
+    from gmctl.cli.common import QUIET
+
+    QUIET["on"] = False  # one run, one setting (tests run many in one process)
     try:
         # standalone_mode=False returns the code of ctx.exit(code) instead of exiting
         code = cli.main(args=argv, prog_name="gmctl", standalone_mode=False)

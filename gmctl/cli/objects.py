@@ -8,7 +8,7 @@ from pathlib import Path
 
 import click
 
-from gmctl.cli.common import console, emit, info, json_option
+from gmctl.cli.common import csv_option, emit, info, json_option, print_table
 from gmctl.errors import InputError
 from gmctl.objects import catalogue, load_object
 
@@ -45,8 +45,9 @@ def _cm(value: float) -> str:
 
 @click.group(invoke_without_command=True)
 @json_option
+@csv_option
 @click.pass_context
-def command(ctx, as_json):
+def command(ctx, as_json, as_csv):
     """The built-in objects (a table on stderr, or JSON with --json) and user meshes.
 
     Built-in objects are single watertight meshes in metres with the centre of mass at
@@ -66,23 +67,19 @@ def command(ctx, as_json):
     if as_json:
         emit(records)
         return
-    from rich.table import Table
-
-    table = Table(title="built-in objects (dimensions in cm)")
-    for column in ("name", "extents x y z", "dimensions", "description"):
-        table.add_column(column)
-    for record in records:
-        dims = ", ".join(f"{key} {_cm(value)}" for key, value in record["dimensions_m"].items())
-        table.add_row(record["name"], " x ".join(_cm(e) for e in record["extents_m"]), dims,
-                      record["description"])
-    console().print(table)
+    rows = [(r["name"], " x ".join(_cm(e) for e in r["extents_m"]),
+             ", ".join(f"{key} {_cm(value)}" for key, value in r["dimensions_m"].items()), r["description"])
+            for r in records]
+    print_table("built-in objects (dimensions in cm)", ("name", "extents x y z", "dimensions", "description"),
+                rows, as_csv)
 
 
 @command.command("show")
 @click.argument("name_or_path")
 @scale_option
 @json_option
-def show(name_or_path, scale, as_json):
+@csv_option
+def show(name_or_path, scale, as_json, as_csv):
     """Properties of a built-in object or a mesh file, after the checks gmctl makes.
 
     Extents, bounds, centre of mass, volume, area, watertightness, the mesh hash and
@@ -97,11 +94,6 @@ def show(name_or_path, scale, as_json):
     if as_json:
         emit(record)
         return
-    from rich.table import Table
-
-    table = Table(title=f"object {record['name']}", show_header=False)
-    table.add_column("property")
-    table.add_column("value", overflow="fold")  # the full mesh hash, never an ellipsis
     volume = record["volume_m3"]
     rows = [
         ("source", record["source"]),
@@ -113,11 +105,9 @@ def show(name_or_path, scale, as_json):
         ("watertight", str(record["watertight"]).lower()),
         ("torque scale (m)", f"{record['torque_scale']:.4f}"),
         ("vertices / faces", f"{record['vertex_count']} / {record['face_count']}"),
-        ("mesh hash", record["mesh_hash"]),
+        ("mesh hash", record["mesh_hash"]),  # folded, never cut to an ellipsis
     ]
-    for row in rows:
-        table.add_row(*row)
-    console().print(table)
+    print_table(f"object {record['name']}", ("property", "value"), rows, as_csv)
 
 
 @command.command("export")

@@ -7,7 +7,8 @@ from pathlib import Path
 import click
 from click.core import ParameterSource
 
-from gmctl.cli.common import console, emit, info, json_option, progress, seed_option, store_option
+from gmctl.cli.common import csv_option, emit, info, json_option, print_table, progress, seed_option, store_option, \
+    table_console
 from gmctl.cli.plan import planner_options
 from gmctl.report.evaluate import DEFAULT_GRASPS
 
@@ -43,9 +44,10 @@ def _verdict(value):
 @planner_options
 @seed_option
 @json_option
+@csv_option
 @click.pass_context
 def command(ctx, store_dir, plot_dir, evaluate, objects, grasps, generations, rstar, iterations, attempts, seed,
-            as_json):
+            as_json, as_csv):
     """One line per generation: samples, experiences consumed, |S_n|, GMM components,
     and the held-out positioning error of R beside the kd-tree baseline's.
 
@@ -90,8 +92,8 @@ def command(ctx, store_dir, plot_dir, evaluate, objects, grasps, generations, rs
     if as_json:
         emit(full if full is not None else rows)
     else:
-        _print_generations(store_dir, rows, evidence)
-        if full is not None and full["evaluation"]:
+        _print_generations(store_dir, rows, evidence, as_csv)
+        if full is not None and full["evaluation"] and not as_csv:
             _print_evaluation(full)
     if plot_dir is not None and rows:
         from gmctl.report.plots import plot_evaluation, plot_report
@@ -142,21 +144,13 @@ def _evaluate(store, rows, evidence, objects, grasps, generations, rstar, iterat
                          "iterations": iterations, "attempts": attempts}}
 
 
-def _print_generations(store_dir, rows, evidence):
-    from rich.table import Table
-
-    table = Table(title=f"generations in {store_dir}")
-    for name in ("gen", "samples", "experiences", "|S_n|", "GMM m", "R error (mm)", "kd-tree error (mm)"):
-        table.add_column(name, justify="right")
-    for r in rows:
-        table.add_row(str(r["generation"]), str(r["samples"]), str(r["experiences"]),
-                      str(r["new_samples"]), str(r["components"]), _mm(r["holdout_error_m"]),
-                      _mm(r["kdtree_holdout_error_m"]))
-    out = console()
-    out.print(table)
-    for key, label in (("p1_holds", "P.1 |S_n| falls"), ("p2_holds", "P.2 R's error falls")):
-        verdict = evidence[key]
-        out.print(f"{label}: {'not enough generations' if verdict is None else ('yes' if verdict else 'no')}")
+def _print_generations(store_dir, rows, evidence, as_csv=False):
+    columns = ("gen", "samples", "experiences", "|S_n|", "GMM m", "R error (mm)", "kd-tree error (mm)")
+    cells = [(str(r["generation"]), str(r["samples"]), str(r["experiences"]), str(r["new_samples"]),
+              str(r["components"]), _mm(r["holdout_error_m"]), _mm(r["kdtree_holdout_error_m"])) for r in rows]
+    notes = [f"{label}: {'not enough generations' if evidence[key] is None else ('yes' if evidence[key] else 'no')}"
+             for key, label in (("p1_holds", "P.1 |S_n| falls"), ("p2_holds", "P.2 R's error falls"))]
+    print_table(f"generations in {store_dir}", columns, cells, as_csv, notes=notes, right=columns)
 
 
 def _print_evaluation(full):
@@ -165,9 +159,7 @@ def _print_evaluation(full):
 
     records, verdicts = full["evaluation"], full["properties"]
     names = full["settings"]["objects"]
-    out = console()
-    if not out.is_terminal:
-        out.width = max(out.width, 120)  # a log file: room for one column per object
+    out = table_console()
     p2 = {o["object"]: o for o in verdicts["p2"]["objects"]}
     experienced = {e["generation"]: e["objects"] for e in verdicts["p3"]["experienced"]}
     by_key = {(r["generation"], r["object"]["name"], r["heuristic"]): r for r in records}

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from gmctl.cli.common import console, emit, info, json_option, store_option, wait_option
+from gmctl.cli.common import csv_option, emit, info, json_option, print_table, store_option, wait_option
 from gmctl.errors import StoreError
 from gmctl.store import Store, describe_store, verify_store
 from gmctl.store.layout import require_store_folder
@@ -70,8 +70,9 @@ def log_record(generation) -> dict:
 @command.command()
 @store_option
 @json_option
-def log(store_dir, as_json):
-    """The generations, oldest first: a table on stderr, or NDJSON with --json.
+@csv_option
+def log(store_dir, as_json, as_csv):
+    """The generations, oldest first: a table on stdout, NDJSON with --json, CSV with --csv.
 
     Each line: index, created, manifold samples, consumed experiences, new samples
     |S_n|, GMM components, seed. Reads only attributes (fast on large stores).
@@ -90,16 +91,12 @@ def log(store_dir, as_json):
     if not records:
         info(f"{store_dir}: no generations yet; run gmctl dream")
         return
-    from rich.table import Table
-
-    table = Table(title=f"generations in {store_dir}")
-    for column in ("gen", "created (UTC)", "samples", "experiences", "|S_n|", "components", "seed"):
-        table.add_column(column, justify="left" if column == "created (UTC)" else "right", no_wrap=True)
     shown = lambda v: "-" if v is None else str(v)  # noqa: E731
-    for r in records:
-        table.add_row(str(r["generation"]), r["created"][:19].replace("T", " "), str(r["samples"]),
-                      str(r["experiences"]), shown(r["new_samples"]), shown(r["components"]), str(r["seed"]))
-    console().print(table)
+    rows = [(str(r["generation"]), r["created"][:19].replace("T", " "), str(r["samples"]), str(r["experiences"]),
+             shown(r["new_samples"]), shown(r["components"]), str(r["seed"])) for r in records]
+    columns = ("gen", "created (UTC)", "samples", "experiences", "|S_n|", "components", "seed")
+    print_table(f"generations in {store_dir}", columns, rows, as_csv,
+                right=[c for c in columns if c != "created (UTC)"])
 
 
 @command.command()

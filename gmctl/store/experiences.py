@@ -201,6 +201,6 @@ def fill_batch(batch: ExperienceBatch):
 
 def read_batch(path) -> ExperienceBatch:
     """Read one batch file (refuses foreign or unknown files)."""
-    with open_checked(path, EXPERIENCES_SCHEMA) as h5:
+    with open_checked(path, EXPERIENCES_SCHEMA, verify=True) as h5:
         arrays = {f.name: read_dataset(h5[f.name]) for f in fields(ExperienceBatch)}
     return ExperienceBatch(**arrays)

@@ -216,6 +216,7 @@ class Generation:
     def __init__(self, info: GenerationInfo, eager: bool = False):
         self.info = info
         self._cache: dict = {}
+        self._verified = False
         if eager:
             self.load()
 
@@ -231,16 +232,19 @@ class Generation:
     created = property(lambda self: self.info.created)
 
     def load(self) -> "Generation":
-        """Read every array into memory; returns self."""
-        with open_checked(self.path, GENERATION_SCHEMA) as h5:
+        """Read every array into memory (after checking the file's checksum); returns self."""
+        with open_checked(self.path, GENERATION_SCHEMA, verify=not self._verified) as h5:
             for name, read in _READERS.items():
                 self._cache[name] = read(h5)
+        self._verified = True
         return self
 
     def _get(self, name: str):
         if name not in self._cache:
-            with open_checked(self.path, GENERATION_SCHEMA) as h5:
+            # the first read checks the whole file's checksum: a damaged generation is never used
+            with open_checked(self.path, GENERATION_SCHEMA, verify=not self._verified) as h5:
                 self._cache[name] = _READERS[name](h5)
+            self._verified = True
         return self._cache[name]
 
     @property

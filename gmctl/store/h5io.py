@@ -226,12 +226,23 @@ def check_schema(h5: h5py.File, path, expected: str | None) -> str:
     return schema
 
 
+def check_digest(h5: h5py.File, path) -> None:
+    """Recompute the file's content digest; a mismatch is damage (``StoreError``)."""
+    recorded = h5.attrs.get(CHECKSUM_ATTRIBUTE)
+    if isinstance(recorded, bytes):
+        recorded = recorded.decode("utf-8", "replace")
+    if not recorded or content_digest(h5) != str(recorded):
+        raise StoreError(f"{path} fails its checksum (content_sha256): the file is damaged; "
+                         "run gmctl store verify, then restore it or move it out of the store")
+
+
 @contextmanager
-def open_checked(path: str | os.PathLike, expected: str | None = None):
+def open_checked(path: str | os.PathLike, expected: str | None = None, verify: bool = False):
     """Open a store file read-only after checking it is a gmctl file of the ``expected`` schema.
 
     Yields the open ``h5py.File``. Any low-level failure while reading inside the block
-    (a damaged file) becomes a ``StoreError`` naming the file.
+    (a damaged file) becomes a ``StoreError`` naming the file. With ``verify`` the content
+    digest is recomputed first: whatever uses a file's arrays checks them so.
 
     Raises
     ------
@@ -251,6 +262,8 @@ def open_checked(path: str | os.PathLike, expected: str | None = None):
                          "restore it or move it out of the store") from None
     try:
         check_schema(h5, path, expected)
+        if verify:
+            check_digest(h5, path)
         yield h5
     except GmctlError:
         raise

@@ -13,15 +13,18 @@ import fcntl
 import json
 import os
 import socket
+import stat
 import sys
 import time
 from pathlib import Path
 
-from gmctl.errors import LockedError, StoreError
+from gmctl.errors import InputError, LockedError, StoreError
 from gmctl.store.h5io import utc_now
 
 #: Seconds between attempts while waiting for the lock.
 POLL_INTERVAL_S = 0.05
+#: The holder note is written in place, padded to this many bytes: the lock file is never truncated.
+HOLDER_BYTES = 512
 
 
 def _command_line() -> str:
@@ -35,7 +38,11 @@ def _command_line() -> str:
 def read_holder(lock_path: str | os.PathLike) -> dict:
     """What the holder wrote into the lock file (empty dict if nothing readable)."""
     try:
-        text = Path(lock_path).read_text(encoding="utf-8")
+        fd = os.open(lock_path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+        try:
+            text = os.read(fd, 4 * HOLDER_BYTES).decode("utf-8")
+        finally:
+            os.close(fd)
         holder = json.loads(text) if text.strip() else {}
         return holder if isinstance(holder, dict) else {}
     except (OSError, ValueError):
@@ -91,12 +98,7 @@ class WriterLock:
         """
         if self.held:
             raise RuntimeError(f"{self.path} is already held by this process")
-        try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-        except OSError as exc:
-            raise StoreError(f"cannot create the lock file {self.path} ({exc.strerror}); "
-                             "check the store folder and its permissions") from None
+        fd = open_lock_file(self.path)
         deadline = time.monotonic() + max(0.0, float(timeout))
         while True:
             try:
@@ -114,10 +116,9 @@ class WriterLock:
                     raise LockedError(f"{self.path} is held by {holder}{waited}; "
                                       "wait for it or pass --wait SECONDS") from None
                 time.sleep(POLL_INTERVAL_S)
-        holder = {"pid": os.getpid(), "host": socket.gethostname(), "command": _command_line(),
+        holder = {"pid": os.getpid(), "host": socket.gethostname(), "command": _command_line()[:200],
                   "since": utc_now()}
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, (json.dumps(holder) + "\n").encode("utf-8"), 0)
+        _write_note(fd, json.dumps(holder))
         self._fd, self._pid = fd, os.getpid()
 
     def release(self) -> None:
@@ -126,7 +127,7 @@ class WriterLock:
             return
         fd, self._fd, self._pid = self._fd, None, None
         try:
-            os.ftruncate(fd, 0)
+            _write_note(fd, "")
         except OSError:
             pass
         finally:
@@ -139,3 +140,44 @@ class WriterLock:
     def __exit__(self, *exc):
         self.release()
         return False
+
+
+def open_lock_file(path: Path) -> int:
+    """Open (or create) the lock file for reading and writing, refusing anything but gmctl's own.
+
+    The store's ``LOCK`` must be a regular file with no other name: a symbolic link, a
+    folder or a hard link to a file elsewhere is refused, so that taking the lock can never
+    write to a file outside the store.
+
+    Returns
+    -------
+    int
+        An open file descriptor.
+
+    Raises
+    ------
+    StoreError
+        The lock file is not a plain file of the store, or cannot be created.
+    """
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK, 0o644)
+    except OSError as exc:
+        if exc.errno in (errno.ELOOP, errno.EISDIR, errno.ENXIO):
+            raise StoreError(f"{path} is not a plain file (a symbolic link, a folder or a device); gmctl "
+                             "never writes through it: remove it, gmctl creates a fresh lock file") from None
+        raise InputError(f"cannot create the lock file {path} ({exc.strerror}); pass --store DIR "
+                         "with a folder you can write to") from None
+    info = os.fstat(fd)
+    if not stat.S_ISREG(info.st_mode) or info.st_nlink != 1:
+        os.close(fd)
+        what = "has other names (a hard link)" if stat.S_ISREG(info.st_mode) else "is not a plain file"
+        raise StoreError(f"{path} {what}; gmctl never writes to a file shared with anything outside the "
+                         "store: remove it, gmctl creates a fresh lock file")
+    return fd
+
+
+def _write_note(fd: int, text: str) -> None:
+    """Write ``text`` at the start of the lock file, padded with blanks (never truncating it)."""
+    data = text.encode("utf-8")[:HOLDER_BYTES - 1]
+    os.pwrite(fd, data + b" " * (HOLDER_BYTES - 1 - len(data)) + b"\n", 0)

@@ -54,7 +54,7 @@ def fill_rstar(arrays: dict, meta: dict, batches: list, version: int):
 
 def read_rstar(path: Path) -> RStarModel:
     """Read an R* file (refuses foreign or unknown files)."""
-    with open_checked(path, RSTAR_SCHEMA) as h5:
+    with open_checked(path, RSTAR_SCHEMA, verify=True) as h5:
         return RStarModel(version=attr_int(h5, "version", path), path=Path(path),
                           created=attr_str(h5, "created", path), arrays=read_arrays(h5["model"]),
                           meta=attr_json(h5, "meta", path), batches=list(attr_json(h5, "batches", path)))

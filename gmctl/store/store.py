@@ -62,12 +62,60 @@ class Store:
     def lock_path(self) -> Path:
         return self.root / LOCK_NAME
 
-    def _files(self, folder: str, pattern) -> list[Path]:
+    def _folder(self, folder: str) -> Path | None:
+        """``STORE/folder`` when it exists as a real folder, None when it does not exist yet.
+
+        Raises
+        ------
+        StoreError
+            A symbolic link or a file stands where the folder belongs.
+        """
         directory = self.root / folder
+        if directory.is_symlink():
+            raise StoreError(f"{directory} is a symbolic link; gmctl never reads or writes through links "
+                             "in the store: replace it with a folder (gmctl store verify)")
+        if not directory.exists():
+            return None
         if not directory.is_dir():
+            raise StoreError(f"{directory} is a file where gmctl needs a folder; move it out of the store "
+                             "(gmctl store verify lists what is wrong)")
+        return directory
+
+    def _files(self, folder: str, pattern) -> list[Path]:
+        directory = self._folder(folder)
+        if directory is None:
             return []
+        # links are not store files: whatever they point at is outside the store's care
         return sorted(p for p in directory.iterdir()
-                      if not is_temporary(p.name) and pattern(p.name) and p.is_file())
+                      if not is_temporary(p.name) and pattern(p.name) and p.is_file() and not p.is_symlink())
+
+    def _generation_paths(self) -> list[Path]:
+        """Every generation file, oldest first, after checking the folder's layout.
+
+        Raises
+        ------
+        StoreError
+            A generation name that is not a plain file (a folder, a link), or a gap in the
+            generation numbers: the lineage is broken, nothing may build on it.
+        """
+        directory = self._folder(GENERATIONS_DIR)
+        if directory is None:
+            return []
+        paths = {}
+        for entry in directory.iterdir():
+            match = GENERATION_NAME.match(entry.name)
+            if match is None:
+                continue
+            if entry.is_symlink() or not entry.is_file():
+                kind = "a symbolic link" if entry.is_symlink() else "not a plain file"
+                raise StoreError(f"{entry} is {kind}, not a generation file; move it out of the store "
+                                 "(gmctl store verify lists what is wrong)")
+            paths[int(match.group(1))] = entry
+        missing = sorted(set(range(max(paths) + 1)) - set(paths)) if paths else []
+        if missing:
+            raise StoreError(f"generation {missing[0]} is missing from {directory} (generations must run "
+                             "from 0 without gaps); restore it, gmctl store verify lists what is wrong")
+        return [paths[i] for i in sorted(paths)]
 
     # ------------------------------------------------------------------ lock
     @contextmanager
@@ -111,14 +159,14 @@ class Store:
         StoreError
             A generation file is foreign, of an unknown version or damaged.
         """
-        return [read_info(p) for p in self._files(GENERATIONS_DIR, GENERATION_NAME.match)]
+        return [read_info(p) for p in self._generation_paths()]
 
     def _generation_path(self, index: int) -> Path:
         return self.root / GENERATIONS_DIR / generation_file_name(index)
 
     def _newest_generation_path(self) -> Path | None:
-        paths = self._files(GENERATIONS_DIR, GENERATION_NAME.match)
-        return max(paths, key=lambda p: int(GENERATION_NAME.match(p.name).group(1))) if paths else None
+        paths = self._generation_paths()
+        return paths[-1] if paths else None
 
     def latest_generation(self, eager: bool = False) -> Generation | None:
         """The newest generation (highest index), or None in an empty store."""

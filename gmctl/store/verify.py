@@ -153,13 +153,23 @@ class _Checker:
     def entries(self, folder: str, pattern) -> list:
         """Matching file names in ``folder``, sorted; warns about leftovers and strays."""
         directory = self.root / folder
+        if directory.is_symlink():
+            self.add(ERROR, directory, "is a symbolic link; gmctl never reads or writes through links in the "
+                                       "store: replace it with a folder")
+            return []
         if not directory.is_dir():
             if directory.exists():
                 self.add(ERROR, directory, "is not a folder; move it away, gmctl needs a folder here")
             return []
         names = []
         for entry in sorted(directory.iterdir()):
-            if is_temporary(entry.name):
+            if entry.is_symlink():
+                self.add(ERROR, entry, "is a symbolic link; gmctl never reads or writes through links in "
+                                       "the store: replace it with the file it points to, or remove it")
+            elif pattern(entry.name) and not entry.is_file():
+                self.add(ERROR, entry, f"has the name of a gmctl {folder} file but is not a plain file; "
+                                       "move it out of the store")
+            elif is_temporary(entry.name):
                 self.add(WARNING, entry, "is a leftover of an interrupted write; delete it when no gmctl "
                                          "process is writing (gmctl store clean)")
             elif entry.is_file() and pattern(entry.name):

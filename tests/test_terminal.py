@@ -1,0 +1,151 @@
+"""Commands run as a person runs them: stderr (and stdin) on a pseudo-terminal, stdout redirected.
+
+With stderr a terminal, gmctl shows progress displays there. They must never capture stdout:
+``gmctl plan ... > grasps.ndjson`` typed at a terminal must write every record to the file,
+the same records as without a terminal.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import pty
+import select
+import subprocess
+import sys
+import time
+
+import pytest
+
+from test_dream import SMALL
+
+#: Fields that measure time: the only ones allowed to differ between two runs of one command.
+TIMING_FIELDS = {"time_s", "seconds", "timings", "timings_s", "created"}
+ENV = {**os.environ, "TERM": "xterm-256color", "COLUMNS": "100", "LINES": "40"}
+ENV.pop("GMCTL_DEBUG", None)
+
+
+def _drain(master: int, procs, timeout: float = 300.0) -> bytes:
+    """Everything written to the terminal until every process has ended."""
+    seen = bytearray()
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        ready, _, _ = select.select([master], [], [], 0.1)
+        if ready:
+            try:
+                chunk = os.read(master, 65536)
+            except OSError:  # EIO: the other side closed
+                chunk = b""
+            seen += chunk
+        if all(p.poll() is not None for p in procs) and not ready:
+            break
+    return bytes(seen)
+
+
+def at_terminal(commands, stdout_path, stdin_path=None):
+    """Run a pipeline of gmctl commands with stderr (and the first stdin) on one terminal.
+
+    Returns
+    -------
+    codes : list of int
+    terminal : str
+        What the terminal showed.
+    """
+    master, slave = pty.openpty()
+    procs = []
+    stdin = open(stdin_path, "rb") if stdin_path else slave
+    with open(stdout_path, "wb") as out:
+        for position, args in enumerate(commands):
+            last = position == len(commands) - 1
+            procs.append(subprocess.Popen(
+                [sys.executable, "-m", "gmctl", *map(str, args)],
+                stdin=stdin if position == 0 else procs[-1].stdout,
+                stdout=out if last else subprocess.PIPE, stderr=slave, env=ENV))
+            if position:
+                procs[-2].stdout.close()  # the next stage owns it now
+    os.close(slave)
+    terminal = _drain(master, procs)
+    os.close(master)
+    if stdin_path:
+        stdin.close()
+    return [p.wait() for p in procs], terminal.decode("utf-8", "replace")
+
+
+def plainly(commands, stdout_path, stdin_path=None):
+    """The same pipeline with no terminal anywhere (as cron runs it)."""
+    stdin = open(stdin_path, "rb") if stdin_path else subprocess.DEVNULL
+    procs = []
+    with open(stdout_path, "wb") as out:
+        for position, args in enumerate(commands):
+            last = position == len(commands) - 1
+            procs.append(subprocess.Popen(
+                [sys.executable, "-m", "gmctl", *map(str, args)],
+                stdin=stdin if position == 0 else procs[-1].stdout,
+                stdout=out if last else subprocess.PIPE, stderr=subprocess.DEVNULL, env=ENV))
+            if position:
+                procs[-2].stdout.close()
+        codes = [p.wait() for p in procs]
+    if stdin_path:
+        stdin.close()
+    return codes
+
+
+def records(path):
+    """The NDJSON records of a file with their timing fields removed."""
+    def strip(value):
+        if isinstance(value, dict):
+            return {k: strip(v) for k, v in value.items() if k not in TIMING_FIELDS}
+        if isinstance(value, list):
+            return [strip(v) for v in value]
+        return value
+
+    return [strip(json.loads(line)) for line in path.read_text().splitlines() if line.strip()]
+
+
+@pytest.fixture(scope="module")
+def terminal_store(tmp_path_factory):
+    root = tmp_path_factory.mktemp("terminal") / "store"
+    assert plainly([["dream", "--store", root, *SMALL]], root.parent / "boot.json") == [0]
+    return root
+
+
+def test_dream_at_a_terminal_writes_its_record_to_the_redirected_stdout(tmp_path):
+    store = tmp_path / "s"
+    codes, terminal = at_terminal([["dream", "--store", store, *SMALL, "--json"]], tmp_path / "out.json")
+    assert codes == [0], terminal
+    assert "sampling C_free" in terminal  # the progress display was on the terminal ...
+    (record,) = records(tmp_path / "out.json")  # ... and the record went to the file
+    assert record["schema"] == "gmctl.dream/1" and record["generation"] == 0
+
+
+def test_plan_at_a_terminal_loses_no_record(terminal_store, tmp_path):
+    args = [["plan", "--object", "box", "-n", "3", "--store", terminal_store]]
+    codes, terminal = at_terminal(args, tmp_path / "tty.ndjson")
+    assert codes[0] in (0, 1), terminal
+    assert plainly(args, tmp_path / "plain.ndjson") == codes
+    seen = records(tmp_path / "tty.ndjson")
+    assert len(seen) == 3 and all(r["schema"] == "gmctl.grasp/1" for r in seen)
+    assert seen == records(tmp_path / "plain.ndjson")
+
+
+def test_plan_into_execute_at_a_terminal(terminal_store, tmp_path):
+    pipeline = [["plan", "--object", "box", "-n", "3", "--store", terminal_store],
+                ["execute", "--store", terminal_store, "--no-record"]]
+    codes, terminal = at_terminal(pipeline, tmp_path / "tty.ndjson")
+    assert codes[1] == 0, terminal
+    assert plainly(pipeline, tmp_path / "plain.ndjson")[1] == 0
+    seen = records(tmp_path / "tty.ndjson")
+    assert len(seen) == 3 and all(r["schema"] == "gmctl.outcome/1" for r in seen)
+    assert seen == records(tmp_path / "plain.ndjson")
+    assert "0/0" not in terminal
+
+
+def test_execute_reading_a_file_at_a_terminal(terminal_store, tmp_path):
+    plan = tmp_path / "grasps.ndjson"
+    assert plainly([["plan", "--object", "box", "-n", "2", "--store", terminal_store]], plan)[0] in (0, 1)
+    args = [["execute", "--store", terminal_store, "--no-record", "-"]]
+    codes, terminal = at_terminal(args, tmp_path / "tty.ndjson", stdin_path=plan)
+    assert codes == [0], terminal
+    assert plainly(args, tmp_path / "plain.ndjson", stdin_path=plan) == [0]
+    assert len(records(tmp_path / "tty.ndjson")) == 2
+    assert records(tmp_path / "tty.ndjson") == records(tmp_path / "plain.ndjson")
