@@ -28,6 +28,8 @@ SUBCOMMANDS = {
     "report": "The generations and the evidence of P.1-P.4.",
     "store": "Verify the store and list its generations.",
     "experience": "Import experiences made elsewhere.",
+    "render": "PNG pictures of grasps (object, hand, contacts), headless.",
+    "export": "Grasps for a robot: ROS joint states, moveit_msgs/Grasp, CSV.",
 }
 
 

@@ -1,0 +1,202 @@
+"""``gmctl render``: PNG pictures of grasps (or of an object alone), headless."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import click
+
+from gmctl.cli.common import emit, info, iter_ndjson, progress
+from gmctl.errors import InputError
+
+RENDER_SCHEMA = "gmctl.render/1"
+#: File names in an output folder (``-o DIR/``): the grasp's position in the input.
+FOLDER_PATTERN = "grasp-{n:03d}.png"
+
+
+def _parse_size(ctx, param, value):
+    try:
+        width, height = (int(part) for part in value.lower().split("x"))
+    except ValueError:
+        raise click.BadParameter(f"{value!r} is not WIDTHxHEIGHT, e.g. 480x360", ctx=ctx, param=param) from None
+    if not (16 <= width <= 4096 and 16 <= height <= 4096):
+        raise click.BadParameter(f"{value} is outside 16x16 to 4096x4096 pixels", ctx=ctx, param=param)
+    return width, height
+
+
+def _read_pictures(source: str, mesh, scale):
+    """Every record of the input checked first: the list of GraspPicture (nothing rendered yet)."""
+    from gmctl.cli.execute import ObjectResolver
+    from gmctl.sim.render import picture_from_record
+
+    resolver = ObjectResolver(mesh, scale)
+    pictures, indices = [], []
+    for line, record in iter_ndjson(source, "grasp record (gmctl.grasp/1) or outcome (gmctl.outcome/1)"):
+        try:
+            obj_field = record.get("object")
+            if obj_field is not None and not isinstance(obj_field, dict):
+                raise InputError("object must be a JSON object {\"name\": ..., \"mesh_hash\": ...}")
+            obj_field = obj_field or {}
+            obj = resolver.resolve(obj_field.get("name"), obj_field.get("mesh_hash"))
+            pictures.append(picture_from_record(record, obj, index=len(pictures)))
+        except InputError as exc:
+            raise InputError(f"line {line}: {exc}") from None
+        index = record.get("index")
+        indices.append(index if isinstance(index, int) and not isinstance(index, bool) else None)
+    if not pictures:
+        where = "stdin" if source == "-" else source
+        raise InputError(f"no grasp records in {where}; pipe the output of gmctl plan or gmctl execute, "
+                         "or give --object NAME to render an object alone")
+    return pictures, indices
+
+
+def _targets(output: str, count: int, grid: bool, indices, ctx) -> list:
+    """The file each picture goes to: one path (a sheet or one picture) or one per picture."""
+    is_folder = output.endswith(("/", os.sep)) or Path(output).is_dir()
+    if is_folder:
+        if grid:
+            raise click.UsageError("--grid writes one file: give -o FILE.png, not a folder", ctx=ctx)
+        folder = Path(output)
+        return [folder / FOLDER_PATTERN.format(n=n) for n in range(count)]
+    if "{" in output:
+        if grid:
+            raise click.UsageError("--grid writes one file: give -o FILE.png, not a pattern", ctx=ctx)
+        try:
+            names = [output.format(n=n, index=n if indices[n] is None else indices[n]) for n in range(count)]
+        except (KeyError, IndexError, ValueError) as exc:
+            raise click.BadParameter(f"pattern {output!r} is not usable ({exc}); use {{n}} (position in the "
+                                     "input) or {index} (the record's index), e.g. grasp-{n:03d}.png",
+                                     ctx=ctx, param_hint="'-o'") from None
+        if len(set(names)) != len(names):
+            raise click.BadParameter(f"pattern {output!r} gives the same file to two grasps; use {{n}}",
+                                     ctx=ctx, param_hint="'-o'")
+        paths = [Path(name) for name in names]
+    else:
+        paths = [Path(output)]
+    for path in paths:
+        if path.suffix.lower() != ".png":
+            raise click.BadParameter(f"{path} does not end in .png; pictures are PNG files",
+                                     ctx=ctx, param_hint="'-o'")
+    return paths
+
+
+def _check_writable(paths, force: bool, create_folder: Path | None) -> None:
+    """Refuse, before rendering, outputs that exist (without --force) or cannot be written."""
+    if create_folder is not None and not create_folder.exists():
+        parent = create_folder.parent if str(create_folder.parent) else Path(".")
+        if not parent.is_dir():
+            raise InputError(f"cannot create the folder {create_folder}: {parent} does not exist")
+        if not os.access(parent, os.W_OK):
+            raise InputError(f"cannot create the folder {create_folder}: {parent} is not writable")
+    for path in paths:
+        if path.is_dir():
+            raise InputError(f"{path} is a folder; give a file name ending in .png for -o")
+        if path.exists() and not force:
+            raise InputError(f"{path} exists; pass --force to replace it or choose another -o")
+        folder = path.parent if str(path.parent) else Path(".")
+        if create_folder is not None and folder == create_folder and not folder.exists():
+            continue
+        if not folder.is_dir():
+            raise InputError(f"cannot write {path}: the folder {folder} does not exist")
+        if not os.access(folder, os.W_OK):
+            raise InputError(f"cannot write {path}: the folder {folder} is not writable")
+
+
+@click.command("render")
+@click.argument("source", metavar="[FILE|-]", required=False, default=None)
+@click.option("-o", "--output", required=True, metavar="FILE.png|DIR/|PATTERN",
+              help="FILE.png: one picture, or a contact sheet of all grasps; DIR/: one picture a grasp "
+                   f"({FOLDER_PATTERN}); a pattern such as 'grasp-{{n:03d}}.png' ({{n}}: position in the "
+                   "input, {index}: the record's index).")
+@click.option("--grid", is_flag=True, help="One contact sheet of all grasps (the default for FILE.png "
+                                           "and more than one grasp).")
+@click.option("--columns", type=click.IntRange(min=1), default=None, help="Cells per row of the sheet.")
+@click.option("--views", type=click.IntRange(min=1, max=3), default=2, show_default=True,
+              help="Views per grasp, side by side (camera directions fixed in the palm frame).")
+@click.option("--size", default="480x360", show_default=True, callback=_parse_size, metavar="WxH",
+              help="Size of each view (pixels); the caption band is added above.")
+@click.option("--object", "object_name", metavar="NAME", default=None,
+              help="Render a built-in object alone (no records).")
+@click.option("--mesh", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="A mesh file: rendered alone, or the object of the records (mesh_hash must match).")
+@click.option("--scale", type=float, default=1.0, show_default=True, help="Scale of --mesh (e.g. 0.001 for mm).")
+@click.option("--no-caption", is_flag=True, help="Leave out the caption band.")
+@click.option("--force", is_flag=True, help="Replace output files that exist.")
+@click.pass_context
+def command(ctx, source, output, grid, columns, views, size, object_name, mesh, scale, no_caption, force):
+    """Draw grasps as PNG pictures: the object, the SDH at each grasp's pose and joints,
+    the contacts as coloured spheres with their normals (finger1 red, thumb green,
+    finger2 blue), and a caption with index, Q, epsilon and validity (or, for outcomes of
+    gmctl execute, success and reason).
+
+    Reads gmctl.grasp/1 or gmctl.outcome/1 records (NDJSON) from FILE or stdin; every
+    record is checked before anything is rendered or written (exit 3 naming the line).
+    Rendering is headless (pybullet's TinyRenderer, no display, no GPU). With -o FILE.png
+    and several grasps, or with --grid, all grasps go into one contact sheet. Existing files
+    are refused (exit 3) unless --force. Prints one gmctl.render/1 record listing the files.
+
+    \b
+    Examples:
+      gmctl plan --object box -n 4 | gmctl render -o grasps.png
+      gmctl plan --object rivella -n 6 | gmctl render -o shots/ --views 3 --size 640x480
+      gmctl plan --object box -n 20 | gmctl execute --no-record | gmctl render -o 'out-{n:02d}.png'
+      gmctl render --object jug -o jug.png
+    """
+    from gmctl.sim.render import GraspRenderer, RenderSettings, object_picture, render_grid, write_png
+
+    width, height = size
+    if object_name is not None and mesh is not None:
+        raise click.UsageError("give one of --object NAME or --mesh PATH", ctx=ctx)
+    if object_name is not None and source is not None:
+        raise click.UsageError("--object renders an object alone; to render records give FILE (and --mesh "
+                               "PATH for a user mesh)", ctx=ctx)
+    alone = source is None and (object_name is not None or mesh is not None)
+    if source is None and not alone:
+        if sys.stdin.isatty():
+            raise click.UsageError("no input: pipe grasp records (gmctl plan ... | gmctl render -o FILE.png), "
+                                   "give FILE, or --object NAME", ctx=ctx)
+        source = "-"
+    if alone:
+        from gmctl.objects import load_object
+
+        pictures, indices = [object_picture(load_object(object_name or mesh, scale=scale))], [None]
+    else:
+        pictures, indices = _read_pictures(source, mesh, scale)
+    paths = _targets(output, len(pictures), grid, indices, ctx)
+    folder = Path(output) if output.endswith(("/", os.sep)) else None
+    _check_writable(paths, force, folder)
+    settings = RenderSettings(width=width, height=height, views=views, caption=not no_caption)
+    sheet = len(paths) == 1 and (grid or len(pictures) > 1)
+    files = []
+    with GraspRenderer(settings) as renderer:
+        if sheet:
+            with progress("rendering", None):
+                image = render_grid(pictures, columns=columns, renderer=renderer)
+            files.append(_file_record(write_png(image, paths[0], overwrite=force), image, list(range(len(pictures)))))
+        else:
+            if folder is not None:
+                folder.mkdir(exist_ok=True)
+            with progress("rendering", len(pictures)) as advance:
+                for n, (picture, path) in enumerate(zip(pictures, paths)):
+                    image = renderer.render(picture).image
+                    files.append(_file_record(write_png(image, path, overwrite=force), image, [n]))
+                    advance()
+    emit({
+        "schema": RENDER_SCHEMA,
+        "files": files,
+        "grasps": 0 if alone else len(pictures),
+        "object_only": alone,
+        "grid": sheet,
+        "views": views,
+        "view_size": [width, height],
+        "caption": not no_caption,
+        "renderer": "pybullet TinyRenderer",
+    })
+    info(f"wrote {len(files)} picture{'s' if len(files) != 1 else ''}"
+         + (f" ({len(pictures)} grasps in one sheet)" if sheet else ""))
+
+
+def _file_record(path: Path, image, grasps) -> dict:
+    return {"path": str(path), "width": int(image.shape[1]), "height": int(image.shape[0]), "grasps": grasps}
