@@ -175,3 +175,44 @@ def sample_command(count, seed, output, force, as_json):
     else:
         click.echo(f"wrote {summary['n']} collision-free configurations to {output} "
                    f"(seed {seed}, {seconds:.1f} s)", err=True)
+
+
+@command.command("urdf")
+@click.option("-o", "--output", required=True, metavar="FILE|-",
+              help="File to write the URDF to ('-': stdout).")
+@click.option("--force", is_flag=True, help="Replace OUTPUT if it exists.")
+def urdf_command(output, force):
+    """Write the URDF of the SDH that gmctl uses (primitive shapes, ROS joint geometry).
+
+    Its joint origins, axes and limits are those of ROS's schunk_description SDH (the
+    names are gmctl's: see 'gmctl export --help' for the ROS names). pybullet ignores
+    <mimic>: drive both knuckle joints (knuckle, knuckle_mirror) with the knuckle angle.
+    An existing file is refused (exit 3) unless --force.
+
+    \b
+    Example:
+      gmctl hand urdf -o sdh.urdf
+    """
+    import os
+    import tempfile
+
+    from gmctl.hand import urdf_path
+
+    text = urdf_path().read_text(encoding="utf-8")
+    if output == "-":
+        click.echo(text, nl=False)
+        return
+    path = Path(output)
+    if path.is_dir():
+        raise InputError(f"{path} is a folder; give a file name for -o")
+    if path.exists() and not force:
+        raise InputError(f"{path} exists; pass --force to replace it or choose another -o")
+    folder = path.parent if str(path.parent) else Path(".")
+    try:
+        handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+        with os.fdopen(handle, "w", encoding="utf-8") as stream:
+            stream.write(text)
+        os.replace(temporary, path)
+    except OSError as exc:
+        raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None
+    click.echo(f"wrote the SDH URDF to {path}", err=True)

@@ -22,6 +22,7 @@ import numpy as np
 from gmctl.errors import InputError
 from gmctl.grasp.pose import matrix_to_quaternion
 from gmctl.grasp.quality import ferrari_canny
+from gmctl.hand.model import JOINT_NAMES
 from gmctl.planner.hfts import HftsParams, load_or_build_hierarchy
 from gmctl.planner.search import DEFAULT_ITERATIONS, SearchSpace, check_kind, search_grasp
 
@@ -170,6 +171,7 @@ def plan_one(space: SearchSpace, obj, realise, seed: int, index: int, iterations
         "code": found.code.tolist(),
         "r": float(found.r),
         "joints": np.asarray(realisation.joints, float).tolist(),
+        "joint_names": list(JOINT_NAMES),
         "pose": pose.tolist(),
         "position": pose[:3, 3].tolist(),
         "quaternion": quaternion_xyzw(pose[:3, :3]).tolist(),

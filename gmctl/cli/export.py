@@ -1,0 +1,148 @@
+"""``gmctl export``: grasps for a robot (ROS joint states, moveit_msgs/Grasp, CSV)."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import click
+
+from gmctl.cli.common import info, iter_ndjson, to_json
+from gmctl.errors import InputError
+from gmctl.sim.execute import DEFAULT_OPEN_BY
+
+FORMATS = ("jointstate", "moveit", "csv")
+
+
+def _yaml_module():
+    """PyYAML when it is installed, else None (JSON is valid YAML 1.2 and is written instead)."""
+    try:
+        import yaml
+    except ImportError:
+        return None
+    return yaml
+
+
+def _write_atomic(path: Path, text: str, force: bool) -> None:
+    folder = path.parent if str(path.parent) else Path(".")
+    try:
+        handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    except OSError as exc:
+        raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None
+    try:
+        with os.fdopen(handle, "w", encoding="utf-8") as stream:
+            stream.write(text)
+            stream.flush()
+            os.fsync(stream.fileno())
+        if path.exists() and not force:   # appeared meanwhile
+            raise InputError(f"{path} exists; pass --force to replace it or choose another -o")
+        os.replace(temporary, path)
+    except BaseException:
+        try:
+            os.unlink(temporary)
+        except OSError:
+            pass
+        raise
+
+
+@click.command("export")
+@click.argument("source", metavar="[FILE|-]", default="-")
+@click.option("--format", "fmt", type=click.Choice(FORMATS), default="moveit", show_default=True,
+              help="jointstate: sensor_msgs/JointState messages (grasp and pre-grasp) with the palm pose, "
+                   "approach and retreat; moveit: moveit_msgs/Grasp messages; csv: one row a grasp.")
+@click.option("--yaml", "as_yaml", is_flag=True,
+              help="With --format moveit: one YAML document (a list of the records) instead of NDJSON.")
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write to this file instead of stdout (refused if it exists, unless --force).")
+@click.option("--force", is_flag=True, help="Replace OUTPUT if it exists.")
+@click.option("--frame", "frame_id", default=None, metavar="FRAME",
+              help="frame_id of the palm pose and directions (default: the object's name).")
+@click.option("--open-by", type=click.FloatRange(min=0.0), default=DEFAULT_OPEN_BY, show_default=True,
+              help="Pre-grasp opening (rad) of every finger joint, as in gmctl execute.")
+@click.option("--approach", "approach_distance", type=click.FloatRange(min=0.0), default=0.10,
+              show_default=True, help="Desired approach distance along the palm normal (m).")
+@click.option("--retreat", "retreat_distance", type=click.FloatRange(min=0.0), default=0.10,
+              show_default=True, help="Desired retreat distance back along the palm normal (m).")
+@click.option("--valid-only", is_flag=True, help="Leave out grasps whose record says valid (or success) false.")
+@click.pass_context
+def command(ctx, source, fmt, as_yaml, output, force, frame_id, open_by, approach_distance, retreat_distance,
+            valid_only):
+    """Export grasps for a robot with the ROS SDH driver's joint names and order.
+
+    Reads gmctl.grasp/1 (gmctl plan) or gmctl.outcome/1 (gmctl execute) records from FILE
+    or stdin, all checked first (exit 3 naming the line). For each grasp: the joint state
+    under the names of ROS's schunk_description URDF, in the order of the schunk_sdh driver
+    (sdh_knuckle_joint, sdh_thumb_2_joint, sdh_thumb_3_joint, sdh_finger_12_joint,
+    sdh_finger_13_joint, sdh_finger_22_joint, sdh_finger_23_joint; sdh_finger_21_joint is
+    the mimic of the knuckle), the pre-grasp posture (fingers opened by --open-by), the
+    palm pose (sdh_palm_link in --frame), the approach along the palm normal and the
+    retreat back along it. gmctl's URDF has the same joint origins, axes and limits as
+    ROS's, so angles carry over unchanged. --format moveit prints gmctl.moveit_grasp/1
+    records whose "grasp" field is a moveit_msgs/Grasp; jointstate prints gmctl.jointstate/1
+    records; csv prints a header and one row a grasp.
+
+    \b
+    Examples:
+      gmctl plan --object box -n 5 | gmctl export --format moveit | jq -c .grasp
+      gmctl plan --object box -n 5 | gmctl export --format csv -o grasps.csv
+      gmctl export grasps.ndjson --format moveit --yaml --frame world -o grasps.yaml
+    """
+    from gmctl.sim.export import (ExportSettings, joint_state_record, moveit_record, robot_grasp,
+                                  write_csv)
+
+    if as_yaml and fmt != "moveit":
+        raise click.UsageError("--yaml applies to --format moveit only", ctx=ctx)
+    if output is not None:
+        if output.is_dir():
+            raise InputError(f"{output} is a folder; give a file name for -o")
+        if output.exists() and not force:
+            raise InputError(f"{output} exists; pass --force to replace it or choose another -o")
+        folder = output.parent if str(output.parent) else Path(".")
+        if not folder.is_dir():
+            raise InputError(f"cannot write {output}: the folder {folder} does not exist")
+    settings = ExportSettings(open_by=open_by, approach_distance=approach_distance,
+                              approach_min_distance=min(0.05, approach_distance),
+                              retreat_distance=retreat_distance, retreat_min_distance=min(0.05, retreat_distance),
+                              frame_id=frame_id)
+    grasps = []
+    for line, record in iter_ndjson(source, "grasp record (gmctl.grasp/1) or outcome (gmctl.outcome/1)"):
+        try:
+            grasps.append(robot_grasp(record, settings, index=len(grasps)))
+        except InputError as exc:
+            raise InputError(f"line {line}: {exc}") from None
+    if not grasps:
+        where = "stdin" if source == "-" else source
+        raise InputError(f"no grasp records in {where}; pipe the output of gmctl plan or gmctl execute")
+    total = len(grasps)
+    if valid_only:
+        grasps = [g for g in grasps if g.valid is not False]
+    if fmt == "csv":
+        buffer = io.StringIO()
+        write_csv(grasps, buffer, settings)
+        text = buffer.getvalue()
+    else:
+        make = moveit_record if fmt == "moveit" else joint_state_record
+        records = [make(g, settings) for g in grasps]
+        if as_yaml:
+            yaml = _yaml_module()
+            if yaml is None:
+                info("gmctl export: PyYAML is not installed; writing the list as JSON, which YAML 1.2 "
+                     "loaders read as YAML")
+                text = json.dumps(records, indent=1) + "\n"
+            else:
+                text = yaml.safe_dump(records, sort_keys=False)
+        else:
+            text = "".join(to_json(record) + "\n" for record in records)
+    if output is None:
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    else:
+        _write_atomic(output, text, force)
+    skipped = total - len(grasps)
+    info(f"exported {len(grasps)} grasp{'s' if len(grasps) != 1 else ''} ({fmt})"
+         + (f", left out {skipped} invalid" if skipped else "")
+         + (f" to {output}" if output is not None else ""))
