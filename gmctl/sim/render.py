@@ -67,7 +67,8 @@ MAX_VIEWS = len(VIEW_DIRECTIONS)
 #: Labels of the segmentation images of :class:`Rendering` (0 background, then these).
 LABEL_OBJECT = 1
 LABEL_HAND = 2
-LABEL_MARKER = (3, 4, 5)   # finger1, thumb, finger2
+LABEL_MARKER = (3, 4, 5)   # contact spheres of finger1, thumb, finger2
+LABEL_NORMAL = (6, 7, 8)   # their normal lines
 #: Where a body is put to take it out of the picture (m).
 _AWAY = (1.0e3, 1.0e3, 1.0e3)
 
@@ -181,7 +182,8 @@ class View:
         The view with the markers laid over it.
     labels : ndarray (H, W) uint8
         What each pixel shows: 0 background, ``LABEL_OBJECT``, ``LABEL_HAND``, or
-        ``LABEL_MARKER[i]`` for contact i's marker (where it is drawn).
+        ``LABEL_MARKER[i]`` for contact i's sphere and ``LABEL_NORMAL[i]`` for its normal line
+        (where they are drawn in full, not faded).
     view_matrix, projection_matrix : tuple of 16 floats
         pybullet's (column-major) matrices of the camera.
     """
@@ -589,14 +591,15 @@ class GraspRenderer:
             marker_distance = _linear_depth(marker_depth, near, far)
             in_front = marker_distance <= scene_distance + self.settings.xray_depth
             marker_body = np.where(marker_seg >= 0, marker_seg & ((1 << 24) - 1), -1)
+            a = self.settings.faded
             for i, (sphere, line) in enumerate(self._marker_ids):
-                mask = (marker_body == sphere) | (marker_body == line)
-                full = mask & in_front
-                faded = mask & ~in_front
-                rgb[full] = marker_rgb[full]
-                a = self.settings.faded
-                rgb[faded] = (a * marker_rgb[faded] + (1 - a) * rgb[faded]).astype(np.uint8)
-                labels[full] = LABEL_MARKER[i]
+                for body, label in ((sphere, LABEL_MARKER[i]), (line, LABEL_NORMAL[i])):
+                    mask = marker_body == body
+                    full = mask & in_front
+                    faded = mask & ~in_front
+                    rgb[full] = marker_rgb[full]
+                    rgb[faded] = (a * marker_rgb[faded] + (1 - a) * rgb[faded]).astype(np.uint8)
+                    labels[full] = label
         return View(rgb=rgb, labels=labels, view_matrix=view_matrix, projection_matrix=projection)
 
     def _prepare(self, picture: GraspPicture):
