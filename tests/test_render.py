@@ -16,6 +16,7 @@ from PIL import Image
 from gmctl.errors import EXIT_INPUT, EXIT_USAGE, InputError
 from gmctl.grasp.code import grasp_code
 from gmctl.hand.kinematics import forward_kinematics
+from gmctl.hand.model import JOINT_NAMES
 from gmctl.objects import load_object
 from gmctl.planner.realise import realise_grasp
 from gmctl.schemas import validate
@@ -308,8 +309,8 @@ def test_cli_usage_errors(tmp_path, record, args, words):
 
 
 @pytest.mark.slow
-def test_cli_plan_then_render(tmp_path):
-    """``gmctl plan --object box -n 2 | gmctl render -o grasps.png`` on a small store."""
+def test_cli_plan_then_render_and_export(tmp_path):
+    """``gmctl plan --object box -n 2 | gmctl render -o grasps.png`` (and ``| gmctl export``) on a small store."""
     store = tmp_path / "store"
     made = run_cli(["dream", "--store", store, "--samples", "3000", "--trees", "3", "--depth", "6", "--json"])
     assert made.exit_code == 0, made.stderr
@@ -326,3 +327,10 @@ def test_cli_plan_then_render(tmp_path):
         # the record's contacts are where its fingertips are (2 mm when valid): the markers sit at the tips
         if record["valid"]:
             assert np.max(np.linalg.norm(fingertips[:, :3] - picture.positions, axis=1)) < 0.01
+        validate(record)
+        assert record["joint_names"] == list(JOINT_NAMES)
+    exported = run_cli(["export", "--format", "moveit"], input=planned.stdout)
+    assert exported.exit_code == 0, exported.stderr
+    for record, out in zip(planned.ndjson(), exported.ndjson()):
+        positions = out["grasp"]["grasp_posture"]["points"][0]["positions"]
+        assert positions[0] == record["joints"][0] and positions[1] == record["joints"][3]   # knuckle, thumb
