@@ -8,6 +8,7 @@ own view and projection matrices must land on their markers, in their colours.
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -123,8 +124,7 @@ def test_markers_move_with_the_contacts(renderer, record, box):
     positions[0, 2] += 0.03
     moved["positions"] = positions.tolist()
     picture = picture_from_record(moved, box)
-    renderer._prepare(picture)
-    view = renderer.render_view(picture, 0)
+    view = renderer.render(picture).views[0]
     column, row = view.project(positions[:1])[0]
     before = renderer.render(picture_from_record(record, box)).views[0]
     old_column, old_row = before.project(np.array(record["positions"])[:1])[0]
@@ -213,6 +213,9 @@ def test_write_png_refuses_an_existing_file(tmp_path):
     write_png(image + 1, path, overwrite=True)
     assert np.asarray(Image.open(path))[0, 0, 0] == 1
     assert [p.name for p in tmp_path.iterdir()] == ["a.png"]   # no temporary file left
+    mask = os.umask(0)
+    os.umask(mask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~mask        # an ordinary file, not a 0600 temporary
 
 
 # ---------------------------------------------------------------------- CLI

@@ -4,15 +4,14 @@ from __future__ import annotations
 
 import io
 import json
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 import click
 
 from gmctl.cli.common import info, iter_ndjson, to_json
 from gmctl.errors import InputError
+from gmctl.files import write_atomic
 from gmctl.sim.execute import DEFAULT_OPEN_BY
 
 FORMATS = ("jointstate", "moveit", "csv")
@@ -25,28 +24,6 @@ def _yaml_module():
     except ImportError:
         return None
     return yaml
-
-
-def _write_atomic(path: Path, text: str, force: bool) -> None:
-    folder = path.parent if str(path.parent) else Path(".")
-    try:
-        handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    except OSError as exc:
-        raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(text)
-            stream.flush()
-            os.fsync(stream.fileno())
-        if path.exists() and not force:   # appeared meanwhile
-            raise InputError(f"{path} exists; pass --force to replace it or choose another -o")
-        os.replace(temporary, path)
-    except BaseException:
-        try:
-            os.unlink(temporary)
-        except OSError:
-            pass
-        raise
 
 
 @click.command("export")
@@ -141,7 +118,7 @@ def command(ctx, source, fmt, as_yaml, output, force, frame_id, open_by, approac
         sys.stdout.write(text)
         sys.stdout.flush()
     else:
-        _write_atomic(output, text, force)
+        write_atomic(output, text.encode("utf-8"), overwrite=force)
     skipped = total - len(grasps)
     info(f"exported {len(grasps)} grasp{'s' if len(grasps) != 1 else ''} ({fmt})"
          + (f", left out {skipped} invalid" if skipped else "")

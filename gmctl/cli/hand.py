@@ -193,26 +193,12 @@ def urdf_command(output, force):
     Example:
       gmctl hand urdf -o sdh.urdf
     """
-    import os
-    import tempfile
-
+    from gmctl.files import write_atomic
     from gmctl.hand import urdf_path
 
     text = urdf_path().read_text(encoding="utf-8")
     if output == "-":
         click.echo(text, nl=False)
         return
-    path = Path(output)
-    if path.is_dir():
-        raise InputError(f"{path} is a folder; give a file name for -o")
-    if path.exists() and not force:
-        raise InputError(f"{path} exists; pass --force to replace it or choose another -o")
-    folder = path.parent if str(path.parent) else Path(".")
-    try:
-        handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(text)
-        os.replace(temporary, path)
-    except OSError as exc:
-        raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None
+    path = write_atomic(output, text.encode("utf-8"), overwrite=force)
     click.echo(f"wrote the SDH URDF to {path}", err=True)

@@ -32,9 +32,8 @@ such as the paper's Fig. 1.
 
 from __future__ import annotations
 
+import io
 import math
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
@@ -44,8 +43,10 @@ from PIL import Image, ImageDraw, ImageFont
 from scipy.spatial.transform import Rotation
 
 from gmctl.errors import InputError
+from gmctl.files import write_atomic
 from gmctl.hand import urdf_path
-from gmctl.hand.kinematics import connect_pybullet, import_pybullet, pybullet_joint_arrays, pybullet_load_flags
+from gmctl.hand.kinematics import (BASE_RADIUS, LINK_RADIUS, PALM_BOX, base_axes, connect_pybullet, import_pybullet,
+                                   link_segments, pybullet_joint_arrays, pybullet_load_flags)
 from gmctl.hand.model import FINGERTIP_NAMES, N_JOINTS, validate_joints
 from gmctl.sim.execute import check_pose
 
@@ -56,12 +57,12 @@ MARKER_COLOURS = ((0.90, 0.08, 0.08), (0.08, 0.70, 0.15), (0.10, 0.30, 0.95))
 BACKGROUND_COLOUR = (1.0, 1.0, 1.0)
 #: Camera directions (from the target towards the camera) in the palm frame, one per view:
 #: beside the fingers and a little behind the palm plane, then the opposite side, then from
-#: the thumb's side. z of the palm frame is the palm normal (towards the fingers), the thumb
+#: beyond the object, facing the palm. z of the palm frame is the palm normal (towards the fingers), the thumb
 #: sits at -x, finger1 at +y, finger2 at -y.
 VIEW_DIRECTIONS = (
     (0.45, 1.0, -0.35),
     (0.45, -1.0, -0.35),
-    (-1.0, 0.25, -0.45),
+    (0.3, 0.35, 1.0),
 )
 MAX_VIEWS = len(VIEW_DIRECTIONS)
 #: Labels of the segmentation images of :class:`Rendering` (0 background, then these).
@@ -492,20 +493,34 @@ class GraspRenderer:
                                               physicsClientId=cid)
 
     # ------------------------------------------------------------- camera
-    def _scene_points(self, picture) -> np.ndarray:
-        """Corners of the bounding boxes of what is shown (object, hand links, markers), (k, 3)."""
-        p, cid = self._p, self._scene
-        boxes = []
-        if picture.joints is not None:
-            for link in self._hand_links:
-                a, b = p.getAABB(self.hand_id, link, physicsClientId=cid)
-                boxes.append((np.asarray(a), np.asarray(b)))
+    def _scene_points(self, picture):
+        """What the camera must keep in the picture: points and the radius about each.
+
+        The object's convex hull vertices, and from gmctl's kinematic model the palm box's
+        corners, the finger capsules' axis ends and the finger bases' axis ends (with their
+        radii), and the markers.
+
+        Returns
+        -------
+        points : ndarray (k, 3)
+            World (object frame) points.
+        radii : ndarray (k,)
+            Radius (m) of the sphere about each point that must fit too.
+        """
+        points, radii = [self._hull_points(picture.obj)], [np.zeros(len(self._hull_points(picture.obj)))]
+        if picture.joints is not None and picture.pose is not None:
+            lo, hi = PALM_BOX
+            palm = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+            links = link_segments(picture.joints).reshape(-1, 3)
+            bases = base_axes(picture.joints).reshape(-1, 3)
+            local = np.concatenate([palm, links, bases])
+            points.append(local @ picture.pose[:3, :3].T + picture.pose[:3, 3])
+            radii += [np.zeros(len(palm)), np.full(len(links), LINK_RADIUS), np.full(len(bases), BASE_RADIUS)]
         if picture.positions is not None:
             ends = picture.positions + picture.normals * self._normal_length
-            boxes.append((np.minimum(picture.positions, ends).min(0), np.maximum(picture.positions, ends).max(0)))
-        corners = [np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-                   for lo, hi in boxes]
-        return np.concatenate([self._hull_points(picture.obj)] + corners)
+            points += [picture.positions, ends]
+            radii += [np.full(3, self.settings.marker_radius), np.full(3, self.settings.normal_radius)]
+        return np.concatenate(points), np.concatenate(radii)
 
     def _hull_points(self, obj) -> np.ndarray:
         """Vertices of the object's convex hull (k, 3): what a camera must keep in the picture."""
@@ -527,8 +542,7 @@ class GraspRenderer:
             Clipping distances (m).
         """
         s = self.settings
-        points = self._scene_points(picture) if points is None else points
-        centre = (points.min(0) + points.max(0)) / 2
+        points, radii = self._scene_points(picture) if points is None else (points, np.zeros(len(points)))
         direction = np.asarray(VIEW_DIRECTIONS[view], dtype=float)
         if picture.pose is not None:
             direction = picture.pose[:3, :3] @ direction
@@ -544,12 +558,25 @@ class GraspRenderer:
         true_up = np.cross(right, -direction)
         tan_v = math.tan(math.radians(s.fov_deg) / 2) * (1.0 - 2 * s.margin)
         tan_h = tan_v * s.width / s.height
+        centre = (points.min(0) + points.max(0)) / 2
+        for _ in range(3):
+            offsets = points - centre
+            u, v, w = offsets @ right, offsets @ true_up, offsets @ direction   # w: towards the camera
+            distance = float(np.max(np.maximum((np.abs(u) + radii) / tan_h, (np.abs(v) + radii) / tan_v)
+                                    + w + radii))
+            distance = max(distance, 1e-3 + float(np.max(w + radii)))
+            # centre the perspective image of the points: shift the target by the mean of the
+            # extreme image coordinates (as seen from this distance), then refit the distance
+            depth = distance - w
+            x_lo, x_hi = np.min((u - radii) / depth), np.max((u + radii) / depth)
+            y_lo, y_hi = np.min((v - radii) / depth), np.max((v + radii) / depth)
+            centre = centre + right * (x_lo + x_hi) / 2 * distance + true_up * (y_lo + y_hi) / 2 * distance
         offsets = points - centre
-        u, v, w = offsets @ right, offsets @ true_up, offsets @ direction   # w: towards the camera
-        distance = float(np.max(np.maximum(np.abs(u) / tan_h, np.abs(v) / tan_v) + w))
-        distance = max(distance, 1e-3 + float(np.max(w)))
+        u, v, w = offsets @ right, offsets @ true_up, offsets @ direction
+        distance = float(np.max(np.maximum((np.abs(u) + radii) / tan_h, (np.abs(v) + radii) / tan_v) + w + radii))
+        distance = max(distance, 1e-3 + float(np.max(w + radii)))
         eye = centre + direction * distance
-        span = float(np.linalg.norm(points.max(0) - points.min(0)))
+        span = float(np.linalg.norm(points.max(0) - points.min(0))) + 2 * float(np.max(radii))
         near = max(1e-3, distance - span)
         far = distance + span
         view_matrix = self._p.computeViewMatrix(eye.tolist(), centre.tolist(), true_up.tolist())
@@ -791,24 +818,6 @@ def write_png(image: np.ndarray, path, overwrite: bool = False) -> Path:
     InputError
         The file exists (and not ``overwrite``), or it cannot be written.
     """
-    path = Path(path)
-    if path.exists() and not overwrite:
-        raise InputError(f"{path} exists; pass --force to replace it or choose another -o")
-    folder = path.parent if str(path.parent) else Path(".")
-    try:
-        handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    except OSError as exc:
-        raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            Image.fromarray(np.asarray(image, dtype=np.uint8)).save(stream, format="PNG", optimize=True)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(temporary, path)
-    except OSError as exc:
-        try:
-            os.unlink(temporary)
-        except OSError:
-            pass
-        raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None
-    return path
+    buffer = io.BytesIO()
+    Image.fromarray(np.asarray(image, dtype=np.uint8)).save(buffer, format="PNG", optimize=True)
+    return write_atomic(path, buffer.getvalue(), overwrite=overwrite)

@@ -1,0 +1,77 @@
+"""Writing one output file atomically (PNG pictures, exports, the URDF).
+
+The data go to a temporary file in the target's folder, are flushed to disk and renamed onto
+the target, so a reader never sees half a file and a failure leaves nothing behind. The file
+gets the permissions an ordinary ``open(path, "w")`` would give (0666 less the umask), not the
+0600 of a temporary file.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+from gmctl.errors import InputError
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def write_atomic(path, data: bytes, overwrite: bool = False) -> Path:
+    """Write ``data`` to ``path`` atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+    data : bytes
+    overwrite : bool
+        Replace an existing file.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    InputError
+        The file exists (and not ``overwrite``), is a folder, or cannot be written.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(f"{path} is a folder; give a file name for -o")
+    if path.exists() and not overwrite:
+        raise InputError(f"{path} exists; pass --force to replace it or choose another -o")
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise InputError(f"cannot write {path}: the folder {folder} does not exist")
+    try:
+        handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    except OSError as exc:
+        raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None
+    try:
+        with os.fdopen(handle, "wb") as stream:
+            stream.write(data)
+            stream.flush()
+            os.fsync(stream.fileno())
+        os.chmod(temporary, 0o666 & ~_umask())
+        if path.exists() and not overwrite:   # appeared meanwhile
+            raise InputError(f"{path} exists; pass --force to replace it or choose another -o")
+        os.replace(temporary, path)
+    except OSError as exc:
+        _remove(temporary)
+        raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None
+    except BaseException:
+        _remove(temporary)
+        raise
+    return path
+
+
+def _remove(temporary: str) -> None:
+    try:
+        os.unlink(temporary)
+    except OSError:
+        pass
