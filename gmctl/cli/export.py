@@ -37,7 +37,8 @@ def _yaml_module():
               help="Write to this file instead of stdout (refused if it exists, unless --force).")
 @click.option("--force", is_flag=True, help="Replace OUTPUT if it exists.")
 @click.option("--frame", "frame_id", default=None, metavar="FRAME",
-              help="frame_id of the palm pose and directions (default: the object's name).")
+              help="frame_id of the palm pose and directions, which are in the object frame: the name of "
+                   "that frame on the robot (default: the object's name).")
 @click.option("--open-by", type=click.FloatRange(min=0.0), default=DEFAULT_OPEN_BY, show_default=True,
               help="Pre-grasp opening (rad) of every finger joint, as in gmctl execute.")
 @click.option("--approach", "approach_distance", type=click.FloatRange(min=0.0), default=0.10,

@@ -120,7 +120,8 @@ def _check_writable(paths, force: bool, create_folder: Path | None) -> None:
 @click.option("--object", "object_name", metavar="NAME", default=None,
               help="Render a built-in object alone (no records).")
 @click.option("--mesh", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="A mesh file: rendered alone, or the object of the records (mesh_hash must match).")
+              help="A mesh file: rendered alone without FILE; with FILE (or '-') the object of the "
+                   "records (their mesh_hash must match).")
 @click.option("--scale", type=float, default=1.0, show_default=True, help="Scale of --mesh (e.g. 0.001 for mm).")
 @click.option("--no-caption", is_flag=True, help="Leave out the caption band.")
 @click.option("--force", is_flag=True, help="Replace output files that exist.")
@@ -143,6 +144,7 @@ def command(ctx, source, output, grid, columns, views, size, object_name, mesh, 
       gmctl plan --object rivella -n 6 | gmctl render -o shots/ --views 3 --size 640x480
       gmctl plan --object box -n 20 | gmctl execute --no-record | gmctl render -o 'out-{n:02d}.png'
       gmctl render --object jug -o jug.png
+      gmctl plan --mesh part.stl --scale 0.001 -n 3 | gmctl render - --mesh part.stl --scale 0.001 -o part.png
     """
     from gmctl.sim.render import GraspRenderer, RenderSettings, object_picture, render_grid, write_png
 

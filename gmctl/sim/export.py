@@ -263,7 +263,7 @@ def moveit_grasp(grasp: RobotGrasp, settings: ExportSettings = ExportSettings())
         "post_place_retreat": _translation(grasp.frame_id, grasp.retreat, settings.retreat_distance,
                                            settings.retreat_min_distance),
         "max_contact_force": 0.0,
-        "allowed_touch_objects": [grasp.frame_id],
+        "allowed_touch_objects": [grasp.object_name],
     }
 
 

@@ -507,7 +507,8 @@ class GraspRenderer:
         radii : ndarray (k,)
             Radius (m) of the sphere about each point that must fit too.
         """
-        points, radii = [self._hull_points(picture.obj)], [np.zeros(len(self._hull_points(picture.obj)))]
+        hull = self._hull_points(picture.obj)
+        points, radii = [hull], [np.zeros(len(hull))]
         if picture.joints is not None and picture.pose is not None:
             lo, hi = PALM_BOX
             palm = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
@@ -603,7 +604,7 @@ class GraspRenderer:
         return rgb.copy(), depth, seg
 
     def render_view(self, picture: GraspPicture, view: int = 0) -> View:
-        """Render one view of a picture (the scene must be set by :meth:`_prepare`)."""
+        """Render one view of a picture whose scene is set (:meth:`render` sets it, then calls this)."""
         view_matrix, projection, near, far = self.camera(picture, view)
         rgb, depth, seg = self._image(self._scene, view_matrix, projection, lit=True)
         body = np.where(seg >= 0, seg & ((1 << 24) - 1), -1)
