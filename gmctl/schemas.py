@@ -1,21 +1,23 @@
 """Versioned JSON Schemas of every record gmctl reads or writes.
 
-The schema files live in the top-level ``schemas/`` folder of the checkout; each
-record printed on stdout carries a ``schema`` field such as ``gmctl.grasp/1``,
-which names the file ``schemas/gmctl.grasp.v1.json``.
+The schema files live in the top-level ``schemas/`` folder of the checkout; the package
+reaches them through ``gmctl/schema_files`` (a link to that folder, shipped in the wheel as
+package data) with ``importlib.resources``, so an installed gmctl reads the same files. Each
+record printed on stdout carries a ``schema`` field such as ``gmctl.grasp/1``, which names
+the file ``schemas/gmctl.grasp.v1.json``.
 """
 
 from __future__ import annotations
 
 import functools
 import json
-from pathlib import Path
+from importlib import resources
 
-SCHEMA_DIR = Path(__file__).resolve().parent.parent / "schemas"
+SCHEMA_DIR = resources.files("gmctl") / "schema_files"
 
 
-def schema_path(name: str) -> Path:
-    """Path of the schema file for a versioned name like ``gmctl.grasp/1``."""
+def schema_path(name: str):
+    """The schema file (a ``Traversable``) for a versioned name like ``gmctl.grasp/1``."""
     base, _, version = name.partition("/")
     return SCHEMA_DIR / f"{base}.v{version}.json"
 
@@ -23,8 +25,7 @@ def schema_path(name: str) -> Path:
 @functools.lru_cache(maxsize=None)
 def load_schema(name: str) -> dict:
     """Load the JSON Schema for a versioned record name (cached)."""
-    with open(schema_path(name), encoding="utf-8") as fh:
-        return json.load(fh)
+    return json.loads(schema_path(name).read_text(encoding="utf-8"))
 
 
 def validate(record, name: str | None = None) -> None:
@@ -42,3 +43,37 @@ def validate(record, name: str | None = None) -> None:
     if name is None:
         name = record["schema"]
     jsonschema.validate(record, load_schema(name))
+
+
+@functools.lru_cache(maxsize=None)
+def _validator(name: str, partial: bool):
+    import jsonschema
+
+    schema = load_schema(name)
+    if partial:  # the fields given must be right; the ones left out are the reader's business
+        schema = {k: v for k, v in schema.items() if k != "required"}
+    return jsonschema.Draft202012Validator(schema)
+
+
+def check_record(record: dict, name: str, partial: bool = True) -> None:
+    """Validate a record that says it is ``name``; a mismatch is bad input, in one line.
+
+    With ``partial`` (default) the record's top-level fields need not all be there (a
+    minimal, hand-made record), but each one given must be what the schema says.
+
+    Raises
+    ------
+    InputError
+        The first problem, with the path of the field (e.g. ``positions: 'abc' is not of
+        type 'array'``).
+    """
+    from gmctl.errors import InputError
+
+    errors = sorted(_validator(name, partial).iter_errors(record), key=lambda e: list(e.absolute_path))
+    if errors:
+        error = errors[0]
+        where = "/".join(str(p) for p in error.absolute_path)
+        text = " ".join(str(error.message).split())
+        text = text if len(text) <= 160 else text[:157] + "..."
+        raise InputError(f"{where + ': ' if where else ''}{text} (the record says it is {name}, "
+                         f"see schemas/{name.replace('/', '.v')}.json)")

@@ -12,6 +12,10 @@ NORMAL_MIN_NORM = 1e-9
 #: Smallest and largest object extent accepted without ``--scale`` (m).
 OBJECT_MIN_EXTENT = 0.005
 OBJECT_MAX_EXTENT = 2.0
+#: The SDH's largest fingertip-to-fingertip distance over its whole joint box (m): forward
+#: kinematics of 4*10^5 uniform configurations gives 0.332 m (tests/test_objects.py checks it).
+#: An object whose smallest extent exceeds it has no part that fits between the fingertips.
+HAND_SPAN_MAX = 0.335
 #: A planned contact must lie this close to the surface (m).
 SURFACE_TOL = 1e-3
 #: Realised fingertips must lie this close to the contacts after post-optimisation (m).

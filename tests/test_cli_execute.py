@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import assert_clean_error
+from helpers import assert_clean_error
 from gmctl.objects import load_object
 from gmctl.schemas import validate
 from gmctl.store import Store
@@ -44,12 +44,13 @@ def test_successes_are_printed_and_recorded_as_one_batch(cli, tmp_path, good, fa
     result = cli(["execute", "-", "--store", store], input=ndjson(good, far, good))
     assert result.exit_code == 0, result.stderr
     outcomes = result.ndjson()
-    assert [o["index"] for o in outcomes] == [1, 2, 3]
+    assert [o["line"] for o in outcomes] == [1, 2, 3]
+    assert [o["index"] for o in outcomes] == [good.get("index"), far.get("index"), good.get("index")]
     for outcome in outcomes:
         validate(outcome)
     assert [o["success"] for o in outcomes] == [True, False, True]
     assert [o["reason"] for o in outcomes] == [None, "no_contact", None]
-    assert outcomes[0]["object"] == {"name": "ball", "mesh_hash": ball.mesh_hash}
+    assert outcomes[0]["object"] == {"name": "ball", "mesh_hash": ball.mesh_hash, "source": "builtin", "scale": 1.0}
     assert outcomes[0]["quality"] > 0.01 and outcomes[0]["force_closure"]
     assert outcomes[0]["planned_quality"] == good["quality"]
     assert (outcomes[0]["generation"], outcomes[0]["seed"]) == (0, 7)
@@ -147,7 +148,8 @@ def test_user_mesh_needs_a_matching_hash(cli, tmp_path, good, ball):
     result = cli(["execute", "--store", tmp_path / "s", "--mesh", path], input=ndjson(record))
     assert result.exit_code == 0, result.stderr
     outcome = result.ndjson()[0]
-    assert outcome["success"] and outcome["object"] == {"name": "myball", "mesh_hash": user.mesh_hash}
+    assert outcome["success"] and outcome["object"]["mesh_hash"] == user.mesh_hash
+    assert outcome["object"]["source"] == str(path) and outcome["object"]["name"] == "myball"
     assert Store(tmp_path / "s").load_experiences().mesh_hash.tolist() == [user.mesh_hash]
     # the same mesh scaled is another mesh: refused
     result = cli(["execute", "--no-record", "--mesh", path, "--scale", "2"], input=ndjson(record))
@@ -158,10 +160,32 @@ def test_missing_file_is_an_input_error(cli, tmp_path):
     assert_clean_error(cli(["execute", tmp_path / "nope.ndjson", "--no-record"]), 3, "not found")
 
 
-def test_empty_input(cli, tmp_path):
+def test_empty_input_is_a_failure_a_script_notices(cli, tmp_path):
     result = cli(["execute", "--store", tmp_path / "s"], input="")
-    assert result.exit_code == 0 and result.stdout == ""
-    assert "0/0 grasps succeeded" in result.stderr
+    assert_clean_error(result, 1, "no grasp records in stdin", "gmctl plan")
+    assert result.stdout == "" and not (tmp_path / "s").exists()
+    blank = tmp_path / "blank.ndjson"
+    blank.write_text("\n\n")
+    assert_clean_error(cli(["execute", blank, "--no-record"]), 1, "no grasp records in", "blank.ndjson")
+
+
+def test_a_record_names_its_mesh_so_execute_needs_no_mesh_option(cli, tmp_path, good, ball):
+    path = tmp_path / "part_mm.stl"
+    ball.mesh.copy().apply_scale(1000).export(path)  # a mesh in millimetres
+    user = load_object(path, scale=0.001)
+    record = {**good, "object": {"name": "part_mm", "mesh_hash": user.mesh_hash, "source": str(path),
+                                 "scale": 0.001}}
+    result = cli(["execute", "--no-record"], input=ndjson(record))
+    assert result.exit_code == 0, result.stderr
+    (outcome,) = result.ndjson()
+    assert outcome["success"] and outcome["object"] == record["object"]
+    # and the outcome goes round again: execute takes its own outcome records
+    again = cli(["execute", "--no-record"], input=ndjson(outcome))
+    assert again.exit_code == 0, again.stderr
+    assert again.ndjson()[0]["success"] and again.ndjson()[0]["object"] == record["object"]
+    # a source whose mesh changed since is refused by its hash
+    ball.mesh.copy().apply_scale(1100).export(path)
+    assert_clean_error(cli(["execute", "--no-record"], input=ndjson(record)), 3, "mesh_hash", "part_mm")
 
 
 def test_help_has_an_example(cli):

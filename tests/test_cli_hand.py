@@ -14,7 +14,7 @@ from gmctl.hand.collision import SelfCollisionChecker
 from gmctl.hand.kinematics import forward_kinematics
 from gmctl.hand.model import JOINT_NAMES, LOWER, UPPER
 from gmctl.schemas import validate
-from tests.conftest import assert_clean_error
+from helpers import assert_clean_error
 
 
 def test_hand_json_lists_joints_and_fingertips(cli):

@@ -6,7 +6,7 @@ import click
 import pytest
 
 from gmctl.cli.main import SUBCOMMANDS, cli as group
-from tests.conftest import assert_clean_error
+from helpers import assert_clean_error
 
 
 def _all_commands():

@@ -12,7 +12,7 @@ import trimesh
 from gmctl.errors import EXIT_INPUT
 from gmctl.objects import builtin_names, load_object
 from gmctl.schemas import validate
-from tests.conftest import assert_clean_error
+from helpers import assert_clean_error
 
 
 def test_catalogue_json_lists_every_object_with_its_dimensions(cli):

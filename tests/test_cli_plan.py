@@ -7,7 +7,7 @@ import pytest
 
 from gmctl.errors import EXIT_FAILURE, EXIT_INPUT, EXIT_USAGE
 from gmctl.schemas import validate
-from tests.conftest import assert_clean_error, run_cli
+from helpers import assert_clean_error, run_cli
 
 SMALL = ["--samples", "3000", "--trees", "3", "--depth", "6"]
 

@@ -10,7 +10,7 @@ import h5py
 import numpy as np
 import pytest
 
-from conftest import assert_clean_error
+from helpers import assert_clean_error
 from gmctl.errors import EXIT_INPUT, EXIT_LOCKED, EXIT_STORE
 from gmctl.objects import load_object
 from gmctl.schemas import validate

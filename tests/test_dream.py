@@ -11,7 +11,7 @@ from gmctl.errors import EXIT_INSUFFICIENT, EXIT_LOCKED
 from gmctl.heuristic.training import fingertip_codes
 from gmctl.schemas import validate
 from gmctl.store import Store
-from tests.conftest import assert_clean_error
+from helpers import assert_clean_error
 
 SMALL = ["--samples", "3000", "--trees", "3", "--depth", "6"]
 #: Two clusters of grasp-like configurations (as experiences on two objects would be).
@@ -165,7 +165,7 @@ def test_dream_killed_midway_leaves_previous_generation(small_store, cli, monkey
 
 def test_bad_dream_parameters_are_refused(small_store, cli):
     result = cli(["dream", "--store", small_store, "--beta", "0.5", "--rho", "0.1"])
-    assert_clean_error(result, 3, "rho")
+    assert_clean_error(result, 2, "rho")  # a wrong command line (README: exit 2)
     assert len(Store(small_store).generations()) == 1
 
 
@@ -220,3 +220,20 @@ def test_report_on_empty_store(tmp_path, cli):
     result = cli(["report", "--store", tmp_path / "empty", "--json"])
     assert result.exit_code == 0
     assert result.json() == []
+
+
+def test_the_same_experiences_recorded_twice_are_dreamt_of_once(small_store, cli):
+    store = Store(small_store)
+    store.add_experiences(experiences(20, seed=1))
+    assert cli(["dream", "--store", small_store, *SMALL]).exit_code == 0
+    store.add_experiences(experiences(20, seed=1))  # the README's loop typed twice: the same grasps
+    again = cli(["dream", "--store", small_store, *SMALL, "--json"])
+    assert again.exit_code == 0 and again.json()["generation"] is None
+    assert "repeat" in again.json()["reason"] and len(store.generations()) == 2
+    store.add_experiences(experiences(10, seed=2))  # then new ones arrive
+    record = cli(["dream", "--store", small_store, *SMALL, "--json"]).json()
+    assert record["generation"] == 2 and len(record["batches"]) == 2  # both batches consumed ...
+    newest = store.latest_generation()
+    assert newest.experience_joints.shape == (10, 7)  # ... the repeats left out
+    assert newest.stats["repeated_experiences"] == 20
+    np.testing.assert_array_equal(newest.experience_joints, experiences(10, seed=2)["joints"])

@@ -11,8 +11,8 @@ from gmctl.report.evaluate import (Evaluator, GraspOutcomes, evaluate_generation
                                    parse_generations, summarise)
 from gmctl.schemas import validate
 from gmctl.store import Store
-from tests.conftest import assert_clean_error, run_cli
-from tests.test_dream import SMALL, experiences
+from helpers import assert_clean_error, run_cli
+from test_dream import SMALL, experiences
 
 OBJECTS = ["rivella", "box", "ball"]
 GRASPS = 2

@@ -209,7 +209,10 @@ def test_reasons_are_the_documented_set():
     ({"pose": np.diag([1.0, 1.0, -1.0, 1.0]).tolist()}, "proper rotation"),
     ({"pose": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 1, 1]]}, "last row"),
     ({"valid": "yes"}, "valid"),
-    ({"schema": "gmctl.outcome/1"}, "gmctl.grasp/1"),
+    ({"schema": "gmctl.report/1"}, "gmctl.grasp/1 or gmctl.outcome/1"),
+    ({"object": 5}, "object must be a name"),
+    ({"object": {"name": "ball", "scale": -1}}, "object.scale"),
+    ({"index": -2}, "index"),
     ({"generation": 1.5}, "generation"),
 ])
 def test_malformed_records_are_refused(good, change, words):

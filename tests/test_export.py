@@ -27,8 +27,8 @@ from gmctl.sim.execute import DEFAULT_OPEN_BY, DEFAULT_STEP, _open
 from gmctl.sim.export import (CSV_COLUMNS, ExportSettings, csv_row, joint_state_record, moveit_grasp, moveit_record,
                               pregrasp_joints, robot_grasp, write_csv)
 from gmctl.sim.scene import HandObjectScene
-from tests.conftest import assert_clean_error, run_cli
-from tests.test_render import box_grasp_record
+from helpers import assert_clean_error, run_cli
+from test_render import box_grasp_record
 
 #: The ROS URDF's revolute joints: origin xyz, rpy, axis, limits (sdh.urdf.xacro), by ROS name.
 ROS_URDF = {

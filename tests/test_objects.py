@@ -321,3 +321,25 @@ def test_surface_points_uniform_on_a_sphere():
     # Archimedes: z is uniform on a sphere, so each of four z slabs holds a quarter
     counts = np.histogram(positions[:, 2], bins=4, range=(-0.035, 0.035))[0] / len(positions)
     np.testing.assert_allclose(counts, 0.25, atol=0.02)
+
+
+def test_the_hand_span_bound_covers_every_fingertip_distance_the_hand_can_reach():
+    from gmctl.hand.kinematics import forward_kinematics
+    from gmctl.hand.model import LOWER, UPPER
+    from gmctl.tolerances import HAND_SPAN_MAX
+
+    joints = np.random.default_rng(1).uniform(LOWER, UPPER, (200_000, 7))
+    tips, _ = forward_kinematics(joints)
+    spans = np.linalg.norm(tips[:, [0, 1, 2]] - tips[:, [1, 2, 0]], axis=2)
+    assert 0.9 * HAND_SPAN_MAX < spans.max() <= HAND_SPAN_MAX  # tight, and never below what FK reaches
+
+
+def test_an_object_no_part_of_which_fits_the_hand_is_refused_at_once(tmp_path):
+    path = tmp_path / "crate_cm.stl"
+    trimesh.creation.box(extents=(1.65, 0.8, 0.6)).export(path)  # a 60 x 80 x 165 cm crate
+    with pytest.raises(InputError, match=r"does not fit the hand.*smallest extent 0.6 m.*--scale 0.1"):
+        load_object(path)
+    assert load_object(path, scale=0.1).extents.max() == pytest.approx(0.165)
+    pole = tmp_path / "pole.stl"
+    trimesh.creation.box(extents=(1.65, 0.03, 0.03)).export(pole)  # long but thin: graspable
+    assert load_object(pole).extents.min() == pytest.approx(0.03)

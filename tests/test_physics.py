@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from conftest import assert_clean_error
+from helpers import assert_clean_error
 from gmctl.errors import InputError
 from gmctl.objects import load_object
 from gmctl.schemas import validate
@@ -167,14 +167,14 @@ def test_physics_drop_is_the_last_reason():
 def test_execute_with_physics_keeps_a_firm_grasp(ball, good, firm):
     outcome = execute_grasp(good, ball, physics=True)
     assert outcome.success and outcome.physics is not None and outcome.physics.stable
-    record = outcome.to_record(index=1)
+    record = outcome.to_record(line=1)
     validate(record)
     assert record["physics"] == firm.to_record()
     assert set(record["physics"]["directions"]) == set(DIRECTION_NAMES)
 
 
 def test_execute_without_physics_carries_null(ball, good):
-    record = execute_grasp(good, ball).to_record(index=1)
+    record = execute_grasp(good, ball).to_record(line=1)
     assert record["physics"] is None
     validate(record)
 
@@ -183,7 +183,7 @@ def test_a_grasp_physics_drops_fails_and_is_no_experience(ball, good):
     dropped = execute_grasp(good, ball, physics=True, physics_options={"load_factor": 200.0})
     assert not dropped.success and dropped.reason == "physics_drop"
     assert dropped.force_closure and dropped.physics.reason == "dropped"
-    validate(dropped.to_record(index=1))
+    validate(dropped.to_record(line=1))
     assert experience_arrays([dropped])["joints"].shape == (0, 7)
 
 

@@ -24,7 +24,7 @@ from gmctl.schemas import validate
 from gmctl.sim.render import (HAND_COLOUR, LABEL_HAND, LABEL_MARKER, LABEL_NORMAL, LABEL_OBJECT, MARKER_COLOURS, OBJECT_COLOUR,
                               GraspRenderer, RenderSettings, object_picture, picture_from_record, project_points,
                               render_grid, write_png)
-from tests.conftest import assert_clean_error, run_cli
+from helpers import assert_clean_error, run_cli
 
 SIZE = (240, 180)
 

@@ -11,7 +11,7 @@ import os
 import h5py
 import pytest
 
-from conftest import assert_clean_error
+from helpers import assert_clean_error
 from gmctl.errors import EXIT_INPUT, EXIT_STORE, StoreError
 from gmctl.store import Store
 from test_dream import SMALL, experiences

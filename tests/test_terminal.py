@@ -31,13 +31,14 @@ def _drain(master: int, procs, timeout: float = 300.0) -> bytes:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         ready, _, _ = select.select([master], [], [], 0.1)
+        chunk = b""
         if ready:
             try:
                 chunk = os.read(master, 65536)
-            except OSError:  # EIO: the other side closed
+            except OSError:  # EIO: every writer has closed the terminal
                 chunk = b""
             seen += chunk
-        if all(p.poll() is not None for p in procs) and not ready:
+        if not chunk and all(p.poll() is not None for p in procs):
             break
     return bytes(seen)
 
@@ -149,3 +150,14 @@ def test_execute_reading_a_file_at_a_terminal(terminal_store, tmp_path):
     assert plainly(args, tmp_path / "plain.ndjson", stdin_path=plan) == [0]
     assert len(records(tmp_path / "tty.ndjson")) == 2
     assert records(tmp_path / "tty.ndjson") == records(tmp_path / "plain.ndjson")
+
+
+def test_report_at_a_terminal_writes_its_table_to_the_file(terminal_store, tmp_path):
+    args = [["report", "--store", terminal_store]]
+    codes, terminal = at_terminal(args, tmp_path / "tty.txt")
+    assert codes == [0], terminal
+    assert plainly(args, tmp_path / "plain.txt") == [0]
+    text = (tmp_path / "tty.txt").read_text()
+    assert "generations in" in text and "P.1" in text  # `gmctl report > report.txt` is not empty
+    assert text == (tmp_path / "plain.txt").read_text()
+    assert "generations in" not in terminal

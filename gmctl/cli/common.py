@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 import sys
 from contextlib import contextmanager
@@ -18,7 +19,7 @@ from pathlib import Path
 import click
 import numpy as np
 
-from gmctl.errors import InputError
+from gmctl.errors import EmptyInputError, InputError
 
 DEFAULT_STORE = "store"
 
@@ -50,10 +51,39 @@ def quiet_option() -> click.Option:
                         callback=_set_quiet, help="No notes or progress on stderr (errors still shown).")
 
 
+#: Largest seed and count gmctl accepts: what an int64 in the store can hold.
+MAX_INT64 = 2**63 - 1
+
+
+class FiniteFloat(click.ParamType):
+    """A float that is finite and within ``[low, high]`` (open at ``low`` with ``low_open``).
+
+    click's FloatRange lets NaN through (every comparison with NaN is false); this does not.
+    """
+
+    name = "number"
+
+    def __init__(self, low: float | None = None, high: float | None = None, low_open: bool = False):
+        self.low, self.high, self.low_open = low, high, low_open
+
+    def convert(self, value, param, ctx):
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            self.fail(f"{value!r} is not a number", param, ctx)
+        if not math.isfinite(number):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        if self.low is not None and (number < self.low or (self.low_open and number == self.low)):
+            self.fail(f"{value} must be {'>' if self.low_open else '>='} {self.low:g}", param, ctx)
+        if self.high is not None and number > self.high:
+            self.fail(f"{value} must be <= {self.high:g}", param, ctx)
+        return number
+
+
 def seed_option(f):
-    """``--seed``: the random seed, recorded with every result."""
-    return click.option("--seed", type=int, default=0, show_default=True,
-                        help="Random seed; the same seed gives the same result.")(f)
+    """``--seed``: the random seed (0 .. 2^63-1), recorded with every result."""
+    return click.option("--seed", type=click.IntRange(0, MAX_INT64), default=0, show_default=True,
+                        help="Random seed (0 to 2^63-1); the same seed gives the same result.")(f)
 
 
 def store_option(f):
@@ -65,7 +95,7 @@ def store_option(f):
 
 def wait_option(f):
     """``--wait SECONDS``: how long to wait for the store's writer lock (0: fail at once, exit 5)."""
-    return click.option("--wait", "wait_s", type=click.FloatRange(min=0), default=0.0, show_default=True,
+    return click.option("--wait", "wait_s", type=FiniteFloat(low=0), default=0.0, show_default=True,
                         metavar="SECONDS", help="Wait this long for the store's writer lock.")(f)
 
 
@@ -211,14 +241,38 @@ def read_text(source: str) -> str:
         raise InputError(f"cannot read {source}: {exc}") from None
 
 
+def _refuse_constant(name: str):
+    raise ValueError(f"{name} is not a number JSON allows; numbers must be finite")
+
+
+def parse_json(text: str):
+    """Strict JSON: NaN and Infinity are refused, and so is nesting too deep to parse.
+
+    Raises
+    ------
+    json.JSONDecodeError
+        Malformed JSON.
+    ValueError
+        A NaN or Infinity constant, or nesting too deep (message says which).
+    """
+    try:
+        return json.loads(text, parse_constant=_refuse_constant)
+    except RecursionError:
+        raise ValueError("nested too deeply to be a gmctl record") from None
+
+
 def read_json(source: str, what: str = "record") -> dict:
     """Read one JSON object from a file or stdin (``-``)."""
     text = read_text(source)
+    if not text.strip():
+        raise EmptyInputError(f"{_name(source)} is empty; give one JSON {what}")
     try:
-        record = json.loads(text)
+        record = parse_json(text)
     except json.JSONDecodeError as exc:
         raise InputError(f"malformed JSON in {_name(source)} at line {exc.lineno} column {exc.colno}: "
                          f"{exc.msg}; the input must be one JSON {what}") from None
+    except ValueError as exc:
+        raise InputError(f"{_name(source)}: {exc}; the input must be one JSON {what}") from None
     if not isinstance(record, dict):
         raise InputError(f"{_name(source)}: expected a JSON object ({what}), got {type(record).__name__}")
     return record
@@ -243,10 +297,13 @@ def iter_ndjson(source: str, what: str = "record"):
             if not line.strip():
                 continue
             try:
-                record = json.loads(line)
+                record = parse_json(line)
             except json.JSONDecodeError as exc:
                 raise InputError(f"malformed JSON on line {number} of {_name(source)}: {exc.msg}; "
                                  f"each line must be one JSON {what}") from None
+            except ValueError as exc:
+                raise InputError(f"line {number} of {_name(source)}: {exc}; each line must be one JSON "
+                                 f"{what}") from None
             if not isinstance(record, dict):
                 raise InputError(f"line {number} of {_name(source)}: expected a JSON object ({what})")
             yield number, record

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import click
 
-from gmctl.cli.common import emit, info, json_option, progress, seed_option, status, store_option, wait_option
+from gmctl.cli.common import FiniteFloat, emit, info, json_option, progress, seed_option, status, store_option, wait_option
+from gmctl.errors import InputError
 from gmctl.manifold.evolve import PRESETS
 
 
@@ -13,16 +14,16 @@ from gmctl.manifold.evolve import PRESETS
 @seed_option
 @click.option("--preset", type=click.Choice(sorted(PRESETS)), default="balanced", show_default=True,
               help="Evolution speed preset of the paper (Sec. IV-A).")
-@click.option("--beta", type=float, default=None, help="Evolution speed beta (overrides the preset).")
-@click.option("--rho", type=float, default=None, help="Relaxation rho >= beta (overrides the preset).")
-@click.option("--sigma", type=float, default=None,
+@click.option("--beta", type=FiniteFloat(low=0, low_open=True), default=None, help="Evolution speed beta (overrides the preset).")
+@click.option("--rho", type=FiniteFloat(low=0, low_open=True), default=None, help="Relaxation rho >= beta (overrides the preset).")
+@click.option("--sigma", type=FiniteFloat(low=0, low_open=True), default=None,
               help="Variance (rad^2) of the neighbourhood Gaussian N(Theta_E, sigma I).")
-@click.option("--samples", "n_samples", type=click.IntRange(min=100), default=None,
+@click.option("--samples", "n_samples", type=click.IntRange(100, 10**7), default=None,
               help="N_i, manifold samples per generation (default 100000).")
-@click.option("--m-max", type=click.IntRange(min=1), default=None,
+@click.option("--m-max", type=click.IntRange(1, 64), default=None,
               help="Largest number of GMM components tried by BIC.")
-@click.option("--trees", type=click.IntRange(min=1), default=10, show_default=True, help="Forest size T.")
-@click.option("--depth", type=click.IntRange(min=1), default=10, show_default=True, help="Tree depth.")
+@click.option("--trees", type=click.IntRange(1, 1000), default=10, show_default=True, help="Forest size T.")
+@click.option("--depth", type=click.IntRange(1, 40), default=10, show_default=True, help="Tree depth.")
 @wait_option
 @json_option
 def command(store_dir, seed, preset, beta, rho, sigma, n_samples, m_max, trees, depth, wait_s, as_json):
@@ -45,7 +46,10 @@ def command(store_dir, seed, preset, beta, rho, sigma, n_samples, m_max, trees, 
 
     changes = {k: v for k, v in {"beta": beta, "rho": rho, "sigma": sigma, "n_samples": n_samples,
                                  "m_max": m_max}.items() if v is not None}
-    params = PRESETS[preset].with_(**changes) if changes else PRESETS[preset].validate()
+    try:
+        params = PRESETS[preset].with_(**changes) if changes else PRESETS[preset].validate()
+    except InputError as exc:  # e.g. rho below beta: a wrong command line (exit 2), not bad input
+        raise click.UsageError(str(exc)) from None
     forest_settings = {"n_trees": trees, "max_depth": depth}
     store = Store(store_dir)
     with store.lock(timeout=wait_s):
@@ -58,11 +62,13 @@ def command(store_dir, seed, preset, beta, rho, sigma, n_samples, m_max, trees, 
             with status("dreaming: GMM/BIC, new samples around the experiences, forest R"):
                 summary = dream(store, params, seed, forest_settings)
     if summary is None:
-        info(f"gmctl dream: no pending experiences in {store_dir}; nothing written")
+        reason = ("the pending experiences all repeat experiences dreamt of before" if store.pending_batches()
+                  else "no pending experiences")
+        info(f"gmctl dream: {reason} in {store_dir}; nothing written")
         if as_json:  # a script always gets its record, and can tell "nothing to do" from a failure
             newest = store.latest_generation()
             emit({"schema": "gmctl.dream/1", "generation": None, "newest": newest.index if newest else None,
-                  "reason": "no pending experiences", "samples": 0, "new_samples": 0, "components": 0,
+                  "reason": reason, "samples": 0, "new_samples": 0, "components": 0,
                   "experiences": 0, "batches": [], "seed": seed, "holdout_error_m": None,
                   "kdtree_holdout_error_m": None, "bootstrapped": False, "timings_s": {}})
         return

@@ -6,74 +6,25 @@ from pathlib import Path
 
 import click
 
-from gmctl.cli.common import emit, info, iter_ndjson, progress, store_option
-from gmctl.errors import InputError
+from gmctl.cli.common import FiniteFloat, emit, info, iter_ndjson, progress, store_option
+from gmctl.errors import EmptyInputError, InputError
+from gmctl.objects.reference import ObjectLoader
 from gmctl.sim.execute import DEFAULT_MIN_QUALITY, DEFAULT_OPEN_BY, DEFAULT_STEP, REASON_PHYSICS
 from gmctl.sim.physics import DEFAULT_LOAD_FACTOR
 
 
-class ObjectResolver:
-    """Finds the object of each grasp record: a built-in by name, or the ``--mesh`` file.
-
-    A record's ``object.mesh_hash`` (when given) must match the mesh it is executed on.
-
-    Parameters
-    ----------
-    mesh : path or None
-        The user mesh given with ``--mesh``.
-    scale : float
-        Its ``--scale``.
-    """
-
-    def __init__(self, mesh: Path | None, scale: float):
-        from gmctl.objects import load_object
-
-        self.user = load_object(mesh, scale=scale) if mesh is not None else None
-        self.mesh = mesh
-        self._builtins = {}
-
-    def _builtin(self, name):
-        from gmctl.objects import builtin_names, load_object
-
-        if name not in builtin_names():
-            return None
-        if name not in self._builtins:
-            self._builtins[name] = load_object(name)
-        return self._builtins[name]
-
-    def resolve(self, name, mesh_hash):
-        """The GraspObject for a record's ``object`` {name, mesh_hash}; ``InputError`` if none fits."""
-        user = self.user
-        if user is not None:
-            if mesh_hash == user.mesh_hash or (mesh_hash is None and name in (None, user.name)):
-                return user
-        builtin = self._builtin(name) if name is not None else None
-        if builtin is not None and (mesh_hash is None or mesh_hash == builtin.mesh_hash):
-            return builtin
-        if self.user is not None:
-            return self._refuse(name, mesh_hash, f"--mesh {self.mesh} (mesh_hash {self.user.mesh_hash[:12]}...)")
-        if builtin is not None:
-            return self._refuse(name, mesh_hash, f"the built-in object {name!r} "
-                                f"(mesh_hash {builtin.mesh_hash[:12]}...)")
-        if name is None:
-            raise InputError("the record names no object; give object {name, mesh_hash} or pass --mesh PATH")
-        raise InputError(f"object {name!r} is not a built-in object; pass its mesh with --mesh PATH "
-                         "(and --scale S)")
-
-    @staticmethod
-    def _refuse(name, mesh_hash, against):
-        shown = "none" if mesh_hash is None else f"{mesh_hash[:12]}..."
-        raise InputError(f"mesh_hash {shown} of object {name!r} does not match {against}; the grasp was "
-                         "planned on another mesh: pass that mesh with --mesh PATH --scale S")
-
-
-def read_grasps(source: str, resolver: ObjectResolver):
+def read_grasps(source: str, loader: ObjectLoader):
     """Check every grasp record of the input first; ``(line, PlannedGrasp, GraspObject)`` list.
+
+    Each record's object is loaded from the record itself (built-in name, or mesh source and
+    scale, checked against its mesh hash), or is the ``--mesh`` the user gave.
 
     Raises
     ------
     InputError
         ``line N: ...`` for the first malformed record (nothing has been executed or written).
+    EmptyInputError
+        The input holds no record (exit 1: a broken upstream stage must not pass unnoticed).
     """
     from gmctl.sim.execute import planned_grasp
 
@@ -81,11 +32,23 @@ def read_grasps(source: str, resolver: ObjectResolver):
     for line, record in iter_ndjson(source, "grasp record (gmctl.grasp/1)"):
         try:
             planned = planned_grasp(record)
-            obj = resolver.resolve(planned.object_name, planned.mesh_hash)
+            obj = loader.load(planned.object_ref) if planned.object_ref else loader.override
+            if obj is None:
+                raise InputError("the record names no object; give object {name, mesh_hash} or pass --mesh PATH")
         except InputError as exc:
             raise InputError(f"line {line}: {exc}") from None
         grasps.append((line, planned, obj))
+    if not grasps:
+        raise EmptyInputError(f"no grasp records in {'stdin' if source == '-' else source}; pipe the output "
+                              "of gmctl plan, or give a FILE of grasp records")
     return grasps
+
+
+def object_loader(mesh: Path | None, scale: float) -> ObjectLoader:
+    """The loader of the records' objects, with the user's ``--mesh`` (if any) first."""
+    from gmctl.objects import load_object
+
+    return ObjectLoader(load_object(mesh, scale=scale) if mesh is not None else None)
 
 
 @click.command("execute")
@@ -93,16 +56,16 @@ def read_grasps(source: str, resolver: ObjectResolver):
 @store_option
 @click.option("--mesh", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Mesh file of a user object (its mesh_hash must match the records').")
-@click.option("--scale", type=float, default=1.0, show_default=True, help="Scale of --mesh (e.g. 0.001 for mm).")
-@click.option("--min-quality", type=click.FloatRange(min=0.0), default=DEFAULT_MIN_QUALITY, show_default=True,
+@click.option("--scale", type=FiniteFloat(low=0, low_open=True), default=1.0, show_default=True, help="Scale of --mesh (e.g. 0.001 for mm).")
+@click.option("--min-quality", type=FiniteFloat(low=0.0), default=DEFAULT_MIN_QUALITY, show_default=True,
               help="Smallest Q1 at the reached contacts that counts as a stable grasp.")
-@click.option("--open-by", type=click.FloatRange(min=0.0), default=DEFAULT_OPEN_BY, show_default=True,
+@click.option("--open-by", type=FiniteFloat(low=0.0), default=DEFAULT_OPEN_BY, show_default=True,
               help="Opening (rad) of every finger joint before closing.")
-@click.option("--step", type=click.FloatRange(min=1e-4, max=0.5), default=DEFAULT_STEP, show_default=True,
+@click.option("--step", type=FiniteFloat(low=1e-4, high=0.5), default=DEFAULT_STEP, show_default=True,
               help="Largest joint step (rad) while opening and closing.")
 @click.option("--physics", is_flag=True,
               help="Also check each analytically good grasp in physics simulation (0.1-0.3 s a grasp).")
-@click.option("--physics-load", type=click.FloatRange(min=0.0), default=DEFAULT_LOAD_FACTOR, show_default=True,
+@click.option("--physics-load", type=FiniteFloat(low=0.0), default=DEFAULT_LOAD_FACTOR, show_default=True,
               help="With --physics: the pull on the object in each direction, in object weights.")
 @click.option("--no-record", is_flag=True, help="Judge the grasps but write nothing to the store.")
 def command(source, store_dir, mesh, scale, min_quality, open_by, step, physics, physics_load, no_record):
@@ -135,13 +98,13 @@ def command(source, store_dir, mesh, scale, min_quality, open_by, step, physics,
     """
     from gmctl.sim.execute import execute_grasp, experience_arrays
 
-    grasps = read_grasps(source, ObjectResolver(mesh, scale))
+    grasps = read_grasps(source, object_loader(mesh, scale))
     outcomes = []
     with progress("executing grasps", len(grasps)) as advance:
         for line, planned, obj in grasps:
             outcome = execute_grasp(planned, obj, open_by=open_by, step=step, min_quality=min_quality,
                                     physics=physics, physics_options={"load_factor": physics_load})
-            emit(outcome.to_record(index=line))
+            emit(outcome.to_record(line=line))
             outcomes.append(outcome)
             advance()
     successes = sum(outcome.success for outcome in outcomes)

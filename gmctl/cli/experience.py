@@ -6,7 +6,7 @@ import click
 
 from gmctl.cli.common import emit, info, iter_ndjson, store_option
 from gmctl.store import Store
-from gmctl.store.importing import records_to_batch, summarise
+from gmctl.store.importing import experience_records, records_to_batch, summarise
 
 
 @click.group()
@@ -26,6 +26,10 @@ def command():
 def add(source, store_dir, dry_run):
     """Import successful grasps as NDJSON records (one gmctl.experience/1 object a line).
 
+    gmctl's own records are read too: valid grasp records of gmctl plan and successful
+    outcomes of gmctl execute (others are skipped, with a note), so
+    `gmctl execute --no-record | gmctl experience add --store OTHER` copies experiences.
+
     A record needs "joints" (7 angles, rad) and "object" (built-in name or mesh path).
     The grasp code is computed from the joints; r (centre of mass to the contacts'
     centroid) from "pose" (4x4 hand pose in the object frame), else from "positions"
@@ -38,8 +42,13 @@ def add(source, store_dir, dry_run):
     Example:
       echo '{"joints": [0.5, 0, 0.3, 0, 0.3, 0, 0.3], "object": "box"}' | gmctl experience add -
       gmctl experience add robot.ndjson --store ./store --dry-run
+      gmctl plan --object box -n 10 | gmctl execute --no-record | gmctl experience add --store other
     """
-    batch = records_to_batch(iter_ndjson(source, "experience record (gmctl.experience/1)"))
+    kept, skipped = experience_records(iter_ndjson(source, "experience record (gmctl.experience/1), "
+                                                           "grasp or outcome record"))
+    if skipped:
+        info(f"skipped {skipped} record(s) that are no experience (invalid plans, failed executions)")
+    batch = records_to_batch(kept)
     name = None
     if not dry_run:
         name = Store(store_dir).add_experiences(batch, source="import")

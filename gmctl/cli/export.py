@@ -9,7 +9,7 @@ from pathlib import Path
 
 import click
 
-from gmctl.cli.common import info, iter_ndjson, to_json
+from gmctl.cli.common import FiniteFloat, info, iter_ndjson, to_json
 from gmctl.errors import InputError
 from gmctl.files import write_atomic
 from gmctl.sim.execute import DEFAULT_OPEN_BY
@@ -39,11 +39,11 @@ def _yaml_module():
 @click.option("--frame", "frame_id", default=None, metavar="FRAME",
               help="frame_id of the palm pose and directions, which are in the object frame: the name of "
                    "that frame on the robot (default: the object's name).")
-@click.option("--open-by", type=click.FloatRange(min=0.0), default=DEFAULT_OPEN_BY, show_default=True,
+@click.option("--open-by", type=FiniteFloat(low=0.0), default=DEFAULT_OPEN_BY, show_default=True,
               help="Pre-grasp opening (rad) of every finger joint, as in gmctl execute.")
-@click.option("--approach", "approach_distance", type=click.FloatRange(min=0.0), default=0.10,
+@click.option("--approach", "approach_distance", type=FiniteFloat(low=0.0), default=0.10,
               show_default=True, help="Desired approach distance along the palm normal (m).")
-@click.option("--retreat", "retreat_distance", type=click.FloatRange(min=0.0), default=0.10,
+@click.option("--retreat", "retreat_distance", type=FiniteFloat(low=0.0), default=0.10,
               show_default=True, help="Desired retreat distance back along the palm normal (m).")
 @click.option("--valid-only", is_flag=True, help="Leave out grasps whose record says valid (or success) false.")
 @click.pass_context

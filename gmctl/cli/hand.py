@@ -11,6 +11,10 @@ from gmctl.cli.common import csv_option, emit, json_option, print_table, progres
 from gmctl.errors import InputError
 
 
+#: Most configurations one ``hand sample`` draws: 10^7 x 7 float64 is 560 MB in memory and on disk.
+MAX_SAMPLES = 10**7
+
+
 def _hand_record() -> dict:
     from gmctl.hand.model import FINGERTIP_NAMES, JOINT_NAMES, LOWER, UPPER
 
@@ -102,8 +106,8 @@ def fk_command(joints_text, as_json, as_csv):
 
 
 @command.command("sample")
-@click.option("-n", "count", type=click.IntRange(min=1), required=True,
-              help="Number of collision-free configurations (>= 1).")
+@click.option("-n", "count", type=click.IntRange(1, MAX_SAMPLES), required=True,
+              help=f"Number of collision-free configurations (1 to {MAX_SAMPLES:,}).")
 @seed_option
 @click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), required=True,
               help="HDF5 file to write (dataset 'joints' (N, 7)).")

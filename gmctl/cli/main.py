@@ -8,12 +8,14 @@ usage errors become one line and exit 2; anything else is a bug (exit 70).
 from __future__ import annotations
 
 import importlib
+import logging
 import sys
+import warnings
 
 import click
 
 from gmctl import __version__
-from gmctl.errors import EXIT_INTERNAL, EXIT_USAGE, GmctlError
+from gmctl.errors import EXIT_INPUT, EXIT_INTERNAL, EXIT_USAGE, GmctlError
 
 #: name -> one-line summary (shown by ``gmctl --help`` without importing the module)
 SUBCOMMANDS = {
@@ -77,17 +79,58 @@ def cli():
 
 
 def _quiet(value: bool) -> bool:
-    from gmctl.cli.common import QUIET
+    from gmctl.cli.common import QUIET, debug_enabled
 
     QUIET["on"] = QUIET["on"] or bool(value)
     return value
 
 
+def _input_problem(exc: BaseException) -> str:
+    """One line on an OS-level, overflow, recursion or memory failure caused by the input."""
+    if isinstance(exc, MemoryError):
+        return "not enough memory for what was asked (a count or size too large)"
+    if isinstance(exc, RecursionError):
+        return "the input is nested too deeply"
+    if isinstance(exc, OverflowError):
+        return f"a number is too large ({' '.join(str(exc).split()) or 'overflow'})"
+    name = getattr(exc, "filename", None)
+    what = exc.strerror or type(exc).__name__
+    shown = f"{str(name)[:80]}..." if name is not None and len(str(name)) > 80 else name
+    return f"{what}: {shown}" if shown is not None else what
+
+
+def _command_words(argv) -> list:
+    """The subcommand words of the command line (no options, no long values)."""
+    words = list(sys.argv[1:] if argv is None else argv)
+    return [w for w in words[:3] if not w.startswith("-") and len(w) < 40][:2]
+
+
+class _NoteHandler(logging.Handler):
+    """The library's warnings as notes on stderr (``gmctl: warning: ...``), silent with ``-q``."""
+
+    def emit(self, record):
+        from gmctl.cli.common import QUIET
+
+        if not QUIET["on"]:
+            click.echo(f"gmctl: warning: {record.getMessage()}", err=True)
+
+
+def _log_warnings_to_stderr() -> None:
+    """The application (not the library) configures logging: gmctl's warnings go to stderr."""
+    logger = logging.getLogger("gmctl")
+    if not any(isinstance(h, _NoteHandler) for h in logger.handlers):
+        logger.addHandler(_NoteHandler(logging.WARNING))
+
+
 def main(argv=None) -> int:
     """Entry point of the console script; returns the exit code."""
-    from gmctl.cli.common import QUIET
+    from gmctl.cli.common import QUIET, debug_enabled
 
     QUIET["on"] = False  # one run, one setting (tests run many in one process)
+    _log_warnings_to_stderr()
+    if not debug_enabled():
+        # numpy's overflow and invalid-value warnings would print before our one-line error
+        warnings.simplefilter("ignore", RuntimeWarning)
     try:
         # standalone_mode=False returns the code of ctx.exit(code) instead of exiting
         code = cli.main(args=argv, prog_name="gmctl", standalone_mode=False)
@@ -115,6 +158,16 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         click.echo("gmctl: interrupted", err=True)
         sys.exit(130)
+    except (OSError, OverflowError, RecursionError, MemoryError) as exc:
+        # what the user gave could not be handled (a path too long, a number beyond 64 bits, a
+        # request too large for memory): their input, not a bug of ours
+        from gmctl.cli.common import debug_enabled
+
+        if debug_enabled():
+            raise
+        click.echo(f"gmctl: error: {_input_problem(exc)}; check the arguments and input files of "
+                   f"'gmctl {' '.join(_command_words(argv))}'", err=True)
+        sys.exit(EXIT_INPUT)
     except Exception as exc:  # noqa: BLE001 - last line of defence: one line, no traceback
         from gmctl.cli.common import debug_enabled
 

@@ -8,14 +8,14 @@ from pathlib import Path
 
 import click
 
-from gmctl.cli.common import csv_option, emit, info, json_option, print_table
+from gmctl.cli.common import FiniteFloat, csv_option, emit, info, json_option, print_table
 from gmctl.errors import InputError
 from gmctl.objects import catalogue, load_object
 
 #: Formats ``gmctl objects export`` writes.
 EXPORT_EXTENSIONS = ("stl", "obj", "ply")
 
-scale_option = click.option("--scale", type=float, default=1.0, show_default=True,
+scale_option = click.option("--scale", type=FiniteFloat(low=0, low_open=True), default=1.0, show_default=True,
                             help="Factor applied to the mesh, e.g. 0.001 for a file in millimetres.")
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from gmctl.cli.common import emit, info, progress, seed_option, store_option
+from gmctl.cli.common import FiniteFloat, emit, info, progress, seed_option, store_option
 from gmctl.errors import EXIT_FAILURE
 from gmctl.planner.plan import DEFAULT_ATTEMPTS
 from gmctl.planner.search import DEFAULT_ALPHA, DEFAULT_ITERATIONS, KINDS
@@ -37,9 +37,9 @@ def load_planner_heuristic(store, kind: str, obj, seed: int):
 
 def planner_options(f):
     """``--iterations`` and ``--attempts``: the planner's settings (also used by ``gmctl report``)."""
-    f = click.option("--attempts", type=click.IntRange(min=1), default=DEFAULT_ATTEMPTS, show_default=True,
+    f = click.option("--attempts", type=click.IntRange(1, 10**4), default=DEFAULT_ATTEMPTS, show_default=True,
                      help="Searches per grasp until one is realised validly.")(f)
-    return click.option("--iterations", type=click.IntRange(min=0), default=DEFAULT_ITERATIONS,
+    return click.option("--iterations", type=click.IntRange(0, 10**5), default=DEFAULT_ITERATIONS,
                         show_default=True, help="Hill-climbing iterations per HFTS level.")(f)
 
 
@@ -48,12 +48,12 @@ def planner_options(f):
               help="A built-in object (see 'gmctl objects').")
 @click.option("--mesh", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="A mesh file (STL, OBJ, PLY, OFF) instead of --object.")
-@click.option("--scale", type=float, default=1.0, show_default=True, help="Scale of --mesh (e.g. 0.001 for mm).")
-@click.option("-n", "count", type=click.IntRange(min=0), default=1, show_default=True, help="Number of grasps.")
+@click.option("--scale", type=FiniteFloat(low=0, low_open=True), default=1.0, show_default=True, help="Scale of --mesh (e.g. 0.001 for mm).")
+@click.option("-n", "count", type=click.IntRange(0, 10**6), default=1, show_default=True, help="Number of grasps.")
 @click.option("--heuristic", "kind", type=click.Choice(KINDS), default="forest", show_default=True,
               help="forest: R of the newest generation; kdtree: the baseline of ref. [14]; rstar: R* "
                    "(objective R* alone; falls back to forest on objects R* has not seen).")
-@click.option("--alpha", type=float, default=None,
+@click.option("--alpha", type=FiniteFloat(), default=None,
               help=f"Weight of R in Gamma = Q + alpha R (default forest {DEFAULT_ALPHA['forest']}, "
                    f"kdtree {DEFAULT_ALPHA['kdtree']}; unused by rstar).")
 @planner_options

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from gmctl.cli.common import emit, read_json
+from gmctl.cli.common import FiniteFloat, emit, read_json
 
 
 def quality_record(record: dict, mu: float | None = None, edges: int | None = None) -> dict:
@@ -44,7 +44,7 @@ def quality_record(record: dict, mu: float | None = None, edges: int | None = No
 
 @click.command()
 @click.argument("source", metavar="[FILE|-]", default="-", required=False)
-@click.option("--mu", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--mu", type=FiniteFloat(low=0, low_open=True), default=None,
               help="Friction coefficient; overrides the record's mu (default 1.0).")
 @click.option("--edges", type=click.IntRange(min=3), default=None,
               help="Edges per linearised friction cone (default 8).")

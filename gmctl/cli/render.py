@@ -8,7 +8,7 @@ from pathlib import Path
 
 import click
 
-from gmctl.cli.common import emit, info, iter_ndjson, progress
+from gmctl.cli.common import FiniteFloat, emit, info, iter_ndjson, progress
 from gmctl.errors import InputError
 
 RENDER_SCHEMA = "gmctl.render/1"
@@ -28,18 +28,16 @@ def _parse_size(ctx, param, value):
 
 def _read_pictures(source: str, mesh, scale):
     """Every record of the input checked first: the list of GraspPicture (nothing rendered yet)."""
-    from gmctl.cli.execute import ObjectResolver
+    from gmctl.cli.execute import object_loader
     from gmctl.sim.render import picture_from_record
 
-    resolver = ObjectResolver(mesh, scale)
+    loader = object_loader(mesh, scale)
     pictures, indices = [], []
     for line, record in iter_ndjson(source, "grasp record (gmctl.grasp/1) or outcome (gmctl.outcome/1)"):
         try:
-            obj_field = record.get("object")
-            if obj_field is not None and not isinstance(obj_field, dict):
-                raise InputError("object must be a JSON object {\"name\": ..., \"mesh_hash\": ...}")
-            obj_field = obj_field or {}
-            obj = resolver.resolve(obj_field.get("name"), obj_field.get("mesh_hash"))
+            obj = loader.load(record["object"]) if record.get("object") is not None else loader.override
+            if obj is None:
+                raise InputError("the record names no object; give object {name, mesh_hash} or pass --mesh PATH")
             pictures.append(picture_from_record(record, obj, index=len(pictures)))
         except InputError as exc:
             raise InputError(f"line {line}: {exc}") from None
@@ -122,7 +120,7 @@ def _check_writable(paths, force: bool, create_folder: Path | None) -> None:
 @click.option("--mesh", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="A mesh file: rendered alone without FILE; with FILE (or '-') the object of the "
                    "records (their mesh_hash must match).")
-@click.option("--scale", type=float, default=1.0, show_default=True, help="Scale of --mesh (e.g. 0.001 for mm).")
+@click.option("--scale", type=FiniteFloat(low=0, low_open=True), default=1.0, show_default=True, help="Scale of --mesh (e.g. 0.001 for mm).")
 @click.option("--no-caption", is_flag=True, help="Leave out the caption band.")
 @click.option("--force", is_flag=True, help="Replace output files that exist.")
 @click.pass_context

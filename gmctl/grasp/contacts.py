@@ -6,6 +6,7 @@ Shared by ``gmctl quality`` and ``gmctl ik``. The record::
      "positions": [[x, y, z], [x, y, z], [x, y, z]],     c1 finger1, c2 thumb, c3 finger2 (m)
      "normals":   [[x, y, z], [x, y, z], [x, y, z]],     OUTWARD surface normals (normalised here)
      "object": "box"            or    "center": [x, y, z],   exactly one of the two
+               (or the object reference {name, mesh_hash, source, scale} of a grasp record)
      "mu": 1.0,                                          optional friction coefficient
      "torque_scale": 0.08}                               optional L (m)
 
@@ -15,7 +16,8 @@ in the record overrides the object's. With ``center`` only, the torque scale is 
 record's ``torque_scale``, else the largest distance from the centre to a contact
 (an approximation of the object's largest centre-to-vertex distance, which is unknown
 without a mesh). Other fields (such as ``schema``) are ignored, so richer records that
-carry these fields can be read too.
+carry these fields can be read too: a grasp record of ``gmctl plan`` or an outcome of
+``gmctl execute`` (its reached contacts) is a contact record.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gmctl.errors import InputError
+from gmctl.objects.reference import ObjectLoader
 from gmctl.tolerances import NORMAL_MIN_NORM
 
 #: Name of the record schema (``schemas/gmctl.contacts.v1.json``).
@@ -143,12 +146,9 @@ def parse_contact_record(record: dict) -> ContactRecord:
                          "(an object name for its centre of mass, or a centre [x, y, z])")
     object_name = None
     if has_object:
-        object_name = record["object"]
-        if not isinstance(object_name, str) or not object_name:
-            raise InputError(f"object must be an object name or mesh path, got {object_name!r}")
-        from gmctl.objects import load_object
-
-        grasp_object = load_object(object_name)
+        # a name or path, or the object reference of a grasp or outcome record
+        grasp_object = ObjectLoader().load(record["object"])
+        object_name = grasp_object.name
         center = np.asarray(grasp_object.center_mass, dtype=float)
         if torque_scale is None:
             torque_scale = float(grasp_object.torque_scale)

@@ -103,15 +103,15 @@ def dream(store, params: EvolutionParams, seed: int, forest_settings: dict | Non
     Returns
     -------
     DreamSummary or None
-        None when the store has a generation and no pending experiences (nothing written).
+        None when the store has a generation and no new pending experiences (nothing written;
+        pending rows that only repeat earlier experiences stay pending, never dreamt twice).
     """
     latest = store.latest_generation()
     if latest is None:
         return bootstrap(store, params, seed, forest_settings, progress)
-    batches = store.pending_batches()
-    if not batches:
+    batches, experiences, repeats = store.pending_experiences()
+    if len(experiences) == 0:  # nothing pending, or only repeats of experiences already dreamt of
         return None
-    experiences = store.load_experiences(batches)
     index = latest.index + 1
     rng = generation_rng(seed, index)
     with SelfCollisionChecker() as checker:
@@ -123,7 +123,7 @@ def dream(store, params: EvolutionParams, seed: int, forest_settings: dict | Non
                             experience_joints=experiences.joints, batches=batches,
                             new_samples=result.new_samples, components=result.components,
                             kdtree_samples=baseline, bootstrapped=False,
-                            extra_stats={"shortfall": int(result.shortfall),
+                            extra_stats={"shortfall": int(result.shortfall), "repeated_experiences": repeats,
                                          "bic": [None if not np.isfinite(b) else float(b) for b in result.bic]})
 
 

@@ -20,7 +20,7 @@ import trimesh
 
 from gmctl.errors import InputError
 from gmctl.objects.catalogue import SPECS, builtin_mesh, builtin_names
-from gmctl.tolerances import OBJECT_MAX_EXTENT, OBJECT_MIN_EXTENT
+from gmctl.tolerances import HAND_SPAN_MAX, OBJECT_MAX_EXTENT, OBJECT_MIN_EXTENT
 
 logger = logging.getLogger("gmctl.objects")
 
@@ -131,12 +131,17 @@ def load_object(name_or_path: str | os.PathLike, scale: float = 1.0) -> GraspObj
         name, source = text, "builtin"
     else:
         path = Path(text)
-        if not path.suffix and not path.exists():
-            close = difflib.get_close_matches(text, builtin_names(), n=1)
-            hint = f"did you mean {close[0]!r}? " if close else ""
-            raise InputError(f"unknown object {text!r}: {hint}use a built-in name ({', '.join(builtin_names())}) "
-                             f"or the path of a mesh file ({', '.join(MESH_EXTENSIONS)})")
-        mesh = _read_mesh_file(path)
+        try:
+            if not path.suffix and not path.exists():
+                close = difflib.get_close_matches(text, builtin_names(), n=1)
+                hint = f"did you mean {close[0]!r}? " if close else ""
+                raise InputError(f"unknown object {text[:80]!r}: {hint}use a built-in name "
+                                 f"({', '.join(builtin_names())}) or the path of a mesh file "
+                                 f"({', '.join(MESH_EXTENSIONS)})")
+            mesh = _read_mesh_file(path)
+        except OSError as exc:  # e.g. a name longer than the file system allows
+            shown = text if len(text) <= 80 else text[:77] + "..."
+            raise InputError(f"cannot read the mesh file {shown}: {exc.strerror or _one_line(exc)}") from None
         name, source = path.stem, str(path)
     if scale != 1.0:
         mesh.apply_scale(scale)
@@ -199,9 +204,15 @@ def _read_mesh_file(path: Path) -> trimesh.Trimesh:
 
 
 def _check_size(mesh: trimesh.Trimesh, source: str, scale: float) -> None:
-    largest = float(np.max(mesh.extents))
-    if OBJECT_MIN_EXTENT <= largest <= OBJECT_MAX_EXTENT:
+    largest, smallest = float(np.max(mesh.extents)), float(np.min(mesh.extents))
+    if OBJECT_MIN_EXTENT <= largest <= OBJECT_MAX_EXTENT and smallest <= HAND_SPAN_MAX:
         return
+    if OBJECT_MIN_EXTENT <= largest <= OBJECT_MAX_EXTENT:
+        # every part is wider than the fingertips can ever be apart: refused at once, not planned for
+        suggested = scale * 10.0 ** math.floor(math.log10(HAND_SPAN_MAX / smallest))
+        raise InputError(f"object {source} does not fit the hand: its smallest extent {smallest:.4g} m at scale "
+                         f"{scale:g} exceeds the SDH's largest fingertip span {HAND_SPAN_MAX:g} m; if the mesh "
+                         f"is in other units pass --scale, e.g. --scale {suggested:g}")
     if largest <= 0:
         raise InputError(f"{source} is degenerate: all its vertices coincide; repair or re-export the mesh")
     # the power of ten that brings the object to a hand-sized 10 cm

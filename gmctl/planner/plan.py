@@ -23,6 +23,7 @@ from gmctl.errors import InputError
 from gmctl.grasp.pose import matrix_to_quaternion
 from gmctl.grasp.quality import ferrari_canny
 from gmctl.hand.model import JOINT_NAMES
+from gmctl.objects.reference import object_reference
 from gmctl.planner.hfts import HftsParams, load_or_build_hierarchy
 from gmctl.planner.search import DEFAULT_ITERATIONS, SearchSpace, check_kind, search_grasp
 
@@ -164,7 +165,7 @@ def plan_one(space: SearchSpace, obj, realise, seed: int, index: int, iterations
     pose = np.asarray(realisation.pose, float)
     return {
         "schema": GRASP_SCHEMA,
-        "object": {"name": obj.name, "mesh_hash": obj.mesh_hash},
+        "object": object_reference(obj),
         "index": int(index),
         "positions": found.positions.tolist(),
         "normals": found.normals.tolist(),

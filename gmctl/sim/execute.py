@@ -59,10 +59,15 @@ from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, ferrari_canny
 from gmctl.hand.kinematics import (DISTAL_LENGTH, FINGER_JOINTS, LINK_RADIUS, PROXIMAL_LENGTH, finger_frames,
                                    forward_kinematics)
 from gmctl.hand.model import FINGERTIP_NAMES, LOWER, N_JOINTS, UPPER, validate_joints
+from gmctl.objects.load import GraspObject
+from gmctl.objects.reference import object_reference, parse_reference
+from gmctl.schemas import check_record
 
 if TYPE_CHECKING:
     from gmctl.sim.physics import PhysicsResult
 
+#: Records that can be executed: planned grasps, and outcomes (their joints and pose tried again).
+EXECUTABLE_SCHEMAS = ("gmctl.grasp/1", "gmctl.outcome/1")
 #: Joint angle (rad) by which every finger's proximal and distal joints open before closing.
 DEFAULT_OPEN_BY = 0.15
 #: Largest joint step (rad) while opening and closing a finger.
@@ -127,6 +132,10 @@ class PlannedGrasp:
         ``object.name`` of the record.
     mesh_hash : str or None
         ``object.mesh_hash`` of the record.
+    index : int or None
+        The grasp's index k in its record (``gmctl plan`` numbers its grasps from 0).
+    object_ref : dict or None
+        The record's ``object`` field, normalised (:func:`gmctl.objects.reference.parse_reference`).
     """
 
     joints: np.ndarray
@@ -137,6 +146,8 @@ class PlannedGrasp:
     seed: int = -1
     object_name: str | None = None
     mesh_hash: str | None = None
+    index: int | None = None
+    object_ref: dict | None = None
 
 
 def check_pose(pose) -> np.ndarray:
@@ -195,8 +206,11 @@ def planned_grasp(record) -> PlannedGrasp:
     if not isinstance(record, dict):
         raise InputError(f"a grasp record must be a JSON object, got {type(record).__name__}")
     schema = record.get("schema")
-    if schema is not None and schema != "gmctl.grasp/1":
-        raise InputError(f"schema {schema!r} is not gmctl.grasp/1; pipe the output of gmctl plan")
+    if schema is not None and schema not in EXECUTABLE_SCHEMAS:
+        raise InputError(f"schema {schema!r} is not {' or '.join(EXECUTABLE_SCHEMAS)}; pipe the output of "
+                         "gmctl plan (or gmctl execute, to try its grasps again)")
+    if schema is not None:
+        check_record(record, schema)  # a record that names its schema must be what it says
     for name in ("joints", "pose"):
         if name not in record:
             raise InputError(f"the field {name!r} is missing; a grasp record (gmctl.grasp/1) needs "
@@ -207,23 +221,21 @@ def planned_grasp(record) -> PlannedGrasp:
     if not isinstance(valid, bool):
         raise InputError(f"valid must be true or false, got {valid!r}")
     quality = record.get("quality")
+    if schema == "gmctl.outcome/1":
+        quality = record.get("planned_quality")  # an outcome's quality is the reached one
     if quality is not None:
         if isinstance(quality, bool) or not isinstance(quality, (int, float)) or not np.isfinite(quality):
             raise InputError(f"quality must be a number or null, got {quality!r}")
         quality = float(quality)
-    name = mesh_hash = None
-    obj = record.get("object")
-    if obj is not None:
-        if not isinstance(obj, dict):
-            raise InputError("object must be a JSON object {\"name\": ..., \"mesh_hash\": ...}")
-        name, mesh_hash = obj.get("name"), obj.get("mesh_hash")
-        if name is not None and (not isinstance(name, str) or not name):
-            raise InputError(f"object.name must be a non-empty string, got {name!r}")
-        if mesh_hash is not None and not isinstance(mesh_hash, str):
-            raise InputError(f"object.mesh_hash must be a string, got {mesh_hash!r}")
+    reference = parse_reference(record["object"]) if record.get("object") is not None else None
+    index = record.get("index")
+    if index is not None and (isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < 2**63):
+        raise InputError(f"index must be a whole number >= 0, got {index!r}")
     return PlannedGrasp(joints=joints, pose=pose, valid=valid, quality=quality,
                         generation=_optional_int(record, "generation"), seed=_optional_int(record, "seed"),
-                        object_name=name, mesh_hash=mesh_hash)
+                        object_name=reference["name"] if reference else None,
+                        mesh_hash=reference["mesh_hash"] if reference else None,
+                        index=index, object_ref=reference)
 
 
 def _as_planned(record_or_arrays) -> PlannedGrasp:
@@ -302,13 +314,15 @@ class Outcome:
     mesh_hash: str = ""
     steps: int = 0
     physics: PhysicsResult | None = None
+    index: int | None = None
+    object_ref: dict | None = None
 
-    def to_record(self, index: int | None = None) -> dict:
+    def to_record(self, line: int | None = None) -> dict:
         """The outcome as a ``gmctl.outcome/1`` record (JSON-ready).
 
         Parameters
         ----------
-        index : int, optional
+        line : int, optional
             Line number of the grasp record in the input (1-based); None if not from a file.
         """
         def rows(array):
@@ -316,8 +330,9 @@ class Outcome:
 
         return {
             "schema": "gmctl.outcome/1",
-            "index": index,
-            "object": {"name": self.object_name, "mesh_hash": self.mesh_hash},
+            "index": self.index,
+            "line": line,
+            "object": self.object_ref or {"name": self.object_name, "mesh_hash": self.mesh_hash},
             "success": bool(self.success),
             "reason": self.reason,
             "quality": None if self.quality is None else float(self.quality),
@@ -576,7 +591,8 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
         scene = get_scene(obj)
     common = dict(pose=planned.pose.copy(), planned_quality=planned.quality, generation=planned.generation,
                   seed=planned.seed, object_name=str(getattr(obj, "name", "")),
-                  mesh_hash=str(getattr(obj, "mesh_hash", "")))
+                  mesh_hash=str(getattr(obj, "mesh_hash", "")), index=planned.index,
+                  object_ref=object_reference(obj) if isinstance(obj, GraspObject) else None)
     if not planned.valid:
         return Outcome(success=False, reason=REASON_INVALID, joints=planned.joints.copy(), **common)
 

@@ -165,6 +165,30 @@ class Experiences(ExperienceBatch):
         return cls(batch=label.astype(str), **columns)
 
 
+    def select(self, keep: np.ndarray) -> "Experiences":
+        """The rows where ``keep`` (bool, shape (n,)) is true."""
+        keep = np.asarray(keep, dtype=bool)
+        return Experiences(**{f.name: np.asarray(getattr(self, f.name))[keep] for f in fields(self)})
+
+    def identity(self) -> list:
+        """One hashable key per row: the object's mesh and the joints to 1e-9 rad.
+
+        Two rows with the same key are the same experience (the same grasp of the same mesh,
+        recorded twice, e.g. by running the same ``plan | execute`` twice).
+        """
+        joints = np.round(np.asarray(self.joints, dtype=np.float64), 9) + 0.0  # -0.0 and 0.0 alike
+        return [(str(h), row.tobytes()) for h, row in zip(self.mesh_hash, joints)]
+
+    def first_occurrences(self, seen: "Experiences | None" = None) -> np.ndarray:
+        """bool (n,): rows that repeat neither an earlier row nor a row of ``seen``."""
+        known = set(seen.identity()) if seen is not None else set()
+        keep = np.zeros(len(self), dtype=bool)
+        for i, key in enumerate(self.identity()):
+            keep[i] = key not in known
+            known.add(key)
+        return keep
+
+
 _EMPTY = {
     "joints": lambda: np.zeros((0, N_JOINTS)), "object": lambda: np.zeros(0, dtype=str),
     "mesh_hash": lambda: np.zeros(0, dtype=str), "r": lambda: np.zeros(0),

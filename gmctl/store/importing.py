@@ -1,7 +1,9 @@
 """Experiences made elsewhere (e.g. on a real robot) as records, checked and completed for the store.
 
 A record (schema ``gmctl.experience/1``) needs ``joints`` (7 numbers) and ``object`` (a built-in
-name or a mesh path). The rest is computed or optional:
+name or a mesh path); gmctl's own grasp and outcome records are read too (:func:`as_experience`),
+so ``gmctl execute --no-record | gmctl experience add --store OTHER`` copies experiences. The rest
+is computed or optional:
 
 - ``code``: always computed, from the forward kinematics of the joints (fingertip points and
   pad normals, Eq. 1).
@@ -46,6 +48,66 @@ def _check_pose(pose) -> np.ndarray:
     if not np.allclose(rotation.T @ rotation, np.eye(3), atol=ROTATION_TOL) or np.linalg.det(rotation) < 0:
         raise InputError("pose's rotation part must be a proper rotation matrix")
     return pose
+
+
+#: gmctl's own records that ``experience add`` reads as experiences, and the field saying each
+#: one is an experience worth keeping (a valid plan, a successful execution).
+KEPT_IF = {"gmctl.grasp/1": "valid", "gmctl.outcome/1": "success"}
+
+
+def as_experience(record: dict) -> dict | None:
+    """An experience record (``gmctl.experience/1``) from a grasp or outcome record, or as it is.
+
+    Returns None for a grasp record that is not valid and an outcome that did not succeed:
+    those are not experiences. Other records are returned unchanged (and checked later).
+
+    Raises
+    ------
+    InputError
+        A grasp or outcome record whose object field cannot be read.
+    """
+    from gmctl.objects.reference import BUILTIN_SOURCE, parse_reference
+
+    schema = record.get("schema") if isinstance(record, dict) else None
+    if schema not in KEPT_IF:
+        return record
+    if record.get(KEPT_IF[schema]) is not True:
+        return None
+    if record.get("object") is None:
+        raise InputError(f"a {schema} record needs its object to be an experience")
+    ref = parse_reference(record["object"])
+    experience = {"schema": RECORD_SCHEMA, "joints": record.get("joints"),
+                  "object": ref["name"] if ref["source"] in (None, BUILTIN_SOURCE) else ref["source"]}
+    if ref["scale"] is not None:
+        experience["scale"] = ref["scale"]
+    if ref["mesh_hash"] is not None:
+        experience["mesh_hash"] = ref["mesh_hash"]
+    for name in ("pose", "positions", "r", "quality", "generation", "seed"):
+        if record.get(name) is not None:
+            experience[name] = record[name]
+    return experience
+
+
+def experience_records(records):
+    """``(line, record)`` pairs with gmctl's own records turned into experiences.
+
+    Returns
+    -------
+    kept : list of (int, dict)
+    skipped : int
+        Grasp records that were not valid and outcomes that did not succeed.
+    """
+    kept, skipped = [], 0
+    for line, record in records:
+        try:
+            experience = as_experience(record)
+        except InputError as exc:
+            raise InputError(f"line {line}: {exc}") from None
+        if experience is None:
+            skipped += 1
+        else:
+            kept.append((line, experience))
+    return kept, skipped
 
 
 def records_to_batch(records) -> ExperienceBatch:

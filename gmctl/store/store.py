@@ -8,6 +8,7 @@ no lock, since each writes its own batch file.
 
 from __future__ import annotations
 
+import logging
 import os
 import re
 from contextlib import contextmanager
@@ -24,6 +25,8 @@ from gmctl.store.layout import (BATCH_NAME, CACHE_DIR, EXPERIENCES_DIR, GENERATI
 from gmctl.store.lock import WriterLock
 from gmctl.store.rstar import RStarModel, fill_rstar, read_rstar
 from gmctl.store.verify import VerifyReport, verify_store
+
+logger = logging.getLogger("gmctl.store")
 
 #: Attempts at a fresh name when a concurrent writer took the one chosen.
 NAME_ATTEMPTS = 20
@@ -279,6 +282,28 @@ class Store:
         consumed = self.consumed_batches()
         return [b for b in self.experience_batches() if b not in consumed]
 
+    def pending_experiences(self) -> tuple[list[str], Experiences, int]:
+        """M_E for a dream: the pending batches and their rows, without repeats.
+
+        A row that repeats an experience of a consumed batch, or an earlier pending row, is
+        left out (running the README's ``plan | execute`` twice on one generation records the
+        same grasps twice; the dream sees each once).
+
+        Returns
+        -------
+        batches : list of str
+            The pending batches (all of them count as consumed).
+        experiences : Experiences
+            Their distinct new rows.
+        repeats : int
+            Rows left out.
+        """
+        pending = self.pending_batches()
+        consumed = [b for b in self.experience_batches() if b not in set(pending)]
+        rows = self.load_experiences(pending)
+        keep = rows.first_occurrences(self.load_experiences(consumed))
+        return pending, rows.select(keep), int((~keep).sum())
+
     def load_experiences(self, batches: list[str] | None = None) -> Experiences:
         """The rows of ``batches`` (default: all, M_E*) concatenated, with ``batch`` per row.
 
@@ -337,9 +362,17 @@ class Store:
         """The cached arrays for ``key`` (a dict with ``.meta``), None if missing or damaged."""
         return read_cache(self.cache_path(key), key)
 
-    def cache_put(self, key: str, arrays: dict, meta: dict | None = None) -> Path:
-        """Store derived arrays under ``key``, replacing what was there (atomically)."""
-        return write_h5_atomic(self.cache_path(key), fill_cache(key, arrays, meta or {}), overwrite=True)
+    def cache_put(self, key: str, arrays: dict, meta: dict | None = None) -> Path | None:
+        """Store derived arrays under ``key``, replacing what was there (atomically).
+
+        The cache only saves time: when it cannot be written (a read-only store, a file in the
+        way) a warning is logged and None returned, and the caller goes on without it.
+        """
+        try:
+            return write_h5_atomic(self.cache_path(key), fill_cache(key, arrays, meta or {}), overwrite=True)
+        except (InputError, StoreError) as exc:
+            logger.warning("not caching %s: %s", key, exc)
+            return None
 
     # ------------------------------------------------------------------ upkeep
     def verify(self) -> VerifyReport:

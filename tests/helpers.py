@@ -1,0 +1,55 @@
+"""Helpers the tests share: run the real CLI entry point in-process, check one-line errors.
+
+Imported as ``from helpers import ...`` (pytest puts ``tests/`` on the path), so the suite
+runs with plain ``pytest`` as well as ``python -m pytest``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+from click.testing import CliRunner
+
+
+@dataclass
+class CliResult:
+    exit_code: int
+    stdout: str
+    stderr: str
+
+    def json(self):
+        return json.loads(self.stdout)
+
+    def ndjson(self):
+        return [json.loads(line) for line in self.stdout.splitlines() if line.strip()]
+
+
+def run_cli(args, input=None, env=None) -> CliResult:
+    """Run ``gmctl ARGS`` through ``gmctl.cli.main.main`` (the console script's path),
+    so the exit codes and one-line errors are those a user sees."""
+    from gmctl.cli.main import main
+
+    runner = CliRunner()
+    with runner.isolation(input=input, env=env) as streams:
+        out, err = streams[0], streams[1]
+        try:
+            main([str(a) for a in args])
+            code = 0
+        except SystemExit as exc:
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+        stdout = out.getvalue().decode()
+        stderr = err.getvalue().decode() if err is not None else ""
+    return CliResult(code, stdout, stderr)
+
+
+def assert_clean_error(result: CliResult, exit_code: int, *needles: str) -> None:
+    """A failed command: the exit code, one line on stderr, no traceback, the words."""
+    assert result.exit_code == exit_code, (result.exit_code, result.stderr)
+    assert "Traceback" not in result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) >= 1
+    error_lines = [line for line in lines if line.startswith("gmctl: error")]
+    assert len(error_lines) == 1, result.stderr
+    for needle in needles:
+        assert needle.lower() in result.stderr.lower(), (needle, result.stderr)

@@ -1,0 +1,132 @@
+"""The bad-input cases that once failed: each a clean one-line error with its documented exit code,
+nothing written to the store, and no traceback (exit 70 only for our own bugs).
+
+Exit codes (README): 1 empty input, 2 wrong use of the command line (an option out of range),
+3 bad input, 4 a damaged store. The store-safety cases are in ``test_store_safety.py``.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from helpers import assert_clean_error
+from test_dream import SMALL
+
+GOOD_EXPERIENCE = {"joints": [0.5, 0.0, 0.3, 0.0, 0.3, 0.0, 0.3], "object": "box"}
+DEEP = "[" * 100_000 + "]" * 100_000
+
+
+def nothing_written(root) -> bool:
+    return not (root / "experiences").exists() or not any((root / "experiences").iterdir())
+
+
+@pytest.mark.parametrize("line, words", [
+    ('{"joints": [0.5, 0, 0.3, 0, 0.3, 0, 0.3], "object": "box", "r": Infinity}', "Infinity"),
+    ('{"joints": [0.5, 0, 0.3, 0, 0.3, 0, 0.3], "object": "box", "quality": Infinity}', "Infinity"),
+    ('{"joints": [0.5, 0, 0.3, 0, 0.3, 0, 0.3], "object": "box", "quality": NaN}', "NaN"),
+    ('{"joints": [0.5, 0, 0.3, 0, 0.3, 0, 0.3], "object": "box", '
+     '"positions": [[0, 0, -Infinity], [0, 0, 0], [0, 0, 0]]}', "-Infinity"),
+    ('{"joints": [0.5, 0, 0.3, 0, 0.3, 0, 0.3], "object": "box", "generation": 1e30}', "generation"),
+    ('{"joints": [0.5, 0, 0.3, 0, 0.3, 0, 0.3], "object": "box", "seed": ' + str(2**70) + '}', "seed"),
+    ('{"joints": [0.5, 0, 0.3, 0, 0.3, 0, 0.3], "object": "' + "x" * 5000 + '.stl"}', "line 1"),
+    (DEEP, "nested too deeply"),
+])
+def test_experience_add_refuses(cli, tmp_path, line, words):
+    store = tmp_path / "s"
+    result = cli(["experience", "add", "--store", store, "-"], input=line + "\n")
+    assert_clean_error(result, 3, words)
+    assert nothing_written(store)
+
+
+@pytest.mark.parametrize("command", [["quality", "-"], ["ik", "-"], ["execute", "--no-record", "-"],
+                                     ["experience", "add", "-"]])
+def test_deeply_nested_json_is_bad_input(cli, tmp_path, command):
+    result = cli([*command[:-1], "--store", tmp_path / "s", command[-1]] if command[0] != "quality" else command,
+                 input=DEEP)
+    assert_clean_error(result, 3, "nested too deeply")
+
+
+def test_execute_checks_a_record_against_the_schema_it_names(cli, tmp_path, box_grasp):
+    record = {**box_grasp, "positions": "abc"}
+    result = cli(["execute", "--store", tmp_path / "s", "-"], input=json.dumps(record) + "\n")
+    assert_clean_error(result, 3, "line 1", "positions", "gmctl.grasp/1")
+    assert nothing_written(tmp_path / "s")
+
+
+@pytest.mark.parametrize("args, words", [
+    (["dream", "--wait", "nan"], "--wait"),
+    (["dream", "--beta", "-1"], "--beta"),
+    (["dream", "--beta", "nan"], "--beta"),
+    (["dream", "--beta", "inf"], "--beta"),
+    (["dream", "--rho", "0.01", "--beta", "0.02"], "rho"),
+    (["dream", "--sigma", "0"], "--sigma"),
+    (["dream", "--sigma", "-1"], "--sigma"),
+    (["dream", "--sigma", "nan"], "--sigma"),
+    (["dream", "--seed", "-1"], "--seed"),
+    (["dream", "--seed", str(2**70)], "--seed"),
+    (["plan", "--object", "box", "--seed", str(2**70)], "--seed"),
+    (["execute", "--min-quality", "nan"], "--min-quality"),
+    (["hand", "sample", "-n", "1000000000000000", "-o", "x.h5"], "-n"),
+    (["hand", "sample", "-n", "10", "--seed", "-1", "-o", "x.h5"], "--seed"),
+    (["objects", "show", "box", "--scale", "nan"], "--scale"),
+])
+def test_options_out_of_range_are_usage_errors(cli, tmp_path, args, words):
+    store_args = ["--store", tmp_path / "s"] if args[0] in ("dream", "plan", "execute") else []
+    result = cli([*args, *store_args], input="")
+    assert_clean_error(result, 2, words)
+    assert not (tmp_path / "s").exists()
+
+
+def test_a_file_name_over_the_system_limit_is_bad_input(cli):
+    result = cli(["objects", "show", "x" * 5000 + ".stl"])
+    assert_clean_error(result, 3)
+    assert "internal error" not in result.stderr
+
+
+def test_an_absurd_scale_gives_one_line_and_no_numpy_warning(cli, tmp_path):
+    path = tmp_path / "box.stl"
+    assert cli(["objects", "export", "box", "-o", path]).exit_code == 0
+    result = cli(["objects", "show", path, "--scale", "1e300"])
+    assert_clean_error(result, 3, "box.stl")
+    assert len(result.stderr.strip().splitlines()) == 1 and "Warning" not in result.stderr
+
+
+@pytest.mark.parametrize("command", [["execute", "-"], ["quality", "-"]])
+def test_empty_input_fails_so_that_a_script_notices(cli, tmp_path, command):
+    store_args = ["--store", tmp_path / "s"] if command[0] == "execute" else []
+    result = cli([*command[:1], *store_args, *command[1:]], input="")
+    assert_clean_error(result, 1, "stdin")
+
+
+@pytest.mark.parametrize("command", [
+    ["execute", "-"],
+    ["plan", "--object", "box", "-n", "1", *[]],
+    ["dream", *SMALL],
+])
+def test_a_store_under_a_file_is_bad_input(cli, tmp_path, box_grasp, command):
+    (tmp_path / "file").write_text("x")
+    result = cli([command[0], "--store", tmp_path / "file" / "s", *command[1:]],
+                 input=json.dumps(box_grasp) + "\n")
+    assert result.exit_code in (3, 4), result.stderr
+    assert_clean_error(result, result.exit_code, "file")
+    assert (tmp_path / "file").read_text() == "x"
+
+
+def test_plan_goes_on_without_the_cache_when_it_cannot_be_written(cli, tmp_path):
+    store = tmp_path / "s"
+    assert cli(["dream", "--store", store, *SMALL]).exit_code == 0
+    (store / "cache").write_text("not a folder")  # the cache cannot be written
+    result = cli(["plan", "--object", "box", "-n", "1", "--store", store])
+    assert result.exit_code in (0, 1), result.stderr
+    assert len(result.ndjson()) == 1
+    assert "gmctl: warning: not caching" in result.stderr and "Traceback" not in result.stderr
+
+
+@pytest.fixture(scope="module")
+def box_grasp():
+    from gmctl.objects import load_object
+    from test_render import box_grasp_record
+
+    return box_grasp_record(load_object("box"))

@@ -1,0 +1,73 @@
+"""The built wheel works on its own: installed into a fresh venv, away from the checkout.
+
+The venv gets gmctl from the wheel only; its dependencies come from the test environment's
+site-packages through a ``.pth`` line (no download, and the checkout's editable install is
+not visible: ``.pth`` files of a path added that way are not processed).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import site
+import subprocess
+import sys
+import venv
+import zipfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def wheel(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("dist")
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(out), str(ROOT)],
+                   check=True, capture_output=True, timeout=600)
+    (built,) = out.glob("gmctl-*.whl")
+    return built
+
+
+@pytest.fixture(scope="module")
+def fresh_python(wheel, tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("fresh")
+    venv.EnvBuilder(with_pip=False).create(root / "venv")
+    python = root / "venv" / "bin" / "python"
+    target = Path(subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                                 check=True, capture_output=True, text=True).stdout.strip())
+    subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(wheel)],
+                   check=True, capture_output=True, timeout=600)
+    (target / "deps.pth").write_text("\n".join(site.getsitepackages()) + "\n")
+    return python
+
+
+def test_the_wheel_ships_the_json_schemas(wheel):
+    names = zipfile.ZipFile(wheel).namelist()
+    shipped = {Path(n).name for n in names if n.startswith("gmctl/schema_files/")}
+    assert shipped == {p.name for p in (ROOT / "schemas").glob("*.json")}
+    assert "gmctl/py.typed" in names and "gmctl/hand/sdh.urdf" in names
+
+
+def run(python, *args, cwd, stdin=None):
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "GMCTL_STORE")}
+    return subprocess.run([str(python), "-m", "gmctl", *map(str, args)], cwd=cwd, input=stdin, env=env,
+                          capture_output=True, text=True, timeout=600)
+
+
+@pytest.mark.slow
+def test_the_installed_wheel_imports_experiences_and_plans(fresh_python, tmp_path):
+    where = subprocess.run([str(fresh_python), "-c", "import gmctl; print(gmctl.__file__)"], cwd=tmp_path,
+                           check=True, capture_output=True, text=True).stdout
+    assert str(ROOT) not in where  # the wheel's copy, not the checkout's
+    added = run(fresh_python, "experience", "add", "--store", "s", "-", cwd=tmp_path,
+                stdin='{"joints": [0.5, 0, 0.3, 0, 0.3, 0, 0.3], "object": "box"}\n')
+    assert added.returncode == 0, added.stderr
+    assert json.loads(added.stdout)["count"] == 1
+    assert run(fresh_python, "dream", "--store", "s", "--samples", "2000", "--trees", "2", "--depth", "5",
+               cwd=tmp_path).returncode == 0
+    planned = run(fresh_python, "plan", "--object", "box", "-n", "1", "--store", "s", cwd=tmp_path)
+    assert planned.returncode in (0, 1), planned.stderr
+    (record,) = [json.loads(line) for line in planned.stdout.splitlines()]
+    assert record["schema"] == "gmctl.grasp/1" and record["object"]["source"] == "builtin"
