@@ -1,5 +1,11 @@
-"""Run every benchmark module (``bench_*.py``) in name order; ``python -m bench NAME`` runs one."""
+"""Run every benchmark module (``bench_*.py``) in name order; ``python -m bench NAME`` runs one.
 
+``python -m bench --baseline DIR [--repeat K] [NAME ...]`` runs the same benchmarks alternately
+in the baseline checkout DIR and here and prints each figure beside its ratio to the baseline
+(:mod:`bench.compare`).
+"""
+
+import argparse
 import importlib
 import pkgutil
 import sys
@@ -9,9 +15,22 @@ import bench
 
 
 def main(argv):
+    parser = argparse.ArgumentParser(prog="python -m bench", description=__doc__.splitlines()[0])
+    parser.add_argument("names", nargs="*", help="run only the benchmarks whose name contains one of these")
+    parser.add_argument("--baseline", metavar="DIR", help="a baseline checkout to compare with (e.g. /work/wt-base)")
+    parser.add_argument("--repeat", type=int, default=1, metavar="K",
+                        help="with --baseline: runs per side, alternating; medians are printed")
+    args = parser.parse_args(argv)
+    if args.repeat < 1:
+        parser.error("--repeat must be >= 1")
+    if args.baseline:
+        from bench.compare import compare
+
+        compare(args.baseline, args.names, args.repeat)
+        return
     names = sorted(m.name for m in pkgutil.iter_modules(bench.__path__) if m.name.startswith("bench_"))
-    if argv:
-        names = [n for n in names if any(a in n for a in argv)]
+    if args.names:
+        names = [n for n in names if any(a in n for a in args.names)]
     for name in names:
         print(f"== {name}", flush=True)
         start = time.perf_counter()

@@ -30,6 +30,7 @@ import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
 from gmctl.errors import InputError
+from gmctl.grasp.polygon_q1 import exact_q1_rows
 from gmctl.tolerances import NORMAL_MIN_NORM, Q1_MIN, WRENCH_RANK_RTOL
 
 #: Coulomb friction coefficient used by search, validation and reports alike.
@@ -246,8 +247,9 @@ def ferrari_canny_batch(positions, normals, center, torque_scale, mu=DEFAULT_MU,
                         edges=DEFAULT_EDGES) -> np.ndarray:
     """Ferrari-Canny Q1 of N contact sets (definition in the module docstring).
 
-    The wrenches, the rank test and the necessary-condition pre-check are vectorised;
-    only the qhull calls loop.
+    The wrenches, the rank test, the necessary-condition pre-check and (for three contacts) the
+    hull itself are vectorised (:func:`q1_of_wrenches`); qhull runs only for the sets the
+    polygon method leaves open.
 
     Parameters
     ----------
@@ -271,8 +273,34 @@ def ferrari_canny_batch(positions, normals, center, torque_scale, mu=DEFAULT_MU,
     """
     wrenches, valid = contact_wrenches(positions, normals, center, torque_scale, mu, edges)
     possible = _possible_from_wrenches(wrenches, valid, np.asarray(normals, dtype=float))
+    return q1_of_wrenches(wrenches, possible, int(edges))
+
+
+def q1_of_wrenches(wrenches: np.ndarray, possible: np.ndarray, edges: int) -> np.ndarray:
+    """Q1 of wrench sets that passed ``force_closure_possible`` (0.0 elsewhere).
+
+    Three contacts go through the exact polygon method of :mod:`gmctl.grasp.polygon_q1` (no
+    qhull, vectorised); the rows it leaves open (an ill-conditioned set of tangent wrenches,
+    e.g. two contacts on one plane) and other contact counts go to qhull, one call each.
+
+    Parameters
+    ----------
+    wrenches : ndarray, shape (N, k * edges, 6)
+        From :func:`contact_wrenches`.
+    possible : ndarray of bool, shape (N,)
+        The necessary condition (False rows get 0.0).
+    edges : int
+
+    Returns
+    -------
+    q1 : ndarray, shape (N,)
+    """
     q1 = np.zeros(wrenches.shape[0])
-    for index in np.flatnonzero(possible):
+    rows = np.flatnonzero(possible)
+    if rows.size and wrenches.shape[1] == 3 * edges:
+        q1[rows], open_rows = exact_q1_rows(wrenches[rows], edges)
+        rows = rows[open_rows]
+    for index in rows:
         q1[index] = hull_q1(wrenches[index])
     return q1
 

@@ -38,13 +38,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from gmctl import tolerances
 from gmctl.errors import InputError
 from gmctl.grasp.pose import fit_rigid, matrix_to_quaternion, pose_matrix
 from gmctl.hand.kinematics import forward_kinematics
 from gmctl.hand.model import LOWER, UPPER, N_JOINTS
+from gmctl.planner.lm import LmSettings, solve_batch
 
 #: Weight of the normal residuals (metres per unit of normal difference): a pad normal off by
 #: 0.1 rad costs as much as a fingertip 1 mm off its contact. Positions decide validity, so
@@ -250,6 +250,14 @@ def initial_pose(theta, positions):
     return pose, _placed_error(tips[0], pose, positions)
 
 
+def initial_poses(thetas, positions):
+    """H0 of each of several configurations (B, 7) for one set of contacts (3, 3): (B, 4, 4)."""
+    tips, _ = forward_kinematics(np.asarray(thetas, dtype=float))
+    target = np.broadcast_to(np.asarray(positions, dtype=float), tips.shape)
+    rotation, translation = fit_rigid(tips, target)
+    return pose_matrix(rotation, translation)
+
+
 def fingertip_error(theta, pose, positions):
     """Mean distance (m) between the fingertips of ``theta`` placed by ``pose`` and the contacts.
 
@@ -289,7 +297,7 @@ def normal_misalignment(theta, pose, normals):
 
 def post_optimise(positions, normals, theta0, pose0, *, normal_weight=DEFAULT_NORMAL_WEIGHT,
                   max_nfev=DEFAULT_MAX_NFEV):
-    """Bounded least-squares refinement of the joints and the hand pose.
+    """Bounded least-squares refinement of the joints and the hand pose (one start).
 
     Parameters
     ----------
@@ -304,7 +312,8 @@ def post_optimise(positions, normals, theta0, pose0, *, normal_weight=DEFAULT_NO
     normal_weight : float
         Weight (m) of the normal residuals against the position residuals.
     max_nfev : int
-        Residual evaluations allowed.
+        Residual evaluations allowed (the batched Levenberg-Marquardt of
+        :mod:`gmctl.planner.lm` spends one per iteration).
 
     Returns
     -------
@@ -312,17 +321,11 @@ def post_optimise(positions, normals, theta0, pose0, *, normal_weight=DEFAULT_NO
     pose : ndarray (4, 4)
     nfev : int
     """
-    residuals = _GraspResiduals(positions, normals, pose0[:3, :3], normal_weight)
-    x0 = np.concatenate([theta0, np.zeros(3), pose0[:3, 3]])
-    lower = np.concatenate([LOWER, np.full(6, -np.inf)])
-    upper = np.concatenate([UPPER, np.full(6, np.inf)])
-    result = least_squares(residuals, x0, jac=residuals.jacobian, bounds=(lower, upper),
-                           method="trf", x_scale="jac", max_nfev=max_nfev,
-                           ftol=1e-10, xtol=1e-10, gtol=1e-10)
-    theta, rotation, translation = residuals.unpack(result.x)
-    # trf keeps iterates strictly inside; clip guards the last ulp
-    joints = np.clip(theta, LOWER, UPPER)
-    return joints, pose_matrix(_orthonormalise(rotation), translation)[0], residuals.nfev
+    settings = LmSettings(max_iterations=max(int(max_nfev) - 1, 0))
+    theta, rotation, translation, nfev = solve_batch(
+        positions, normals, np.asarray(theta0, float)[None], pose0[None, :3, :3], pose0[None, :3, 3],
+        normal_weight=normal_weight, settings=settings)
+    return theta[0], pose_matrix(_orthonormalise(rotation[0]), translation[0])[0], nfev
 
 
 def _orthonormalise(rotation):
@@ -419,37 +422,49 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
 
         scene = get_scene(obj)
 
-    best, nfev = None, 0
-    for attempt in range(1 + max(int(restarts), 0)):
-        if attempt == 0:
-            start, start_pose = theta0, pose0
-        else:  # wider and wider around the heuristic's answer
-            sigma = RESTART_SIGMA * attempt
-            start = np.clip(theta0 + rng.normal(0.0, sigma, N_JOINTS), LOWER, UPPER)
-            start_pose, _ = initial_pose(start, positions)
-        joints, pose, used = post_optimise(positions, normals, start, start_pose,
-                                           normal_weight=normal_weight, max_nfev=max_nfev)
-        nfev += used
-        error = fingertip_error(joints, pose, positions)
+    def judge(joints, pose):
         self_collision = bool(np.asarray(checker.in_collision(joints[None])).reshape(-1)[0])
         touching = (object_collisions(scene, joints, pose, clearance=clearance)
                     if scene is not None else ())
-        if error > tolerance:
-            reason = REASON_ERROR
-        elif self_collision:
-            reason = REASON_SELF
-        elif touching:
-            reason = REASON_OBJECT
-        else:
-            reason = None
-        # valid first, then collisions, then misses; ties by the error
-        rank = (0 if reason is None else 2 if reason == REASON_ERROR else 1, error)
-        if best is None or rank < best[0]:
-            best = (rank, joints, pose, error, reason, self_collision, touching)
-        if reason is None:
+        return self_collision, touching
+
+    # Run 0 starts at the heuristic's answer; the restarts (wider and wider around it) are
+    # solved together in one batch, only when run 0 is not valid. Collisions are checked in run
+    # order and only for runs within the tolerance (a miss ranks last whatever it touches); the
+    # first valid run is kept, else the best: collisions rank before misses, ties by the error.
+    settings = LmSettings(max_iterations=max(int(max_nfev) - 1, 0))
+    best, nfev = None, 0
+    batches = [(theta0[None], pose0[None])]
+    n_restarts = max(int(restarts), 0)
+    for batch_index in range(2 if n_restarts else 1):
+        if batch_index == 1:
+            sigma = RESTART_SIGMA * np.arange(1, n_restarts + 1)[:, None]
+            starts = np.clip(theta0 + sigma * rng.standard_normal((n_restarts, N_JOINTS)), LOWER, UPPER)
+            batches.append((starts, initial_poses(starts, positions)))
+        starts, start_poses = batches[batch_index]
+        thetas, rotations, translations, used = solve_batch(
+            positions, normals, starts, start_poses[:, :3, :3], start_poses[:, :3, 3],
+            normal_weight=normal_weight, settings=settings)
+        nfev += used * starts.shape[0]
+        tips, _ = forward_kinematics(thetas)
+        for joints, rotation, translation, run_tips in zip(thetas, rotations, translations, tips):
+            pose = pose_matrix(_orthonormalise(rotation), translation)[0]
+            error = _placed_error(run_tips, pose, positions)
+            if error > tolerance:
+                checked, reason = None, REASON_ERROR
+            else:
+                checked = judge(joints, pose)
+                reason = REASON_SELF if checked[0] else REASON_OBJECT if checked[1] else None
+            rank = (0 if reason is None else 2 if reason == REASON_ERROR else 1, error)
+            if best is None or rank < best[0]:
+                best = (rank, joints, pose, error, reason, checked)
+            if reason is None:
+                break
+        if best[4] is None:
             break
 
-    _, joints, pose, error_after, reason, self_collision, touching = best
+    _, joints, pose, error_after, reason, checked = best
+    self_collision, touching = judge(joints, pose) if checked is None else checked
     return Realisation(
         joints=joints, pose=pose, error_before_m=float(error_before),
         error_after_m=float(error_after),

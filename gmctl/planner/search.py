@@ -43,6 +43,7 @@ from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, contact_wrenches, for
 # Q1 of one wrench set, the last step of ferrari_canny: the search reuses the table's wrenches
 # instead of rebuilding them (and re-running the necessary condition) per call.
 from gmctl.grasp.quality import hull_q1
+from gmctl.grasp.polygon_q1 import exact_q1_rows
 
 #: Heuristic kinds the search accepts.
 KINDS = ("forest", "kdtree", "rstar")
@@ -168,11 +169,13 @@ class LevelTable:
     possible : np.ndarray, shape (K,), bool
         Force closure is possible (Q is exactly 0 where not).
     q_upper : np.ndarray, shape (K,)
-        Upper bound on Q1 (0 where not possible).
+        Upper bound on Q1 (0 where not possible), Q1 itself where ``known``.
     wrenches : np.ndarray, shape (K, M, 6)
         Contact wrenches of the rows where force closure is possible (zeros elsewhere).
     directions : np.ndarray, shape (K, 6)
-        The wrench-space direction that gave each row's bound.
+        The wrench-space direction that gave each row's bound (zeros where ``known``).
+    known : np.ndarray, shape (K,), bool, optional
+        ``q_upper`` is the exact Q1 (the polygon method decided the row; else qhull does, lazily).
     """
 
     lists: tuple
@@ -184,6 +187,7 @@ class LevelTable:
     q_upper: np.ndarray
     wrenches: np.ndarray
     directions: np.ndarray
+    known: np.ndarray | None = None
 
     @property
     def shape(self) -> tuple:
@@ -242,6 +246,7 @@ class SearchStats:
     qhull_calls: int = 0
     q_cache_hits: int = 0
     table_hits: int = 0
+    table_exact: int = 0
     time_heuristic: float = 0.0
     time_q1: float = 0.0
     time_bound: float = 0.0
@@ -323,6 +328,9 @@ class SearchSpace:
         """
         if not table.possible[row]:
             return 0.0  # ferrari_canny gives exactly 0 where the necessary condition fails
+        if table.known is not None and table.known[row]:
+            self.stats.table_exact += 1
+            return float(table.q_upper[row])  # computed exactly with the table
         a, b, c = (int(v) for v in table.nodes[row])
         key = min((a, b, c), (b, c, a), (c, a, b))
         value = self._q1.get(key)
@@ -384,6 +392,7 @@ class SearchSpace:
         theta = np.zeros((k, 7))
         possible = np.zeros(k, dtype=bool)
         q_upper = np.zeros(k)
+        known = np.zeros(k, dtype=bool)
         directions = np.zeros((k, 6))
         wrenches = np.zeros((k, 3 * self.edges, 6)) if self.uses_quality else np.zeros((k, 0, 6))
         rows = np.flatnonzero(valid)
@@ -408,11 +417,19 @@ class SearchSpace:
                     wrenches[hopeful], _ = contact_wrenches(self.tree.position[grid[hopeful]],
                                                             self.tree.normal[grid[hopeful]], self.center,
                                                             self.torque_scale, mu=self.mu, edges=self.edges)
-                    iterations = self.bound_iterations if bound_iterations is None else bound_iterations
-                    q_upper[hopeful], directions[hopeful] = q1_upper_bound(wrenches[hopeful], iterations)
+                    # exact Q1 of the whole table at once (gmctl.grasp.polygon_q1); the bound
+                    # only for the rows that method leaves to qhull, which then runs lazily
+                    exact, open_rows = exact_q1_rows(wrenches[hopeful], self.edges)
+                    decided = hopeful[~open_rows]
+                    q_upper[decided] = exact[~open_rows]
+                    known[decided] = True
+                    rest = hopeful[open_rows]
+                    if rest.size:
+                        iterations = self.bound_iterations if bound_iterations is None else bound_iterations
+                        q_upper[rest], directions[rest] = q1_upper_bound(wrenches[rest], iterations)
                 self.stats.time_bound += time.perf_counter() - start
         table = LevelTable(lists=lists, nodes=grid, valid=valid, reach=reach, theta=theta, possible=possible,
-                           q_upper=q_upper, wrenches=wrenches, directions=directions)
+                           q_upper=q_upper, wrenches=wrenches, directions=directions, known=known)
         self._tables[key] = table
         return table
 

@@ -1,0 +1,239 @@
+"""Exact Ferrari-Canny Q1 of three contacts with polygonal friction cones, vectorised, no qhull.
+
+The edge wrenches of contact k lie on a regular E-gon in a 2-D plane of wrench space:
+``w_kl = o_k + A_k u_l`` with ``o_k`` the wrench of the normal force, ``A_k`` (6 x 2) the wrenches
+of ``mu t1`` and ``mu t2`` and ``u_l = (cos 2 pi l / E, sin 2 pi l / E)``. Q1 is the distance
+from the origin to the nearest facet of the hull of the 3E wrenches. In the polar form a facet
+is a ``y`` with ``y . w <= 1`` for every wrench and equality on the facet, at distance 1 / |y|;
+on each polygon the facet touches a vertex (one equality), an edge (two) or the whole polygon
+(``A_k^T y = 0``, ``o_k . y = 1``, rank three), so the six independent equalities of a facet
+come in one of three patterns: an edge of every polygon (E^3 facets), a whole polygon, an edge of
+another and a vertex of the third (6 E^2), or two whole polygons (3).
+
+With ``G`` the 6 x 6 matrix of the stacked ``A_k^T`` (invertible for a set of rank 6 in general
+position) and ``g_k = A_k^T y``, ``s_k = o_k . y``, each pattern is a 3 x 3 (or 2 x 2) linear
+system in the unknown scale of each polygon's part, solved for all candidates at once by
+Cramer's rule, and its feasibility (every wrench on the inner side) reduces to signs and
+neighbouring-vertex comparisons on each polygon. A candidate with every wrench on the far side
+separates the origin from the hull (Q1 = 0). Rows where ``G`` is ill conditioned or no candidate
+is feasible are left to qhull by the caller (``needs_hull``).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+
+from gmctl.tolerances import Q1_MIN
+
+#: Feasibility slack of the facet equations (relative): only round-off may violate them.
+FEASIBILITY_TOL = 1e-9
+#: A candidate normal shorter than this (relative to the longest of its pattern) is undefined.
+NORM_RTOL = 1e-12
+#: G with a relative inversion residual above this is ill conditioned: the row goes to qhull.
+INVERSE_TOL = 1e-8
+
+
+#: (a, b, c) orders of the pattern "a whole, an edge of b, a vertex of c", and the pairs (a, b)
+#: of "a and b whole" with the third polygon c.
+_ORDERS = np.array([(0, 1, 2), (0, 2, 1), (1, 0, 2), (1, 2, 0), (2, 0, 1), (2, 1, 0)])
+_PAIRS = np.array([(0, 1, 2), (0, 2, 1), (1, 2, 0)])
+
+
+@functools.lru_cache(maxsize=8)
+def _polygon(edges: int):
+    """Vertices u_l (E, 2) of the unit E-gon, the edge vectors v_j with v_j . u_j = v_j . u_j+1 = 1,
+    and the vertices rolled by one each way (u_l-1, u_l+1)."""
+    angles = 2.0 * np.pi * np.arange(edges) / edges
+    u = np.stack([np.cos(angles), np.sin(angles)], axis=-1)
+    mid = angles + np.pi / edges
+    v = np.stack([np.cos(mid), np.sin(mid)], axis=-1) / np.cos(np.pi / edges)
+    return u, v, np.roll(u, 1, axis=0), np.roll(u, -1, axis=0)
+
+
+def _cross(x, y):
+    """Cross products of broadcast (..., 3) arrays (np.cross costs more on small arrays)."""
+    x0, x1, x2 = x[..., 0], x[..., 1], x[..., 2]
+    y0, y1, y2 = y[..., 0], y[..., 1], y[..., 2]
+    return np.stack([x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0], axis=-1)
+
+
+def polygon_parts(wrenches: np.ndarray, edges: int) -> tuple[np.ndarray, np.ndarray]:
+    """Split wrench sets (N, 3 * E, 6) of three E-gons into origins (N, 3, 6) and spans (N, 3, 6, 2).
+
+    Exact for the wrenches of :func:`gmctl.grasp.quality.contact_wrenches` (edge l of contact k at
+    angle 2 pi l / E), since the cosines and sines of a regular polygon sum to zero.
+    """
+    n = wrenches.shape[0]
+    grouped = wrenches.reshape(n, 3, edges, 6)
+    origins = grouped.mean(axis=2)
+    angles = 2.0 * np.pi * np.arange(edges) / edges
+    ring = np.stack([np.cos(angles), np.sin(angles)], axis=-1)            # (E, 2)
+    spans = (2.0 / edges) * np.einsum("nkld,lc->nkdc", grouped - origins[:, :, None, :], ring)
+    return origins, spans
+
+
+def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.ndarray, np.ndarray]:
+    """Q1 of N three-contact wrench sets given as polygons, and the rows left to qhull.
+
+    Parameters
+    ----------
+    origins : ndarray, shape (N, 3, 6)
+        Wrench of each contact's unit normal force (the polygon's centre).
+    spans : ndarray, shape (N, 3, 6, 2)
+        ``A_k``: the polygon's in-plane axes, ``mu`` times the wrenches of the two tangents.
+    edges : int
+        Vertices E of each polygon.
+
+    Returns
+    -------
+    q1 : ndarray, shape (N,)
+        Distance from the origin to the nearest facet (0.0 when the origin is outside or on the
+        hull); meaningless where ``needs_hull``.
+    needs_hull : ndarray of bool, shape (N,)
+        Rows this method cannot decide (ill-conditioned G, no facet found).
+    """
+    n = origins.shape[0]
+    e = int(edges)
+    tol = FEASIBILITY_TOL
+    u, v, u_prev, u_next = _polygon(e)
+
+    G = spans.transpose(0, 1, 3, 2).reshape(n, 6, 6)                        # rows: A_1^T, A_2^T, A_3^T
+    with np.errstate(all="ignore"):
+        try:
+            H = np.linalg.inv(G)
+            bad = np.zeros(n, dtype=bool)
+        except np.linalg.LinAlgError:
+            H = np.zeros((n, 6, 6))
+            bad = np.ones(n, dtype=bool)
+            for row in range(n):
+                try:
+                    H[row] = np.linalg.inv(G[row])
+                    bad[row] = False
+                except np.linalg.LinAlgError:
+                    pass
+        residual = np.abs(G @ H - np.eye(6)).max(axis=(1, 2))
+    bad |= ~(residual < INVERSE_TOL)
+    H = np.where(bad[:, None, None], 0.0, H)
+    Hk = H.reshape(n, 6, 3, 2).transpose(0, 2, 1, 3)                        # (N, 3, 6, 2): y = sum H_k g_k
+    h = Hk @ v.T                                                            # (N, 3, 6, E): H_k v_j
+    P = np.einsum("nmd,nkdj->nmkj", origins, h)                             # o_m . H_k v_j
+    Q = np.einsum("nmd,nkdc->nmkc", origins, Hk)                            # H_k^T o_m  (N, 3, 3, 2)
+
+    d = np.stack([np.einsum("ndj,ndj->nj", h[:, k], h[:, k]) for k in range(3)], axis=1)  # |H_k v_j|^2
+    nearest = np.full(n, np.inf)        # smallest signed distance over the supporting candidates
+
+    def record(det, side_low, side_high, norm2, scale):
+        """Fold candidates (hyperplane n . w = det, |n|^2 = norm2) into ``nearest``.
+
+        ``side_low``: every wrench has n . w <= det; ``side_high``: every one has n . w >= det.
+        The origin's signed distance is det / |n| on the low side, -det / |n| on the high side.
+        """
+        posed = norm2 > (NORM_RTOL * scale) ** 2
+        length = np.sqrt(np.where(posed, norm2, 1.0))
+        low = np.where(posed & side_low, det / length, np.inf)
+        high = np.where(posed & side_high, -det / length, np.inf)
+        np.minimum(nearest, np.minimum(low, high).reshape(n, -1).min(axis=1), out=nearest)
+
+    # ---- an edge of every polygon. In the polar form g_k = beta_k v_jk, beta = 1 - s and
+    # (I + C) s = C 1 with C_mk = P[m, k, j_k]; column k of I + C is c_k(j_k) = e_k + P[:, k, j_k].
+    # Cramer's rule: beta_0 = det[1, c_1, c_2] / det[c_0, c_1, c_2], ... Kept homogeneous: the
+    # hyperplane is n . w = det with n = sum_k num_k H_k v_jk, num_k = det beta_k, and wrench l of
+    # polygon m has n . w - det = num_m (v_jm . u_l - 1): all on the low side iff every num_k >= 0.
+    cols = np.eye(3)[None, :, :, None] + P.transpose(0, 2, 1, 3)           # (N, k, 3, E): c_k(j)
+    c0, c1, c2 = (cols[:, k].transpose(0, 2, 1) for k in range(3))         # (N, E, 3) each
+    x12 = _cross(c1[:, :, None, :], c2[:, None, :, :])                     # (N, E1, E2, 3)
+    det = np.einsum("nad,nbcd->nabc", c0, x12)                             # (N, E0, E1, E2)
+    ones = np.ones(3)
+    num0 = np.broadcast_to(x12.sum(axis=-1)[:, None, :, :], det.shape)
+    num1 = np.einsum("nad,ncd->nac", c0, _cross(ones, c2))[:, :, None, :]
+    num2 = np.einsum("nad,nbd->nab", c0, _cross(c1, ones))[:, :, :, None]
+    norm2 = (num0**2 * d[:, 0, :, None, None] + num1**2 * d[:, 1, None, :, None]
+             + num2**2 * d[:, 2, None, None, :]
+             + 2 * num0 * num1 * np.einsum("ndj,ndi->nji", h[:, 0], h[:, 1])[:, :, :, None]
+             + 2 * num0 * num2 * np.einsum("ndj,ndi->nji", h[:, 0], h[:, 2])[:, :, None, :]
+             + 2 * num1 * num2 * np.einsum("ndj,ndi->nji", h[:, 1], h[:, 2])[:, None, :, :])
+    slack = tol * np.maximum(np.maximum(np.abs(num0), np.abs(num1)), np.abs(num2))
+    scale = np.sqrt(np.maximum(norm2.reshape(n, -1).max(axis=1), 1e-300))[:, None, None, None]
+    record(det, (num0 >= -slack) & (num1 >= -slack) & (num2 >= -slack),
+           (num0 <= slack) & (num1 <= slack) & (num2 <= slack), norm2, scale)
+
+    # ---- polygon a whole (g_a = 0, s_a = 1), an edge j of b (g_b = beta v_j), a vertex l of c
+    # (s_c + z . u_l = 1, z = g_c): a 3 x 3 system in (beta, z) per (j, l), by Cramer's rule,
+    # homogeneous again: n = num_beta H_b v_j + H_c num_z. Low side: num_beta >= 0 and vertex l
+    # maximises num_z . u over polygon c; high side: num_beta <= 0 and l minimises it.
+    # All six (a, b, c) orders at once: arrays (N, 6, E_j, E_l).
+    a, b, c = _ORDERS.T
+    m00, m10, m20 = (x[:, :, :, None] for x in (P[:, a, b], 1.0 + P[:, b, b], P[:, c, b]))  # (N, 6, E, 1)
+    qa, qb, qc = Q[:, a, c], Q[:, b, c], Q[:, c, c]                                       # (N, 6, 2)
+    m01, m02 = qa[:, :, 0, None, None], qa[:, :, 1, None, None]                           # (N, 6, 1, 1)
+    m11, m12 = qb[:, :, 0, None, None], qb[:, :, 1, None, None]
+    m21 = qc[:, :, 0, None, None] + u[:, 0]                                               # (N, 6, 1, E)
+    m22 = qc[:, :, 1, None, None] + u[:, 1]
+    minor0 = m11 * m22 - m12 * m21
+    minor1 = m01 * m22 - m02 * m21
+    minor2 = m01 * m12 - m02 * m11
+    det = m00 * minor0 - m10 * minor1 + m20 * minor2                                      # (N, 6, E, E)
+    # right-hand side (1, 1, 1) in place of one column at a time
+    num_beta = (minor0 - minor1 + minor2) + np.zeros_like(det)
+    z0 = m00 * (m22 - m12) - m10 * (m22 - m02) + m20 * (m12 - m02)
+    z1 = m00 * (m11 - m21) - m10 * (m01 - m21) + m20 * (m01 - m11)
+    at = z0 * u[:, 0] + z1 * u[:, 1]                                       # num_z . u_l
+    before = z0 * u_prev[:, 0] + z1 * u_prev[:, 1]                         # num_z . u_l-1
+    after = z0 * u_next[:, 0] + z1 * u_next[:, 1]                          # num_z . u_l+1
+    zslack = tol * (np.abs(z0) + np.abs(z1))
+    is_max = (at >= before - zslack) & (at >= after - zslack)
+    is_min = (at <= before + zslack) & (at <= after + zslack)
+    Hc = Hk[:, c]                                                          # (N, 6, 6, 2)
+    cross = np.einsum("nodj,nodc->nojc", h[:, b], Hc)                      # (N, 6, E, 2): (H_b v_j) . H_c
+    gram = np.einsum("nodc,node->noce", Hc, Hc)                            # (N, 6, 2, 2)
+    norm2 = (num_beta**2 * d[:, b, :, None]
+             + 2 * num_beta * (z0 * cross[..., 0, None] + z1 * cross[..., 1, None])
+             + gram[:, :, 0, 0, None, None] * z0**2 + 2 * gram[:, :, 0, 1, None, None] * z0 * z1
+             + gram[:, :, 1, 1, None, None] * z1**2)
+    bslack = tol * np.abs(num_beta)
+    scale = np.sqrt(np.maximum(norm2.reshape(n, 6, -1).max(axis=2), 1e-300))[:, :, None, None]
+    record(det, (num_beta >= -bslack) & is_max, (num_beta <= bslack) & is_min, norm2, scale)
+
+    # ---- polygons a and b whole: q_ac . z = q_bc . z = 1 for z = g_c; homogeneous num_z.
+    # Wrench l of c has n . w - det = Q_cc . num_z + num_z . u_l - det. The three pairs at once.
+    a, b, c = _PAIRS.T
+    qa, qb, qc = Q[:, a, c], Q[:, b, c], Q[:, c, c]                        # (N, 3, 2)
+    det = qa[..., 0] * qb[..., 1] - qa[..., 1] * qb[..., 0]                # (N, 3)
+    z = np.stack([qb[..., 1] - qa[..., 1], qa[..., 0] - qb[..., 0]], axis=-1)
+    offset = np.einsum("npc,npc->np", qc, z) - det
+    along = z @ u.T + offset[..., None]                                    # (N, 3, E): n . w - det
+    slack = tol * (np.abs(z).sum(axis=-1) + np.abs(offset))
+    Hc = Hk[:, c]
+    along_h = np.einsum("npdc,npc->npd", Hc, z)                            # H_c num_z
+    norm2 = np.einsum("npd,npd->np", along_h, along_h)
+    record(det, along.max(axis=-1) <= slack, along.min(axis=-1) >= -slack, norm2,
+           np.sqrt(np.maximum(norm2, 1e-300)))
+
+    needs_hull = bad | ~np.isfinite(nearest)
+    q1 = np.where(needs_hull, 0.0, np.maximum(nearest, 0.0))
+    return q1, needs_hull
+
+
+def exact_q1_rows(wrenches: np.ndarray, edges: int, chunk: int = 256) -> tuple[np.ndarray, np.ndarray]:
+    """Q1 (``Q1_MIN`` applied) of wrench sets (N, 3 E, 6) that passed the necessary condition.
+
+    Works in chunks of ``chunk`` sets to keep the (chunk, E^3) intermediates in cache.
+
+    Returns
+    -------
+    q1 : ndarray, shape (N,)
+        0.0 below ``Q1_MIN`` (no force closure), as ``ferrari_canny`` reports it.
+    needs_hull : ndarray of bool, shape (N,)
+        Rows left to qhull (their ``q1`` is meaningless).
+    """
+    n = wrenches.shape[0]
+    q1 = np.zeros(n)
+    needs_hull = np.ones(n, dtype=bool)
+    for start in range(0, n, chunk):
+        part = slice(start, min(start + chunk, n))
+        origins, spans = polygon_parts(wrenches[part], edges)
+        q1[part], needs_hull[part] = polygon_q1(origins, spans, edges)
+    q1[q1 < Q1_MIN] = 0.0
+    return q1, needs_hull
