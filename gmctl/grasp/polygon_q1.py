@@ -216,7 +216,7 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
     return q1, needs_hull
 
 
-def exact_q1_rows(wrenches: np.ndarray, edges: int, chunk: int = 256) -> tuple[np.ndarray, np.ndarray]:
+def exact_q1_rows(wrenches: np.ndarray, edges: int, chunk: int = 32) -> tuple[np.ndarray, np.ndarray]:
     """Q1 (``Q1_MIN`` applied) of wrench sets (N, 3 E, 6) that passed the necessary condition.
 
     Works in chunks of ``chunk`` sets to keep the (chunk, E^3) intermediates in cache.

@@ -228,10 +228,24 @@ def force_closure_possible(positions, normals, center, torque_scale, mu=DEFAULT_
     possible : ndarray of bool, shape (N,)
     """
     wrenches, valid = contact_wrenches(positions, normals, center, torque_scale, mu, edges)
-    return _possible_from_wrenches(wrenches, valid, np.asarray(normals, dtype=float))
+    return possible_from_wrenches(wrenches, valid, np.asarray(normals, dtype=float))
 
 
-def _possible_from_wrenches(wrenches, valid, normals):
+def possible_from_wrenches(wrenches, valid, normals):
+    """``force_closure_possible`` of wrenches already built by ``contact_wrenches``.
+
+    Parameters
+    ----------
+    wrenches : ndarray, shape (N, k * edges, 6)
+    valid : ndarray of bool, shape (N,)
+        ``contact_wrenches``' flag of usable normals.
+    normals : ndarray, shape (N, k, 3)
+        The contact normals (outward; normalised here).
+
+    Returns
+    -------
+    possible : ndarray of bool, shape (N,)
+    """
     if normals.shape[1] < 3:
         return np.zeros(normals.shape[0], dtype=bool)
     unit = normals / np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), NORMAL_MIN_NORM)
@@ -272,7 +286,7 @@ def ferrari_canny_batch(positions, normals, center, torque_scale, mu=DEFAULT_MU,
         Q1 >= Q1_MIN for force closure, exactly 0.0 otherwise (degenerate sets included).
     """
     wrenches, valid = contact_wrenches(positions, normals, center, torque_scale, mu, edges)
-    possible = _possible_from_wrenches(wrenches, valid, np.asarray(normals, dtype=float))
+    possible = possible_from_wrenches(wrenches, valid, np.asarray(normals, dtype=float))
     return q1_of_wrenches(wrenches, possible, int(edges))
 
 

@@ -116,10 +116,11 @@ def plan_grasps(obj, heuristic, kind: str, n: int, seed: int, alpha: float | Non
 def _plan(obj, heuristic, kind, n, seed, alpha, iterations, attempts, generation, cache, params, realise, scene,
           checker):
     if realise is None:
-        from gmctl.planner.realise import realise_grasp
+        from gmctl.planner.realise import PLANNER_RESTART_REASONS, realise_grasp
 
         def realise(positions, normals, theta0, obj, rng=None):
-            return realise_grasp(positions, normals, theta0, obj, rng=rng, scene=scene, checker=checker)
+            return realise_grasp(positions, normals, theta0, obj, rng=rng, scene=scene, checker=checker,
+                                 restart_reasons=PLANNER_RESTART_REASONS)
 
     tree, _ = load_or_build_hierarchy(obj, params, cache)
     space = SearchSpace.for_object(tree, obj, heuristic, kind, alpha=alpha)

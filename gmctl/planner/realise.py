@@ -63,6 +63,9 @@ REASON_ERROR = "error_above_tolerance"
 REASON_SELF = "self_collision"
 REASON_OBJECT = "object_collision"
 REASONS = (REASON_ERROR, REASON_SELF, REASON_OBJECT)
+#: First-run failures the planner restarts the post-optimisation for; after an object collision
+#: it re-plans instead (perturbed restarts freed 1 of 37 such grasps on rivella and box).
+PLANNER_RESTART_REASONS = (REASON_ERROR, REASON_SELF)
 
 
 @dataclass
@@ -364,7 +367,7 @@ def _check_theta(theta0):
 def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=None, rng=None,
                   tolerance=tolerances.REALISED_TOL, normal_weight=DEFAULT_NORMAL_WEIGHT,
                   max_nfev=DEFAULT_MAX_NFEV, restarts=DEFAULT_RESTARTS,
-                  clearance=0.0) -> Realisation:
+                  clearance=0.0, restart_reasons=REASONS) -> Realisation:
     """Realise a fingertip grasp: H0, epsilon, post-optimisation, validity.
 
     Never raises for an unreachable grasp: it comes back with ``valid=False`` and a reason.
@@ -397,6 +400,10 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
         rank before misses, ties by the error).
     clearance : float
         Non-fingertip links closer than this to the object (m) count as touching it.
+    restart_reasons : tuple of str
+        The failures of the first run that the restarts are tried for (default: all). The
+        planner leaves out ``"object_collision"``: restarts freed 1 of 37 such grasps on rivella
+        and box, so it re-plans at once instead.
 
     Returns
     -------
@@ -460,7 +467,7 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
                 best = (rank, joints, pose, error, reason, checked)
             if reason is None:
                 break
-        if best[4] is None:
+        if best[4] is None or best[4] not in restart_reasons:
             break
 
     _, joints, pose, error_after, reason, checked = best

@@ -39,7 +39,7 @@ import numpy as np
 
 from gmctl.errors import InputError, PlanningError
 from gmctl.grasp.code import contact_radius, grasp_code
-from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, contact_wrenches, force_closure_possible
+from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, contact_wrenches, possible_from_wrenches
 # Q1 of one wrench set, the last step of ferrari_canny: the search reuses the table's wrenches
 # instead of rebuilding them (and re-running the necessary condition) per call.
 from gmctl.grasp.quality import hull_q1
@@ -62,6 +62,10 @@ DEFAULT_ALPHA = {"forest": 0.03, "kdtree": 0.4, "rstar": None}
 #: object and search space, so it can afford a tight bound).
 BOUND_ITERATIONS = 50
 TOP_BOUND_ITERATIONS = 40
+#: Steps of the cheap bound that orders a lower level's rows for the exact values (branch and
+#: bound of ``SearchSpace._fill_quality``), and rows evaluated exactly at a time.
+LOWER_BOUND_ITERATIONS = 8
+EXACT_CHUNK = 8
 
 # Start directions of the bound: the signed torque axes of wrench space. The nearest facet of a
 # three-contact hull is nearly always a torque limit; starting from the force axes as well found
@@ -410,28 +414,65 @@ class SearchSpace:
             reach[rows] = np.where(np.isfinite(reach_rows), reach_rows, np.finfo(float).min / 4)
             if self.uses_quality:
                 start = time.perf_counter()
-                possible[rows] = force_closure_possible(positions, normals, self.center, self.torque_scale,
-                                                        mu=self.mu, edges=self.edges)
+                row_wrenches, valid_normals = contact_wrenches(positions, normals, self.center,
+                                                               self.torque_scale, mu=self.mu, edges=self.edges)
+                possible[rows] = possible_from_wrenches(row_wrenches, valid_normals, normals)
                 hopeful = rows[possible[rows]]
+                wrenches[hopeful] = row_wrenches[possible[rows]]
                 if hopeful.size:
-                    wrenches[hopeful], _ = contact_wrenches(self.tree.position[grid[hopeful]],
-                                                            self.tree.normal[grid[hopeful]], self.center,
-                                                            self.torque_scale, mu=self.mu, edges=self.edges)
-                    # exact Q1 of the whole table at once (gmctl.grasp.polygon_q1); the bound
-                    # only for the rows that method leaves to qhull, which then runs lazily
-                    exact, open_rows = exact_q1_rows(wrenches[hopeful], self.edges)
-                    decided = hopeful[~open_rows]
-                    q_upper[decided] = exact[~open_rows]
-                    known[decided] = True
-                    rest = hopeful[open_rows]
-                    if rest.size:
-                        iterations = self.bound_iterations if bound_iterations is None else bound_iterations
-                        q_upper[rest], directions[rest] = q1_upper_bound(wrenches[rest], iterations)
+                    iterations = self.bound_iterations if bound_iterations is None else bound_iterations
+                    self._fill_quality(hopeful, reach, wrenches, q_upper, known, directions, iterations,
+                                       exhaustive=bound_iterations is not None)
                 self.stats.time_bound += time.perf_counter() - start
         table = LevelTable(lists=lists, nodes=grid, valid=valid, reach=reach, theta=theta, possible=possible,
                            q_upper=q_upper, wrenches=wrenches, directions=directions, known=known)
         self._tables[key] = table
         return table
+
+    def _fill_quality(self, hopeful, reach, wrenches, q_upper, known, directions, iterations, exhaustive):
+        """Q1 of a table's hopeful rows: exact (``known``) where it matters, else an upper bound.
+
+        ``exhaustive`` (the top level, where the hill climbing wanders the whole table): the
+        exact Q1 of every row, at once (:func:`gmctl.grasp.polygon_q1.exact_q1_rows`). Below it
+        the search needs only the row of largest Gamma (the descent start; no neighbour can beat
+        it, so the climb there accepts nothing): a cheap bound (``LOWER_BOUND_ITERATIONS`` steps)
+        for every row, then exact values in bound order, ``EXACT_CHUNK`` rows at a time, until the
+        best exact Gamma reaches the next bound (branch and bound; after the first chunk all rows
+        still above the best go in one call). Rows the polygon method leaves
+        open keep a bound (``iterations`` steps) and go to qhull lazily.
+        """
+        alpha_reach = self.alpha * reach[hopeful]
+        if exhaustive:
+            order = np.arange(hopeful.size)
+            chunk = hopeful.size
+            bound = np.full(hopeful.size, np.inf)
+        else:
+            bound, dirs = q1_upper_bound(wrenches[hopeful], LOWER_BOUND_ITERATIONS)
+            q_upper[hopeful], directions[hopeful] = bound, dirs
+            with np.errstate(invalid="ignore"):
+                order = np.argsort(-(bound + alpha_reach), kind="stable")
+            chunk = EXACT_CHUNK
+        best = -np.inf
+        first = 0
+        while first < hopeful.size:
+            with np.errstate(invalid="ignore"):
+                if best >= bound[order[first]] + alpha_reach[order[first]]:
+                    break
+                # after the first chunk, every row whose bound still beats the best, at once
+                # (one call costs about what eight rows do)
+                last = first + chunk if first == 0 else first + int(np.count_nonzero(
+                    bound[order[first:]] + alpha_reach[order[first:]] > best))
+            picked = order[first:max(last, first + 1)]
+            first += picked.size
+            exact, open_rows = exact_q1_rows(wrenches[hopeful[picked]], self.edges)
+            decided = picked[~open_rows]
+            q_upper[hopeful[decided]] = exact[~open_rows]
+            known[hopeful[decided]] = True
+            if decided.size:
+                best = max(best, float(np.max(exact[~open_rows] + alpha_reach[decided])))
+            rest = hopeful[picked[open_rows]]
+            if rest.size:
+                q_upper[rest], directions[rest] = q1_upper_bound(wrenches[rest], iterations)
 
     def descent_start(self, table: LevelTable) -> int:
         """Where the hill climbing of a lower level starts: the children with the best bound on Gamma.
