@@ -8,6 +8,8 @@ positioning error epsilon of the predicted configuration after the best rigid fi
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from gmctl.grasp.code import grasp_code
@@ -16,6 +18,10 @@ from gmctl.hand.kinematics import forward_kinematics
 
 #: The paper's forest settings (Sec. IV): T = 10 trees, depth 10, 20 samples to split.
 FOREST_SETTINGS = {"n_trees": 10, "max_depth": 10, "min_samples_split": 20}
+#: Training sets at least this large grow their trees in parallel processes (joblib), one per
+#: CPU up to the number of trees; smaller ones in this process, where starting the workers
+#: would cost more than it saves. The forest does not depend on it.
+PARALLEL_MIN_SAMPLES = 20_000
 #: Configurations held out of a generation's training set for its accuracy figures.
 HOLDOUT_SIZE = 1000
 
@@ -65,7 +71,8 @@ def train_forest(samples, seed: int, settings: dict | None = None):
     samples : ndarray, shape (N, 7)
     seed : int
     settings : dict, optional
-        ``n_trees``, ``max_depth``, ``min_samples_split`` (default :data:`FOREST_SETTINGS`).
+        ``n_trees``, ``max_depth``, ``min_samples_split`` (default :data:`FOREST_SETTINGS`), and
+        ``n_jobs`` (default :func:`fit_jobs`).
 
     Returns
     -------
@@ -75,8 +82,17 @@ def train_forest(samples, seed: int, settings: dict | None = None):
     from gmctl.heuristic.forest import ProbabilisticForest
 
     settings = dict(FOREST_SETTINGS, **(settings or {}))
+    if "n_jobs" not in settings:
+        settings["n_jobs"] = fit_jobs(len(samples), settings["n_trees"])
     forest = ProbabilisticForest(random_state=seed, **settings)
     return forest.fit(fingertip_codes(samples), np.asarray(samples, dtype=float))
+
+
+def fit_jobs(n_samples: int, n_trees: int) -> int:
+    """Processes to grow a forest of ``n_trees`` on ``n_samples`` with (see PARALLEL_MIN_SAMPLES)."""
+    if n_samples < PARALLEL_MIN_SAMPLES:
+        return 1
+    return max(1, min(int(n_trees), os.cpu_count() or 1))
 
 
 def train_kdtree(samples):
