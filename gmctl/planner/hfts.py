@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections import OrderedDict
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -399,7 +400,8 @@ def load_or_build_hierarchy(obj, params: HftsParams = HftsParams(), cache=None) 
     params : HftsParams
     cache : object with ``cache_get(key)`` and ``cache_put(key, arrays, meta)``, optional
         Usually a ``gmctl.store.Store``. ``cache_get`` returns None on a miss, else the arrays
-        (a dict, optionally with a ``meta`` attribute) or a pair ``(arrays, meta)``.
+        (a dict, optionally with a ``meta`` attribute) or a pair ``(arrays, meta)``. On a miss
+        the hierarchy is built, or taken from the few this process built last (``_BUILT``).
 
     Returns
     -------
@@ -407,16 +409,33 @@ def load_or_build_hierarchy(obj, params: HftsParams = HftsParams(), cache=None) 
     hit : bool
         True when it came from the cache.
     """
-    if cache is None:
-        return build_hierarchy(obj, params), False
     key = hierarchy_key(obj.mesh_hash, params)
-    found = cache.cache_get(key)
+    found = cache.cache_get(key) if cache is not None else None
     if found is not None:
         arrays, meta = found if isinstance(found, tuple) else (found, getattr(found, "meta", {}))
         try:
             return Hierarchy.from_arrays(arrays, meta), True
         except InputError:
             pass  # a damaged or foreign entry: rebuild and overwrite it
-    tree = build_hierarchy(obj, params)
-    cache.cache_put(key, tree.to_arrays(), dict(tree.meta))
+    tree = _recently_built(key, obj, params)
+    if cache is not None:
+        cache.cache_put(key, tree.to_arrays(), dict(tree.meta))
     return tree, False
+
+
+#: Hierarchies this process built, by key, newest last: a process that plans on the same object
+#: with several stores or without one (``gmctl report``'s evaluation, a test session, a
+#: notebook) builds each once. A hierarchy is a fixed function of its key.
+_BUILT: "OrderedDict[str, Hierarchy]" = OrderedDict()
+_BUILT_MAX = 8
+
+
+def _recently_built(key, obj, params):
+    tree = _BUILT.get(key)
+    if tree is None:
+        tree = build_hierarchy(obj, params)
+        _BUILT[key] = tree
+        while len(_BUILT) > _BUILT_MAX:
+            _BUILT.popitem(last=False)
+    _BUILT.move_to_end(key)
+    return tree
