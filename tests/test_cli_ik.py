@@ -10,7 +10,7 @@ import pytest
 from gmctl.errors import EXIT_FAILURE, EXIT_INPUT
 from gmctl.hand.kinematics import forward_kinematics
 from gmctl.schemas import validate
-from tests.conftest import assert_clean_error, run_cli
+from tests.conftest import assert_clean_error, copy_small_store, run_cli
 
 #: A pinch of the box's top end (box 0.05 x 0.09 x 0.14 centred): thumb on the +x face,
 #: the coupled fingers on the -x face, the palm above the box. Reachable without collision.
@@ -22,12 +22,9 @@ BOX_PINCH = {
 
 
 @pytest.fixture(scope="module")
-def store(tmp_path_factory):
-    path = tmp_path_factory.mktemp("ik") / "store"
-    result = run_cli(["dream", "--store", path, "--samples", "3000", "--trees", "3", "--depth", "6",
-                      "--json"])
-    assert result.exit_code == 0, result.stderr
-    return path
+def store(tmp_path_factory, small_store_template):
+    """Generation 0 of ``gmctl dream --samples 3000 --trees 3 --depth 6`` (the session's, copied)."""
+    return copy_small_store(small_store_template, tmp_path_factory.mktemp("ik") / "store")
 
 
 def _ik(store, record, *args):

@@ -7,17 +7,15 @@ import pytest
 
 from gmctl.errors import EXIT_FAILURE, EXIT_INPUT, EXIT_USAGE
 from gmctl.schemas import validate
-from tests.conftest import assert_clean_error, run_cli
+from tests.conftest import assert_clean_error, copy_small_store, run_cli
 
 SMALL = ["--samples", "3000", "--trees", "3", "--depth", "6"]
 
 
 @pytest.fixture(scope="module")
-def store(tmp_path_factory):
-    path = tmp_path_factory.mktemp("plan") / "store"
-    result = run_cli(["dream", "--store", path, *SMALL, "--json"])
-    assert result.exit_code == 0, result.stderr
-    return path
+def store(tmp_path_factory, small_store_template):
+    """Generation 0 of ``gmctl dream`` with SMALL (the session's, copied)."""
+    return copy_small_store(small_store_template, tmp_path_factory.mktemp("plan") / "store")
 
 
 @pytest.fixture(scope="module")

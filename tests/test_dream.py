@@ -11,7 +11,7 @@ from gmctl.errors import EXIT_INSUFFICIENT, EXIT_LOCKED
 from gmctl.heuristic.training import fingertip_codes
 from gmctl.schemas import validate
 from gmctl.store import Store
-from tests.conftest import assert_clean_error
+from tests.conftest import assert_clean_error, copy_small_store
 
 SMALL = ["--samples", "3000", "--trees", "3", "--depth", "6"]
 #: Two clusters of grasp-like configurations (as experiences on two objects would be).
@@ -32,10 +32,9 @@ def experiences(n=40, seed=0):
 
 
 @pytest.fixture
-def small_store(tmp_path, cli):
-    result = cli(["dream", "--store", tmp_path / "s", *SMALL, "--json"])
-    assert result.exit_code == 0, result.stderr
-    return tmp_path / "s"
+def small_store(tmp_path, small_store_template):
+    """Generation 0 as ``gmctl dream`` bootstraps it with SMALL (a copy of the session's)."""
+    return copy_small_store(small_store_template, tmp_path / "s")
 
 
 def test_bootstrap_writes_generation_zero(small_store, cli):

@@ -11,7 +11,7 @@ from gmctl.report.evaluate import (Evaluator, GraspOutcomes, evaluate_generation
                                    parse_generations, summarise)
 from gmctl.schemas import validate
 from gmctl.store import Store
-from tests.conftest import assert_clean_error, run_cli
+from tests.conftest import assert_clean_error, copy_small_store, run_cli
 from tests.test_dream import SMALL, experiences
 
 OBJECTS = ["rivella", "box", "ball"]
@@ -23,12 +23,11 @@ def _without_times(records):
 
 
 @pytest.fixture(scope="module")
-def store_dir(tmp_path_factory):
+def store_dir(tmp_path_factory, small_store_template):
     """Generation 0; 1 after experiences on rivella and box; 2 after ones adding ball; an R*."""
     from gmctl.objects import load_object
 
-    path = tmp_path_factory.mktemp("evaluate") / "s"
-    assert run_cli(["dream", "--store", path, *SMALL]).exit_code == 0
+    path = copy_small_store(small_store_template, tmp_path_factory.mktemp("evaluate") / "s")
     store = Store(path)
     hashes = {name: load_object(name).mesh_hash for name in ("rivella", "box")}
     first = experiences(60, seed=1)
@@ -44,10 +43,9 @@ def store_dir(tmp_path_factory):
 
 
 @pytest.fixture
-def bare_store(tmp_path):
+def bare_store(tmp_path, small_store_template):
     """Generation 0 only, no R*."""
-    assert run_cli(["dream", "--store", tmp_path / "b", *SMALL]).exit_code == 0
-    return tmp_path / "b"
+    return copy_small_store(small_store_template, tmp_path / "b")
 
 
 # ------------------------------------------------------------------ the summary
