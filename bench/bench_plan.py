@@ -51,7 +51,7 @@ def _rstar(records, objects):
     return RStar(forest, [obj.mesh_hash for obj in objects.values()], generation=0)
 
 
-def _report(label, records, kind):
+def _report(label, records, kind, cpu=None):
     times = np.array([r["time_s"] for r in records])
     figure(f"{label}: time per grasp, median", np.median(times), "s", f"< {TARGET_S} s")
     figure(f"{label}: time per grasp, p90", np.percentile(times, 90), "s")
@@ -60,8 +60,25 @@ def _report(label, records, kind):
     figure(f"{label}: Q1, mean", np.mean([r["quality"] for r in records]), "")
     if kind != "rstar":
         figure(f"{label}: epsilon (error_before_m), mean", np.mean([r["error_before_m"] for r in records]), "m")
+    figure(f"{label}: epsilon after post-optimisation, mean", np.mean([r["error_after_m"] for r in records]), "m")
+    if cpu is not None:
+        # CPU time says less about the other processes on a shared machine than time_s does
+        figure(f"{label}: CPU time per grasp, median", np.median(cpu), "s")
+        figure(f"{label}: CPU time per grasp, p90", np.percentile(cpu, 90), "s")
     for part in ("search_s", "q1_s", "heuristic_s", "bound_s", "realise_s"):
         figure(f"{label}: split {part[:-2]}, mean per grasp", np.mean([r["timings"][part] for r in records]), "s")
+
+
+def _timed(records):
+    """The records of a plan iterator and the CPU time (s) each took."""
+    out, cpu = [], []
+    while True:
+        start = time.process_time()
+        try:
+            out.append(next(records))
+        except StopIteration:
+            return out, np.array(cpu)
+        cpu.append(time.process_time() - start)
 
 
 def _alpha_ranges(objects, trees, forest, kdtree):
@@ -100,13 +117,13 @@ def run():
     experiences = []
     for kind, heuristic in (("forest", forest), ("kdtree", kdtree)):
         for name, obj in objects.items():
-            records = list(plan_grasps(obj, heuristic, kind, N_GRASPS, seed=0, generation=0, cache=cache))
-            _report(f"{name} {kind}", records, kind)
+            records, cpu = _timed(plan_grasps(obj, heuristic, kind, N_GRASPS, seed=0, generation=0, cache=cache))
+            _report(f"{name} {kind}", records, kind, cpu)
             experiences += records
     rstar = _rstar(experiences, objects)
     for name, obj in objects.items():
-        records = list(plan_grasps(obj, rstar, "rstar", N_GRASPS, seed=0, generation=0, cache=cache))
-        _report(f"{name} rstar", records, "rstar")
+        records, cpu = _timed(plan_grasps(obj, rstar, "rstar", N_GRASPS, seed=0, generation=0, cache=cache))
+        _report(f"{name} rstar", records, "rstar", cpu)
 
 
 class _TreeCache:

@@ -80,3 +80,26 @@ def test_no_iterations_returns_the_start():
     assert evaluations == 1
     np.testing.assert_array_equal(joints[0], theta)
     assert rotation[0] == pytest.approx(pose[:3, :3])
+
+
+def test_jacobian_matches_finite_differences():
+    from gmctl.planner.lm import _Problem
+
+    theta, contacts, normals = _problem(7, noise=0.01)
+    rotation = rotation_from_vector(np.array([0.3, -0.2, 0.5]))[None]
+    translation = np.array([[0.01, -0.02, 0.03]])
+    problem = _Problem(contacts, normals, 0.05, 1e-6)
+    residual, _, jac = problem.evaluate(theta[None], rotation, translation)
+    step = 1e-6
+    numeric = np.empty((18, 13))
+    for column in range(13):
+        delta = np.zeros(13)
+        delta[column] = step
+        out = []
+        for sign in (1.0, -1.0):
+            d = sign * delta
+            r, _, _ = problem.evaluate(theta[None] + d[:7], rotations_from_vectors(d[None, 7:10]) @ rotation,
+                                       translation + d[10:13])
+            out.append(r[0])
+        numeric[:, column] = (out[0] - out[1]) / (2 * step)
+    np.testing.assert_allclose(jac[0], numeric, atol=1e-6)

@@ -6,25 +6,24 @@ configuration ``theta0`` from the heuristic (Eq. 5), this module
 1. fits the hand pose H0 that puts the fingertips F(theta0) onto the contacts in the
    least-squares sense (Kabsch, :func:`gmctl.grasp.pose.fit_rigid`) and measures the heuristic's
    positioning error epsilon = mean_i |c_i - T_O(F(theta0), H0)_i| (the paper's measure, Fig. 7-9);
-2. post-optimises the 7 joints and the 6-D pose together (bounded least squares,
-   ``scipy.optimize.least_squares``, method "trf", joint limits as bounds) to minimise the
+2. post-optimises the 7 joints and the 6-D pose together (bounded least squares: the batched
+   Levenberg-Marquardt of :mod:`gmctl.planner.lm`, joint limits by projection) to minimise the
    fingertip position error plus the misalignment of each fingertip pad normal (turned by H)
    against the inward contact normal -n_i, weighted by ``normal_weight``;
 3. judges validity: position error after <= ``tolerance``, no self-collision, and no contact of
    a non-fingertip link with the object (the pybullet scene of :mod:`gmctl.sim.scene`);
-4. when the result is not valid, restarts from perturbed starts (seeded by ``rng``) and keeps
-   the first valid result, else the best. Collisions are checked after each run, not kept
-   away during it (the checks cost about 1 ms; a penalty inside the optimiser would need the
-   object's distance field at every residual evaluation).
+4. when the result is not valid, restarts from perturbed starts (seeded by ``rng``), all solved
+   in one batch, and keeps the first valid result, else the best. Collisions are checked after
+   each run, not kept away during it (the checks cost about 1 ms; a penalty inside the optimiser
+   would need the object's distance field at every residual evaluation).
 
 Pose convention: ``pose`` is the 4x4 homogeneous transform of the palm frame in the object
 frame, x_object = R x_palm + t.
 
-Parameterisation of the optimiser (13 parameters): the 7 joints, a rotation vector omega that
-turns the initial rotation R0 (R = exp([omega]x) R0, so the start omega = 0 is far from the
-rotation-vector singularity at |omega| = pi) and the translation t. The Jacobian is analytic in
-omega and t (the left Jacobian of SO(3)) and a central finite difference in the joints, from one
-batched forward-kinematics call of the 14 perturbed configurations.
+Parameterisation of the optimiser (13 parameters): the 7 joints, a rotation increment and the
+translation t (:mod:`gmctl.planner.lm`). ``_GraspResiduals`` keeps the residuals and analytic
+Jacobian of the first formulation (rotation vector omega with R = exp([omega]x) R0, left
+Jacobian of SO(3)) for reference; both Jacobians are tested against finite differences.
 
 Object contact rule (documented choice): links other than the three distal links must keep a
 signed distance > ``clearance`` (default 0: touching counts) from the object; the distal links
