@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 # "   <name padded to 56>  <value %12.4g> <unit>[   (target ...)]", as bench.util.figure prints it
-_FIGURE = re.compile(r"^   (?P<name>\S.*?)\s+(?P<value>[-+]?(?:\d+\.?\d*(?:e[-+]?\d+)?|nan|inf))"
+_FIGURE = re.compile(r"^   (?P<name>\s*\S.*?)\s+(?P<value>[-+]?(?:\d+\.?\d*(?:e[-+]?\d+)?|nan|inf))"
                      r" (?P<unit>\S*)(?:\s+\(target .*\))?$")
 
 

@@ -20,13 +20,15 @@ Speed. A level's neighbours live in a small table: at the top level all ordered 
 distinct top-level nodes (12 * 11 * 10 = 1320), below it the product of the three fingers'
 sibling sets (at most 4**3 = 64). The search evaluates a level's whole table at once: one
 heuristic call, one vectorised necessary condition for force closure
-(:func:`~gmctl.grasp.quality.force_closure_possible`; where it fails Q is exactly 0) and one
-vectorised upper bound on Q1 (the support function of the wrench hull in a few refined
-directions, since Q1 = min over unit d of max_i d . w_i). The 40 hill-climbing iterations then run
-on that table, and qhull (about 2 ms) runs only for a proposal whose bound
-``Q_upper + alpha R`` beats the current Gamma. Exact Q1 values are cached per contact triple
-(up to a cyclic rotation, under which Q1 is unchanged) and tables per parent triple, so later
-attempts and grasps on the same object reuse them. The Gamma compared is always exact, so the
+(:func:`~gmctl.grasp.quality.possible_from_wrenches`; where it fails Q is exactly 0) and the exact
+Q1 of every remaining row by the batched polygon method
+(:func:`gmctl.grasp.polygon_q1.exact_q1_rows`, no qhull). Rows that method leaves open (two
+contacts on one plane, say) get a vectorised upper bound on Q1 instead (the support function of
+the wrench hull in a few refined directions, since Q1 = min over unit d of max_i d . w_i), and
+qhull (about 1 ms) runs only for such a proposal whose bound ``Q_upper + alpha R`` beats the
+current Gamma. Exact Q1 values are cached per contact triple (up to a cyclic rotation, under
+which Q1 is unchanged) and tables per parent triple, so later attempts and grasps on the same
+object reuse them. The Gamma compared is always exact, so the
 search takes the same steps as one that ran qhull on every proposal.
 """
 
@@ -62,10 +64,6 @@ DEFAULT_ALPHA = {"forest": 0.03, "kdtree": 0.4, "rstar": None}
 #: object and search space, so it can afford a tight bound).
 BOUND_ITERATIONS = 50
 TOP_BOUND_ITERATIONS = 40
-#: Steps of the cheap bound that orders a lower level's rows for the exact values (branch and
-#: bound of ``SearchSpace._fill_quality``), and rows evaluated exactly at a time.
-LOWER_BOUND_ITERATIONS = 8
-EXACT_CHUNK = 8
 
 # Start directions of the bound: the signed torque axes of wrench space. The nearest facet of a
 # three-contact hull is nearly always a torque limit; starting from the force axes as well found
@@ -421,58 +419,29 @@ class SearchSpace:
                 wrenches[hopeful] = row_wrenches[possible[rows]]
                 if hopeful.size:
                     iterations = self.bound_iterations if bound_iterations is None else bound_iterations
-                    self._fill_quality(hopeful, reach, wrenches, q_upper, known, directions, iterations,
-                                       exhaustive=bound_iterations is not None)
+                    self._fill_quality(hopeful, wrenches, q_upper, known, directions, iterations)
                 self.stats.time_bound += time.perf_counter() - start
         table = LevelTable(lists=lists, nodes=grid, valid=valid, reach=reach, theta=theta, possible=possible,
                            q_upper=q_upper, wrenches=wrenches, directions=directions, known=known)
         self._tables[key] = table
         return table
 
-    def _fill_quality(self, hopeful, reach, wrenches, q_upper, known, directions, iterations, exhaustive):
-        """Q1 of a table's hopeful rows: exact (``known``) where it matters, else an upper bound.
+    def _fill_quality(self, hopeful, wrenches, q_upper, known, directions, iterations):
+        """Q1 of a table's hopeful rows: exact (``known``) where the polygon method decides it.
 
-        ``exhaustive`` (the top level, where the hill climbing wanders the whole table): the
-        exact Q1 of every row, at once (:func:`gmctl.grasp.polygon_q1.exact_q1_rows`). Below it
-        the search needs only the row of largest Gamma (the descent start; no neighbour can beat
-        it, so the climb there accepts nothing): a cheap bound (``LOWER_BOUND_ITERATIONS`` steps)
-        for every row, then exact values in bound order, ``EXACT_CHUNK`` rows at a time, until the
-        best exact Gamma reaches the next bound (branch and bound; after the first chunk all rows
-        still above the best go in one call). Rows the polygon method leaves
-        open keep a bound (``iterations`` steps) and go to qhull lazily.
+        Every row at once (:func:`gmctl.grasp.polygon_q1.exact_q1_rows`, about 0.1 ms a row):
+        cheaper than a bound tight enough to leave most rows out (the rows of a lower level share
+        their parents, so their Gamma differ little; a branch and bound on an 8-step bound still
+        evaluated 90% of them). The rows it leaves open keep an upper bound (``iterations`` steps)
+        and go to qhull lazily, when the hill climbing needs them.
         """
-        alpha_reach = self.alpha * reach[hopeful]
-        if exhaustive:
-            order = np.arange(hopeful.size)
-            chunk = hopeful.size
-            bound = np.full(hopeful.size, np.inf)
-        else:
-            bound, dirs = q1_upper_bound(wrenches[hopeful], LOWER_BOUND_ITERATIONS)
-            q_upper[hopeful], directions[hopeful] = bound, dirs
-            with np.errstate(invalid="ignore"):
-                order = np.argsort(-(bound + alpha_reach), kind="stable")
-            chunk = EXACT_CHUNK
-        best = -np.inf
-        first = 0
-        while first < hopeful.size:
-            with np.errstate(invalid="ignore"):
-                if best >= bound[order[first]] + alpha_reach[order[first]]:
-                    break
-                # after the first chunk, every row whose bound still beats the best, at once
-                # (one call costs about what eight rows do)
-                last = first + chunk if first == 0 else first + int(np.count_nonzero(
-                    bound[order[first:]] + alpha_reach[order[first:]] > best))
-            picked = order[first:max(last, first + 1)]
-            first += picked.size
-            exact, open_rows = exact_q1_rows(wrenches[hopeful[picked]], self.edges)
-            decided = picked[~open_rows]
-            q_upper[hopeful[decided]] = exact[~open_rows]
-            known[hopeful[decided]] = True
-            if decided.size:
-                best = max(best, float(np.max(exact[~open_rows] + alpha_reach[decided])))
-            rest = hopeful[picked[open_rows]]
-            if rest.size:
-                q_upper[rest], directions[rest] = q1_upper_bound(wrenches[rest], iterations)
+        exact, open_rows = exact_q1_rows(wrenches[hopeful], self.edges)
+        decided = hopeful[~open_rows]
+        q_upper[decided] = exact[~open_rows]
+        known[decided] = True
+        rest = hopeful[open_rows]
+        if rest.size:
+            q_upper[rest], directions[rest] = q1_upper_bound(wrenches[rest], iterations)
 
     def descent_start(self, table: LevelTable) -> int:
         """Where the hill climbing of a lower level starts: the children with the best bound on Gamma.
