@@ -13,10 +13,13 @@ another and a vertex of the third (6 E^2), or two whole polygons (3).
 With ``G`` the 6 x 6 matrix of the stacked ``A_k^T`` (invertible for a set of rank 6 in general
 position) and ``g_k = A_k^T y``, ``s_k = o_k . y``, each pattern is a 3 x 3 (or 2 x 2) linear
 system in the unknown scale of each polygon's part, solved for all candidates at once by
-Cramer's rule, and its feasibility (every wrench on the inner side) reduces to signs and
-neighbouring-vertex comparisons on each polygon. A candidate with every wrench on the far side
-separates the origin from the hull (Q1 = 0). Rows where ``G`` is ill conditioned or no candidate
-is feasible are left to qhull by the caller (``needs_hull``).
+Cramer's rule. The solutions are kept homogeneous (the hyperplane ``n . w = det`` with ``n`` from
+the numerators), so facets through or behind the origin come out as well: Q1 is the smallest
+signed distance of the origin over the supporting candidates, 0 when it is not positive. Whether
+a candidate supports the hull (every wrench on one side) reduces to signs and neighbouring-vertex
+comparisons on each polygon. Rows where ``G`` is ill conditioned (dependent tangent wrenches, as
+for two contacts on one plane) or no candidate supports the hull are left to qhull by the caller
+(``needs_hull``).
 """
 
 from __future__ import annotations
