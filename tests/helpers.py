@@ -7,6 +7,7 @@ runs with plain ``pytest`` as well as ``python -m pytest``.
 from __future__ import annotations
 
 import json
+import shutil
 from dataclasses import dataclass
 
 from click.testing import CliRunner
@@ -53,3 +54,9 @@ def assert_clean_error(result: CliResult, exit_code: int, *needles: str) -> None
     assert len(error_lines) == 1, result.stderr
     for needle in needles:
         assert needle.lower() in result.stderr.lower(), (needle, result.stderr)
+
+
+def copy_small_store(template, path):
+    """A fresh copy of the bootstrapped template at ``path`` (what ``gmctl dream`` would write)."""
+    shutil.copytree(template, path)
+    return path

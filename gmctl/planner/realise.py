@@ -6,25 +6,24 @@ configuration ``theta0`` from the heuristic (Eq. 5), this module
 1. fits the hand pose H0 that puts the fingertips F(theta0) onto the contacts in the
    least-squares sense (Kabsch, :func:`gmctl.grasp.pose.fit_rigid`) and measures the heuristic's
    positioning error epsilon = mean_i |c_i - T_O(F(theta0), H0)_i| (the paper's measure, Fig. 7-9);
-2. post-optimises the 7 joints and the 6-D pose together (bounded least squares,
-   ``scipy.optimize.least_squares``, method "trf", joint limits as bounds) to minimise the
+2. post-optimises the 7 joints and the 6-D pose together (bounded least squares: the batched
+   Levenberg-Marquardt of :mod:`gmctl.planner.lm`, joint limits by projection) to minimise the
    fingertip position error plus the misalignment of each fingertip pad normal (turned by H)
    against the inward contact normal -n_i, weighted by ``normal_weight``;
 3. judges validity: position error after <= ``tolerance``, no self-collision, and no contact of
    a non-fingertip link with the object (the pybullet scene of :mod:`gmctl.sim.scene`);
-4. when the result is not valid, restarts from perturbed starts (seeded by ``rng``) and keeps
-   the first valid result, else the best. Collisions are checked after each run, not kept
-   away during it (the checks cost about 1 ms; a penalty inside the optimiser would need the
-   object's distance field at every residual evaluation).
+4. when the result is not valid, restarts from perturbed starts (seeded by ``rng``), all solved
+   in one batch, and keeps the first valid result, else the best. Collisions are checked after
+   each run, not kept away during it (the checks cost about 1 ms; a penalty inside the optimiser
+   would need the object's distance field at every residual evaluation).
 
 Pose convention: ``pose`` is the 4x4 homogeneous transform of the palm frame in the object
 frame, x_object = R x_palm + t.
 
-Parameterisation of the optimiser (13 parameters): the 7 joints, a rotation vector omega that
-turns the initial rotation R0 (R = exp([omega]x) R0, so the start omega = 0 is far from the
-rotation-vector singularity at |omega| = pi) and the translation t. The Jacobian is analytic in
-omega and t (the left Jacobian of SO(3)) and a central finite difference in the joints, from one
-batched forward-kinematics call of the 14 perturbed configurations.
+Parameterisation of the optimiser (13 parameters): the 7 joints, a rotation increment and the
+translation t (:mod:`gmctl.planner.lm`). ``_GraspResiduals`` keeps the residuals and analytic
+Jacobian of the first formulation (rotation vector omega with R = exp([omega]x) R0, left
+Jacobian of SO(3)) for reference; both Jacobians are tested against finite differences.
 
 Object contact rule (documented choice): links other than the three distal links must keep a
 signed distance > ``clearance`` (default 0: touching counts) from the object; the distal links
@@ -38,13 +37,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from gmctl import tolerances
 from gmctl.errors import InputError
 from gmctl.grasp.pose import fit_rigid, matrix_to_quaternion, pose_matrix
 from gmctl.hand.kinematics import forward_kinematics
 from gmctl.hand.model import LOWER, UPPER, N_JOINTS
+from gmctl.planner.lm import LmSettings, solve_batch
 
 #: Weight of the normal residuals (metres per unit of normal difference): a pad normal off by
 #: 0.1 rad costs as much as a fingertip 1 mm off its contact. Positions decide validity, so
@@ -63,6 +62,9 @@ REASON_ERROR = "error_above_tolerance"
 REASON_SELF = "self_collision"
 REASON_OBJECT = "object_collision"
 REASONS = (REASON_ERROR, REASON_SELF, REASON_OBJECT)
+#: First-run failures the planner restarts the post-optimisation for; after an object collision
+#: it re-plans instead (perturbed restarts freed 1 of 37 such grasps on rivella and box).
+PLANNER_RESTART_REASONS = (REASON_ERROR, REASON_SELF)
 
 
 @dataclass
@@ -250,6 +252,14 @@ def initial_pose(theta, positions):
     return pose, _placed_error(tips[0], pose, positions)
 
 
+def initial_poses(thetas, positions):
+    """H0 of each of several configurations (B, 7) for one set of contacts (3, 3): (B, 4, 4)."""
+    tips, _ = forward_kinematics(np.asarray(thetas, dtype=float))
+    target = np.broadcast_to(np.asarray(positions, dtype=float), tips.shape)
+    rotation, translation = fit_rigid(tips, target)
+    return pose_matrix(rotation, translation)
+
+
 def fingertip_error(theta, pose, positions):
     """Mean distance (m) between the fingertips of ``theta`` placed by ``pose`` and the contacts.
 
@@ -289,7 +299,7 @@ def normal_misalignment(theta, pose, normals):
 
 def post_optimise(positions, normals, theta0, pose0, *, normal_weight=DEFAULT_NORMAL_WEIGHT,
                   max_nfev=DEFAULT_MAX_NFEV):
-    """Bounded least-squares refinement of the joints and the hand pose.
+    """Bounded least-squares refinement of the joints and the hand pose (one start).
 
     Parameters
     ----------
@@ -304,7 +314,8 @@ def post_optimise(positions, normals, theta0, pose0, *, normal_weight=DEFAULT_NO
     normal_weight : float
         Weight (m) of the normal residuals against the position residuals.
     max_nfev : int
-        Residual evaluations allowed.
+        Residual evaluations allowed (the batched Levenberg-Marquardt of
+        :mod:`gmctl.planner.lm` spends one per iteration).
 
     Returns
     -------
@@ -312,17 +323,11 @@ def post_optimise(positions, normals, theta0, pose0, *, normal_weight=DEFAULT_NO
     pose : ndarray (4, 4)
     nfev : int
     """
-    residuals = _GraspResiduals(positions, normals, pose0[:3, :3], normal_weight)
-    x0 = np.concatenate([theta0, np.zeros(3), pose0[:3, 3]])
-    lower = np.concatenate([LOWER, np.full(6, -np.inf)])
-    upper = np.concatenate([UPPER, np.full(6, np.inf)])
-    result = least_squares(residuals, x0, jac=residuals.jacobian, bounds=(lower, upper),
-                           method="trf", x_scale="jac", max_nfev=max_nfev,
-                           ftol=1e-10, xtol=1e-10, gtol=1e-10)
-    theta, rotation, translation = residuals.unpack(result.x)
-    # trf keeps iterates strictly inside; clip guards the last ulp
-    joints = np.clip(theta, LOWER, UPPER)
-    return joints, pose_matrix(_orthonormalise(rotation), translation)[0], residuals.nfev
+    settings = LmSettings(max_iterations=max(int(max_nfev) - 1, 0))
+    theta, rotation, translation, nfev = solve_batch(
+        positions, normals, np.asarray(theta0, float)[None], pose0[None, :3, :3], pose0[None, :3, 3],
+        normal_weight=normal_weight, settings=settings)
+    return theta[0], pose_matrix(_orthonormalise(rotation[0]), translation[0])[0], nfev
 
 
 def _orthonormalise(rotation):
@@ -361,7 +366,7 @@ def _check_theta(theta0):
 def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=None, rng=None,
                   tolerance=tolerances.REALISED_TOL, normal_weight=DEFAULT_NORMAL_WEIGHT,
                   max_nfev=DEFAULT_MAX_NFEV, restarts=DEFAULT_RESTARTS,
-                  clearance=0.0) -> Realisation:
+                  clearance=0.0, restart_reasons=REASONS) -> Realisation:
     """Realise a fingertip grasp: H0, epsilon, post-optimisation, validity.
 
     Never raises for an unreachable grasp: it comes back with ``valid=False`` and a reason.
@@ -394,6 +399,10 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
         rank before misses, ties by the error).
     clearance : float
         Non-fingertip links closer than this to the object (m) count as touching it.
+    restart_reasons : tuple of str
+        The failures of the first run that the restarts are tried for (default: all). The
+        planner leaves out ``"object_collision"``: restarts freed 1 of 37 such grasps on rivella
+        and box, so it re-plans at once instead.
 
     Returns
     -------
@@ -419,37 +428,49 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
 
         scene = get_scene(obj)
 
-    best, nfev = None, 0
-    for attempt in range(1 + max(int(restarts), 0)):
-        if attempt == 0:
-            start, start_pose = theta0, pose0
-        else:  # wider and wider around the heuristic's answer
-            sigma = RESTART_SIGMA * attempt
-            start = np.clip(theta0 + rng.normal(0.0, sigma, N_JOINTS), LOWER, UPPER)
-            start_pose, _ = initial_pose(start, positions)
-        joints, pose, used = post_optimise(positions, normals, start, start_pose,
-                                           normal_weight=normal_weight, max_nfev=max_nfev)
-        nfev += used
-        error = fingertip_error(joints, pose, positions)
+    def judge(joints, pose):
         self_collision = bool(np.asarray(checker.in_collision(joints[None])).reshape(-1)[0])
         touching = (object_collisions(scene, joints, pose, clearance=clearance)
                     if scene is not None else ())
-        if error > tolerance:
-            reason = REASON_ERROR
-        elif self_collision:
-            reason = REASON_SELF
-        elif touching:
-            reason = REASON_OBJECT
-        else:
-            reason = None
-        # valid first, then collisions, then misses; ties by the error
-        rank = (0 if reason is None else 2 if reason == REASON_ERROR else 1, error)
-        if best is None or rank < best[0]:
-            best = (rank, joints, pose, error, reason, self_collision, touching)
-        if reason is None:
+        return self_collision, touching
+
+    # Run 0 starts at the heuristic's answer; the restarts (wider and wider around it) are
+    # solved together in one batch, only when run 0 is not valid. Collisions are checked in run
+    # order and only for runs within the tolerance (a miss ranks last whatever it touches); the
+    # first valid run is kept, else the best: collisions rank before misses, ties by the error.
+    settings = LmSettings(max_iterations=max(int(max_nfev) - 1, 0))
+    best, nfev = None, 0
+    batches = [(theta0[None], pose0[None])]
+    n_restarts = max(int(restarts), 0)
+    for batch_index in range(2 if n_restarts else 1):
+        if batch_index == 1:
+            sigma = RESTART_SIGMA * np.arange(1, n_restarts + 1)[:, None]
+            starts = np.clip(theta0 + sigma * rng.standard_normal((n_restarts, N_JOINTS)), LOWER, UPPER)
+            batches.append((starts, initial_poses(starts, positions)))
+        starts, start_poses = batches[batch_index]
+        thetas, rotations, translations, used = solve_batch(
+            positions, normals, starts, start_poses[:, :3, :3], start_poses[:, :3, 3],
+            normal_weight=normal_weight, settings=settings)
+        nfev += used * starts.shape[0]
+        tips, _ = forward_kinematics(thetas)
+        for joints, rotation, translation, run_tips in zip(thetas, rotations, translations, tips):
+            pose = pose_matrix(_orthonormalise(rotation), translation)[0]
+            error = _placed_error(run_tips, pose, positions)
+            if error > tolerance:
+                checked, reason = None, REASON_ERROR
+            else:
+                checked = judge(joints, pose)
+                reason = REASON_SELF if checked[0] else REASON_OBJECT if checked[1] else None
+            rank = (0 if reason is None else 2 if reason == REASON_ERROR else 1, error)
+            if best is None or rank < best[0]:
+                best = (rank, joints, pose, error, reason, checked)
+            if reason is None:
+                break
+        if best[4] is None or best[4] not in restart_reasons:
             break
 
-    _, joints, pose, error_after, reason, self_collision, touching = best
+    _, joints, pose, error_after, reason, checked = best
+    self_collision, touching = judge(joints, pose) if checked is None else checked
     return Realisation(
         joints=joints, pose=pose, error_before_m=float(error_before),
         error_after_m=float(error_after),

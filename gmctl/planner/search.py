@@ -20,13 +20,15 @@ Speed. A level's neighbours live in a small table: at the top level all ordered 
 distinct top-level nodes (12 * 11 * 10 = 1320), below it the product of the three fingers'
 sibling sets (at most 4**3 = 64). The search evaluates a level's whole table at once: one
 heuristic call, one vectorised necessary condition for force closure
-(:func:`~gmctl.grasp.quality.force_closure_possible`; where it fails Q is exactly 0) and one
-vectorised upper bound on Q1 (the support function of the wrench hull in a few refined
-directions, since Q1 = min over unit d of max_i d . w_i). The 40 hill-climbing iterations then run
-on that table, and qhull (about 2 ms) runs only for a proposal whose bound
-``Q_upper + alpha R`` beats the current Gamma. Exact Q1 values are cached per contact triple
-(up to a cyclic rotation, under which Q1 is unchanged) and tables per parent triple, so later
-attempts and grasps on the same object reuse them. The Gamma compared is always exact, so the
+(:func:`~gmctl.grasp.quality.possible_from_wrenches`; where it fails Q is exactly 0) and the exact
+Q1 of every remaining row by the batched polygon method
+(:func:`gmctl.grasp.polygon_q1.exact_q1_rows`, no qhull). Rows that method leaves open (two
+contacts on one plane, say) get a vectorised upper bound on Q1 instead (the support function of
+the wrench hull in a few refined directions, since Q1 = min over unit d of max_i d . w_i), and
+qhull (about 1 ms) runs only for such a proposal whose bound ``Q_upper + alpha R`` beats the
+current Gamma. Exact Q1 values are cached per contact triple (up to a cyclic rotation, under
+which Q1 is unchanged) and tables per parent triple, so later attempts and grasps on the same
+object reuse them. The Gamma compared is always exact, so the
 search takes the same steps as one that ran qhull on every proposal.
 """
 
@@ -39,10 +41,11 @@ import numpy as np
 
 from gmctl.errors import InputError, PlanningError
 from gmctl.grasp.code import contact_radius, grasp_code
-from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, contact_wrenches, force_closure_possible
+from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, contact_wrenches, possible_from_wrenches
 # Q1 of one wrench set, the last step of ferrari_canny: the search reuses the table's wrenches
 # instead of rebuilding them (and re-running the necessary condition) per call.
 from gmctl.grasp.quality import hull_q1
+from gmctl.grasp.polygon_q1 import exact_q1_rows
 
 #: Heuristic kinds the search accepts.
 KINDS = ("forest", "kdtree", "rstar")
@@ -168,11 +171,13 @@ class LevelTable:
     possible : np.ndarray, shape (K,), bool
         Force closure is possible (Q is exactly 0 where not).
     q_upper : np.ndarray, shape (K,)
-        Upper bound on Q1 (0 where not possible).
+        Upper bound on Q1 (0 where not possible), Q1 itself where ``known``.
     wrenches : np.ndarray, shape (K, M, 6)
         Contact wrenches of the rows where force closure is possible (zeros elsewhere).
     directions : np.ndarray, shape (K, 6)
-        The wrench-space direction that gave each row's bound.
+        The wrench-space direction that gave each row's bound (zeros where ``known``).
+    known : np.ndarray, shape (K,), bool, optional
+        ``q_upper`` is the exact Q1 (the polygon method decided the row; else qhull does, lazily).
     """
 
     lists: tuple
@@ -184,6 +189,7 @@ class LevelTable:
     q_upper: np.ndarray
     wrenches: np.ndarray
     directions: np.ndarray
+    known: np.ndarray | None = None
 
     @property
     def shape(self) -> tuple:
@@ -242,6 +248,7 @@ class SearchStats:
     qhull_calls: int = 0
     q_cache_hits: int = 0
     table_hits: int = 0
+    table_exact: int = 0
     time_heuristic: float = 0.0
     time_q1: float = 0.0
     time_bound: float = 0.0
@@ -323,6 +330,9 @@ class SearchSpace:
         """
         if not table.possible[row]:
             return 0.0  # ferrari_canny gives exactly 0 where the necessary condition fails
+        if table.known is not None and table.known[row]:
+            self.stats.table_exact += 1
+            return float(table.q_upper[row])  # computed exactly with the table
         a, b, c = (int(v) for v in table.nodes[row])
         key = min((a, b, c), (b, c, a), (c, a, b))
         value = self._q1.get(key)
@@ -384,6 +394,7 @@ class SearchSpace:
         theta = np.zeros((k, 7))
         possible = np.zeros(k, dtype=bool)
         q_upper = np.zeros(k)
+        known = np.zeros(k, dtype=bool)
         directions = np.zeros((k, 6))
         wrenches = np.zeros((k, 3 * self.edges, 6)) if self.uses_quality else np.zeros((k, 0, 6))
         rows = np.flatnonzero(valid)
@@ -401,20 +412,36 @@ class SearchSpace:
             reach[rows] = np.where(np.isfinite(reach_rows), reach_rows, np.finfo(float).min / 4)
             if self.uses_quality:
                 start = time.perf_counter()
-                possible[rows] = force_closure_possible(positions, normals, self.center, self.torque_scale,
-                                                        mu=self.mu, edges=self.edges)
+                row_wrenches, valid_normals = contact_wrenches(positions, normals, self.center,
+                                                               self.torque_scale, mu=self.mu, edges=self.edges)
+                possible[rows] = possible_from_wrenches(row_wrenches, valid_normals, normals)
                 hopeful = rows[possible[rows]]
+                wrenches[hopeful] = row_wrenches[possible[rows]]
                 if hopeful.size:
-                    wrenches[hopeful], _ = contact_wrenches(self.tree.position[grid[hopeful]],
-                                                            self.tree.normal[grid[hopeful]], self.center,
-                                                            self.torque_scale, mu=self.mu, edges=self.edges)
                     iterations = self.bound_iterations if bound_iterations is None else bound_iterations
-                    q_upper[hopeful], directions[hopeful] = q1_upper_bound(wrenches[hopeful], iterations)
+                    self._fill_quality(hopeful, wrenches, q_upper, known, directions, iterations)
                 self.stats.time_bound += time.perf_counter() - start
         table = LevelTable(lists=lists, nodes=grid, valid=valid, reach=reach, theta=theta, possible=possible,
-                           q_upper=q_upper, wrenches=wrenches, directions=directions)
+                           q_upper=q_upper, wrenches=wrenches, directions=directions, known=known)
         self._tables[key] = table
         return table
+
+    def _fill_quality(self, hopeful, wrenches, q_upper, known, directions, iterations):
+        """Q1 of a table's hopeful rows: exact (``known``) where the polygon method decides it.
+
+        Every row at once (:func:`gmctl.grasp.polygon_q1.exact_q1_rows`, about 0.1 ms a row):
+        cheaper than a bound tight enough to leave most rows out (the rows of a lower level share
+        their parents, so their Gamma differ little; a branch and bound on an 8-step bound still
+        evaluated 90% of them). The rows it leaves open keep an upper bound (``iterations`` steps)
+        and go to qhull lazily, when the hill climbing needs them.
+        """
+        exact, open_rows = exact_q1_rows(wrenches[hopeful], self.edges)
+        decided = hopeful[~open_rows]
+        q_upper[decided] = exact[~open_rows]
+        known[decided] = True
+        rest = hopeful[open_rows]
+        if rest.size:
+            q_upper[rest], directions[rest] = q1_upper_bound(wrenches[rest], iterations)
 
     def descent_start(self, table: LevelTable) -> int:
         """Where the hill climbing of a lower level starts: the children with the best bound on Gamma.
