@@ -51,15 +51,24 @@ def _validator(name: str, partial: bool):
 
     schema = load_schema(name)
     if partial:  # the fields given must be right; the ones left out are the reader's business
-        schema = {k: v for k, v in schema.items() if k != "required"}
+        schema = _without_required(schema)
     return jsonschema.Draft202012Validator(schema)
+
+
+def _without_required(node):
+    """A copy of a schema with every ``required`` list removed (types and ranges kept)."""
+    if isinstance(node, dict):
+        return {k: _without_required(v) for k, v in node.items() if k != "required"}
+    if isinstance(node, list):
+        return [_without_required(v) for v in node]
+    return node
 
 
 def check_record(record: dict, name: str, partial: bool = True) -> None:
     """Validate a record that says it is ``name``; a mismatch is bad input, in one line.
 
-    With ``partial`` (default) the record's top-level fields need not all be there (a
-    minimal, hand-made record), but each one given must be what the schema says.
+    With ``partial`` (default) the record's fields need not all be there (a minimal,
+    hand-made record), but each one given must be what the schema says.
 
     Raises
     ------

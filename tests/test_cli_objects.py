@@ -147,7 +147,8 @@ def test_missing_file_unknown_name_and_bad_scale_exit_3(cli, tmp_path):
     assert_clean_error(result, EXIT_INPUT, "unknown object", "rivella", "path")
     assert_clean_error(cli(["objects", "export", "teapot", "-o", tmp_path / "t.stl"]), EXIT_INPUT,
                        "unknown object")
-    assert_clean_error(cli(["objects", "show", "box", "--scale", "0"]), EXIT_INPUT, "scale")
+    # a scale out of range is a wrong command line (README: exit 2)
+    assert_clean_error(cli(["objects", "show", "box", "--scale", "0"]), 2, "scale")
 
 
 def test_tiny_mesh_loads_with_the_suggested_scale(cli, tmp_path):

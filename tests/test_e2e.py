@@ -59,5 +59,5 @@ def test_plan_execute_dream(cli, store_dir):
     # nothing pending: a second dream writes nothing
     again = cli(["dream", "--store", store_dir, *SMALL, "--json"])
     assert again.exit_code == 0
-    assert again.stdout == "" and "nothing written" in again.stderr
+    assert again.json()["generation"] is None and "nothing written" in again.stderr
     assert [info.index for info in store.generations()] == [0, 1]

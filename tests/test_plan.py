@@ -91,7 +91,8 @@ def test_planned_grasps_are_sound(planned, objects, name):
     for record in records:
         validate(record)
         assert 1 <= record["attempts"] <= 10
-        assert record["object"] == {"name": name, "mesh_hash": objects[name].mesh_hash}
+        assert record["object"] == {"name": name, "mesh_hash": objects[name].mesh_hash, "source": "builtin",
+                                    "scale": 1.0}
         assert record["heuristic"] == "forest" and record["generation"] == 0 and record["seed"] == 4
 
 

@@ -209,8 +209,6 @@ def planned_grasp(record) -> PlannedGrasp:
     if schema is not None and schema not in EXECUTABLE_SCHEMAS:
         raise InputError(f"schema {schema!r} is not {' or '.join(EXECUTABLE_SCHEMAS)}; pipe the output of "
                          "gmctl plan (or gmctl execute, to try its grasps again)")
-    if schema is not None:
-        check_record(record, schema)  # a record that names its schema must be what it says
     for name in ("joints", "pose"):
         if name not in record:
             raise InputError(f"the field {name!r} is missing; a grasp record (gmctl.grasp/1) needs "
@@ -231,6 +229,8 @@ def planned_grasp(record) -> PlannedGrasp:
     index = record.get("index")
     if index is not None and (isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < 2**63):
         raise InputError(f"index must be a whole number >= 0, got {index!r}")
+    if schema is not None:
+        check_record(record, schema)  # the other fields of a record that names its schema, too
     return PlannedGrasp(joints=joints, pose=pose, valid=valid, quality=quality,
                         generation=_optional_int(record, "generation"), seed=_optional_int(record, "seed"),
                         object_name=reference["name"] if reference else None,
