@@ -12,6 +12,7 @@ from conftest import assert_clean_error
 from gmctl.errors import InputError
 from gmctl.objects import load_object
 from gmctl.schemas import validate
+from gmctl.sim.decompose import SHAPE_HULL, ConvexParts
 from gmctl.sim.execute import REASONS, execute_grasp, experience_arrays
 from gmctl.sim.physics import (CONVEXITY_MIN, DEFAULT_MAX_DISPLACEMENT, DEFAULT_MIN_MASS, DIRECTION_NAMES,
                                PhysicsResult, mass_properties, physics_check)
@@ -130,14 +131,20 @@ def test_mass_properties_of_an_offset_rotated_box():
     np.testing.assert_allclose(light_moments, DEFAULT_MIN_MASS / 12 * 2 * 0.02**2, rtol=1e-9)
 
 
-def test_a_clearly_non_convex_object_says_the_hull_stood_in(reached):
+def test_a_clearly_non_convex_object_says_when_the_hull_stood_in(reached):
     ring = trimesh.creation.annulus(r_min=0.03, r_max=0.04, height=0.02)
     assert ring.volume / ring.convex_hull.volume < CONVEXITY_MIN
     far = reached.pose.copy()
     far[:3, 3] += [0.0, 0.0, -1.0]
-    result = physics_check(ring, reached.joints, far, directions=1, duration_s=0.1)
+    hull = ConvexParts([np.asarray(ring.convex_hull.vertices)], SHAPE_HULL, "hull", ring.volume / ring.convex_hull.volume,
+                       1.0)
+    result = physics_check(ring, reached.joints, far, directions=1, duration_s=0.1, parts=hull)
     assert result.hull_approximation and result.convexity == pytest.approx(ring.volume / ring.convex_hull.volume)
+    assert result.shape == "convex_hull" and result.parts == 1
     assert result.reason == "dropped"      # no hand anywhere near
+    # by default the ring is simulated as its convex parts, and says so
+    result = physics_check(ring, reached.joints, far, directions=1, duration_s=0.1)
+    assert not result.hull_approximation and result.shape == "decomposition" and result.parts > 1
 
 
 @pytest.mark.parametrize("kwargs, words", [

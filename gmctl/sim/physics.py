@@ -11,9 +11,11 @@ The simulation (its own pybullet DIRECT client, never the shared scene's)
   external force on the object alone, so the fingers do not sag under their own weight);
 - the object is a DYNAMIC body: mass = volume x ``density`` (500 kg/m^3), raised to
   ``min_mass`` (50 g); inertia from trimesh (``mesh.moment_inertia`` at that density) in its
-  principal axes; collision shape the object's **convex hull** (pybullet has no convex
-  decomposition here). When volume / hull volume < ``CONVEXITY_MIN`` (0.9) the hull is a coarse
-  stand-in: the result says so (``hull_approximation``);
+  principal axes; collision shape the object's convex parts (:mod:`gmctl.sim.decompose`: its
+  convex hull when it is at least 0.97 convex, else a CoACD decomposition loaded as one compound
+  shape), so a handle or a rim is simulated as it is. The result names the shape (``shape``,
+  ``parts``); ``hull_approximation`` is true only when a hull stood in for an object less than
+  ``CONVEXITY_MIN`` (0.9) convex (an explicit ``parts`` of one hull);
 - friction set explicitly: pybullet combines lateral friction as the product of the two
   bodies' coefficients and spinning / rolling friction as ``s_a mu_b + s_b mu_a``, so the object
   carries ``mu`` (gmctl's one ``DEFAULT_MU``), spinning ``SPINNING_FRICTION`` and rolling
@@ -50,6 +52,8 @@ own world, so the same input gives the same numbers.
 
 from __future__ import annotations
 
+import os
+import tempfile
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -57,6 +61,7 @@ import numpy as np
 from gmctl.errors import InputError
 from gmctl.grasp.quality import DEFAULT_MU
 from gmctl.hand.model import UPPER, validate_joints
+from gmctl.sim.decompose import SHAPE_HULL, ConvexParts, convex_parts
 
 #: Simulation time step (s) and constraint-solver iterations (VGN and BURG use these values).
 TIME_STEP = 1.0 / 240.0
@@ -135,10 +140,15 @@ class PhysicsResult:
     convexity : float
         Object volume / convex hull volume (1 for convex objects; NaN for an open mesh).
     hull_approximation : bool
-        ``convexity < CONVEXITY_MIN`` (or unknown): the convex hull stood in for a clearly
-        non-convex object.
+        ``convexity < CONVEXITY_MIN`` (or unknown) and the convex hull stood in for the object.
     steps : int
         Simulation steps taken.
+    shape : str
+        The object's collision shape: ``convex_hull`` or ``decomposition``.
+    parts : int
+        Convex parts of that shape.
+    test : str
+        ``pull`` (free space, six directions) or ``lift`` (on a table, :mod:`gmctl.sim.lift`).
     """
 
     stable: bool
@@ -156,6 +166,9 @@ class PhysicsResult:
     convexity: float = 1.0
     hull_approximation: bool = False
     steps: int = 0
+    shape: str = SHAPE_HULL
+    parts: int = 1
+    test: str = "pull"
 
     def to_record(self) -> dict:
         """The result as JSON-ready dict (the ``physics`` field of ``gmctl.outcome/1``)."""
@@ -174,6 +187,9 @@ class PhysicsResult:
             "convexity": float(self.convexity) if np.isfinite(self.convexity) else None,
             "hull_approximation": bool(self.hull_approximation),
             "steps": int(self.steps),
+            "shape": self.shape,
+            "parts": int(self.parts),
+            "test": self.test,
         }
 
 
@@ -246,11 +262,28 @@ def mass_properties(mesh, density: float = DEFAULT_DENSITY, min_mass: float = DE
     return mass, np.asarray(source.center_mass, dtype=float), np.maximum(moments, 1e-12), axes
 
 
+def object_shape(p, cid: int, parts: ConvexParts) -> int:
+    """A pybullet collision shape of the object's convex parts (object frame); -1 on failure.
+
+    One part is a convex mesh from vertices; several are written as one OBJ file with an ``o``
+    group per part, which pybullet loads as a compound of convex hulls (its
+    ``createCollisionShapeArray`` takes no vertex lists).
+    """
+    if len(parts.parts) == 1:
+        return p.createCollisionShape(p.GEOM_MESH, vertices=np.asarray(parts.parts[0], float).tolist(),
+                                      physicsClientId=cid)
+    with tempfile.TemporaryDirectory(prefix="gmctl-parts-") as folder:
+        path = os.path.join(folder, "parts.obj")
+        with open(path, "w") as handle:
+            handle.write(parts.to_obj_text())
+        return p.createCollisionShape(p.GEOM_MESH, fileName=path, physicsClientId=cid)
+
+
 # ------------------------------------------------------------------ the world
 class _World:
     """One physics world: the fixed hand at the palm pose and the dynamic object."""
 
-    def __init__(self, mesh, joints, pose, *, density, min_mass, mu, finger_torque):
+    def __init__(self, mesh, joints, pose, *, density, min_mass, mu, finger_torque, parts: ConvexParts):
         from scipy.spatial.transform import Rotation
 
         from gmctl.hand import urdf_path
@@ -285,11 +318,9 @@ class _World:
             self.joints = np.asarray(joints, dtype=float).copy()
             self.finger_torque = finger_torque
 
-            # the object: the convex hull, centre of mass and principal axes as inertial frame
+            # the object: its convex parts, centre of mass and principal axes as inertial frame
             mass, center, moments, axes = mass_properties(mesh, density, min_mass)
-            hull = mesh.convex_hull
-            shape = p.createCollisionShape(p.GEOM_MESH, vertices=np.asarray(hull.vertices, float).tolist(),
-                                           physicsClientId=cid)
+            shape = object_shape(p, cid, parts)
             if shape < 0:
                 raise InputError("pybullet could not build a convex collision shape of the object")
             self.inertial_quat = Rotation.from_matrix(axes).as_quat()
@@ -354,7 +385,7 @@ def physics_check(obj, joints, pose, *, directions=6, duration_s: float = DEFAUL
                   squeeze: float = DEFAULT_SQUEEZE, finger_torque: float = DEFAULT_FINGER_TORQUE,
                   density: float = DEFAULT_DENSITY, min_mass: float = DEFAULT_MIN_MASS, mu: float = DEFAULT_MU,
                   max_displacement: float = DEFAULT_MAX_DISPLACEMENT,
-                  max_rotation: float = DEFAULT_MAX_ROTATION) -> PhysicsResult:
+                  max_rotation: float = DEFAULT_MAX_ROTATION, parts: ConvexParts | None = None) -> PhysicsResult:
     """Hold the object with the hand at ``joints``, ``pose`` and pull it along each direction.
 
     Parameters
@@ -383,6 +414,9 @@ def physics_check(obj, joints, pose, *, directions=6, duration_s: float = DEFAUL
         Friction coefficient of every hand-object contact.
     max_displacement, max_rotation : float
         Thresholds (m, rad) of a stable grasp.
+    parts : ConvexParts, optional
+        The object's collision shape; default :func:`gmctl.sim.decompose.convex_parts` of the
+        object (computed once per process, or read from a store's cache by the caller).
 
     Returns
     -------
@@ -412,23 +446,28 @@ def physics_check(obj, joints, pose, *, directions=6, duration_s: float = DEFAUL
     max_displacement = _positive("max_displacement", max_displacement)
     max_rotation = _positive("max_rotation", max_rotation)
 
-    hull_volume = float(mesh.convex_hull.volume)
-    # an open mesh has no volume to compare: its convexity is unknown (NaN, and the hull stands in)
-    convexity = float(abs(mesh.volume)) / hull_volume if mesh.is_watertight and hull_volume > 0 else float("nan")
-    world = _World(mesh, joints, pose, density=density, min_mass=min_mass, mu=mu, finger_torque=finger_torque)
+    if parts is None:
+        parts = convex_parts(obj)
+    world = _World(mesh, joints, pose, density=density, min_mass=min_mass, mu=mu, finger_torque=finger_torque,
+                   parts=parts)
     try:
         return _run(world, units, names, duration_s, settle_s, load_factor, squeeze, max_displacement,
-                    max_rotation, convexity)
+                    max_rotation, parts)
     finally:
         world.close()
 
 
+def shape_fields(parts: ConvexParts) -> dict:
+    """The fields of a :class:`PhysicsResult` that describe the object's collision shape."""
+    return dict(convexity=parts.convexity, shape=parts.shape, parts=len(parts.parts),
+                hull_approximation=parts.shape == SHAPE_HULL and not parts.convexity >= CONVEXITY_MIN)
+
+
 def _run(world, units, names, duration_s, settle_s, load_factor, squeeze, max_displacement, max_rotation,
-         convexity) -> PhysicsResult:
+         parts) -> PhysicsResult:
     p, cid = world.p, world.cid
     start_position, start_quat = world.object_pose()
-    common = dict(mass_kg=world.mass, load_n=load_factor * world.mass * G, convexity=convexity,
-                  hull_approximation=not convexity >= CONVEXITY_MIN)
+    common = dict(mass_kg=world.mass, load_n=load_factor * world.mass * G, **shape_fields(parts))
     world.drive(squeeze)
     steps = 0
     for _ in range(int(round(settle_s / TIME_STEP))):
@@ -480,4 +519,4 @@ def _run(world, units, names, duration_s, settle_s, load_factor, squeeze, max_di
 
 __all__ = ["CONVEXITY_MIN", "DEFAULT_DURATION_S", "DEFAULT_FINGER_TORQUE", "DEFAULT_LOAD_FACTOR",
            "DEFAULT_MAX_DISPLACEMENT", "DEFAULT_MAX_ROTATION", "DEFAULT_SQUEEZE", "DIRECTIONS", "DIRECTION_NAMES",
-           "PHYSICS_REASONS", "PhysicsResult", "mass_properties", "physics_check"]
+           "PHYSICS_REASONS", "PhysicsResult", "mass_properties", "object_shape", "physics_check", "shape_fields"]
