@@ -20,19 +20,12 @@ def load_planner_heuristic(store, kind: str, obj, seed: int):
     -------
     heuristic, kind_used, generation, note (str or None)
     """
-    from gmctl.heuristic.loading import load_heuristic
+    from gmctl.workflow.plan_many import heuristic_for
 
     if store.latest_generation() is None:
         with progress("bootstrapping: sampling C_free", None) as advance:
-            heuristic, generation = load_heuristic(store, kind, seed=seed, on_bootstrap=info, progress=advance)
-    else:
-        heuristic, generation = load_heuristic(store, kind, seed=seed, on_bootstrap=info)
-    if kind == "rstar" and not heuristic.knows(obj.mesh_hash):
-        note = (f"R* was not trained on {obj.name!r} (mesh {obj.mesh_hash[:12]}...); "
-                "planning with the forest R instead")
-        heuristic, generation = load_heuristic(store, "forest", seed=seed, on_bootstrap=info)
-        return heuristic, "forest", generation, note
-    return heuristic, kind, generation, None
+            return heuristic_for(store, kind, obj, seed, on_bootstrap=info, progress=advance)
+    return heuristic_for(store, kind, obj, seed, on_bootstrap=info)
 
 
 def planner_options(f):
@@ -44,29 +37,49 @@ def planner_options(f):
 
 
 @click.command("plan")
-@click.option("--object", "object_name", metavar="NAME", default=None,
-              help="A built-in object (see 'gmctl objects').")
-@click.option("--mesh", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="A mesh file (STL, OBJ, PLY, OFF) instead of --object.")
-@click.option("--scale", type=float, default=1.0, show_default=True, help="Scale of --mesh (e.g. 0.001 for mm).")
-@click.option("-n", "count", type=click.IntRange(min=0), default=1, show_default=True, help="Number of grasps.")
+@click.option("--object", "object_names", metavar="NAME", multiple=True,
+              help="A built-in object (see 'gmctl objects'); repeat for several.")
+@click.option("--mesh", "meshes", type=click.Path(dir_okay=False, path_type=Path), multiple=True,
+              help="A mesh file (STL, OBJ, PLY, OFF); repeat for several.")
+@click.option("--scale", type=float, default=1.0, show_default=True,
+              help="Scale of every --mesh (e.g. 0.001 for mm).")
+@click.option("--objects-from", "objects_from", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="A file naming objects, one built-in name or mesh path a line with an optional scale "
+                   "after it ('#' comments).")
+@click.option("-n", "count", type=click.IntRange(min=0), default=1, show_default=True,
+              help="Number of grasps per object.")
 @click.option("--heuristic", "kind", type=click.Choice(KINDS), default="forest", show_default=True,
               help="forest: R of the newest generation; kdtree: the baseline of ref. [14]; rstar: R* "
                    "(objective R* alone; falls back to forest on objects R* has not seen).")
 @click.option("--alpha", type=float, default=None,
               help=f"Weight of R in Gamma = Q + alpha R (default forest {DEFAULT_ALPHA['forest']}, "
                    f"kdtree {DEFAULT_ALPHA['kdtree']}; unused by rstar).")
+@click.option("--allow-duplicates", is_flag=True,
+              help="Allow grasps with the same contacts (by default every grasp of an object is distinct).")
+@click.option("--support-plane", is_flag=True,
+              help="The object rests on a table in a stable pose; no hand link may touch the table.")
+@click.option("--pose-index", type=click.IntRange(min=0), default=0, show_default=True,
+              help="With --support-plane: the stable pose, 0 = most probable.")
+@click.option("--jobs", type=click.IntRange(min=1), default=None,
+              help="Processes planning objects in parallel (default: the number of cores).")
 @planner_options
 @store_option
 @seed_option
 @click.pass_context
-def command(ctx, object_name, mesh, scale, count, kind, alpha, iterations, attempts, store_dir, seed):
-    """Plan N fingertip grasps on an object; one gmctl.grasp/1 JSON record a line on stdout.
+def command(ctx, object_names, meshes, scale, objects_from, count, kind, alpha, allow_duplicates, support_plane,
+            pose_index, jobs, iterations, attempts, store_dir, seed):
+    """Plan N fingertip grasps on each object; one gmctl.grasp/1 JSON record a line on stdout.
 
     Each grasp is an HFTS search maximising Q1 + alpha R (R* alone with --heuristic rstar),
     realised with the heuristic's hand configuration, post-optimised and checked; an invalid
-    one is re-planned up to --attempts times. Records carry contacts, joints, the hand pose
-    (palm in the object frame), quality, errors and validity. Uses the newest generation of
+    one is re-planned up to --attempts times. Records carry the object, contacts, joints, the
+    hand pose (palm in the object frame), quality, errors and validity. No two grasps of an
+    object have the same contacts (unless --allow-duplicates); when fewer distinct grasps
+    exist, a line on stderr says so and those are returned. With --support-plane the object
+    rests on a table in stable pose --pose-index (records carry it as support) and a grasp
+    whose hand comes within 2 mm of the table is invalid and re-planned. Several objects
+    (--object, --mesh, --objects-from, in that order) are planned in --jobs processes; the
+    records come object by object, the same as with --jobs 1. Uses the newest generation of
     the store (an empty store is bootstrapped first). Exit code 1 when some grasp found no
     valid realisation (its record is still printed, valid false); 3 for a bad object or mesh.
 
@@ -74,37 +87,55 @@ def command(ctx, object_name, mesh, scale, count, kind, alpha, iterations, attem
     Examples:
       gmctl plan --object rivella -n 10 > grasps.ndjson
       gmctl plan --mesh mug.stl --scale 0.001 -n 5 --heuristic kdtree --seed 3
-      gmctl plan --object box -n 40 | gmctl execute
+      gmctl plan --object box --object pen -n 20 --jobs 2 | gmctl execute
+      gmctl plan --object jug -n 10 --support-plane | gmctl execute --physics
     """
-    from gmctl.objects import load_object
-    from gmctl.planner.plan import plan_grasps
-    from gmctl.store import Store
+    from gmctl.sim.support import SupportSettings
+    from gmctl.workflow.plan_many import ObjectSpec, PlanSettings, available_cores, plan_objects, read_object_list
 
-    if (object_name is None) == (mesh is None):
-        raise click.UsageError("give exactly one of --object NAME or --mesh PATH", ctx=ctx)
+    specs = [ObjectSpec(name) for name in object_names] + [ObjectSpec(str(mesh), scale) for mesh in meshes]
+    if objects_from is not None:
+        specs += read_object_list(objects_from)
+    if not specs:
+        raise click.UsageError("give at least one of --object NAME, --mesh PATH or --objects-from FILE", ctx=ctx)
     if seed < 0:
         raise click.BadParameter(f"the seed must be >= 0, got {seed}", ctx=ctx, param_hint="'--seed'")
     if alpha is not None and not math.isfinite(alpha):
         raise click.BadParameter(f"alpha must be a finite number, got {alpha}", ctx=ctx, param_hint="'--alpha'")
-    # the object first: a bad one fails before anything is read or written
-    obj = load_object(object_name if object_name is not None else mesh, scale=scale)
-    store = Store(store_dir)
-    heuristic, used, generation, note = load_planner_heuristic(store, kind, obj, seed)
-    if note:
-        info(f"gmctl plan: note: {note}")
+    if pose_index and not support_plane:
+        raise click.UsageError("--pose-index needs --support-plane", ctx=ctx)
+    settings = PlanSettings(kind=kind, count=count, seed=seed, alpha=alpha, iterations=iterations, attempts=attempts,
+                            distinct=not allow_duplicates,
+                            support=SupportSettings(pose_index=pose_index) if support_plane else None)
+    jobs = available_cores() if jobs is None else jobs
+    tally = {}   # object name -> [records, valid, kind used, generation]
     failed = []
-    with progress(f"planning {count} grasps on {obj.name}", count) as advance:
-        for record in plan_grasps(obj, heuristic, used, count, seed, alpha=alpha, iterations=iterations,
-                                  attempts=attempts, generation=generation, cache=store):
-            if note:
-                record["note"] = note
+    order = []
+
+    def on_object(obj):
+        order.append(obj.name)
+
+    with progress(f"planning {count} grasps on {len(specs)} object(s)", count * len(specs)) as advance:
+        for record in plan_objects(specs, store_dir, settings, jobs=jobs, on_object=on_object, on_bootstrap=info):
+            name = record["object"]["name"]
+            if name not in tally:
+                tally[name] = [0, 0, record["heuristic"], record["generation"]]
+                if record.get("note"):
+                    info(f"gmctl plan: note: {record['note']}")
+            tally[name][0] += 1
+            tally[name][1] += bool(record["valid"])
             emit(record)
             advance()
             if not record["valid"]:
-                failed.append(record["index"])
-    info(f"gmctl plan: {count - len(failed)}/{count} valid grasps on {obj.name} "
-         f"(heuristic {used}, generation {generation}, seed {seed})")
+                failed.append(f"{name}:{record['index']}" if len(specs) > 1 else str(record["index"]))
+    for name in order:
+        returned, valid, used, generation = tally.get(name, [0, 0, kind, -1])
+        info(f"gmctl plan: {valid}/{count} valid grasps on {name} "
+             f"(heuristic {used}, generation {generation}, seed {seed})")
+        if returned < count:
+            info(f"gmctl plan: only {returned} distinct grasps found on {name} (asked for {count}); "
+                 "pass --allow-duplicates to get repeats, or more --attempts")
     if failed:
-        shown = ", ".join(str(i) for i in failed[:10]) + (" ..." if len(failed) > 10 else "")
+        shown = ", ".join(failed[:10]) + (" ..." if len(failed) > 10 else "")
         info(f"gmctl plan: no valid grasp within {attempts} attempts for grasp(s) {shown}")
         ctx.exit(EXIT_FAILURE)

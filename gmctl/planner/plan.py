@@ -10,10 +10,23 @@ attempt whose fingertips came closest (``valid`` false, ``reason`` why).
 Grasp k draws from its own generator, ``SeedSequence(seed, spawn_key=(k,))``, so grasp k is the
 same whatever n. The search's caches (Q1 per contact triple, evaluated level tables) are shared by
 the n grasps of one call: they change the time, never the grasps.
+
+Two options wrap the search and the realisation without changing them:
+
+- ``distinct=True``: no two records of a call share a contact triple (the three HFTS leaves,
+  in any finger order). A search that lands on a triple already returned counts as an attempt
+  and is re-planned; a grasp whose every attempt was a repeat is dropped and grasp k + 1 is
+  planned instead, up to ``DISTINCT_EXTRA_FACTOR`` x n grasp indices in all. Fewer than n
+  records then means fewer distinct grasps were found (record ``index`` keeps k, so the same
+  seed still gives the same grasps).
+- ``support`` (:class:`gmctl.sim.support.Support`): the object rests on a table; a realisation
+  whose hand comes within the clearance of the table is invalid (``table_collision``) and is
+  re-planned like any invalid one. Records carry ``support`` (null in free space).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Iterator
 
@@ -23,13 +36,20 @@ from gmctl.errors import InputError
 from gmctl.grasp.pose import matrix_to_quaternion
 from gmctl.grasp.quality import ferrari_canny
 from gmctl.planner.hfts import HftsParams, load_or_build_hierarchy
+from gmctl.planner.realise import realise_grasp
 from gmctl.planner.search import DEFAULT_ITERATIONS, SearchSpace, check_kind, search_grasp
+from gmctl.sim.scene import get_scene
+from gmctl.sim.support import REASON_TABLE, hand_table_collisions
 
 GRASP_SCHEMA = "gmctl.grasp/1"
 #: Re-planning attempts per grasp (the reference implementation used up to 10).
 DEFAULT_ATTEMPTS = 10
 #: Reason of a realisable grasp whose contacts are not in force closure (Q1 = 0).
 NO_FORCE_CLOSURE = "no_force_closure"
+#: With ``distinct``, at most this many times n grasp indices are tried for n distinct grasps.
+DISTINCT_EXTRA_FACTOR = 3
+#: Reason of an attempt whose contact triple an earlier record already has (never in a record).
+DUPLICATE = "duplicate"
 
 
 def grasp_rng(seed: int, index: int) -> np.random.Generator:
@@ -58,7 +78,7 @@ def _finite(value):
 def plan_grasps(obj, heuristic, kind: str, n: int, seed: int, alpha: float | None = None,
                 iterations: int = DEFAULT_ITERATIONS, attempts: int = DEFAULT_ATTEMPTS, generation: int = -1,
                 cache=None, *, params: HftsParams = HftsParams(), realise=None, scene=None,
-                checker=None) -> Iterator[dict]:
+                checker=None, distinct: bool = False, support=None) -> Iterator[dict]:
     """Plan ``n`` grasps on an object: an iterator of ``gmctl.grasp/1`` records, one per grasp.
 
     Parameters
@@ -91,6 +111,11 @@ def plan_grasps(obj, heuristic, kind: str, n: int, seed: int, alpha: float | Non
         :func:`gmctl.planner.realise.realise_grasp` (with ``scene`` and ``checker`` passed on).
     scene, checker : optional
         Passed to the default ``realise_grasp``.
+    distinct : bool
+        No two records share a contact triple (module docstring); fewer than ``n`` records
+        when fewer distinct grasps were found.
+    support : gmctl.sim.support.Support, optional
+        The table the object rests on: grasps whose hand touches it are invalid and re-planned.
 
     Returns
     -------
@@ -110,26 +135,65 @@ def plan_grasps(obj, heuristic, kind: str, n: int, seed: int, alpha: float | Non
     if alpha is not None and not np.isfinite(alpha):
         raise InputError(f"alpha must be a finite number, got {alpha}")
     return _plan(obj, heuristic, kind, int(n), int(seed), alpha, int(iterations), int(attempts), int(generation),
-                 cache, params, realise, scene, checker)
+                 cache, params, realise, scene, checker, bool(distinct), support)
+
+
+def avoiding_table(realise, support, scene=None):
+    """``realise`` whose valid realisations are invalid (``table_collision``) when the hand touches the table."""
+    def realise_on_table(positions, normals, theta0, obj, rng=None):
+        realisation = realise(positions, normals, theta0, obj, rng=rng)
+        if not realisation.valid:
+            return realisation
+        touching = hand_table_collisions(scene or get_scene(obj), realisation.joints, realisation.pose, support)
+        if not touching:
+            return realisation
+        return dataclasses.replace(realisation, valid=False, reason=REASON_TABLE)
+
+    return realise_on_table
+
+
+def triple_key(nodes) -> tuple:
+    """A contact triple's identity up to the fingers' order: its sorted HFTS nodes."""
+    return tuple(sorted(int(node) for node in nodes))
 
 
 def _plan(obj, heuristic, kind, n, seed, alpha, iterations, attempts, generation, cache, params, realise, scene,
-          checker):
+          checker, distinct, support):
     if realise is None:
-        from gmctl.planner.realise import realise_grasp
-
         def realise(positions, normals, theta0, obj, rng=None):
             return realise_grasp(positions, normals, theta0, obj, rng=rng, scene=scene, checker=checker)
 
+    if support is not None:
+        realise = avoiding_table(realise, support, scene)
     tree, _ = load_or_build_hierarchy(obj, params, cache)
     space = SearchSpace.for_object(tree, obj, heuristic, kind, alpha=alpha)
-    for index in range(int(n)):
-        yield plan_one(space, obj, realise, seed, index, iterations, attempts, generation)
+    if not distinct:
+        for index in range(int(n)):
+            yield plan_one(space, obj, realise, seed, index, iterations, attempts, generation, support=support)
+        return
+    taken: set = set()
+    returned = 0
+    for index in range(DISTINCT_EXTRA_FACTOR * int(n)):
+        if returned == n:
+            return
+        record = plan_one(space, obj, realise, seed, index, iterations, attempts, generation, exclude=taken,
+                          support=support)
+        if record is None:
+            continue   # every attempt repeated an earlier grasp
+        taken.add(triple_key(record.pop("_nodes")))
+        returned += 1
+        yield record
 
 
 def plan_one(space: SearchSpace, obj, realise, seed: int, index: int, iterations: int = DEFAULT_ITERATIONS,
-             attempts: int = DEFAULT_ATTEMPTS, generation: int = -1) -> dict:
-    """Plan grasp ``index`` in a prepared search space; return its record (see ``plan_grasps``)."""
+             attempts: int = DEFAULT_ATTEMPTS, generation: int = -1, *, exclude: set | None = None,
+             support=None) -> dict | None:
+    """Plan grasp ``index`` in a prepared search space; return its record (see ``plan_grasps``).
+
+    With ``exclude`` (a set of :func:`triple_key`), attempts landing on those triples are
+    re-planned; None when every attempt did. The record then carries the triple as ``_nodes``
+    (for the caller to take out).
+    """
     started = time.perf_counter()
     rng = grasp_rng(seed, index)
     stats_before = space.stats.as_dict()
@@ -140,6 +204,8 @@ def plan_one(space: SearchSpace, obj, realise, seed: int, index: int, iterations
     for attempt in range(1, int(attempts) + 1):
         used = attempt
         found = search_grasp(space, rng, iterations)
+        if exclude is not None and triple_key(found.nodes) in exclude:
+            continue   # the same contacts as an earlier grasp of this call: search again
         # exact Q1 of the contacts: without force closure no hand configuration makes the grasp
         # stable, so it is not valid however well it is realised. The search has it, except R*'s
         quality = found.quality
@@ -157,11 +223,13 @@ def plan_one(space: SearchSpace, obj, realise, seed: int, index: int, iterations
             best = (found, realisation, quality, valid, reason)
         if valid:
             break
+    if best is None:
+        return None
     found, realisation, quality, valid, reason = best
     stats = space.stats.as_dict()
     quality_time += stats["time_q1"] - stats_before["time_q1"]
     pose = np.asarray(realisation.pose, float)
-    return {
+    record = {
         "schema": GRASP_SCHEMA,
         "object": {"name": obj.name, "mesh_hash": obj.mesh_hash},
         "index": int(index),
@@ -193,4 +261,8 @@ def plan_one(space: SearchSpace, obj, realise, seed: int, index: int, iterations
         "seed": int(seed),
         "alpha": space.alpha,
         "iterations": int(iterations),
+        "support": None if support is None else support.to_record(),
     }
+    if exclude is not None:
+        record["_nodes"] = found.nodes
+    return record
