@@ -103,7 +103,7 @@ def test_broken_mesh_fails_cleanly(tmp_path):
     assert not (tmp_path / "s").exists()
 
 
-@pytest.mark.parametrize("args", [[], ["--object", "box", "--mesh", "x.stl"], ["--object", "box", "--seed", "-1"],
+@pytest.mark.parametrize("args", [[], ["--object", "box", "--pose-index", "1"], ["--object", "box", "--seed", "-1"],
                                   ["--object", "box", "--heuristic", "svm"], ["--object", "box", "--attempts", "0"],
                                   ["--object", "box", "--alpha", "nan"]])
 def test_usage_errors(tmp_path, args):

@@ -67,6 +67,28 @@ class ObjectResolver:
                          "planned on another mesh: pass that mesh with --mesh PATH --scale S")
 
 
+class ReadOnlyCache:
+    """A store's cache for reading only (``--no-record`` writes nothing)."""
+
+    def __init__(self, store):
+        self.store = store
+
+    def cache_get(self, key):
+        return self.store.cache_get(key)
+
+    def cache_put(self, key, arrays, meta=None):
+        return None
+
+
+def cache_has_parts(cache, obj) -> bool:
+    """Whether the object's convex decomposition is already at hand (no need to say it is computed)."""
+    from gmctl.sim.decompose import DecompositionSettings, convexity, decomposition_key
+
+    if convexity(obj.mesh) >= DecompositionSettings().min_convexity:
+        return True
+    return cache.cache_get(decomposition_key(obj.mesh_hash)) is not None
+
+
 def read_grasps(source: str, resolver: ObjectResolver):
     """Check every grasp record of the input first; ``(line, PlannedGrasp, GraspObject)`` list.
 
@@ -104,8 +126,15 @@ def read_grasps(source: str, resolver: ObjectResolver):
               help="Also check each analytically good grasp in physics simulation (0.1-0.3 s a grasp).")
 @click.option("--physics-load", type=click.FloatRange(min=0.0), default=DEFAULT_LOAD_FACTOR, show_default=True,
               help="With --physics: the pull on the object in each direction, in object weights.")
+@click.option("--support-plane", is_flag=True,
+              help="The object rests on a table in a stable pose: the hand must keep off the table, and "
+                   "--physics is the lift test.")
+@click.option("--pose-index", type=click.IntRange(min=0), default=None,
+              help="With --support-plane: the stable pose (default: the record's support pose, else 0).")
+@click.option("--shake", is_flag=True, help="With --support-plane --physics: also shake the lifted object.")
 @click.option("--no-record", is_flag=True, help="Judge the grasps but write nothing to the store.")
-def command(source, store_dir, mesh, scale, min_quality, open_by, step, physics, physics_load, no_record):
+def command(source, store_dir, mesh, scale, min_quality, open_by, step, physics, physics_load, support_plane,
+            pose_index, shake, no_record):
     """Execute planned grasps in pybullet; record the successes as experiences.
 
     Reads grasp records (NDJSON, gmctl.grasp/1, as gmctl plan prints them) from FILE
@@ -126,21 +155,52 @@ def command(source, store_dir, mesh, scale, min_quality, open_by, step, physics,
     experience batch at the end, pending for the next gmctl dream. Failed grasps are
     data: the exit code is 0 unless the input is bad (3).
 
+    With --support-plane the object rests on a table in stable pose --pose-index (by
+    default the pose the grasp was planned for): a hand link within 2 mm of the table
+    fails the grasp (table_collision), and --physics runs the lift test instead of the
+    pulls: under gravity the hand closes on the object, lifts it 10 cm in 1 s and holds
+    it 1 s (--shake: then shakes it 2 cm at 2 Hz along x and y); it succeeds when the
+    object came up with the hand, moving at most 2 cm and 0.5 rad in the palm frame.
+    The physics record's test field says which check ran (pull or lift).
+
     \b
     Example:
       gmctl plan --object box -n 40 | gmctl execute
       gmctl execute grasps.ndjson --no-record | jq -c '{success, reason, quality}'
       gmctl plan --object ./cup.stl -n 10 | gmctl execute --mesh ./cup.stl
       gmctl plan --object box -n 20 | gmctl execute --physics --physics-load 2
+      gmctl plan --object jug -n 10 --support-plane | gmctl execute --support-plane --physics --shake
     """
     from gmctl.sim.execute import execute_grasp, experience_arrays
 
+    from gmctl.sim.decompose import convex_parts
+    from gmctl.sim.lift import LiftSettings
+    from gmctl.sim.support import SupportSettings, support_for
+    from gmctl.store import Store
+
+    if (pose_index is not None or shake) and not support_plane:
+        raise click.UsageError("--pose-index and --shake need --support-plane")
     grasps = read_grasps(source, ObjectResolver(mesh, scale))
+    store = Store(store_dir)
+    cache = store if not no_record else ReadOnlyCache(store)
+    supports, parts = {}, {}
+    for line, planned, obj in grasps:
+        key = (obj.mesh_hash, planned.support_pose if pose_index is None else pose_index)
+        if support_plane and key not in supports:
+            supports[key] = support_for(obj, SupportSettings(pose_index=key[1] or 0))
+        if physics and obj.mesh_hash not in parts:
+            if not cache_has_parts(cache, obj):
+                info(f"decomposing {obj.name} into convex parts for physics (once; cached in the store)")
+            parts[obj.mesh_hash] = convex_parts(obj, cache=cache)
+    lift = LiftSettings(shake=shake)
     outcomes = []
     with progress("executing grasps", len(grasps)) as advance:
         for line, planned, obj in grasps:
+            support = supports.get((obj.mesh_hash, planned.support_pose if pose_index is None else pose_index))
             outcome = execute_grasp(planned, obj, open_by=open_by, step=step, min_quality=min_quality,
-                                    physics=physics, physics_options={"load_factor": physics_load})
+                                    physics=physics, support=support, lift=lift,
+                                    physics_options={"load_factor": physics_load,
+                                                     "parts": parts.get(obj.mesh_hash)})
             emit(outcome.to_record(index=line))
             outcomes.append(outcome)
             advance()
@@ -154,7 +214,5 @@ def command(source, store_dir, mesh, scale, min_quality, open_by, step, physics,
         return
     batch = None
     if successes:
-        from gmctl.store import Store
-
-        batch = Store(store_dir).add_experiences(experience_arrays(outcomes), source="simulation")
+        batch = store.add_experiences(experience_arrays(outcomes), source="simulation")
     info(f"{summary}; recorded batch {batch}" if batch else f"{summary}; nothing recorded")

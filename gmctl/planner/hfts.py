@@ -360,13 +360,16 @@ def hierarchy_key(mesh_hash: str, params: HftsParams = HftsParams()) -> str:
     return "hfts-" + hashlib.sha256(text.encode()).hexdigest()[:24]
 
 
-def build_hierarchy(obj, params: HftsParams = HftsParams()) -> Hierarchy:
+def build_hierarchy(obj, params: HftsParams = HftsParams(), keep=None) -> Hierarchy:
     """Build the HFTS of an object: sample, filter unsmooth points, down-sample, cluster.
 
     Parameters
     ----------
     obj : gmctl.objects.GraspObject
     params : HftsParams
+    keep : callable, optional
+        ``keep(positions (n, 3)) -> bool (n,)``: only these sampled points may be contacts
+        (e.g. those above a table); applied after the smoothness filter.
 
     Returns
     -------
@@ -377,6 +380,9 @@ def build_hierarchy(obj, params: HftsParams = HftsParams()) -> Hierarchy:
     radius = min(params.smooth_radius, params.smooth_radius_fraction * float(np.min(obj.mesh.extents)))
     mask = smooth_mask(positions, normals, radius, params.smooth_max_variance, min_points=params.min_points)
     positions, normals = positions[mask], normals[mask]
+    if keep is not None:
+        kept = np.asarray(keep(positions), dtype=bool)
+        positions, normals = positions[kept], normals[kept]
     smooth = int(positions.shape[0])
     if smooth > params.max_points:
         rng = np.random.default_rng(np.random.SeedSequence([params.seed, 1]))
@@ -390,7 +396,8 @@ def build_hierarchy(obj, params: HftsParams = HftsParams()) -> Hierarchy:
     return tree
 
 
-def load_or_build_hierarchy(obj, params: HftsParams = HftsParams(), cache=None) -> tuple[Hierarchy, bool]:
+def load_or_build_hierarchy(obj, params: HftsParams = HftsParams(), cache=None, keep=None,
+                            keep_key: str = "") -> tuple[Hierarchy, bool]:
     """The object's hierarchy from the cache, or built (and put in the cache).
 
     Parameters
@@ -400,6 +407,8 @@ def load_or_build_hierarchy(obj, params: HftsParams = HftsParams(), cache=None) 
     cache : object with ``cache_get(key)`` and ``cache_put(key, arrays, meta)``, optional
         Usually a ``gmctl.store.Store``. ``cache_get`` returns None on a miss, else the arrays
         (a dict, optionally with a ``meta`` attribute) or a pair ``(arrays, meta)``.
+    keep, keep_key : callable, str, optional
+        The point filter of :func:`build_hierarchy` and a text naming it in the cache key.
 
     Returns
     -------
@@ -408,8 +417,8 @@ def load_or_build_hierarchy(obj, params: HftsParams = HftsParams(), cache=None) 
         True when it came from the cache.
     """
     if cache is None:
-        return build_hierarchy(obj, params), False
-    key = hierarchy_key(obj.mesh_hash, params)
+        return build_hierarchy(obj, params, keep), False
+    key = hierarchy_key(obj.mesh_hash + keep_key, params)
     found = cache.cache_get(key)
     if found is not None:
         arrays, meta = found if isinstance(found, tuple) else (found, getattr(found, "meta", {}))
@@ -417,6 +426,6 @@ def load_or_build_hierarchy(obj, params: HftsParams = HftsParams(), cache=None) 
             return Hierarchy.from_arrays(arrays, meta), True
         except InputError:
             pass  # a damaged or foreign entry: rebuild and overwrite it
-    tree = build_hierarchy(obj, params)
+    tree = build_hierarchy(obj, params, keep)
     cache.cache_put(key, tree.to_arrays(), dict(tree.meta))
     return tree, False

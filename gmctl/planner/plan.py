@@ -19,9 +19,13 @@ Two options wrap the search and the realisation without changing them:
   planned instead, up to ``DISTINCT_EXTRA_FACTOR`` x n grasp indices in all. Fewer than n
   records then means fewer distinct grasps were found (record ``index`` keeps k, so the same
   seed still gives the same grasps).
-- ``support`` (:class:`gmctl.sim.support.Support`): the object rests on a table; a realisation
-  whose hand comes within the clearance of the table is invalid (``table_collision``) and is
-  re-planned like any invalid one. Records carry ``support`` (null in free space).
+- ``support`` (:class:`gmctl.sim.support.Support`): the object rests on a table. The hierarchy
+  is built from the surface points at least ``MIN_CONTACT_HEIGHT`` above the table (a fingertip
+  lower down would touch it; cached per support pose), and a realisation whose hand comes
+  within the clearance of the table is invalid (``table_collision``). Such a grasp is first
+  tried with finger1 and finger2 swapped (:func:`mirrored`: the hand on the other side of the
+  contacts, e.g. from above instead of from below the table), then re-planned like any invalid
+  one. Records carry ``support`` (null in free space).
 """
 
 from __future__ import annotations
@@ -33,19 +37,24 @@ from typing import Iterator
 import numpy as np
 
 from gmctl.errors import InputError
+from gmctl.grasp.code import grasp_code
 from gmctl.grasp.pose import matrix_to_quaternion
 from gmctl.grasp.quality import ferrari_canny
+from gmctl.hand.kinematics import LINK_RADIUS
 from gmctl.planner.hfts import HftsParams, load_or_build_hierarchy
 from gmctl.planner.realise import realise_grasp
 from gmctl.planner.search import DEFAULT_ITERATIONS, SearchSpace, check_kind, search_grasp
 from gmctl.sim.scene import get_scene
-from gmctl.sim.support import REASON_TABLE, hand_table_collisions
+from gmctl.sim.support import DEFAULT_CLEARANCE, REASON_TABLE, hand_table_collisions
 
 GRASP_SCHEMA = "gmctl.grasp/1"
 #: Re-planning attempts per grasp (the reference implementation used up to 10).
 DEFAULT_ATTEMPTS = 10
 #: Reason of a realisable grasp whose contacts are not in force closure (Q1 = 0).
 NO_FORCE_CLOSURE = "no_force_closure"
+#: With a support, contacts lie at least this high (m) above the table: a fingertip's radius
+#: (the distal capsule's) plus the default clearance.
+MIN_CONTACT_HEIGHT = LINK_RADIUS + DEFAULT_CLEARANCE
 #: With ``distinct``, at most this many times n grasp indices are tried for n distinct grasps.
 DISTINCT_EXTRA_FACTOR = 3
 #: Reason of an attempt whose contact triple an earlier record already has (never in a record).
@@ -152,6 +161,19 @@ def avoiding_table(realise, support, scene=None):
     return realise_on_table
 
 
+def mirrored(space: SearchSpace, found):
+    """The search result with finger1's and finger2's contacts swapped, and the heuristic's theta for it.
+
+    Q1 does not depend on the fingers' order; the code, theta and R do.
+    """
+    order = [2, 1, 0]
+    positions, normals = found.positions[order], found.normals[order]
+    theta, reach = space.heuristic.predict(space.inputs(positions[None], normals[None]))
+    return dataclasses.replace(found, nodes=found.nodes[order], positions=positions, normals=normals,
+                               code=grasp_code(positions, normals), theta=np.asarray(theta, float)[0],
+                               reach=float(np.asarray(reach, float)[0]))
+
+
 def triple_key(nodes) -> tuple:
     """A contact triple's identity up to the fingers' order: its sorted HFTS nodes."""
     return tuple(sorted(int(node) for node in nodes))
@@ -165,7 +187,12 @@ def _plan(obj, heuristic, kind, n, seed, alpha, iterations, attempts, generation
 
     if support is not None:
         realise = avoiding_table(realise, support, scene)
-    tree, _ = load_or_build_hierarchy(obj, params, cache)
+        height = MIN_CONTACT_HEIGHT + max(0.0, support.clearance - DEFAULT_CLEARANCE)
+        tree, _ = load_or_build_hierarchy(
+            obj, params, cache, keep=lambda points: support.height(points) >= height,
+            keep_key=f"-table-{support.pose_index}-{np.round(support.normal, 9).tolist()}-{support.offset:.9g}-{height:.9g}")
+    else:
+        tree, _ = load_or_build_hierarchy(obj, params, cache)
     space = SearchSpace.for_object(tree, obj, heuristic, kind, alpha=alpha)
     if not distinct:
         for index in range(int(n)):
@@ -216,6 +243,12 @@ def plan_one(space: SearchSpace, obj, realise, seed: int, index: int, iterations
             quality_time += time.perf_counter() - clock
         clock = time.perf_counter()
         realisation = realise(found.positions, found.normals, found.theta, obj, rng=rng)
+        if support is not None and realisation.reason == REASON_TABLE:
+            # the hand came from the table's side of the contacts: try it from the other side
+            swapped = mirrored(space, found)
+            other = realise(swapped.positions, swapped.normals, swapped.theta, obj, rng=rng)
+            if other.valid or other.error_after_m < realisation.error_after_m:
+                found, realisation = swapped, other
         realise_time += time.perf_counter() - clock
         valid = bool(realisation.valid) and quality > 0.0
         reason = realisation.reason if not realisation.valid else (None if valid else NO_FORCE_CLOSURE)

@@ -42,6 +42,13 @@ Steps
    physics drops (``unstable_start``, ``dropped`` or ``slipped``) fails with ``physics_drop``;
    the outcome carries the physics result either way (``physics``, None when not run).
 
+With a ``support`` (:class:`gmctl.sim.support.Support`: the object rests on a table) the hand
+must keep off the table: any link within the clearance after opening or at the reached
+configuration fails the grasp with ``table_collision`` (the closing sweep between the two is
+not checked; the clearance leaves room for it), and ``physics=True`` runs the lift test of
+:func:`gmctl.sim.lift.lift_check` (close, lift 10 cm, hold, optionally shake) instead of the
+free-space pulls.
+
 The first failing check names the reason (the order of :data:`REASONS`).
 """
 
@@ -59,6 +66,9 @@ from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, ferrari_canny
 from gmctl.hand.kinematics import (DISTAL_LENGTH, FINGER_JOINTS, LINK_RADIUS, PROXIMAL_LENGTH, finger_frames,
                                    forward_kinematics)
 from gmctl.hand.model import FINGERTIP_NAMES, LOWER, N_JOINTS, UPPER, validate_joints
+
+from gmctl.sim.lift import LiftSettings, lift_check
+from gmctl.sim.support import REASON_TABLE, Support, hand_table_collisions
 
 if TYPE_CHECKING:
     from gmctl.sim.physics import PhysicsResult
@@ -94,7 +104,7 @@ REASON_LOW_Q = "low_quality"
 #: The dynamic check (``physics=True``) dropped the object; after every analytic reason.
 REASON_PHYSICS = "physics_drop"
 #: Failure reasons, in the order they are checked (``physics_drop`` only with ``physics=True``).
-REASONS = (REASON_INVALID, REASON_OPEN, REASON_LINK, REASON_NO_CONTACT, REASON_SELF, REASON_NO_FC,
+REASONS = (REASON_INVALID, REASON_OPEN, REASON_TABLE, REASON_LINK, REASON_NO_CONTACT, REASON_SELF, REASON_NO_FC,
            REASON_LOW_Q, REASON_PHYSICS)
 
 #: How far (rad) a finger joint may be from its limit and count as at the limit.
@@ -127,6 +137,8 @@ class PlannedGrasp:
         ``object.name`` of the record.
     mesh_hash : str or None
         ``object.mesh_hash`` of the record.
+    support_pose : int or None
+        ``support.pose_index`` of a grasp planned on a table (None: planned in free space).
     """
 
     joints: np.ndarray
@@ -137,6 +149,7 @@ class PlannedGrasp:
     seed: int = -1
     object_name: str | None = None
     mesh_hash: str | None = None
+    support_pose: int | None = None
 
 
 def check_pose(pose) -> np.ndarray:
@@ -221,9 +234,17 @@ def planned_grasp(record) -> PlannedGrasp:
             raise InputError(f"object.name must be a non-empty string, got {name!r}")
         if mesh_hash is not None and not isinstance(mesh_hash, str):
             raise InputError(f"object.mesh_hash must be a string, got {mesh_hash!r}")
+    support_pose = None
+    support = record.get("support")
+    if support is not None:
+        index = support.get("pose_index") if isinstance(support, dict) else None
+        if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or index < 0:
+            raise InputError("support must be null or an object with an integer pose_index >= 0 "
+                             "(as gmctl plan --support-plane prints)")
+        support_pose = int(index)
     return PlannedGrasp(joints=joints, pose=pose, valid=valid, quality=quality,
                         generation=_optional_int(record, "generation"), seed=_optional_int(record, "seed"),
-                        object_name=name, mesh_hash=mesh_hash)
+                        object_name=name, mesh_hash=mesh_hash, support_pose=support_pose)
 
 
 def _as_planned(record_or_arrays) -> PlannedGrasp:
@@ -281,6 +302,10 @@ class Outcome:
     physics : PhysicsResult or None
         The dynamic check (:func:`gmctl.sim.physics.physics_check`); None when it was not run
         (``physics=False``, or an analytic check failed first).
+    support : Support or None
+        The table the object rested on (None: free space).
+    table_links : tuple of str
+        Links that came within the clearance of the table.
     """
 
     success: bool
@@ -302,6 +327,8 @@ class Outcome:
     mesh_hash: str = ""
     steps: int = 0
     physics: PhysicsResult | None = None
+    support: Support | None = None
+    table_links: tuple = ()
 
     def to_record(self, index: int | None = None) -> dict:
         """The outcome as a ``gmctl.outcome/1`` record (JSON-ready).
@@ -334,6 +361,8 @@ class Outcome:
             "seed": int(self.seed),
             "steps": int(self.steps),
             "physics": None if self.physics is None else self.physics.to_record(),
+            "support": None if self.support is None else self.support.to_record(),
+            "table_links": list(self.table_links),
         }
 
 
@@ -513,7 +542,8 @@ def _close_finger(scene, queries, joints, pose, finger, step):
 def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT_OPEN_BY,
                   step: float = DEFAULT_STEP, min_quality: float = DEFAULT_MIN_QUALITY,
                   mu: float = DEFAULT_MU, edges: int = DEFAULT_EDGES, checker=None, physics: bool = False,
-                  physics_options: dict | None = None) -> Outcome:
+                  physics_options: dict | None = None, support: Support | None = None,
+                  lift: LiftSettings | None = None) -> Outcome:
     """Execute one planned grasp kinematically in pybullet and judge it (module docstring).
 
     Parameters
@@ -540,8 +570,12 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
         check passed; a drop fails the grasp with ``physics_drop``. Off by default (0.1-0.3 s
         a grasp, against a few ms for the analytic check).
     physics_options : dict, optional
-        Keyword arguments of ``physics_check`` (e.g. ``load_factor``); ``mu`` defaults to this
-        call's ``mu``.
+        Keyword arguments of ``physics_check`` (e.g. ``load_factor``, ``parts``); ``mu`` defaults
+        to this call's ``mu``. Its ``parts`` is also the lift test's.
+    support : Support, optional
+        The object rests on this table: the hand must keep off it, and ``physics`` is the lift test.
+    lift : LiftSettings, optional
+        The lift test's settings (default ``LiftSettings(mu=mu)``).
 
     Returns
     -------
@@ -576,7 +610,7 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
         scene = get_scene(obj)
     common = dict(pose=planned.pose.copy(), planned_quality=planned.quality, generation=planned.generation,
                   seed=planned.seed, object_name=str(getattr(obj, "name", "")),
-                  mesh_hash=str(getattr(obj, "mesh_hash", "")))
+                  mesh_hash=str(getattr(obj, "mesh_hash", "")), support=support)
     if not planned.valid:
         return Outcome(success=False, reason=REASON_INVALID, joints=planned.joints.copy(), **common)
 
@@ -584,6 +618,11 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
     if contacts:
         return Outcome(success=False, reason=REASON_OPEN, joints=joints, colliding_links=tuple(sorted(contacts)),
                        steps=steps, **common)
+    if support is not None:
+        on_table = hand_table_collisions(scene, joints, planned.pose, support)
+        if on_table:
+            return Outcome(success=False, reason=REASON_TABLE, joints=joints, table_links=on_table, steps=steps,
+                           **common)
 
     queries = _queries(scene)
     touched = {}
@@ -618,7 +657,11 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
         from gmctl.sim.scene import default_checker
 
         checker = default_checker()
-    if colliding:
+    if support is not None:
+        result.table_links = hand_table_collisions(scene, joints, planned.pose, support)
+    if result.table_links:
+        result.reason = REASON_TABLE
+    elif colliding:
         result.reason = REASON_LINK
     elif not all_touch:
         result.reason = REASON_NO_CONTACT
@@ -632,7 +675,11 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
         from gmctl.sim.physics import physics_check
 
         options = {"mu": mu, **(physics_options or {})}
-        result.physics = physics_check(obj, joints, planned.pose, **options)
+        if support is None:
+            result.physics = physics_check(obj, joints, planned.pose, **options)
+        else:
+            result.physics = lift_check(obj, joints, planned.pose, support, lift or LiftSettings(mu=mu),
+                                        parts=options.get("parts"))
         if not result.physics.stable:
             result.reason = REASON_PHYSICS
     result.success = result.reason is None
