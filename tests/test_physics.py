@@ -167,7 +167,7 @@ def test_bad_joints_are_refused(ball, reached):
 # ------------------------------------------------------------------ execute_grasp
 def test_physics_drop_is_the_last_reason():
     assert REASONS[-1] == "physics_drop"
-    assert REASONS[:-1] == ("invalid_plan", "cannot_open", "link_collision", "no_contact", "self_collision",
+    assert REASONS[:-1] == ("invalid_plan", "cannot_open", "table_collision", "link_collision", "no_contact", "self_collision",
                             "no_force_closure", "low_quality")
 
 
