@@ -198,8 +198,8 @@ def test_arrays_input_and_defaults(ball, scene, good):
 
 
 def test_reasons_are_the_documented_set():
-    assert REASONS == ("invalid_plan", "cannot_open", "table_collision", "link_collision", "no_contact", "self_collision",
-                       "no_force_closure", "low_quality", "physics_drop")
+    assert REASONS == ("invalid_plan", "cannot_open", "table_collision", "link_collision", "no_contact",
+                       "self_collision", "no_force_closure", "low_quality", "physics_drop")
 
 
 @pytest.mark.parametrize("change, words", [

@@ -136,8 +136,8 @@ def test_a_clearly_non_convex_object_says_when_the_hull_stood_in(reached):
     assert ring.volume / ring.convex_hull.volume < CONVEXITY_MIN
     far = reached.pose.copy()
     far[:3, 3] += [0.0, 0.0, -1.0]
-    hull = ConvexParts([np.asarray(ring.convex_hull.vertices)], SHAPE_HULL, "hull", ring.volume / ring.convex_hull.volume,
-                       1.0)
+    convexity = ring.volume / ring.convex_hull.volume
+    hull = ConvexParts([np.asarray(ring.convex_hull.vertices)], SHAPE_HULL, "hull", convexity, 1.0)
     result = physics_check(ring, reached.joints, far, directions=1, duration_s=0.1, parts=hull)
     assert result.hull_approximation and result.convexity == pytest.approx(ring.volume / ring.convex_hull.volume)
     assert result.shape == "convex_hull" and result.parts == 1
@@ -167,8 +167,8 @@ def test_bad_joints_are_refused(ball, reached):
 # ------------------------------------------------------------------ execute_grasp
 def test_physics_drop_is_the_last_reason():
     assert REASONS[-1] == "physics_drop"
-    assert REASONS[:-1] == ("invalid_plan", "cannot_open", "table_collision", "link_collision", "no_contact", "self_collision",
-                            "no_force_closure", "low_quality")
+    assert REASONS[:-1] == ("invalid_plan", "cannot_open", "table_collision", "link_collision", "no_contact",
+                            "self_collision", "no_force_closure", "low_quality")
 
 
 def test_execute_with_physics_keeps_a_firm_grasp(ball, good, firm):

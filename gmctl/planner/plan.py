@@ -188,9 +188,9 @@ def _plan(obj, heuristic, kind, n, seed, alpha, iterations, attempts, generation
     if support is not None:
         realise = avoiding_table(realise, support, scene)
         height = MIN_CONTACT_HEIGHT + max(0.0, support.clearance - DEFAULT_CLEARANCE)
-        tree, _ = load_or_build_hierarchy(
-            obj, params, cache, keep=lambda points: support.height(points) >= height,
-            keep_key=f"-table-{support.pose_index}-{np.round(support.normal, 9).tolist()}-{support.offset:.9g}-{height:.9g}")
+        table = f"-table-{support.pose_index}-{np.round(support.normal, 9).tolist()}-{support.offset:.9g}-{height:.9g}"
+        tree, _ = load_or_build_hierarchy(obj, params, cache, keep=lambda points: support.height(points) >= height,
+                                          keep_key=table)
     else:
         tree, _ = load_or_build_hierarchy(obj, params, cache)
     space = SearchSpace.for_object(tree, obj, heuristic, kind, alpha=alpha)

@@ -250,7 +250,7 @@ _MEMORY: dict = {}
 
 
 def convex_parts(obj, settings: DecompositionSettings = DecompositionSettings(), cache=None) -> ConvexParts:
-    """The object's convex parts: from this process's memory, the cache, or computed (and cached).
+    """The object's convex parts: from the cache, this process's memory, or computed (and cached).
 
     Parameters
     ----------
@@ -268,9 +268,6 @@ def convex_parts(obj, settings: DecompositionSettings = DecompositionSettings(),
     if not digest:
         digest = mesh_hash(mesh)
     key = decomposition_key(digest, settings)
-    if key in _MEMORY:
-        found = _MEMORY[key]
-        return ConvexParts(found.parts, found.shape, found.method, found.convexity, found.volume_ratio, True)
     if cache is not None:
         entry = cache.cache_get(key)
         if entry is not None:
@@ -280,9 +277,12 @@ def convex_parts(obj, settings: DecompositionSettings = DecompositionSettings(),
                 return parts
             except (InputError, KeyError):
                 pass   # damaged or foreign: recompute and overwrite
-    parts = decompose(mesh, settings)
+    known = _MEMORY.get(key)
+    if known is not None and cache is None:
+        return ConvexParts(known.parts, known.shape, known.method, known.convexity, known.volume_ratio, True)
+    parts = known if known is not None else decompose(mesh, settings)
     _MEMORY[key] = parts
-    if cache is not None:
+    if cache is not None:   # also when this process knew it already: the next process reads it
         try:
             cache.cache_put(key, parts.to_arrays(), {"shape": parts.shape, "method": parts.method,
                                                      "settings": asdict(settings)})

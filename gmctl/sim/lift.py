@@ -109,6 +109,11 @@ def _matrix(position, quaternion) -> np.ndarray:
     return out
 
 
+def _quat(rotation) -> list:
+    """xyzw quaternion of a rotation matrix, as pybullet takes it."""
+    return Rotation.from_matrix(rotation).as_quat().tolist()
+
+
 def _angle(rotation) -> float:
     return float(np.linalg.norm(Rotation.from_matrix(rotation).as_rotvec()))
 
@@ -138,10 +143,9 @@ class _TableWorld:
             self.object_inertial = inertial
             self.object = p.createMultiBody(baseMass=mass, baseCollisionShapeIndex=shape,
                                             baseInertialFramePosition=center.tolist(),
-                                            baseInertialFrameOrientation=Rotation.from_matrix(axes).as_quat().tolist(),
-                                            physicsClientId=cid)
+                                            baseInertialFrameOrientation=_quat(axes), physicsClientId=cid)
             p.resetBasePositionAndOrientation(self.object, placed[:3, 3].tolist(),
-                                              Rotation.from_matrix(placed[:3, :3]).as_quat().tolist(),
+                                              _quat(placed[:3, :3]),
                                               physicsClientId=cid)
             p.changeDynamics(self.object, -1, localInertiaDiagonal=moments.tolist(), lateralFriction=settings.mu,
                              spinningFriction=SPINNING_FRICTION, rollingFriction=ROLLING_FRICTION,
@@ -155,7 +159,7 @@ class _TableWorld:
             self.hand_inertial = _matrix(dynamics[3], dynamics[4])
             base = support.transform @ pose @ self.hand_inertial
             p.resetBasePositionAndOrientation(self.hand, base[:3, 3].tolist(),
-                                              Rotation.from_matrix(base[:3, :3]).as_quat().tolist(),
+                                              _quat(base[:3, :3]),
                                               physicsClientId=cid)
             self.joint_indices, angles = pybullet_joint_arrays(joints)
             self.joint_indices = [int(i) for i in self.joint_indices]
@@ -167,7 +171,7 @@ class _TableWorld:
             self.base_start = base
             self.carrier = p.createConstraint(self.hand, -1, -1, -1, p.JOINT_FIXED, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0],
                                               base[:3, 3].tolist(),
-                                              childFrameOrientation=Rotation.from_matrix(base[:3, :3]).as_quat().tolist(),
+                                              childFrameOrientation=_quat(base[:3, :3]),
                                               physicsClientId=cid)
             p.changeConstraint(self.carrier, maxForce=HOLD_FORCE, physicsClientId=cid)
             self.joints = np.asarray(joints, float).copy()
@@ -188,7 +192,7 @@ class _TableWorld:
         """Carry the hand to its start pose shifted by ``offset`` (3,) m, table frame."""
         target = self.base_start[:3, 3] + np.asarray(offset, float)
         self.p.changeConstraint(self.carrier, jointChildPivot=target.tolist(),
-                                jointChildFrameOrientation=Rotation.from_matrix(self.base_start[:3, :3]).as_quat().tolist(),
+                                jointChildFrameOrientation=_quat(self.base_start[:3, :3]),
                                 maxForce=HOLD_FORCE, physicsClientId=self.cid)
 
     def step(self):
