@@ -112,11 +112,17 @@ def command(ctx, object_names, meshes, scale, objects_from, count, kind, alpha, 
     failed = []
     order = []
 
+    skipped = {}
+
     def on_object(obj):
         order.append(obj.name)
 
+    def on_skip(obj, message):
+        skipped[obj.name] = message
+
     with progress(f"planning {count} grasps on {len(specs)} object(s)", count * len(specs)) as advance:
-        for record in plan_objects(specs, store_dir, settings, jobs=jobs, on_object=on_object, on_bootstrap=info):
+        for record in plan_objects(specs, store_dir, settings, jobs=jobs, on_object=on_object, on_bootstrap=info,
+                                   on_skip=on_skip if len(specs) > 1 else None):
             name = record["object"]["name"]
             if name not in tally:
                 tally[name] = [0, 0, record["heuristic"], record["generation"]]
@@ -129,6 +135,9 @@ def command(ctx, object_names, meshes, scale, objects_from, count, kind, alpha, 
             if not record["valid"]:
                 failed.append(f"{name}:{record['index']}" if len(specs) > 1 else str(record["index"]))
     for name in order:
+        if name in skipped:
+            info(f"gmctl plan: no grasp planned on {name}: {skipped[name]}")
+            continue
         returned, valid, used, generation = tally.get(name, [0, 0, kind, -1])
         info(f"gmctl plan: {valid}/{count} valid grasps on {name} "
              f"(heuristic {used}, generation {generation}, seed {seed})")
@@ -138,4 +147,5 @@ def command(ctx, object_names, meshes, scale, objects_from, count, kind, alpha, 
     if failed:
         shown = ", ".join(failed[:10]) + (" ..." if len(failed) > 10 else "")
         info(f"gmctl plan: no valid grasp within {attempts} attempts for grasp(s) {shown}")
+    if failed or skipped:
         ctx.exit(EXIT_FAILURE)

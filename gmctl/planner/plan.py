@@ -36,7 +36,7 @@ from typing import Iterator
 
 import numpy as np
 
-from gmctl.errors import InputError
+from gmctl.errors import InputError, PlanningError
 from gmctl.grasp.code import grasp_code
 from gmctl.grasp.pose import matrix_to_quaternion
 from gmctl.grasp.quality import ferrari_canny
@@ -136,7 +136,8 @@ def plan_grasps(obj, heuristic, kind: str, n: int, seed: int, alpha: float | Non
     InputError
         Bad arguments (at once, before anything is planned).
     PlanningError
-        The object's surface gave fewer than three contact clusters (at the first grasp).
+        The object's surface gave fewer than three contact clusters, or with ``support`` no
+        part of it is high enough above the table (at the first grasp).
     """
     # checked now, not at the first next(): a caller learns of bad arguments before it starts
     check_kind(kind)
@@ -189,6 +190,11 @@ def _plan(obj, heuristic, kind, n, seed, alpha, iterations, attempts, generation
         realise = avoiding_table(realise, support, scene)
         height = MIN_CONTACT_HEIGHT + max(0.0, support.clearance - DEFAULT_CLEARANCE)
         table = f"-table-{support.pose_index}-{np.round(support.normal, 9).tolist()}-{support.offset:.9g}-{height:.9g}"
+        high = support.height(obj.mesh.vertices).max()
+        if high < height:
+            raise PlanningError(f"{obj.name} in stable pose {support.pose_index} is {high * 1000:.0f} mm high: no "
+                                f"fingertip can touch it {height * 1000:.0f} mm above the table; try another "
+                                "--pose-index or plan in free space")
         tree, _ = load_or_build_hierarchy(obj, params, cache, keep=lambda points: support.height(points) >= height,
                                           keep_key=table)
     else:

@@ -18,7 +18,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable, Iterator
 
-from gmctl.errors import InputError
+from gmctl.errors import InputError, PlanningError
 from gmctl.heuristic.loading import load_heuristic
 from gmctl.objects import load_object
 from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
@@ -169,14 +169,18 @@ def _init_worker(store_dir: str, settings: PlanSettings) -> None:
     _WORKER.update(store=store, settings=settings, loaded=loaded)
 
 
-def _plan_in_worker(spec: ObjectSpec) -> list[dict]:
+def _plan_in_worker(spec: ObjectSpec) -> tuple[list[dict], str | None]:
+    """An object's records, or why none could be planned."""
     obj = spec.load()
-    return list(plan_object(obj, _WORKER["store"], _WORKER["settings"], _WORKER["loaded"]))
+    try:
+        return list(plan_object(obj, _WORKER["store"], _WORKER["settings"], _WORKER["loaded"])), None
+    except PlanningError as exc:
+        return [], str(exc)
 
 
 def plan_objects(specs: list[ObjectSpec], store_dir, settings: PlanSettings, jobs: int = 1,
                  on_object: Callable | None = None, on_bootstrap: Callable | None = None,
-                 progress: Callable | None = None) -> Iterator[dict]:
+                 progress: Callable | None = None, on_skip: Callable | None = None) -> Iterator[dict]:
     """Grasp records of every object, in the objects' order, planned in ``jobs`` processes.
 
     Parameters
@@ -191,6 +195,10 @@ def plan_objects(specs: list[ObjectSpec], store_dir, settings: PlanSettings, job
         ``on_object(obj)`` before an object's records are yielded.
     on_bootstrap, progress : callable, optional
         Told when an empty store is bootstrapped, and of the bootstrap's progress.
+    on_skip : callable, optional
+        ``on_skip(obj, message)`` for an object no grasp can be planned on (a ``PlanningError``,
+        e.g. too flat to grasp on the table); the other objects are planned. Without it the
+        error is raised.
 
     Raises
     ------
@@ -214,16 +222,25 @@ def plan_objects(specs: list[ObjectSpec], store_dir, settings: PlanSettings, job
         for obj in objects:
             if on_object:
                 on_object(obj)
-            yield from plan_object(obj, store, settings, loaded)
+            try:
+                yield from plan_object(obj, store, settings, loaded)
+            except PlanningError as exc:
+                if on_skip is None:
+                    raise
+                on_skip(obj, str(exc))
         return
     context = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
     with ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_init_worker,
                              initargs=(str(store.root), replace(settings))) as pool:
         futures = [pool.submit(_plan_in_worker, spec) for spec in specs]
         for obj, future in zip(objects, futures):
-            records = future.result()
+            records, skipped = future.result()
             if on_object:
                 on_object(obj)
+            if skipped is not None:
+                if on_skip is None:
+                    raise PlanningError(skipped)
+                on_skip(obj, skipped)
             yield from records
 
 
