@@ -3,16 +3,20 @@
 from __future__ import annotations
 
 import logging
+import os
 
 import numpy as np
+import pybullet_data
 import pytest
 
 from gmctl.hand.kinematics import connect_pybullet, import_pybullet
 from gmctl.objects import load_object
 from gmctl.objects.catalogue import JUG_HANDLE_REACH, JUG_HANDLE_ROOTS, JUG_HANDLE_THICKNESS, JUG_RADIUS
+from gmctl.planner.realise import realise_grasp
 from gmctl.sim import decompose as decompose_module
 from gmctl.sim.decompose import (SHAPE_HULL, SHAPE_PARTS, ConvexParts, DecompositionSettings, convex_parts,
                                  decomposition_key, forget_decompositions)
+from gmctl.sim.execute import execute_grasp
 from gmctl.sim.physics import HULL_MARGIN, object_shape, physics_check
 from gmctl.store import Store
 
@@ -144,3 +148,46 @@ def test_the_physics_check_simulates_the_parts(jug, jug_parts):
     assert result.shape == SHAPE_PARTS and result.parts == len(jug_parts.parts)
     assert not result.hull_approximation
     assert result.to_record()["shape"] == "decomposition"
+
+
+def mug_rim_contacts(mug, height=0.085, spread=0.3):
+    """A pinch of the mug's wall away from the handle: finger1 and finger2 outside, the thumb inside.
+
+    Contacts (3, 3) and outward normals (3, 3) found by casting rays at the wall at ``height``.
+    """
+    mesh = mug.mesh
+    centre = np.array([0.0, 0.0, height])
+
+    def first_hit(origin, direction):
+        locations, _, _ = mesh.ray.intersects_location([origin], [direction])
+        return locations[np.argmin(np.linalg.norm(locations - origin, axis=1))]
+
+    points, normals = [], []
+    for angle, inside in ((-np.pi / 2 - spread, False), (-np.pi / 2, True), (-np.pi / 2 + spread, False)):
+        radial = np.array([np.cos(angle), np.sin(angle), 0.0])
+        if inside:   # the inner wall, seen from the axis; its outward normal points at the axis
+            points.append(first_hit(centre, radial))
+            normals.append(-radial)
+        else:
+            points.append(first_hit(centre + 0.2 * radial, -radial))
+            normals.append(radial)
+    return np.array(points), np.array(normals)
+
+
+def test_a_grasp_inside_the_mug_holds_with_the_parts_and_not_with_the_hull():
+    """pybullet's mug: with its hull the thumb inside the mug is inside a solid and pushes it away."""
+    mug = load_object(os.path.join(pybullet_data.getDataPath(), "objects", "mug.obj"))
+    positions, normals = mug_rim_contacts(mug)
+    realised = realise_grasp(positions, normals, np.array([np.pi / 3] + [0.3] * 6), mug, rng=np.random.default_rng(0))
+    assert realised.valid, realised.reason
+    executed = execute_grasp((realised.joints, realised.pose), mug)
+    assert executed.success, executed.reason
+    parts = convex_parts(mug)
+    assert parts.shape == SHAPE_PARTS and len(parts.parts) > 4
+    hull = ConvexParts([np.asarray(mug.mesh.convex_hull.vertices)], SHAPE_HULL, "hull", float("nan"), float("nan"))
+    with_hull = physics_check(mug, executed.joints, executed.pose, parts=hull)
+    with_parts = physics_check(mug, executed.joints, executed.pose, parts=parts)
+    assert not with_hull.stable and with_hull.reason == "unstable_start"
+    assert with_hull.settle_displacement_m > 0.05          # pushed out of the hand at once
+    assert with_parts.stable, with_parts.to_record()
+    assert with_parts.settle_displacement_m < 0.01
