@@ -57,8 +57,6 @@ NO_FORCE_CLOSURE = "no_force_closure"
 MIN_CONTACT_HEIGHT = LINK_RADIUS + DEFAULT_CLEARANCE
 #: With ``distinct``, at most this many times n grasp indices are tried for n distinct grasps.
 DISTINCT_EXTRA_FACTOR = 3
-#: Reason of an attempt whose contact triple an earlier record already has (never in a record).
-DUPLICATE = "duplicate"
 
 
 def grasp_rng(seed: int, index: int) -> np.random.Generator:
