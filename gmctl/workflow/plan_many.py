@@ -18,6 +18,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable, Iterator
 
+from threadpoolctl import threadpool_limits
+
 from gmctl.errors import InputError, PlanningError
 from gmctl.heuristic.loading import load_heuristic
 from gmctl.objects import load_object
@@ -163,6 +165,8 @@ _WORKER: dict = {}
 
 def _init_worker(store_dir: str, settings: PlanSettings) -> None:
     """Once per worker: the store and the heuristic(s) (a forked child builds its own pybullet clients)."""
+    # one BLAS / OpenMP thread a worker: N workers on N cores, not N x cores threads
+    _WORKER["threads"] = threadpool_limits(limits=1)
     clear_scene_cache()
     store = Store(store_dir)
     loaded = {settings.kind: load_heuristic(store, settings.kind, seed=settings.seed)}
