@@ -361,13 +361,16 @@ def hierarchy_key(mesh_hash: str, params: HftsParams = HftsParams()) -> str:
     return "hfts-" + hashlib.sha256(text.encode()).hexdigest()[:24]
 
 
-def build_hierarchy(obj, params: HftsParams = HftsParams()) -> Hierarchy:
+def build_hierarchy(obj, params: HftsParams = HftsParams(), keep=None) -> Hierarchy:
     """Build the HFTS of an object: sample, filter unsmooth points, down-sample, cluster.
 
     Parameters
     ----------
     obj : gmctl.objects.GraspObject
     params : HftsParams
+    keep : callable, optional
+        ``keep(positions (n, 3)) -> bool (n,)``: only these sampled points may be contacts
+        (e.g. those above a table); applied after the smoothness filter.
 
     Returns
     -------
@@ -378,6 +381,9 @@ def build_hierarchy(obj, params: HftsParams = HftsParams()) -> Hierarchy:
     radius = min(params.smooth_radius, params.smooth_radius_fraction * float(np.min(obj.mesh.extents)))
     mask = smooth_mask(positions, normals, radius, params.smooth_max_variance, min_points=params.min_points)
     positions, normals = positions[mask], normals[mask]
+    if keep is not None:
+        kept = np.asarray(keep(positions), dtype=bool)
+        positions, normals = positions[kept], normals[kept]
     smooth = int(positions.shape[0])
     if smooth > params.max_points:
         rng = np.random.default_rng(np.random.SeedSequence([params.seed, 1]))
@@ -391,7 +397,8 @@ def build_hierarchy(obj, params: HftsParams = HftsParams()) -> Hierarchy:
     return tree
 
 
-def load_or_build_hierarchy(obj, params: HftsParams = HftsParams(), cache=None) -> tuple[Hierarchy, bool]:
+def load_or_build_hierarchy(obj, params: HftsParams = HftsParams(), cache=None, keep=None,
+                            keep_key: str = "") -> tuple[Hierarchy, bool]:
     """The object's hierarchy from the cache, or built (and put in the cache).
 
     Parameters
@@ -402,6 +409,8 @@ def load_or_build_hierarchy(obj, params: HftsParams = HftsParams(), cache=None) 
         Usually a ``gmctl.store.Store``. ``cache_get`` returns None on a miss, else the arrays
         (a dict, optionally with a ``meta`` attribute) or a pair ``(arrays, meta)``. On a miss
         the hierarchy is built, or taken from the few this process built last (``_BUILT``).
+    keep, keep_key : callable, str, optional
+        The point filter of :func:`build_hierarchy` and a text naming it in the cache key.
 
     Returns
     -------
@@ -409,7 +418,7 @@ def load_or_build_hierarchy(obj, params: HftsParams = HftsParams(), cache=None) 
     hit : bool
         True when it came from the cache.
     """
-    key = hierarchy_key(obj.mesh_hash, params)
+    key = hierarchy_key(obj.mesh_hash + keep_key, params)
     found = cache.cache_get(key) if cache is not None else None
     if found is not None:
         arrays, meta = found if isinstance(found, tuple) else (found, getattr(found, "meta", {}))
@@ -417,7 +426,7 @@ def load_or_build_hierarchy(obj, params: HftsParams = HftsParams(), cache=None) 
             return Hierarchy.from_arrays(arrays, meta), True
         except InputError:
             pass  # a damaged or foreign entry: rebuild and overwrite it
-    tree = _recently_built(key, obj, params)
+    tree = _recently_built(key, obj, params, keep)
     if cache is not None:
         cache.cache_put(key, tree.to_arrays(), dict(tree.meta))
     return tree, False
@@ -430,10 +439,10 @@ _BUILT: "OrderedDict[str, Hierarchy]" = OrderedDict()
 _BUILT_MAX = 8
 
 
-def _recently_built(key, obj, params):
-    tree = _BUILT.get(key)
+def _recently_built(key, obj, params, keep=None):
+    tree = _BUILT.get(key)  # the key names the point filter too
     if tree is None:
-        tree = build_hierarchy(obj, params)
+        tree = build_hierarchy(obj, params, keep)
         _BUILT[key] = tree
         while len(_BUILT) > _BUILT_MAX:
             _BUILT.popitem(last=False)

@@ -42,6 +42,13 @@ Steps
    physics drops (``unstable_start``, ``dropped`` or ``slipped``) fails with ``physics_drop``;
    the outcome carries the physics result either way (``physics``, None when not run).
 
+With a ``support`` (:class:`gmctl.sim.support.Support`: the object rests on a table) the hand
+must keep off the table: any link within the clearance after opening or at the reached
+configuration fails the grasp with ``table_collision`` (the closing sweep between the two is
+not checked; the clearance leaves room for it), and ``physics=True`` runs the lift test of
+:func:`gmctl.sim.lift.lift_check` (close, lift 10 cm, hold, optionally shake) instead of the
+free-space pulls.
+
 The first failing check names the reason (the order of :data:`REASONS`).
 """
 
@@ -62,6 +69,9 @@ from gmctl.hand.model import FINGERTIP_NAMES, LOWER, N_JOINTS, UPPER, validate_j
 from gmctl.objects.load import GraspObject
 from gmctl.objects.reference import object_reference, parse_reference
 from gmctl.schemas import check_record
+
+from gmctl.sim.lift import LiftSettings, lift_check
+from gmctl.sim.support import REASON_TABLE, Support, hand_table_collisions
 
 if TYPE_CHECKING:
     from gmctl.sim.physics import PhysicsResult
@@ -99,7 +109,7 @@ REASON_LOW_Q = "low_quality"
 #: The dynamic check (``physics=True``) dropped the object; after every analytic reason.
 REASON_PHYSICS = "physics_drop"
 #: Failure reasons, in the order they are checked (``physics_drop`` only with ``physics=True``).
-REASONS = (REASON_INVALID, REASON_OPEN, REASON_LINK, REASON_NO_CONTACT, REASON_SELF, REASON_NO_FC,
+REASONS = (REASON_INVALID, REASON_OPEN, REASON_TABLE, REASON_LINK, REASON_NO_CONTACT, REASON_SELF, REASON_NO_FC,
            REASON_LOW_Q, REASON_PHYSICS)
 
 #: How far (rad) a finger joint may be from its limit and count as at the limit.
@@ -136,6 +146,8 @@ class PlannedGrasp:
         The grasp's index k in its record (``gmctl plan`` numbers its grasps from 0).
     object_ref : dict or None
         The record's ``object`` field, normalised (:func:`gmctl.objects.reference.parse_reference`).
+    support_pose : int or None
+        ``support.pose_index`` of a grasp planned on a table (None: planned in free space).
     """
 
     joints: np.ndarray
@@ -148,6 +160,7 @@ class PlannedGrasp:
     mesh_hash: str | None = None
     index: int | None = None
     object_ref: dict | None = None
+    support_pose: int | None = None
 
 
 def check_pose(pose) -> np.ndarray:
@@ -229,13 +242,21 @@ def planned_grasp(record) -> PlannedGrasp:
     index = record.get("index")
     if index is not None and (isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < 2**63):
         raise InputError(f"index must be a whole number >= 0, got {index!r}")
+    support_pose = None
+    support = record.get("support")
+    if support is not None:
+        pose_index = support.get("pose_index") if isinstance(support, dict) else None
+        if isinstance(pose_index, bool) or not isinstance(pose_index, (int, np.integer)) or pose_index < 0:
+            raise InputError("support must be null or an object with an integer pose_index >= 0 "
+                             "(as gmctl plan --support-plane prints)")
+        support_pose = int(pose_index)
     if schema is not None:
         check_record(record, schema)  # the other fields of a record that names its schema, too
     return PlannedGrasp(joints=joints, pose=pose, valid=valid, quality=quality,
                         generation=_optional_int(record, "generation"), seed=_optional_int(record, "seed"),
                         object_name=reference["name"] if reference else None,
                         mesh_hash=reference["mesh_hash"] if reference else None,
-                        index=index, object_ref=reference)
+                        index=index, object_ref=reference, support_pose=support_pose)
 
 
 def _as_planned(record_or_arrays) -> PlannedGrasp:
@@ -293,6 +314,10 @@ class Outcome:
     physics : PhysicsResult or None
         The dynamic check (:func:`gmctl.sim.physics.physics_check`); None when it was not run
         (``physics=False``, or an analytic check failed first).
+    support : Support or None
+        The table the object rested on (None: free space).
+    table_links : tuple of str
+        Links that came within the clearance of the table.
     """
 
     success: bool
@@ -316,6 +341,8 @@ class Outcome:
     physics: PhysicsResult | None = None
     index: int | None = None
     object_ref: dict | None = None
+    support: Support | None = None
+    table_links: tuple = ()
 
     def to_record(self, line: int | None = None) -> dict:
         """The outcome as a ``gmctl.outcome/1`` record (JSON-ready).
@@ -349,6 +376,8 @@ class Outcome:
             "seed": int(self.seed),
             "steps": int(self.steps),
             "physics": None if self.physics is None else self.physics.to_record(),
+            "support": None if self.support is None else self.support.to_record(),
+            "table_links": list(self.table_links),
         }
 
 
@@ -528,7 +557,8 @@ def _close_finger(scene, queries, joints, pose, finger, step):
 def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT_OPEN_BY,
                   step: float = DEFAULT_STEP, min_quality: float = DEFAULT_MIN_QUALITY,
                   mu: float = DEFAULT_MU, edges: int = DEFAULT_EDGES, checker=None, physics: bool = False,
-                  physics_options: dict | None = None) -> Outcome:
+                  physics_options: dict | None = None, support: Support | None = None,
+                  lift: LiftSettings | None = None) -> Outcome:
     """Execute one planned grasp kinematically in pybullet and judge it (module docstring).
 
     Parameters
@@ -555,8 +585,12 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
         check passed; a drop fails the grasp with ``physics_drop``. Off by default (0.1-0.3 s
         a grasp, against a few ms for the analytic check).
     physics_options : dict, optional
-        Keyword arguments of ``physics_check`` (e.g. ``load_factor``); ``mu`` defaults to this
-        call's ``mu``.
+        Keyword arguments of ``physics_check`` (e.g. ``load_factor``, ``parts``); ``mu`` defaults
+        to this call's ``mu``. Its ``parts`` is also the lift test's.
+    support : Support, optional
+        The object rests on this table: the hand must keep off it, and ``physics`` is the lift test.
+    lift : LiftSettings, optional
+        The lift test's settings (default ``LiftSettings(mu=mu)``).
 
     Returns
     -------
@@ -592,7 +626,8 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
     common = dict(pose=planned.pose.copy(), planned_quality=planned.quality, generation=planned.generation,
                   seed=planned.seed, object_name=str(getattr(obj, "name", "")),
                   mesh_hash=str(getattr(obj, "mesh_hash", "")), index=planned.index,
-                  object_ref=object_reference(obj) if isinstance(obj, GraspObject) else None)
+                  object_ref=object_reference(obj) if isinstance(obj, GraspObject) else None,
+                  support=support)
     if not planned.valid:
         return Outcome(success=False, reason=REASON_INVALID, joints=planned.joints.copy(), **common)
 
@@ -600,6 +635,11 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
     if contacts:
         return Outcome(success=False, reason=REASON_OPEN, joints=joints, colliding_links=tuple(sorted(contacts)),
                        steps=steps, **common)
+    if support is not None:
+        on_table = hand_table_collisions(scene, joints, planned.pose, support)
+        if on_table:
+            return Outcome(success=False, reason=REASON_TABLE, joints=joints, table_links=on_table, steps=steps,
+                           **common)
 
     queries = _queries(scene)
     touched = {}
@@ -634,7 +674,11 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
         from gmctl.sim.scene import default_checker
 
         checker = default_checker()
-    if colliding:
+    if support is not None:
+        result.table_links = hand_table_collisions(scene, joints, planned.pose, support)
+    if result.table_links:
+        result.reason = REASON_TABLE
+    elif colliding:
         result.reason = REASON_LINK
     elif not all_touch:
         result.reason = REASON_NO_CONTACT
@@ -648,7 +692,11 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
         from gmctl.sim.physics import physics_check
 
         options = {"mu": mu, **(physics_options or {})}
-        result.physics = physics_check(obj, joints, planned.pose, **options)
+        if support is None:
+            result.physics = physics_check(obj, joints, planned.pose, **options)
+        else:
+            result.physics = lift_check(obj, joints, planned.pose, support, lift or LiftSettings(mu=mu),
+                                        parts=options.get("parts"))
         if not result.physics.stable:
             result.reason = REASON_PHYSICS
     result.success = result.reason is None
