@@ -24,6 +24,7 @@ SUBCOMMANDS = {
     "ik": "Multi-fingered inverse kinematics for given contacts.",
     "execute": "Try planned grasps and record the successes as experiences.",
     "dream": "Evolve the grasping manifold from pending experiences (cron).",
+    "evolve": "The paper's protocol in one resumable command (plan, execute, dream; repeat).",
     "train": "Train R*, the heuristic that also predicts quality.",
     "report": "The generations and the evidence of P.1-P.4.",
     "store": "Verify the store and list its generations.",

@@ -9,12 +9,16 @@ import click
 
 from gmctl.cli.common import emit, info, progress, seed_option, store_option
 from gmctl.errors import EXIT_FAILURE
+from gmctl.heuristic.rstar import rstar_fallback_reason
 from gmctl.planner.plan import DEFAULT_ATTEMPTS
 from gmctl.planner.search import DEFAULT_ALPHA, DEFAULT_ITERATIONS, KINDS
 
 
 def load_planner_heuristic(store, kind: str, obj, seed: int):
-    """The heuristic to plan on ``obj`` with, falling back from R* to R on an object R* has not seen.
+    """The heuristic to plan on ``obj`` with, falling back from R* to R where R* has no data.
+
+    Whether R* can plan ``obj`` is decided by the data (``RStar.covers``: the object's contact
+    triples against the range of (code, r) R* was trained on), not by the object's name or mesh.
 
     Returns
     -------
@@ -27,8 +31,8 @@ def load_planner_heuristic(store, kind: str, obj, seed: int):
             heuristic, generation = load_heuristic(store, kind, seed=seed, on_bootstrap=info, progress=advance)
     else:
         heuristic, generation = load_heuristic(store, kind, seed=seed, on_bootstrap=info)
-    if kind == "rstar" and not heuristic.knows(obj.mesh_hash):
-        note = (f"R* was not trained on {obj.name!r} (mesh {obj.mesh_hash[:12]}...); "
+    if kind == "rstar" and not heuristic.covers(obj):
+        note = (f"R* does not cover {obj.name!r} ({rstar_fallback_reason(heuristic, obj)}); "
                 "planning with the forest R instead")
         heuristic, generation = load_heuristic(store, "forest", seed=seed, on_bootstrap=info)
         return heuristic, "forest", generation, note

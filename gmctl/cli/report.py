@@ -245,6 +245,6 @@ def _print_rstar(full, by_key, out):
     out.print(table)
     p4 = full["properties"]["p4"]
     unknown = [o["object"] for o in p4["objects"] if not o["known"]]
-    note = f" (R* -> R: R* not trained on {', '.join(unknown)}, so R planned)" if unknown else ""
+    note = f" (R* -> R: R* does not cover {', '.join(unknown)}, so R planned)" if unknown else ""
     out.print(f"P.4 R* plans as well (mean Q >= {100 * (1 - p4['quality_tolerance']):.0f}% of R's) and faster "
               f"(median time): {_verdict(p4['holds'])}{note}")

@@ -16,8 +16,9 @@ Choices made here (the paper leaves them open):
   grasps only, since an invalid grasp is not one the hand can make.
 - The kd-tree baseline lives on generation 0's uniform samples and does not evolve: it is planned
   once (cached under generation 0's checksum) and its record repeated for every generation.
-- ``rstar``: the newest R* on the objects it was trained on; elsewhere the planner falls back to
-  R, and so does the record (``fallback: true``, the same grasps as the ``forest`` record).
+- ``rstar``: the newest R* on the objects whose queries lie in its training data (``RStar.covers``);
+  elsewhere the planner falls back to R, and so does the record (``fallback: true``, the same
+  grasps as the ``forest`` record).
 - Each evaluation's per-grasp outcomes are cached in the store (``cache/evaluation-*.h5``) under a
   key made of the heuristic's source checksum (generation or R* file), the object's mesh hash, the
   heuristic, the number of grasps, the seed, the planner settings and the gmctl version. A second
@@ -273,7 +274,7 @@ class Evaluator:
         used, fallback, rstar_version = kind, False, None
         if kind == "rstar":
             model, rstar_version, rstar_sha = self.rstar()
-            if model.knows(obj.mesh_hash):
+            if model.covers(obj):
                 outcomes = self._outcomes(rstar_sha, obj, "rstar", lambda: model, generation.index)
             else:
                 used, fallback = "forest", True

@@ -6,6 +6,7 @@ same layout as a JSON document)::
     STORE/generations/gen-000000.h5    one per generation, written once, never rewritten
     STORE/experiences/<batch>.h5       immutable experience batches, one per writing process
     STORE/rstar/rstar-000001.h5        R* models, versioned
+    STORE/evaluations/<kind>-GGGGGG-<key>.h5   evaluations of generation G by planning, written once
     STORE/cache/<key>.h5               derived data (HFTS hierarchies); may be deleted at any time
     STORE/LOCK                         writer lock (dream, train); holder pid/command inside
 
@@ -24,20 +25,22 @@ GENERATIONS_DIR = "generations"
 EXPERIENCES_DIR = "experiences"
 RSTAR_DIR = "rstar"
 CACHE_DIR = "cache"
+EVALUATIONS_DIR = "evaluations"
 LOCK_NAME = "LOCK"
-FOLDERS = (GENERATIONS_DIR, EXPERIENCES_DIR, RSTAR_DIR, CACHE_DIR)
+FOLDERS = (GENERATIONS_DIR, EXPERIENCES_DIR, RSTAR_DIR, EVALUATIONS_DIR, CACHE_DIR)
 
 #: Schema families and the one version of each this gmctl reads and writes.
 GENERATION_SCHEMA = "gmctl.generation/1"
 EXPERIENCES_SCHEMA = "gmctl.experiences/1"
 RSTAR_SCHEMA = "gmctl.rstar/1"
 CACHE_SCHEMA = "gmctl.cache/1"
+EVALUATIONS_SCHEMA = "gmctl.evaluations/1"
 KNOWN_SCHEMAS = {s.partition("/")[0]: s for s in
-                 (GENERATION_SCHEMA, EXPERIENCES_SCHEMA, RSTAR_SCHEMA, CACHE_SCHEMA)}
+                 (GENERATION_SCHEMA, EXPERIENCES_SCHEMA, RSTAR_SCHEMA, CACHE_SCHEMA, EVALUATIONS_SCHEMA)}
 
 #: The folder each kind of file lives in.
 FOLDER_OF = {GENERATION_SCHEMA: GENERATIONS_DIR, EXPERIENCES_SCHEMA: EXPERIENCES_DIR,
-             RSTAR_SCHEMA: RSTAR_DIR, CACHE_SCHEMA: CACHE_DIR}
+             RSTAR_SCHEMA: RSTAR_DIR, CACHE_SCHEMA: CACHE_DIR, EVALUATIONS_SCHEMA: EVALUATIONS_DIR}
 SCHEMA_OF_FOLDER = {folder: schema for schema, folder in FOLDER_OF.items()}
 
 #: Attributes of every file: name -> meaning.
@@ -51,6 +54,9 @@ CHECKSUM_ATTRIBUTE = "content_sha256"
 
 GENERATION_NAME = re.compile(r"^gen-(\d{6,})\.h5$")
 RSTAR_NAME = re.compile(r"^rstar-(\d{6,})\.h5$")
+#: Kinds of evaluation files: epsilon of R and the kd-tree (Fig. 7, 8), R against R* (Fig. 9, P.5).
+EVALUATION_KINDS = ("epsilon", "rstar")
+EVALUATION_NAME = re.compile(r"^(epsilon|rstar)-(\d{6,})-([0-9a-f]{12})\.h5$")
 #: Experience batch names: UTC time, pid, random suffix (sorting by name sorts by time).
 BATCH_NAME = re.compile(r"^\d{8}T\d{6}\.\d{6}Z-\d+-[0-9a-f]{8}$")
 #: Cache keys become file names: a safe alphabet only.
@@ -117,6 +123,9 @@ EXPERIENCE_SOURCES = ("simulation", "import")
 RSTAR_GROUPS = ("model",)
 RSTAR_ATTRIBUTES = {"version": "int", "meta": "json", "batches": "json"}
 
+EVALUATIONS_DATASETS = {"count": ("iu", ())}
+EVALUATIONS_ATTRIBUTES = {"kind": "str", "generation": "int", "settings": "json", "records": "json"}
+
 CACHE_GROUPS = ("arrays",)
 CACHE_ATTRIBUTES = {"key": "str", "meta": "json"}
 
@@ -126,4 +135,5 @@ EXPECTED = {
     EXPERIENCES_SCHEMA: (EXPERIENCE_DATASETS, (), EXPERIENCE_ATTRIBUTES),
     RSTAR_SCHEMA: ({}, RSTAR_GROUPS, RSTAR_ATTRIBUTES),
     CACHE_SCHEMA: ({}, CACHE_GROUPS, CACHE_ATTRIBUTES),
+    EVALUATIONS_SCHEMA: (EVALUATIONS_DATASETS, (), EVALUATIONS_ATTRIBUTES),
 }

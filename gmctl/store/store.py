@@ -16,11 +16,12 @@ from pathlib import Path
 from gmctl.errors import InputError, StoreError
 from gmctl.store.atomic import write_h5_atomic
 from gmctl.store.cache import CacheEntry, check_key, fill_cache, read_cache
+from gmctl.store.evaluations import EvaluationFile, evaluation_file_name, fill_evaluation, read_evaluation
 from gmctl.store.experiences import ExperienceBatch, Experiences, fill_batch, new_batch_name, read_batch
 from gmctl.store.generations import Generation, GenerationData, GenerationInfo, fill_generation, read_info
-from gmctl.store.layout import (BATCH_NAME, CACHE_DIR, EXPERIENCES_DIR, GENERATION_NAME, GENERATIONS_DIR,
-                                LOCK_NAME, RSTAR_DIR, RSTAR_NAME, generation_file_name, is_temporary,
-                                rstar_file_name)
+from gmctl.store.layout import (BATCH_NAME, CACHE_DIR, EVALUATION_NAME, EVALUATIONS_DIR, EXPERIENCES_DIR,
+                                GENERATION_NAME, GENERATIONS_DIR, LOCK_NAME, RSTAR_DIR, RSTAR_NAME,
+                                generation_file_name, is_temporary, rstar_file_name)
 from gmctl.store.lock import WriterLock
 from gmctl.store.rstar import RStarModel, fill_rstar, read_rstar
 from gmctl.store.verify import VerifyReport, verify_store
@@ -281,6 +282,51 @@ class Store:
         existing = self.rstar_models()
         return read_rstar(existing[-1]) if existing else None
 
+    # ------------------------------------------------------------------ evaluations
+    def evaluation_path(self, kind: str, generation: int, settings: dict) -> Path:
+        """Where the evaluation of ``kind`` of ``generation`` with ``settings`` is (or will be)."""
+        return self.root / EVALUATIONS_DIR / evaluation_file_name(kind, generation, settings)
+
+    def write_evaluation(self, kind: str, generation: int, settings: dict, records: list) -> Path:
+        """Write an evaluation of ``generation`` once; no lock needed (its name is its settings).
+
+        Returns
+        -------
+        Path
+            The file. When it exists already (another process wrote the same evaluation, which
+            is the same since its settings are), it is kept and its path returned.
+
+        Raises
+        ------
+        InputError
+            Unknown kind or a bad generation.
+        """
+        path = self.evaluation_path(kind, generation, settings)
+        try:
+            return write_h5_atomic(path, fill_evaluation(kind, int(generation), settings, list(records)))
+        except FileExistsError:
+            return path
+
+    def find_evaluation(self, kind: str, generation: int, settings: dict) -> EvaluationFile | None:
+        """The stored evaluation of ``kind`` of ``generation`` with exactly ``settings``, or None."""
+        path = self.evaluation_path(kind, generation, settings)
+        if not path.is_file():
+            return None
+        found = read_evaluation(path)
+        return found if found.settings == settings else None
+
+    def evaluations(self, kind: str | None = None) -> list[EvaluationFile]:
+        """Every evaluation file (of ``kind`` if given), by generation, then by time of writing.
+
+        Raises
+        ------
+        StoreError
+            An evaluation file is foreign or damaged.
+        """
+        found = [read_evaluation(p) for p in self._files(EVALUATIONS_DIR, EVALUATION_NAME.match)
+                 if kind is None or EVALUATION_NAME.match(p.name).group(1) == kind]
+        return sorted(found, key=lambda e: (e.generation, e.created))
+
     # ------------------------------------------------------------------ cache
     def cache_path(self, key: str) -> Path:
         return self.root / CACHE_DIR / f"{check_key(key)}.h5"
@@ -301,7 +347,7 @@ class Store:
     def leftover_temporaries(self) -> list[Path]:
         """``.tmp-*`` files of interrupted writes in the store's folders."""
         found = []
-        for folder in (GENERATIONS_DIR, EXPERIENCES_DIR, RSTAR_DIR, CACHE_DIR):
+        for folder in (GENERATIONS_DIR, EXPERIENCES_DIR, RSTAR_DIR, EVALUATIONS_DIR, CACHE_DIR):
             directory = self.root / folder
             if directory.is_dir():
                 found += sorted(p for p in directory.iterdir() if is_temporary(p.name))

@@ -17,8 +17,8 @@ import h5py
 from gmctl.errors import StoreError
 from gmctl.store.h5io import attr_int, attr_str, content_digest, loads_attr, open_checked
 from gmctl.store.layout import (BATCH_NAME, CACHE_DIR, CACHE_SCHEMA, CHECKSUM_ATTRIBUTE, COMMON_ATTRIBUTES,
-                                EXPECTED, EXPERIENCE_SOURCES, EXPERIENCES_DIR, EXPERIENCES_SCHEMA,
-                                GENERATION_NAME, GENERATION_SCHEMA, GENERATIONS_DIR, RSTAR_DIR, RSTAR_NAME,
+                                EVALUATION_NAME, EVALUATIONS_DIR, EVALUATIONS_SCHEMA, EXPECTED,
+                                EXPERIENCE_SOURCES, EXPERIENCES_DIR, EXPERIENCES_SCHEMA, GENERATION_NAME, GENERATION_SCHEMA, GENERATIONS_DIR, RSTAR_DIR, RSTAR_NAME,
                                 RSTAR_SCHEMA, is_temporary, require_store_folder)
 
 ERROR = "error"
@@ -47,7 +47,7 @@ class VerifyReport:
     ----------
     store : str
     files_checked : int
-    generations, experience_batches, rstar_models, cache_files : int
+    generations, experience_batches, rstar_models, evaluations, cache_files : int
         Files of each kind found.
     problems : list of Problem
         Errors and warnings, in the order found.
@@ -58,6 +58,7 @@ class VerifyReport:
     generations: int = 0
     experience_batches: int = 0
     rstar_models: int = 0
+    evaluations: int = 0
     cache_files: int = 0
     problems: list = field(default_factory=list)
 
@@ -79,7 +80,7 @@ class VerifyReport:
         return {"schema": "gmctl.verify/1", "store": self.store, "sound": self.sound,
                 "files_checked": self.files_checked, "generations": self.generations,
                 "experience_batches": self.experience_batches, "rstar_models": self.rstar_models,
-                "cache_files": self.cache_files, "errors": len(self.errors), "warnings": len(self.warnings),
+                "evaluations": self.evaluations, "cache_files": self.cache_files, "errors": len(self.errors), "warnings": len(self.warnings),
                 "problems": [asdict(p) for p in self.problems]}
 
 
@@ -173,6 +174,7 @@ class _Checker:
         batches = self.check_experiences()
         self.check_generations(batches)
         self.check_rstar(batches)
+        self.check_evaluations()
         self.check_cache()
         return self.report
 
@@ -270,6 +272,35 @@ class _Checker:
                 if batch not in batches:
                     self.add(ERROR, path, f"was trained on experience batch {batch}, which is missing; "
                                           "restore it")
+
+    def check_evaluations(self):
+        names = self.entries(EVALUATIONS_DIR, EVALUATION_NAME.match)
+        self.report.evaluations = len(names)
+        generations = {int(GENERATION_NAME.match(n).group(1)) for n in self.entries_quiet(GENERATIONS_DIR)}
+        for name in names:
+            path = self.root / EVALUATIONS_DIR / name
+            if self.check_file(path, EVALUATIONS_SCHEMA) is None:
+                continue
+            kind, index = EVALUATION_NAME.match(name).group(1), int(EVALUATION_NAME.match(name).group(2))
+            try:
+                with open_checked(path, EVALUATIONS_SCHEMA) as h5:
+                    recorded_kind, generation = attr_str(h5, "kind", path), attr_int(h5, "generation", path)
+            except StoreError as exc:
+                self.add(ERROR, path, str(exc))
+                continue
+            if recorded_kind != kind or generation != index:
+                self.add(ERROR, path, f"says it is the {recorded_kind} evaluation of generation {generation}, "
+                                      "but its name says otherwise; rename it back or move it out")
+            elif index not in generations:
+                self.add(ERROR, path, f"evaluates generation {index}, which is not in the store; restore it "
+                                      "or move the evaluation out")
+
+    def entries_quiet(self, folder: str) -> list:
+        """Generation file names in ``folder`` without reporting anything (already reported)."""
+        directory = self.root / folder
+        if not directory.is_dir():
+            return []
+        return sorted(e.name for e in directory.iterdir() if e.is_file() and GENERATION_NAME.match(e.name))
 
     def check_cache(self):
         names = self.entries(CACHE_DIR, lambda n: n.endswith(".h5"))

@@ -1,0 +1,142 @@
+"""``gmctl evolve``: the paper's protocol as one resumable command (plan, execute, dream; repeat)."""
+
+from __future__ import annotations
+
+import sys
+from contextlib import contextmanager
+
+import click
+
+from gmctl.cli.common import emit, info, seed_option, store_option
+from gmctl.cli.plan import planner_options
+from gmctl.workflow.evolve import (DEFAULT_EVALUATE_GRASPS, DEFAULT_GRASPS, DEFAULT_MAX_GENERATIONS,
+                                   DEFAULT_TRAINING, Introduction, StabilityCriterion, preset_names)
+from gmctl.workflow.rstar import P5_GRASPS, P5_OBJECTS
+
+
+def _names(text: str) -> tuple:
+    return tuple(n.strip() for n in str(text).split(",") if n.strip())
+
+
+@contextmanager
+def _progress_bar(total: int | None):
+    """A rich bar on stderr when it is a terminal (stdout stays ours: NDJSON); else log lines only.
+
+    Yields ``(advance(generation), log(message))``.
+    """
+    if not sys.stderr.isatty():
+        yield (lambda generation: None), info
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    console = Console(stderr=True)
+    with Progress(TextColumn("evolving: generation {task.completed}"), BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), console=console, transient=True, redirect_stdout=False,
+                  redirect_stderr=False) as bar:
+        task = bar.add_task("evolve", total=total)
+        yield (lambda generation: bar.update(task, completed=generation)), (lambda m: console.print(m,
+                                                                                                  markup=False))
+
+
+@click.command("evolve")
+@store_option
+@seed_option
+@click.option("--objects", default=",".join(DEFAULT_TRAINING), show_default=True, metavar="A,B",
+              help="Training objects from the start.")
+@click.option("--grasps", type=click.IntRange(min=1), default=DEFAULT_GRASPS, show_default=True,
+              help="Grasps planned per object and generation (balanced-random: a random 10-30).")
+@click.option("--generations", type=click.IntRange(min=0), default=None, metavar="N",
+              help="Evolve until the store's newest generation is N.")
+@click.option("--until-stable", is_flag=True,
+              help="Stop once stable with no introduction left (the criterion: see --help's text).")
+@click.option("--max-generations", type=click.IntRange(min=1), default=DEFAULT_MAX_GENERATIONS,
+              show_default=True, help="With --until-stable and no --generations: stop here at the latest.")
+@click.option("--introduce", "introductions", multiple=True, metavar="NAME@stable|NAME@G",
+              help="Add an object to the training set when stable or at generation G (repeatable, in order).")
+@click.option("--preset", type=click.Choice(preset_names()), default="balanced", show_default=True,
+              help="Evolution preset passed to dream (balanced-random: |M_E| random, Fig. 4b).")
+@click.option("--samples", "n_samples", type=click.IntRange(min=100), default=None,
+              help="N_i, manifold samples per generation (default 100000).")
+@click.option("--trees", type=click.IntRange(min=1), default=10, show_default=True, help="Forest size T.")
+@click.option("--depth", type=click.IntRange(min=1), default=10, show_default=True, help="Tree depth.")
+@click.option("--physics", is_flag=True, help="Add the dynamics check to each execution.")
+@click.option("--evaluate-every", type=click.IntRange(min=0), default=0, show_default=True, metavar="K",
+              help="Evaluate R and the kd-tree by planning every K generations (0: never).")
+@click.option("--evaluate-grasps", type=click.IntRange(min=1), default=DEFAULT_EVALUATE_GRASPS,
+              show_default=True, help="Grasps per object of an evaluation.")
+@click.option("--evaluate-objects", default="rivella,box,pen,jug,ball,key", show_default=True, metavar="A,B",
+              help="Evaluated objects (the training and introduced ones are added).")
+@click.option("--stable-window", type=click.IntRange(min=1), default=StabilityCriterion.window, show_default=True,
+              help="Stability: generations averaged.")
+@click.option("--stable-fraction", type=click.FloatRange(min=0, max=1, min_open=True, max_open=True),
+              default=StabilityCriterion.fraction, show_default=True,
+              help="Stability: their mean |S_n| per experience below this share of the phase's first.")
+@click.option("--rstar", is_flag=True,
+              help="At the end: train R*, compare it with R (Fig. 9) and try its grasps in physics (P.5).")
+@click.option("--rstar-grasps", type=click.IntRange(min=1), default=100, show_default=True,
+              help="With --rstar: grasps per object and heuristic of the comparison.")
+@click.option("--p5-objects", default=",".join(P5_OBJECTS), show_default=True, metavar="A,B",
+              help="With --rstar: objects of the physics check.")
+@click.option("--p5-grasps", type=click.IntRange(min=1), default=P5_GRASPS, show_default=True,
+              help="With --rstar: grasps per object tried in physics.")
+@planner_options
+def command(store_dir, seed, objects, grasps, generations, until_stable, max_generations, introductions, preset,
+            n_samples, trees, depth, physics, evaluate_every, evaluate_grasps, evaluate_objects, stable_window,
+            stable_fraction, rstar, rstar_grasps, p5_objects, p5_grasps, iterations, attempts):
+    """Run the paper's protocol: plan, execute and dream, generation after generation.
+
+    Per generation: plan --grasps grasps on each training object with the newest R,
+    execute them (the analytic Ferrari-Canny check; --physics adds the dynamics one),
+    record the successes as one experience batch and dream the next generation. One
+    gmctl.evolve/1 record per generation on stdout. Killed at any point, the same
+    command resumes where it was: the store is the state, and a batch already recorded
+    for a generation is never recorded again. Stable: the mean |S_n| per experience over
+    the last --stable-window generations is below --stable-fraction of the first
+    generation's since the training set last changed. --introduce NAME@stable adds an
+    object at the next stable generation (Fig. 8). Every --evaluate-every K generations
+    R and the kd-tree plan --evaluate-grasps grasps per object; the results go to
+    STORE/evaluations/ for gmctl report --paper.
+
+    \b
+    Examples:
+      gmctl evolve --generations 10
+      gmctl evolve --until-stable --introduce rivella_big@stable --introduce disk@stable \\
+                   --evaluate-every 10 --rstar > evolve.ndjson
+      gmctl evolve --preset aggressive --samples 20000 --generations 100 --store s-aggr
+    """
+    from dataclasses import replace
+
+    from gmctl.store import Store
+    from gmctl.workflow.evolve import Evolution, settings_for_preset
+    from gmctl.workflow.rstar import RStarSettings, evaluate_rstar
+
+    if generations is None and not until_stable and not rstar:
+        raise click.UsageError("say how long to evolve: --generations N and/or --until-stable")
+    if seed < 0:
+        raise click.BadParameter(f"the seed must be >= 0, got {seed}", param_hint="'--seed'")
+    intros = tuple(Introduction.parse(text) for text in introductions)
+    changes = {"n_samples": n_samples} if n_samples is not None else {}
+    settings = settings_for_preset(
+        preset, objects=_names(objects), grasps=grasps, generations=generations, until_stable=until_stable,
+        max_generations=max_generations, introductions=intros, forest_settings={"n_trees": trees, "max_depth": depth},
+        physics=physics, seed=seed, iterations=iterations, attempts=attempts, evaluate_every=evaluate_every,
+        evaluate_grasps=evaluate_grasps, evaluate_objects=_names(evaluate_objects),
+        stability=StabilityCriterion(stable_window, stable_fraction), **changes)
+    if generations is None and not until_stable:
+        # --rstar alone: R* on what the store has, no new generation
+        settings = replace(settings, generations=0)
+    store = Store(store_dir)
+    with _progress_bar(settings.generations if settings.generations is not None else None) as (advance, log):
+        evolution = Evolution(store, settings, log=log, progress=advance)
+        made = evolution.run(emit=emit)
+        newest = store.latest_generation().index
+        log(f"gmctl evolve: {len(made)} generation(s) made; the store is at generation {newest}")
+        if rstar:
+            rstar_settings = RStarSettings(objects=settings.evaluate_objects, grasps=rstar_grasps,
+                                           p5_objects=_names(p5_objects), p5_grasps=p5_grasps, seed=seed,
+                                           iterations=iterations, attempts=attempts)
+            records, path = evaluate_rstar(store, rstar_settings, log=log)
+            for record in records:
+                emit(record)
+            log(f"gmctl evolve: R against R* written to {path}")

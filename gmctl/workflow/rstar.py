@@ -1,0 +1,177 @@
+"""R* at the end of an evolution: train it, compare it with R (Fig. 9), try its grasps in physics (P.5).
+
+Once the evolution is stable the paper trains R* on every experience (Sec. III-D) and compares
+R and R* over 100 simulated grasps per object (Fig. 9: Err, Q, planning time), then runs R*'s
+grasps on a real robot (P.5: 27 of 30 pick-and-place trials succeeded). Here the robot is the
+dynamics check of ``gmctl execute --physics`` (:func:`gmctl.sim.physics.physics_check`): the
+object held by the planned grasp and pulled by its weight in six directions.
+
+Both results go into ONE ``rstar`` evaluation file of the generation (``evaluations/``): the
+``gmctl.evaluation/1`` records of R and R* per object, then one ``gmctl.rstar_physics/1``
+record per P.5 object. R* falls back to R where it has no data (``RStar.covers``), and the
+records say so (``fallback``).
+
+Choices made here: P.5's objects default to rivella, box, pen, jug and ball (the evaluation
+objects R* has data for; the paper's robot objects were rivella, glue, crayola, toblerone and
+cheezit, with R* trained on them), six grasps each as the paper's six trials per object.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from dataclasses import dataclass
+
+import numpy as np
+
+from gmctl.heuristic.forest import ProbabilisticForest
+from gmctl.heuristic.rstar import RStar, train_rstar
+from gmctl.objects import load_object
+from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
+from gmctl.planner.search import DEFAULT_ITERATIONS
+from gmctl.report.evaluate import DEFAULT_OBJECTS, Evaluator
+from gmctl.sim.execute import execute_grasp
+
+PHYSICS_SCHEMA = "gmctl.rstar_physics/1"
+#: The objects of the P.5 check and the trials per object (the paper: six per object, 30 in all).
+P5_OBJECTS = ("rivella", "box", "pen", "jug", "ball")
+P5_GRASPS = 6
+#: The paper's own P.5 result (Fig. 11): successful real pick-and-place trials.
+PAPER_P5 = (27, 30)
+#: Word of the P.5 planning seed, apart from the evaluation's.
+_P5_STREAM = 5
+
+
+@dataclass(frozen=True)
+class RStarSettings:
+    """How R* is compared with R and checked in physics.
+
+    Attributes
+    ----------
+    objects : tuple of str
+        Objects of the Fig. 9 comparison.
+    grasps : int
+        Grasps per object and heuristic (the paper: 100).
+    p5_objects : tuple of str
+    p5_grasps : int
+        Grasps per P.5 object tried in physics.
+    seed : int
+    iterations, attempts : int
+        Planner settings.
+    """
+
+    objects: tuple = DEFAULT_OBJECTS
+    grasps: int = 100
+    p5_objects: tuple = P5_OBJECTS
+    p5_grasps: int = P5_GRASPS
+    seed: int = 0
+    iterations: int = DEFAULT_ITERATIONS
+    attempts: int = DEFAULT_ATTEMPTS
+
+    def key(self, generation: int, rstar_version: int) -> dict:
+        """The settings that name the ``rstar`` evaluation file."""
+        return {"objects": list(self.objects), "grasps": self.grasps, "p5_objects": list(self.p5_objects),
+                "p5_grasps": self.p5_grasps, "seed": self.seed, "iterations": self.iterations,
+                "attempts": self.attempts, "generation": int(generation), "rstar_version": int(rstar_version)}
+
+
+def ensure_rstar(store, seed: int, log=None) -> tuple[RStar, int]:
+    """The newest R* when it saw every experience batch and the newest generation; else train one.
+
+    Returns
+    -------
+    rstar : RStar
+    version : int
+
+    Raises
+    ------
+    InsufficientDataError
+        Fewer experiences than R* needs.
+    """
+    latest = store.latest_generation()
+    batches = store.experience_batches()
+    stored = store.latest_rstar()
+    if (stored is not None and sorted(stored.batches) == sorted(batches)
+            and stored.meta.get("generation") == latest.index):
+        return RStar.from_stored(stored), int(stored.version)
+    with store.lock(timeout=600.0):
+        experiences = store.load_experiences(batches)
+        model = train_rstar(experiences, seed=seed, generation=latest.index)
+        path = store.write_rstar(model.forest.to_arrays(), model.meta, batches)
+    if log is not None:
+        log(f"gmctl evolve: R* trained on {model.meta['experiences']} experiences "
+            f"({', '.join(model.meta['objects'])}) at generation {latest.index} -> {path}")
+    stored = store.latest_rstar()
+    return RStar.from_stored(stored), int(stored.version)
+
+
+def physics_trials(store, rstar: RStar, forest, generation: int, name: str, grasps: int, seed: int,
+                   iterations: int = DEFAULT_ITERATIONS, attempts: int = DEFAULT_ATTEMPTS) -> dict:
+    """Plan ``grasps`` grasps on ``name`` with R* (R where R* has no data) and try each in physics.
+
+    Returns
+    -------
+    dict
+        A ``gmctl.rstar_physics/1`` record: ``object``, ``heuristic_used``, ``fallback``, ``grasps``,
+        ``planned_valid``, ``successes`` (every check, the dynamics one included), ``reasons``
+        (failure reason -> count), ``seed``, ``generation``, ``time_s``.
+    """
+    obj = load_object(name)
+    covered = rstar.covers(obj)
+    kind, heuristic = ("rstar", rstar) if covered else ("forest", forest)
+    p5_seed = int(np.random.SeedSequence([int(seed), int(generation), _P5_STREAM]).generate_state(1)[0])
+    started = time.perf_counter()
+    records = list(plan_grasps(obj, heuristic, kind, grasps, p5_seed, iterations=iterations, attempts=attempts,
+                               generation=generation, cache=store))
+    outcomes = [execute_grasp(r, obj, physics=True) for r in records]
+    reasons = Counter(o.reason for o in outcomes if not o.success)
+    return {"schema": PHYSICS_SCHEMA, "object": {"name": obj.name, "mesh_hash": obj.mesh_hash},
+            "heuristic_used": kind, "fallback": not covered, "grasps": int(grasps),
+            "planned_valid": int(sum(bool(r["valid"]) for r in records)),
+            "successes": int(sum(o.success for o in outcomes)), "reasons": dict(sorted(reasons.items())),
+            "seed": p5_seed, "generation": int(generation), "time_s": round(time.perf_counter() - started, 3)}
+
+
+def evaluate_rstar(store, settings: RStarSettings, log=None) -> tuple[list, object]:
+    """Train (or reuse) R*, compare it with R (Fig. 9) and try its grasps in physics (P.5).
+
+    The result is written once as the ``rstar`` evaluation of the newest generation; a second
+    call with the same settings and R* reads it back.
+
+    Returns
+    -------
+    records : list of dict
+        ``gmctl.evaluation/1`` records (``forest`` and ``rstar`` per object) then the
+        ``gmctl.rstar_physics/1`` records.
+    path : Path
+        The evaluation file.
+    """
+    log = log or (lambda message: None)
+    rstar, version = ensure_rstar(store, settings.seed, log)
+    generation = store.latest_generation()
+    key = settings.key(generation.index, version)
+    found = store.find_evaluation("rstar", generation.index, key)
+    if found is not None:
+        return found.records, found.path
+    evaluator = Evaluator(store, settings.grasps, settings.seed, settings.iterations, settings.attempts)
+    records = []
+    for name in settings.objects:
+        for kind in ("forest", "rstar"):
+            records.append(evaluator.evaluate(generation.index, name, kind))
+        r, star = records[-2], records[-1]
+        log(f"gmctl evolve: Fig. 9 {name}: R err {100 * r['error_before_m']['mean']:.2f} cm, "
+            f"Q {_mean(r['quality'])}; R*{' (-> R)' if star['fallback'] else ''} err "
+            f"{100 * star['error_before_m']['mean']:.2f} cm, Q {_mean(star['quality'])}")
+    forest = ProbabilisticForest.from_arrays(generation.forest_arrays)
+    for name in settings.p5_objects:
+        trial = physics_trials(store, rstar, forest, generation.index, name, settings.p5_grasps, settings.seed,
+                               settings.iterations, settings.attempts)
+        records.append(trial)
+        log(f"gmctl evolve: P.5 {name}: {trial['successes']}/{trial['grasps']} grasps held in physics "
+            f"(heuristic {trial['heuristic_used']})")
+    path = store.write_evaluation("rstar", generation.index, key, records)
+    return records, path
+
+
+def _mean(stat: dict) -> str:
+    return "-" if stat.get("mean") is None else f"{stat['mean']:.3f}"
