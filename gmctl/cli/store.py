@@ -47,7 +47,7 @@ def verify(store_dir, as_json):
                          f"{len(report.warnings)} warning(s) (listed above)")
     info(f"{store_dir}: sound ({report.files_checked} files: {report.generations} generations, "
          f"{report.experience_batches} experience batches, {report.rstar_models} R* models, "
-         f"{report.cache_files} cache files; {len(report.warnings)} warning(s))")
+         f"{report.evaluations} evaluations, {report.cache_files} cache files; {len(report.warnings)} warning(s))")
 
 
 def log_record(generation) -> dict:
