@@ -4,10 +4,10 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: help install run test bench lint clean
+.PHONY: help install run test bench lint clean paper paper-quick paper-balanced paper-presets
 
 help:  ## list the targets
-	@grep -E '^[a-z]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-8s %s\n", $$1, $$2}'
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -31,3 +31,53 @@ lint: $(STAMP)  ## byte-compile everything (cheap syntax check)
 
 clean:  ## remove the virtual environment and caches (the store is kept)
 	rm -rf $(VENV) .pytest_cache .hypothesis build *.egg-info
+
+# ---------------------------------------------------------------------------------------------
+# The paper's protocol (Sec. IV) into its own stores, then its figures: make paper (resumable:
+# run it again and it goes on where it stopped). Sizes, measured on this 2-core machine (shared):
+# a balanced generation at N_i = 10^5 with 2 x 20 grasps takes 11-17 s (plan+execute 3-6 s,
+# dream 8-11 s), an evaluation of 8 objects x 100 grasps about 40 s (the kd-tree once, 80 s).
+# - balanced (Fig. 4a, 7, 8, 9, P.5): N_i = 10^5, 120 generations, rivella_big and disk introduced
+#   when stable (at generation 50 and 85 at the latest, so that Fig. 8 has them even if |S_n| never
+#   settles), evaluated every 10 generations, then R* and P.5: about 35 min;
+# - balanced-random, aggressive, conservative (Fig. 6): N_i = 2 x 10^4 (|S_n| is drawn scaled to
+#   10^5, since N_r is proportional to N_i), 100 generations each, no evaluations: about 8 min each,
+#   run beside the balanced one (make -j2): the budget of 60 minutes does not allow 10^5 for them.
+PAPER_STORE ?= paper-store
+PAPER_OUT   ?= paper-out
+PAPER_SEED  ?= 0
+PAPER_MAIN  := --samples 100000 --generations 120 --grasps 20 \
+               --introduce rivella_big@stable:50 --introduce disk@stable:85 \
+               --evaluate-every 10 --evaluate-grasps 100 --rstar --rstar-grasps 100 --p5-grasps 6
+PAPER_FIG6  := --samples 20000 --generations 100 --grasps 20
+
+paper: $(STAMP)  ## the paper's protocol into ./paper-store (about 40 min, resumable), figures in ./paper-out
+	$(MAKE) -j2 paper-balanced paper-presets
+	$(BIN)/gmctl report --paper $(PAPER_OUT) --stores $(PAPER_STORE)
+
+paper-balanced: $(STAMP)
+	mkdir -p $(PAPER_STORE)/logs
+	$(BIN)/gmctl evolve --store $(PAPER_STORE)/balanced --seed $(PAPER_SEED) $(PAPER_MAIN) \
+	    >> $(PAPER_STORE)/logs/balanced.ndjson
+
+paper-presets: $(STAMP)
+	mkdir -p $(PAPER_STORE)/logs
+	for preset in balanced-random aggressive conservative; do \
+	    $(BIN)/gmctl evolve --store $(PAPER_STORE)/$$preset --preset $$preset --seed $(PAPER_SEED) $(PAPER_FIG6) \
+	        >> $(PAPER_STORE)/logs/$$preset.ndjson || exit $$?; \
+	done
+
+# The same steps in a few minutes (tiny N_i, few generations and grasps); tests/test_paper.py runs them.
+PAPER_QUICK_STORE ?= paper-quick-store
+PAPER_QUICK_OUT   ?= paper-quick-out
+QUICK_COMMON := --samples 3000 --trees 5 --depth 8 --iterations 10 --attempts 3
+QUICK_MAIN   := $(QUICK_COMMON) --generations 7 --grasps 20 --introduce rivella_big@stable:3 \
+                --introduce disk@stable:5 --evaluate-every 2 --evaluate-grasps 4 --rstar --rstar-grasps 4 --p5-grasps 2
+QUICK_FIG6   := $(QUICK_COMMON) --generations 5 --grasps 5
+
+paper-quick: $(STAMP)  ## the paper's protocol and figures in a few minutes (tiny sizes) in ./paper-quick-out
+	$(BIN)/gmctl evolve --store $(PAPER_QUICK_STORE)/balanced $(QUICK_MAIN) > /dev/null
+	for preset in balanced-random aggressive conservative; do \
+	    $(BIN)/gmctl evolve --store $(PAPER_QUICK_STORE)/$$preset --preset $$preset $(QUICK_FIG6) > /dev/null || exit $$?; \
+	done
+	$(BIN)/gmctl report --paper $(PAPER_QUICK_OUT) --stores $(PAPER_QUICK_STORE)

@@ -58,7 +58,7 @@ def test_kdtree_and_alpha_are_recorded(store):
     assert record["attempts"] <= 3
 
 
-def test_rstar_falls_back_on_an_object_it_has_not_seen(store):
+def test_rstar_falls_back_on_an_object_outside_its_data(store):
     from gmctl.hand.collision import sample_free
     from gmctl.heuristic.training import fingertip_codes
     from gmctl.objects import load_object
@@ -68,14 +68,16 @@ def test_rstar_falls_back_on_an_object_it_has_not_seen(store):
     joints = sample_free(150, seed=1)
     Store(store).add_experiences({"joints": joints, "object": np.full(150, "box"),
                                   "mesh_hash": np.full(150, box.mesh_hash), "code": fingertip_codes(joints),
-                                  "r": np.random.default_rng(0).uniform(0, 0.02, 150),
+                                  "r": np.random.default_rng(0).uniform(0, 0.05, 150),
                                   "quality": np.full(150, 0.1)}, source="import")
     trained = run_cli(["train", "--store", store])
     assert trained.exit_code == 0, trained.stderr
 
-    other = run_cli(["plan", "--object", "rivella", "-n", "1", "--store", store, "--heuristic", "rstar"])
+    other = run_cli(["plan", "--object", "rivella_big", "-n", "1", "--store", store, "--heuristic", "rstar"])
     assert other.exit_code in (0, EXIT_FAILURE), other.stderr
-    assert "not trained on 'rivella'" in other.stderr and "forest" in other.stderr
+    # decided by the data: rivella_big's contact triples lie far beyond the 0-5 cm of r R* was trained on
+    assert "does not cover 'rivella_big'" in other.stderr
+    assert "forest" in other.stderr
     (record,) = other.ndjson()
     validate(record)
     assert record["heuristic"] == "forest" and "note" in record

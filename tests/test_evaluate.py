@@ -33,6 +33,9 @@ def store_dir(tmp_path_factory):
     hashes = {name: load_object(name).mesh_hash for name in ("rivella", "box")}
     first = experiences(60, seed=1)
     first["mesh_hash"] = np.array([hashes[o] for o in first["object"]])
+    # r as real grasps on rivella and box have it (contacts around the object: 0-6 cm), so that
+    # R* covers objects of their size by its data and not rivella_big (r beyond 10 cm)
+    first["r"] = np.random.default_rng(3).uniform(0.0, 0.06, 60)
     store.add_experiences(first, source="import")
     assert run_cli(["dream", "--store", path, *SMALL, "--seed", "1"]).exit_code == 0
     second = experiences(60, seed=2)
@@ -156,16 +159,17 @@ def test_kdtree_is_planned_once_for_all_generations(store_dir, monkeypatch):
 
 def test_rstar_on_known_and_unknown_objects(store_dir):
     store = Store(store_dir)
-    records = evaluate_generation(store, 2, ["rivella", "ball"], GRASPS, seed=61, heuristics=("forest", "rstar"))
+    records = evaluate_generation(store, 2, ["rivella", "rivella_big"], GRASPS, seed=61,
+                                  heuristics=("forest", "rstar"))
     by = {(r["object"]["name"], r["heuristic"]): r for r in records}
     for record in records:
         validate(record)
     known = by[("rivella", "rstar")]
     assert not known["fallback"] and known["heuristic_used"] == "rstar" and known["rstar_version"] == 1
-    fallback = by[("ball", "rstar")]
+    fallback = by[("rivella_big", "rstar")]
     assert fallback["fallback"] and fallback["heuristic_used"] == "forest"
     # the fallback plans what the planner plans: R's grasps
-    assert fallback["error_before_m"] == by[("ball", "forest")]["error_before_m"]
+    assert fallback["error_before_m"] == by[("rivella_big", "forest")]["error_before_m"]
 
 
 def test_rstar_without_a_model_is_insufficient_data(bare_store):
@@ -290,17 +294,17 @@ def test_report_evaluate_json(store_dir, cli):
 
 
 def test_report_rstar_table_and_plots(store_dir, cli, tmp_path):
-    result = cli(["report", "--store", store_dir, "--rstar", "--objects", "rivella,ball", "--grasps", GRASPS,
+    result = cli(["report", "--store", store_dir, "--rstar", "--objects", "rivella,rivella_big", "--grasps", GRASPS,
                   "--generations", "1,2", "--plot", tmp_path / "plots"])
     assert result.exit_code == 0, result.stderr
     text = " ".join(result.stderr.split())  # rich wraps long lines
-    assert "R vs R* at generation 2" in text and "R* not trained on ball, so R planned" in text
+    assert "R vs R* at generation 2" in text and "R* does not cover rivella_big, so R planned" in text
     assert {"epsilon_per_object.png", "rstar_vs_r.png"} <= {p.name for p in (tmp_path / "plots").iterdir()}
-    full = cli(["report", "--store", store_dir, "--rstar", "--objects", "rivella,ball", "--grasps", GRASPS,
+    full = cli(["report", "--store", store_dir, "--rstar", "--objects", "rivella,rivella_big", "--grasps", GRASPS,
                 "--generations", "1,2", "--json"]).json()
     validate(full)
     p4 = {o["object"]: o for o in full["properties"]["p4"]["objects"]}
-    assert p4["rivella"]["known"] and not p4["ball"]["known"] and p4["ball"]["holds"] is None
+    assert p4["rivella"]["known"] and not p4["rivella_big"]["known"] and p4["rivella_big"]["holds"] is None
     assert full["settings"]["rstar_generation"] == 2
 
 

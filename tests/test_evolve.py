@@ -60,6 +60,12 @@ def test_schedule_introduces_objects_when_stable_one_at_a_time():
     assert schedule.stable[4] and not schedule.stable[5] and not schedule.stable[7] and schedule.stable[8]
 
 
+def test_schedule_introduces_at_the_latest_generation_when_never_stable():
+    settings = settings_for_preset("balanced", generations=30, introductions=(Introduction("disk", None, 6),))
+    schedule = training_schedule({g: 5.0 for g in range(1, 9)}, 8, settings)  # never stable
+    assert schedule.introduced == {6: ["disk"]} and not any(schedule.stable.values())
+
+
 def test_schedule_with_a_fixed_generation():
     settings = settings_for_preset("balanced", generations=9, introductions=(Introduction.parse("ball@3"),))
     schedule = training_schedule({g: 5.0 for g in range(1, 6)}, 5, settings)
@@ -70,7 +76,8 @@ def test_introduction_text():
     assert Introduction.parse("disk@stable") == Introduction("disk", None)
     assert Introduction.parse("disk") == Introduction("disk", None)
     assert Introduction.parse("disk@40") == Introduction("disk", 40)
-    for bad in ("disk@soon", "@3", "disk@-1"):
+    assert Introduction.parse("disk@stable:60") == Introduction("disk", None, 60)
+    for bad in ("disk@soon", "@3", "disk@-1", "disk@stable:x", "disk@4:6"):
         with pytest.raises(InputError):
             Introduction.parse(bad)
 

@@ -52,8 +52,8 @@ def _progress_bar(total: int | None):
               help="Stop once stable with no introduction left (the criterion: see --help's text).")
 @click.option("--max-generations", type=click.IntRange(min=1), default=DEFAULT_MAX_GENERATIONS,
               show_default=True, help="With --until-stable and no --generations: stop here at the latest.")
-@click.option("--introduce", "introductions", multiple=True, metavar="NAME@stable|NAME@G",
-              help="Add an object to the training set when stable or at generation G (repeatable, in order).")
+@click.option("--introduce", "introductions", multiple=True, metavar="NAME@stable[:G]|NAME@G",
+              help="Add an object to the training set when stable (at G at the latest) or at generation G; repeatable, in order.")
 @click.option("--preset", type=click.Choice(preset_names()), default="balanced", show_default=True,
               help="Evolution preset passed to dream (balanced-random: |M_E| random, Fig. 4b).")
 @click.option("--samples", "n_samples", type=click.IntRange(min=100), default=None,

@@ -40,12 +40,18 @@ def _verdict(value):
 @click.option("--rstar", is_flag=True,
               help="Also compare R with the newest R* at the last evaluated generation (Fig. 9); "
                    "implies --evaluate. Exit 6 when the store has no R*.")
+@click.option("--paper", "paper_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Write the paper's figures (Fig. 4, 6, 7, 8, 9, P.5; PNG, SVG, CSV) and paper.md into "
+                   "this folder, from the stores of gmctl evolve (see --stores).")
+@click.option("--stores", "stores_root", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="With --paper: a folder of stores, one per preset (balanced, balanced-random, "
+                   "aggressive, conservative; default: --store alone, as balanced).")
 @planner_options
 @seed_option
 @json_option
 @click.pass_context
-def command(ctx, store_dir, plot_dir, evaluate, objects, grasps, generations, rstar, iterations, attempts, seed,
-            as_json):
+def command(ctx, store_dir, plot_dir, evaluate, objects, grasps, generations, rstar, paper_dir, stores_root,
+            iterations, attempts, seed, as_json):
     """One line per generation: samples, experiences consumed, |S_n|, GMM components,
     and the held-out positioning error of R beside the kd-tree baseline's.
 
@@ -66,9 +72,16 @@ def command(ctx, store_dir, plot_dir, evaluate, objects, grasps, generations, rs
       gmctl report --plot report-out/
       gmctl report --evaluate --generations 0-100:10 --grasps 10 --plot report-out/
       gmctl report --evaluate --rstar --generations last --json | jq .properties.p4
+      gmctl report --paper paper-out/ --stores paper-store/
     """
     from gmctl.report.metrics import generation_rows, properties
     from gmctl.store import Store
+
+    if stores_root is not None and paper_dir is None:
+        raise click.UsageError("--stores only applies with --paper DIR", ctx=ctx)
+    if paper_dir is not None:
+        _paper(ctx, paper_dir, stores_root if stores_root is not None else store_dir, as_json)
+        return
 
     evaluate = evaluate or rstar
     if not evaluate:
@@ -140,6 +153,23 @@ def _evaluate(store, rows, evidence, objects, grasps, generations, rstar, iterat
             "settings": {"objects": names, "grasps": grasps, "seed": seed, "generations": chosen, "rstar": rstar,
                          "rstar_generation": chosen[-1] if rstar and chosen else None,
                          "iterations": iterations, "attempts": attempts}}
+
+
+def _paper(ctx, paper_dir, root, as_json):
+    """``--paper DIR``: the paper's figures and paper.md (evaluations are read, never planned here)."""
+    from gmctl.report.paper import write_paper
+
+    if ctx.get_parameter_source("evaluate") not in (ParameterSource.DEFAULT, None) or \
+            ctx.get_parameter_source("rstar") not in (ParameterSource.DEFAULT, None):
+        raise click.UsageError("--paper reads the evaluations gmctl evolve stored; drop --evaluate / --rstar",
+                               ctx=ctx)
+    with progress("drawing the paper's figures", None):
+        result = write_paper(root, paper_dir)
+    if as_json:
+        emit(result)
+    for key, verdict in result["verdicts"].items():
+        info(f"{key.upper().replace('P', 'P.')}: {_verdict(verdict['holds'])} ({verdict['ours']})")
+    info(f"gmctl report: {len(result['files'])} files in {paper_dir} (paper.md lists the verdicts)")
 
 
 def _print_generations(store_dir, rows, evidence):

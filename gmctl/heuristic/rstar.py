@@ -31,11 +31,11 @@ class CoverageTest:
     """Whether R* can plan on an object: its queries must lie where R* was trained.
 
     The planner's queries on an object are (code, r) of contact triples on its surface. The
-    test draws ``triples`` random triples of surface points, keeps those whose grasp code lies in
-    the box of codes R* was trained on (each of the 6 columns inside its trained 1-99% range,
-    widened by ``margin`` of the range's width on each side: triples the hand spans as it did in
-    the experiences) and counts the share of those whose r lies inside the trained r range
-    (widened the same way). R* covers the object when at least ``min_share`` of the
+    test draws ``triples`` random triples of surface points, keeps those the hand spans as in the
+    experiences (their three fingertip distances, the code's first three columns, each inside its
+    trained 1-99% range widened by ``margin`` of the range's width on each side; the normal
+    differences are left out, since random triples have arbitrary ones) and counts the share of
+    those whose r lies inside the trained r range (widened the same way). R* covers the object when at least ``min_share`` of the
     spannable triples do (and at least ``min_spannable`` triples are spannable at all): an object
     much larger than the training objects (rivella_big, disk) has r far outside, a similar one
     inside.
@@ -87,7 +87,7 @@ def coverage(queries, low, high, test: CoverageTest = CoverageTest()) -> dict:
     low, high = np.asarray(low, float), np.asarray(high, float)
     width = high - low
     lo, hi = low - test.margin * width, high + test.margin * width
-    spannable = np.all((queries[:, :6] >= lo[:6]) & (queries[:, :6] <= hi[:6]), axis=1)
+    spannable = np.all((queries[:, :3] >= lo[:3]) & (queries[:, :3] <= hi[:3]), axis=1)
     r = queries[spannable, 6]
     inside = (r >= lo[6]) & (r <= hi[6])
     count = int(spannable.sum())
@@ -164,8 +164,8 @@ def rstar_fallback_reason(rstar: RStar, obj) -> str:
     low, high = figures["r_range"]
     if not figures["spannable"] or figures["share"] is None:
         return "none of its sampled contact triples has fingertip distances R* was trained on"
-    return (f"only {100 * figures['share']:.0f}% of its spannable contact triples have r inside the trained "
-            f"{100 * low:.1f}-{100 * high:.1f} cm")
+    return (f"only {100 * figures['share']:.0f}% of its spannable contact triples have r inside the "
+            f"trained {100 * max(low, 0.0):.1f}-{100 * high:.1f} cm")
 
 
 def rstar_training_set(experiences):

@@ -17,9 +17,9 @@ objects exactly where an uninterrupted one would.
 
 Choices made here (the paper leaves them open):
 
-- Stability (:func:`is_stable`, one function): over the generations since the training set last
-  changed (a *phase*), the mean of |S_n| / |M_E| over the last ``window`` (5) generations is below
-  ``fraction`` (0.2) of the phase's first generation's. A phase needs ``window`` generations.
+- Stability (:func:`gmctl.manifold.stability.is_stable`, one function): over the generations since
+  the training set last changed (a *phase*), the mean of |S_n| / |M_E| over the last ``window`` (5)
+  generations is below ``fraction`` (0.2) of the phase's first generation's.
 - Planning seeds: ``SeedSequence([seed, g, crc32(object)])``, so no generation repeats another's
   grasps, and introducing an object changes no other object's grasps.
 - ``balanced-random`` (Fig. 4b): per generation and object a number of grasps drawn uniformly in
@@ -32,7 +32,7 @@ from __future__ import annotations
 import time
 import zlib
 from dataclasses import dataclass, field, replace
-from typing import Callable, Sequence
+from typing import Callable
 
 import numpy as np
 
@@ -41,6 +41,7 @@ from gmctl.heuristic.forest import ProbabilisticForest
 from gmctl.heuristic.loading import ensure_generation
 from gmctl.manifold.dream import dream
 from gmctl.manifold.evolve import PRESETS, EvolutionParams
+from gmctl.manifold.stability import StabilityCriterion, is_stable
 from gmctl.objects import builtin_names, load_object
 from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
 from gmctl.planner.search import DEFAULT_ITERATIONS
@@ -90,50 +91,36 @@ class Introduction:
     at : int or None
         The generation whose R first plans on it; None: the first generation at which the
         evolution is stable (after the introductions before it).
+    latest : int or None
+        With ``at`` None: join at this generation at the latest, stable or not.
     """
 
     object: str
     at: int | None = None
+    latest: int | None = None
 
     @classmethod
     def parse(cls, text: str) -> "Introduction":
-        """From ``NAME@stable`` or ``NAME@G`` (``NAME`` alone means ``@stable``)."""
+        """From ``NAME@stable``, ``NAME@stable:G`` (stable, or at G at the latest) or ``NAME@G``."""
         name, _, when = str(text).strip().partition("@")
         when = when.strip().lower() or "stable"
+        usage = f"--introduce {text!r}: expected NAME@stable, NAME@stable:G or NAME@G, e.g. disk@stable"
         if not name:
-            raise InputError(f"--introduce {text!r}: expected NAME@stable or NAME@GENERATION, e.g. disk@stable")
-        if when == "stable":
-            return cls(name, None)
+            raise InputError(usage)
+        when, _, latest = when.partition(":")
         try:
-            at = int(when)
+            at = None if when == "stable" else int(when)
+            bound = int(latest) if latest else None
         except ValueError:
-            raise InputError(f"--introduce {text!r}: {when!r} is neither 'stable' nor a generation number") from None
-        if at < 0:
-            raise InputError(f"--introduce {text!r}: the generation must be >= 0")
-        return cls(name, at)
+            raise InputError(f"{usage}; {text.partition('@')[2]!r} is not one of those") from None
+        if (at is not None and (at < 0 or latest)) or (bound is not None and bound < 0):
+            raise InputError(f"{usage}; generations are integers >= 0")
+        return cls(name, at, bound)
 
     def label(self) -> str:
-        return f"{self.object}@{'stable' if self.at is None else self.at}"
-
-
-@dataclass(frozen=True)
-class StabilityCriterion:
-    """When an evolution counts as stable (see :func:`is_stable`).
-
-    Attributes
-    ----------
-    window : int
-        Generations averaged (and the fewest a phase needs).
-    fraction : float
-        The window's mean |S_n| per experience must be below this share of the phase's first.
-    """
-
-    window: int = 5
-    fraction: float = 0.2
-
-    def describe(self) -> str:
-        return (f"the mean |S_n| per experience of the last {self.window} generations is below "
-                f"{self.fraction:g} x that of the first generation since the training set changed")
+        if self.at is not None:
+            return f"{self.object}@{self.at}"
+        return f"{self.object}@stable" + ("" if self.latest is None else f":{self.latest}")
 
 
 @dataclass(frozen=True)
@@ -266,27 +253,6 @@ def grasps_for(settings: EvolveSettings, generation: int, name: str) -> int:
 
 
 # ---------------------------------------------------------------------------- stability, schedule
-def is_stable(per_experience: Sequence[float], criterion: StabilityCriterion = StabilityCriterion()) -> bool:
-    """Whether a phase of the evolution is stable (the module's stated criterion).
-
-    Parameters
-    ----------
-    per_experience : sequence of float, shape (k,)
-        |S_n| / |M_E| of the generations of the phase, oldest first (the phase: the generations
-        dreamt since the training set last changed).
-
-    Returns
-    -------
-    bool
-        True when k >= ``window`` and the mean of the last ``window`` values is below
-        ``fraction`` times the first value (a first value of 0 is stable at once).
-    """
-    values = np.asarray(list(per_experience), dtype=float)
-    if values.size < criterion.window:
-        return False
-    return bool(values[-criterion.window:].mean() < criterion.fraction * values[0]) or values[0] == 0.0
-
-
 @dataclass
 class Schedule:
     """What the stored generations say about the evolution.
@@ -347,7 +313,7 @@ def training_schedule(series: dict[int, float], newest: int, settings: EvolveSet
         stable[g] = is_stable(phase, settings.stability)
         joining = [i for i in pending if i.at is not None and i.at <= g]
         waiting = [i for i in pending if i.at is None]
-        if stable[g] and waiting and not joining:
+        if waiting and not joining and (stable[g] or (waiting[0].latest is not None and g >= waiting[0].latest)):
             joining = [waiting[0]]  # one object per stable phase, in the order given
         for intro in joining:
             pending.remove(intro)

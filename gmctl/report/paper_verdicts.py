@@ -1,0 +1,119 @@
+"""The verdicts of P.1 to P.5 for ``gmctl report --paper``: every test in this one module.
+
+Each function takes the plotted data and returns ``{"holds", "test", "ours", "paper"}``: the
+verdict (True, False or None when there is too little to say), the test in words, our figure and
+the paper's own. The tests are the existing least-squares slopes and thresholds
+(:mod:`gmctl.report.metrics`, :func:`gmctl.report.evaluate.evaluation_properties`); statistical
+tests (trend with p-value and effect size, no-rise and equivalence tests) replace them here,
+and only here, when ``gmctl.report.verdicts`` lands.
+"""
+
+from __future__ import annotations
+
+from gmctl.manifold.stability import StabilityCriterion, first_stable
+from gmctl.report.evaluate import evaluation_properties
+from gmctl.report.metrics import slope
+
+#: P.5 holds when at least this share of R*'s grasps held in physics (the paper: 27 of 30, 0.9).
+P5_MIN_SHARE = 0.8
+#: The paper's numbers (Sec. IV).
+PAPER = {
+    "p1": "|S_n| decreases for all four evolutions; stable after generations 73 (balanced), 67 (balanced, "
+          "random |M_E|), 41 (aggressive) and 85 (conservative) (Fig. 4, 6)",
+    "p2": "epsilon decreases for all six objects, the two training objects and the four others (Fig. 7)",
+    "p3": "rivella_big introduced at 73, stable again at 99; disk then evolves until 126; the errors of the "
+          "earlier objects do not increase (Fig. 8)",
+    "p4": "Err and Q of R* equal to R's (e.g. rivella 0.42 vs 0.47 cm, Q 1.13 vs 1.13); planning time "
+          "down by 2/3 to 3/4 (0.22-0.37 s vs 0.79-1.21 s) (Fig. 9)",
+    "p5": "27 of 30 real pick-and-place trials succeeded (Fig. 11)",
+}
+
+
+def _fmt(value, spec: str, scale: float = 1.0) -> str:
+    """``value * scale`` formatted by ``spec``, or '-' for None."""
+    return "-" if value is None else format(scale * value, spec)
+
+
+def p1_verdict(series_by_store: dict, criterion: StabilityCriterion = StabilityCriterion()) -> dict:
+    """P.1: |S_n| falls in every evolution (slope of |S_n| per experience over its first phase < 0).
+
+    Parameters
+    ----------
+    series_by_store : dict of str -> dict of int -> float
+        Per evolution (preset name), |S_n| / |M_E| per generation of its first phase (before any
+        object was introduced).
+    """
+    stores = []
+    for name, series in series_by_store.items():
+        xs = sorted(series)
+        fitted = slope(xs, [series[x] for x in xs])
+        stable_after = first_stable([series[x] for x in xs], criterion)
+        stores.append({"store": name, "generations": len(xs), "slope_per_generation": fitted,
+                       "falls": None if fitted is None else bool(fitted < 0),
+                       "stable_at": None if stable_after is None else xs[stable_after - 1]})
+    known = [s["falls"] for s in stores if s["falls"] is not None]
+    ours = "; ".join(f"{s['store']}: slope {_fmt(s['slope_per_generation'], '+.3g')} per generation, "
+                     f"stable at {'never' if s['stable_at'] is None else s['stable_at']}" for s in stores)
+    return {"holds": all(known) if known else None,
+            "test": "least-squares slope of |S_n| per experience over the generations before any introduction "
+                    f"is negative in every evolution; stable: {criterion.describe()}",
+            "ours": ours, "paper": PAPER["p1"], "stores": stores}
+
+
+def p2_p3_verdicts(records: list, experienced: dict) -> tuple[dict, dict]:
+    """P.2 (R's epsilon falls on training and other objects) and P.3 (earlier objects' epsilon does not rise)."""
+    found = evaluation_properties(records, experienced)
+    p2, p3 = found["p2"], found["p3"]
+    ours2 = "; ".join(f"{o['object']}{'*' if o['trained'] else ''} {_fmt(o['first_m'], '.1f', 1000)} -> "
+                      f"{_fmt(o['last_m'], '.1f', 1000)} mm" for o in p2["objects"])
+    v2 = {"holds": p2["holds"], "test": "least-squares slope of R's mean epsilon (before post-optimisation) over "
+                                       "the evaluated generations is negative on every object (* = trained)",
+          "ours": ours2, "paper": PAPER["p2"], "detail": p2}
+    parts = []
+    for intro in p3["introductions"]:
+        rises = ", ".join(f"{e['object']} {_fmt(e['rise_m'], '+.2f', 1000)} mm" for e in intro["earlier"])
+        parts.append(f"{', '.join(intro['objects'])} first experienced at generation {intro['generation']}: {rises}")
+    v3 = {"holds": p3["holds"],
+          "test": f"after each introduction the fitted line of each earlier object's epsilon rises by at most "
+                  f"{1000 * p3['rise_tolerance_m']:.1f} mm",
+          "ours": "; ".join(parts) or "no object was introduced", "paper": PAPER["p3"], "detail": p3}
+    return v2, v3
+
+
+def p4_verdict(records: list) -> dict:
+    """P.4: R* plans with R's quality (mean Q >= 90% of R's) and faster (lower median time)."""
+    found = evaluation_properties(records, {})["p4"]
+    if found is None:
+        return {"holds": None, "test": "no R* evaluation in the store (gmctl evolve --rstar)", "ours": "-",
+                "paper": PAPER["p4"], "detail": None}
+    by = {(r["object"]["name"], r["heuristic"]): r for r in records if r.get("schema") == "gmctl.evaluation/1"}
+    parts = []
+    for row in found["objects"]:
+        plain, star = by.get((row["object"], "forest")), by.get((row["object"], "rstar"))
+        if plain is None or star is None:
+            continue
+        if star["fallback"]:
+            parts.append(f"{row['object']}: R* -> R (no data)")
+            continue
+        ratio = star["time_s"]["median"] / plain["time_s"]["median"] if plain["time_s"]["median"] else None
+        parts.append(f"{row['object']}: time x{ratio:.2f}" if ratio is not None else row["object"])
+    return {"holds": found["holds"],
+            "test": f"on every object R* covers: mean Q1 >= {100 * (1 - found['quality_tolerance']):.0f}% of R's "
+                    "and a lower median planning time",
+            "ours": "; ".join(parts), "paper": PAPER["p4"], "detail": found}
+
+
+def p5_verdict(trials: list) -> dict:
+    """P.5: R*'s grasps hold in physics (share of successes >= :data:`P5_MIN_SHARE`)."""
+    if not trials:
+        return {"holds": None, "test": "no physics trials in the store (gmctl evolve --rstar)", "ours": "-",
+                "paper": PAPER["p5"]}
+    successes = sum(t["successes"] for t in trials)
+    total = sum(t["grasps"] for t in trials)
+    fell_back = [t["object"]["name"] for t in trials if t["fallback"]]
+    return {"holds": bool(successes >= P5_MIN_SHARE * total),
+            "test": f"at least {100 * P5_MIN_SHARE:.0f}% of the grasps planned with R* hold in the dynamics check "
+                    "(pulled by their weight in 6 directions)",
+            "ours": f"{successes} of {total} held" + (f" (R -> R* fallback on {', '.join(fell_back)})"
+                                                     if fell_back else ""),
+            "paper": PAPER["p5"], "successes": successes, "trials": total}
