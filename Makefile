@@ -71,13 +71,16 @@ paper-presets: $(STAMP)
 PAPER_QUICK_STORE ?= paper-quick-store
 PAPER_QUICK_OUT   ?= paper-quick-out
 QUICK_COMMON := --samples 3000 --trees 5 --depth 8 --iterations 10 --attempts 3
-QUICK_MAIN   := $(QUICK_COMMON) --generations 7 --grasps 20 --introduce rivella_big@stable:3 \
-                --introduce disk@stable:5 --evaluate-every 2 --evaluate-grasps 4 --rstar --rstar-grasps 4 --p5-grasps 2
-QUICK_FIG6   := $(QUICK_COMMON) --generations 5 --grasps 5
+QUICK_MAIN   := $(QUICK_COMMON) --generations 6 --grasps 20 --introduce rivella_big@stable:2 \
+                --introduce disk@stable:4 --evaluate-every 3 --evaluate-grasps 4 --rstar --rstar-grasps 4 --p5-grasps 2
+QUICK_FIG6   := $(QUICK_COMMON) --generations 3 --grasps 4
+# balanced-random draws its grasps per object in 10-30 (the paper's); the quick run draws 2-6
+QUICK_RANDOM := --grasps-range 2-6
 
 paper-quick: $(STAMP)  ## the paper's protocol and figures in a few minutes (tiny sizes) in ./paper-quick-out
 	$(BIN)/gmctl evolve --store $(PAPER_QUICK_STORE)/balanced $(QUICK_MAIN) > /dev/null
 	for preset in balanced-random aggressive conservative; do \
-	    $(BIN)/gmctl evolve --store $(PAPER_QUICK_STORE)/$$preset --preset $$preset $(QUICK_FIG6) > /dev/null || exit $$?; \
+	    $(BIN)/gmctl evolve --store $(PAPER_QUICK_STORE)/$$preset --preset $$preset $(QUICK_FIG6) \
+	        $$([ $$preset = balanced-random ] && echo $(QUICK_RANDOM)) > /dev/null || exit $$?; \
 	done
 	$(BIN)/gmctl report --paper $(PAPER_QUICK_OUT) --stores $(PAPER_QUICK_STORE)

@@ -9,7 +9,8 @@ import click
 
 from gmctl.cli.common import emit, info, seed_option, store_option
 from gmctl.cli.plan import planner_options
-from gmctl.workflow.evolve import (DEFAULT_EVALUATE_GRASPS, DEFAULT_GRASPS, DEFAULT_MAX_GENERATIONS,
+from gmctl.workflow.evolve import (DEFAULT_EVALUATE_ATTEMPTS, DEFAULT_EVALUATE_GRASPS, DEFAULT_GRASPS,
+                                   DEFAULT_MAX_GENERATIONS,
                                    DEFAULT_TRAINING, Introduction, StabilityCriterion, preset_names)
 from gmctl.workflow.rstar import P5_GRASPS, P5_OBJECTS
 
@@ -46,6 +47,9 @@ def _progress_bar(total: int | None):
               help="Training objects from the start.")
 @click.option("--grasps", type=click.IntRange(min=1), default=DEFAULT_GRASPS, show_default=True,
               help="Grasps planned per object and generation (balanced-random: a random 10-30).")
+@click.option("--grasps-range", default=None, metavar="LOW-HIGH",
+              help="A random number of grasps per object and generation in [LOW, HIGH] instead of --grasps "
+                   "(default 10-30 with --preset balanced-random).")
 @click.option("--generations", type=click.IntRange(min=0), default=None, metavar="N",
               help="Evolve until the store's newest generation is N.")
 @click.option("--until-stable", is_flag=True,
@@ -65,6 +69,8 @@ def _progress_bar(total: int | None):
               help="Evaluate R and the kd-tree by planning every K generations (0: never).")
 @click.option("--evaluate-grasps", type=click.IntRange(min=1), default=DEFAULT_EVALUATE_GRASPS,
               show_default=True, help="Grasps per object of an evaluation.")
+@click.option("--evaluate-attempts", type=click.IntRange(min=1), default=DEFAULT_EVALUATE_ATTEMPTS,
+              show_default=True, help="Searches per evaluated grasp (epsilon counts every grasp, valid or not).")
 @click.option("--evaluate-objects", default="rivella,box,pen,jug,ball,key", show_default=True, metavar="A,B",
               help="Evaluated objects (the training and introduced ones are added).")
 @click.option("--stable-window", type=click.IntRange(min=1), default=StabilityCriterion.window, show_default=True,
@@ -81,8 +87,8 @@ def _progress_bar(total: int | None):
 @click.option("--p5-grasps", type=click.IntRange(min=1), default=P5_GRASPS, show_default=True,
               help="With --rstar: grasps per object tried in physics.")
 @planner_options
-def command(store_dir, seed, objects, grasps, generations, until_stable, max_generations, introductions, preset,
-            n_samples, trees, depth, physics, evaluate_every, evaluate_grasps, evaluate_objects, stable_window,
+def command(store_dir, seed, objects, grasps, grasps_range, generations, until_stable, max_generations, introductions, preset,
+            n_samples, trees, depth, physics, evaluate_every, evaluate_grasps, evaluate_attempts, evaluate_objects, stable_window,
             stable_fraction, rstar, rstar_grasps, p5_objects, p5_grasps, iterations, attempts):
     """Run the paper's protocol: plan, execute and dream, generation after generation.
 
@@ -117,11 +123,18 @@ def command(store_dir, seed, objects, grasps, generations, until_stable, max_gen
         raise click.BadParameter(f"the seed must be >= 0, got {seed}", param_hint="'--seed'")
     intros = tuple(Introduction.parse(text) for text in introductions)
     changes = {"n_samples": n_samples} if n_samples is not None else {}
+    if grasps_range is not None:
+        low, _, high = grasps_range.partition("-")
+        if not (low.strip().isdigit() and high.strip().isdigit()):
+            raise click.BadParameter(f"expected LOW-HIGH, e.g. 10-30, got {grasps_range!r}",
+                                     param_hint="'--grasps-range'")
+        changes["grasps_range"] = (int(low), int(high))
     settings = settings_for_preset(
         preset, objects=_names(objects), grasps=grasps, generations=generations, until_stable=until_stable,
         max_generations=max_generations, introductions=intros, forest_settings={"n_trees": trees, "max_depth": depth},
         physics=physics, seed=seed, iterations=iterations, attempts=attempts, evaluate_every=evaluate_every,
-        evaluate_grasps=evaluate_grasps, evaluate_objects=_names(evaluate_objects),
+        evaluate_grasps=evaluate_grasps, evaluate_attempts=evaluate_attempts,
+        evaluate_objects=_names(evaluate_objects),
         stability=StabilityCriterion(stable_window, stable_fraction), **changes)
     if generations is None and not until_stable:
         # --rstar alone: R* on what the store has, no new generation
@@ -135,7 +148,8 @@ def command(store_dir, seed, objects, grasps, generations, until_stable, max_gen
         if rstar:
             rstar_settings = RStarSettings(objects=settings.evaluate_objects, grasps=rstar_grasps,
                                            p5_objects=_names(p5_objects), p5_grasps=p5_grasps, seed=seed,
-                                           iterations=iterations, attempts=attempts)
+                                           iterations=iterations, attempts=evaluate_attempts,
+                                           p5_attempts=attempts)
             records, path = evaluate_rstar(store, rstar_settings, log=log)
             for record in records:
                 emit(record)

@@ -178,7 +178,7 @@ def figure4(data: PaperData, folder: Path, panels: int = FIG4_PANELS) -> list[Pa
     pca = PCA(n_components=2).fit(last.samples)
     variance = pca.explained_variance_ratio_
     rng = np.random.default_rng(0)
-    fig = Figure(figsize=(3.2 * len(chosen), 3.4))
+    fig = Figure(figsize=(3.2 * len(chosen) + 1.2, 3.4), layout="constrained")
     axes = fig.subplots(1, len(chosen), sharex=True, sharey=True, squeeze=False)[0]
     colours = {}
     palette = ("tab:red", "tab:blue", "tab:green", "tab:purple", "tab:orange", "tab:brown")
@@ -209,16 +209,16 @@ def figure4(data: PaperData, folder: Path, panels: int = FIG4_PANELS) -> list[Pa
         for handle, label in zip(*ax.get_legend_handles_labels()):
             handles.setdefault(label, handle)
     if handles:
-        fig.legend(list(handles.values()), list(handles), loc="lower center", ncol=len(handles),
-                   bbox_to_anchor=(0.5, -0.12), title="experiences consumed by the generation's dream")
+        fig.legend(list(handles.values()), list(handles), loc="center left", bbox_to_anchor=(1.0, 0.5),
+                   title="experiences\nconsumed by the\ngeneration's dream", fontsize=8, title_fontsize=8)
     fig.suptitle(f"Fig. 4: M_M projected on the PCA of generation {last.index} "
-                 f"({100 * variance.sum():.0f}% of the variance in 2 PCs)", y=1.02)
+                 f"({100 * variance.sum():.0f}% of the variance in 2 PCs)")
     return _save(fig, folder, "fig4_manifold", ["generation", "kind", "object", "pc1", "pc2"], csv_rows)
 
 
 def figure6(data: PaperData, folder: Path) -> list[Path]:
     """Fig. 6: |S_n| per generation of every evolution, scaled to N_i = 10^5."""
-    fig = Figure(figsize=(7, 3.8))
+    fig = Figure(figsize=(7, 3.8), layout="constrained")
     ax = fig.subplots()
     csv_rows = []
     introductions = data.introductions()
@@ -265,7 +265,7 @@ def figure7(data: PaperData, folder: Path) -> list[Path]:
     trained = {n for objs in data.experienced.values() for n in objs}
     columns = 3
     lines = max(1, int(np.ceil(len(names) / columns)))
-    fig = Figure(figsize=(4 * columns, 3 * lines))
+    fig = Figure(figsize=(4 * columns, 3 * lines), layout="constrained")
     axes = fig.subplots(lines, columns, sharex=True, squeeze=False).ravel()
     csv_rows = []
     for ax, name in zip(axes, names):
@@ -284,12 +284,13 @@ def figure7(data: PaperData, folder: Path) -> list[Path]:
         ax.set_visible(False)
     for ax in axes[::columns]:
         ax.set_ylabel("epsilon (mm)")
-    for ax in axes[-columns:]:
+    for ax in axes[max(0, len(names) - columns):len(names)]:  # the lowest panel of each column
+        ax.xaxis.set_tick_params(labelbottom=True)
         ax.set_xlabel("generation")
     axes[0].legend(fontsize=8)
     grasps = data.epsilon[0]["grasps"] if data.epsilon else 0
     fig.suptitle(f"Fig. 7: positioning error before post-optimisation, mean and standard error of {grasps} "
-                 "planned grasps per object and generation", y=1.01)
+                 "planned grasps per object and generation")
     return _save(fig, folder, "fig7_epsilon", ["object", "heuristic", "generation", "mean_mm", "se_mm", "n"],
                  csv_rows)
 
@@ -298,7 +299,7 @@ def figure8(data: PaperData, folder: Path) -> list[Path]:
     """Fig. 8: epsilon of R on the training and introduced objects, introductions marked."""
     introductions = data.introductions()
     trained = list(dict.fromkeys(n for g in sorted(data.experienced) for n in data.experienced[g]))
-    fig = Figure(figsize=(8, 4))
+    fig = Figure(figsize=(8, 4), layout="constrained")
     ax = fig.subplots()
     csv_rows = []
     for name in trained:
@@ -337,6 +338,11 @@ FIG9_HEADER = ["object", "heuristic", "err_cm_mean", "err_cm_sd", "q_mean", "q_s
                "time_s_median", "valid", "grasps"]
 
 
+def _pm(mean: str, sd: str) -> str:
+    """``mean ± sd`` of two formatted numbers; '-' when there is no mean (e.g. no valid grasp for Q)."""
+    return "-" if mean == "" else f"{mean} ± {sd}"
+
+
 def _num(value, scale: float = 1.0) -> str:
     return "" if value is None else f"{scale * value:.3f}"
 
@@ -344,13 +350,13 @@ def _num(value, scale: float = 1.0) -> str:
 def figure9(data: PaperData, folder: Path) -> list[Path]:
     """Fig. 9: the table of R against R* as an image (and CSV)."""
     rows = fig9_rows(data)
-    fig = Figure(figsize=(8, 0.6 + 0.28 * max(1, len(rows))))
+    fig = Figure(figsize=(8, 0.5 + 0.22 * (1 + max(1, len(rows)))), layout="constrained")
     ax = fig.subplots()
     ax.axis("off")
-    cells = [[r[0], r[1], f"{r[2]} ± {r[3]}", f"{r[4]} ± {r[5]}", f"{r[6]} ± {r[7]}", f"{r[9]}/{r[10]}"]
+    cells = [[r[0], r[1], _pm(r[2], r[3]), _pm(r[4], r[5]), _pm(r[6], r[7]), f"{r[9]}/{r[10]}"]
              for r in rows] or [["-"] * 6]
     table = ax.table(cellText=cells, colLabels=["object", "heuristic", "Err (cm)", "Q", "Time (s)", "valid"],
-                     loc="center", cellLoc="center")
+                     loc="upper center", cellLoc="center", bbox=(0, 0, 1, 1))
     table.auto_set_font_size(False)
     table.set_fontsize(8)
     for (line, _), cell in table.get_celld().items():
@@ -364,7 +370,7 @@ def figure9(data: PaperData, folder: Path) -> list[Path]:
 def figure_p5(data: PaperData, folder: Path) -> list[Path]:
     """P.5: R*'s grasps that held in physics, per object."""
     trials = [r for r in data.rstar if r.get("schema") == "gmctl.rstar_physics/1"]
-    fig = Figure(figsize=(6, 3.2))
+    fig = Figure(figsize=(6, 3.2), layout="constrained")
     ax = fig.subplots()
     names = [t["object"]["name"] for t in trials]
     x = np.arange(len(names))
@@ -373,12 +379,13 @@ def figure_p5(data: PaperData, folder: Path) -> list[Path]:
     ax.set_xticks(x)
     ax.set_xticklabels([n + (" (R)" if t["fallback"] else "") for n, t in zip(names, trials)])
     ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_ylim(0, 1.35 * max([t["grasps"] for t in trials], default=1))  # room for the legend
     ax.set_ylabel("grasps")
     total = sum(t["grasps"] for t in trials)
     held = sum(t["successes"] for t in trials)
     ax.set_title(f"P.5: R*'s grasps in the physics check: {held} of {total} held (paper, real robot: 27 of 30)",
                  fontsize=9)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper right", ncol=2)
     ax.grid(alpha=0.3, axis="y")
     rows = [[t["object"]["name"], t["heuristic_used"], t["grasps"], t["successes"],
              ";".join(f"{k}={v}" for k, v in t["reasons"].items())] for t in trials]
@@ -421,7 +428,7 @@ def paper_markdown(data: PaperData, found: dict, figures: list[Path]) -> str:
     if rows:
         lines += ["## Fig. 9", "", "| object | heuristic | Err (cm) | Q | Time (s) | valid |",
                   "|---|---|---|---|---|---|"]
-        lines += [f"| {r[0]} | {r[1]} | {r[2]} ± {r[3]} | {r[4]} ± {r[5]} | {r[6]} ± {r[7]} | {r[9]}/{r[10]} |"
+        lines += [f"| {r[0]} | {r[1]} | {_pm(r[2], r[3])} | {_pm(r[4], r[5])} | {_pm(r[6], r[7])} | {r[9]}/{r[10]} |"
                   for r in rows]
         lines.append("")
     lines += ["## Files", ""] + [f"- {p.name}" for p in figures if p.suffix == ".png"] + [""]

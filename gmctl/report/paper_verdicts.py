@@ -82,11 +82,12 @@ def p2_p3_verdicts(records: list, experienced: dict) -> tuple[dict, dict]:
 
 def p4_verdict(records: list) -> dict:
     """P.4: R* plans with R's quality (mean Q >= 90% of R's) and faster (lower median time)."""
+    records = [r for r in records if r.get("schema") == "gmctl.evaluation/1"]
     found = evaluation_properties(records, {})["p4"]
     if found is None:
         return {"holds": None, "test": "no R* evaluation in the store (gmctl evolve --rstar)", "ours": "-",
                 "paper": PAPER["p4"], "detail": None}
-    by = {(r["object"]["name"], r["heuristic"]): r for r in records if r.get("schema") == "gmctl.evaluation/1"}
+    by = {(r["object"]["name"], r["heuristic"]): r for r in records}
     parts = []
     for row in found["objects"]:
         plain, star = by.get((row["object"], "forest")), by.get((row["object"], "rstar"))

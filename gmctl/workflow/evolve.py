@@ -55,6 +55,10 @@ DEFAULT_TRAINING = ("rivella", "box")
 DEFAULT_GRASPS = 20
 #: Grasps per object of an evaluation (the paper: 100 simulated grasps per object per generation).
 DEFAULT_EVALUATE_GRASPS = 100
+#: Searches per evaluated grasp: epsilon measures the heuristic on every planned grasp, valid or
+#: not, so one search per grasp suffices (re-planning hard objects up to 10 times cost 2-5 s a
+#: grasp at N_i = 10^5, which the budget of make paper cannot pay for 800 grasps a generation).
+DEFAULT_EVALUATE_ATTEMPTS = 1
 #: The preset of Fig. 4b: the balanced constants with a random |M_E| per generation.
 RANDOM_PRESET = "balanced-random"
 #: n_r, n_b in [10, 30] of Fig. 4b.
@@ -151,6 +155,8 @@ class EvolveSettings:
     seed : int
     iterations, attempts : int
         Planner settings.
+    evaluate_attempts : int
+        Searches per evaluated grasp (:data:`DEFAULT_EVALUATE_ATTEMPTS`).
     evaluate_every : int
         Evaluate every K generations (0: never); generation 0 and the last are evaluated too.
     evaluate_grasps : int
@@ -173,6 +179,7 @@ class EvolveSettings:
     seed: int = 0
     iterations: int = DEFAULT_ITERATIONS
     attempts: int = DEFAULT_ATTEMPTS
+    evaluate_attempts: int = DEFAULT_EVALUATE_ATTEMPTS
     evaluate_every: int = 0
     evaluate_grasps: int = DEFAULT_EVALUATE_GRASPS
     evaluate_objects: tuple = DEFAULT_OBJECTS
@@ -194,7 +201,8 @@ class EvolveSettings:
                                       ("evaluate_every", self.evaluate_every, 0),
                                       ("evaluate_grasps", self.evaluate_grasps, 1),
                                       ("max_generations", self.max_generations, 1),
-                                      ("iterations", self.iterations, 0), ("attempts", self.attempts, 1)):
+                                      ("iterations", self.iterations, 0), ("attempts", self.attempts, 1),
+                                      ("evaluate_attempts", self.evaluate_attempts, 1)):
             if isinstance(value, bool) or int(value) != value or value < smallest:
                 raise InputError(f"{name} must be an integer >= {smallest}, got {value!r}")
         if self.generations is None and not self.until_stable:
@@ -218,7 +226,7 @@ class EvolveSettings:
     def evaluation_settings(self) -> dict:
         """What names an epsilon evaluation file (its settings key)."""
         return {"grasps": self.evaluate_grasps, "seed": self.seed, "objects": self.all_evaluated_objects(),
-                "iterations": self.iterations, "attempts": self.attempts, "heuristics": ["forest", "kdtree"]}
+                "iterations": self.iterations, "attempts": self.evaluate_attempts, "heuristics": ["forest", "kdtree"]}
 
 
 def settings_for_preset(preset: str, **changes) -> EvolveSettings:
@@ -369,7 +377,7 @@ class Evolution:
         self.progress = progress or (lambda generation: None)
         self._objects: dict = {}
         self._evaluator = Evaluator(store, settings.evaluate_grasps, settings.seed, settings.iterations,
-                                    settings.attempts)
+                                    settings.evaluate_attempts)
 
     def grasp_object(self, name: str):
         if name not in self._objects:

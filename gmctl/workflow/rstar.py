@@ -57,7 +57,9 @@ class RStarSettings:
         Grasps per P.5 object tried in physics.
     seed : int
     iterations, attempts : int
-        Planner settings.
+        Planner settings of the comparison (one search per grasp by default, as the evaluations).
+    p5_attempts : int
+        Searches per P.5 grasp until one is valid (a robot would re-plan too).
     """
 
     objects: tuple = DEFAULT_OBJECTS
@@ -66,13 +68,15 @@ class RStarSettings:
     p5_grasps: int = P5_GRASPS
     seed: int = 0
     iterations: int = DEFAULT_ITERATIONS
-    attempts: int = DEFAULT_ATTEMPTS
+    attempts: int = 1
+    p5_attempts: int = DEFAULT_ATTEMPTS
 
     def key(self, generation: int, rstar_version: int) -> dict:
         """The settings that name the ``rstar`` evaluation file."""
         return {"objects": list(self.objects), "grasps": self.grasps, "p5_objects": list(self.p5_objects),
                 "p5_grasps": self.p5_grasps, "seed": self.seed, "iterations": self.iterations,
-                "attempts": self.attempts, "generation": int(generation), "rstar_version": int(rstar_version)}
+                "attempts": self.attempts, "p5_attempts": self.p5_attempts, "generation": int(generation),
+                "rstar_version": int(rstar_version)}
 
 
 def ensure_rstar(store, seed: int, log=None) -> tuple[RStar, int]:
@@ -165,7 +169,7 @@ def evaluate_rstar(store, settings: RStarSettings, log=None) -> tuple[list, obje
     forest = ProbabilisticForest.from_arrays(generation.forest_arrays)
     for name in settings.p5_objects:
         trial = physics_trials(store, rstar, forest, generation.index, name, settings.p5_grasps, settings.seed,
-                               settings.iterations, settings.attempts)
+                               settings.iterations, settings.p5_attempts)
         records.append(trial)
         log(f"gmctl evolve: P.5 {name}: {trial['successes']}/{trial['grasps']} grasps held in physics "
             f"(heuristic {trial['heuristic_used']})")

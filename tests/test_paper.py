@@ -1,0 +1,103 @@
+"""make paper-quick end to end: the protocol's stores, R* and the paper's figures and verdicts."""
+
+from __future__ import annotations
+
+import csv
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from gmctl.schemas import validate
+from gmctl.store import Store
+
+ROOT = Path(__file__).resolve().parent.parent
+FIGURES = ("fig4_manifold", "fig6_new_samples", "fig7_epsilon", "fig8_epsilon", "fig9_rstar", "p5_physics")
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    """The stores and figures of ``make paper-quick`` (run through make, as a user would)."""
+    folder = tmp_path_factory.mktemp("paper")
+    stores, out = folder / "stores", folder / "out"
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
+    result = subprocess.run(["make", "--no-print-directory", "-C", str(ROOT), "paper-quick",
+                             f"PAPER_QUICK_STORE={stores}", f"PAPER_QUICK_OUT={out}", f"BIN={Path(sys.executable).parent}"],
+                            capture_output=True, text=True, env=env)
+    assert result.returncode == 0, result.stderr[-3000:]
+    return stores, out, result
+
+
+def test_quick_writes_every_figure_with_its_data(quick):
+    _, out, _ = quick
+    for stem in FIGURES:
+        for ext in ("png", "svg", "csv"):
+            assert (out / f"{stem}.{ext}").stat().st_size > 0, (stem, ext)
+        image = np.asarray(Image.open(out / f"{stem}.png").convert("L"), dtype=float)
+        assert image.shape[0] > 150 and image.shape[1] > 300 and image.std() > 10  # drawn, not blank
+        assert "<svg" in (out / f"{stem}.svg").read_text()[:500]
+
+
+def test_quick_csvs_carry_the_plotted_numbers(quick):
+    stores, out, _ = quick
+    with open(out / "fig6_new_samples.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert {r["store"] for r in rows} == {"balanced", "balanced-random", "aggressive", "conservative"}
+    balanced = Store(stores / "balanced")
+    stats = {i.index: i.stats["new_samples"] for i in balanced.generations()}
+    for row in (r for r in rows if r["store"] == "balanced"):
+        assert int(row["new_samples"]) == stats[int(row["generation"])]
+        # scaled to N_i = 10^5 from the store's 3000
+        assert float(row["new_samples_per_1e5"]) == pytest.approx(int(row["new_samples"]) * 100_000 / 3000, abs=0.1)
+    with open(out / "fig7_epsilon.csv") as fh:
+        epsilon = list(csv.DictReader(fh))
+    objects = {r["object"] for r in epsilon}
+    assert {"rivella", "box", "pen", "jug", "ball", "key", "rivella_big", "disk"} <= objects
+    assert {int(r["generation"]) for r in epsilon} == {0, 2, 4, 6, 7}
+    assert all(float(r["mean_mm"]) > 0 for r in epsilon)
+    with open(out / "fig9_rstar.csv") as fh:
+        table = list(csv.DictReader(fh))
+    assert {r["heuristic"] for r in table} >= {"R"} and len(table) == 12  # six objects, R and R*
+
+
+def test_quick_paper_md_has_a_verdict_per_property(quick):
+    _, out, result = quick
+    text = (out / "paper.md").read_text()
+    for number in range(1, 6):
+        match = re.search(rf"^## P\.{number} .*: (holds|does not hold|not enough data)$", text, re.MULTILINE)
+        assert match, f"P.{number}"
+    assert "- paper: 27 of 30 real pick-and-place trials succeeded" in text
+    assert "| object | heuristic | Err (cm) | Q | Time (s) | valid |" in text
+    # P.4 and P.5 have data: R* was trained and its grasps tried in physics
+    assert not re.search(r"^## P\.[45] .*not enough data$", text, re.MULTILINE)
+    assert "P.5: " in result.stderr
+
+
+def test_quick_stores_are_sound_and_hold_the_protocol(quick):
+    stores, _, _ = quick
+    main = Store(stores / "balanced")
+    assert main.verify().sound
+    assert [i.index for i in main.generations()] == list(range(8))
+    experiences = main.load_experiences()
+    by_generation = {g: set(np.asarray(experiences.object)[np.asarray(experiences.generation) == g].tolist())
+                     for g in range(7)}
+    # rivella_big at 3 at the latest, disk two generations later at the latest
+    assert by_generation[0] == {"rivella", "box"} and "rivella_big" in by_generation[6]
+    assert "disk" in by_generation[6] and "disk" not in by_generation[0] | by_generation[1]
+    [rstar] = main.evaluations("rstar")
+    for record in rstar.records:
+        validate(record)
+    trials = [r for r in rstar.records if r["schema"] == "gmctl.rstar_physics/1"]
+    assert [t["object"]["name"] for t in trials] == ["rivella", "box", "pen", "jug", "ball"]
+    assert all(0 <= t["successes"] <= t["grasps"] == 2 for t in trials)
+    for preset in ("balanced-random", "aggressive", "conservative"):
+        store = Store(stores / preset)
+        assert [i.index for i in store.generations()] == list(range(6))
+        assert store.generations()[1].params["beta"] > 0
+    betas = {p: Store(stores / p).generations()[1].params["beta"] for p in ("aggressive", "conservative")}
+    assert betas["aggressive"] > betas["conservative"]
