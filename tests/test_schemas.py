@@ -14,7 +14,8 @@ from gmctl.schemas import SCHEMA_DIR, schema_path
 
 ROOT = Path(__file__).resolve().parent.parent
 #: Names that label HDF5 files (described together by gmctl.store/1), not JSON records.
-FILE_SCHEMAS = {"gmctl.generation/1", "gmctl.experiences/1", "gmctl.rstar/1", "gmctl.cache/1"}
+FILE_SCHEMAS = {"gmctl.generation/1", "gmctl.experiences/1", "gmctl.rstar/1", "gmctl.cache/1",
+                "gmctl.evaluations/1"}
 
 
 @pytest.mark.parametrize("path", sorted(SCHEMA_DIR.glob("*.json")), ids=lambda p: p.name)

@@ -475,7 +475,7 @@ def test_open_checked_turns_read_failures_into_store_errors(tmp_path):
 def test_the_json_layout_document_matches_the_code():
     schema = load_schema("gmctl.store/1")
     names = {"gmctl.generation/1": "generationFile", "gmctl.experiences/1": "experiencesFile",
-             "gmctl.rstar/1": "rstarFile", "gmctl.cache/1": "cacheFile"}
+             "gmctl.rstar/1": "rstarFile", "gmctl.cache/1": "cacheFile", "gmctl.evaluations/1": "evaluationsFile"}
     for kind, (datasets, groups, attributes) in EXPECTED.items():
         spec = schema["$defs"][names[kind]]["properties"]
         assert set(spec["datasets"]["required"]) == set(datasets)
