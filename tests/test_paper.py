@@ -58,7 +58,7 @@ def test_quick_csvs_carry_the_plotted_numbers(quick):
         epsilon = list(csv.DictReader(fh))
     objects = {r["object"] for r in epsilon}
     assert {"rivella", "box", "pen", "jug", "ball", "key", "rivella_big", "disk"} <= objects
-    assert {int(r["generation"]) for r in epsilon} == {0, 2, 4, 6, 7}
+    assert {int(r["generation"]) for r in epsilon} == {0, 3, 6}  # every 3rd generation, the last
     assert all(float(r["mean_mm"]) > 0 for r in epsilon)
     with open(out / "fig9_rstar.csv") as fh:
         table = list(csv.DictReader(fh))
@@ -71,7 +71,7 @@ def test_quick_paper_md_has_a_verdict_per_property(quick):
     for number in range(1, 6):
         match = re.search(rf"^## P\.{number} .*: (holds|does not hold|not enough data)$", text, re.MULTILINE)
         assert match, f"P.{number}"
-    assert "- paper: 27 of 30 real pick-and-place trials succeeded" in text
+    assert "- paper: 27 of 30 real pick-and-place trials succeeded" in text and "plans per trial" in text
     assert "| object | heuristic | Err (cm) | Q | Time (s) | valid |" in text
     # P.4 and P.5 have data: R* was trained and its grasps tried in physics
     assert not re.search(r"^## P\.[45] .*not enough data$", text, re.MULTILINE)
@@ -82,13 +82,13 @@ def test_quick_stores_are_sound_and_hold_the_protocol(quick):
     stores, _, _ = quick
     main = Store(stores / "balanced")
     assert main.verify().sound
-    assert [i.index for i in main.generations()] == list(range(8))
+    assert [i.index for i in main.generations()] == list(range(7))
     experiences = main.load_experiences()
     by_generation = {g: set(np.asarray(experiences.object)[np.asarray(experiences.generation) == g].tolist())
-                     for g in range(7)}
-    # rivella_big at 3 at the latest, disk two generations later at the latest
-    assert by_generation[0] == {"rivella", "box"} and "rivella_big" in by_generation[6]
-    assert "disk" in by_generation[6] and "disk" not in by_generation[0] | by_generation[1]
+                     for g in range(6)}
+    # stability needs 5 generations, so they join at the latest generations given: 2 and 4
+    assert by_generation[1] == {"rivella", "box"} and by_generation[3] == {"rivella", "box", "rivella_big"}
+    assert by_generation[4] == by_generation[5] == {"rivella", "box", "rivella_big", "disk"}
     [rstar] = main.evaluations("rstar")
     for record in rstar.records:
         validate(record)
@@ -97,7 +97,7 @@ def test_quick_stores_are_sound_and_hold_the_protocol(quick):
     assert all(0 <= t["successes"] <= t["grasps"] == 2 for t in trials)
     for preset in ("balanced-random", "aggressive", "conservative"):
         store = Store(stores / preset)
-        assert [i.index for i in store.generations()] == list(range(6))
+        assert [i.index for i in store.generations()] == list(range(4))
         assert store.generations()[1].params["beta"] > 0
     betas = {p: Store(stores / p).generations()[1].params["beta"] for p in ("aggressive", "conservative")}
     assert betas["aggressive"] > betas["conservative"]

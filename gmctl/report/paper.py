@@ -374,22 +374,25 @@ def figure_p5(data: PaperData, folder: Path) -> list[Path]:
     ax = fig.subplots()
     names = [t["object"]["name"] for t in trials]
     x = np.arange(len(names))
-    ax.bar(x, [t["grasps"] for t in trials], 0.6, color="0.85", label="tried")
+    ax.bar(x, [t["grasps"] for t in trials], 0.6, color="0.85", label="trials")
     ax.bar(x, [t["successes"] for t in trials], 0.6, color="tab:green", label="held")
     ax.set_xticks(x)
-    ax.set_xticklabels([n + (" (R)" if t["fallback"] else "") for n, t in zip(names, trials)])
     ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylim(0, 1.35 * max([t["grasps"] for t in trials], default=1))  # room for the legend
-    ax.set_ylabel("grasps")
+    ax.set_ylabel("trials (plan until valid, then physics)")
     total = sum(t["grasps"] for t in trials)
     held = sum(t["successes"] for t in trials)
     ax.set_title(f"P.5: R*'s grasps in the physics check: {held} of {total} held (paper, real robot: 27 of 30)",
                  fontsize=9)
     ax.legend(fontsize=8, loc="upper right", ncol=2)
     ax.grid(alpha=0.3, axis="y")
-    rows = [[t["object"]["name"], t["heuristic_used"], t["grasps"], t["successes"],
+    ax.set_xticklabels([f"{label}\n{np.mean(t['plans']):.1f} plans/trial" for label, t in
+                        zip([n + (" (R)" if t["fallback"] else "") for n, t in zip(names, trials)], trials)],
+                       fontsize=8)
+    rows = [[t["object"]["name"], t["heuristic_used"], t["grasps"], t["successes"], f"{np.mean(t['plans']):.2f}",
              ";".join(f"{k}={v}" for k, v in t["reasons"].items())] for t in trials]
-    return _save(fig, folder, "p5_physics", ["object", "heuristic_used", "grasps", "held", "failures"], rows)
+    return _save(fig, folder, "p5_physics", ["object", "heuristic_used", "trials", "held", "plans_per_trial",
+                                             "failures"], rows)
 
 
 # ---------------------------------------------------------------------------- paper.md

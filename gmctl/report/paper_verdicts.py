@@ -25,7 +25,8 @@ PAPER = {
           "earlier objects do not increase (Fig. 8)",
     "p4": "Err and Q of R* equal to R's (e.g. rivella 0.42 vs 0.47 cm, Q 1.13 vs 1.13); planning time "
           "down by 2/3 to 3/4 (0.22-0.37 s vs 0.79-1.21 s) (Fig. 9)",
-    "p5": "27 of 30 real pick-and-place trials succeeded (Fig. 11)",
+    "p5": "27 of 30 real pick-and-place trials succeeded, 3.0 to 12.2 plans per trial until a reachable grasp "
+          "(Fig. 11)",
 }
 
 
@@ -104,6 +105,11 @@ def p4_verdict(records: list) -> dict:
             "ours": "; ".join(parts), "paper": PAPER["p4"], "detail": found}
 
 
+def _plans(trials: list) -> str:
+    counts = [n for t in trials for n in t.get("plans", [])]
+    return "-" if not counts else f"{sum(counts) / len(counts):.1f}"
+
+
 def p5_verdict(trials: list) -> dict:
     """P.5: R*'s grasps hold in physics (share of successes >= :data:`P5_MIN_SHARE`)."""
     if not trials:
@@ -113,8 +119,8 @@ def p5_verdict(trials: list) -> dict:
     total = sum(t["grasps"] for t in trials)
     fell_back = [t["object"]["name"] for t in trials if t["fallback"]]
     return {"holds": bool(successes >= P5_MIN_SHARE * total),
-            "test": f"at least {100 * P5_MIN_SHARE:.0f}% of the grasps planned with R* hold in the dynamics check "
-                    "(pulled by their weight in 6 directions)",
-            "ours": f"{successes} of {total} held" + (f" (R -> R* fallback on {', '.join(fell_back)})"
-                                                     if fell_back else ""),
+            "test": f"at least {100 * P5_MIN_SHARE:.0f}% of the trials hold in the dynamics check (pulled by their "
+                    "weight in 6 directions); a trial plans with R* until a grasp is valid, as the paper's robot did",
+            "ours": f"{successes} of {total} trials held, {_plans(trials)} plans per trial until a valid grasp"
+                    + (f" (R* -> R on {', '.join(fell_back)})" if fell_back else ""),
             "paper": PAPER["p5"], "successes": successes, "trials": total}

@@ -345,13 +345,6 @@ def recorded_batch(store, generation: int, seeds: set) -> str | None:
     return str(np.asarray(experiences.batch)[mine][0]) if mine.any() else None
 
 
-@dataclass
-class GenerationStep:
-    """What one step of the loop did (becomes the ``gmctl.evolve/1`` record)."""
-
-    record: dict
-
-
 class Evolution:
     """Runs an evolution on a store (see the module docstring).
 

@@ -38,6 +38,10 @@ P5_OBJECTS = ("rivella", "box", "pen", "jug", "ball")
 P5_GRASPS = 6
 #: The paper's own P.5 result (Fig. 11): successful real pick-and-place trials.
 PAPER_P5 = (27, 30)
+#: Plans per P.5 trial until one is valid (the paper re-planned until a grasp was reachable).
+P5_MAX_PLANS = 10
+#: The failure of a P.5 trial none of whose plans was valid.
+NO_VALID_PLAN = "no_valid_plan"
 #: Word of the P.5 planning seed, apart from the evaluation's.
 _P5_STREAM = 5
 
@@ -54,7 +58,7 @@ class RStarSettings:
         Grasps per object and heuristic (the paper: 100).
     p5_objects : tuple of str
     p5_grasps : int
-        Grasps per P.5 object tried in physics.
+        Trials per P.5 object: each plans until a grasp is valid and tries it in physics.
     seed : int
     iterations, attempts : int
         Planner settings of the comparison (one search per grasp by default, as the evaluations).
@@ -75,7 +79,8 @@ class RStarSettings:
         """The settings that name the ``rstar`` evaluation file."""
         return {"objects": list(self.objects), "grasps": self.grasps, "p5_objects": list(self.p5_objects),
                 "p5_grasps": self.p5_grasps, "seed": self.seed, "iterations": self.iterations,
-                "attempts": self.attempts, "p5_attempts": self.p5_attempts, "generation": int(generation),
+                "attempts": self.attempts, "p5_attempts": self.p5_attempts, "p5_max_plans": P5_MAX_PLANS,
+                "generation": int(generation),
                 "rstar_version": int(rstar_version)}
 
 
@@ -110,30 +115,51 @@ def ensure_rstar(store, seed: int, log=None) -> tuple[RStar, int]:
 
 
 def physics_trials(store, rstar: RStar, forest, generation: int, name: str, grasps: int, seed: int,
-                   iterations: int = DEFAULT_ITERATIONS, attempts: int = DEFAULT_ATTEMPTS) -> dict:
-    """Plan ``grasps`` grasps on ``name`` with R* (R where R* has no data) and try each in physics.
+                   iterations: int = DEFAULT_ITERATIONS, attempts: int = DEFAULT_ATTEMPTS,
+                   max_plans: int = P5_MAX_PLANS) -> dict:
+    """``grasps`` trials on ``name``: plan with R* (R where R* has no data) until a grasp is valid, try it in physics.
+
+    As on the paper's robot (Fig. 11), a trial plans grasps anew until one is valid (reachable
+    without collision), at most ``max_plans`` of them, and executes that one; the record keeps
+    how many plans each trial needed (the paper's #Trials).
 
     Returns
     -------
     dict
-        A ``gmctl.rstar_physics/1`` record: ``object``, ``heuristic_used``, ``fallback``, ``grasps``,
-        ``planned_valid``, ``successes`` (every check, the dynamics one included), ``reasons``
-        (failure reason -> count), ``seed``, ``generation``, ``time_s``.
+        A ``gmctl.rstar_physics/1`` record: ``object``, ``heuristic_used``, ``fallback``, ``grasps``
+        (trials), ``planned_valid`` (trials that found a valid grasp), ``successes`` (trials whose
+        grasp passed every check, the dynamics one included), ``plans`` (per trial), ``reasons``
+        (failure reason -> count; ``no_valid_plan`` when none of the plans was valid), ``seed``,
+        ``generation``, ``time_s``.
     """
     obj = load_object(name)
     covered = rstar.covers(obj)
     kind, heuristic = ("rstar", rstar) if covered else ("forest", forest)
     p5_seed = int(np.random.SeedSequence([int(seed), int(generation), _P5_STREAM]).generate_state(1)[0])
     started = time.perf_counter()
-    records = list(plan_grasps(obj, heuristic, kind, grasps, p5_seed, iterations=iterations, attempts=attempts,
-                               generation=generation, cache=store))
-    outcomes = [execute_grasp(r, obj, physics=True) for r in records]
-    reasons = Counter(o.reason for o in outcomes if not o.success)
+    plans, outcomes, reasons = [], [], Counter()
+    for trial in range(int(grasps)):
+        trial_seed = int(np.random.SeedSequence([p5_seed, trial]).generate_state(1)[0])
+        chosen, used = None, 0
+        for record in plan_grasps(obj, heuristic, kind, max_plans, trial_seed, iterations=iterations,
+                                  attempts=attempts, generation=generation, cache=store):
+            used += 1
+            if record["valid"]:
+                chosen = record
+                break
+        plans.append(used)
+        if chosen is None:
+            reasons[NO_VALID_PLAN] += 1
+            continue
+        outcome = execute_grasp(chosen, obj, physics=True)
+        outcomes.append(outcome)
+        if not outcome.success:
+            reasons[outcome.reason] += 1
     return {"schema": PHYSICS_SCHEMA, "object": {"name": obj.name, "mesh_hash": obj.mesh_hash},
             "heuristic_used": kind, "fallback": not covered, "grasps": int(grasps),
-            "planned_valid": int(sum(bool(r["valid"]) for r in records)),
-            "successes": int(sum(o.success for o in outcomes)), "reasons": dict(sorted(reasons.items())),
-            "seed": p5_seed, "generation": int(generation), "time_s": round(time.perf_counter() - started, 3)}
+            "planned_valid": len(outcomes), "successes": int(sum(o.success for o in outcomes)),
+            "plans": plans, "reasons": dict(sorted(reasons.items())), "seed": p5_seed,
+            "generation": int(generation), "time_s": round(time.perf_counter() - started, 3)}
 
 
 def evaluate_rstar(store, settings: RStarSettings, log=None) -> tuple[list, object]:
@@ -171,8 +197,8 @@ def evaluate_rstar(store, settings: RStarSettings, log=None) -> tuple[list, obje
         trial = physics_trials(store, rstar, forest, generation.index, name, settings.p5_grasps, settings.seed,
                                settings.iterations, settings.p5_attempts)
         records.append(trial)
-        log(f"gmctl evolve: P.5 {name}: {trial['successes']}/{trial['grasps']} grasps held in physics "
-            f"(heuristic {trial['heuristic_used']})")
+        log(f"gmctl evolve: P.5 {name}: {trial['successes']}/{trial['grasps']} trials held in physics "
+            f"({np.mean(trial['plans']):.1f} plans per trial until a valid grasp, heuristic {trial['heuristic_used']})")
     path = store.write_evaluation("rstar", generation.index, key, records)
     return records, path
 
