@@ -9,7 +9,6 @@ import click
 
 from gmctl.cli.common import emit, info, progress, seed_option, store_option
 from gmctl.errors import EXIT_FAILURE
-from gmctl.heuristic.rstar import rstar_fallback_reason
 from gmctl.planner.plan import DEFAULT_ATTEMPTS
 from gmctl.planner.search import DEFAULT_ALPHA, DEFAULT_ITERATIONS, KINDS
 
@@ -17,26 +16,19 @@ from gmctl.planner.search import DEFAULT_ALPHA, DEFAULT_ITERATIONS, KINDS
 def load_planner_heuristic(store, kind: str, obj, seed: int):
     """The heuristic to plan on ``obj`` with, falling back from R* to R where R* has no data.
 
-    Whether R* can plan ``obj`` is decided by the data (``RStar.covers``: the object's contact
-    triples against the range of (code, r) R* was trained on), not by the object's name or mesh.
+    The decision is ``gmctl.heuristic.loading.planner_heuristic``'s (by the data, not the mesh);
+    this adds the bootstrap's progress bar and messages.
 
     Returns
     -------
     heuristic, kind_used, generation, note (str or None)
     """
-    from gmctl.heuristic.loading import load_heuristic
+    from gmctl.heuristic.loading import planner_heuristic
 
     if store.latest_generation() is None:
         with progress("bootstrapping: sampling C_free", None) as advance:
-            heuristic, generation = load_heuristic(store, kind, seed=seed, on_bootstrap=info, progress=advance)
-    else:
-        heuristic, generation = load_heuristic(store, kind, seed=seed, on_bootstrap=info)
-    if kind == "rstar" and not heuristic.covers(obj):
-        note = (f"R* does not cover {obj.name!r} ({rstar_fallback_reason(heuristic, obj)}); "
-                "planning with the forest R instead")
-        heuristic, generation = load_heuristic(store, "forest", seed=seed, on_bootstrap=info)
-        return heuristic, "forest", generation, note
-    return heuristic, kind, generation, None
+            return planner_heuristic(store, kind, obj, seed=seed, on_bootstrap=info, progress=advance)
+    return planner_heuristic(store, kind, obj, seed=seed, on_bootstrap=info)
 
 
 def planner_options(f):

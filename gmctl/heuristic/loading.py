@@ -8,6 +8,7 @@ from __future__ import annotations
 
 
 from gmctl.errors import InputError, InsufficientDataError
+from gmctl.heuristic.rstar import rstar_fallback_reason
 
 KINDS = ("forest", "kdtree", "rstar")
 #: How long a planner waits for another process's bootstrap or dream (s).
@@ -102,3 +103,23 @@ def load_rstar(store):
         raise InsufficientDataError(f"no R* in {store.root}; train one first with 'gmctl train'")
     model = RStar.from_stored(found)
     return model, model.generation
+
+
+def planner_heuristic(store, kind: str, obj, *, seed: int = 0, on_bootstrap=None, progress=None):
+    """The heuristic to plan on ``obj`` with: ``kind``, or R where R* has no data for ``obj``.
+
+    Whether R* can plan ``obj`` is decided by the data (``RStar.covers``: the object's contact
+    triples against the (code, r) R* was trained on), not by the object's name or mesh.
+
+    Returns
+    -------
+    heuristic, kind_used, generation, note
+        ``note`` (str or None) says why R* fell back to R.
+    """
+    heuristic, generation = load_heuristic(store, kind, seed=seed, on_bootstrap=on_bootstrap, progress=progress)
+    if kind == "rstar" and not heuristic.covers(obj):
+        note = (f"R* does not cover {obj.name!r} ({rstar_fallback_reason(heuristic, obj)}); "
+                "planning with the forest R instead")
+        heuristic, generation = load_heuristic(store, "forest", seed=seed, on_bootstrap=on_bootstrap)
+        return heuristic, "forest", generation, note
+    return heuristic, kind, generation, None
