@@ -13,8 +13,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from gmctl.errors import EXIT_INPUT
 from gmctl.schemas import validate
 from gmctl.store import Store
+from tests.conftest import assert_clean_error
 
 ROOT = Path(__file__).resolve().parent.parent
 FIGURES = ("fig4_manifold", "fig6_new_samples", "fig7_epsilon", "fig8_epsilon", "fig9_rstar", "p5_physics")
@@ -104,3 +106,18 @@ def test_quick_stores_are_sound_and_hold_the_protocol(quick):
         assert store.generations()[1].params["beta"] > 0
     betas = {p: Store(stores / p).generations()[1].params["beta"] for p in ("aggressive", "conservative")}
     assert betas["aggressive"] > betas["conservative"]
+
+
+def test_paper_record_and_bad_stores(quick, cli, tmp_path):
+    stores, _, _ = quick
+    result = cli(["report", "--paper", tmp_path / "again", "--stores", stores, "--json"])
+    assert result.exit_code == 0, result.stderr
+    record = result.json()
+    validate(record)
+    assert set(record["stores"]) == {"balanced", "balanced-random", "aggressive", "conservative"}
+    assert all(v["holds"] in (True, False, None) for v in record["verdicts"].values())
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    bad = cli(["report", "--paper", tmp_path / "none", "--stores", empty])
+    assert_clean_error(bad, EXIT_INPUT, "holds no store", "gmctl evolve")
+    assert not (tmp_path / "none").exists()
