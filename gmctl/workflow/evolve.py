@@ -404,6 +404,7 @@ class Evolution:
         emit = emit or (lambda record: None)
         s = self.settings
         latest = ensure_generation(self.store, s.params, s.seed, on_bootstrap=self.log)
+        self.progress(latest.index)  # a resumed run starts where the store is
         made = []
         while True:
             newest = latest.index
