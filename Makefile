@@ -34,29 +34,31 @@ clean:  ## remove the virtual environment and caches (the store is kept)
 
 # ---------------------------------------------------------------------------------------------
 # The paper's protocol (Sec. IV) into its own stores, then its figures: make paper (resumable:
-# run it again and it goes on where it stopped). Sizes, measured on this 2-core machine while
-# shared (load 4): a balanced generation at N_i = 10^5 with 2 x 20 grasps takes 11-17 s (plan and
-# execute 3-6 s, dream 8-11 s); planning one grasp on the harder objects (pen, jug, key,
-# rivella_big, disk) takes 0.2-0.6 s a search, and re-planning invalid ones up to 10 times made it
-# 2-5 s a grasp, so the protocol re-plans at most 3 times (--attempts 3) and evaluations search
-# once per grasp (epsilon counts every planned grasp). Budget (an unloaded machine is about twice
-# as fast as these measurements):
-# - balanced (Fig. 4a, 7, 8, 9, P.5): N_i = 10^5, 120 generations, rivella_big and disk introduced
-#   when stable (at generation 50 and 85 at the latest, so that Fig. 8 has them even if |S_n| never
-#   settles), evaluated every 10 generations with 100 grasps on 8 objects, then R* against R (100
-#   grasps per object) and P.5 (6 trials per object): about 45 min;
+# run it again and it goes on where it stopped). Measured on this 2-core machine while shared
+# with other jobs: a balanced generation at N_i = 10^5 with 2 x 20 grasps took 11-17 s at load 4
+# (plan and execute 3-6 s, dream 8-11 s) and 50 s at load 6 (make bench: bench_evolve, with the
+# HFTS builds of a fresh store); planning one grasp on the harder objects (pen, jug, key,
+# rivella_big, disk) takes 0.2-0.6 s a search at load 12, and re-planning invalid ones up to 10
+# times made it 2-5 s a grasp, so the protocol re-plans at most 3 times (--attempts 3) and the
+# evaluations search once per grasp (epsilon counts every planned grasp, valid or not).
+# Budget, for a machine this job has to itself (about 3x faster than at load 6):
+# - balanced (Fig. 4a, 7, 8, 9, P.5): N_i = 10^5, 100 generations, rivella_big and disk introduced
+#   when stable (at generation 40 and 70 at the latest, so that Fig. 8 has them even if |S_n| never
+#   settles), evaluated every 10 generations with 100 grasps on 8 objects (about 1 min each), then
+#   R* against R (100 grasps per object) and P.5 (6 trials per object): about 35-40 min;
 # - balanced-random, aggressive, conservative (Fig. 6): N_i = 2 x 10^4 (|S_n| is drawn scaled to
 #   10^5, since N_r is proportional to N_i), 100 generations each, no evaluations: about 7 min each,
 #   run beside the balanced one (make -j2); the 60 minutes do not allow 10^5 for them.
+# On a loaded machine it takes longer; it is resumable, so stop it and run make paper again.
 PAPER_STORE ?= paper-store
 PAPER_OUT   ?= paper-out
 PAPER_SEED  ?= 0
-PAPER_MAIN  := --samples 100000 --generations 120 --grasps 20 --attempts 3 \
-               --introduce rivella_big@stable:50 --introduce disk@stable:85 \
+PAPER_MAIN  := --samples 100000 --generations 100 --grasps 20 --attempts 3 \
+               --introduce rivella_big@stable:40 --introduce disk@stable:70 \
                --evaluate-every 10 --evaluate-grasps 100 --rstar --rstar-grasps 100 --p5-grasps 6
 PAPER_FIG6  := --samples 20000 --generations 100 --grasps 20 --attempts 3
 
-paper: $(STAMP)  ## the paper's protocol into ./paper-store (about 45 min, resumable), figures in ./paper-out
+paper: $(STAMP)  ## the paper's protocol into ./paper-store (about 40 min, resumable), figures in ./paper-out
 	$(MAKE) -j2 paper-balanced paper-presets
 	$(BIN)/gmctl report --paper $(PAPER_OUT) --stores $(PAPER_STORE)
 

@@ -35,7 +35,7 @@ def _generations(n_samples: int) -> list[dict]:
 
 
 def run():
-    for n_samples, target in ((100_000, "make paper: 120 of them"), (20_000, "make paper: 300 of them")):
+    for n_samples, target in ((100_000, "make paper: 100 of them"), (20_000, "make paper: 300 of them")):
         records = _generations(n_samples)
         timings = {key: np.mean([r["timings_s"][key] for r in records]) for key in ("plan", "execute", "dream")}
         figure(f"one generation, N_i = {n_samples}, 2 x 20 grasps: total", sum(timings.values()), "s", target)
