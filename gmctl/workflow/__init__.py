@@ -1,1 +1,4 @@
-"""Workflows that combine the planner, the simulation and the store (above gmctl.store, below the CLI)."""
+"""gmctl.workflow: protocols made of the library's layers (no click): planning many objects, evolve, R*.
+
+Above gmctl.store, gmctl.manifold and gmctl.report; below the CLI.
+"""

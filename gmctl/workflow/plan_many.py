@@ -22,6 +22,7 @@ from threadpoolctl import threadpool_limits
 
 from gmctl.errors import InputError, PlanningError
 from gmctl.heuristic.loading import load_heuristic
+from gmctl.heuristic.rstar import rstar_fallback_reason
 from gmctl.objects import load_object
 from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
 from gmctl.planner.search import DEFAULT_ITERATIONS
@@ -139,8 +140,8 @@ def heuristic_for(store, kind: str, obj, seed: int, loaded: dict | None = None, 
         return loaded[which]
 
     heuristic, generation = get(kind)
-    if kind == "rstar" and not heuristic.knows(obj.mesh_hash):
-        note = (f"R* was not trained on {obj.name!r} (mesh {obj.mesh_hash[:12]}...); "
+    if kind == "rstar" and not heuristic.covers(obj):  # decided by R*'s data, not by the mesh
+        note = (f"R* does not cover {obj.name!r} ({rstar_fallback_reason(heuristic, obj)}); "
                 "planning with the forest R instead")
         heuristic, generation = get("forest")
         return heuristic, "forest", generation, note
