@@ -393,3 +393,52 @@ def test_evolve_reports_a_sampling_shortfall(caplog):
     assert result.new_samples + result.shortfall == result.n_r.sum()
     assert result.shortfall > 0 and "could not be found in C_free" in caplog.text
     assert not checker.in_collision(result.samples).any()
+
+
+# ---------------------------------------------------------------- BIC stable across generations
+def evolved_like_manifold(seed=5):
+    """A uniform background with two dense clusters, as an evolving manifold looks (1400 points)."""
+    rng = np.random.default_rng(seed)
+    uniform = rng.uniform(LOWER, UPPER, (800, 7))
+    clusters = np.concatenate([rng.normal(c, 0.15, (300, 7)) for c in CENTRES])
+    return np.clip(np.concatenate([uniform, clusters]), LOWER, UPPER)
+
+
+def test_bic_keeps_m_across_generations_em_streams_with_a_warm_start():
+    """The issue's experiment: manifold fixed, EM streams of 8 generations. Cold, m jumps; warm-started
+    from the parent's mixture, every generation keeps the parent's m."""
+    from gmctl.manifold.evolve import em_seed
+
+    X = evolved_like_manifold()
+    fits = [fit_gmm_bic(X, m_max=5, seed=em_seed(0, g), max_fit_samples=None, return_choice=True)
+            for g in range(1, 9)]
+    cold = [mix.n_components for mix, _, _ in fits]
+    assert len(set(cold)) > 1  # without the parent, EM's local optima move m
+    parent = fits[0][0]
+    choices = []
+    for g in range(2, 10):
+        mix, bic, choice = fit_gmm_bic(X, m_max=5, seed=em_seed(0, g), max_fit_samples=None, warm_start=parent,
+                                       return_choice=True)
+        assert mix.n_components == choice.chosen_m and choice.parent_m == parent.n_components
+        choices.append(choice)
+    assert {c.chosen_m for c in choices} == {parent.n_components}
+    # the warm start is used: at the parent's m its EM run wins in most generations
+    assert sum(parent.n_components in c.warm_started for c in choices) >= 4
+
+
+def test_switching_margin_and_warm_start_shapes():
+    from gmctl.manifold.gmm import BicSettings, warm_start_for
+
+    X, _ = known_three_component_sample(2000, seed=9)
+    two, _ = fit_gmm_bic(X, m_max=2, seed=0)
+    # BIC clearly prefers 3 (the truth) to the parent's 2: m switches despite the margin
+    mix, bic, choice = fit_gmm_bic(X, m_max=5, seed=1, warm_start=two, return_choice=True)
+    assert choice.parent_m == 2 and choice.chosen_m == choice.best_m == 3 and mix.n_components == 3
+    # an absurd margin keeps the parent's m whatever BIC says
+    kept, _, choice = fit_gmm_bic(X, m_max=5, seed=1, warm_start=two, return_choice=True,
+                                  settings=BicSettings(switch_margin=1e6))
+    assert choice.best_m == 3 and kept.n_components == choice.chosen_m == 2
+    assert warm_start_for(two, 3).n_components == 3 and warm_start_for(two, 1).n_components == 1
+    assert warm_start_for(two, 5) is None
+    with pytest.raises(InputError, match="restarts"):
+        fit_gmm_bic(X, settings=BicSettings(restarts=0))

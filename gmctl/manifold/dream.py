@@ -20,7 +20,8 @@ from gmctl.hand.collision import SelfCollisionChecker, sample_free
 from gmctl.hand.model import LOWER, UPPER
 from gmctl.heuristic.training import (FOREST_SETTINGS, HOLDOUT_SIZE, holdout_error, split_holdout,
                                       train_forest, train_kdtree)
-from gmctl.manifold.evolve import EvolutionParams, evolve
+from gmctl.manifold.evolve import EvolutionParams, em_seed, evolve
+from gmctl.manifold.gmm import Mixture
 from gmctl.store.generations import GenerationData
 
 #: Third word of the baseline's seed sequence, apart from every generation's stream.
@@ -114,8 +115,13 @@ def dream(store, params: EvolutionParams, seed: int, forest_settings: dict | Non
     experiences = store.load_experiences(batches)
     index = latest.index + 1
     rng = generation_rng(seed, index)
+    # EM starts from the parent's mixture (none for the uniform generation 0), so m and the
+    # components carry over unless BIC clearly prefers others (gmctl.manifold.gmm).
+    parent_gmm = latest.gmm
+    warm_start = Mixture.from_arrays(parent_gmm) if parent_gmm is not None else None
     with SelfCollisionChecker() as checker:
-        result = evolve(latest.samples, experiences.joints, params, rng, checker, LOWER, UPPER)
+        result = evolve(latest.samples, experiences.joints, params, rng, checker, LOWER, UPPER,
+                        warm_start=warm_start, gmm_seed=em_seed(seed, index))
     baseline = store.load_generation(0).baseline
     return _train_and_write(store, result.samples, params, seed, forest_settings, rng,
                             dict(result.timings_s), parent=latest.index,
@@ -124,6 +130,7 @@ def dream(store, params: EvolutionParams, seed: int, forest_settings: dict | Non
                             new_samples=result.new_samples, components=result.components,
                             kdtree_samples=baseline, bootstrapped=False,
                             extra_stats={"shortfall": int(result.shortfall),
+                                         "bic_choice": result.bic_choice.to_dict(),
                                          "bic": [None if not np.isfinite(b) else float(b) for b in result.bic]})
 
 

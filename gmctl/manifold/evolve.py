@@ -16,7 +16,8 @@ import numpy as np
 from scipy.special import ndtr, ndtri
 
 from gmctl.errors import InputError, InsufficientDataError
-from gmctl.manifold.gmm import DEFAULT_M_MAX, DEFAULT_MAX_FIT_SAMPLES, Mixture, fit_gmm_bic
+from gmctl.manifold.gmm import (DEFAULT_M_MAX, DEFAULT_MAX_FIT_SAMPLES, BicChoice, BicSettings, Mixture,
+                                fit_gmm_bic)
 from gmctl.manifold.novelty import neighbourhood_integral, new_sample_counts
 
 log = logging.getLogger(__name__)
@@ -131,6 +132,8 @@ class EvolutionResult:
         Requested new samples that could not be drawn inside C_free (0 normally).
     timings_s : dict
         Seconds spent in ``gmm`` (Alg. 2 and Eq. 6), ``sampling`` (S_n) and ``resample``.
+    bic_choice : BicChoice
+        How m was chosen (best m, kept m, the parent's m, warm-started m).
     """
 
     samples: np.ndarray
@@ -142,6 +145,7 @@ class EvolutionResult:
     components: int
     shortfall: int = 0
     timings_s: dict = field(default_factory=dict)
+    bic_choice: BicChoice | None = None
 
 
 def _default_limits(lower, upper, d):
@@ -259,7 +263,22 @@ def sample_gaussian_free(center, sigma, n, rng, checker, lower=None, upper=None)
     return points
 
 
-def evolve(samples, experiences, params: EvolutionParams, rng, checker, lower=None, upper=None) -> EvolutionResult:
+#: Third word of EM's seed sequence, apart from the generation's main stream.
+EM_STREAM = 104729
+
+
+def em_seed(seed: int, generation: int) -> int:
+    """EM's seed for ``generation`` under the user's ``seed``: from SeedSequence([seed, generation]).
+
+    A stream of its own, so EM's initialisations do not shift when other draws of the
+    generation change, and every generation gets a different one.
+    """
+    return int(np.random.SeedSequence([int(seed), int(generation), EM_STREAM]).generate_state(1)[0])
+
+
+def evolve(samples, experiences, params: EvolutionParams, rng, checker, lower=None, upper=None, *,
+           warm_start: Mixture | None = None, gmm_seed: int | None = None,
+           bic_settings: BicSettings | None = None) -> EvolutionResult:
     """One dreaming step of Alg. 1 (lines 6-12).
 
     Parameters
@@ -274,6 +293,12 @@ def evolve(samples, experiences, params: EvolutionParams, rng, checker, lower=No
     checker : object with ``in_collision(joints (k, d)) -> bool (k,)``, or None (limits only)
     lower, upper : array_like, shape (d,), optional
         Joint limits; default ``gmctl.hand.model.LOWER`` / ``UPPER``.
+    warm_start : Mixture, optional
+        The parent generation's GMM: EM starts from it and BIC keeps its m unless another m
+        is clearly better (``gmctl.manifold.gmm``).
+    gmm_seed : int, optional
+        EM's seed (:func:`em_seed`); default: drawn from ``rng``.
+    bic_settings : BicSettings, optional
 
     Returns
     -------
@@ -309,8 +334,11 @@ def evolve(samples, experiences, params: EvolutionParams, rng, checker, lower=No
 
     timings = {}
     start = time.perf_counter()
-    mixture, bic = fit_gmm_bic(
-        samples, m_max=params.m_max, seed=int(rng.integers(0, 2**32)), max_fit_samples=params.max_fit_samples
+    if gmm_seed is None:
+        gmm_seed = int(rng.integers(0, 2**32))
+    mixture, bic, choice = fit_gmm_bic(
+        samples, m_max=params.m_max, seed=int(gmm_seed), max_fit_samples=params.max_fit_samples,
+        warm_start=warm_start, settings=bic_settings, return_choice=True,
     )
     integral = neighbourhood_integral(experiences, mixture, params.sigma)
     n_r = new_sample_counts(integral, len(samples), len(experiences), params.beta, params.rho, mixture.n_components)
@@ -340,4 +368,5 @@ def evolve(samples, experiences, params: EvolutionParams, rng, checker, lower=No
         components=mixture.n_components,
         shortfall=shortfall,
         timings_s=timings,
+        bic_choice=choice,
     )

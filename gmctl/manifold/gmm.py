@@ -15,6 +15,23 @@ the README can state them:
   noisy from EM's local optima, so an early stop ends at a random m (m = 4 of
   8 seen at N_i = 10^5), and m enters Eq. 6 through 1/(rho m). Untried m have
   BIC = NaN.
+
+Stable from generation to generation (issue 7, item 1). EM has local optima,
+and a fresh seed with one EM run per m made m jump between generations of the
+same manifold (5 to 8 over 8 seeds), and m enters Eq. 6 twice. So:
+
+- ``warm_start``: the parent generation's mixture (stored in its generation
+  file) initialises EM at the parent's m; at m - 1 it loses its lightest
+  component, at m + 1 its heaviest is split along its main axis. Each of
+  these runs competes with ``BicSettings.restarts`` seeded k-means++ starts of
+  the same m; the highest likelihood wins.
+- Hysteresis: m leaves the parent's m only when the best BIC beats the
+  parent's m by more than ``BicSettings.switch_margin`` per fitted point
+  (default 0.01 nats, i.e. 200 BIC units at 2*10^4 points; see
+  docs/manifold-defaults.md). Smaller BIC differences are within what EM's
+  restarts and the subsample scatter.
+- The caller fixes EM's random stream per generation (``em_seed`` in
+  ``gmctl.manifold.evolve``, from SeedSequence([seed, generation])).
 """
 
 from __future__ import annotations
@@ -38,7 +55,63 @@ EM_TOL = 1e-3
 #: ... or after this many iterations.
 EM_MAX_ITER = 100
 
+#: Seeded k-means++ starts of EM per m (besides the warm start).
+DEFAULT_RESTARTS = 2
+#: m leaves the parent's m only if BIC improves by more than this per fitted point (nats).
+DEFAULT_SWITCH_MARGIN = 0.01
+
 _LOG_2PI = np.log(2.0 * np.pi)
+
+
+@dataclass(frozen=True)
+class BicSettings:
+    """How BIC picks m when a parent mixture is known.
+
+    Attributes
+    ----------
+    restarts : int
+        Seeded k-means++ initialisations of EM for every m (>= 1).
+    switch_margin : float
+        BIC per fitted point (nats, >= 0) by which another m must beat the parent's m.
+    """
+
+    restarts: int = DEFAULT_RESTARTS
+    switch_margin: float = DEFAULT_SWITCH_MARGIN
+
+    def validate(self) -> "BicSettings":
+        """Check the settings; return self. Raises InputError naming the bad one."""
+        if isinstance(self.restarts, bool) or int(self.restarts) != self.restarts or self.restarts < 1:
+            raise InputError(f"restarts must be a whole number >= 1; got {self.restarts!r}")
+        if not np.isfinite(self.switch_margin) or self.switch_margin < 0:
+            raise InputError(f"switch_margin must be a number >= 0; got {self.switch_margin!r}")
+        return self
+
+
+@dataclass(frozen=True)
+class BicChoice:
+    """How :func:`fit_gmm_bic` chose m (recorded with the generation).
+
+    Attributes
+    ----------
+    best_m : int
+        The m of lowest BIC.
+    chosen_m : int
+        The m kept (the parent's m when ``best_m`` did not beat it by the margin).
+    parent_m : int or None
+        Components of the warm start (None: no warm start).
+    warm_started : list of int
+        The m whose winning EM run started from the parent's mixture.
+    """
+
+    best_m: int
+    chosen_m: int
+    parent_m: int | None
+    warm_started: list
+
+    def to_dict(self) -> dict:
+        """JSON-ready."""
+        return {"best_m": self.best_m, "chosen_m": self.chosen_m, "parent_m": self.parent_m,
+                "warm_started": list(self.warm_started)}
 
 
 @dataclass
@@ -168,8 +241,70 @@ class Mixture:
 
 
 def _component_seed(seed: int, m: int) -> int:
-    """A deterministic random_state for the EM run with m components."""
+    """A deterministic random_state for the EM runs with m components."""
     return int(np.random.SeedSequence([int(seed), 1, int(m)]).generate_state(1)[0])
+
+
+def warm_start_for(parent: Mixture, m: int) -> Mixture | None:
+    """An initial mixture of m components made from the parent's (None if m is not next to its m).
+
+    m = parent's m: the parent itself; m - 1: without its lightest component; m + 1: its
+    heaviest component split in two along its main axis (means +- one standard deviation
+    along it, that variance quartered).
+
+    Parameters
+    ----------
+    parent : Mixture
+    m : int
+
+    Returns
+    -------
+    Mixture or None
+    """
+    p = parent.n_components
+    if m == p:
+        return parent
+    if m == p - 1 and m >= 1:
+        keep = np.sort(np.argsort(parent.weights)[1:])
+        weights = parent.weights[keep]
+        return Mixture(weights / weights.sum(), parent.means[keep], parent.covariances[keep])
+    if m == p + 1:
+        k = int(np.argmax(parent.weights))
+        values, vectors = np.linalg.eigh(parent.covariances[k])
+        step = np.sqrt(max(values[-1], 0.0)) * vectors[:, -1]
+        split_cov = parent.covariances[k] - 0.75 * values[-1] * np.outer(vectors[:, -1], vectors[:, -1])
+        weights = np.r_[parent.weights, parent.weights[k] / 2]
+        weights[k] /= 2
+        means = np.concatenate([parent.means, (parent.means[k] - step)[None]])
+        means[k] = parent.means[k] + step
+        covariances = np.concatenate([parent.covariances, split_cov[None]])
+        covariances[k] = split_cov
+        return Mixture(weights, means, covariances)
+    return None
+
+
+def _em(X, m, seed, restarts, init: Mixture | None):
+    """Best of ``restarts`` seeded k-means++ EM runs (and one from ``init``): (model, warm won)."""
+    from sklearn.mixture import GaussianMixture
+    from threadpoolctl import threadpool_limits
+
+    common = dict(n_components=m, covariance_type="full", reg_covar=REG_COVAR, tol=EM_TOL, max_iter=EM_MAX_ITER)
+    candidates = [(GaussianMixture(init_params="k-means++", n_init=int(restarts),
+                                   random_state=_component_seed(seed, m), **common), False)]
+    if init is not None:
+        covariances = init.covariances + REG_COVAR * np.eye(init.dim)[None]
+        candidates.append((GaussianMixture(weights_init=init.weights, means_init=init.means,
+                                           precisions_init=np.linalg.inv(covariances),
+                                           random_state=_component_seed(seed, m), **common), True))
+    best, best_score, warm = None, -np.inf, False
+    # EM's arrays are small (n x d, d = 7): BLAS threads only contend on a shared machine.
+    with threadpool_limits(limits=1):
+        for gm, is_warm in candidates:
+            gm.fit(X)
+            score = gm.score(X)
+            if score > best_score:
+                best, best_score, warm = gm, score, is_warm
+    return best, warm
 
 
 def fit_gmm_bic(
@@ -178,7 +313,10 @@ def fit_gmm_bic(
     seed: int = 0,
     max_fit_samples: int | None = DEFAULT_MAX_FIT_SAMPLES,
     patience: int | None = DEFAULT_PATIENCE,
-) -> tuple[Mixture, np.ndarray]:
+    warm_start: Mixture | None = None,
+    settings: BicSettings | None = None,
+    return_choice: bool = False,
+):
     """Fit the manifold's GMM by EM for m = 1 .. m_max, keeping the lowest BIC (Alg. 2).
 
     Parameters
@@ -193,25 +331,33 @@ def fit_gmm_bic(
         EM runs on a uniform subsample of this many points (None: all points).
     patience : int or None
         Stop once BIC has risen for this many consecutive m (default None: try all, as Alg. 2).
+    warm_start : Mixture, optional
+        The parent generation's mixture: initialises EM near its m, and m leaves its m only
+        when BIC improves by ``settings.switch_margin`` per point (see the module notes).
+    settings : BicSettings, optional
+        Restarts and switching margin (default :class:`BicSettings`).
+    return_choice : bool
+        Also return the :class:`BicChoice`.
 
     Returns
     -------
     mixture : Mixture
-        The lowest-BIC mixture.
+        The chosen mixture.
     bic : ndarray, shape (m_max,)
         BIC of the fit with m = index + 1 components on the fitted subsample; NaN if
         not tried (early stop, or fewer points than the model has parameters).
+    choice : BicChoice
+        Only with ``return_choice``.
 
     Raises
     ------
     InputError
-        Samples not a finite (N, d) array, or m_max < 1.
+        Samples not a finite (N, d) array, m_max < 1, bad settings or a warm start of
+        another dimension.
     InsufficientDataError
         Fewer than 2 samples, or fewer samples than one component's parameters.
     """
-    from sklearn.mixture import GaussianMixture
-    from threadpoolctl import threadpool_limits
-
+    settings = (settings or BicSettings()).validate()
     X = np.asarray(samples, dtype=float)
     if X.ndim != 2 or X.shape[1] < 1:
         raise InputError(f"samples must have shape (N, d); got {X.shape}")
@@ -221,6 +367,8 @@ def fit_gmm_bic(
     if m_max < 1:
         raise InputError(f"m_max must be at least 1; got {m_max}")
     n, d = X.shape
+    if warm_start is not None and warm_start.dim != d:
+        raise InputError(f"the warm-start mixture is {warm_start.dim}-D but the samples are {d}-D")
     params_per_component = d + d * (d + 1) // 2 + 1
     if n < max(2, params_per_component):
         raise InsufficientDataError(
@@ -235,28 +383,28 @@ def fit_gmm_bic(
         n = X.shape[0]
 
     bic = np.full(m_max, np.nan)
-    best, best_bic, rises, previous = None, np.inf, 0, np.inf
+    fits, warm_won = {}, []
+    rises, previous = 0, np.inf
     for m in range(1, m_max + 1):
         if m * params_per_component - 1 > n:  # more parameters than points: BIC meaningless
             break
-        gm = GaussianMixture(
-            n_components=m,
-            covariance_type="full",
-            reg_covar=REG_COVAR,
-            tol=EM_TOL,
-            max_iter=EM_MAX_ITER,
-            init_params="k-means++",
-            random_state=_component_seed(seed, m),
-        )
-        # EM's arrays are small (n x d, d = 7): BLAS threads only contend on a shared machine.
-        with threadpool_limits(limits=1):
-            gm.fit(X)
-            bic[m - 1] = gm.bic(X)
-        if bic[m - 1] < best_bic:
-            best, best_bic = gm, bic[m - 1]
+        init = None if warm_start is None else warm_start_for(warm_start, m)
+        gm, warm = _em(X, m, seed, settings.restarts, init)
+        fits[m] = gm
+        bic[m - 1] = gm.bic(X)
+        if warm:
+            warm_won.append(m)
         rises = rises + 1 if bic[m - 1] > previous else 0
         previous = bic[m - 1]
         if patience is not None and rises >= int(patience):
             break
-    mixture = Mixture(best.weights_ / best.weights_.sum(), best.means_, best.covariances_)
+    best_m = int(np.nanargmin(bic)) + 1
+    chosen_m = best_m
+    parent_m = None if warm_start is None else warm_start.n_components
+    if parent_m in fits and bic[parent_m - 1] - bic[best_m - 1] <= settings.switch_margin * n:
+        chosen_m = parent_m  # the improvement is within EM's scatter: keep the parent's m
+    chosen = fits[chosen_m]
+    mixture = Mixture(chosen.weights_ / chosen.weights_.sum(), chosen.means_, chosen.covariances_)
+    if return_choice:
+        return mixture, bic, BicChoice(best_m, chosen_m, parent_m, warm_won)
     return mixture, bic
