@@ -200,11 +200,15 @@ def test_parse_generations():
 
 
 # ------------------------------------------------------------------ verdicts
-def _record(generation, name, kind, error, quality=0.2, time_s=0.5, fallback=False):
+def _record(generation, name, kind, error, quality=0.2, time_s=0.5, fallback=False, spread=0.0, n=2, seed=0):
+    """An evaluation record of n grasps around the given means (spread: relative sd of the values)."""
+    noise = np.random.default_rng([generation, seed]).standard_normal((3, n)) * spread if spread else np.zeros((3, n))
+    values = {"error_before_m": (error * (1 + noise[0])).tolist(), "quality": (quality * (1 + noise[1])).tolist(),
+              "time_s": (time_s * (1 + noise[2])).tolist()}
     return {"generation": generation, "object": {"name": name, "mesh_hash": "0" * 64}, "heuristic": kind,
-            "fallback": fallback, "error_before_m": {"mean": error, "std": 0.0, "n": 2},
-            "quality": {"mean": quality, "std": 0.0, "n": 2},
-            "time_s": {"mean": time_s, "std": 0.0, "median": time_s, "p90": time_s}}
+            "fallback": fallback, "error_before_m": {"mean": float(np.mean(values["error_before_m"])), "std": 0.0, "n": n},
+            "quality": {"mean": float(np.mean(values["quality"])), "std": 0.0, "n": n},
+            "time_s": {"mean": time_s, "std": 0.0, "median": time_s, "p90": time_s}, "values": values}
 
 
 def test_p2_verdicts_follow_the_slopes():
@@ -252,6 +256,43 @@ def test_p4_compares_time_and_quality():
     assert p4["box"]["faster"] and p4["box"]["quality_equal"] and p4["box"]["holds"]
     assert p4["key"]["faster"] and p4["key"]["quality_equal"] is False and p4["key"]["holds"] is False
     assert not p4["pen"]["known"] and p4["pen"]["holds"] is None
+    assert p4["box"]["tests"]["time"]["effect"] == pytest.approx(0.3)
+
+
+def test_p2_trend_verdict_is_a_test_not_a_slope_sign():
+    """A zigzag with a negative least-squares slope is not a fall; a noisy steady fall is."""
+    zigzag = [0.009, 0.003, 0.008, 0.002, 0.008, 0.003, 0.007]
+    records = [_record(g, "box", "forest", e) for g, e in enumerate(zigzag)]
+    records += [_record(g, "pen", "forest", 0.012 * 0.85 ** g * (1 + 0.1 * (-1) ** g)) for g in range(12)]
+    p2 = {o["object"]: o for o in evaluation_properties(records, {0: []})["p2"]["objects"]}
+    assert p2["box"]["slope_m_per_generation"] < 0 and p2["box"]["falls"] is False
+    assert p2["box"]["test"]["decision"] == "not shown" and p2["box"]["test"]["p_value"] > 0.05
+    assert p2["pen"]["falls"] is True and p2["pen"]["test"]["p_value"] < 0.01
+    assert p2["pen"]["test"]["ci"][1] < 1.0
+
+
+def test_p3_noisy_earlier_object_that_stays_put_and_one_that_rises():
+    experienced = {0: [], 1: ["box"], 2: ["box"], 3: ["box", "disk"], 4: ["box", "disk"]}
+    steady = [_record(g, "box", "forest", 0.004, spread=0.2, n=20, seed=1) for g in range(5)]
+    verdicts = evaluation_properties(steady, experienced)
+    [earlier] = verdicts["p3"]["introductions"][0]["earlier"]
+    assert earlier["holds"] is True and earlier["test"]["ci"][1] <= 1e-3
+    rising = [_record(g, "box", "forest", 0.004 if g < 3 else 0.006, spread=0.2, n=20, seed=1) for g in range(5)]
+    [earlier] = evaluation_properties(rising, experienced)["p3"]["introductions"][0]["earlier"]
+    assert earlier["holds"] is False and earlier["test"]["p_value"] < 0.05
+    assert earlier["rise_m"] == pytest.approx(0.002, abs=5e-4)
+
+
+def test_p4_equal_quality_needs_enough_grasps_to_show_it():
+    """TOST: the same means on 3 noisy grasps cannot show equality; on 200 they do."""
+    def verdict(n):
+        records = [_record(5, "box", "forest", 0.004, quality=0.3, time_s=1.0, spread=0.3, n=n, seed=1),
+                   _record(5, "box", "rstar", 0.004, quality=0.3, time_s=0.3, spread=0.3, n=n, seed=2)]
+        return evaluation_properties(records, {5: ["box"]})["p4"]["objects"][0]
+    few, many = verdict(3), verdict(200)
+    assert few["quality_equal"] is False and few["holds"] is False
+    assert many["quality_equal"] is True and many["error_equal"] is True and many["faster"] is True
+    assert many["holds"] is True and many["decision"] == "shown"
 
 
 # ------------------------------------------------------------------ the command

@@ -49,8 +49,10 @@ def command(ctx, store_dir, plot_dir, evaluate, objects, grasps, generations, rs
     """One line per generation: samples, experiences consumed, |S_n|, GMM components,
     and the held-out positioning error of R beside the kd-tree baseline's.
 
-    P.1 holds when |S_n| falls over the evolved generations; P.2 when R's
-    error falls. With --json: a list of gmctl.report/1 records on stdout.
+    P.1 is shown when |S_n| falls over the evolved generations, P.2 when R's error on
+    the fixed held-out set (generation 0's) falls: a one-sided Mann-Kendall test at
+    alpha 0.05 and a last/first window ratio whose bootstrap CI lies below 1. With
+    --json: a list of gmctl.report/1 records on stdout.
 
     With --evaluate, each selected generation's R (and the kd-tree baseline) plans
     --grasps grasps on every object with the same seed, and the report shows the
@@ -154,9 +156,10 @@ def _print_generations(store_dir, rows, evidence):
                       _mm(r["kdtree_holdout_error_m"]))
     out = console()
     out.print(table)
-    for key, label in (("p1_holds", "P.1 |S_n| falls"), ("p2_holds", "P.2 R's error falls")):
-        verdict = evidence[key]
-        out.print(f"{label}: {'not enough generations' if verdict is None else ('yes' if verdict else 'no')}")
+    sequence = " ".join(str(m) for m in evidence["components_sequence"])
+    out.print(f"GMM m per generation: {sequence}", markup=False)
+    out.print(f"P.1 {evidence['p1']['sentence']}", markup=False)
+    out.print(f"P.2 {evidence['p2']['sentence']}", markup=False)
 
 
 def _print_evaluation(full):

@@ -38,6 +38,8 @@ from gmctl.errors import InputError
 from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
 from gmctl.planner.search import DEFAULT_ITERATIONS
 from gmctl.report.metrics import slope as _slope
+from gmctl.report.verdicts import (NOT_ENOUGH, NOT_SHOWN, SHOWN, combine, decision_holds, equivalent, faster,
+                                   no_rise, trend_falls)
 
 EVALUATION_SCHEMA = "gmctl.evaluation/1"
 #: The six objects of the paper's Fig. 7 and 9.
@@ -45,11 +47,15 @@ DEFAULT_OBJECTS = ("rivella", "box", "pen", "jug", "ball", "key")
 #: Grasps per object, heuristic and generation (the paper used 100).
 DEFAULT_GRASPS = 10
 HEURISTICS = ("forest", "kdtree", "rstar")
-#: P.3: an earlier object's epsilon "does not rise" when the least-squares line over the
-#: generations from a new object's introduction on rises by at most this much (m) over them.
+#: P.3: an earlier object's epsilon "does not rise" when no significant rise is found (one-sided
+#: Mann-Whitney, per-grasp epsilon after vs before an introduction) and the rise's bootstrap CI
+#: stays below this (m).
 P3_RISE_TOLERANCE_M = 1e-3
-#: P.4: R*'s mean Q1 counts as equal to R's when it is at least (1 - this) times R's.
+#: P.4: R*'s mean Q1 counts as equal to R's when TOST puts the difference within +- this share of
+#: R's mean Q1 ...
 P4_QUALITY_TOLERANCE = 0.1
+#: ... and its mean epsilon within +- this (m) of R's.
+P4_ERROR_MARGIN_M = 2e-3
 #: Prefix of the cache keys of evaluations.
 CACHE_PREFIX = "evaluation-"
 
@@ -143,6 +149,13 @@ def summarise(outcomes: GraspOutcomes) -> dict:
                    "median": float(np.median(times)), "p90": float(np.percentile(times, 90))} if n else
                   {"mean": None, "std": None, "median": None, "p90": None},
     }
+
+
+def per_grasp_values(outcomes: GraspOutcomes) -> dict:
+    """The per-grasp figures the verdicts test: ``error_before_m`` and ``time_s`` (all grasps),
+    ``quality`` (valid grasps), as lists."""
+    return {"error_before_m": outcomes.error_before_m.tolist(), "time_s": outcomes.time_s.tolist(),
+            "quality": outcomes.quality[outcomes.valid].tolist()}
 
 
 def cache_key(parts: dict) -> str:
@@ -296,6 +309,7 @@ class Evaluator:
             "iterations": self.iterations,
             "max_attempts": self.attempts,
             **summarise(outcomes),
+            "values": per_grasp_values(outcomes),
             "gmctl_version": __version__,
         }
 
@@ -421,32 +435,45 @@ def _series(records, kind, name):
             if r["heuristic"] == kind and r["object"]["name"] == name}
 
 
+def _values(records, kind, name, generations, field="error_before_m"):
+    """Per-grasp values of ``field`` of heuristic ``kind`` on ``name`` at the given generations."""
+    out = []
+    for r in records:
+        if r["heuristic"] == kind and r["object"]["name"] == name and r["generation"] in generations:
+            out += list(r.get("values", {}).get(field, []))
+    return out
+
+
 def evaluation_properties(records: list[dict], experienced: dict[int, list[str]],
                           rise_tolerance_m: float = P3_RISE_TOLERANCE_M,
-                          quality_tolerance: float = P4_QUALITY_TOLERANCE) -> dict:
-    """The verdicts of P.2, P.3 and P.4 from evaluation records.
+                          quality_tolerance: float = P4_QUALITY_TOLERANCE,
+                          error_margin_m: float = P4_ERROR_MARGIN_M) -> dict:
+    """The verdicts of P.2, P.3 and P.4 from evaluation records (tests of ``gmctl.report.verdicts``).
 
     Parameters
     ----------
     records : list of dict
-        ``gmctl.evaluation/1`` records of some generations.
+        ``gmctl.evaluation/1`` records of some generations (with their per-grasp ``values``).
     experienced : dict of int -> list of str
         Objects each generation experienced (:func:`experienced_objects`), every generation.
-    rise_tolerance_m, quality_tolerance : float
-        See :data:`P3_RISE_TOLERANCE_M` and :data:`P4_QUALITY_TOLERANCE`.
+    rise_tolerance_m, quality_tolerance, error_margin_m : float
+        See :data:`P3_RISE_TOLERANCE_M`, :data:`P4_QUALITY_TOLERANCE`, :data:`P4_ERROR_MARGIN_M`.
 
     Returns
     -------
     dict
-        ``p2``: per object the least-squares slope of R's mean epsilon over the evaluated
-        generations (m per generation), whether the object was experienced (``trained``), and
-        ``holds`` / ``training_objects_hold`` / ``other_objects_hold`` (slope < 0).
-        ``p3``: per object introduced after the first experiences (``introductions``), the
-        earlier objects' slope and fitted rise over the generations from the one before the
-        introduction on (holds when rise <= ``rise_tolerance_m``), and the new objects' slope.
-        ``p4``: per object R vs R* at the generation evaluated with R* (faster: lower median time;
-        equal quality: mean Q1 >= (1 - ``quality_tolerance``) x R's); None without R* records.
-        Verdicts are True / False, or None when there are too few numbers to say.
+        ``p2``: per object R's mean epsilon over the evaluated generations: the least-squares
+        slope (a figure), ``falls`` (Mann-Kendall trend verdict, ``test``), whether the object was
+        experienced (``trained``); ``holds`` / ``training_objects_hold`` / ``other_objects_hold``
+        and their ``decision``.
+        ``p3``: per object introduced after the first experiences (``introductions``), each
+        earlier object's per-grasp epsilon at the last evaluated generation before the
+        introduction against all evaluated generations from it on: no significant rise
+        (one-sided Mann-Whitney) and the rise's CI within ``rise_tolerance_m`` (``test``);
+        ``rise_m`` is the rise of the mean. The new objects' epsilon trend (``falls``).
+        ``p4``: per object R vs R* at the generation evaluated with R*: Err and Q equal within
+        margins (TOST), time lower (bootstrap CI of the mean-time ratio); None without R*.
+        ``holds`` fields are True (shown) / False (not shown) / None (not enough data).
     """
     generations = sorted({r["generation"] for r in records})
     names = list(dict.fromkeys(r["object"]["name"] for r in records))
@@ -462,16 +489,19 @@ def evaluation_properties(records: list[dict], experienced: dict[int, list[str]]
         slope = _slope(list(series), list(series.values()))
         first, final = series[min(series)], series[max(series)]
         kd_m = float(np.mean(kd)) if kd else None
+        verdict = trend_falls([series[g] for g in sorted(series)], f"R's epsilon on {name}")
         p2_objects.append({
             "object": name, "trained": name in trained_names, "generations": len(series),
             "slope_m_per_generation": slope, "first_m": first, "last_m": final, "kdtree_m": kd_m,
-            "falls": None if slope is None else bool(slope < 0),
+            "falls": verdict.holds, "test": verdict.to_dict(),
             "beats_kdtree": None if final is None or kd_m is None else bool(final < kd_m),
         })
-    training = _all_or_none([o["falls"] for o in p2_objects if o["trained"]])
-    others = _all_or_none([o["falls"] for o in p2_objects if not o["trained"]])
-    p2 = {"holds": _all_or_none([training, others]), "training_objects_hold": training,
-          "other_objects_hold": others, "objects": p2_objects}
+    training = combine([o["test"]["decision"] for o in p2_objects if o["trained"]])
+    others = combine([o["test"]["decision"] for o in p2_objects if not o["trained"]])
+    both = combine([training, others])
+    p2 = {"holds": decision_holds(both), "training_objects_hold": decision_holds(training),
+          "other_objects_hold": decision_holds(others), "decision": both,
+          "training_objects_decision": training, "other_objects_decision": others, "objects": p2_objects}
 
     first_seen = {}
     for g in sorted(experienced):
@@ -484,24 +514,30 @@ def evaluation_properties(records: list[dict], experienced: dict[int, list[str]]
         earlier_names = [n for n in names if first_seen.get(n, g) < g]
         before = [x for x in generations if x < g]
         window = [x for x in generations if x >= (before[-1] if before else g)]
+        after = [x for x in generations if x >= g]
         earlier = []
         for name in earlier_names:
             series = _series(records, "forest", name)
             xs = [x for x in window if x in series]
             slope = _slope(xs, [series[x] for x in xs])
-            rise = None if slope is None else slope * (xs[-1] - xs[0])
-            earlier.append({"object": name, "slope_m_per_generation": slope, "rise_m": rise,
-                            "holds": None if rise is None else bool(rise <= rise_tolerance_m)})
+            verdict = no_rise(_values(records, "forest", name, before[-1:]),
+                              _values(records, "forest", name, after), rise_tolerance_m,
+                              f"{name}'s epsilon after generation {g}")
+            earlier.append({"object": name, "slope_m_per_generation": slope, "rise_m": verdict.effect,
+                            "holds": verdict.holds, "test": verdict.to_dict()})
         adapting = []
         for name in (n for n in new if n in names):
             series = _series(records, "forest", name)
             xs = [x for x in window if x in series]
             slope = _slope(xs, [series[x] for x in xs])
-            adapting.append({"object": name, "slope_m_per_generation": slope,
-                             "falls": None if slope is None else bool(slope < 0)})
+            verdict = trend_falls([series[x] for x in xs], f"{name}'s epsilon")
+            adapting.append({"object": name, "slope_m_per_generation": slope, "falls": verdict.holds,
+                             "test": verdict.to_dict()})
+        decision = combine([e["test"]["decision"] for e in earlier])
         introductions.append({"generation": g, "objects": new, "window": window, "earlier": earlier,
-                              "new": adapting, "holds": _all_or_none([e["holds"] for e in earlier])})
-    p3 = {"holds": _all_or_none([i["holds"] for i in introductions]), "rise_tolerance_m": rise_tolerance_m,
+                              "new": adapting, "holds": decision_holds(decision), "decision": decision})
+    p3_decision = combine([i["decision"] for i in introductions])
+    p3 = {"holds": decision_holds(p3_decision), "decision": p3_decision, "rise_tolerance_m": rise_tolerance_m,
           "introductions": introductions,
           "experienced": [{"generation": g, "objects": experienced[g]} for g in sorted(experienced)]}
 
@@ -512,16 +548,29 @@ def evaluation_properties(records: list[dict], experienced: dict[int, list[str]]
         for star in rstar_records:
             plain = next((r for r in records if r["heuristic"] == "forest" and r["generation"] == star["generation"]
                           and r["object"]["name"] == star["object"]["name"]), None)
-            faster = equal = None
+            tests = {}
             if plain is not None and not star["fallback"]:
-                t_star, t_plain = star["time_s"]["median"], plain["time_s"]["median"]
-                faster = None if t_star is None or t_plain is None else bool(t_star < t_plain)
-                q_star, q_plain = star["quality"]["mean"], plain["quality"]["mean"]
-                equal = (None if q_star is None or q_plain is None
-                         else bool(q_star >= (1 - quality_tolerance) * q_plain))
+                name = star["object"]["name"]
+                values, star_values = plain.get("values", {}), star.get("values", {})
+                q_plain = plain["quality"]["mean"]
+                tests["error"] = equivalent(values.get("error_before_m", []), star_values.get("error_before_m", []),
+                                            error_margin_m, f"{name}: R*'s epsilon and R's")
+                tests["quality"] = (equivalent(values.get("quality", []), star_values.get("quality", []),
+                                               quality_tolerance * q_plain, f"{name}: R*'s Q1 and R's")
+                                    if q_plain else None)
+                tests["time"] = faster(values.get("time_s", []), star_values.get("time_s", []),
+                                       f"{name}: R*'s planning time / R's")
+            parts = [tests.get(k) for k in ("error", "quality", "time")]
+            decisions = [NOT_ENOUGH if t is None else t.decision for t in parts]
+            # all three must be shown: one not shown decides, else any missing one leaves it open
+            decision = (NOT_SHOWN if NOT_SHOWN in decisions else NOT_ENOUGH if NOT_ENOUGH in decisions else SHOWN)
+            error_equal, equal, quicker = (None if t is None else t.holds for t in parts)
             rows.append({"object": star["object"]["name"], "generation": star["generation"],
-                         "known": not star["fallback"], "faster": faster, "quality_equal": equal,
-                         "holds": None if faster is None or equal is None else bool(faster and equal)})
-        p4 = {"holds": _all_or_none([r["holds"] for r in rows]), "quality_tolerance": quality_tolerance,
-              "objects": rows}
+                         "known": not star["fallback"], "faster": quicker, "quality_equal": equal,
+                         "error_equal": error_equal, "holds": decision_holds(decision), "decision": decision,
+                         "tests": {k: (None if t is None else t.to_dict())
+                                   for k, t in zip(("error", "quality", "time"), parts)}})
+        p4_decision = combine([r["decision"] for r in rows])
+        p4 = {"holds": decision_holds(p4_decision), "decision": p4_decision, "quality_tolerance": quality_tolerance,
+              "error_margin_m": error_margin_m, "objects": rows}
     return {"p2": p2, "p3": p3, "p4": p4}
