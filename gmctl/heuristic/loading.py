@@ -8,6 +8,7 @@ from __future__ import annotations
 
 
 from gmctl.errors import InputError, InsufficientDataError
+from gmctl.heuristic.scaling import ReachScale, StandardisedReach, measure_reach_scale
 
 KINDS = ("forest", "kdtree", "rstar")
 #: How long a planner waits for another process's bootstrap or dream (s).
@@ -72,14 +73,46 @@ def load_heuristic(store, kind: str, *, params=None, seed: int = 0, on_bootstrap
         raise InputError(f"unknown heuristic {kind!r}; choose one of {', '.join(KINDS)}")
     latest = ensure_generation(store, params, seed, on_bootstrap, progress)
     if kind == "forest":
-        from gmctl.heuristic.forest import ProbabilisticForest
-
-        return ProbabilisticForest.from_arrays(latest.forest_arrays), latest.index
+        return generation_forest(latest), latest.index
     if kind == "kdtree":
-        from gmctl.heuristic.training import train_kdtree
-
-        return train_kdtree(store.load_generation(0).baseline), latest.index
+        return baseline_kdtree(store.load_generation(0)), latest.index
     return load_rstar(store)
+
+
+def generation_forest(generation):
+    """The forest R of a generation, its reach standardised (``gmctl.heuristic.scaling``).
+
+    Generations written before the scale was stored get it measured now, on their samples.
+
+    Returns
+    -------
+    StandardisedReach
+        Wrapping the ``ProbabilisticForest``.
+    """
+    from gmctl.heuristic.forest import ProbabilisticForest
+
+    forest = ProbabilisticForest.from_arrays(generation.forest_arrays)
+    stored = (generation.stats.get("reach_scale") or {}).get("forest")
+    scale = ReachScale.from_dict(stored) if stored else measure_reach_scale(forest, generation.samples,
+                                                                            seed=generation.seed)
+    return StandardisedReach(forest, scale)
+
+
+def baseline_kdtree(generation0):
+    """The kd-tree baseline on generation 0's uniform samples, its reach standardised.
+
+    Returns
+    -------
+    StandardisedReach
+        Wrapping the ``KdTreeHeuristic``.
+    """
+    from gmctl.heuristic.training import train_kdtree
+
+    kdtree = train_kdtree(generation0.baseline)
+    stored = (generation0.stats.get("reach_scale") or {}).get("kdtree")
+    scale = ReachScale.from_dict(stored) if stored else measure_reach_scale(kdtree, generation0.holdout,
+                                                                            seed=generation0.seed)
+    return StandardisedReach(kdtree, scale)
 
 
 def load_rstar(store):

@@ -48,14 +48,12 @@ from gmctl.grasp.quality import hull_q1
 KINDS = ("forest", "kdtree", "rstar")
 #: HFTS iterations per level (the paper's value).
 DEFAULT_ITERATIONS = 40
-#: Default alpha per heuristic: alpha R should span what Q spans. Measured over the top-level
-#: tables (all 1320 ordered triples of top-level nodes) of rivella and box with generation-0
-#: heuristics (10^5 uniform C_free samples; ``python -m bench plan`` prints these ranges):
-#: Q1 (its upper bound, within ~10%) has a 10th percentile of 0 and a 90th of 0.06-0.12; the
-#: forest's log density spans 2.5-3.4 between its 10th and 90th percentiles, the kd-tree's minus
-#: distance 0.18-0.26. alpha = Q span / R span: forest 0.026-0.035, kd-tree 0.36-0.46.
-#: R* has no Q to balance: its alpha is unused (None).
-DEFAULT_ALPHA = {"forest": 0.03, "kdtree": 0.4, "rstar": None}
+#: Default alpha per heuristic: alpha R should span what Q spans. R is the standardised reach of
+#: gmctl.heuristic.scaling (stable across generations). Over the top-level tables of rivella and
+#: box, Q1's p10-p90 span is 0.07-0.12; R's is 0.44-0.67 (forest, generation 0 and evolved) and
+#: 1.3-1.8 (kd-tree); alpha = Q span / R span: forest 0.10-0.20, kd-tree 0.05-0.07
+#: (docs/manifold-defaults.md). R* has no Q to balance: its alpha is unused (None).
+DEFAULT_ALPHA = {"forest": 0.15, "kdtree": 0.06, "rstar": None}
 #: Subgradient steps of the Q1 upper bound on the lower levels' small tables (more: a tighter bound
 #: and fewer qhull calls, but more numpy per table), and on the top-level table (built once per
 #: object and search space, so it can afford a tight bound).
