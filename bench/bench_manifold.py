@@ -149,6 +149,114 @@ def simulate(params, n_generations, initial, checker, seed=0, per_cluster=20, lo
     return rows, samples
 
 
+#: Feedback simulation (the paper's loop: the planner's grasps come back as experiences).
+#: Candidate grasps the planner weighs per experience: it takes the one the manifold reaches best.
+FEEDBACK_CANDIDATES = 8
+#: Share of the joint-space gap between the target grasp and the manifold's nearest sample that
+#: post-optimisation leaves (the redundant directions keep the manifold's values).
+POSTOPT_KEEP = 0.5
+#: Generations of the feedback calibration, manifold size and experiences per cluster there.
+FEEDBACK_GENERATIONS = 120
+FEEDBACK_SAMPLES = 5000
+FEEDBACK_PER_CLUSTER = 10
+
+
+def draw_feedback_experiences(samples, rng, per_cluster, checker, centres=CLUSTER_CENTRES, std=CLUSTER_STD,
+                              candidates=FEEDBACK_CANDIDATES, keep=POSTOPT_KEEP):
+    """Experiences that come from the manifold's own neighbourhoods, as the planner's grasps do.
+
+    For each experience, ``candidates`` target grasps t ~ N(centre, std^2 I) (the object's
+    grasps) are weighed by how close the manifold comes to them (the nearest sample x, what
+    R would predict); the closest wins (Gamma's R term), and post-optimisation moves x towards
+    t, leaving ``keep`` of the gap: e = t + keep (x - t). Kept inside the limits and C_free.
+
+    Parameters
+    ----------
+    samples : ndarray, shape (N, 7)
+        The current manifold.
+
+    Returns
+    -------
+    ndarray, shape (len(centres) * per_cluster, 7)
+    """
+    from scipy.spatial import cKDTree
+
+    from gmctl.hand.model import LOWER, UPPER
+
+    tree = cKDTree(samples)
+    out = []
+    for centre in centres:
+        got = np.empty((0, 7))
+        while len(got) < per_cluster:
+            k = 2 * per_cluster
+            targets = np.clip(rng.normal(centre, std, (k, candidates, 7)), LOWER, UPPER)
+            distance, index = tree.query(targets.reshape(-1, 7))
+            distance = distance.reshape(k, candidates)
+            best = np.argmin(distance, axis=1)
+            target = targets[np.arange(k), best]
+            nearest = samples[index.reshape(k, candidates)[np.arange(k), best]]
+            draw = np.clip(target + keep * (nearest - target), LOWER, UPPER)
+            if checker is not None:
+                draw = draw[~checker.in_collision(draw)]
+            got = np.concatenate([got, draw])
+        out.append(got[:per_cluster])
+    return np.concatenate(out)
+
+
+def simulate_feedback(params, n_generations, initial, checker, seed=0, per_cluster=FEEDBACK_PER_CLUSTER,
+                      log=None, schedule=None, scale=1.0):
+    """Alg. 1 over generations as ``gmctl dream`` runs it, experiences fed back from the manifold.
+
+    Like :func:`simulate`, but each generation's experiences come from
+    :func:`draw_feedback_experiences` on the current manifold, EM is warm-started from the
+    previous generation's mixture and seeded per generation (``em_seed``), as in the store.
+
+    ``schedule`` (a ``gmctl.manifold.schedule`` preset name or DreamSchedule) draws each
+    generation's experiences per cluster from ``experiences_to_wait_for`` instead, multiplied by
+    ``scale`` (rounded, at least 1), so |M_M| / |M_E| can match the store's at a smaller N_i.
+
+    Returns
+    -------
+    rows : list of dict
+        As :func:`simulate`, plus ``best_m`` and ``experiences``.
+    samples : ndarray, shape (N_i, 7)
+    """
+    from gmctl.manifold.evolve import em_seed, evolve
+    from gmctl.manifold.schedule import experiences_to_wait_for
+
+    rng = np.random.default_rng(seed)
+    samples, mixture = initial, None
+    rows = []
+    for generation in range(1, n_generations + 1):
+        if schedule is None:
+            experiences = draw_feedback_experiences(samples, rng, per_cluster, checker)
+        else:
+            counts = experiences_to_wait_for(seed, generation, schedule)
+            experiences = np.concatenate([
+                draw_feedback_experiences(samples, rng, max(1, int(round(scale * k))), checker, centres=c[None])
+                for k, c in zip(counts, CLUSTER_CENTRES)])
+        result = evolve(samples, experiences, params, rng, checker, warm_start=mixture,
+                        gmm_seed=em_seed(seed, generation))
+        samples, mixture = result.samples, result.mixture
+        row = {
+            "generation": generation,
+            "m": result.components,
+            "best_m": result.bic_choice.best_m,
+            "experiences": len(experiences),
+            "new_samples": result.new_samples,
+            "n_r_median": float(np.median(result.n_r)),
+            "n_r_max": int(result.n_r.max()),
+            "zero_fraction": float(np.mean(result.n_r == 0)),
+            "near_fraction": fraction_near(samples),
+            "gmm_s": result.timings_s["gmm"],
+            "sampling_s": result.timings_s["sampling"],
+        }
+        rows.append(row)
+        if log is not None:
+            log(row)
+    return rows, samples
+
+
 def _bic_subsample_check():
     """m chosen on a 2*10^4 subsample vs on all 10^5 points of a known 3-component 7-D mixture."""
     from gmctl.manifold.gmm import fit_gmm_bic

@@ -214,3 +214,21 @@ def test_report_on_empty_store(tmp_path, cli):
     result = cli(["report", "--store", tmp_path / "empty", "--json"])
     assert result.exit_code == 0
     assert result.json() == []
+
+
+def test_balanced_random_preset_waits_for_its_experiences(small_store, cli):
+    from gmctl.manifold.schedule import experiences_to_wait_for
+
+    needed = int(experiences_to_wait_for(0, 1, "balanced-random").sum())
+    store = Store(small_store)
+    store.add_experiences({k: v[: needed - 1] for k, v in experiences(n=60).items()}, source="import")
+    waiting = cli(["dream", "--store", small_store, *SMALL, "--preset", "balanced-random", "--json"])
+    assert waiting.exit_code == 0 and waiting.stdout == ""
+    assert f"waits for {needed} experiences" in waiting.stderr and len(store.generations()) == 1
+    store.add_experiences({k: v[:1] for k, v in experiences(n=2, seed=9).items()}, source="import")
+    done = cli(["dream", "--store", small_store, *SMALL, "--preset", "balanced-random", "--json"])
+    assert done.exit_code == 0, done.stderr
+    assert done.json()["experiences"] == needed and len(store.generations()) == 2
+    stats = store.latest_generation().stats
+    assert stats["bic_choice"]["parent_m"] is None  # generation 0 is uniform: no mixture to start from
+    assert stats["fixed_holdout_error_m"] > 0 and set(stats["reach_scale"]) == {"forest", "kdtree"}

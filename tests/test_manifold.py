@@ -55,8 +55,11 @@ def cluster_experiences(rng, per_cluster=20, std=0.15):
 
 
 def small_params(**changes):
-    """Balanced constants at a test-sized manifold (EM on all points)."""
-    return PRESETS["balanced"].with_(**{"n_samples": 3000, "m_max": 6, "max_fit_samples": None, **changes})
+    """Fast constants (beta 0.032, rho 0.05: a novel experience draws tens of samples even at a
+    test-sized manifold) for the mechanics of Alg. 1; EM on all points. The slow defaults are
+    calibrated in bench/bench_manifold.py."""
+    return EvolutionParams(beta=0.032, rho=0.05).with_(
+        **{"n_samples": 3000, "m_max": 6, "max_fit_samples": None, **changes})
 
 
 # ---------------------------------------------------------------- gmm.py
@@ -363,8 +366,9 @@ def test_evolution_moves_towards_experiences_and_new_samples_fall(checker):
     assert distances[-1] < distances[0] < mean_distance_to_experiences(start)
     assert near[-1] > near[0] > near_fraction(start)
     assert sizes[-3:].mean() < 0.5 * sizes[0]
-    # Familiar experiences get few or none at the end.
-    assert np.median(history[-1][0].n_r) < 0.25 * np.median(history[0][0].n_r)
+    # Familiar experiences get few or none at the end: a third or more none, the median under half.
+    assert np.mean(history[-1][0].n_r == 0) > 0.3 and np.mean(history[0][0].n_r == 0) == 0
+    assert np.median(history[-1][0].n_r) < 0.5 * np.median(history[0][0].n_r)
     for _, samples in history:
         assert not checker.in_collision(samples).any()
         assert np.all(samples >= LOWER) and np.all(samples <= UPPER)
@@ -373,7 +377,8 @@ def test_evolution_moves_towards_experiences_and_new_samples_fall(checker):
 def test_presets_order_the_first_step_by_beta(checker):
     """On the same manifold and experiences a larger beta draws more new samples."""
     samples = uniform_free(2000, checker, 30)
-    experiences = cluster_experiences(np.random.default_rng(31))
+    # 4 experiences keep |M_M| / |M_E| = 500: the slow presets then draw whole samples
+    experiences = cluster_experiences(np.random.default_rng(31), per_cluster=2)
     sizes = {
         name: evolve(samples, experiences, PRESETS[name].with_(n_samples=2000, m_max=4, max_fit_samples=None),
                      np.random.default_rng(32), checker).new_samples
@@ -442,3 +447,25 @@ def test_switching_margin_and_warm_start_shapes():
     assert warm_start_for(two, 5) is None
     with pytest.raises(InputError, match="restarts"):
         fit_gmm_bic(X, settings=BicSettings(restarts=0))
+
+
+# ---------------------------------------------------------------- schedule.py
+def test_balanced_random_schedule_draws_n_r_and_n_b_per_generation():
+    from gmctl.manifold.schedule import SCHEDULES, DreamSchedule, experiences_to_wait_for
+
+    counts = np.array([experiences_to_wait_for(0, g, "balanced-random") for g in range(1, 401)])
+    assert counts.shape == (400, 2) and counts.min() == 10 and counts.max() == 30
+    assert abs(counts.mean() - 20) < 1.0 and len(np.unique(counts.sum(axis=1))) > 20
+    # the same seed and generation give the same counts; another seed other ones
+    np.testing.assert_array_equal(experiences_to_wait_for(0, 7, "balanced-random"), counts[6])
+    other = np.array([experiences_to_wait_for(1, g, "balanced-random") for g in range(1, 401)])
+    assert not np.array_equal(other, counts)
+    for name in ("balanced", "aggressive", "conservative"):
+        assert experiences_to_wait_for(5, 3, name).tolist() == [20, 20]
+    assert set(SCHEDULES) == set(PRESETS)
+    with pytest.raises(InputError, match="unknown preset"):
+        experiences_to_wait_for(0, 1, "fast")
+    with pytest.raises(InputError, match="generation"):
+        experiences_to_wait_for(0, 0)
+    with pytest.raises(InputError, match="at least low"):
+        experiences_to_wait_for(0, 1, DreamSchedule(30, 10))

@@ -6,13 +6,15 @@ import click
 
 from gmctl.cli.common import emit, info, json_option, progress, seed_option, status, store_option, wait_option
 from gmctl.manifold.evolve import PRESETS
+from gmctl.manifold.schedule import SCHEDULES
 
 
 @click.command("dream")
 @store_option
 @seed_option
 @click.option("--preset", type=click.Choice(sorted(PRESETS)), default="balanced", show_default=True,
-              help="Evolution speed preset of the paper (Sec. IV-A).")
+              help="Evolution speed preset of the paper (Sec. IV-A, Fig. 4); balanced-random dreams only "
+                   "after n_r + n_b experiences, each drawn from [10, 30] per generation.")
 @click.option("--beta", type=float, default=None, help="Evolution speed beta (overrides the preset).")
 @click.option("--rho", type=float, default=None, help="Relaxation rho >= beta (overrides the preset).")
 @click.option("--sigma", type=float, default=None,
@@ -40,7 +42,7 @@ def command(store_dir, seed, preset, beta, rho, sigma, n_samples, m_max, trees, 
       gmctl dream --json
       # crontab: */30 * * * *  cd /data && gmctl dream --wait 60
     """
-    from gmctl.manifold.dream import dream
+    from gmctl.manifold.dream import dream, experiences_needed
     from gmctl.store import Store
 
     changes = {k: v for k, v in {"beta": beta, "rho": rho, "sigma": sigma, "n_samples": n_samples,
@@ -48,7 +50,15 @@ def command(store_dir, seed, preset, beta, rho, sigma, n_samples, m_max, trees, 
     params = PRESETS[preset].with_(**changes) if changes else PRESETS[preset].validate()
     forest_settings = {"n_trees": trees, "max_depth": depth}
     store = Store(store_dir)
+    # balanced-random (Fig. 4b) dreams only after n_r + n_b experiences, drawn per generation
+    schedule = preset if SCHEDULES[preset].low != SCHEDULES[preset].high else None
     with store.lock(timeout=wait_s):
+        if schedule is not None:
+            needed, pending = experiences_needed(store, seed, schedule)
+            if pending and pending < needed:
+                info(f"gmctl dream: preset {preset} waits for {needed} experiences before generation "
+                     f"{store.latest_generation().index + 1}; {pending} pending, nothing written")
+                return
         if store.latest_generation() is None:
             info(f"gmctl dream: empty store {store_dir}: bootstrapping generation 0 "
                  f"({params.n_samples} uniform C_free samples)")
@@ -56,7 +66,7 @@ def command(store_dir, seed, preset, beta, rho, sigma, n_samples, m_max, trees, 
                 summary = dream(store, params, seed, forest_settings, progress=advance)
         else:
             with status("dreaming: GMM/BIC, new samples around the experiences, forest R"):
-                summary = dream(store, params, seed, forest_settings)
+                summary = dream(store, params, seed, forest_settings, schedule=schedule)
     if summary is None:
         info(f"gmctl dream: no pending experiences in {store_dir}; nothing written")
         return

@@ -18,10 +18,12 @@ import numpy as np
 
 from gmctl.hand.collision import SelfCollisionChecker, sample_free
 from gmctl.hand.model import LOWER, UPPER
+from gmctl.heuristic.scaling import measure_reach_scale
 from gmctl.heuristic.training import (FOREST_SETTINGS, HOLDOUT_SIZE, holdout_error, split_holdout,
                                       train_forest, train_kdtree)
 from gmctl.manifold.evolve import EvolutionParams, em_seed, evolve
 from gmctl.manifold.gmm import Mixture
+from gmctl.manifold.schedule import DreamSchedule, experiences_to_wait_for
 from gmctl.store.generations import GenerationData
 
 #: Third word of the baseline's seed sequence, apart from every generation's stream.
@@ -95,16 +97,40 @@ def bootstrap(store, params: EvolutionParams, seed: int, forest_settings: dict |
                             components=0, kdtree_samples=baseline, bootstrapped=True)
 
 
+def experiences_needed(store, seed: int, schedule: DreamSchedule | str) -> tuple[int, int]:
+    """How many experiences the next dream waits for under ``schedule``, and how many are pending.
+
+    Returns
+    -------
+    needed, pending : int
+        ``needed`` is 0 on an empty store (the bootstrap needs none).
+    """
+    latest = store.latest_generation()
+    if latest is None:
+        return 0, 0
+    batches = store.pending_batches()
+    pending = int(store.load_experiences(batches).joints.shape[0]) if batches else 0
+    return int(experiences_to_wait_for(seed, latest.index + 1, schedule).sum()), pending
+
+
 def dream(store, params: EvolutionParams, seed: int, forest_settings: dict | None = None,
-          progress=None) -> DreamSummary | None:
+          progress=None, schedule: DreamSchedule | str | None = None) -> DreamSummary | None:
     """One dreaming phase: bootstrap an empty store, else evolve from the pending experiences.
 
     The caller holds the store's writer lock.
 
+    Parameters
+    ----------
+    schedule : DreamSchedule or str, optional
+        Dream only once the pending experiences reach what the schedule says for the next
+        generation (``gmctl.manifold.schedule``; "balanced-random": n_r + n_b, each in [10, 30]).
+        None: dream on any pending experience.
+
     Returns
     -------
     DreamSummary or None
-        None when the store has a generation and no pending experiences (nothing written).
+        None when the store has a generation and no pending experiences, or fewer than the
+        schedule waits for (nothing written).
     """
     latest = store.latest_generation()
     if latest is None:
@@ -113,6 +139,10 @@ def dream(store, params: EvolutionParams, seed: int, forest_settings: dict | Non
     if not batches:
         return None
     experiences = store.load_experiences(batches)
+    if schedule is not None:
+        needed = int(experiences_to_wait_for(seed, latest.index + 1, schedule).sum())
+        if experiences.joints.shape[0] < needed:
+            return None
     index = latest.index + 1
     rng = generation_rng(seed, index)
     # EM starts from the parent's mixture (none for the uniform generation 0), so m and the
@@ -122,13 +152,15 @@ def dream(store, params: EvolutionParams, seed: int, forest_settings: dict | Non
     with SelfCollisionChecker() as checker:
         result = evolve(latest.samples, experiences.joints, params, rng, checker, LOWER, UPPER,
                         warm_start=warm_start, gmm_seed=em_seed(seed, index))
-    baseline = store.load_generation(0).baseline
+    generation0 = store.load_generation(0)
+    baseline = generation0.baseline
     return _train_and_write(store, result.samples, params, seed, forest_settings, rng,
                             dict(result.timings_s), parent=latest.index,
                             parent_sha256=latest.info.sha256, gmm=result.mixture.to_arrays(), n_r=result.n_r,
                             experience_joints=experiences.joints, batches=batches,
                             new_samples=result.new_samples, components=result.components,
-                            kdtree_samples=baseline, bootstrapped=False,
+                            kdtree_samples=baseline, bootstrapped=False, fixed_holdout=generation0.holdout,
+                            kdtree_scale=generation0.stats.get("reach_scale", {}).get("kdtree"),
                             extra_stats={"shortfall": int(result.shortfall),
                                          "bic_choice": result.bic_choice.to_dict(),
                                          "bic": [None if not np.isfinite(b) else float(b) for b in result.bic]})
@@ -136,7 +168,8 @@ def dream(store, params: EvolutionParams, seed: int, forest_settings: dict | Non
 
 def _train_and_write(store, samples, params, seed, forest_settings, rng, timings, *, parent,
                      parent_sha256, gmm, n_r, experience_joints, batches, new_samples, components,
-                     kdtree_samples, bootstrapped, extra_stats=None) -> DreamSummary:
+                     kdtree_samples, bootstrapped, fixed_holdout=None, kdtree_scale=None,
+                     extra_stats=None) -> DreamSummary:
     settings = dict(FOREST_SETTINGS, **(forest_settings or {}))
     train, holdout = split_holdout(samples, HOLDOUT_SIZE, rng)
     start = time.perf_counter()
@@ -145,12 +178,23 @@ def _train_and_write(store, samples, params, seed, forest_settings, rng, timings
     start = time.perf_counter()
     # the baseline always stands on generation 0's uniform baseline samples, as in ref. [14]
     forest_error = holdout_error(forest, holdout)
-    kdtree_error = holdout_error(train_kdtree(kdtree_samples), holdout)
+    kdtree = train_kdtree(kdtree_samples)
+    kdtree_error = holdout_error(kdtree, holdout)
+    # P.2's fixed test set: generation 0's uniform hold-out, the same for every generation
+    fixed = holdout if fixed_holdout is None else fixed_holdout
+    forest_fixed_error = forest_error if fixed_holdout is None else holdout_error(forest, fixed)
+    kdtree_fixed_error = kdtree_error if fixed_holdout is None else holdout_error(kdtree, fixed)
     baseline = kdtree_samples if bootstrapped else np.zeros((0, 7))
     timings["holdout"] = time.perf_counter() - start
+    # R's scale for the search (gmctl.heuristic.scaling): the forest's on its own training
+    # samples; the kd-tree's (reach 0 on its own samples) once, on the uniform hold-out
+    reach_scale = {"forest": measure_reach_scale(forest, train, seed=int(seed)).to_dict(),
+                   "kdtree": kdtree_scale or measure_reach_scale(kdtree, fixed, seed=int(seed)).to_dict()}
     stats = {"new_samples": int(new_samples), "components": int(components),
              "experiences": int(experience_joints.shape[0]),
              "holdout_error_m": forest_error, "kdtree_holdout_error_m": kdtree_error,
+             "fixed_holdout_error_m": forest_fixed_error, "kdtree_fixed_holdout_error_m": kdtree_fixed_error,
+             "reach_scale": reach_scale,
              "timings_s": {k: round(float(v), 4) for k, v in timings.items()},
              **(extra_stats or {})}
     data = GenerationData(samples=samples, forest_arrays=forest.to_arrays(), holdout=holdout,

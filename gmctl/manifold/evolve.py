@@ -65,8 +65,8 @@ class EvolutionParams:
         EM runs on a seeded subsample of this many manifold samples (None: all).
     """
 
-    beta: float = 0.032
-    rho: float = 0.05
+    beta: float = 0.0008
+    rho: float = 0.02
     sigma: float = 0.01
     n_samples: int = 100_000
     m_max: int = DEFAULT_M_MAX
@@ -103,8 +103,10 @@ class EvolutionParams:
 #: The paper's presets (Sec. IV-A): balanced, aggressive (larger beta), conservative (smaller beta).
 PRESETS: dict[str, EvolutionParams] = {
     "balanced": EvolutionParams(),
-    "aggressive": EvolutionParams(beta=0.05),
-    "conservative": EvolutionParams(beta=0.016),
+    # Fig. 4b: the balanced constants; only the dream schedule differs (gmctl.manifold.schedule)
+    "balanced-random": EvolutionParams(),
+    "aggressive": EvolutionParams(beta=0.0016),
+    "conservative": EvolutionParams(beta=0.0006),
 }
 
 

@@ -35,6 +35,7 @@ import numpy as np
 
 from gmctl import __version__
 from gmctl.errors import InputError
+from gmctl.heuristic.loading import baseline_kdtree, generation_forest
 from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
 from gmctl.planner.search import DEFAULT_ITERATIONS
 from gmctl.report.metrics import slope as _slope
@@ -56,6 +57,8 @@ P3_RISE_TOLERANCE_M = 1e-3
 P4_QUALITY_TOLERANCE = 0.1
 #: ... and its mean epsilon within +- this (m) of R's.
 P4_ERROR_MARGIN_M = 2e-3
+#: The search objective the cached grasps were planned with (Q + alpha R, R standardised).
+OBJECTIVE = "q+alpha*standardised-r/1"
 #: Prefix of the cache keys of evaluations.
 CACHE_PREFIX = "evaluation-"
 
@@ -225,16 +228,12 @@ class Evaluator:
 
     def _forest(self, index: int):
         if index not in self._forests:
-            from gmctl.heuristic.forest import ProbabilisticForest
-
-            self._forests[index] = ProbabilisticForest.from_arrays(self.generation(index).forest_arrays)
+            self._forests[index] = generation_forest(self.generation(index))
         return self._forests[index]
 
     def _kd(self):
         if self._kdtree is None:
-            from gmctl.heuristic.training import train_kdtree
-
-            self._kdtree = train_kdtree(self.generation(0).baseline)
+            self._kdtree = baseline_kdtree(self.generation(0))
         return self._kdtree
 
     def rstar(self):
@@ -258,6 +257,7 @@ class Evaluator:
     # ---- planning, through the cache
     def _outcomes(self, source_sha: str, obj, kind: str, heuristic_loader, generation: int) -> GraspOutcomes:
         parts = {"source": source_sha, "mesh": obj.mesh_hash, "heuristic": kind, "grasps": self.grasps,
+                 "objective": OBJECTIVE,
                  "seed": self.seed, "iterations": self.iterations, "attempts": self.attempts,
                  "gmctl": __version__}
         key = cache_key(parts)
