@@ -204,7 +204,7 @@ def draw_feedback_experiences(samples, rng, per_cluster, checker, centres=CLUSTE
 
 
 def simulate_feedback(params, n_generations, initial, checker, seed=0, per_cluster=FEEDBACK_PER_CLUSTER,
-                      log=None, schedule=None, scale=1.0):
+                      log=None, schedule=None, scale=1.0, bic_settings=None):
     """Alg. 1 over generations as ``gmctl dream`` runs it, experiences fed back from the manifold.
 
     Like :func:`simulate`, but each generation's experiences come from
@@ -214,6 +214,7 @@ def simulate_feedback(params, n_generations, initial, checker, seed=0, per_clust
     ``schedule`` (a ``gmctl.manifold.schedule`` preset name or DreamSchedule) draws each
     generation's experiences per cluster from ``experiences_to_wait_for`` instead, multiplied by
     ``scale`` (rounded, at least 1), so |M_M| / |M_E| can match the store's at a smaller N_i.
+    ``bic_settings`` (``gmctl.manifold.gmm.BicSettings``) can trade EM restarts for speed.
 
     Returns
     -------
@@ -236,7 +237,7 @@ def simulate_feedback(params, n_generations, initial, checker, seed=0, per_clust
                 draw_feedback_experiences(samples, rng, max(1, int(round(scale * k))), checker, centres=c[None])
                 for k, c in zip(counts, CLUSTER_CENTRES)])
         result = evolve(samples, experiences, params, rng, checker, warm_start=mixture,
-                        gmm_seed=em_seed(seed, generation))
+                        gmm_seed=em_seed(seed, generation), bic_settings=bic_settings)
         samples, mixture = result.samples, result.mixture
         row = {
             "generation": generation,
@@ -255,6 +256,73 @@ def simulate_feedback(params, n_generations, initial, checker, seed=0, per_clust
         if log is not None:
             log(row)
     return rows, samples
+
+
+#: Stability criterion of the calibration: the mean |S_n| over generations n .. n + 4 is at most
+#: this fraction of generation 1's, and stays so for every later window.
+STABLE_FRACTION = 0.2
+STABLE_WINDOW = 5
+
+
+def stable_generation(sizes, fraction=STABLE_FRACTION, window=STABLE_WINDOW):
+    """The first generation from which the evolution counts as stable (None: not within the run).
+
+    Parameters
+    ----------
+    sizes : sequence of int, shape (n,)
+        |S_n| of generations 1 .. n. |S_n| itself, not per experience: Eq. 6 divides by |M_E|,
+        so the total does not grow with the batch (balanced-random's batches vary).
+
+    Returns
+    -------
+    int or None
+        The first n whose window [n, n + window) and every later one has a mean |S_n| <=
+        ``fraction`` x |S_1|.
+    """
+    sizes = np.asarray(sizes, dtype=float)
+    if sizes.size < window:
+        return None
+    means = np.convolve(sizes, np.ones(window) / window, mode="valid")  # means[k]: generations k+1 .. k+window
+    below = means <= fraction * sizes[0]
+    # the last window above the threshold; stable from the one after it
+    above = np.flatnonzero(~below)
+    start = 0 if above.size == 0 else int(above[-1]) + 1
+    return start + 1 if start < means.size else None
+
+
+def plot_curve(rows, path, title, stable_at=None):
+    """|S_n| over generations with its 5-generation mean, the threshold and the stable generation (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
+
+    generations = np.array([r["generation"] for r in rows])
+    sizes = np.array([r["new_samples"] for r in rows], dtype=float)
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 5), sharex=True, height_ratios=(3, 1))
+    top.plot(generations, sizes, ".-", lw=0.8, ms=3, color="tab:blue", label="|S_n| (new samples)")
+    if sizes.size >= STABLE_WINDOW:
+        means = np.convolve(sizes, np.ones(STABLE_WINDOW) / STABLE_WINDOW, mode="valid")
+        top.plot(generations[: means.size] + (STABLE_WINDOW - 1) / 2, means, color="tab:orange",
+                 label=f"{STABLE_WINDOW}-generation mean")
+    top.axhline(STABLE_FRACTION * sizes[0], color="grey", ls="--", lw=0.8,
+                label=f"{STABLE_FRACTION:g} x |S_1|")
+    if stable_at is not None:
+        top.axvline(stable_at, color="tab:green", lw=1.0, label=f"stable from generation {stable_at}")
+    top.set_ylabel("|S_n| per generation")
+    top.set_title(title, fontsize=10)
+    top.legend(fontsize=8, loc="upper right")
+    top.set_ylim(bottom=0)
+    bottom.step(generations, [r["m"] for r in rows], where="mid", color="tab:purple")
+    bottom.set_ylabel("GMM m")
+    bottom.set_xlabel("generation")
+    bottom.xaxis.set_major_locator(MaxNLocator(integer=True))
+    bottom.yaxis.set_major_locator(MaxNLocator(integer=True))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def _bic_subsample_check():

@@ -65,8 +65,8 @@ class EvolutionParams:
         EM runs on a seeded subsample of this many manifold samples (None: all).
     """
 
-    beta: float = 0.0008
-    rho: float = 0.02
+    beta: float = 0.00025
+    rho: float = 0.01
     sigma: float = 0.01
     n_samples: int = 100_000
     m_max: int = DEFAULT_M_MAX
@@ -105,8 +105,8 @@ PRESETS: dict[str, EvolutionParams] = {
     "balanced": EvolutionParams(),
     # Fig. 4b: the balanced constants; only the dream schedule differs (gmctl.manifold.schedule)
     "balanced-random": EvolutionParams(),
-    "aggressive": EvolutionParams(beta=0.0016),
-    "conservative": EvolutionParams(beta=0.0006),
+    "aggressive": EvolutionParams(beta=0.0005),
+    "conservative": EvolutionParams(beta=0.0002),
 }
 
 
