@@ -259,8 +259,8 @@ def simulate_feedback(params, n_generations, initial, checker, seed=0, per_clust
 
 
 #: Stability criterion of the calibration: the mean |S_n| over generations n .. n + 4 is at most
-#: this fraction of generation 1's, and stays so for every later window.
-STABLE_FRACTION = 0.2
+#: this fraction of the first window's (generations 1 .. 5), and stays so for every later window.
+STABLE_FRACTION = 0.5
 STABLE_WINDOW = 5
 
 
@@ -277,13 +277,14 @@ def stable_generation(sizes, fraction=STABLE_FRACTION, window=STABLE_WINDOW):
     -------
     int or None
         The first n whose window [n, n + window) and every later one has a mean |S_n| <=
-        ``fraction`` x |S_1|.
+        ``fraction`` x the first window's mean (the first window, not |S_1| alone: m, and so
+        every N_r, is unsettled in the first generations).
     """
     sizes = np.asarray(sizes, dtype=float)
     if sizes.size < window:
         return None
     means = np.convolve(sizes, np.ones(window) / window, mode="valid")  # means[k]: generations k+1 .. k+window
-    below = means <= fraction * sizes[0]
+    below = means <= fraction * means[0]
     # the last window above the threshold; stable from the one after it
     above = np.flatnonzero(~below)
     start = 0 if above.size == 0 else int(above[-1]) + 1
@@ -306,8 +307,8 @@ def plot_curve(rows, path, title, stable_at=None):
         means = np.convolve(sizes, np.ones(STABLE_WINDOW) / STABLE_WINDOW, mode="valid")
         top.plot(generations[: means.size] + (STABLE_WINDOW - 1) / 2, means, color="tab:orange",
                  label=f"{STABLE_WINDOW}-generation mean")
-    top.axhline(STABLE_FRACTION * sizes[0], color="grey", ls="--", lw=0.8,
-                label=f"{STABLE_FRACTION:g} x |S_1|")
+    top.axhline(STABLE_FRACTION * sizes[:STABLE_WINDOW].mean(), color="grey", ls="--", lw=0.8,
+                label=f"{STABLE_FRACTION:g} x mean of generations 1-{STABLE_WINDOW}")
     if stable_at is not None:
         top.axvline(stable_at, color="tab:green", lw=1.0, label=f"stable from generation {stable_at}")
     top.set_ylabel("|S_n| per generation")
@@ -323,6 +324,79 @@ def plot_curve(rows, path, title, stable_at=None):
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+#: The calibration of the presets (docs/manifold-defaults.md): N_i = 10^4 with |M_E| = 4
+#: (2 per cluster; balanced-random: n_r + n_b drawn from [10, 30] and scaled by 0.1) keeps
+#: |M_M| / |M_E| = 2500 as at N_i = 10^5 with 40 experiences, so each N_r is the store's.
+CALIBRATION_SAMPLES = 10_000
+CALIBRATION_SCALE = 0.1
+CALIBRATION_GENERATIONS = 100
+
+
+def calibrate(out_dir, presets=("aggressive", "balanced", "balanced-random", "conservative"),
+              generations=CALIBRATION_GENERATIONS, seed=3, log=print):
+    """Run the feedback simulation for each preset; write its rows (JSON) and curve (PNG).
+
+    EM: a quarter of the manifold (as 2*10^4 of 10^5), one k-means++ start per m beside the warm
+    start (for speed; the store uses two). About 5-10 s a generation per preset.
+
+    Returns
+    -------
+    dict
+        Per preset: ``rows`` and :func:`summarise_feedback` figures.
+    """
+    import json
+    from pathlib import Path
+
+    from gmctl.manifold.evolve import PRESETS
+    from gmctl.manifold.gmm import BicSettings
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    checker, sample_free, _ = get_checker()
+    initial = sample_free(CALIBRATION_SAMPLES, 2)
+    results = {}
+    for name in presets:
+        params = PRESETS[name].with_(n_samples=CALIBRATION_SAMPLES, max_fit_samples=CALIBRATION_SAMPLES // 4)
+        schedule = "balanced-random" if name == "balanced-random" else "balanced"
+        rows, _ = simulate_feedback(params, generations, initial, checker, seed=seed, schedule=schedule,
+                                    scale=CALIBRATION_SCALE, bic_settings=BicSettings(restarts=1))
+        results[name] = finish_calibration(name, params, rows, out_dir)
+        log(name, results[name]["summary"])
+    return results
+
+
+def finish_calibration(name, params, rows, out_dir):
+    """Write one preset's rows and curve; return ``{"rows", "summary"}``."""
+    import json
+    from pathlib import Path
+
+    summary = summarise_feedback(rows)
+    (Path(out_dir) / f"calibration-{name}.json").write_text(json.dumps({"preset": name, "beta": params.beta,
+                                                                        "rho": params.rho, "sigma": params.sigma,
+                                                                        "rows": rows}))
+    title = (f"{name}: beta {params.beta:g}, rho {params.rho:g}, sigma {params.sigma:g} "
+             f"(simulation, N_i = {params.n_samples}, |M_M|/|M_E| = 2500)")
+    plot_curve(rows, Path(out_dir) / f"manifold-{name}.png", title, summary["stable_at"])
+    return {"rows": rows, "summary": summary}
+
+
+def summarise_feedback(rows):
+    """Figures of a :func:`simulate_feedback` run: window means, stable generation, m, concentration."""
+    sizes = np.array([r["new_samples"] for r in rows], dtype=float)
+    window = STABLE_WINDOW
+    return {
+        "first_window_mean": float(sizes[:window].mean()),
+        "last_window_mean": float(sizes[-window:].mean()),
+        "ratio": float(sizes[-window:].mean() / max(sizes[:window].mean(), 1.0)),
+        "stable_at": stable_generation(sizes),
+        "m_changes": int(np.sum(np.diff([r["m"] for r in rows]) != 0)),
+        "m_last": rows[-1]["m"],
+        "near_last": rows[-1]["near_fraction"],
+        "zero_last10": float(np.mean([r["zero_fraction"] for r in rows[-10:]])),
+        "n_r_median_first": rows[0]["n_r_median"],
+    }
 
 
 def _bic_subsample_check():

@@ -195,8 +195,9 @@ def _print_evaluation(full):
     out.print(table)
     out.print("experienced (from the consumed batches): " + _runs(experienced))
     v2 = verdicts["p2"]
-    out.print(f"P.2 R's epsilon falls: on the experienced objects {_verdict(v2['training_objects_hold'])}, "
-              f"on the others {_verdict(v2['other_objects_hold'])}")
+    out.print(f"P.2 R's epsilon falls (Mann-Kendall, alpha 0.05, last/first window CI below 1): on the "
+              f"experienced objects {_verdict(v2['training_objects_hold'])}, on the others "
+              f"{_verdict(v2['other_objects_hold'])}")
     v3 = verdicts["p3"]
     if not v3["introductions"]:
         out.print("P.3 no new object was introduced after the first experiences: nothing to check")
@@ -204,8 +205,11 @@ def _print_evaluation(full):
         earlier = ", ".join(f"{e['object']} " + ("-" if e["rise_m"] is None else f"{1000 * e['rise_m']:+.2f} mm")
                             for e in intro["earlier"]) or "none evaluated"
         out.print(f"P.3 {', '.join(intro['objects'])} introduced at generation {intro['generation']}: "
-                  f"fitted change of the earlier objects' epsilon since then: {earlier}; does not rise "
-                  f"(<= {1000 * v3['rise_tolerance_m']:.1f} mm): {_verdict(intro['holds'])}")
+                  f"change of the earlier objects' mean epsilon since then: {earlier}; no significant rise "
+                  f"(Mann-Whitney, alpha 0.05) and its CI <= {1000 * v3['rise_tolerance_m']:.1f} mm: "
+                  f"{_verdict(intro['holds'])}")
+        for e in intro["earlier"]:
+            out.print(f"    {e['test']['sentence']}", markup=False)
     if verdicts["p4"] is not None:
         _print_rstar(full, by_key, out)
 
@@ -249,5 +253,10 @@ def _print_rstar(full, by_key, out):
     p4 = full["properties"]["p4"]
     unknown = [o["object"] for o in p4["objects"] if not o["known"]]
     note = f" (R* -> R: R* not trained on {', '.join(unknown)}, so R planned)" if unknown else ""
-    out.print(f"P.4 R* plans as well (mean Q >= {100 * (1 - p4['quality_tolerance']):.0f}% of R's) and faster "
-              f"(median time): {_verdict(p4['holds'])}{note}")
+    out.print(f"P.4 R* plans as well (TOST: Err within +-{1000 * p4['error_margin_m']:.0f} mm, Q within "
+              f"+-{100 * p4['quality_tolerance']:.0f}% of R's) and faster (mean-time ratio CI below 1): "
+              f"{_verdict(p4['holds'])}{note}")
+    for row in p4["objects"]:
+        for test in row["tests"].values():
+            if test is not None:
+                out.print(f"    {test['sentence']}", markup=False)
