@@ -313,8 +313,8 @@ def plot_curve(rows, path, title, stable_at=None):
         top.axvline(stable_at, color="tab:green", lw=1.0, label=f"stable from generation {stable_at}")
     top.set_ylabel("|S_n| per generation")
     top.set_title(title, fontsize=10)
-    top.legend(fontsize=8, loc="upper right")
-    top.set_ylim(bottom=0)
+    top.legend(fontsize=8, loc="upper right", ncol=2)
+    top.set_ylim(0, 1.4 * sizes.max())  # head room: the legend stays clear of the curve
     bottom.step(generations, [r["m"] for r in rows], where="mid", color="tab:purple")
     bottom.set_ylabel("GMM m")
     bottom.set_xlabel("generation")
@@ -376,8 +376,8 @@ def finish_calibration(name, params, rows, out_dir):
     (Path(out_dir) / f"calibration-{name}.json").write_text(json.dumps({"preset": name, "beta": params.beta,
                                                                         "rho": params.rho, "sigma": params.sigma,
                                                                         "rows": rows}))
-    title = (f"{name}: beta {params.beta:g}, rho {params.rho:g}, sigma {params.sigma:g} "
-             f"(simulation, N_i = {params.n_samples}, |M_M|/|M_E| = 2500)")
+    title = (f"{name}: beta {params.beta:g}, rho {params.rho:g}, sigma {params.sigma:g}\n"
+             f"feedback simulation, N_i = {params.n_samples}, |M_M| / |M_E| = 2500 as at 10^5 and 40")
     plot_curve(rows, Path(out_dir) / f"manifold-{name}.png", title, summary["stable_at"])
     return {"rows": rows, "summary": summary}
 

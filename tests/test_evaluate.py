@@ -19,7 +19,9 @@ GRASPS = 2
 
 
 def _without_times(records):
-    return [{k: v for k, v in r.items() if k != "time_s"} for r in records]
+    """The records without their timings (the summary's and the per-grasp ones)."""
+    return [{k: ({n: x for n, x in v.items() if n != "time_s"} if k == "values" else v)
+             for k, v in r.items() if k != "time_s"} for r in records]
 
 
 @pytest.fixture(scope="module")
@@ -314,7 +316,9 @@ def test_report_evaluate_json(store_dir, cli):
                         if r["heuristic"] == "forest" and r["object"]["name"] == name)
         slope = np.polyfit(*np.array(series).T, 1)[0]
         assert p2[name]["slope_m_per_generation"] == pytest.approx(slope)
-        assert p2[name]["falls"] is bool(slope < 0)
+        # three generations: the exact one-sided Mann-Kendall cannot reach p < 0.05, whatever the slope
+        assert p2[name]["test"]["n"] == 3 and p2[name]["falls"] is False
+        assert p2[name]["test"]["p_value"] >= 1 / 6
     assert p2["rivella"]["trained"] and p2["ball"]["trained"]
     experienced = {e["generation"]: e["objects"] for e in full["properties"]["p3"]["experienced"]}
     assert experienced == {0: [], 1: ["box", "rivella"], 2: ["ball", "box", "rivella"]}
