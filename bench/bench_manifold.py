@@ -436,27 +436,26 @@ def run():
     figure("BIC m, known 3-comp mixture, 2e4 subsample", sub_m, "", "3")
     figure("BIC m, known 3-comp mixture, all 1e5", full_m, "", "3")
 
-    # Calibration: the dynamics depend on |M_M| only through fractions, so N_i = 2*10^4
-    # (= the EM subsample, so BIC sees the same number of points as at 10^5) stands for 10^5;
-    # multiply |S_n| by 5 for the 10^5 figures.
-    initial = sample_free(20_000, 2)
-    for name in ("aggressive", "balanced", "conservative"):
-        params = PRESETS[name].with_(n_samples=20_000)
-        rows, last = simulate(params, N_GENERATIONS, initial, checker, seed=3)
-        summary = summarise(rows)
-        figure(f"{name}: |S_n| gen 1 (x5 for N_i = 1e5)", summary["first"], "samples per 2e4")
-        figure(f"{name}: |S_n| mean of the last 3 gens", summary["last3"], "samples per 2e4")
-        figure(f"{name}: |S_n| last 3 / gen 1", summary["ratio"], "", "falls; aggressive < conservative")
-        figure(f"{name}: first gen with |S_n| <= gen 1 / 2", summary["halved_at"], "gen")
-        figure(f"{name}: experiences with N_r = 0, last gen", summary["zero_last"], "")
-        figure(f"{name}: fraction of M_M near the clusters, last gen", summary["near_last"], "")
-        familiar, novel = novel_versus_familiar(last, params, checker, seed=4)
-        figure(f"{name}: then N_r median, 38 familiar exp. (x5 for 1e5)", familiar, "samples per 2e4", "few or none")
-        figure(f"{name}: then N_r median, 2 novel exp. (x5 for 1e5)", novel, "samples per 2e4", "many")
+    # A short stretch of the calibration (docs/manifold-defaults.md; calibrate() runs all 100
+    # generations of every preset and draws the curves): balanced, feedback experiences,
+    # |M_M| / |M_E| = 2500 as at 10^5 with 40, so multiply |S_n| by 10 for 10^5.
+    from gmctl.manifold.gmm import BicSettings
+
+    initial = sample_free(CALIBRATION_SAMPLES, 2)
+    params = PRESETS["balanced"].with_(n_samples=CALIBRATION_SAMPLES, max_fit_samples=CALIBRATION_SAMPLES // 4)
+    start = time.perf_counter()
+    rows, _ = simulate_feedback(params, N_GENERATIONS, initial, checker, seed=3, schedule="balanced",
+                                scale=CALIBRATION_SCALE, bic_settings=BicSettings(restarts=1))
+    summary = summarise_feedback(rows)
+    figure(f"balanced feedback simulation, {N_GENERATIONS} gens at 1e4", time.perf_counter() - start, "s")
+    figure("  |S_n| mean of gens 1-5 (x10 for 1e5)", summary["first_window_mean"], "samples per 1e4")
+    figure(f"  |S_n| mean of gens {N_GENERATIONS - 4}-{N_GENERATIONS}", summary["last_window_mean"],
+           "samples per 1e4", "falls slowly: stable from ~60")
+    figure("  changes of m", summary["m_changes"], "")
 
 
-#: Generations of the calibration run in ``run()``.
-N_GENERATIONS = 12
+#: Generations of the calibration stretch run in ``run()``.
+N_GENERATIONS = 20
 
 
 #: A third kind of grasp, unlike both clusters: knuckle wide, proximals opened far (a big disk, as P.3).
