@@ -25,14 +25,16 @@ TARGET_S = 0.05
 
 def _generation_zero():
     from gmctl.hand.collision import SelfCollisionChecker, sample_free
+    from gmctl.heuristic.scaling import standardised
     from gmctl.heuristic.training import train_forest, train_kdtree
 
     start = time.perf_counter()
     with SelfCollisionChecker() as checker:
         manifold = sample_free(N_SAMPLES, seed=0, checker=checker)
         baseline = sample_free(N_SAMPLES, seed=1, checker=checker)
-    forest = train_forest(manifold, seed=0)
-    kdtree = train_kdtree(baseline)
+    # R as the planner gets it from a generation: standardised (gmctl.heuristic.scaling)
+    forest = standardised(train_forest(manifold, seed=0), manifold)
+    kdtree = standardised(train_kdtree(baseline), sample_free(1000, seed=2))
     figure("generation 0 (2 x 1e5 samples, forest, kd-tree)", time.perf_counter() - start, "s")
     return manifold, forest, kdtree
 

@@ -50,10 +50,12 @@ def samples():
 
 @pytest.fixture(scope="session")
 def forest(samples):
-    """The forest R trained on ``samples`` (the paper's settings)."""
+    """The forest R trained on ``samples`` (the paper's settings), its reach standardised as a
+    generation's is (gmctl.heuristic.scaling; the default alpha assumes it)."""
+    from gmctl.heuristic.scaling import standardised
     from gmctl.heuristic.training import train_forest
 
-    return train_forest(samples, seed=0)
+    return standardised(train_forest(samples, seed=0), samples)
 
 
 @pytest.fixture(scope="session")

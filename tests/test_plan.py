@@ -23,9 +23,12 @@ TIMED = ("time_s", "timings")
 
 @pytest.fixture(scope="module")
 def kdtree(samples):
+    from gmctl.hand.collision import sample_free
+    from gmctl.heuristic.scaling import standardised
     from gmctl.heuristic.training import train_kdtree
 
-    return train_kdtree(samples)
+    # standardised on configurations it does not store, as generation 0's uniform hold-out
+    return standardised(train_kdtree(samples), sample_free(1000, seed=6))
 
 
 @pytest.fixture(scope="module")
@@ -109,7 +112,9 @@ def test_kdtree_grasps_are_sound(objects, kdtree):
     for record in records:
         if record["valid"]:
             check_grasp(record, objects["box"])
-        assert record["heuristic"] == "kdtree" and record["reachability"] <= 0
+        # reachability is the standardised reach; the kd-tree's own (minus a distance) is <= 0
+        raw = record["reachability"] * kdtree.scale.spread + kdtree.scale.center
+        assert record["heuristic"] == "kdtree" and raw <= 1e-12
 
 
 def test_invalid_realisations_are_replanned(objects, forest):

@@ -142,3 +142,11 @@ class StandardisedReach:
     def __getattr__(self, name):
         # only called for names the wrapper lacks: delegate to the heuristic
         return getattr(self.__dict__["raw"], name)
+
+
+def standardised(heuristic, joints, seed: int = 0) -> StandardisedReach:
+    """``heuristic`` with its reach standardised on configurations ``joints`` (as a generation's).
+
+    For the forest: its training samples; for the kd-tree: configurations it does not store.
+    """
+    return StandardisedReach(heuristic, measure_reach_scale(heuristic, joints, seed=seed))
