@@ -214,13 +214,13 @@ def _record(generation, name, kind, error, quality=0.2, time_s=0.5, fallback=Fal
 
 
 def test_p2_verdicts_follow_the_slopes():
-    records = [_record(g, "rivella", "forest", 0.010 - 0.002 * g) for g in range(4)]
-    records += [_record(g, "pen", "forest", 0.008 + 0.0005 * g) for g in range(4)]
-    records += [_record(g, name, "kdtree", 0.005) for g in range(4) for name in ("rivella", "pen")]
-    verdicts = evaluation_properties(records, {0: [], 1: ["rivella"], 2: ["rivella"], 3: ["rivella"]})
+    records = [_record(g, "rivella", "forest", 0.010 - 0.0015 * g) for g in range(6)]
+    records += [_record(g, "pen", "forest", 0.008 + 0.0005 * g) for g in range(6)]
+    records += [_record(g, name, "kdtree", 0.005) for g in range(6) for name in ("rivella", "pen")]
+    verdicts = evaluation_properties(records, {0: [], **{g: ["rivella"] for g in range(1, 6)}})
     p2 = {o["object"]: o for o in verdicts["p2"]["objects"]}
     assert p2["rivella"]["trained"] and not p2["pen"]["trained"]
-    assert p2["rivella"]["slope_m_per_generation"] == pytest.approx(-0.002)
+    assert p2["rivella"]["slope_m_per_generation"] == pytest.approx(-0.0015)
     assert p2["rivella"]["falls"] is True and p2["pen"]["falls"] is False
     assert p2["rivella"]["beats_kdtree"] is True and p2["pen"]["beats_kdtree"] is False
     assert verdicts["p2"]["training_objects_hold"] is True
@@ -240,7 +240,8 @@ def test_p3_checks_earlier_objects_after_an_introduction():
     assert intro["generation"] == 3 and intro["objects"] == ["disk"] and intro["window"] == [2, 3, 4, 5]
     assert intro["earlier"][0]["object"] == "box" and intro["earlier"][0]["rise_m"] == pytest.approx(0.0)
     assert intro["holds"] is True and verdicts["p3"]["holds"] is True
-    assert intro["new"][0]["falls"] is True
+    # the new object's 4 points fall perfectly (p = 1/24), but a 1-point window has no CI: not shown
+    assert intro["new"][0]["test"]["n"] == 4 and intro["new"][0]["falls"] is False
     rising = [_record(g, "box", "forest", 0.004 + (0.001 * (g - 2) if g > 2 else 0.0)) for g in range(6)]
     verdicts = evaluation_properties(rising + disk, experienced)
     assert verdicts["p3"]["introductions"][0]["earlier"][0]["rise_m"] > 1e-3

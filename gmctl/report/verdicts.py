@@ -10,9 +10,10 @@ The tests:
 
 - **Trend that falls** (P.1 |S_n|, P.2 errors): Mann-Kendall, i.e. Kendall's tau of the values
   against the generation, one-sided (falling), exact for small n without ties; the effect is
-  the ratio of the means of the last and first windows (each about a quarter of the series,
-  at most :data:`MAX_WINDOW` points) with a percentile bootstrap CI (windows resampled
-  independently). Shown when p < alpha and the CI's upper end is below 1. Generations are
+  the ratio of the means of the last and first windows (each a quarter of the series rounded
+  up, at most :data:`MAX_WINDOW` points) with a percentile bootstrap CI (windows resampled
+  independently). Shown when p < alpha and the CI's upper end is below 1. From 3 points a
+  verdict is made; a window needs 2 points for a CI, so "shown" needs at least 5. Generations are
   treated as exchangeable under the null; serial correlation of an evolving manifold makes
   the test somewhat liberal, which the effect-size condition guards against.
 - **No rise after an introduction** (P.3): Mann-Whitney U, one-sided (after > before), on
@@ -157,7 +158,8 @@ def trend_falls(values, what: str = "the series", alpha: float = ALPHA,
     window = max(1, min(MAX_WINDOW, math.ceil(n / 4)))
     first, last = y[:window], y[-window:]
     ratio = float(np.mean(last) / np.mean(first)) if np.mean(first) != 0 else float("nan")
-    ci = _bootstrap_ci(first, last, _ratio_of_means, alpha)
+    # a window of one point has no spread to resample: no CI, so no "shown" below 5 points
+    ci = _bootstrap_ci(first, last, _ratio_of_means, alpha) if window >= 2 else (float("nan"), float("nan"))
     if np.ptp(y) == 0:
         tau, p = 0.0, 1.0
     else:
