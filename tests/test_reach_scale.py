@@ -88,7 +88,8 @@ def test_scale_is_stored_per_generation_and_used_by_the_planner(evolved_store):
     _, standardised = heuristic.predict(codes)
     np.testing.assert_allclose(standardised, (raw - forest_scales[3].center) / forest_scales[3].spread)
     # on its own training samples the standardised R spans 1 between p10 and p90
-    train = latest.samples[:1500]
+    # (a random subset: the rows are ordered, old samples first, new ones last)
+    train = latest.samples[np.random.default_rng(1).choice(len(latest.samples), 1500, replace=False)]
     _, own = heuristic.predict(fingertip_codes(train))
     assert np.subtract(*np.percentile(own, [90, 10])) == pytest.approx(1.0, rel=0.15)
     assert heuristic.n_features_in_ == heuristic.raw.n_features_in_
