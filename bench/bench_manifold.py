@@ -149,6 +149,256 @@ def simulate(params, n_generations, initial, checker, seed=0, per_cluster=20, lo
     return rows, samples
 
 
+#: Feedback simulation (the paper's loop: the planner's grasps come back as experiences).
+#: Candidate grasps the planner weighs per experience: it takes the one the manifold reaches best.
+FEEDBACK_CANDIDATES = 8
+#: Share of the joint-space gap between the target grasp and the manifold's nearest sample that
+#: post-optimisation leaves (the redundant directions keep the manifold's values).
+POSTOPT_KEEP = 0.5
+#: Generations of the feedback calibration, manifold size and experiences per cluster there.
+FEEDBACK_GENERATIONS = 120
+FEEDBACK_SAMPLES = 5000
+FEEDBACK_PER_CLUSTER = 10
+
+
+def draw_feedback_experiences(samples, rng, per_cluster, checker, centres=CLUSTER_CENTRES, std=CLUSTER_STD,
+                              candidates=FEEDBACK_CANDIDATES, keep=POSTOPT_KEEP):
+    """Experiences that come from the manifold's own neighbourhoods, as the planner's grasps do.
+
+    For each experience, ``candidates`` target grasps t ~ N(centre, std^2 I) (the object's
+    grasps) are weighed by how close the manifold comes to them (the nearest sample x, what
+    R would predict); the closest wins (Gamma's R term), and post-optimisation moves x towards
+    t, leaving ``keep`` of the gap: e = t + keep (x - t). Kept inside the limits and C_free.
+
+    Parameters
+    ----------
+    samples : ndarray, shape (N, 7)
+        The current manifold.
+
+    Returns
+    -------
+    ndarray, shape (len(centres) * per_cluster, 7)
+    """
+    from scipy.spatial import cKDTree
+
+    from gmctl.hand.model import LOWER, UPPER
+
+    tree = cKDTree(samples)
+    out = []
+    for centre in centres:
+        got = np.empty((0, 7))
+        while len(got) < per_cluster:
+            k = 2 * per_cluster
+            targets = np.clip(rng.normal(centre, std, (k, candidates, 7)), LOWER, UPPER)
+            distance, index = tree.query(targets.reshape(-1, 7))
+            distance = distance.reshape(k, candidates)
+            best = np.argmin(distance, axis=1)
+            target = targets[np.arange(k), best]
+            nearest = samples[index.reshape(k, candidates)[np.arange(k), best]]
+            draw = np.clip(target + keep * (nearest - target), LOWER, UPPER)
+            if checker is not None:
+                draw = draw[~checker.in_collision(draw)]
+            got = np.concatenate([got, draw])
+        out.append(got[:per_cluster])
+    return np.concatenate(out)
+
+
+def simulate_feedback(params, n_generations, initial, checker, seed=0, per_cluster=FEEDBACK_PER_CLUSTER,
+                      log=None, schedule=None, scale=1.0, bic_settings=None):
+    """Alg. 1 over generations as ``gmctl dream`` runs it, experiences fed back from the manifold.
+
+    Like :func:`simulate`, but each generation's experiences come from
+    :func:`draw_feedback_experiences` on the current manifold, EM is warm-started from the
+    previous generation's mixture and seeded per generation (``em_seed``), as in the store.
+
+    ``schedule`` (a ``gmctl.manifold.schedule`` preset name or DreamSchedule) draws each
+    generation's experiences per cluster from ``experiences_to_wait_for`` instead, multiplied by
+    ``scale`` (rounded, at least 1), so |M_M| / |M_E| can match the store's at a smaller N_i.
+    ``bic_settings`` (``gmctl.manifold.gmm.BicSettings``) can trade EM restarts for speed.
+
+    Returns
+    -------
+    rows : list of dict
+        As :func:`simulate`, plus ``best_m`` and ``experiences``.
+    samples : ndarray, shape (N_i, 7)
+    """
+    from gmctl.manifold.evolve import em_seed, evolve
+    from gmctl.manifold.schedule import experiences_to_wait_for
+
+    rng = np.random.default_rng(seed)
+    samples, mixture = initial, None
+    rows = []
+    for generation in range(1, n_generations + 1):
+        if schedule is None:
+            experiences = draw_feedback_experiences(samples, rng, per_cluster, checker)
+        else:
+            counts = experiences_to_wait_for(seed, generation, schedule)
+            experiences = np.concatenate([
+                draw_feedback_experiences(samples, rng, max(1, int(round(scale * k))), checker, centres=c[None])
+                for k, c in zip(counts, CLUSTER_CENTRES)])
+        result = evolve(samples, experiences, params, rng, checker, warm_start=mixture,
+                        gmm_seed=em_seed(seed, generation), bic_settings=bic_settings)
+        samples, mixture = result.samples, result.mixture
+        row = {
+            "generation": generation,
+            "m": result.components,
+            "best_m": result.bic_choice.best_m,
+            "experiences": len(experiences),
+            "new_samples": result.new_samples,
+            "n_r_median": float(np.median(result.n_r)),
+            "n_r_max": int(result.n_r.max()),
+            "zero_fraction": float(np.mean(result.n_r == 0)),
+            "near_fraction": fraction_near(samples),
+            "gmm_s": result.timings_s["gmm"],
+            "sampling_s": result.timings_s["sampling"],
+        }
+        rows.append(row)
+        if log is not None:
+            log(row)
+    return rows, samples
+
+
+#: Stability criterion of the calibration: the mean |S_n| over generations n .. n + 4 is at most
+#: this fraction of the first window's (generations 1 .. 5), and stays so for every later window.
+STABLE_FRACTION = 0.5
+STABLE_WINDOW = 5
+
+
+def stable_generation(sizes, fraction=STABLE_FRACTION, window=STABLE_WINDOW):
+    """The first generation from which the evolution counts as stable (None: not within the run).
+
+    Parameters
+    ----------
+    sizes : sequence of int, shape (n,)
+        |S_n| of generations 1 .. n. |S_n| itself, not per experience: Eq. 6 divides by |M_E|,
+        so the total does not grow with the batch (balanced-random's batches vary).
+
+    Returns
+    -------
+    int or None
+        The first n whose window [n, n + window) and every later one has a mean |S_n| <=
+        ``fraction`` x the first window's mean (the first window, not |S_1| alone: m, and so
+        every N_r, is unsettled in the first generations).
+    """
+    sizes = np.asarray(sizes, dtype=float)
+    if sizes.size < window:
+        return None
+    means = np.convolve(sizes, np.ones(window) / window, mode="valid")  # means[k]: generations k+1 .. k+window
+    below = means <= fraction * means[0]
+    # the last window above the threshold; stable from the one after it
+    above = np.flatnonzero(~below)
+    start = 0 if above.size == 0 else int(above[-1]) + 1
+    return start + 1 if start < means.size else None
+
+
+def plot_curve(rows, path, title, stable_at=None):
+    """|S_n| over generations with its 5-generation mean, the threshold and the stable generation (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
+
+    generations = np.array([r["generation"] for r in rows])
+    sizes = np.array([r["new_samples"] for r in rows], dtype=float)
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 5), sharex=True, height_ratios=(3, 1))
+    top.plot(generations, sizes, ".-", lw=0.8, ms=3, color="tab:blue", label="|S_n| (new samples)")
+    if sizes.size >= STABLE_WINDOW:
+        means = np.convolve(sizes, np.ones(STABLE_WINDOW) / STABLE_WINDOW, mode="valid")
+        top.plot(generations[: means.size] + (STABLE_WINDOW - 1) / 2, means, color="tab:orange",
+                 label=f"{STABLE_WINDOW}-generation mean")
+    top.axhline(STABLE_FRACTION * sizes[:STABLE_WINDOW].mean(), color="grey", ls="--", lw=0.8,
+                label=f"{STABLE_FRACTION:g} x mean of generations 1-{STABLE_WINDOW}")
+    if stable_at is not None:
+        top.axvline(stable_at, color="tab:green", lw=1.0, label=f"stable from generation {stable_at}")
+    top.set_ylabel("|S_n| per generation")
+    top.set_title(title, fontsize=10)
+    top.legend(fontsize=8, loc="upper right", ncol=2)
+    top.set_ylim(0, 1.4 * sizes.max())  # head room: the legend stays clear of the curve
+    bottom.step(generations, [r["m"] for r in rows], where="mid", color="tab:purple")
+    bottom.set_ylabel("GMM m")
+    bottom.set_xlabel("generation")
+    bottom.xaxis.set_major_locator(MaxNLocator(integer=True))
+    bottom.yaxis.set_major_locator(MaxNLocator(integer=True))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+#: The calibration of the presets (docs/manifold-defaults.md): N_i = 10^4 with |M_E| = 4
+#: (2 per cluster; balanced-random: n_r + n_b drawn from [10, 30] and scaled by 0.1) keeps
+#: |M_M| / |M_E| = 2500 as at N_i = 10^5 with 40 experiences, so each N_r is the store's.
+CALIBRATION_SAMPLES = 10_000
+CALIBRATION_SCALE = 0.1
+CALIBRATION_GENERATIONS = 100
+
+
+def calibrate(out_dir, presets=("aggressive", "balanced", "balanced-random", "conservative"),
+              generations=CALIBRATION_GENERATIONS, seed=3, log=print):
+    """Run the feedback simulation for each preset; write its rows (JSON) and curve (PNG).
+
+    EM: a quarter of the manifold (as 2*10^4 of 10^5), one k-means++ start per m beside the warm
+    start (for speed; the store uses two). About 5-10 s a generation per preset.
+
+    Returns
+    -------
+    dict
+        Per preset: ``rows`` and :func:`summarise_feedback` figures.
+    """
+    import json
+    from pathlib import Path
+
+    from gmctl.manifold.evolve import PRESETS
+    from gmctl.manifold.gmm import BicSettings
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    checker, sample_free, _ = get_checker()
+    initial = sample_free(CALIBRATION_SAMPLES, 2)
+    results = {}
+    for name in presets:
+        params = PRESETS[name].with_(n_samples=CALIBRATION_SAMPLES, max_fit_samples=CALIBRATION_SAMPLES // 4)
+        schedule = "balanced-random" if name == "balanced-random" else "balanced"
+        rows, _ = simulate_feedback(params, generations, initial, checker, seed=seed, schedule=schedule,
+                                    scale=CALIBRATION_SCALE, bic_settings=BicSettings(restarts=1))
+        results[name] = finish_calibration(name, params, rows, out_dir)
+        log(name, results[name]["summary"])
+    return results
+
+
+def finish_calibration(name, params, rows, out_dir):
+    """Write one preset's rows and curve; return ``{"rows", "summary"}``."""
+    import json
+    from pathlib import Path
+
+    summary = summarise_feedback(rows)
+    (Path(out_dir) / f"calibration-{name}.json").write_text(json.dumps({"preset": name, "beta": params.beta,
+                                                                        "rho": params.rho, "sigma": params.sigma,
+                                                                        "rows": rows}))
+    title = (f"{name}: beta {params.beta:g}, rho {params.rho:g}, sigma {params.sigma:g}\n"
+             f"feedback simulation, N_i = {params.n_samples}, |M_M| / |M_E| = 2500 as at 10^5 and 40")
+    plot_curve(rows, Path(out_dir) / f"manifold-{name}.png", title, summary["stable_at"])
+    return {"rows": rows, "summary": summary}
+
+
+def summarise_feedback(rows):
+    """Figures of a :func:`simulate_feedback` run: window means, stable generation, m, concentration."""
+    sizes = np.array([r["new_samples"] for r in rows], dtype=float)
+    window = STABLE_WINDOW
+    return {
+        "first_window_mean": float(sizes[:window].mean()),
+        "last_window_mean": float(sizes[-window:].mean()),
+        "ratio": float(sizes[-window:].mean() / max(sizes[:window].mean(), 1.0)),
+        "stable_at": stable_generation(sizes),
+        "m_changes": int(np.sum(np.diff([r["m"] for r in rows]) != 0)),
+        "m_last": rows[-1]["m"],
+        "near_last": rows[-1]["near_fraction"],
+        "zero_last10": float(np.mean([r["zero_fraction"] for r in rows[-10:]])),
+        "n_r_median_first": rows[0]["n_r_median"],
+    }
+
+
 def _bic_subsample_check():
     """m chosen on a 2*10^4 subsample vs on all 10^5 points of a known 3-component 7-D mixture."""
     from gmctl.manifold.gmm import fit_gmm_bic
@@ -186,27 +436,26 @@ def run():
     figure("BIC m, known 3-comp mixture, 2e4 subsample", sub_m, "", "3")
     figure("BIC m, known 3-comp mixture, all 1e5", full_m, "", "3")
 
-    # Calibration: the dynamics depend on |M_M| only through fractions, so N_i = 2*10^4
-    # (= the EM subsample, so BIC sees the same number of points as at 10^5) stands for 10^5;
-    # multiply |S_n| by 5 for the 10^5 figures.
-    initial = sample_free(20_000, 2)
-    for name in ("aggressive", "balanced", "conservative"):
-        params = PRESETS[name].with_(n_samples=20_000)
-        rows, last = simulate(params, N_GENERATIONS, initial, checker, seed=3)
-        summary = summarise(rows)
-        figure(f"{name}: |S_n| gen 1 (x5 for N_i = 1e5)", summary["first"], "samples per 2e4")
-        figure(f"{name}: |S_n| mean of the last 3 gens", summary["last3"], "samples per 2e4")
-        figure(f"{name}: |S_n| last 3 / gen 1", summary["ratio"], "", "falls; aggressive < conservative")
-        figure(f"{name}: first gen with |S_n| <= gen 1 / 2", summary["halved_at"], "gen")
-        figure(f"{name}: experiences with N_r = 0, last gen", summary["zero_last"], "")
-        figure(f"{name}: fraction of M_M near the clusters, last gen", summary["near_last"], "")
-        familiar, novel = novel_versus_familiar(last, params, checker, seed=4)
-        figure(f"{name}: then N_r median, 38 familiar exp. (x5 for 1e5)", familiar, "samples per 2e4", "few or none")
-        figure(f"{name}: then N_r median, 2 novel exp. (x5 for 1e5)", novel, "samples per 2e4", "many")
+    # A short stretch of the calibration (docs/manifold-defaults.md; calibrate() runs all 100
+    # generations of every preset and draws the curves): balanced, feedback experiences,
+    # |M_M| / |M_E| = 2500 as at 10^5 with 40, so multiply |S_n| by 10 for 10^5.
+    from gmctl.manifold.gmm import BicSettings
+
+    initial = sample_free(CALIBRATION_SAMPLES, 2)
+    params = PRESETS["balanced"].with_(n_samples=CALIBRATION_SAMPLES, max_fit_samples=CALIBRATION_SAMPLES // 4)
+    start = time.perf_counter()
+    rows, _ = simulate_feedback(params, N_GENERATIONS, initial, checker, seed=3, schedule="balanced",
+                                scale=CALIBRATION_SCALE, bic_settings=BicSettings(restarts=1))
+    summary = summarise_feedback(rows)
+    figure(f"balanced feedback simulation, {N_GENERATIONS} gens at 1e4", time.perf_counter() - start, "s")
+    figure("  |S_n| mean of gens 1-5 (x10 for 1e5)", summary["first_window_mean"], "samples per 1e4")
+    figure(f"  |S_n| mean of gens {N_GENERATIONS - 4}-{N_GENERATIONS}", summary["last_window_mean"],
+           "samples per 1e4", "falls slowly: stable from ~60")
+    figure("  changes of m", summary["m_changes"], "")
 
 
-#: Generations of the calibration run in ``run()``.
-N_GENERATIONS = 12
+#: Generations of the calibration stretch run in ``run()``.
+N_GENERATIONS = 20
 
 
 #: A third kind of grasp, unlike both clusters: knuckle wide, proximals opened far (a big disk, as P.3).

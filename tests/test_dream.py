@@ -13,7 +13,9 @@ from gmctl.schemas import validate
 from gmctl.store import Store
 from helpers import assert_clean_error, copy_small_store
 
-SMALL = ["--samples", "3000", "--trees", "3", "--depth", "6"]
+#: A test-sized store. The default beta and rho evolve slowly (tens of generations, a few new
+#: samples per experience at 10^5); these faster constants give whole samples at N_i = 3000.
+SMALL = ["--samples", "3000", "--trees", "3", "--depth", "6", "--beta", "0.032", "--rho", "0.05"]
 #: Two clusters of grasp-like configurations (as experiences on two objects would be).
 #: Both collision-free, fingertips 5-8 cm apart.
 CENTRES = np.array([[0.2, -0.3, 0.8, -0.3, 0.8, -0.3, 0.8],
@@ -58,7 +60,7 @@ def test_dream_without_pending_experiences_writes_nothing(small_store, cli):
     record = result.json()  # --json always prints a record, null generation when none was written
     validate(record)
     assert record["generation"] is None and record["newest"] == 0
-    assert record["reason"] == "no pending experiences" and record["experiences"] == 0
+    assert record["reason"].startswith("no pending experiences") and record["experiences"] == 0
     assert "no pending experiences" in result.stderr
     assert len(Store(small_store).generations()) == 1
     plain = cli(["dream", "--store", small_store, *SMALL])
@@ -236,3 +238,21 @@ def test_the_same_experiences_recorded_twice_are_dreamt_of_once(small_store, cli
     assert newest.experience_joints.shape == (10, 7)  # ... the repeats left out
     assert newest.stats["repeated_experiences"] == 20
     np.testing.assert_array_equal(newest.experience_joints, experiences(10, seed=2)["joints"])
+
+
+def test_balanced_random_preset_waits_for_its_experiences(small_store, cli):
+    from gmctl.manifold.schedule import experiences_to_wait_for
+
+    needed = int(experiences_to_wait_for(0, 1, "balanced-random").sum())
+    store = Store(small_store)
+    store.add_experiences({k: v[: needed - 1] for k, v in experiences(n=60).items()}, source="import")
+    waiting = cli(["dream", "--store", small_store, *SMALL, "--preset", "balanced-random", "--json"])
+    assert waiting.exit_code == 0 and waiting.json()["generation"] is None
+    assert f"waits for {needed} experiences" in waiting.stderr and len(store.generations()) == 1
+    store.add_experiences({k: v[:1] for k, v in experiences(n=2, seed=9).items()}, source="import")
+    done = cli(["dream", "--store", small_store, *SMALL, "--preset", "balanced-random", "--json"])
+    assert done.exit_code == 0, done.stderr
+    assert done.json()["experiences"] == needed and len(store.generations()) == 2
+    stats = store.latest_generation().stats
+    assert stats["bic_choice"]["parent_m"] is None  # generation 0 is uniform: no mixture to start from
+    assert stats["fixed_holdout_error_m"] > 0 and set(stats["reach_scale"]) == {"forest", "kdtree"}

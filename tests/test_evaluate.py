@@ -19,7 +19,9 @@ GRASPS = 2
 
 
 def _without_times(records):
-    return [{k: v for k, v in r.items() if k != "time_s"} for r in records]
+    """The records without their timings (the summary's and the per-grasp ones)."""
+    return [{k: ({n: x for n, x in v.items() if n != "time_s"} if k == "values" else v)
+             for k, v in r.items() if k != "time_s"} for r in records]
 
 
 @pytest.fixture(scope="module")
@@ -202,21 +204,25 @@ def test_parse_generations():
 
 
 # ------------------------------------------------------------------ verdicts
-def _record(generation, name, kind, error, quality=0.2, time_s=0.5, fallback=False):
+def _record(generation, name, kind, error, quality=0.2, time_s=0.5, fallback=False, spread=0.0, n=2, seed=0):
+    """An evaluation record of n grasps around the given means (spread: relative sd of the values)."""
+    noise = np.random.default_rng([generation, seed]).standard_normal((3, n)) * spread if spread else np.zeros((3, n))
+    values = {"error_before_m": (error * (1 + noise[0])).tolist(), "quality": (quality * (1 + noise[1])).tolist(),
+              "time_s": (time_s * (1 + noise[2])).tolist()}
     return {"generation": generation, "object": {"name": name, "mesh_hash": "0" * 64}, "heuristic": kind,
-            "fallback": fallback, "error_before_m": {"mean": error, "std": 0.0, "n": 2},
-            "quality": {"mean": quality, "std": 0.0, "n": 2},
-            "time_s": {"mean": time_s, "std": 0.0, "median": time_s, "p90": time_s}}
+            "fallback": fallback, "error_before_m": {"mean": float(np.mean(values["error_before_m"])), "std": 0.0, "n": n},
+            "quality": {"mean": float(np.mean(values["quality"])), "std": 0.0, "n": n},
+            "time_s": {"mean": time_s, "std": 0.0, "median": time_s, "p90": time_s}, "values": values}
 
 
 def test_p2_verdicts_follow_the_slopes():
-    records = [_record(g, "rivella", "forest", 0.010 - 0.002 * g) for g in range(4)]
-    records += [_record(g, "pen", "forest", 0.008 + 0.0005 * g) for g in range(4)]
-    records += [_record(g, name, "kdtree", 0.005) for g in range(4) for name in ("rivella", "pen")]
-    verdicts = evaluation_properties(records, {0: [], 1: ["rivella"], 2: ["rivella"], 3: ["rivella"]})
+    records = [_record(g, "rivella", "forest", 0.010 - 0.0015 * g) for g in range(6)]
+    records += [_record(g, "pen", "forest", 0.008 + 0.0005 * g) for g in range(6)]
+    records += [_record(g, name, "kdtree", 0.005) for g in range(6) for name in ("rivella", "pen")]
+    verdicts = evaluation_properties(records, {0: [], **{g: ["rivella"] for g in range(1, 6)}})
     p2 = {o["object"]: o for o in verdicts["p2"]["objects"]}
     assert p2["rivella"]["trained"] and not p2["pen"]["trained"]
-    assert p2["rivella"]["slope_m_per_generation"] == pytest.approx(-0.002)
+    assert p2["rivella"]["slope_m_per_generation"] == pytest.approx(-0.0015)
     assert p2["rivella"]["falls"] is True and p2["pen"]["falls"] is False
     assert p2["rivella"]["beats_kdtree"] is True and p2["pen"]["beats_kdtree"] is False
     assert verdicts["p2"]["training_objects_hold"] is True
@@ -236,7 +242,8 @@ def test_p3_checks_earlier_objects_after_an_introduction():
     assert intro["generation"] == 3 and intro["objects"] == ["disk"] and intro["window"] == [2, 3, 4, 5]
     assert intro["earlier"][0]["object"] == "box" and intro["earlier"][0]["rise_m"] == pytest.approx(0.0)
     assert intro["holds"] is True and verdicts["p3"]["holds"] is True
-    assert intro["new"][0]["falls"] is True
+    # the new object's 4 points fall perfectly (p = 1/24), but a 1-point window has no CI: not shown
+    assert intro["new"][0]["test"]["n"] == 4 and intro["new"][0]["falls"] is False
     rising = [_record(g, "box", "forest", 0.004 + (0.001 * (g - 2) if g > 2 else 0.0)) for g in range(6)]
     verdicts = evaluation_properties(rising + disk, experienced)
     assert verdicts["p3"]["introductions"][0]["earlier"][0]["rise_m"] > 1e-3
@@ -254,6 +261,43 @@ def test_p4_compares_time_and_quality():
     assert p4["box"]["faster"] and p4["box"]["quality_equal"] and p4["box"]["holds"]
     assert p4["key"]["faster"] and p4["key"]["quality_equal"] is False and p4["key"]["holds"] is False
     assert not p4["pen"]["known"] and p4["pen"]["holds"] is None
+    assert p4["box"]["tests"]["time"]["effect"] == pytest.approx(0.3)
+
+
+def test_p2_trend_verdict_is_a_test_not_a_slope_sign():
+    """A zigzag with a negative least-squares slope is not a fall; a noisy steady fall is."""
+    zigzag = [0.009, 0.003, 0.008, 0.002, 0.008, 0.003, 0.007]
+    records = [_record(g, "box", "forest", e) for g, e in enumerate(zigzag)]
+    records += [_record(g, "pen", "forest", 0.012 * 0.85 ** g * (1 + 0.1 * (-1) ** g)) for g in range(12)]
+    p2 = {o["object"]: o for o in evaluation_properties(records, {0: []})["p2"]["objects"]}
+    assert p2["box"]["slope_m_per_generation"] < 0 and p2["box"]["falls"] is False
+    assert p2["box"]["test"]["decision"] == "not shown" and p2["box"]["test"]["p_value"] > 0.05
+    assert p2["pen"]["falls"] is True and p2["pen"]["test"]["p_value"] < 0.01
+    assert p2["pen"]["test"]["ci"][1] < 1.0
+
+
+def test_p3_noisy_earlier_object_that_stays_put_and_one_that_rises():
+    experienced = {0: [], 1: ["box"], 2: ["box"], 3: ["box", "disk"], 4: ["box", "disk"]}
+    steady = [_record(g, "box", "forest", 0.004, spread=0.2, n=20, seed=1) for g in range(5)]
+    verdicts = evaluation_properties(steady, experienced)
+    [earlier] = verdicts["p3"]["introductions"][0]["earlier"]
+    assert earlier["holds"] is True and earlier["test"]["ci"][1] <= 1e-3
+    rising = [_record(g, "box", "forest", 0.004 if g < 3 else 0.006, spread=0.2, n=20, seed=1) for g in range(5)]
+    [earlier] = evaluation_properties(rising, experienced)["p3"]["introductions"][0]["earlier"]
+    assert earlier["holds"] is False and earlier["test"]["p_value"] < 0.05
+    assert earlier["rise_m"] == pytest.approx(0.002, abs=5e-4)
+
+
+def test_p4_equal_quality_needs_enough_grasps_to_show_it():
+    """TOST: the same means on 3 noisy grasps cannot show equality; on 200 they do."""
+    def verdict(n):
+        records = [_record(5, "box", "forest", 0.004, quality=0.3, time_s=1.0, spread=0.3, n=n, seed=1),
+                   _record(5, "box", "rstar", 0.004, quality=0.3, time_s=0.3, spread=0.3, n=n, seed=2)]
+        return evaluation_properties(records, {5: ["box"]})["p4"]["objects"][0]
+    few, many = verdict(3), verdict(200)
+    assert few["quality_equal"] is False and few["holds"] is False
+    assert many["quality_equal"] is True and many["error_equal"] is True and many["faster"] is True
+    assert many["holds"] is True and many["decision"] == "shown"
 
 
 # ------------------------------------------------------------------ the command
@@ -275,7 +319,9 @@ def test_report_evaluate_json(store_dir, cli):
                         if r["heuristic"] == "forest" and r["object"]["name"] == name)
         slope = np.polyfit(*np.array(series).T, 1)[0]
         assert p2[name]["slope_m_per_generation"] == pytest.approx(slope)
-        assert p2[name]["falls"] is bool(slope < 0)
+        # three generations: the exact one-sided Mann-Kendall cannot reach p < 0.05, whatever the slope
+        assert p2[name]["test"]["n"] == 3 and p2[name]["falls"] is False
+        assert p2[name]["test"]["p_value"] >= 1 / 6
     assert p2["rivella"]["trained"] and p2["ball"]["trained"]
     experienced = {e["generation"]: e["objects"] for e in full["properties"]["p3"]["experienced"]}
     assert experienced == {0: [], 1: ["box", "rivella"], 2: ["ball", "box", "rivella"]}

@@ -57,8 +57,10 @@ def command(ctx, store_dir, plot_dir, evaluate, objects, grasps, generations, rs
     """One line per generation: samples, experiences consumed, |S_n|, GMM components,
     and the held-out positioning error of R beside the kd-tree baseline's.
 
-    P.1 holds when |S_n| falls over the evolved generations; P.2 when R's
-    error falls. With --json: a list of gmctl.report/1 records on stdout.
+    P.1 is shown when |S_n| falls over the evolved generations, P.2 when R's error on
+    the fixed held-out set (generation 0's) falls: a one-sided Mann-Kendall test at
+    alpha 0.05 and a last/first window ratio whose bootstrap CI lies below 1. With
+    --json: a list of gmctl.report/1 records on stdout.
 
     With --evaluate, each selected generation's R (and the kd-tree baseline) plans
     --grasps grasps on every object with the same seed, and the report shows the
@@ -178,8 +180,8 @@ def _print_generations(store_dir, rows, evidence, as_csv=False):
     columns = ("gen", "samples", "experiences", "|S_n|", "GMM m", "R error (mm)", "kd-tree error (mm)")
     cells = [(str(r["generation"]), str(r["samples"]), str(r["experiences"]), str(r["new_samples"]),
               str(r["components"]), _mm(r["holdout_error_m"]), _mm(r["kdtree_holdout_error_m"])) for r in rows]
-    notes = [f"{label}: {'not enough generations' if evidence[key] is None else ('yes' if evidence[key] else 'no')}"
-             for key, label in (("p1_holds", "P.1 |S_n| falls"), ("p2_holds", "P.2 R's error falls"))]
+    notes = [f"GMM m per generation: {' '.join(str(m) for m in evidence['components_sequence'])}",
+             f"P.1 {evidence['p1']['sentence']}", f"P.2 {evidence['p2']['sentence']}"]
     print_table(f"generations in {store_dir}", columns, cells, as_csv, notes=notes, right=columns)
 
 
@@ -214,8 +216,9 @@ def _print_evaluation(full):
     out.print(table)
     out.print("experienced (from the consumed batches): " + _runs(experienced))
     v2 = verdicts["p2"]
-    out.print(f"P.2 R's epsilon falls: on the experienced objects {_verdict(v2['training_objects_hold'])}, "
-              f"on the others {_verdict(v2['other_objects_hold'])}")
+    out.print(f"P.2 R's epsilon falls (Mann-Kendall, alpha 0.05, last/first window CI below 1): on the "
+              f"experienced objects {_verdict(v2['training_objects_hold'])}, on the others "
+              f"{_verdict(v2['other_objects_hold'])}")
     v3 = verdicts["p3"]
     if not v3["introductions"]:
         out.print("P.3 no new object was introduced after the first experiences: nothing to check")
@@ -223,8 +226,11 @@ def _print_evaluation(full):
         earlier = ", ".join(f"{e['object']} " + ("-" if e["rise_m"] is None else f"{1000 * e['rise_m']:+.2f} mm")
                             for e in intro["earlier"]) or "none evaluated"
         out.print(f"P.3 {', '.join(intro['objects'])} introduced at generation {intro['generation']}: "
-                  f"fitted change of the earlier objects' epsilon since then: {earlier}; does not rise "
-                  f"(<= {1000 * v3['rise_tolerance_m']:.1f} mm): {_verdict(intro['holds'])}")
+                  f"change of the earlier objects' mean epsilon since then: {earlier}; no significant rise "
+                  f"(Mann-Whitney, alpha 0.05) and its CI <= {1000 * v3['rise_tolerance_m']:.1f} mm: "
+                  f"{_verdict(intro['holds'])}")
+        for e in intro["earlier"]:
+            out.print(f"    {e['test']['sentence']}", markup=False)
     if verdicts["p4"] is not None:
         _print_rstar(full, by_key, out)
 
@@ -268,5 +274,10 @@ def _print_rstar(full, by_key, out):
     p4 = full["properties"]["p4"]
     unknown = [o["object"] for o in p4["objects"] if not o["known"]]
     note = f" (R* -> R: R* does not cover {', '.join(unknown)}, so R planned)" if unknown else ""
-    out.print(f"P.4 R* plans as well (mean Q >= {100 * (1 - p4['quality_tolerance']):.0f}% of R's) and faster "
-              f"(median time): {_verdict(p4['holds'])}{note}")
+    out.print(f"P.4 R* plans as well (TOST: Err within +-{1000 * p4['error_margin_m']:.0f} mm, Q within "
+              f"+-{100 * p4['quality_tolerance']:.0f}% of R's) and faster (mean-time ratio CI below 1): "
+              f"{_verdict(p4['holds'])}{note}")
+    for row in p4["objects"]:
+        for test in row["tests"].values():
+            if test is not None:
+                out.print(f"    {test['sentence']}", markup=False)
