@@ -15,6 +15,7 @@ import time
 import numpy as np
 
 from bench.util import figure
+from gmctl.manifold.stability import StabilityCriterion, first_stable
 
 #: Two clusters of experiences, as grasps on two objects: a parallel grasp (knuckle 0, fingers
 #: closing) and a wide round grasp (knuckle pi/3, proximals opened). Both lie in C_free of the
@@ -258,37 +259,17 @@ def simulate_feedback(params, n_generations, initial, checker, seed=0, per_clust
     return rows, samples
 
 
-#: Stability criterion of the calibration: the mean |S_n| over generations n .. n + 4 is at most
-#: this fraction of the first window's (generations 1 .. 5), and stays so for every later window.
-STABLE_FRACTION = 0.5
-STABLE_WINDOW = 5
+#: The stability criterion of the calibration is the one evolve and the report use.
+STABLE_WINDOW = StabilityCriterion().window
+STABLE_FRACTION = StabilityCriterion().fraction
 
 
 def stable_generation(sizes, fraction=STABLE_FRACTION, window=STABLE_WINDOW):
     """The first generation from which the evolution counts as stable (None: not within the run).
 
-    Parameters
-    ----------
-    sizes : sequence of int, shape (n,)
-        |S_n| of generations 1 .. n. |S_n| itself, not per experience: Eq. 6 divides by |M_E|,
-        so the total does not grow with the batch (balanced-random's batches vary).
-
-    Returns
-    -------
-    int or None
-        The first n whose window [n, n + window) and every later one has a mean |S_n| <=
-        ``fraction`` x the first window's mean (the first window, not |S_1| alone: m, and so
-        every N_r, is unsettled in the first generations).
+    :func:`gmctl.manifold.stability.first_stable` of |S_n| of generations 1 .. n.
     """
-    sizes = np.asarray(sizes, dtype=float)
-    if sizes.size < window:
-        return None
-    means = np.convolve(sizes, np.ones(window) / window, mode="valid")  # means[k]: generations k+1 .. k+window
-    below = means <= fraction * means[0]
-    # the last window above the threshold; stable from the one after it
-    above = np.flatnonzero(~below)
-    start = 0 if above.size == 0 else int(above[-1]) + 1
-    return start + 1 if start < means.size else None
+    return first_stable(sizes, StabilityCriterion(window=window, fraction=fraction))
 
 
 def plot_curve(rows, path, title, stable_at=None):

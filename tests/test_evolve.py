@@ -8,9 +8,10 @@ import pytest
 from gmctl.errors import EXIT_INPUT, EXIT_USAGE, InputError
 from gmctl.schemas import validate
 from gmctl.store import Store
+from gmctl.manifold.stability import first_stable
 from gmctl.workflow.evolve import (Evolution, Introduction, StabilityCriterion, grasps_for, is_stable,
                                    planning_seed, settings_for_preset, training_schedule)
-from tests.conftest import assert_clean_error
+from helpers import assert_clean_error
 
 #: A tiny evolution: small N_i and forest, few grasps, short searches.
 TINY = dict(n_samples=1500, grasps=3, iterations=5, attempts=2, forest_settings={"n_trees": 3, "max_depth": 6},
@@ -39,19 +40,23 @@ def _batch_generations(store):
 
 # ------------------------------------------------------------------ stability and the schedule
 def test_stability_criterion_on_known_series():
-    criterion = StabilityCriterion(window=3, fraction=0.2)
-    assert not is_stable([10.0, 1.0], criterion)  # a phase needs the window's generations
-    assert is_stable([10.0, 2.0, 1.5, 1.0], criterion)  # mean 1.5 < 2.0
-    assert not is_stable([10.0, 2.0, 2.5, 2.0], criterion)  # mean 2.17 >= 2.0
-    assert not is_stable([10.0, 0.0, 0.0, 9.0], criterion)  # mean 3.0: one novel generation is not stable
+    criterion = StabilityCriterion(window=2, fraction=0.5)
+    assert not is_stable([10.0, 10.0, 1.0], criterion)  # a phase needs two windows' generations
+    assert is_stable([10.0, 10.0, 4.0, 4.0], criterion)  # newest window 4 <= 0.5 x 10
+    assert not is_stable([10.0, 10.0, 6.0, 6.0], criterion)  # 6 > 5
+    assert not is_stable([10.0, 10.0, 1.0, 10.0], criterion)  # 5.5: one novel generation is not stable
+    # in hindsight: stable from the window after the last one above the threshold
+    assert first_stable([10, 10, 4, 4, 9, 9, 2, 2], criterion) == 7
+    assert first_stable([10, 10, 9, 9, 9], criterion) is None
+    assert first_stable([0, 0, 0], criterion) == 1
 
 
 def test_schedule_introduces_objects_when_stable_one_at_a_time():
     settings = settings_for_preset("balanced", generations=30, introductions=(Introduction("rivella_big"),
                                                                               Introduction("disk")),
-                                   stability=StabilityCriterion(window=3, fraction=0.2))
-    # |S_n| per experience: falls, stable at 4 (mean of 2..4 = 1 < 2); big is introduced, planned at 4,
-    # so generation 5 opens the next phase (8, novel again), stable at 8 (mean 1 < 1.6); then disk
+                                   stability=StabilityCriterion(window=2, fraction=0.5))
+    # |S_n|: falls, stable at 4 (window 3..4 = 1 <= 0.5 x 5.5); big is introduced, planned at 4, so
+    # generation 5 opens the next phase (8, novel again), stable at 8 (1 <= 0.5 x 4.5); then disk
     series = {1: 10, 2: 1, 3: 1, 4: 1, 5: 8, 6: 1, 7: 1, 8: 1, 9: 9}
     schedule = training_schedule(series, 9, settings)
     assert schedule.introduced == {4: ["rivella_big"], 8: ["disk"]}

@@ -71,3 +71,11 @@ def test_the_installed_wheel_imports_experiences_and_plans(fresh_python, tmp_pat
     assert planned.returncode in (0, 1), planned.stderr
     (record,) = [json.loads(line) for line in planned.stdout.splitlines()]
     assert record["schema"] == "gmctl.grasp/1" and record["object"]["source"] == "builtin"
+
+
+def test_plain_pytest_collects_the_suite(tmp_path):
+    """``pytest`` run from anywhere (no checkout on sys.path, unlike ``python -m pytest`` there)."""
+    result = subprocess.run([sys.executable, "-m", "pytest", "--collect-only", "-q", "-p", "no:cacheprovider",
+                             str(ROOT / "tests")], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+    assert "error" not in result.stdout.lower().split("\n")[-2]

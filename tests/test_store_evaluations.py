@@ -10,7 +10,7 @@ import pytest
 from gmctl.errors import InputError
 from gmctl.schemas import validate
 from gmctl.store import Store, describe_store
-from tests.test_store import write_chain
+from test_store import write_chain
 
 SETTINGS = {"grasps": 3, "seed": 0, "objects": ["box"]}
 RECORDS = [{"schema": "gmctl.evaluation/1", "object": {"name": "box"}, "error_before_m": {"mean": 0.004}}]

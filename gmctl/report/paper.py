@@ -154,9 +154,9 @@ def _save(fig: Figure, folder: Path, stem: str, header: list, rows: list) -> lis
     return written
 
 
-def _per_experience(rows: list[dict]) -> dict[int, float]:
-    return {r["generation"]: r["new_samples"] / r["experiences"] for r in rows
-            if r["generation"] > 0 and r["experiences"]}
+def _new_samples(rows: list[dict]) -> dict[int, float]:
+    """|S_n| by generation (after 0): what P.1 and the stability criterion judge."""
+    return {r["generation"]: float(r["new_samples"]) for r in rows if r["generation"] > 0}
 
 
 def _se(stat: dict) -> float:
@@ -402,7 +402,7 @@ def verdicts(data: PaperData, criterion: StabilityCriterion = StabilityCriterion
     first_intro = min(introductions) if introductions else None
     series = {}
     for name, rows in data.rows.items():
-        per = _per_experience(rows)
+        per = _new_samples(rows)
         # the first phase of the main store: before the first introduced object's experiences
         series[name] = {g: v for g, v in per.items() if name != MAIN or first_intro is None or g <= first_intro}
     p2, p3 = p2_p3_verdicts(data.epsilon, data.experienced)

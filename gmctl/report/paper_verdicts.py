@@ -1,21 +1,24 @@
 """The verdicts of P.1 to P.5 for ``gmctl report --paper``: every test in this one module.
 
 Each function takes the plotted data and returns ``{"holds", "test", "ours", "paper"}``: the
-verdict (True, False or None when there is too little to say), the test in words, our figure and
-the paper's own. The tests are the existing least-squares slopes and thresholds
-(:mod:`gmctl.report.metrics`, :func:`gmctl.report.evaluate.evaluation_properties`); statistical
-tests (trend with p-value and effect size, no-rise and equivalence tests) replace them here,
-and only here, when ``gmctl.report.verdicts`` lands.
+verdict (True shown, False not shown, None not enough data), the test in words, our figure and
+the paper's own. The tests are those of :mod:`gmctl.report.verdicts` (Mann-Kendall trends with
+window-ratio effect sizes, Mann-Whitney no-rise, TOST equivalence, bootstrap time ratios), through
+:func:`gmctl.report.evaluate.evaluation_properties` for P.2-P.4; P.5 is a binomial confidence
+interval of the success share.
 """
 
 from __future__ import annotations
 
+from scipy import stats
+
 from gmctl.manifold.stability import StabilityCriterion, first_stable
 from gmctl.report.evaluate import evaluation_properties
-from gmctl.report.metrics import slope
+from gmctl.report.verdicts import ALPHA, combine, decision_holds, trend_falls
 
-#: P.5 holds when at least this share of R*'s grasps held in physics (the paper: 27 of 30, 0.9).
-P5_MIN_SHARE = 0.8
+#: P.5 is shown when the lower end of the 95% Clopper-Pearson interval of the share of R*'s
+#: trials that held is at least this (the paper's 27 of 30 gives [0.73, 0.98]).
+P5_MIN_SHARE = 0.7
 #: The paper's numbers (Sec. IV).
 PAPER = {
     "p1": "|S_n| decreases for all four evolutions; stable after generations 73 (balanced), 67 (balanced, "
@@ -36,29 +39,30 @@ def _fmt(value, spec: str, scale: float = 1.0) -> str:
 
 
 def p1_verdict(series_by_store: dict, criterion: StabilityCriterion = StabilityCriterion()) -> dict:
-    """P.1: |S_n| falls in every evolution (slope of |S_n| per experience over its first phase < 0).
+    """P.1: |S_n| falls in every evolution (a Mann-Kendall trend test per evolution).
 
     Parameters
     ----------
     series_by_store : dict of str -> dict of int -> float
-        Per evolution (preset name), |S_n| / |M_E| per generation of its first phase (before any
-        object was introduced).
+        Per evolution (preset name), |S_n| per generation of its first phase (before any object
+        was introduced).
     """
-    stores = []
+    stores, found = [], []
     for name, series in series_by_store.items():
         xs = sorted(series)
-        fitted = slope(xs, [series[x] for x in xs])
-        stable_after = first_stable([series[x] for x in xs], criterion)
-        stores.append({"store": name, "generations": len(xs), "slope_per_generation": fitted,
-                       "falls": None if fitted is None else bool(fitted < 0),
+        values = [series[x] for x in xs]
+        verdict = trend_falls(values, f"|S_n| of {name}")
+        stable_after = first_stable(values, criterion)
+        found.append(verdict)
+        stores.append({"store": name, "generations": len(xs), "falls": verdict.holds, "test": verdict.to_dict(),
                        "stable_at": None if stable_after is None else xs[stable_after - 1]})
-    known = [s["falls"] for s in stores if s["falls"] is not None]
-    ours = "; ".join(f"{s['store']}: slope {_fmt(s['slope_per_generation'], '+.3g')} per generation, "
-                     f"stable at {'never' if s['stable_at'] is None else s['stable_at']}" for s in stores)
-    return {"holds": all(known) if known else None,
-            "test": "least-squares slope of |S_n| per experience over the generations before any introduction "
-                    f"is negative in every evolution; stable: {criterion.describe()}",
-            "ours": ours, "paper": PAPER["p1"], "stores": stores}
+    ours = "; ".join(f"{s['store']}: {s['test']['sentence']}; stable from generation "
+                     f"{'- (not within the run)' if s['stable_at'] is None else s['stable_at']}" for s in stores)
+    return {"holds": decision_holds(combine(found)) if found else None,
+            "test": f"one-sided Mann-Kendall trend of |S_n| over the generations before any introduction, "
+                    f"p < {ALPHA:g}, and the last/first window ratio's bootstrap CI below 1, in every "
+                    f"evolution; stable: {criterion.describe()}",
+            "ours": ours or "-", "paper": PAPER["p1"], "stores": stores}
 
 
 def p2_p3_verdicts(records: list, experienced: dict) -> tuple[dict, dict]:
@@ -67,15 +71,17 @@ def p2_p3_verdicts(records: list, experienced: dict) -> tuple[dict, dict]:
     p2, p3 = found["p2"], found["p3"]
     ours2 = "; ".join(f"{o['object']}{'*' if o['trained'] else ''} {_fmt(o['first_m'], '.1f', 1000)} -> "
                       f"{_fmt(o['last_m'], '.1f', 1000)} mm" for o in p2["objects"])
-    v2 = {"holds": p2["holds"], "test": "least-squares slope of R's mean epsilon (before post-optimisation) over "
-                                       "the evaluated generations is negative on every object (* = trained)",
+    v2 = {"holds": p2["holds"], "test": f"one-sided Mann-Kendall trend of R's mean epsilon (before "
+                                       f"post-optimisation) over the evaluated generations, p < {ALPHA:g}, with "
+                                       "the last/first window ratio's CI below 1, on every object (* = trained)",
           "ours": ours2, "paper": PAPER["p2"], "detail": p2}
     parts = []
     for intro in p3["introductions"]:
         rises = ", ".join(f"{e['object']} {_fmt(e['rise_m'], '+.2f', 1000)} mm" for e in intro["earlier"])
         parts.append(f"{', '.join(intro['objects'])} first experienced at generation {intro['generation']}: {rises}")
     v3 = {"holds": p3["holds"],
-          "test": f"after each introduction the fitted line of each earlier object's epsilon rises by at most "
+          "test": f"after each introduction no earlier object's per-grasp epsilon rises (one-sided "
+                  f"Mann-Whitney, p >= {ALPHA:g}) and the bootstrap CI of the rise stays within "
                   f"{1000 * p3['rise_tolerance_m']:.1f} mm",
           "ours": "; ".join(parts) or "no object was introduced", "paper": PAPER["p3"], "detail": p3}
     return v2, v3
@@ -100,8 +106,9 @@ def p4_verdict(records: list) -> dict:
         ratio = star["time_s"]["median"] / plain["time_s"]["median"] if plain["time_s"]["median"] else None
         parts.append(f"{row['object']}: time x{ratio:.2f}" if ratio is not None else row["object"])
     return {"holds": found["holds"],
-            "test": f"on every object R* covers: mean Q1 >= {100 * (1 - found['quality_tolerance']):.0f}% of R's "
-                    "and a lower median planning time",
+            "test": f"on every object R* covers: Err and Q equivalent to R's (TOST, +-"
+                    f"{1000 * found.get('error_margin_m', 0.002):.0f} mm and +-{100 * found['quality_tolerance']:.0f}%) "
+                    "and the bootstrap CI of the mean-time ratio R* / R below 1",
             "ours": "; ".join(parts), "paper": PAPER["p4"], "detail": found}
 
 
@@ -111,16 +118,20 @@ def _plans(trials: list) -> str:
 
 
 def p5_verdict(trials: list) -> dict:
-    """P.5: R*'s grasps hold in physics (share of successes >= :data:`P5_MIN_SHARE`)."""
+    """P.5: R*'s grasps hold in physics (Clopper-Pearson CI of the success share, lower end >= P5_MIN_SHARE)."""
     if not trials:
         return {"holds": None, "test": "no physics trials in the store (gmctl evolve --rstar)", "ours": "-",
                 "paper": PAPER["p5"]}
     successes = sum(t["successes"] for t in trials)
     total = sum(t["grasps"] for t in trials)
     fell_back = [t["object"]["name"] for t in trials if t["fallback"]]
-    return {"holds": bool(successes >= P5_MIN_SHARE * total),
-            "test": f"at least {100 * P5_MIN_SHARE:.0f}% of the trials hold in the dynamics check (pulled by their "
-                    "weight in 6 directions); a trial plans with R* until a grasp is valid, as the paper's robot did",
-            "ours": f"{successes} of {total} trials held, {_plans(trials)} plans per trial until a valid grasp"
+    interval = stats.binomtest(successes, total).proportion_ci(confidence_level=1 - ALPHA, method="exact")
+    low, high = float(interval.low), float(interval.high)
+    return {"holds": bool(low >= P5_MIN_SHARE),
+            "test": f"the lower end of the {100 * (1 - ALPHA):.0f}% Clopper-Pearson interval of the share of trials "
+                    f"that hold in the dynamics check (pulled by their weight in 6 directions) is at least "
+                    f"{P5_MIN_SHARE:g}; a trial plans with R* until a grasp is valid, as the paper's robot did",
+            "ours": f"{successes} of {total} trials held ({100 * successes / total:.0f}%, CI [{low:.2f}, {high:.2f}]), "
+                    f"{_plans(trials)} plans per trial until a valid grasp"
                     + (f" (R* -> R on {', '.join(fell_back)})" if fell_back else ""),
-            "paper": PAPER["p5"], "successes": successes, "trials": total}
+            "paper": PAPER["p5"], "successes": successes, "trials": total, "ci": [low, high]}

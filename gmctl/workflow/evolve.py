@@ -17,9 +17,10 @@ objects exactly where an uninterrupted one would.
 
 Choices made here (the paper leaves them open):
 
-- Stability (:func:`gmctl.manifold.stability.is_stable`, one function): over the generations since
-  the training set last changed (a *phase*), the mean of |S_n| / |M_E| over the last ``window`` (5)
-  generations is below ``fraction`` (0.2) of the phase's first generation's.
+- Stability (:func:`gmctl.manifold.stability.is_stable`, the one criterion of evolve, the report
+  and the calibration): over the generations since the training set last changed (a *phase*),
+  the mean |S_n| of the newest ``window`` (5) generations is at most ``fraction`` (0.5) of the
+  phase's first window's.
 - Planning seeds: ``SeedSequence([seed, g, crc32(object)])``, so no generation repeats another's
   grasps, and introducing an object changes no other object's grasps.
 - ``balanced-random`` (Fig. 4b): per generation and object a number of grasps drawn uniformly in
@@ -286,15 +287,9 @@ class Schedule:
     phase_start: int
 
 
-def per_experience_series(store) -> dict[int, float]:
-    """|S_n| / |M_E| of every generation after 0 (0 when it consumed no experience)."""
-    series = {}
-    for info in store.generations():
-        if info.index == 0:
-            continue
-        experiences = int(info.stats.get("experiences", info.n_experiences))
-        series[info.index] = float(info.stats.get("new_samples", 0)) / experiences if experiences else 0.0
-    return series
+def new_samples_series(store) -> dict[int, float]:
+    """|S_n| of every generation after 0 (what the stability criterion judges)."""
+    return {info.index: float(info.stats.get("new_samples", 0)) for info in store.generations() if info.index > 0}
 
 
 def training_schedule(series: dict[int, float], newest: int, settings: EvolveSettings) -> Schedule:
@@ -303,7 +298,7 @@ def training_schedule(series: dict[int, float], newest: int, settings: EvolveSet
     Parameters
     ----------
     series : dict of int -> float
-        :func:`per_experience_series` of the store.
+        :func:`new_samples_series` of the store.
     newest : int
         The newest generation.
     settings : EvolveSettings
@@ -409,7 +404,7 @@ class Evolution:
         while True:
             newest = latest.index
             self.evaluate_missing(newest)
-            schedule = training_schedule(per_experience_series(self.store), newest, s)
+            schedule = training_schedule(new_samples_series(self.store), newest, s)
             if self.finished(newest, schedule):
                 self.evaluate_missing(newest, final=True)
                 return made
@@ -462,7 +457,7 @@ class Evolution:
             summary_record = summary.record()
         self.on_event("dreamed", g)
         newest = self.store.latest_generation()
-        series = per_experience_series(self.store)
+        series = new_samples_series(self.store)
         after = training_schedule(series, newest.index, s)
         stats = newest.info.stats
         experiences = int(stats.get("experiences", newest.info.n_experiences))
