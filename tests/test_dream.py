@@ -256,3 +256,17 @@ def test_balanced_random_preset_waits_for_its_experiences(small_store, cli):
     stats = store.latest_generation().stats
     assert stats["bic_choice"]["parent_m"] is None  # generation 0 is uniform: no mixture to start from
     assert stats["fixed_holdout_error_m"] > 0 and set(stats["reach_scale"]) == {"forest", "kdtree"}
+
+
+def test_a_generations_experiences_line_up_with_its_experience_joints(small_store, cli):
+    store = Store(small_store)
+    store.add_experiences(experiences(20, seed=1))
+    assert cli(["dream", "--store", small_store, *SMALL]).exit_code == 0
+    store.add_experiences(experiences(20, seed=1))  # repeats ...
+    store.add_experiences(experiences(6, seed=4))   # ... and new ones, dreamt of together
+    assert cli(["dream", "--store", small_store, *SMALL]).exit_code == 0
+    for info in store.generations()[1:]:
+        rows = store.experiences_of(info)
+        generation = store.load_generation(info.index)
+        np.testing.assert_array_equal(rows.joints, generation.experience_joints)
+        assert len(rows.object) == generation.experience_joints.shape[0]

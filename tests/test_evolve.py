@@ -193,3 +193,29 @@ def test_cli_bad_input(cli, tmp_path):
     assert_clean_error(cli(["evolve", "--store", tmp_path / "x", "--generations", "1", "--objects", "teapot"]),
                        EXIT_INPUT, "teapot")
     assert not (tmp_path / "x").exists()
+
+
+def test_evolve_on_a_table_plans_and_executes_with_the_support(tmp_path, monkeypatch):
+    import gmctl.workflow.evolve as evolve_module
+    from gmctl.sim.support import SupportSettings
+
+    seen = {"plan": [], "execute": []}
+    plan, execute = evolve_module.plan_grasps, evolve_module.execute_grasp
+
+    def plan_spy(*args, **kwargs):
+        seen["plan"].append(kwargs.get("support"))
+        return plan(*args, **kwargs)
+
+    def execute_spy(*args, **kwargs):
+        seen["execute"].append(kwargs.get("support"))
+        return execute(*args, **kwargs)
+
+    monkeypatch.setattr(evolve_module, "plan_grasps", plan_spy)
+    monkeypatch.setattr(evolve_module, "execute_grasp", execute_spy)
+    settings = settings_for_preset("balanced", generations=1, support=SupportSettings(pose_index=0),
+                                   **{**TINY, "objects": ("box",), "grasps": 4, "iterations": 40, "attempts": 5})
+    records = []
+    Evolution(Store(tmp_path / "t"), settings).run(emit=records.append)
+    assert seen["plan"] and all(s is not None and s.pose_index == 0 for s in seen["plan"])
+    assert len(seen["execute"]) == 4 and all(s is seen["plan"][0] for s in seen["execute"])
+    assert [r["generation"] for r in records] == [1] and records[0]["grasps"]["box"]["succeeded"] >= 1

@@ -337,3 +337,34 @@ def test_cli_plan_then_render_and_export(tmp_path):
     for record, out in zip(planned.ndjson(), exported.ndjson()):
         positions = out["grasp"]["grasp_posture"]["points"][0]["positions"]
         assert positions[0] == record["joints"][0] and positions[1] == record["joints"][3]   # knuckle, thumb
+
+
+def test_an_object_on_a_table_is_drawn_on_it_from_above(renderer):
+    from gmctl.objects import load_object
+    from gmctl.sim.render import LABEL_TABLE, TABLE_COLOUR, object_picture
+    from gmctl.sim.support import SupportSettings, support_for
+
+    jug = load_object("jug")
+    support = support_for(jug, SupportSettings(pose_index=0))
+    on_table = renderer.render(object_picture(jug, support))
+    free = renderer.render(object_picture(jug))
+    for view in free.views:
+        assert not np.any(view.labels == LABEL_TABLE)  # free space: no table
+    for view in on_table.views:
+        table = view.labels == LABEL_TABLE
+        assert 0.05 < table.mean() and np.mean(view.labels == LABEL_OBJECT) > 0.1  # the table does not hide it
+        assert np.median(colour_distance(view.rgb[table], TABLE_COLOUR)) < 0.15
+        # the camera is above the table: the table is seen under the object, not in front of it
+        rows_object = np.nonzero(view.labels == LABEL_OBJECT)[0]
+        rows_table = np.nonzero(table)[0]
+        assert np.median(rows_table) > np.median(rows_object)
+
+
+def test_a_record_planned_on_a_table_shows_its_table(renderer, record, box):
+    from gmctl.sim.render import LABEL_TABLE
+    from gmctl.sim.support import SupportSettings, support_for
+
+    support = support_for(box, SupportSettings())
+    with_table = picture_from_record({**record, "support": support.to_record()}, box)
+    assert with_table.support is not None and "on a table" in with_table.caption
+    assert any(np.any(v.labels == LABEL_TABLE) for v in renderer.render(with_table).views)

@@ -65,6 +65,11 @@ def _progress_bar(total: int | None):
 @click.option("--trees", type=click.IntRange(min=1), default=10, show_default=True, help="Forest size T.")
 @click.option("--depth", type=click.IntRange(min=1), default=10, show_default=True, help="Tree depth.")
 @click.option("--physics", is_flag=True, help="Add the dynamics check to each execution.")
+@click.option("--support-plane", is_flag=True,
+              help="The objects rest on a table in a stable pose: no hand link may touch it, and --physics "
+                   "lifts the object off it (the lift test) instead of pulling it in free space.")
+@click.option("--pose-index", type=click.IntRange(0, 1000), default=0, show_default=True,
+              help="With --support-plane: the stable pose, 0 = most probable.")
 @click.option("--evaluate-every", type=click.IntRange(min=0), default=0, show_default=True, metavar="K",
               help="Evaluate R and the kd-tree by planning every K generations (0: never).")
 @click.option("--evaluate-grasps", type=click.IntRange(min=1), default=DEFAULT_EVALUATE_GRASPS,
@@ -88,7 +93,7 @@ def _progress_bar(total: int | None):
               help="With --rstar: grasps per object tried in physics.")
 @planner_options
 def command(store_dir, seed, objects, grasps, grasps_range, generations, until_stable, max_generations, introductions, preset,
-            n_samples, trees, depth, physics, evaluate_every, evaluate_grasps, evaluate_attempts, evaluate_objects, stable_window,
+            n_samples, trees, depth, physics, support_plane, pose_index, evaluate_every, evaluate_grasps, evaluate_attempts, evaluate_objects, stable_window,
             stable_fraction, rstar, rstar_grasps, p5_objects, p5_grasps, iterations, attempts):
     """Run the paper's protocol: plan, execute and dream, generation after generation.
 
@@ -113,6 +118,7 @@ def command(store_dir, seed, objects, grasps, grasps_range, generations, until_s
     """
     from dataclasses import replace
 
+    from gmctl.sim.support import SupportSettings
     from gmctl.store import Store
     from gmctl.workflow.evolve import Evolution, settings_for_preset
     from gmctl.workflow.rstar import RStarSettings, evaluate_rstar
@@ -121,6 +127,8 @@ def command(store_dir, seed, objects, grasps, grasps_range, generations, until_s
         raise click.UsageError("say how long to evolve: --generations N and/or --until-stable")
     if seed < 0:
         raise click.BadParameter(f"the seed must be >= 0, got {seed}", param_hint="'--seed'")
+    if pose_index and not support_plane:
+        raise click.UsageError("--pose-index needs --support-plane")
     intros = tuple(Introduction.parse(text) for text in introductions)
     changes = {"n_samples": n_samples} if n_samples is not None else {}
     if grasps_range is not None:
@@ -132,7 +140,8 @@ def command(store_dir, seed, objects, grasps, grasps_range, generations, until_s
     settings = settings_for_preset(
         preset, objects=_names(objects), grasps=grasps, generations=generations, until_stable=until_stable,
         max_generations=max_generations, introductions=intros, forest_settings={"n_trees": trees, "max_depth": depth},
-        physics=physics, seed=seed, iterations=iterations, attempts=attempts, evaluate_every=evaluate_every,
+        physics=physics, support=SupportSettings(pose_index=pose_index) if support_plane else None,
+        seed=seed, iterations=iterations, attempts=attempts, evaluate_every=evaluate_every,
         evaluate_grasps=evaluate_grasps, evaluate_attempts=evaluate_attempts,
         evaluate_objects=_names(evaluate_objects),
         stability=StabilityCriterion(stable_window, stable_fraction), **changes)

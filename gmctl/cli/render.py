@@ -121,10 +121,16 @@ def _check_writable(paths, force: bool, create_folder: Path | None) -> None:
               help="A mesh file: rendered alone without FILE; with FILE (or '-') the object of the "
                    "records (their mesh_hash must match).")
 @click.option("--scale", type=FiniteFloat(low=0, low_open=True), default=1.0, show_default=True, help="Scale of --mesh (e.g. 0.001 for mm).")
+@click.option("--support-plane", is_flag=True,
+              help="With --object/--mesh alone: the object resting on a table in a stable pose (records "
+                   "planned with plan --support-plane show their table by themselves).")
+@click.option("--pose-index", type=click.IntRange(0, 1000), default=0, show_default=True,
+              help="With --support-plane: the stable pose, 0 = most probable.")
 @click.option("--no-caption", is_flag=True, help="Leave out the caption band.")
 @click.option("--force", is_flag=True, help="Replace output files that exist.")
 @click.pass_context
-def command(ctx, source, output, grid, columns, views, size, object_name, mesh, scale, no_caption, force):
+def command(ctx, source, output, grid, columns, views, size, object_name, mesh, scale, support_plane, pose_index,
+            no_caption, force):
     """Draw grasps as PNG pictures: the object, the SDH at each grasp's pose and joints,
     the contacts as coloured spheres with their normals (finger1 red, thumb green,
     finger2 blue), and a caption with index, Q, epsilon and validity (or, for outcomes of
@@ -142,6 +148,7 @@ def command(ctx, source, output, grid, columns, views, size, object_name, mesh, 
       gmctl plan --object rivella -n 6 | gmctl render -o shots/ --views 3 --size 640x480
       gmctl plan --object box -n 20 | gmctl execute --no-record | gmctl render -o 'out-{n:02d}.png'
       gmctl render --object jug -o jug.png
+      gmctl plan --object jug -n 4 --support-plane | gmctl render -o jug-on-table.png
       gmctl plan --mesh part.stl --scale 0.001 -n 3 | gmctl render - --mesh part.stl --scale 0.001 -o part.png
     """
     from gmctl.sim.render import GraspRenderer, RenderSettings, object_picture, render_grid, write_png
@@ -153,6 +160,11 @@ def command(ctx, source, output, grid, columns, views, size, object_name, mesh, 
         raise click.UsageError("--object renders an object alone; to render records give FILE (and --mesh "
                                "PATH for a user mesh)", ctx=ctx)
     alone = source is None and (object_name is not None or mesh is not None)
+    if (support_plane or pose_index) and not alone:
+        raise click.UsageError("--support-plane and --pose-index apply to an object rendered alone (--object or "
+                               "--mesh); records carry their own support", ctx=ctx)
+    if pose_index and not support_plane:
+        raise click.UsageError("--pose-index needs --support-plane", ctx=ctx)
     if source is None and not alone:
         if sys.stdin.isatty():
             raise click.UsageError("no input: pipe grasp records (gmctl plan ... | gmctl render -o FILE.png), "
@@ -161,7 +173,11 @@ def command(ctx, source, output, grid, columns, views, size, object_name, mesh, 
     if alone:
         from gmctl.objects import load_object
 
-        pictures, indices = [object_picture(load_object(object_name or mesh, scale=scale))], [None]
+        from gmctl.sim.support import SupportSettings, support_for
+
+        obj = load_object(object_name or mesh, scale=scale)
+        support = support_for(obj, SupportSettings(pose_index=pose_index)) if support_plane else None
+        pictures, indices = [object_picture(obj, support)], [None]
     else:
         pictures, indices = _read_pictures(source, mesh, scale)
     paths = _targets(output, len(pictures), grid, indices, ctx)

@@ -192,7 +192,7 @@ def figure4(data: PaperData, folder: Path, panels: int = FIG4_PANELS) -> list[Pa
         csv_rows += [[index, "manifold", "", f"{a:.5f}", f"{b:.5f}"] for a, b in xy]
         joints = generation.experience_joints
         if joints.shape[0]:
-            names = np.asarray(store.load_experiences(list(generation.info.consumed)).object)
+            names = np.asarray(store.experiences_of(generation.info).object)  # row for row
             e = pca.transform(joints)
             for name in dict.fromkeys(names.tolist()):
                 colour = colours.setdefault(name, palette[len(colours) % len(palette)])

@@ -49,12 +49,14 @@ from gmctl.hand.kinematics import (BASE_RADIUS, LINK_RADIUS, PALM_BOX, base_axes
                                    link_segments, pybullet_joint_arrays, pybullet_load_flags)
 from gmctl.hand.model import FINGERTIP_NAMES, N_JOINTS, validate_joints
 from gmctl.sim.execute import check_pose
+from gmctl.sim.support import Support, support_from_record
 
 #: RGB colours (0-1) of the hand, the object and the contact markers (finger1, thumb, finger2).
 HAND_COLOUR = (0.50, 0.52, 0.56)
 OBJECT_COLOUR = (0.93, 0.76, 0.45)
 MARKER_COLOURS = ((0.90, 0.08, 0.08), (0.08, 0.70, 0.15), (0.10, 0.30, 0.95))
 BACKGROUND_COLOUR = (1.0, 1.0, 1.0)
+TABLE_COLOUR = (0.62, 0.74, 0.62)
 #: Camera directions (from the target towards the camera) in the palm frame, one per view:
 #: beside the fingers and a little behind the palm plane, then the opposite side, then from
 #: beyond the object, facing the palm. z of the palm frame is the palm normal (towards the fingers), the thumb
@@ -70,6 +72,12 @@ LABEL_OBJECT = 1
 LABEL_HAND = 2
 LABEL_MARKER = (3, 4, 5)   # contact spheres of finger1, thumb, finger2
 LABEL_NORMAL = (6, 7, 8)   # their normal lines
+LABEL_TABLE = 9            # the support plane (--support-plane)
+#: The table drawn under an object resting on it: a square slab (m), centred below the object.
+TABLE_HALF_SIDE = 0.3
+TABLE_THICKNESS = 0.004
+#: Smallest cosine between a view direction and the table's normal: cameras stay above the table.
+MIN_ELEVATION = 0.3
 #: Where a body is put to take it out of the picture (m).
 _AWAY = (1.0e3, 1.0e3, 1.0e3)
 
@@ -161,6 +169,8 @@ class GraspPicture:
         A short verdict shown at the caption's right ("valid", "failed: no_contact", ...).
     ok : bool or None
         Colours the verdict: True green, False red, None grey.
+    support : Support or None
+        The table the object rests on (drawn under it); None: free space.
     """
 
     obj: object
@@ -171,6 +181,7 @@ class GraspPicture:
     caption: str = ""
     status: str = ""
     ok: bool | None = None
+    support: Support | None = None
 
 
 @dataclass
@@ -335,15 +346,20 @@ def picture_from_record(record: dict, obj, index: int | None = None) -> GraspPic
         success = record.get("success")
         ok = success if isinstance(success, bool) else None
         status = "success" if success is True else f"failed: {record.get('reason') or 'unknown'}"
+    support = support_from_record(record, obj)
+    if support is not None:
+        parts.append(f"on a table (pose {support.pose_index})")
     return GraspPicture(obj=obj, joints=joints, pose=pose, positions=positions, normals=normals,
-                        caption="  ".join(parts), status=status, ok=ok)
+                        caption="  ".join(parts), status=status, ok=ok, support=support)
 
 
-def object_picture(obj) -> GraspPicture:
-    """A :class:`GraspPicture` of an object alone, captioned with its name and extents."""
+def object_picture(obj, support: Support | None = None) -> GraspPicture:
+    """A :class:`GraspPicture` of an object alone (on a table with ``support``), with its name and extents."""
     extents = np.asarray(obj.mesh.extents, dtype=float) * 1000.0
     caption = f"{obj.name}  {extents[0]:.0f} x {extents[1]:.0f} x {extents[2]:.0f} mm"
-    return GraspPicture(obj=obj, caption=caption)
+    if support is not None:
+        caption += f"  on a table (pose {support.pose_index} of {support.poses})"
+    return GraspPicture(obj=obj, caption=caption, support=support)
 
 
 # ----------------------------------------------------------------- renderer
@@ -426,6 +442,7 @@ class GraspRenderer:
         self._marker_ids = []       # (sphere, normal line) per fingertip
         self._normal_length = None
         self._hulls = {}            # mesh hash -> convex hull vertices (camera framing)
+        self._table_id = None       # the support plane's slab, built when first needed
 
     def _hide_hand(self):
         self._p.resetBasePositionAndOrientation(self.hand_id, _AWAY, [0, 0, 0, 1], physicsClientId=self._scene)
@@ -545,15 +562,23 @@ class GraspRenderer:
         s = self.settings
         points, radii = self._scene_points(picture) if points is None else (points, np.zeros(len(points)))
         direction = np.asarray(VIEW_DIRECTIONS[view], dtype=float)
+        # "up" is the object's z in free space, the table's normal when the object rests on one
+        up = np.array([0.0, 0.0, 1.0]) if picture.support is None else np.asarray(picture.support.normal, float)
         if picture.pose is not None:
             direction = picture.pose[:3, :3] @ direction
         else:
             # the object alone: the first view of a grasp with the palm at the identity
-            direction = np.array([direction[0], direction[1], 0.0]) + np.array([0.0, 0.0, 0.45])
+            flat = np.array([direction[0], direction[1], 0.0])
+            if picture.support is not None:
+                flat = picture.support.table_in_object()[:3, :3] @ flat
+            direction = flat + 0.45 * up
         direction /= np.linalg.norm(direction)
-        up = np.array([0.0, 0.0, 1.0])
-        if abs(np.dot(up, direction)) > 0.95:   # looking along the object's z: its y is up
-            up = np.array([0.0, 1.0, 0.0])
+        if picture.support is not None and direction @ up < MIN_ELEVATION:
+            # never from under the table: raise the camera above it
+            direction = direction + (MIN_ELEVATION - direction @ up) * up
+            direction /= np.linalg.norm(direction)
+        if abs(np.dot(up, direction)) > 0.95:   # looking straight down: another axis is up
+            up = np.array([0.0, 1.0, 0.0]) if abs(up[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
         right = np.cross(-direction, up)
         right /= np.linalg.norm(right)
         true_up = np.cross(right, -direction)
@@ -610,7 +635,9 @@ class GraspRenderer:
         body = np.where(seg >= 0, seg & ((1 << 24) - 1), -1)
         labels = np.zeros(seg.shape, dtype=np.uint8)
         labels[body == self.hand_id] = LABEL_HAND
-        labels[(body >= 0) & (body != self.hand_id)] = LABEL_OBJECT
+        table = self._table_id if self._table_id is not None else -2
+        labels[(body >= 0) & (body != self.hand_id) & (body != table)] = LABEL_OBJECT
+        labels[body == table] = LABEL_TABLE
         background = seg < 0
         rgb[background] = np.asarray(BACKGROUND_COLOUR) * 255
         if picture.positions is not None:
@@ -630,8 +657,32 @@ class GraspRenderer:
                     labels[full] = label
         return View(rgb=rgb, labels=labels, view_matrix=view_matrix, projection_matrix=projection)
 
+    def _set_table(self, support: Support | None) -> None:
+        """Place the table slab under the object (its top face on the support plane), or away."""
+        p, cid = self._p, self._scene
+        if support is None:
+            if self._table_id is not None:
+                p.resetBasePositionAndOrientation(self._table_id, _AWAY, [0, 0, 0, 1], physicsClientId=cid)
+            return
+        if self._table_id is None:
+            shape = p.createVisualShape(p.GEOM_BOX, halfExtents=[TABLE_HALF_SIDE, TABLE_HALF_SIDE,
+                                                                 TABLE_THICKNESS / 2],
+                                        rgbaColor=[*TABLE_COLOUR, 1.0], physicsClientId=cid)
+            self._table_id = p.createMultiBody(baseMass=0.0, baseVisualShapeIndex=shape, basePosition=list(_AWAY),
+                                               physicsClientId=cid)
+        # the slab in the table frame (z up, z = 0 its surface): top face on the surface, centred
+        # under the object's centre of mass; then into the object frame, where the scene is drawn
+        centre = support.transform[:3, :3] @ np.asarray(self._current.center_mass, float) + support.transform[:3, 3]
+        slab = np.eye(4)
+        slab[:3, 3] = [centre[0], centre[1], -TABLE_THICKNESS / 2]
+        placed = support.table_in_object() @ slab
+        p.resetBasePositionAndOrientation(self._table_id, placed[:3, 3].tolist(),
+                                          list(Rotation.from_matrix(placed[:3, :3]).as_quat()), physicsClientId=cid)
+
     def _prepare(self, picture: GraspPicture):
+        self._current = picture.obj
         self._show_object(picture.obj)
+        self._set_table(picture.support)
         if picture.joints is None or picture.pose is None:
             self._hide_hand()
         else:

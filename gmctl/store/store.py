@@ -305,6 +305,16 @@ class Store:
         keep = rows.first_occurrences(self.load_experiences(consumed))
         return pending, rows.select(keep), int((~keep).sum())
 
+    def experiences_of(self, info: GenerationInfo) -> Experiences:
+        """The rows a generation's dream consumed, as its ``experience_joints`` holds them.
+
+        Its consumed batches less the rows that repeat an experience of an earlier generation's
+        batches or an earlier row (what :meth:`pending_experiences` gave that dream).
+        """
+        earlier = [b for g in self.generations() if g.index < info.index for b in g.consumed]
+        rows = self.load_experiences(list(info.consumed))
+        return rows.select(rows.first_occurrences(self.load_experiences(earlier)))
+
     def load_experiences(self, batches: list[str] | None = None) -> Experiences:
         """The rows of ``batches`` (default: all, M_E*) concatenated, with ``batch`` per row.
 

@@ -48,6 +48,7 @@ from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
 from gmctl.planner.search import DEFAULT_ITERATIONS
 from gmctl.report.evaluate import DEFAULT_OBJECTS, Evaluator, evaluate_generation
 from gmctl.sim.execute import execute_grasp, experience_arrays
+from gmctl.sim.support import SupportSettings, support_for
 
 EVOLVE_SCHEMA = "gmctl.evolve/1"
 #: Training objects of the paper's evolutions (Sec. IV-A).
@@ -152,7 +153,10 @@ class EvolveSettings:
     forest_settings : dict or None
         Forest settings of R (``n_trees``, ``max_depth``), default the paper's.
     physics : bool
-        Add the dynamics check to the execution.
+        Add the dynamics check to the execution (with ``support``: the lift test).
+    support : SupportSettings or None
+        The objects rest on a table in a stable pose (``--support-plane``): grasps leave the table
+        alone, and ``physics`` lifts the object off it; None: free space (the paper's setting).
     seed : int
     iterations, attempts : int
         Planner settings.
@@ -177,6 +181,7 @@ class EvolveSettings:
     params: EvolutionParams = field(default_factory=lambda: PRESETS["balanced"])
     forest_settings: dict | None = None
     physics: bool = False
+    support: SupportSettings | None = None
     seed: int = 0
     iterations: int = DEFAULT_ITERATIONS
     attempts: int = DEFAULT_ATTEMPTS
@@ -430,12 +435,13 @@ class Evolution:
             for name in names:
                 obj = self.grasp_object(name)
                 started = time.perf_counter()
+                support = support_for(obj, s.support) if s.support is not None else None
                 records = list(plan_grasps(obj, forest, "forest", grasps_for(s, g, name), seeds[name],
                                            iterations=s.iterations, attempts=s.attempts, generation=g,
-                                           cache=self.store))
+                                           cache=self.store, support=support))
                 timings["plan"] += time.perf_counter() - started
                 started = time.perf_counter()
-                mine = [execute_grasp(r, obj, physics=s.physics) for r in records]
+                mine = [execute_grasp(r, obj, physics=s.physics, support=support) for r in records]
                 timings["execute"] += time.perf_counter() - started
                 per_object[name] = {"planned": len(records), "valid": sum(bool(r["valid"]) for r in records),
                                     "succeeded": sum(o.success for o in mine)}
