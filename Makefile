@@ -79,7 +79,7 @@ PAPER_QUICK_STORE ?= paper-quick-store
 PAPER_QUICK_OUT   ?= paper-quick-out
 QUICK_COMMON := --samples 3000 --trees 5 --depth 8 --iterations 10 --attempts 3
 QUICK_MAIN   := $(QUICK_COMMON) --generations 6 --grasps 20 --introduce rivella_big@stable:2 \
-                --introduce disk@stable:4 --evaluate-every 3 --evaluate-grasps 4 --rstar --rstar-grasps 4 --p5-grasps 2
+                --introduce disk@stable:3 --evaluate-every 3 --evaluate-grasps 4 --rstar --rstar-grasps 4 --p5-grasps 2
 QUICK_FIG6   := $(QUICK_COMMON) --generations 3 --grasps 4
 # balanced-random draws its grasps per object in 10-30 (the paper's); the quick run draws 2-6
 QUICK_RANDOM := --grasps-range 2-6

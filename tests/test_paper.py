@@ -88,12 +88,12 @@ def test_quick_stores_are_sound_and_hold_the_protocol(quick):
     experiences = main.load_experiences()
     by_generation = {g: set(np.asarray(experiences.object)[np.asarray(experiences.generation) == g].tolist())
                      for g in range(6)}
-    # stability needs 5 generations, so they join at the latest generations given: 2 and 4
+    # stability needs two 5-generation windows, so they join at the latest generations given: 2 and 3
     # (experiences are the successes: a generation may have none on a new object)
     assert by_generation[0] | by_generation[1] == {"rivella", "box"}
     assert "rivella_big" in set().union(*(by_generation[g] for g in (2, 3, 4, 5)))
-    assert "disk" not in set().union(*(by_generation[g] for g in (0, 1, 2, 3)))
-    assert "disk" in by_generation[4] | by_generation[5]
+    assert "disk" not in set().union(*(by_generation[g] for g in (0, 1, 2)))
+    assert "disk" in by_generation[3] | by_generation[4] | by_generation[5]
     [rstar] = main.evaluations("rstar")
     for record in rstar.records:
         validate(record)
