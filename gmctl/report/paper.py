@@ -167,6 +167,15 @@ def _se(stat: dict) -> float:
     return float(stat["std"] * np.sqrt(n / (n - 1)) / np.sqrt(n))
 
 
+def integer_generations(ax) -> None:
+    """Generation ticks on whole numbers, with at least one generation of room (one point too)."""
+    low, high = ax.get_xlim()
+    if high - low < 2:
+        middle = round((low + high) / 2)
+        ax.set_xlim(middle - 1, middle + 1)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+
+
 # ---------------------------------------------------------------------------- the figures
 def figure4(data: PaperData, folder: Path, panels: int = FIG4_PANELS) -> list[Path]:
     """Fig. 4: the manifold of chosen generations on the PCA of the last one, shared axes."""
@@ -238,7 +247,7 @@ def figure6(data: PaperData, folder: Path) -> list[Path]:
         ax.axvline(g + 1, color="k", linestyle=":", linewidth=0.8)
         ax.annotate(f"{', '.join(names)} ({MAIN})", (g + 1, 0.98), xycoords=("data", "axes fraction"),
                     rotation=90, va="top", ha="right", fontsize=7)
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    integer_generations(ax)
     ax.set_xlabel("generation")
     ax.set_ylabel("|S_n| (new samples, per 10^5 manifold samples)")
     ax.set_ylim(bottom=0)
@@ -278,7 +287,7 @@ def figure7(data: PaperData, folder: Path) -> list[Path]:
                              for r, m, s in zip(rows, mean, se)]
         ax.set_title(name + (" (trained)" if name in trained else ""))
         ax.set_ylim(bottom=0)
-        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+        integer_generations(ax)
         ax.grid(alpha=0.3)
     for ax in axes[len(names):]:
         ax.set_visible(False)
@@ -311,7 +320,7 @@ def figure8(data: PaperData, folder: Path) -> list[Path]:
         ax.axvline(g, color="k", linestyle=":", linewidth=0.8)
         ax.annotate(f"{', '.join(names)} introduced", (g, 0.98), xycoords=("data", "axes fraction"), rotation=90,
                     va="top", ha="right", fontsize=8)
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    integer_generations(ax)
     ax.set_xlabel("generation")
     ax.set_ylabel("epsilon before post-optimisation (mm)")
     ax.set_ylim(bottom=0)
