@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: help install run test bench lint clean paper paper-quick paper-balanced paper-presets
+.PHONY: help install run test bench lint schemas clean paper paper-quick paper-balanced paper-presets
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
@@ -18,7 +18,7 @@ $(STAMP): pyproject.toml
 install: $(STAMP)  ## create .venv and install gmctl with its test tools
 
 run: $(STAMP)  ## the main job: plan, execute and dream on rivella and box in ./store, then report
-	$(BIN)/python -m gmctl.run_demo
+	$(BIN)/python examples/run_demo.py
 
 test: $(STAMP)  ## run the test suite
 	$(BIN)/python -m pytest
@@ -27,7 +27,10 @@ bench: $(STAMP)  ## print the speed figures (forward kinematics, Q1, forest, dre
 	$(BIN)/python -m bench
 
 lint: $(STAMP)  ## byte-compile everything (cheap syntax check)
-	$(BIN)/python -m compileall -q gmctl tests bench
+	$(BIN)/python -m compileall -q gmctl tests bench examples
+
+schemas: $(STAMP)  ## regenerate schemas/gmctl.store.v1.json from the store layout in gmctl/store/layout.py
+	$(BIN)/python -m gmctl.store.layout_schema --write
 
 clean:  ## remove the virtual environment and caches (the store is kept)
 	rm -rf $(VENV) .pytest_cache .hypothesis build *.egg-info

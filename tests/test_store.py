@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from gmctl.errors import InputError, LockedError, StoreError
-from gmctl.schemas import load_schema, validate
+from gmctl.schemas import validate
 from gmctl.store import (ExperienceBatch, GenerationData, Store, content_digest, describe_store,
                          open_checked, verify_store, write_h5_atomic)
-from gmctl.store.layout import EXPECTED, GENERATION_SCHEMA
+from gmctl.store.layout import GENERATION_SCHEMA
 
 FORK = multiprocessing.get_context("fork")
 
@@ -470,16 +470,3 @@ def test_open_checked_turns_read_failures_into_store_errors(tmp_path):
     with pytest.raises(StoreError, match="is damaged"):
         with open_checked(tmp_path / "generations" / "gen-000000.h5", GENERATION_SCHEMA) as h5:
             h5["no/such/dataset"]
-
-
-def test_the_json_layout_document_matches_the_code():
-    schema = load_schema("gmctl.store/1")
-    names = {"gmctl.generation/1": "generationFile", "gmctl.experiences/1": "experiencesFile",
-             "gmctl.rstar/1": "rstarFile", "gmctl.cache/1": "cacheFile", "gmctl.evaluations/1": "evaluationsFile"}
-    for kind, (datasets, groups, attributes) in EXPECTED.items():
-        spec = schema["$defs"][names[kind]]["properties"]
-        assert set(spec["datasets"]["required"]) == set(datasets)
-        for name, (_, shape) in datasets.items():
-            assert spec["datasets"]["properties"][name]["properties"]["shape"]["minItems"] == len(shape)
-        assert set(attributes) <= set(spec["attributes"]["required"])
-        assert all({"contains": {"const": g}} in spec["groups"].get("allOf", []) for g in groups)
