@@ -6,13 +6,14 @@ import numpy as np
 import pytest
 
 from gmctl.errors import InputError
+from gmctl.grasp.reasons import PLANNING_REASONS, FailureReason
 from gmctl.objects import load_object
 from gmctl.planner.plan import MIN_CONTACT_HEIGHT, plan_grasps
 from gmctl.schemas import validate
 from gmctl.sim.execute import execute_grasp
 from gmctl.sim.lift import LiftSettings, lift_check
 from gmctl.sim.scene import get_scene
-from gmctl.sim.support import (DEFAULT_CLEARANCE, REASON_TABLE, SupportSettings, stable_poses, support_for,
+from gmctl.sim.support import (DEFAULT_CLEARANCE, SupportSettings, stable_poses, support_for,
                                table_contacts)
 
 N_GRASPS = 8
@@ -84,8 +85,7 @@ def test_grasps_planned_on_the_table_keep_the_hand_off_it(box, flat, table_recor
         assert hand_table_distance(box, record, flat) >= DEFAULT_CLEARANCE
     for record in table_records:
         if not record["valid"]:
-            assert record["reason"] in (REASON_TABLE, "object_collision", "error_above_tolerance", "self_collision",
-                                        "no_force_closure")
+            assert record["reason"] in PLANNING_REASONS
     # in free space (the paper's setting) some grasps reach through where the table would be
     assert all(r["support"] is None for r in free_records)
     assert any(hand_table_distance(box, r, flat) < 0 for r in free_records if r["valid"])
@@ -94,13 +94,13 @@ def test_grasps_planned_on_the_table_keep_the_hand_off_it(box, flat, table_recor
 def test_execution_on_the_table_refuses_a_hand_under_it(box, flat, free_records):
     through = [r for r in free_records if r["valid"] and hand_table_distance(box, r, flat) < 0]
     outcome = execute_grasp(through[0], box, support=flat)
-    assert not outcome.success and outcome.reason == REASON_TABLE and outcome.table_links
+    assert not outcome.success and outcome.reason == FailureReason.TABLE_COLLISION and outcome.table_links
     record = outcome.to_record()
     validate(record)
     assert record["support"]["pose_index"] == 0
     # without the table the same grasp is judged as before
     free = execute_grasp(through[0], box)
-    assert free.reason != REASON_TABLE and free.support is None
+    assert free.reason != FailureReason.TABLE_COLLISION and free.support is None
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,9 @@ import click
 
 from gmctl.cli.common import FiniteFloat, emit, info, iter_ndjson, progress, store_option
 from gmctl.errors import EmptyInputError, InputError
+from gmctl.grasp.reasons import FailureReason
 from gmctl.objects.reference import ObjectLoader
-from gmctl.sim.execute import DEFAULT_MIN_QUALITY, DEFAULT_OPEN_BY, DEFAULT_STEP, REASON_PHYSICS
+from gmctl.sim.execute import DEFAULT_MIN_QUALITY, DEFAULT_OPEN_BY, DEFAULT_STEP
 from gmctl.sim.physics import DEFAULT_LOAD_FACTOR
 
 
@@ -170,7 +171,7 @@ def command(source, store_dir, mesh, scale, min_quality, open_by, step, physics,
     successes = sum(outcome.success for outcome in outcomes)
     summary = f"{successes}/{len(outcomes)} grasps succeeded"
     if physics:
-        dropped = sum(outcome.reason == REASON_PHYSICS for outcome in outcomes)
+        dropped = sum(outcome.reason == FailureReason.PHYSICS_DROP for outcome in outcomes)
         summary += f" ({dropped} dropped in physics)"
     if no_record:
         info(f"{summary}; nothing recorded (--no-record)")

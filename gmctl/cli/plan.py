@@ -9,8 +9,9 @@ import click
 
 from gmctl.cli.common import FiniteFloat, emit, info, progress, seed_option, store_option
 from gmctl.errors import EXIT_FAILURE
+from gmctl.heuristic.base import KINDS
 from gmctl.planner.plan import DEFAULT_ATTEMPTS
-from gmctl.planner.search import DEFAULT_ALPHA, DEFAULT_ITERATIONS, KINDS
+from gmctl.planner.search import DEFAULT_ALPHA, DEFAULT_ITERATIONS
 
 
 def load_planner_heuristic(store, kind: str, obj, seed: int):

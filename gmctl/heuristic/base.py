@@ -21,6 +21,9 @@ import numpy as np
 
 from gmctl.errors import InputError, InsufficientDataError, NotFittedError, StoreError
 
+#: The heuristic kinds a planner can use: the forest R, the kd-tree baseline, R* (with its fall-back to R).
+KINDS = ("forest", "kdtree", "rstar")
+
 
 class Heuristic(ABC):
     """Base class of the reachability heuristics (forest R / R* and the kd-tree baseline)."""

@@ -8,10 +8,10 @@ from __future__ import annotations
 
 
 from gmctl.errors import InputError, InsufficientDataError
+from gmctl.heuristic.base import KINDS
 from gmctl.heuristic.rstar import rstar_fallback_reason
 from gmctl.heuristic.scaling import ReachScale, StandardisedReach, measure_reach_scale
 
-KINDS = ("forest", "kdtree", "rstar")
 #: How long a planner waits for another process's bootstrap or dream (s).
 BOOTSTRAP_WAIT_S = 900.0
 

@@ -40,6 +40,7 @@ from gmctl.errors import InputError, PlanningError
 from gmctl.grasp.code import grasp_code
 from gmctl.grasp.pose import matrix_to_quaternion
 from gmctl.grasp.quality import ferrari_canny
+from gmctl.grasp.reasons import FailureReason, reason_text
 from gmctl.hand.kinematics import LINK_RADIUS
 from gmctl.hand.model import JOINT_NAMES
 from gmctl.objects.reference import object_reference
@@ -47,13 +48,11 @@ from gmctl.planner.hfts import HftsParams, load_or_build_hierarchy
 from gmctl.planner.realise import realise_grasp
 from gmctl.planner.search import DEFAULT_ITERATIONS, SearchSpace, check_kind, search_grasp
 from gmctl.sim.scene import get_scene
-from gmctl.sim.support import DEFAULT_CLEARANCE, REASON_TABLE, hand_table_collisions
+from gmctl.sim.support import DEFAULT_CLEARANCE, hand_table_collisions
 
 GRASP_SCHEMA = "gmctl.grasp/1"
 #: Re-planning attempts per grasp (the reference implementation used up to 10).
 DEFAULT_ATTEMPTS = 10
-#: Reason of a realisable grasp whose contacts are not in force closure (Q1 = 0).
-NO_FORCE_CLOSURE = "no_force_closure"
 #: With a support, contacts lie at least this high (m) above the table: a fingertip's radius
 #: (the distal capsule's) plus the default clearance.
 MIN_CONTACT_HEIGHT = LINK_RADIUS + DEFAULT_CLEARANCE
@@ -157,7 +156,7 @@ def avoiding_table(realise, support, scene=None):
         touching = hand_table_collisions(scene or get_scene(obj), realisation.joints, realisation.pose, support)
         if not touching:
             return realisation
-        return dataclasses.replace(realisation, valid=False, reason=REASON_TABLE)
+        return dataclasses.replace(realisation, valid=False, reason=FailureReason.TABLE_COLLISION)
 
     return realise_on_table
 
@@ -252,7 +251,7 @@ def plan_one(space: SearchSpace, obj, realise, seed: int, index: int, iterations
             quality_time += time.perf_counter() - clock
         clock = time.perf_counter()
         realisation = realise(found.positions, found.normals, found.theta, obj, rng=rng)
-        if support is not None and realisation.reason == REASON_TABLE:
+        if support is not None and realisation.reason == FailureReason.TABLE_COLLISION:
             # the hand came from the table's side of the contacts: try it from the other side
             swapped = mirrored(space, found)
             other = realise(swapped.positions, swapped.normals, swapped.theta, obj, rng=rng)
@@ -260,7 +259,7 @@ def plan_one(space: SearchSpace, obj, realise, seed: int, index: int, iterations
                 found, realisation = swapped, other
         realise_time += time.perf_counter() - clock
         valid = bool(realisation.valid) and quality > 0.0
-        reason = realisation.reason if not realisation.valid else (None if valid else NO_FORCE_CLOSURE)
+        reason = realisation.reason if not realisation.valid else (None if valid else FailureReason.NO_FORCE_CLOSURE)
         if best is None or valid or realisation.error_after_m < best[1].error_after_m:
             best = (found, realisation, quality, valid, reason)
         if valid:
@@ -289,7 +288,7 @@ def plan_one(space: SearchSpace, obj, realise, seed: int, index: int, iterations
         "error_before_m": float(realisation.error_before_m),
         "error_after_m": float(realisation.error_after_m),
         "valid": valid,
-        "reason": reason,
+        "reason": reason_text(reason),
         "attempts": int(used),
         "time_s": time.perf_counter() - started,
         "timings": {

@@ -41,6 +41,7 @@ import numpy as np
 from gmctl import tolerances
 from gmctl.errors import InputError
 from gmctl.grasp.pose import fit_rigid, matrix_to_quaternion, pose_matrix
+from gmctl.grasp.reasons import REALISATION_REASONS, FailureReason, reason_text
 from gmctl.hand.kinematics import forward_kinematics
 from gmctl.hand.model import LOWER, UPPER, N_JOINTS
 from gmctl.planner.lm import LmSettings, solve_batch
@@ -58,13 +59,11 @@ RESTART_SIGMA = 0.25
 #: Central-difference step (rad) of the joint Jacobian.
 _JOINT_STEP = 1e-6
 
-REASON_ERROR = "error_above_tolerance"
-REASON_SELF = "self_collision"
-REASON_OBJECT = "object_collision"
-REASONS = (REASON_ERROR, REASON_SELF, REASON_OBJECT)
+#: Failures of a realisation, in the order of severity (:data:`gmctl.grasp.reasons.REALISATION_REASONS`).
+REASONS = REALISATION_REASONS
 #: First-run failures the planner restarts the post-optimisation for; after an object collision
 #: it re-plans instead (perturbed restarts freed 1 of 37 such grasps on rivella and box).
-PLANNER_RESTART_REASONS = (REASON_ERROR, REASON_SELF)
+PLANNER_RESTART_REASONS = (FailureReason.ERROR_ABOVE_TOLERANCE, FailureReason.SELF_COLLISION)
 
 
 @dataclass
@@ -138,7 +137,7 @@ class Realisation:
             "error_after_m": float(self.error_after_m),
             "normal_error_rad": float(self.normal_error),
             "valid": bool(self.valid),
-            "reason": self.reason,
+            "reason": reason_text(self.reason),
             "self_collision": bool(self.self_collision),
             "object_collision": list(self.object_collision),
             "object_checked": bool(self.object_checked),
@@ -457,11 +456,12 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
             pose = pose_matrix(_orthonormalise(rotation), translation)[0]
             error = _placed_error(run_tips, pose, positions)
             if error > tolerance:
-                checked, reason = None, REASON_ERROR
+                checked, reason = None, FailureReason.ERROR_ABOVE_TOLERANCE
             else:
                 checked = judge(joints, pose)
-                reason = REASON_SELF if checked[0] else REASON_OBJECT if checked[1] else None
-            rank = (0 if reason is None else 2 if reason == REASON_ERROR else 1, error)
+                reason = (FailureReason.SELF_COLLISION if checked[0] else FailureReason.OBJECT_COLLISION if checked[1]
+                          else None)
+            rank = (0 if reason is None else 2 if reason == FailureReason.ERROR_ABOVE_TOLERANCE else 1, error)
             if best is None or rank < best[0]:
                 best = (rank, joints, pose, error, reason, checked)
             if reason is None:

@@ -46,9 +46,8 @@ from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, contact_wrenches, pos
 # instead of rebuilding them (and re-running the necessary condition) per call.
 from gmctl.grasp.quality import hull_q1
 from gmctl.grasp.polygon_q1 import exact_q1_rows
+from gmctl.heuristic.base import KINDS  # the kinds the search accepts
 
-#: Heuristic kinds the search accepts.
-KINDS = ("forest", "kdtree", "rstar")
 #: HFTS iterations per level (the paper's value).
 DEFAULT_ITERATIONS = 40
 #: Default alpha per heuristic: alpha R should span what Q spans. R is the standardised reach of

@@ -36,6 +36,7 @@ import numpy as np
 
 from gmctl import __version__
 from gmctl.errors import InputError
+from gmctl.heuristic.base import KINDS
 from gmctl.heuristic.loading import baseline_kdtree, generation_forest
 from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
 from gmctl.planner.search import DEFAULT_ITERATIONS
@@ -48,7 +49,6 @@ EVALUATION_SCHEMA = "gmctl.evaluation/1"
 DEFAULT_OBJECTS = ("rivella", "box", "pen", "jug", "ball", "key")
 #: Grasps per object, heuristic and generation (the paper used 100).
 DEFAULT_GRASPS = 10
-HEURISTICS = ("forest", "kdtree", "rstar")
 #: P.3: an earlier object's epsilon "does not rise" when no significant rise is found (one-sided
 #: Mann-Whitney, per-grasp epsilon after vs before an introduction) and the rise's bootstrap CI
 #: stays below this (m).
@@ -280,8 +280,8 @@ class Evaluator:
 
     def evaluate(self, index: int, obj, kind: str) -> dict:
         """The ``gmctl.evaluation/1`` record of heuristic ``kind`` at generation ``index`` on ``obj``."""
-        if kind not in HEURISTICS:
-            raise InputError(f"unknown heuristic {kind!r}; choose from {', '.join(HEURISTICS)}")
+        if kind not in KINDS:
+            raise InputError(f"unknown heuristic {kind!r}; choose from {', '.join(KINDS)}")
         obj = self.grasp_object(obj)
         generation = self.generation(int(index))
         used, fallback, rstar_version = kind, False, None
@@ -354,9 +354,9 @@ def evaluate_generation(store, index: int, objects, grasps: int = DEFAULT_GRASPS
     """
     evaluator = evaluator or Evaluator(store, grasps, seed, iterations, attempts)
     heuristics = list(heuristics)
-    unknown = [h for h in heuristics if h not in HEURISTICS]
+    unknown = [h for h in heuristics if h not in KINDS]
     if unknown:
-        raise InputError(f"unknown heuristic {unknown[0]!r}; choose from {', '.join(HEURISTICS)}")
+        raise InputError(f"unknown heuristic {unknown[0]!r}; choose from {', '.join(KINDS)}")
     evaluator.generation(int(index))  # a missing generation fails before anything is planned
     if "rstar" in heuristics:
         evaluator.rstar()

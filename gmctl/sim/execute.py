@@ -63,6 +63,7 @@ import numpy as np
 from gmctl.errors import InputError
 from gmctl.grasp.code import contact_radius, grasp_code
 from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, ferrari_canny
+from gmctl.grasp.reasons import EXECUTION_REASONS, FailureReason, reason_text
 from gmctl.hand.kinematics import (DISTAL_LENGTH, FINGER_JOINTS, LINK_RADIUS, PROXIMAL_LENGTH, finger_frames,
                                    forward_kinematics)
 from gmctl.hand.model import FINGERTIP_NAMES, LOWER, N_JOINTS, UPPER, validate_joints
@@ -71,7 +72,7 @@ from gmctl.objects.reference import object_reference, parse_reference
 from gmctl.schemas import check_record
 
 from gmctl.sim.lift import LiftSettings, lift_check
-from gmctl.sim.support import REASON_TABLE, Support, hand_table_collisions
+from gmctl.sim.support import Support, hand_table_collisions
 
 if TYPE_CHECKING:
     from gmctl.sim.physics import PhysicsResult
@@ -99,18 +100,9 @@ FINGER_REACH = PROXIMAL_LENGTH + DISTAL_LENGTH + LINK_RADIUS + 1e-3
 #: surface; the overshoot it allows is below ``step / 64 * LINK_SPEED`` = 0.08 mm).
 MIN_STEP_FRACTION = 1.0 / 64.0
 
-REASON_INVALID = "invalid_plan"
-REASON_OPEN = "cannot_open"
-REASON_LINK = "link_collision"
-REASON_NO_CONTACT = "no_contact"
-REASON_SELF = "self_collision"
-REASON_NO_FC = "no_force_closure"
-REASON_LOW_Q = "low_quality"
-#: The dynamic check (``physics=True``) dropped the object; after every analytic reason.
-REASON_PHYSICS = "physics_drop"
-#: Failure reasons, in the order they are checked (``physics_drop`` only with ``physics=True``).
-REASONS = (REASON_INVALID, REASON_OPEN, REASON_TABLE, REASON_LINK, REASON_NO_CONTACT, REASON_SELF, REASON_NO_FC,
-           REASON_LOW_Q, REASON_PHYSICS)
+#: Failure reasons, in the order they are checked (``physics_drop``, the dynamic check of
+#: ``physics=True``, after every analytic reason).
+REASONS = EXECUTION_REASONS
 
 #: How far (rad) a finger joint may be from its limit and count as at the limit.
 _LIMIT_EPS = 1e-9
@@ -361,7 +353,7 @@ class Outcome:
             "line": line,
             "object": self.object_ref or {"name": self.object_name, "mesh_hash": self.mesh_hash},
             "success": bool(self.success),
-            "reason": self.reason,
+            "reason": reason_text(self.reason),
             "quality": None if self.quality is None else float(self.quality),
             "force_closure": bool(self.force_closure),
             "positions": rows(self.positions),
@@ -629,16 +621,16 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
                   object_ref=object_reference(obj) if isinstance(obj, GraspObject) else None,
                   support=support)
     if not planned.valid:
-        return Outcome(success=False, reason=REASON_INVALID, joints=planned.joints.copy(), **common)
+        return Outcome(success=False, reason=FailureReason.INVALID_PLAN, joints=planned.joints.copy(), **common)
 
     joints, contacts, steps = _open(scene, planned.joints, planned.pose, open_by, step)
     if contacts:
-        return Outcome(success=False, reason=REASON_OPEN, joints=joints, colliding_links=tuple(sorted(contacts)),
+        return Outcome(success=False, reason=FailureReason.CANNOT_OPEN, joints=joints, colliding_links=tuple(sorted(contacts)),
                        steps=steps, **common)
     if support is not None:
         on_table = hand_table_collisions(scene, joints, planned.pose, support)
         if on_table:
-            return Outcome(success=False, reason=REASON_TABLE, joints=joints, table_links=on_table, steps=steps,
+            return Outcome(success=False, reason=FailureReason.TABLE_COLLISION, joints=joints, table_links=on_table, steps=steps,
                            **common)
 
     queries = _queries(scene)
@@ -677,17 +669,17 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
     if support is not None:
         result.table_links = hand_table_collisions(scene, joints, planned.pose, support)
     if result.table_links:
-        result.reason = REASON_TABLE
+        result.reason = FailureReason.TABLE_COLLISION
     elif colliding:
-        result.reason = REASON_LINK
+        result.reason = FailureReason.LINK_COLLISION
     elif not all_touch:
-        result.reason = REASON_NO_CONTACT
+        result.reason = FailureReason.NO_CONTACT
     elif bool(np.asarray(checker.in_collision(joints[None]))[0]):
-        result.reason = REASON_SELF
+        result.reason = FailureReason.SELF_COLLISION
     elif not result.force_closure:
-        result.reason = REASON_NO_FC
+        result.reason = FailureReason.NO_FORCE_CLOSURE
     elif result.quality < min_quality:
-        result.reason = REASON_LOW_Q
+        result.reason = FailureReason.LOW_QUALITY
     if result.reason is None and physics:
         from gmctl.sim.physics import physics_check
 
@@ -698,11 +690,11 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
             result.physics = lift_check(obj, joints, planned.pose, support, lift or LiftSettings(mu=mu),
                                         parts=options.get("parts"))
         if not result.physics.stable:
-            result.reason = REASON_PHYSICS
+            result.reason = FailureReason.PHYSICS_DROP
     result.success = result.reason is None
     return result
 
 
 __all__ = ["DEFAULT_MIN_QUALITY", "DEFAULT_OPEN_BY", "DEFAULT_STEP", "LINK_SPEED", "Outcome", "PlannedGrasp",
-           "REASONS", "REASON_PHYSICS", "TOUCH_TOL", "check_pose", "execute_grasp", "experience_arrays",
+           "REASONS", "TOUCH_TOL", "check_pose", "execute_grasp", "experience_arrays",
            "planned_grasp", "surface_normals"]

@@ -37,14 +37,15 @@ from scipy.spatial.transform import Rotation
 
 from gmctl.errors import InputError
 from gmctl.grasp.quality import DEFAULT_MU
+from gmctl.grasp.reasons import PhysicsReason
 from gmctl.hand import urdf_path
 from gmctl.hand.kinematics import connect_pybullet, import_pybullet, pybullet_joint_arrays, pybullet_load_flags
 from gmctl.hand.model import UPPER, validate_joints
 from gmctl.sim.decompose import ConvexParts, convex_parts
 from gmctl.sim.physics import (DEFAULT_DENSITY, DEFAULT_FINGER_TORQUE, DEFAULT_MAX_DISPLACEMENT,
                                DEFAULT_MAX_ROTATION, DEFAULT_MIN_MASS, DEFAULT_SETTLE_S, DEFAULT_SQUEEZE,
-                               DROP_DISTANCE, HULL_MARGIN, REASON_DROPPED, REASON_SLIPPED, REASON_UNSTABLE,
-                               ROLLING_FRICTION, SOLVER_ITERATIONS, SPINNING_FRICTION, TIME_STEP, G,
+                               DROP_DISTANCE, HULL_MARGIN, ROLLING_FRICTION, SOLVER_ITERATIONS, SPINNING_FRICTION,
+                               TIME_STEP, G,
                                PhysicsResult, mass_properties, object_shape, shape_fields)
 from gmctl.sim.support import Support
 
@@ -298,7 +299,7 @@ def _run(world, settings: LiftSettings, parts) -> PhysicsResult:
     settle_rotation = _angle(start[:3, :3].T @ settled[:3, :3])
     common.update(settle_displacement_m=settle_displacement, settle_rotation_rad=settle_rotation)
     if settle_displacement > settings.max_displacement or settle_rotation > settings.max_rotation:
-        return PhysicsResult(stable=False, reason=REASON_UNSTABLE, max_displacement_m=settle_displacement,
+        return PhysicsResult(stable=False, reason=PhysicsReason.UNSTABLE_START, max_displacement_m=settle_displacement,
                              max_rotation_rad=settle_rotation, steps=steps, **common)
     held = world.object_in_palm()
     names, displacements, rotations, contact = [], [], [], []
@@ -318,10 +319,10 @@ def _run(world, settings: LiftSettings, parts) -> PhysicsResult:
     moved = (displacements > settings.max_displacement) | (rotations > settings.max_rotation)
     reason = None
     if not lifted or np.any(moved & ((displacements > DROP_DISTANCE) | ~contact)):
-        reason = REASON_DROPPED if (not lifted or displacements[-1] > DROP_DISTANCE or not contact[-1]) \
-            else REASON_SLIPPED
+        reason = PhysicsReason.DROPPED if (not lifted or displacements[-1] > DROP_DISTANCE or not contact[-1]) \
+            else PhysicsReason.SLIPPED
     elif np.any(moved):
-        reason = REASON_SLIPPED
+        reason = PhysicsReason.SLIPPED
     return PhysicsResult(stable=reason is None, reason=reason, max_displacement_m=float(displacements.max()),
                          max_rotation_rad=float(rotations.max()), directions=tuple(names),
                          displacements_m=displacements, rotations_rad=rotations, contact=contact, steps=steps,

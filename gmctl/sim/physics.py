@@ -60,6 +60,7 @@ import numpy as np
 
 from gmctl.errors import InputError
 from gmctl.grasp.quality import DEFAULT_MU
+from gmctl.grasp.reasons import PHYSICS_REASONS, PhysicsReason, reason_text
 from gmctl.hand.model import UPPER, validate_joints
 from gmctl.sim.decompose import SHAPE_HULL, ConvexParts, convex_parts
 
@@ -105,11 +106,6 @@ HULL_MARGIN = 5e-4
 DIRECTIONS = np.array([[1.0, 0, 0], [-1.0, 0, 0], [0, 1.0, 0], [0, -1.0, 0], [0, 0, 1.0], [0, 0, -1.0]])
 DIRECTION_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")
 
-REASON_UNSTABLE = "unstable_start"
-REASON_SLIPPED = "slipped"
-REASON_DROPPED = "dropped"
-#: Reasons a physics check fails, in the order they are checked.
-PHYSICS_REASONS = (REASON_UNSTABLE, REASON_DROPPED, REASON_SLIPPED)
 
 
 @dataclass
@@ -174,7 +170,7 @@ class PhysicsResult:
         """The result as JSON-ready dict (the ``physics`` field of ``gmctl.outcome/1``)."""
         return {
             "stable": bool(self.stable),
-            "reason": self.reason,
+            "reason": reason_text(self.reason),
             "max_displacement_m": float(self.max_displacement_m),
             "max_rotation_rad": float(self.max_rotation_rad),
             "directions": {name: {"displacement_m": float(d), "rotation_rad": float(r), "contact": bool(c)}
@@ -478,7 +474,7 @@ def _run(world, units, names, duration_s, settle_s, load_factor, squeeze, max_di
     settle_rotation = _rotation_angle(start_quat, settled_quat)
     common.update(settle_displacement_m=settle_displacement, settle_rotation_rad=settle_rotation)
     if settle_displacement > max_displacement or settle_rotation > max_rotation:
-        return PhysicsResult(stable=False, reason=REASON_UNSTABLE, max_displacement_m=settle_displacement,
+        return PhysicsResult(stable=False, reason=PhysicsReason.UNSTABLE_START, max_displacement_m=settle_displacement,
                              max_rotation_rad=settle_rotation, steps=steps, **common)
 
     saved = p.saveState(physicsClientId=cid)
@@ -508,9 +504,9 @@ def _run(world, units, names, duration_s, settle_s, load_factor, squeeze, max_di
     moved = (displacements > max_displacement) | (rotations > max_rotation)
     reason = None
     if np.any(moved & ((displacements > DROP_DISTANCE) | ~contact)):
-        reason = REASON_DROPPED
+        reason = PhysicsReason.DROPPED
     elif np.any(moved):
-        reason = REASON_SLIPPED
+        reason = PhysicsReason.SLIPPED
     return PhysicsResult(stable=reason is None, reason=reason, max_displacement_m=float(displacements.max()),
                          max_rotation_rad=float(rotations.max()), directions=tuple(names),
                          displacements_m=displacements, rotations_rad=rotations, contact=contact, steps=steps,

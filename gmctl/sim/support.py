@@ -33,8 +33,6 @@ from gmctl.objects import mesh_hash
 #: A hand link closer than this (m) to the table touches it (leaves room for the fingers'
 #: closing sweep, which is checked at its ends only).
 DEFAULT_CLEARANCE = 0.002
-#: Reason of a grasp whose hand touches the table (planning and execution).
-REASON_TABLE = "table_collision"
 
 
 @dataclass(frozen=True)
@@ -218,5 +216,5 @@ def hand_table_collisions(scene, joints, pose, support: Support) -> tuple:
     return tuple(sorted(table_contacts(scene, support)))
 
 
-__all__ = ["DEFAULT_CLEARANCE", "REASON_TABLE", "Support", "SupportSettings", "hand_table_collisions",
+__all__ = ["DEFAULT_CLEARANCE", "Support", "SupportSettings", "hand_table_collisions",
            "stable_poses", "support_for", "support_from_record", "table_contacts"]
