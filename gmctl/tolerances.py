@@ -7,8 +7,15 @@ Units are metres and radians everywhere.
 Q1_MIN = 1e-6
 #: Singular values of a wrench set below this (relative) make it rank deficient.
 WRENCH_RANK_RTOL = 1e-9
-#: A normal shorter than this is refused as zero length.
+#: A normal (or a direction) shorter than this is refused as zero length.
 NORMAL_MIN_NORM = 1e-9
+#: A joint this close to a limit (rad) is at the limit: input that far outside is clipped onto it
+#: (angles printed with many digits of pi/2 must pass), and the simulator counts it as there.
+JOINT_LIMIT_TOL = 1e-9
+#: The rotation part R of a hand pose must satisfy R R^T = I to this (and det R = +1).
+POSE_ROTATION_TOL = 1e-6
+#: Below this rotation angle (rad) Rodrigues' formula takes its second-order series (no 0/0).
+SMALL_ROTATION_ANGLE = 1e-8
 #: Smallest and largest object extent accepted without ``--scale`` (m).
 OBJECT_MIN_EXTENT = 0.005
 OBJECT_MAX_EXTENT = 2.0

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from gmctl.tolerances import JOINT_LIMIT_TOL
+
 JOINT_NAMES = (
     "knuckle",
     "finger1_proximal",
@@ -31,7 +33,7 @@ N_FINGERTIPS = len(FINGERTIP_NAMES)
 
 #: Slack on the joint limits when validating user input (rad): values printed with many digits
 #: of pi/2 must still pass.
-LIMIT_TOL = 1e-9
+LIMIT_TOL = JOINT_LIMIT_TOL
 
 
 def validate_joints(values) -> np.ndarray:

@@ -27,6 +27,7 @@ import numpy as np
 
 from gmctl.hand.kinematics import forward_kinematics
 from gmctl.hand.model import LOWER, N_JOINTS, UPPER
+from gmctl.tolerances import SMALL_ROTATION_ANGLE
 
 
 @dataclass(frozen=True)
@@ -64,7 +65,7 @@ class LmSettings:
 def rotations_from_vectors(omega: np.ndarray) -> np.ndarray:
     """Rodrigues' formula, batched: rotation vectors (B, 3) -> rotation matrices (B, 3, 3)."""
     angle = np.linalg.norm(omega, axis=-1)
-    small = angle < 1e-8
+    small = angle < SMALL_ROTATION_ANGLE
     safe = np.where(small, 1.0, angle)
     a = np.where(small, 1.0, np.sin(safe) / safe)
     b = np.where(small, 0.5, (1.0 - np.cos(safe)) / safe**2)

@@ -161,7 +161,7 @@ def rotation_from_vector(omega):
     omega = np.asarray(omega, dtype=float)
     angle = float(np.linalg.norm(omega))
     K = _skew(omega)
-    if angle < 1e-8:
+    if angle < tolerances.SMALL_ROTATION_ANGLE:
         return np.eye(3) + K + 0.5 * K @ K
     return (np.eye(3) + np.sin(angle) / angle * K
             + (1.0 - np.cos(angle)) / angle**2 * K @ K)

@@ -73,6 +73,7 @@ from gmctl.schemas import check_record
 
 from gmctl.sim.lift import LiftSettings, lift_check
 from gmctl.sim.support import Support, hand_table_collisions
+from gmctl.tolerances import JOINT_LIMIT_TOL, POSE_ROTATION_TOL
 
 if TYPE_CHECKING:
     from gmctl.sim.physics import PhysicsResult
@@ -105,12 +106,12 @@ MIN_STEP_FRACTION = 1.0 / 64.0
 REASONS = EXECUTION_REASONS
 
 #: How far (rad) a finger joint may be from its limit and count as at the limit.
-_LIMIT_EPS = 1e-9
+_LIMIT_EPS = JOINT_LIMIT_TOL
 #: At an edge, pybullet's contact normal replaces the nearest face's normal when they differ
 #: by more than this (rad).
 EDGE_ANGLE = np.radians(10.0)
 #: Rotation parts of a pose must be orthonormal to this.
-POSE_TOL = 1e-6
+POSE_TOL = POSE_ROTATION_TOL
 
 
 # --------------------------------------------------------------------- records

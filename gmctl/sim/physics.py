@@ -63,6 +63,7 @@ from gmctl.grasp.quality import DEFAULT_MU
 from gmctl.grasp.reasons import PHYSICS_REASONS, PhysicsReason, reason_text
 from gmctl.hand.model import UPPER, validate_joints
 from gmctl.sim.decompose import SHAPE_HULL, ConvexParts, convex_parts
+from gmctl.tolerances import NORMAL_MIN_NORM
 
 #: Simulation time step (s) and constraint-solver iterations (VGN and BURG use these values).
 TIME_STEP = 1.0 / 240.0
@@ -203,7 +204,7 @@ def _directions(directions) -> tuple[np.ndarray, tuple]:
     if array.ndim != 2 or array.shape[1] != 3 or len(array) == 0 or not np.all(np.isfinite(array)):
         raise InputError(f"directions must be a count 1-6 or a (k, 3) array, got shape {array.shape}")
     length = np.linalg.norm(array, axis=1)
-    if np.any(length < 1e-9):
+    if np.any(length < NORMAL_MIN_NORM):
         raise InputError("directions must not contain a zero vector")
     array = array / length[:, None]
     return array, tuple(np.array2string(row, precision=3, separator=",") for row in array)

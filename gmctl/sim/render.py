@@ -49,6 +49,7 @@ from gmctl.hand.kinematics import (BASE_RADIUS, LINK_RADIUS, PALM_BOX, base_axes
                                    link_segments, pybullet_joint_arrays, pybullet_load_flags)
 from gmctl.hand.model import FINGERTIP_NAMES, N_JOINTS, validate_joints
 from gmctl.sim.execute import check_pose
+from gmctl.tolerances import NORMAL_MIN_NORM
 
 #: RGB colours (0-1) of the hand, the object and the contact markers (finger1, thumb, finger2).
 HAND_COLOUR = (0.50, 0.52, 0.56)
@@ -314,7 +315,7 @@ def picture_from_record(record: dict, obj, index: int | None = None) -> GraspPic
         raise InputError("positions and normals must be given together (or both null)")
     if normals is not None:
         lengths = np.linalg.norm(normals, axis=1)
-        if np.any(lengths < 1e-9):
+        if np.any(lengths < NORMAL_MIN_NORM):
             raise InputError("normals must not be zero vectors")
         normals = normals / lengths[:, None]
     shown = record.get("index", index)

@@ -40,6 +40,7 @@ from gmctl.hand import urdf_path
 from gmctl.hand.kinematics import (FINGER_JOINTS, PYBULLET_TIP_LINKS, connect_pybullet, import_pybullet,
                                    pybullet_joint_arrays, pybullet_load_flags)
 from gmctl.hand.model import FINGERTIP_NAMES, LOWER, N_JOINTS, UPPER
+from gmctl.tolerances import POSE_ROTATION_TOL
 
 #: Links that carry the fingertips: they may touch the object (rows finger1, thumb, finger2).
 FINGERTIP_LINKS = ("finger1_distal", "thumb_distal", "finger2_distal")
@@ -58,7 +59,7 @@ def _check_pose(pose) -> np.ndarray:
     if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
         raise InputError(f"hand pose must be a finite 4x4 matrix, got shape {pose.shape}")
     rotation = pose[:3, :3]
-    if (not np.allclose(rotation @ rotation.T, np.eye(3), atol=1e-6)
+    if (not np.allclose(rotation @ rotation.T, np.eye(3), atol=POSE_ROTATION_TOL)
             or np.linalg.det(rotation) < 0):
         raise InputError("hand pose rotation is not a proper rotation (orthonormal, det +1)")
     return pose
