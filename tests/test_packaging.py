@@ -48,6 +48,7 @@ def test_the_wheel_ships_the_json_schemas(wheel):
     shipped = {Path(n).name for n in names if n.startswith("gmctl/schema_files/")}
     assert shipped == {p.name for p in (ROOT / "schemas").glob("*.json")}
     assert "gmctl/py.typed" in names and "gmctl/hand/sdh.urdf" in names
+    assert "gmctl/run_demo.py" not in names  # the demo of make run is an example, not library code
 
 
 def run(python, *args, cwd, stdin=None):
