@@ -626,13 +626,13 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
 
     joints, contacts, steps = _open(scene, planned.joints, planned.pose, open_by, step)
     if contacts:
-        return Outcome(success=False, reason=FailureReason.CANNOT_OPEN, joints=joints, colliding_links=tuple(sorted(contacts)),
-                       steps=steps, **common)
+        return Outcome(success=False, reason=FailureReason.CANNOT_OPEN, joints=joints,
+                       colliding_links=tuple(sorted(contacts)), steps=steps, **common)
     if support is not None:
         on_table = hand_table_collisions(scene, joints, planned.pose, support)
         if on_table:
-            return Outcome(success=False, reason=FailureReason.TABLE_COLLISION, joints=joints, table_links=on_table, steps=steps,
-                           **common)
+            return Outcome(success=False, reason=FailureReason.TABLE_COLLISION, joints=joints, table_links=on_table,
+                           steps=steps, **common)
 
     queries = _queries(scene)
     touched = {}
