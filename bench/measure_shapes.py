@@ -15,7 +15,7 @@ import sys
 import numpy as np
 import pybullet_data
 
-from gmctl.heuristic.loading import load_heuristic
+from gmctl.manifold.heuristics import load_heuristic
 from gmctl.objects import load_object
 from gmctl.planner.plan import plan_grasps
 from gmctl.sim.decompose import SHAPE_HULL, ConvexParts, convex_parts, convexity

@@ -13,6 +13,10 @@ import functools
 import json
 from importlib import resources
 
+import jsonschema
+
+from gmctl.errors import InputError
+
 SCHEMA_DIR = resources.files("gmctl") / "schema_files"
 
 
@@ -38,8 +42,6 @@ def validate(record, name: str | None = None) -> None:
     name : str, optional
         Versioned schema name, for records (such as lists) that carry none.
     """
-    import jsonschema
-
     if name is None:
         name = record["schema"]
     jsonschema.validate(record, load_schema(name))
@@ -47,8 +49,6 @@ def validate(record, name: str | None = None) -> None:
 
 @functools.lru_cache(maxsize=None)
 def _validator(name: str, partial: bool):
-    import jsonschema
-
     schema = load_schema(name)
     if partial:  # the fields given must be right; the ones left out are the reader's business
         schema = _without_required(schema)
@@ -76,8 +76,6 @@ def check_record(record: dict, name: str, partial: bool = True) -> None:
         The first problem, with the path of the field (e.g. ``positions: 'abc' is not of
         type 'array'``).
     """
-    from gmctl.errors import InputError
-
     errors = sorted(_validator(name, partial).iter_errors(record), key=lambda e: list(e.absolute_path))
     if errors:
         error = errors[0]

@@ -7,7 +7,8 @@ import pytest
 
 from gmctl.errors import InputError
 from gmctl.hand.collision import SelfCollisionChecker
-from gmctl.heuristic.loading import baseline_kdtree, generation_forest, load_heuristic
+from gmctl.heuristic.loading import baseline_kdtree, generation_forest
+from gmctl.manifold.heuristics import load_heuristic
 from gmctl.heuristic.scaling import ReachScale, StandardisedReach, measure_reach_scale
 from gmctl.heuristic.training import fingertip_codes
 from gmctl.manifold.dream import dream

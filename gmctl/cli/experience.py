@@ -6,7 +6,7 @@ import click
 
 from gmctl.cli.common import emit, info, iter_ndjson, store_option
 from gmctl.store import Store
-from gmctl.store.importing import experience_records, records_to_batch, summarise
+from gmctl.records.importing import experience_records, records_to_batch, summarise
 
 
 @click.group()

@@ -27,7 +27,7 @@ def solve_ik(record: dict, store_dir, kind: str, seed: int) -> dict:
     """
     from gmctl.grasp.code import grasp_code
     from gmctl.grasp.contacts import parse_contact_record
-    from gmctl.heuristic.loading import load_heuristic
+    from gmctl.manifold.heuristics import load_heuristic
     from gmctl.hand.model import JOINT_NAMES
     from gmctl.planner.realise import realise_grasp
 

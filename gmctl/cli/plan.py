@@ -16,7 +16,7 @@ from gmctl.planner.search import DEFAULT_ALPHA, DEFAULT_ITERATIONS, KINDS
 def load_planner_heuristic(store, kind: str, obj, seed: int):
     """The heuristic to plan on ``obj`` with, falling back from R* to R where R* has no data.
 
-    The decision is ``gmctl.heuristic.loading.planner_heuristic``'s (by the data, not the mesh);
+    The decision is ``gmctl.manifold.heuristics.planner_heuristic``'s (by the data, not the mesh);
     this adds the bootstrap's progress bar and messages.
 
     Returns

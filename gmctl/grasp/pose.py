@@ -3,7 +3,8 @@
 ``fit_rigid`` is the Kabsch / Umeyama least-squares fit without scaling, batched,
 always returning proper rotations (det = +1: a best fit that would need a reflection
 is replaced by the best proper rotation). Quaternions are (x, y, z, w), scalar last
-(scipy's order).
+(scipy's order). ``check_pose`` validates a 4x4 hand pose H (every record's ``pose``); the
+execution, the physics check, rendering and export all read poses through it.
 """
 
 from __future__ import annotations
@@ -12,6 +13,9 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from gmctl.errors import InputError
+
+#: Rotation parts of a pose must be orthonormal to this.
+POSE_TOL = 1e-6
 
 
 def _as_point_sets(array, name: str) -> np.ndarray:
@@ -138,3 +142,28 @@ def matrix_to_quaternion(rotation) -> np.ndarray:
     quaternion = Rotation.from_matrix(rotation).as_quat()
     # q and -q are the same rotation: pick w >= 0 so output is reproducible.
     return np.where(quaternion[:, 3:4] < 0, -quaternion, quaternion)
+
+
+def check_pose(pose) -> np.ndarray:
+    """A 4x4 homogeneous pose with a proper rotation, as floats (4, 4).
+
+    Raises
+    ------
+    InputError
+        Wrong shape, non-finite entries, last row not (0, 0, 0, 1), rotation not orthonormal
+        (to ``POSE_TOL``) or a reflection.
+    """
+    try:
+        pose = np.asarray(pose, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError("pose must be a 4x4 matrix of numbers (rows of the palm pose)") from None
+    if pose.shape != (4, 4):
+        raise InputError(f"pose must be a 4x4 matrix, got shape {pose.shape}")
+    if not np.all(np.isfinite(pose)):
+        raise InputError("pose must hold finite numbers")
+    if not np.allclose(pose[3], [0.0, 0.0, 0.0, 1.0], atol=POSE_TOL):
+        raise InputError("pose must be homogeneous: its last row must be 0 0 0 1")
+    rotation = pose[:3, :3]
+    if not np.allclose(rotation.T @ rotation, np.eye(3), atol=POSE_TOL) or np.linalg.det(rotation) < 0:
+        raise InputError("pose's rotation part is not a proper rotation (orthonormal, det +1)")
+    return pose

@@ -18,6 +18,7 @@ import numpy as np
 
 from gmctl.errors import InputError
 from gmctl.hand import kinematics as kin
+from gmctl.hand import urdf_path
 from gmctl.hand.model import LOWER, N_JOINTS, UPPER
 
 #: Configurations whose numpy clearance is within this of zero (m) are decided by pybullet.
@@ -194,8 +195,6 @@ class SelfCollisionChecker:
 
     # -- pybullet session
     def _connect(self):
-        from gmctl.hand import urdf_path
-
         pybullet = kin.import_pybullet()
 
         self._client = kin.connect_pybullet()

@@ -111,6 +111,10 @@ def quiet_c_output():
             os.close(fd)
 
 
+with quiet_c_output():   # pybullet's banner on import would land in stdout's data
+    import pybullet
+
+
 def import_pybullet():
     """Import pybullet (quietly).
 
@@ -119,10 +123,6 @@ def import_pybullet():
     module
         The ``pybullet`` module.
     """
-    if "pybullet" in sys.modules:
-        return sys.modules["pybullet"]
-    with quiet_c_output():
-        import pybullet
     return pybullet
 
 

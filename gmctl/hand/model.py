@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from gmctl.errors import InputError
+
 JOINT_NAMES = (
     "knuckle",
     "finger1_proximal",
@@ -53,8 +55,6 @@ def validate_joints(values) -> np.ndarray:
         Wrong number of values, a value that is not a finite number, or one outside its
         joint's limits; the message names the joint and its limits.
     """
-    from gmctl.errors import InputError
-
     if isinstance(values, (str, bytes)):
         raise InputError(f"a joint vector must be {N_JOINTS} numbers ({', '.join(JOINT_NAMES)}), got a string")
     try:

@@ -42,6 +42,7 @@ from typing import Mapping
 
 import numpy as np
 import scipy.sparse
+from joblib import Parallel, delayed  # scikit-learn's dependency
 
 from gmctl.errors import InputError, InsufficientDataError
 from gmctl.heuristic.base import Heuristic, check_inputs, check_training_data, require_arrays
@@ -200,8 +201,6 @@ class ProbabilisticForest(Heuristic):
         if int(self.n_jobs) == 1 or len(jobs) == 1:
             trees = [_fit_tree(*job) for job in jobs]
         else:
-            from joblib import Parallel, delayed  # scikit-learn's dependency
-
             trees = Parallel(n_jobs=int(self.n_jobs))(delayed(_fit_tree)(*job) for job in jobs)
 
         self._set_fitted(

@@ -1,83 +1,19 @@
-"""Load the heuristic a planner uses from the store: R, the kd-tree baseline, or R*.
+"""Heuristics from what the store holds: R of a generation, the kd-tree baseline, R*.
 
-An empty store is bootstrapped first (generation 0, as ``gmctl dream`` would).
-Readers take no lock; only the bootstrap does.
+Pure loaders: each takes a stored generation or the store's R* and builds the heuristic; none
+writes. Loading from the newest generation of a store, bootstrapping an empty one first, is
+:mod:`gmctl.manifold.heuristics` (it needs the dreaming of ``gmctl.manifold``).
 """
 
 from __future__ import annotations
 
-
-from gmctl.errors import InputError, InsufficientDataError
-from gmctl.heuristic.rstar import rstar_fallback_reason
+from gmctl.errors import InsufficientDataError
+from gmctl.heuristic.forest import ProbabilisticForest
+from gmctl.heuristic.rstar import RStar
 from gmctl.heuristic.scaling import ReachScale, StandardisedReach, measure_reach_scale
+from gmctl.heuristic.training import train_kdtree
 
 KINDS = ("forest", "kdtree", "rstar")
-#: How long a planner waits for another process's bootstrap or dream (s).
-BOOTSTRAP_WAIT_S = 900.0
-
-
-def ensure_generation(store, params=None, seed: int = 0, on_bootstrap=None, progress=None):
-    """The newest generation, bootstrapping generation 0 on an empty store.
-
-    Parameters
-    ----------
-    store : gmctl.store.Store
-    params : EvolutionParams, optional
-        Bootstrap parameters (N_i); the balanced preset by default.
-    seed : int
-    on_bootstrap : callable, optional
-        Called with a message before bootstrapping (the CLI prints it on stderr).
-    progress : callable, optional
-        Passed to the sampler.
-
-    Returns
-    -------
-    Generation
-    """
-    latest = store.latest_generation()
-    if latest is not None:
-        return latest
-    from gmctl.manifold.dream import bootstrap
-    from gmctl.manifold.evolve import EvolutionParams
-
-    params = params or EvolutionParams()
-    with store.lock(timeout=BOOTSTRAP_WAIT_S):
-        latest = store.latest_generation()  # another process may have bootstrapped meanwhile
-        if latest is None:
-            if on_bootstrap is not None:
-                on_bootstrap(f"empty store {store.root}: bootstrapping generation 0 with "
-                             f"{params.n_samples} uniform C_free samples (once)")
-            bootstrap(store, params, seed, progress=progress)
-            latest = store.latest_generation()
-    return latest
-
-
-def load_heuristic(store, kind: str, *, params=None, seed: int = 0, on_bootstrap=None, progress=None):
-    """The heuristic of the given kind from the newest generation of ``store``.
-
-    Parameters
-    ----------
-    store : gmctl.store.Store
-    kind : {"forest", "kdtree", "rstar"}
-        ``forest``: R of the newest generation; ``kdtree``: the baseline of ref. [14] on
-        generation 0's uniform baseline samples; ``rstar``: the newest R* (``gmctl train``).
-    params, seed, on_bootstrap, progress
-        For the bootstrap of an empty store (see :func:`ensure_generation`).
-
-    Returns
-    -------
-    heuristic : object with ``predict(X) -> (theta (N, 7), reach (N,))``
-    generation : int
-        Index of the generation it belongs to (for R*, the newest generation at training).
-    """
-    if kind not in KINDS:
-        raise InputError(f"unknown heuristic {kind!r}; choose one of {', '.join(KINDS)}")
-    latest = ensure_generation(store, params, seed, on_bootstrap, progress)
-    if kind == "forest":
-        return generation_forest(latest), latest.index
-    if kind == "kdtree":
-        return baseline_kdtree(store.load_generation(0)), latest.index
-    return load_rstar(store)
 
 
 def generation_forest(generation):
@@ -90,8 +26,6 @@ def generation_forest(generation):
     StandardisedReach
         Wrapping the ``ProbabilisticForest``.
     """
-    from gmctl.heuristic.forest import ProbabilisticForest
-
     forest = ProbabilisticForest.from_arrays(generation.forest_arrays)
     stored = (generation.stats.get("reach_scale") or {}).get("forest")
     scale = ReachScale.from_dict(stored) if stored else measure_reach_scale(forest, generation.samples,
@@ -107,8 +41,6 @@ def baseline_kdtree(generation0):
     StandardisedReach
         Wrapping the ``KdTreeHeuristic``.
     """
-    from gmctl.heuristic.training import train_kdtree
-
     kdtree = train_kdtree(generation0.baseline)
     stored = (generation0.stats.get("reach_scale") or {}).get("kdtree")
     scale = ReachScale.from_dict(stored) if stored else measure_reach_scale(kdtree, generation0.holdout,
@@ -129,30 +61,8 @@ def load_rstar(store):
     InsufficientDataError
         No R* has been trained in this store.
     """
-    from gmctl.heuristic.rstar import RStar
-
     found = store.latest_rstar()
     if found is None:
         raise InsufficientDataError(f"no R* in {store.root}; train one first with 'gmctl train'")
     model = RStar.from_stored(found)
     return model, model.generation
-
-
-def planner_heuristic(store, kind: str, obj, *, seed: int = 0, on_bootstrap=None, progress=None):
-    """The heuristic to plan on ``obj`` with: ``kind``, or R where R* has no data for ``obj``.
-
-    Whether R* can plan ``obj`` is decided by the data (``RStar.covers``: the object's contact
-    triples against the (code, r) R* was trained on), not by the object's name or mesh.
-
-    Returns
-    -------
-    heuristic, kind_used, generation, note
-        ``note`` (str or None) says why R* fell back to R.
-    """
-    heuristic, generation = load_heuristic(store, kind, seed=seed, on_bootstrap=on_bootstrap, progress=progress)
-    if kind == "rstar" and not heuristic.covers(obj):
-        note = (f"R* does not cover {obj.name!r} ({rstar_fallback_reason(heuristic, obj)}); "
-                "planning with the forest R instead")
-        heuristic, generation = load_heuristic(store, "forest", seed=seed, on_bootstrap=on_bootstrap)
-        return heuristic, "forest", generation, note
-    return heuristic, kind, generation, None

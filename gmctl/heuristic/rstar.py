@@ -16,6 +16,7 @@ import numpy as np
 
 from gmctl.errors import InsufficientDataError
 from gmctl.grasp.code import contact_radius, grasp_code
+from gmctl.heuristic.forest import ProbabilisticForest
 from gmctl.heuristic.training import FOREST_SETTINGS, fingertip_codes
 from gmctl.objects import surface_points
 
@@ -149,8 +150,6 @@ class RStar:
     @classmethod
     def from_stored(cls, stored) -> "RStar":
         """From a ``gmctl.store.rstar.RStarModel``."""
-        from gmctl.heuristic.forest import ProbabilisticForest
-
         meta = stored.meta
         return cls(ProbabilisticForest.from_arrays(stored.arrays), meta.get("mesh_hashes", []),
                    meta.get("generation", -1), meta)
@@ -199,8 +198,6 @@ def train_rstar(experiences, seed: int, generation: int, settings: dict | None =
     InsufficientDataError
         Fewer than ``min_experiences`` experiences with a known r.
     """
-    from gmctl.heuristic.forest import ProbabilisticForest
-
     X, Y, used = rstar_training_set(experiences)
     if X.shape[0] < min_experiences:
         raise InsufficientDataError(

@@ -15,6 +15,8 @@ import numpy as np
 from gmctl.grasp.code import grasp_code
 from gmctl.grasp.pose import positioning_error
 from gmctl.hand.kinematics import forward_kinematics
+from gmctl.heuristic.forest import ProbabilisticForest
+from gmctl.heuristic.kdtree import KdTreeHeuristic
 
 #: The paper's forest settings (Sec. IV): T = 10 trees, depth 10, 20 samples to split.
 FOREST_SETTINGS = {"n_trees": 10, "max_depth": 10, "min_samples_split": 20}
@@ -79,8 +81,6 @@ def train_forest(samples, seed: int, settings: dict | None = None):
     ProbabilisticForest
         Fitted, mapping codes (6,) to configurations (7,).
     """
-    from gmctl.heuristic.forest import ProbabilisticForest
-
     settings = dict(FOREST_SETTINGS, **(settings or {}))
     if "n_jobs" not in settings:
         settings["n_jobs"] = fit_jobs(len(samples), settings["n_trees"])
@@ -106,8 +106,6 @@ def train_kdtree(samples):
     -------
     KdTreeHeuristic
     """
-    from gmctl.heuristic.kdtree import KdTreeHeuristic
-
     return KdTreeHeuristic().fit(fingertip_codes(samples), np.asarray(samples, dtype=float))
 
 

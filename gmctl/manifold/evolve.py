@@ -16,6 +16,7 @@ import numpy as np
 from scipy.special import ndtr, ndtri
 
 from gmctl.errors import InputError, InsufficientDataError
+from gmctl.hand.model import LOWER, UPPER
 from gmctl.manifold.gmm import (DEFAULT_M_MAX, DEFAULT_MAX_FIT_SAMPLES, BicChoice, BicSettings, Mixture,
                                 fit_gmm_bic)
 from gmctl.manifold.novelty import neighbourhood_integral, new_sample_counts
@@ -152,8 +153,6 @@ class EvolutionResult:
 
 def _default_limits(lower, upper, d):
     if lower is None or upper is None:
-        from gmctl.hand.model import LOWER, UPPER
-
         lower = LOWER if lower is None else lower
         upper = UPPER if upper is None else upper
     lower = np.asarray(lower, dtype=float)

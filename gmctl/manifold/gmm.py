@@ -39,6 +39,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from sklearn.mixture import GaussianMixture
+from threadpoolctl import threadpool_limits
 
 from gmctl.errors import InputError, InsufficientDataError
 
@@ -285,9 +287,6 @@ def warm_start_for(parent: Mixture, m: int) -> Mixture | None:
 
 def _em(X, m, seed, restarts, init: Mixture | None):
     """Best of ``restarts`` seeded k-means++ EM runs (and one from ``init``): (model, warm won)."""
-    from sklearn.mixture import GaussianMixture
-    from threadpoolctl import threadpool_limits
-
     common = dict(n_components=m, covariance_type="full", reg_covar=REG_COVAR, tol=EM_TOL, max_iter=EM_MAX_ITER)
     candidates = [(GaussianMixture(init_params="k-means++", n_init=int(restarts),
                                    random_state=_component_seed(seed, m), **common), False)]

@@ -42,8 +42,12 @@ from collections import OrderedDict
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
+from scipy.spatial import cKDTree
+from sklearn.cluster import KMeans
+from threadpoolctl import threadpool_limits
 
 from gmctl.errors import InputError
+from gmctl.objects import surface_points
 from gmctl.tolerances import NORMAL_MIN_NORM
 
 #: Version of the hierarchy layout; part of the cache key so an old cache is never misread.
@@ -205,8 +209,6 @@ def smooth_mask(positions: np.ndarray, normals: np.ndarray, radius: float, max_v
     -------
     np.ndarray, shape (n,), bool
     """
-    from scipy.spatial import cKDTree
-
     n = positions.shape[0]
     if n == 0:
         return np.zeros(0, dtype=bool)
@@ -237,8 +239,6 @@ def object_surface_points(obj, params: HftsParams) -> tuple[np.ndarray, np.ndarr
     sampled : int
         How many were sampled (before any filtering).
     """
-    from gmctl.objects import surface_points
-
     if params.point_count is not None:
         count = int(params.point_count)
     else:
@@ -266,8 +266,6 @@ def _split(features: np.ndarray, k: int, n_init: int, seed: int) -> np.ndarray:
         _, first = np.unique(inverse, return_index=True)
         order = np.argsort(np.argsort(first))  # number the children in order of appearance
         return order[inverse]
-    from sklearn.cluster import KMeans
-
     labels = KMeans(n_clusters=k, n_init=n_init, random_state=seed).fit(features).labels_
     # drop clusters k-means left empty and renumber densely
     _, dense = np.unique(labels, return_inverse=True)
@@ -292,8 +290,6 @@ def build_hierarchy_from_points(positions: np.ndarray, normals: np.ndarray, para
     -------
     Hierarchy
     """
-    from threadpoolctl import threadpool_limits
-
     positions = np.asarray(positions, float)
     normals = np.asarray(normals, float)
     n = positions.shape[0]

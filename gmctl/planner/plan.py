@@ -44,7 +44,7 @@ from gmctl.hand.kinematics import LINK_RADIUS
 from gmctl.hand.model import JOINT_NAMES
 from gmctl.objects.reference import object_reference
 from gmctl.planner.hfts import HftsParams, load_or_build_hierarchy
-from gmctl.planner.realise import realise_grasp
+from gmctl.planner.realise import PLANNER_RESTART_REASONS, realise_grasp
 from gmctl.planner.search import DEFAULT_ITERATIONS, SearchSpace, check_kind, search_grasp
 from gmctl.sim.scene import get_scene
 from gmctl.sim.support import DEFAULT_CLEARANCE, REASON_TABLE, hand_table_collisions
@@ -183,8 +183,6 @@ def triple_key(nodes) -> tuple:
 def _plan(obj, heuristic, kind, n, seed, alpha, iterations, attempts, generation, cache, params, realise, scene,
           checker, distinct, support):
     if realise is None:
-        from gmctl.planner.realise import PLANNER_RESTART_REASONS, realise_grasp
-
         def realise(positions, normals, theta0, obj, rng=None):
             return realise_grasp(positions, normals, theta0, obj, rng=rng, scene=scene, checker=checker,
                                  restart_reasons=PLANNER_RESTART_REASONS)

@@ -44,6 +44,7 @@ from gmctl.grasp.pose import fit_rigid, matrix_to_quaternion, pose_matrix
 from gmctl.hand.kinematics import forward_kinematics
 from gmctl.hand.model import LOWER, UPPER, N_JOINTS
 from gmctl.planner.lm import LmSettings, solve_batch
+from gmctl.sim.scene import default_checker, get_scene
 
 #: Weight of the normal residuals (metres per unit of normal difference): a pad normal off by
 #: 0.1 rad costs as much as a fingertip 1 mm off its contact. Positions decide validity, so
@@ -419,13 +420,9 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
 
     pose0, error_before = initial_pose(theta0, positions)
     if checker is None:
-        from gmctl.sim.scene import default_checker
-
         checker = default_checker()
     object_checked = obj is not None or scene is not None
     if obj is not None and scene is None:
-        from gmctl.sim.scene import get_scene
-
         scene = get_scene(obj)
 
     def judge(joints, pose):

@@ -36,12 +36,16 @@ import numpy as np
 
 from gmctl import __version__
 from gmctl.errors import InputError
-from gmctl.heuristic.loading import baseline_kdtree, generation_forest
+from gmctl.heuristic.loading import baseline_kdtree, generation_forest, load_rstar
+from gmctl.heuristic.rstar import RStar
+from gmctl.objects import load_object
 from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
 from gmctl.planner.search import DEFAULT_ITERATIONS
 from gmctl.report.metrics import slope as _slope
 from gmctl.report.verdicts import (NOT_ENOUGH, NOT_SHOWN, SHOWN, combine, decision_holds, equivalent, faster,
                                    no_rise, trend_falls)
+from gmctl.store.h5io import attr_str, open_checked
+from gmctl.store.layout import CHECKSUM_ATTRIBUTE
 
 EVALUATION_SCHEMA = "gmctl.evaluation/1"
 #: The six objects of the paper's Fig. 7 and 9.
@@ -170,9 +174,6 @@ def cache_key(parts: dict) -> str:
 
 # ---------------------------------------------------------------------------- the evaluator
 def _file_checksum(path) -> str:
-    from gmctl.store.h5io import attr_str, open_checked
-    from gmctl.store.layout import CHECKSUM_ATTRIBUTE
-
     with open_checked(path) as h5:
         return attr_str(h5, CHECKSUM_ATTRIBUTE, path)
 
@@ -217,8 +218,6 @@ class Evaluator:
         if not isinstance(obj, str):
             return obj
         if obj not in self._objects:
-            from gmctl.objects import load_object
-
             self._objects[obj] = load_object(obj)
         return self._objects[obj]
 
@@ -246,9 +245,6 @@ class Evaluator:
             The store has no R* (train one with ``gmctl train``).
         """
         if self._rstar is None:
-            from gmctl.heuristic.loading import load_rstar
-            from gmctl.heuristic.rstar import RStar
-
             stored = self.store.latest_rstar()
             if stored is None:
                 load_rstar(self.store)  # raises InsufficientDataError with the usual message

@@ -15,17 +15,16 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
+from sklearn.decomposition import PCA
 
 from gmctl.store.atomic import TEMP_PREFIX
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")  # files only: no display, never a window
-    import matplotlib.pyplot as plt
-
-    return plt
+def _subplots(*grid, figsize, **options):
+    """A figure and its axes; matplotlib's object interface: files only, no pyplot state, no window."""
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(*grid, **options)
 
 
 def _save(fig, path: Path) -> Path:
@@ -37,24 +36,20 @@ def _save(fig, path: Path) -> Path:
 
 def plot_report(store, rows: list[dict], folder, max_panels: int = 6) -> list[Path]:
     """Write the report's PNG files into ``folder``; return their paths."""
-    from sklearn.decomposition import PCA
-
-    plt = _pyplot()
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     written = []
     generations = [r["generation"] for r in rows]
 
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    fig, ax = _subplots(figsize=(6, 3.5))
     ax.plot(generations, [r["new_samples"] for r in rows], "o-")
     ax.set_xlabel("generation")
     ax.set_ylabel("|S_n| (new samples)")
     ax.set_title("P.1: new samples per generation")
     ax.grid(alpha=0.3)
     written.append(_save(fig, folder / "new_samples.png"))
-    plt.close(fig)
 
-    fig, ax = plt.subplots(figsize=(6, 3.5))
+    fig, ax = _subplots(figsize=(6, 3.5))
     to_mm = lambda key: [np.nan if r[key] is None else 1000 * r[key] for r in rows]  # noqa: E731
     ax.plot(generations, to_mm("holdout_error_m"), "o-", label="forest R")
     ax.plot(generations, to_mm("kdtree_holdout_error_m"), "s--", color="grey", label="kd-tree [14]")
@@ -64,13 +59,12 @@ def plot_report(store, rows: list[dict], folder, max_panels: int = 6) -> list[Pa
     ax.legend()
     ax.grid(alpha=0.3)
     written.append(_save(fig, folder / "holdout_error.png"))
-    plt.close(fig)
 
     if rows:
         picks = sorted(set(np.linspace(0, len(rows) - 1, min(max_panels, len(rows))).round().astype(int)))
         newest = store.load_generation(rows[-1]["generation"])
         pca = PCA(n_components=2).fit(newest.samples)
-        fig, axes = plt.subplots(1, len(picks), figsize=(3 * len(picks), 3), squeeze=False)
+        fig, axes = _subplots(1, len(picks), figsize=(3 * len(picks), 3), squeeze=False)
         rng = np.random.default_rng(0)
         for ax, pick in zip(axes[0], picks):
             index = rows[pick]["generation"]
@@ -90,7 +84,6 @@ def plot_report(store, rows: list[dict], folder, max_panels: int = 6) -> list[Pa
                      f"({100 * pca.explained_variance_ratio_.sum():.0f}% of the variance); experiences in red",
                      y=1.06)
         written.append(_save(fig, folder / "manifold_pca.png"))
-        plt.close(fig)
     return written
 
 
@@ -105,7 +98,6 @@ def plot_evaluation(records: list[dict], p3: dict, folder) -> list[Path]:
         The ``p3`` verdict of :func:`gmctl.report.evaluate.evaluation_properties` (its
         ``introductions`` are drawn as vertical lines).
     """
-    plt = _pyplot()
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     written = []
@@ -117,7 +109,7 @@ def plot_evaluation(records: list[dict], p3: dict, folder) -> list[Path]:
         mean = [np.nan if r["error_before_m"]["mean"] is None else 1000 * r["error_before_m"]["mean"] for r in rows]
         return np.array([r["generation"] for r in rows]), np.array(mean)
 
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, ax = _subplots(figsize=(7, 4))
     for number, name in enumerate(names):
         x, mean = series("kdtree", name)
         if x.size:
@@ -137,7 +129,6 @@ def plot_evaluation(records: list[dict], p3: dict, folder) -> list[Path]:
     ax.legend(fontsize=7, ncol=2)
     ax.grid(alpha=0.3)
     written.append(_save(fig, folder / "epsilon_per_object.png"))
-    plt.close(fig)
 
     stars = [r for r in records if r["heuristic"] == "rstar"]
     if stars:
@@ -146,7 +137,7 @@ def plot_evaluation(records: list[dict], p3: dict, folder) -> list[Path]:
                  if r["heuristic"] == "forest" and r["generation"] == generation}
         shown = [r["object"]["name"] for r in stars if r["object"]["name"] in plain]
         x = np.arange(len(shown))
-        fig, axes = plt.subplots(1, 3, figsize=(12, 3.5))
+        fig, axes = _subplots(1, 3, figsize=(12, 3.5))
         panels = (("error_before_m", 100, "Err (cm)"), ("quality", 1, "Q (Q1)"), ("time_s", 1, "Time (s)"))
         by_name = {r["object"]["name"]: r for r in stars}
         for ax, (field, scale, label) in zip(axes, panels):
@@ -169,5 +160,4 @@ def plot_evaluation(records: list[dict], p3: dict, folder) -> list[Path]:
         fig.suptitle(f"P.4: R vs R* at generation {generation}"
                      + (f" (hatched: R* fell back to R on {', '.join(fell_back)})" if fell_back else ""), y=1.04)
         written.append(_save(fig, folder / "rstar_vs_r.png"))
-        plt.close(fig)
     return written

@@ -54,27 +54,28 @@ The first failing check names the reason (the order of :data:`REASONS`).
 
 from __future__ import annotations
 
+import inspect
 import weakref
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gmctl.errors import InputError
 from gmctl.grasp.code import contact_radius, grasp_code
+from gmctl.grasp.pose import check_pose   # re-exported: it was defined here
 from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, ferrari_canny
 from gmctl.hand.kinematics import (DISTAL_LENGTH, FINGER_JOINTS, LINK_RADIUS, PROXIMAL_LENGTH, finger_frames,
-                                   forward_kinematics)
+                                   forward_kinematics, import_pybullet)
 from gmctl.hand.model import FINGERTIP_NAMES, LOWER, N_JOINTS, UPPER, validate_joints
 from gmctl.objects.load import GraspObject
 from gmctl.objects.reference import object_reference, parse_reference
 from gmctl.schemas import check_record
 
 from gmctl.sim.lift import LiftSettings, lift_check
+from gmctl.sim.physics import PhysicsResult, physics_check
+from gmctl.sim.scene import FINGER_LINKS, default_checker, get_scene
 from gmctl.sim.support import REASON_TABLE, Support, hand_table_collisions
 
-if TYPE_CHECKING:
-    from gmctl.sim.physics import PhysicsResult
 
 #: Records that can be executed: planned grasps, and outcomes (their joints and pose tried again).
 EXECUTABLE_SCHEMAS = ("gmctl.grasp/1", "gmctl.outcome/1")
@@ -117,8 +118,6 @@ _LIMIT_EPS = 1e-9
 #: At an edge, pybullet's contact normal replaces the nearest face's normal when they differ
 #: by more than this (rad).
 EDGE_ANGLE = np.radians(10.0)
-#: Rotation parts of a pose must be orthonormal to this.
-POSE_TOL = 1e-6
 
 
 # --------------------------------------------------------------------- records
@@ -161,31 +160,6 @@ class PlannedGrasp:
     index: int | None = None
     object_ref: dict | None = None
     support_pose: int | None = None
-
-
-def check_pose(pose) -> np.ndarray:
-    """A 4x4 homogeneous pose with a proper rotation, as floats (4, 4).
-
-    Raises
-    ------
-    InputError
-        Wrong shape, non-finite entries, last row not (0, 0, 0, 1), rotation not orthonormal
-        (to ``POSE_TOL``) or a reflection.
-    """
-    try:
-        pose = np.asarray(pose, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError("pose must be a 4x4 matrix of numbers (rows of the palm pose)") from None
-    if pose.shape != (4, 4):
-        raise InputError(f"pose must be a 4x4 matrix, got shape {pose.shape}")
-    if not np.all(np.isfinite(pose)):
-        raise InputError("pose must hold finite numbers")
-    if not np.allclose(pose[3], [0.0, 0.0, 0.0, 1.0], atol=POSE_TOL):
-        raise InputError("pose must be homogeneous: its last row must be 0 0 0 1")
-    rotation = pose[:3, :3]
-    if not np.allclose(rotation.T @ rotation, np.eye(3), atol=POSE_TOL) or np.linalg.det(rotation) < 0:
-        raise InputError("pose's rotation part is not a proper rotation (orthonormal, det +1)")
-    return pose
 
 
 def _optional_int(record, name) -> int:
@@ -414,9 +388,6 @@ class _FingerQueries:
     """pybullet link indices of a scene's hand, per finger, and closest-point queries."""
 
     def __init__(self, scene):
-        from gmctl.hand.kinematics import import_pybullet
-        from gmctl.sim.scene import FINGER_LINKS
-
         self.p = import_pybullet()   # without its banner on stdout
         names = scene.link_index
         self.finger_links = FINGER_LINKS
@@ -610,18 +581,12 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
     if not (np.isfinite(min_quality) and min_quality >= 0):
         raise InputError(f"min_quality must be a number >= 0, got {min_quality}")
     if physics_options:
-        import inspect
-
-        from gmctl.sim.physics import physics_check
-
         known = {name for name, p in inspect.signature(physics_check).parameters.items()
                  if p.kind is inspect.Parameter.KEYWORD_ONLY}
         unknown = sorted(set(physics_options) - known)
         if unknown:
             raise InputError(f"unknown physics option(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
     if scene is None:
-        from gmctl.sim.scene import get_scene
-
         scene = get_scene(obj)
     common = dict(pose=planned.pose.copy(), planned_quality=planned.quality, generation=planned.generation,
                   seed=planned.seed, object_name=str(getattr(obj, "name", "")),
@@ -671,8 +636,6 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
         result.r = float(contact_radius(points, obj.center_mass))
 
     if checker is None:
-        from gmctl.sim.scene import default_checker
-
         checker = default_checker()
     if support is not None:
         result.table_links = hand_table_collisions(scene, joints, planned.pose, support)
@@ -689,8 +652,6 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
     elif result.quality < min_quality:
         result.reason = REASON_LOW_Q
     if result.reason is None and physics:
-        from gmctl.sim.physics import physics_check
-
         options = {"mu": mu, **(physics_options or {})}
         if support is None:
             result.physics = physics_check(obj, joints, planned.pose, **options)

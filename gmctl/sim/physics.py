@@ -57,9 +57,13 @@ import tempfile
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from gmctl.errors import InputError
+from gmctl.grasp.pose import check_pose
 from gmctl.grasp.quality import DEFAULT_MU
+from gmctl.hand import urdf_path
+from gmctl.hand.kinematics import connect_pybullet, import_pybullet, pybullet_joint_arrays, pybullet_load_flags
 from gmctl.hand.model import UPPER, validate_joints
 from gmctl.sim.decompose import SHAPE_HULL, ConvexParts, convex_parts
 
@@ -284,12 +288,6 @@ class _World:
     """One physics world: the fixed hand at the palm pose and the dynamic object."""
 
     def __init__(self, mesh, joints, pose, *, density, min_mass, mu, finger_torque, parts: ConvexParts):
-        from scipy.spatial.transform import Rotation
-
-        from gmctl.hand import urdf_path
-        from gmctl.hand.kinematics import connect_pybullet, import_pybullet, pybullet_joint_arrays, \
-            pybullet_load_flags
-
         self.p = p = import_pybullet()
         self.cid = cid = connect_pybullet()
         try:
@@ -340,8 +338,6 @@ class _World:
 
     def drive(self, squeeze):
         """Position control of all 8 joints: the knuckle (both joints) held, the fingers squeezing."""
-        from gmctl.hand.kinematics import pybullet_joint_arrays
-
         p = self.p
         squeezed = self.joints.copy()
         squeezed[1:] = np.minimum(squeezed[1:] + squeeze, UPPER[1:])   # no knuckle: it only spreads
@@ -427,8 +423,6 @@ def physics_check(obj, joints, pose, *, directions=6, duration_s: float = DEFAUL
     InputError
         Bad joints, pose or parameters.
     """
-    from gmctl.sim.execute import check_pose
-
     mesh = getattr(obj, "mesh", obj)
     if not hasattr(mesh, "vertices") or not hasattr(mesh, "faces"):
         raise InputError("physics_check needs an object with a triangle mesh (GraspObject or trimesh)")

@@ -34,12 +34,16 @@ import os
 from collections import OrderedDict
 
 import numpy as np
+from scipy.spatial.transform import Rotation
+from trimesh.proximity import signed_distance
 
 from gmctl.errors import InputError
 from gmctl.hand import urdf_path
+from gmctl.hand.collision import SelfCollisionChecker
 from gmctl.hand.kinematics import (FINGER_JOINTS, PYBULLET_TIP_LINKS, connect_pybullet, import_pybullet,
                                    pybullet_joint_arrays, pybullet_load_flags)
 from gmctl.hand.model import FINGERTIP_NAMES, LOWER, N_JOINTS, UPPER
+from gmctl.objects import mesh_hash
 
 #: Links that carry the fingertips: they may touch the object (rows finger1, thumb, finger2).
 FINGERTIP_LINKS = ("finger1_distal", "thumb_distal", "finger2_distal")
@@ -72,8 +76,6 @@ def _check_joints(joints) -> np.ndarray:
 
 
 def _quaternion_xyzw(rotation) -> list:
-    from scipy.spatial.transform import Rotation
-
     return list(Rotation.from_matrix(rotation).as_quat())
 
 
@@ -235,8 +237,6 @@ class HandObjectScene:
         near = np.all((centres >= lo) & (centres <= hi), axis=1)
         if not np.any(near):
             return
-        from trimesh.proximity import signed_distance
-
         inside = np.zeros(len(centres), dtype=bool)
         inside[near] = self.mesh.contains(centres[near])
         if not np.any(inside):
@@ -375,8 +375,6 @@ class HandObjectScene:
 
 
 def _transform(position, quaternion_xyzw) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
     out = np.eye(4)
     out[:3, :3] = Rotation.from_quat(np.asarray(quaternion_xyzw, dtype=float)).as_matrix()
     out[:3, 3] = position
@@ -392,8 +390,6 @@ def _mesh_key(obj) -> str:
     key = getattr(obj, "mesh_hash", None)
     if key:
         return str(key)
-    from gmctl.objects import mesh_hash
-
     return mesh_hash(getattr(obj, "mesh", obj))
 
 
@@ -436,8 +432,6 @@ def default_checker():
     """
     global _CHECKER
     if _CHECKER is None:
-        from gmctl.hand.collision import SelfCollisionChecker
-
         _CHECKER = SelfCollisionChecker()
     return _CHECKER
 

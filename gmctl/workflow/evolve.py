@@ -39,7 +39,7 @@ import numpy as np
 
 from gmctl.errors import InputError, InsufficientDataError
 from gmctl.heuristic.forest import ProbabilisticForest
-from gmctl.heuristic.loading import ensure_generation
+from gmctl.manifold.heuristics import ensure_generation
 from gmctl.manifold.dream import dream
 from gmctl.manifold.evolve import PRESETS, EvolutionParams
 from gmctl.manifold.stability import StabilityCriterion, is_stable

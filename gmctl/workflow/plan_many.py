@@ -21,7 +21,7 @@ from typing import Callable, Iterator
 from threadpoolctl import threadpool_limits
 
 from gmctl.errors import InputError, PlanningError
-from gmctl.heuristic.loading import load_heuristic
+from gmctl.manifold.heuristics import load_heuristic
 from gmctl.heuristic.rstar import rstar_fallback_reason
 from gmctl.objects import load_object
 from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps

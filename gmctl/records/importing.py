@@ -20,9 +20,16 @@ from __future__ import annotations
 
 from collections import Counter
 
+import jsonschema
 import numpy as np
 
 from gmctl.errors import InputError
+from gmctl.grasp.code import contact_radius, grasp_code
+from gmctl.hand.kinematics import forward_kinematics
+from gmctl.hand.model import validate_joints
+from gmctl.objects import load_object
+from gmctl.objects.reference import BUILTIN_SOURCE, parse_reference
+from gmctl.schemas import load_schema
 from gmctl.store.experiences import ExperienceBatch
 
 RECORD_SCHEMA = "gmctl.experience/1"
@@ -66,8 +73,6 @@ def as_experience(record: dict) -> dict | None:
     InputError
         A grasp or outcome record whose object field cannot be read.
     """
-    from gmctl.objects.reference import BUILTIN_SOURCE, parse_reference
-
     schema = record.get("schema") if isinstance(record, dict) else None
     if schema not in KEPT_IF:
         return record
@@ -129,14 +134,6 @@ def records_to_batch(records) -> ExperienceBatch:
         ``line N: ...`` for the first bad record (schema, joint limits, unknown object,
         mismatched mesh_hash, bad pose).
     """
-    import jsonschema
-
-    from gmctl.grasp.code import contact_radius, grasp_code
-    from gmctl.hand.kinematics import forward_kinematics
-    from gmctl.hand.model import validate_joints
-    from gmctl.objects import load_object
-    from gmctl.schemas import load_schema
-
     validator = jsonschema.Draft202012Validator(load_schema(RECORD_SCHEMA))
     objects = {}
     rows = {"joints": [], "object": [], "mesh_hash": [], "r": [], "quality": [], "generation": [],

@@ -1,0 +1,247 @@
+"""The layers of gmctl: no import runs upward or sideways, no function-level import outside the CLI.
+
+Every module under ``gmctl/`` is parsed with ``ast`` (nothing is imported), and every
+``import x`` / ``from x import y`` / relative import is checked, wherever it stands: at module
+level, inside a function or a class, under ``try`` or ``if``. A top-level unit of ``gmctl``
+(a package such as ``gmctl.sim`` or a module such as ``gmctl.errors``) may import only units
+of a lower layer; units of one layer are independent of each other. The diagram and the
+reason for each layer are in ``docs/ARCHITECTURE.md``.
+"""
+
+from __future__ import annotations
+
+import ast
+from dataclasses import dataclass
+from pathlib import Path
+
+import networkx as nx
+
+PACKAGE = Path(__file__).resolve().parents[1] / "gmctl"
+
+#: Bottom to top. A unit imports only units of a lower layer.
+LAYERS: tuple[tuple[str, ...], ...] = (
+    ("__init__",),                             # the package root: __version__
+    ("errors", "tolerances"),                  # the errors the CLI maps to exit codes; fixed scales
+    ("schemas", "files"),                      # record schemas, atomic output files
+    ("hand", "objects", "store"),              # the SDH; the objects; the HDF5 memory (arrays only)
+    ("grasp",),                                # grasp code, Q1, rigid fits and poses
+    ("heuristic", "sim", "records"),           # R, R*, kd-tree; pybullet scenes; experience records
+    ("planner",),                              # HFTS search, realising grasps (checks in sim scenes)
+    ("manifold",),                             # GMM, Alg. 1/2, dreaming; a store's heuristics
+    ("report",),                               # metrics, evaluations, verdicts, plots, the paper
+    ("workflow",),                             # protocols: plan many objects, evolve, R* evaluation
+    ("cli",),                                  # click commands (lazy imports allowed)
+    ("__main__", "run_demo"),                  # entry points
+)
+RANK = {unit: rank for rank, units in enumerate(LAYERS) for unit in units}
+#: Where function-level imports are allowed (start-up speed of ``gmctl --help``).
+LAZY_ALLOWED = ("cli",)
+
+
+@dataclass(frozen=True)
+class Import:
+    """One import statement's target inside gmctl."""
+
+    path: Path
+    line: int
+    source: str            # importing module, dotted
+    target: str            # imported module, or package.name for ``from package import name``, dotted
+    statement: str         # as written, relative imports resolved: ``from gmctl.sim import scene``
+    in_function: bool
+    type_checking: bool
+
+
+def module_name(path: Path) -> str:
+    parts = list(path.relative_to(PACKAGE.parent).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def units_on_disk() -> set[str]:
+    """The top-level units of the package: its modules and subpackages (``__init__`` is the root)."""
+    return {path.relative_to(PACKAGE).parts[0].removesuffix(".py") for path in PACKAGE.rglob("*.py")}
+
+
+def unit_of(module: str) -> str:
+    """Top-level unit of a dotted gmctl name: ``gmctl.sim.scene`` -> ``sim``; the root and names
+    defined in it (``gmctl``, ``gmctl.__version__``) -> ``__init__``."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 and parts[1] in units_on_disk() else "__init__"
+
+
+def _is_type_checking(test: ast.expr) -> bool:
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
+
+
+def _targets(node: ast.Import | ast.ImportFrom, module: str, is_package: bool) -> list[tuple[str, str]]:
+    """``(target, statement)`` per imported name."""
+    if isinstance(node, ast.Import):
+        return [(alias.name, f"import {alias.name}") for alias in node.names]
+    base = node.module or ""
+    if node.level:
+        package = module.split(".") if is_package else module.split(".")[:-1]
+        package = package[:len(package) - (node.level - 1)]
+        base = ".".join(package + ([node.module] if node.module else []))
+    # from package import x: x may be a module (from gmctl import sim) or a name of the package
+    return [(f"{base}.{alias.name}" if alias.name != "*" else base, f"from {base} import {alias.name}")
+            for alias in node.names]
+
+
+def imports_of(path: Path) -> list[Import]:
+    """Every import statement of one file, with where it stands."""
+    module = module_name(path)
+    found = []
+
+    def visit(node, in_function, type_checking):
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, (ast.Import, ast.ImportFrom)):
+                for target, statement in _targets(child, module, path.name == "__init__.py"):
+                    found.append(Import(path, child.lineno, module, target, statement, in_function, type_checking))
+            elif isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+                visit(child, True, type_checking)
+            elif isinstance(child, ast.If) and _is_type_checking(child.test):
+                for stmt in child.body:
+                    visit(ast.Module(body=[stmt], type_ignores=[]), in_function, True)
+                for stmt in child.orelse:
+                    visit(ast.Module(body=[stmt], type_ignores=[]), in_function, type_checking)
+            else:
+                visit(child, in_function, type_checking)
+
+    visit(ast.parse(path.read_text(), filename=str(path)), False, False)
+    return found
+
+
+def all_imports() -> list[Import]:
+    return [imp for path in sorted(PACKAGE.rglob("*.py")) for imp in imports_of(path)]
+
+
+def upward_imports(imports: list[Import]) -> list[str]:
+    """One line per import that runs upward or sideways (``file:line: a (layer i) imports b (layer j)``)."""
+    problems = []
+    for imp in imports:
+        if not (imp.target == "gmctl" or imp.target.startswith("gmctl.")):
+            continue
+        source, target = unit_of(imp.source), unit_of(imp.target)
+        where = f"{imp.path.relative_to(PACKAGE.parent)}:{imp.line}"
+        for unit in (source, target):
+            if unit not in RANK:
+                problems.append(f"{where}: gmctl.{unit} is in no layer; add it to LAYERS in tests/test_layers.py "
+                                "and to the diagram of docs/ARCHITECTURE.md")
+        if source == target or source not in RANK or target not in RANK:
+            continue
+        if RANK[target] >= RANK[source]:
+            kind = "sideways (same layer)" if RANK[target] == RANK[source] else "upward"
+            problems.append(f"{where}: {imp.source} (layer {RANK[source]}: {source}) runs {kind} to layer "
+                            f"{RANK[target]} ({target}): {imp.statement}")
+    return problems
+
+
+def function_level_imports(imports: list[Import]) -> list[str]:
+    return [f"{imp.path.relative_to(PACKAGE.parent)}:{imp.line}: {imp.statement} inside a function"
+            for imp in imports
+            if imp.in_function and not imp.type_checking and unit_of(imp.source) not in LAZY_ALLOWED]
+
+
+def module_graph(imports: list[Import]) -> nx.DiGraph:
+    """Module -> imported gmctl module (``from package import name`` counts as the package, or the
+    submodule ``name`` when that is a module), TYPE_CHECKING imports left out."""
+    modules = {module_name(path) for path in PACKAGE.rglob("*.py")}
+    graph = nx.DiGraph()
+    graph.add_nodes_from(modules)
+    for imp in imports:
+        if imp.type_checking:
+            continue
+        target = imp.target
+        while target and target not in modules:
+            target = target.rpartition(".")[0]
+        if target and target != imp.source:
+            graph.add_edge(imp.source, target)
+    return graph
+
+
+def test_no_import_runs_upward_or_sideways():
+    problems = upward_imports(all_imports())
+    assert not problems, "imports against the layers:\n" + "\n".join(problems)
+
+
+def test_no_function_level_import_outside_the_cli():
+    problems = function_level_imports(all_imports())
+    assert not problems, "function-level imports (only gmctl/cli/ may import lazily):\n" + "\n".join(problems)
+
+
+def test_modules_import_each_other_without_cycles():
+    cycles = list(nx.simple_cycles(module_graph(all_imports())))
+    assert not cycles, "import cycles:\n" + "\n".join(" -> ".join(cycle + cycle[:1]) for cycle in cycles)
+
+
+def test_every_unit_of_gmctl_is_in_a_layer():
+    units = {unit_of(module_name(path)) for path in PACKAGE.rglob("*.py")}
+    assert units - set(RANK) == set()
+
+
+# ----------------------------------------------------------------- the checker itself
+def _scan(tmp_path, monkeypatch, files: dict[str, str]) -> list[Import]:
+    for name, text in files.items():
+        path = tmp_path / "gmctl" / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    monkeypatch.setitem(globals(), "PACKAGE", tmp_path / "gmctl")
+    return all_imports()
+
+
+def test_checker_finds_upward_sideways_and_relative_imports(tmp_path, monkeypatch):
+    imports = _scan(tmp_path, monkeypatch, {
+        "__init__.py": "",
+        "hand/__init__.py": "",
+        "objects/__init__.py": "",
+        "manifold/__init__.py": "",
+        "hand/model.py": "import numpy\n\n\ndef f():\n    from gmctl.manifold import dream\n",
+        "hand/kinematics.py": "from ..objects import load\nfrom . import model\n",
+        "grasp/code.py": "import gmctl.hand.model as model\nfrom gmctl import errors\n",
+        "errors.py": "from gmctl import __version__\n",
+        "tolerances.py": "from gmctl import grasp\n",
+    })
+    problems = upward_imports(imports)
+    assert problems == [
+        "gmctl/hand/kinematics.py:1: gmctl.hand.kinematics (layer 3: hand) runs sideways (same layer) to layer 3 "
+        "(objects): from gmctl.objects import load",
+        "gmctl/hand/model.py:5: gmctl.hand.model (layer 3: hand) runs upward to layer 7 (manifold): "
+        "from gmctl.manifold import dream",
+        "gmctl/tolerances.py:1: gmctl.tolerances (layer 1: tolerances) runs upward to layer 4 (grasp): "
+        "from gmctl import grasp",
+    ]
+    lazy = function_level_imports(imports)
+    assert lazy == ["gmctl/hand/model.py:5: from gmctl.manifold import dream inside a function"]
+
+
+def test_checker_allows_type_checking_and_cli_lazy_imports(tmp_path, monkeypatch):
+    imports = _scan(tmp_path, monkeypatch, {
+        "__init__.py": "",
+        "sim/execute.py": ("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from gmctl.sim.physics import R\n"
+                           "def f():\n    if TYPE_CHECKING:\n        from gmctl.sim.physics import R\n"),
+        "sim/physics.py": "from gmctl.sim.execute import f\n",
+        "cli/main.py": "def main():\n    from gmctl.cli import plan\n    import json\n",
+        "cli/plan.py": "from gmctl.workflow.evolve import Evolution\n",
+    })
+    assert upward_imports(imports) == []
+    assert function_level_imports(imports) == []
+    assert list(nx.simple_cycles(module_graph(imports))) == []
+
+
+def test_checker_finds_a_cycle_and_a_unit_in_no_layer(tmp_path, monkeypatch):
+    imports = _scan(tmp_path, monkeypatch, {
+        "__init__.py": "",
+        "sim/execute.py": "from gmctl.sim.physics import physics_check\n",
+        "sim/physics.py": "def f():\n    from gmctl.sim.execute import check_pose\n",
+        "newthing.py": "from gmctl import errors\n",
+    })
+    cycles = list(nx.simple_cycles(module_graph(imports)))
+    assert [sorted(c) for c in cycles] == [["gmctl.sim.execute", "gmctl.sim.physics"]]
+    assert any("gmctl.newthing is in no layer" in p for p in upward_imports(imports))
+
+
+def test_each_unit_stands_in_one_layer():
+    units = [unit for layer in LAYERS for unit in layer]
+    assert len(units) == len(set(units))
