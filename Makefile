@@ -26,8 +26,10 @@ test: $(STAMP)  ## run the test suite
 bench: $(STAMP)  ## print the speed figures (forward kinematics, Q1, forest, dreaming, planning)
 	$(BIN)/python -m bench
 
-lint: $(STAMP)  ## byte-compile everything (cheap syntax check)
+lint: $(STAMP)  ## byte-compile, ruff (pyflakes, bugbear, import order) everywhere, mypy on the core
 	$(BIN)/python -m compileall -q gmctl tests bench
+	$(BIN)/ruff check gmctl tests bench
+	$(BIN)/mypy
 
 clean:  ## remove the virtual environment and caches (the store is kept)
 	rm -rf $(VENV) .pytest_cache .hypothesis build *.egg-info

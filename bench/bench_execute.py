@@ -41,7 +41,7 @@ def run():
         per_object = [execute_grasp(r, obj, scene) for r in records]
         outcomes += per_object
 
-        def all_grasps():
+        def all_grasps(records=records, obj=obj, scene=scene):   # this object's, bound now
             for record in records:
                 execute_grasp(record, obj, scene)
 

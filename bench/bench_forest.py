@@ -46,7 +46,7 @@ def run():
            "< 10 s")
     for size in BATCH_SIZES:
         batch = queries[:size]
-        seconds = np.median(timeit(lambda: forest.predict(batch), repeat=30 if size < 1000 else 10))
+        seconds = np.median(timeit(lambda batch=batch: forest.predict(batch), repeat=30 if size < 1000 else 10))
         figure(f"forest predict, batch of {size}", seconds * 1e3, "ms",
                "a few ms" if size == 1000 else None)
         figure(f"forest predict per query, batch of {size}", seconds / size * 1e6, "us")
@@ -56,5 +56,5 @@ def run():
     figure("kd-tree build, 1e5 codes", (time.perf_counter() - start) * 1e3, "ms")
     for size in BATCH_SIZES:
         batch = queries[:size]
-        seconds = np.median(timeit(lambda: kdtree.predict(batch), repeat=30))
+        seconds = np.median(timeit(lambda batch=batch: kdtree.predict(batch), repeat=30))
         figure(f"kd-tree query, batch of {size}", seconds * 1e3, "ms")

@@ -236,7 +236,7 @@ def simulate_feedback(params, n_generations, initial, checker, seed=0, per_clust
             counts = experiences_to_wait_for(seed, generation, schedule)
             experiences = np.concatenate([
                 draw_feedback_experiences(samples, rng, max(1, int(round(scale * k))), checker, centres=c[None])
-                for k, c in zip(counts, CLUSTER_CENTRES)])
+                for k, c in zip(counts, CLUSTER_CENTRES, strict=True)])
         result = evolve(samples, experiences, params, rng, checker, warm_start=mixture,
                         gmm_seed=em_seed(seed, generation), bic_settings=bic_settings)
         samples, mixture = result.samples, result.mixture
@@ -327,7 +327,6 @@ def calibrate(out_dir, presets=("aggressive", "balanced", "balanced-random", "co
     dict
         Per preset: ``rows`` and :func:`summarise_feedback` figures.
     """
-    import json
     from pathlib import Path
 
     from gmctl.manifold.evolve import PRESETS
@@ -386,7 +385,7 @@ def _bic_subsample_check():
 
     rng = np.random.default_rng(7)
     means = rng.uniform(-1.0, 1.0, (3, 7))
-    points = np.concatenate([rng.normal(mu, 0.15, (n, 7)) for mu, n in zip(means, (50_000, 30_000, 20_000))])
+    points = np.concatenate([rng.normal(mu, 0.15, (n, 7)) for mu, n in zip(means, (50_000, 30_000, 20_000), strict=True)])
     sub, _ = fit_gmm_bic(points, m_max=6, seed=1)
     full, _ = fit_gmm_bic(points, m_max=6, seed=1, max_fit_samples=None)
     return sub.n_components, full.n_components

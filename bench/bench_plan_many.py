@@ -19,8 +19,8 @@ from bench.util import figure
 from gmctl.manifold.dream import bootstrap
 from gmctl.manifold.evolve import EvolutionParams
 from gmctl.objects import builtin_names, load_object
-from gmctl.workflow.plan_many import ObjectSpec, PlanSettings, plan_objects
 from gmctl.store import Store
+from gmctl.workflow.plan_many import ObjectSpec, PlanSettings, plan_objects
 
 N_MESHES = 20
 N_GRASPS = 5

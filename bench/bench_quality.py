@@ -29,7 +29,7 @@ def run():
     center = np.zeros(3)
     positions, normals = _sphere_triples(500, seed=0)
     per_call = []
-    for p, n in zip(positions, normals):
+    for p, n in zip(positions, normals, strict=True):
         start = time.perf_counter()
         ferrari_canny(p, n, center, RADIUS)
         per_call.append(time.perf_counter() - start)

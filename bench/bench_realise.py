@@ -34,7 +34,7 @@ def _run_starts(label, cases, starts, checker):
     from gmctl.planner.realise import realise_grasp
 
     times, before, after, valid, nfev = [], [], [], [], []
-    for (positions, normals), theta0 in zip(cases, starts):
+    for (positions, normals), theta0 in zip(cases, starts, strict=True):
         start = time.perf_counter()
         result = realise_grasp(positions, normals, theta0, checker=checker)
         times.append(time.perf_counter() - start)

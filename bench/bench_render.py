@@ -10,7 +10,7 @@ import numpy as np
 from bench.util import figure, timeit
 from gmctl.objects import load_object
 from gmctl.planner.realise import realise_grasp
-from gmctl.sim.render import GraspRenderer, GraspPicture, RenderSettings, render_grid
+from gmctl.sim.render import GraspPicture, GraspRenderer, RenderSettings, render_grid
 
 
 def box_picture():

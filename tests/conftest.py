@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-
 from helpers import run_cli
 
 
@@ -47,16 +46,10 @@ SMALL_DREAM = ["--samples", "3000", "--trees", "3", "--depth", "6"]
 @pytest.fixture(scope="session")
 def small_store_template(tmp_path_factory):
     """A store bootstrapped once by ``gmctl dream`` with ``SMALL_DREAM`` (seed 0); copy it, never
-    write to it (``copy_small_store``)."""
+    write to it (``helpers.copy_small_store``)."""
     path = tmp_path_factory.mktemp("template") / "store"
     result = run_cli(["dream", "--store", path, *SMALL_DREAM, "--json"])
     assert result.exit_code == 0, result.stderr
-    return path
-
-
-def copy_small_store(template, path):
-    """A fresh copy of the bootstrapped template at ``path`` (what ``gmctl dream`` would write)."""
-    shutil.copytree(template, path)
     return path
 
 

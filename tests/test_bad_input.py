@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 
 import pytest
-
 from helpers import assert_clean_error
 from test_dream import SMALL
 
@@ -126,7 +125,8 @@ def test_plan_goes_on_without_the_cache_when_it_cannot_be_written(cli, tmp_path)
 
 @pytest.fixture(scope="module")
 def box_grasp():
-    from gmctl.objects import load_object
     from test_render import box_grasp_record
+
+    from gmctl.objects import load_object
 
     return box_grasp_record(load_object("box"))

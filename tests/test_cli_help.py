@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import click
 import pytest
-
-from gmctl.cli.main import SUBCOMMANDS, cli as group
 from helpers import assert_clean_error
+
+from gmctl.cli.main import SUBCOMMANDS
+from gmctl.cli.main import cli as group
 
 
 def _all_commands():

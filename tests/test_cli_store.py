@@ -9,8 +9,8 @@ import os
 import h5py
 import numpy as np
 import pytest
-
 from helpers import assert_clean_error
+
 from gmctl.errors import EXIT_INPUT, EXIT_LOCKED, EXIT_STORE
 from gmctl.objects import load_object
 from gmctl.schemas import validate

@@ -14,8 +14,15 @@ from gmctl.objects import load_object
 from gmctl.objects.catalogue import JUG_HANDLE_REACH, JUG_HANDLE_ROOTS, JUG_HANDLE_THICKNESS, JUG_RADIUS
 from gmctl.planner.realise import realise_grasp
 from gmctl.sim import decompose as decompose_module
-from gmctl.sim.decompose import (SHAPE_HULL, SHAPE_PARTS, ConvexParts, DecompositionSettings, convex_parts,
-                                 decomposition_key, forget_decompositions)
+from gmctl.sim.decompose import (
+    SHAPE_HULL,
+    SHAPE_PARTS,
+    ConvexParts,
+    DecompositionSettings,
+    convex_parts,
+    decomposition_key,
+    forget_decompositions,
+)
 from gmctl.sim.execute import execute_grasp
 from gmctl.sim.physics import HULL_MARGIN, object_shape, physics_check
 from gmctl.store import Store
@@ -91,7 +98,7 @@ def test_the_decomposition_is_cached_in_the_store(jug, tmp_path, monkeypatch):
     forget_decompositions()   # not from this process's memory: from the file
     second = convex_parts(jug, cache=store)
     assert second.from_cache and len(second.parts) == len(first.parts)
-    for a, b in zip(first.parts, second.parts):
+    for a, b in zip(first.parts, second.parts, strict=True):
         np.testing.assert_array_equal(a, b)
     # other settings are another entry
     assert decomposition_key(jug.mesh_hash, DecompositionSettings(threshold=0.1)) != key

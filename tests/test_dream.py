@@ -6,12 +6,12 @@ import multiprocessing
 
 import numpy as np
 import pytest
+from helpers import assert_clean_error, copy_small_store
 
 from gmctl.errors import EXIT_INSUFFICIENT, EXIT_LOCKED
 from gmctl.heuristic.training import fingertip_codes
 from gmctl.schemas import validate
 from gmctl.store import Store
-from helpers import assert_clean_error, copy_small_store
 
 #: A test-sized store. The default beta and rho evolve slowly (tens of generations, a few new
 #: samples per experience at 10^5); these faster constants give whole samples at N_i = 3000.

@@ -31,7 +31,7 @@ def test_plan_execute_dream(cli, store_dir):
     assert executed.exit_code == 0, executed.stderr
     outcomes = executed.ndjson()
     assert len(outcomes) == 3
-    for outcome, grasp in zip(outcomes, grasps):
+    for outcome, grasp in zip(outcomes, grasps, strict=True):
         validate(outcome)
         assert outcome["generation"] == 0 == grasp["generation"] and outcome["seed"] == grasp["seed"]
         if not grasp["valid"]:

@@ -4,15 +4,21 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import assert_clean_error, copy_small_store, run_cli
+from test_dream import SMALL, experiences
 
 from gmctl.errors import EXIT_INPUT, EXIT_INSUFFICIENT, EXIT_USAGE, InputError
 from gmctl.report import evaluate as evaluation
-from gmctl.report.evaluate import (Evaluator, GraspOutcomes, evaluate_generation, evaluation_properties,
-                                   parse_generations, summarise)
+from gmctl.report.evaluate import (
+    Evaluator,
+    GraspOutcomes,
+    evaluate_generation,
+    evaluation_properties,
+    parse_generations,
+    summarise,
+)
 from gmctl.schemas import validate
 from gmctl.store import Store
-from helpers import assert_clean_error, copy_small_store, run_cli
-from test_dream import SMALL, experiences
 
 OBJECTS = ["rivella", "box", "ball"]
 GRASPS = 2
@@ -93,7 +99,7 @@ def test_records_validate_and_agree_with_the_planner(store_dir, monkeypatch):
     monkeypatch.setattr(evaluation, "plan_grasps", spy)
     records = evaluate_generation(Store(store_dir), 1, ["box"], GRASPS, seed=11)
     assert [(r["object"]["name"], r["heuristic"]) for r in records] == [("box", "forest"), ("box", "kdtree")]
-    for record, planned in zip(records, seen):
+    for record, planned in zip(records, seen, strict=True):
         validate(record)
         assert record["generation"] == 1 and record["grasps"] == GRASPS and record["seed"] == 11
         assert all(p["seed"] == 11 for p in planned)

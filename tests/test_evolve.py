@@ -4,14 +4,22 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import assert_clean_error
 
 from gmctl.errors import EXIT_INPUT, EXIT_USAGE, InputError
+from gmctl.manifold.stability import first_stable
 from gmctl.schemas import validate
 from gmctl.store import Store
-from gmctl.manifold.stability import first_stable
-from gmctl.workflow.evolve import (Evolution, Introduction, StabilityCriterion, grasps_for, is_stable,
-                                   planning_seed, settings_for_preset, training_schedule)
-from helpers import assert_clean_error
+from gmctl.workflow.evolve import (
+    Evolution,
+    Introduction,
+    StabilityCriterion,
+    grasps_for,
+    is_stable,
+    planning_seed,
+    settings_for_preset,
+    training_schedule,
+)
 
 #: A tiny evolution: small N_i and forest, few grasps, short searches.
 TINY = dict(n_samples=1500, grasps=3, iterations=5, attempts=2, forest_settings={"n_trees": 3, "max_depth": 6},

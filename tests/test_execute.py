@@ -11,8 +11,18 @@ from gmctl.grasp.code import grasp_code
 from gmctl.hand.kinematics import PALM_BOX, forward_kinematics, link_segments
 from gmctl.objects import load_object
 from gmctl.planner.realise import realise_grasp
-from gmctl.sim.execute import (DEFAULT_MIN_QUALITY, DEFAULT_OPEN_BY, REASONS, TOUCH_TOL, Outcome, check_pose,
-                               execute_grasp, experience_arrays, planned_grasp, surface_normals)
+from gmctl.sim.execute import (
+    DEFAULT_MIN_QUALITY,
+    DEFAULT_OPEN_BY,
+    REASONS,
+    TOUCH_TOL,
+    Outcome,
+    check_pose,
+    execute_grasp,
+    experience_arrays,
+    planned_grasp,
+    surface_normals,
+)
 from gmctl.sim.scene import HandObjectScene
 
 BALL_RADIUS = 0.035

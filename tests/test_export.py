@@ -14,21 +14,37 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
+from helpers import assert_clean_error, run_cli
 from scipy.spatial.transform import Rotation
+from test_render import box_grasp_record
 
 from gmctl.errors import EXIT_INPUT, EXIT_USAGE, InputError
 from gmctl.hand import urdf_path
 from gmctl.hand.kinematics import connect_pybullet, forward_kinematics, import_pybullet, pybullet_load_flags
 from gmctl.hand.model import JOINT_NAMES, LOWER
-from gmctl.hand.ros import (DRIVER_ORDER, MIMIC_JOINT, PALM_LINK, ROS_JOINT_NAMES, ROS_NAME, mimic_position,
-                            to_driver_order)
+from gmctl.hand.ros import (
+    DRIVER_ORDER,
+    MIMIC_JOINT,
+    PALM_LINK,
+    ROS_JOINT_NAMES,
+    ROS_NAME,
+    mimic_position,
+    to_driver_order,
+)
 from gmctl.schemas import validate
 from gmctl.sim.execute import DEFAULT_OPEN_BY, DEFAULT_STEP, _open
-from gmctl.sim.export import (CSV_COLUMNS, ExportSettings, csv_row, joint_state_record, moveit_grasp, moveit_record,
-                              pregrasp_joints, robot_grasp, write_csv)
+from gmctl.sim.export import (
+    CSV_COLUMNS,
+    ExportSettings,
+    csv_row,
+    joint_state_record,
+    moveit_grasp,
+    moveit_record,
+    pregrasp_joints,
+    robot_grasp,
+    write_csv,
+)
 from gmctl.sim.scene import HandObjectScene
-from helpers import assert_clean_error, run_cli
-from test_render import box_grasp_record
 
 #: The ROS URDF's revolute joints: origin xyz, rpy, axis, limits (sdh.urdf.xacro), by ROS name.
 ROS_URDF = {
@@ -42,7 +58,7 @@ ROS_URDF = {
     "sdh_thumb_3_joint": ((0, 0, 0.0865), (0, 0, 0), (0, 1, 0), (-1.570796327, 1.570796327)),
 }
 #: gmctl's URDF joint for each ROS joint (the mimic knuckle is gmctl's knuckle_mirror).
-GMCTL_URDF_JOINT = {**{ros: gm for gm, ros in zip(JOINT_NAMES, ROS_JOINT_NAMES)}, MIMIC_JOINT: "knuckle_mirror"}
+GMCTL_URDF_JOINT = {**{ros: gm for gm, ros in zip(JOINT_NAMES, ROS_JOINT_NAMES, strict=True)}, MIMIC_JOINT: "knuckle_mirror"}
 
 
 @pytest.fixture(scope="module")
@@ -65,7 +81,7 @@ def test_ros_names_and_driver_order():
                             "sdh_finger_13_joint", "sdh_finger_22_joint", "sdh_finger_23_joint")
     joints = np.arange(7.0)   # each value names its gmctl column
     reordered = to_driver_order(joints)
-    for name, value in zip(DRIVER_ORDER, reordered):
+    for name, value in zip(DRIVER_ORDER, reordered, strict=True):
         assert ROS_JOINT_NAMES[int(value)] == name
     assert np.array_equal(to_driver_order(np.stack([joints, joints + 10])), np.stack([reordered, reordered + 10]))
 
@@ -141,9 +157,9 @@ def test_moveit_grasp_carries_pose_postures_and_frame(record):
     assert np.allclose(Rotation.from_quat(quaternion).as_matrix(), matrix[:3, :3], atol=1e-9)
     posture = message["grasp_posture"]
     assert posture["joint_names"] == list(DRIVER_ORDER)
-    by_name = dict(zip(posture["joint_names"], posture["points"][0]["positions"]))
-    assert all(by_name[ROS_NAME[n]] == pytest.approx(v) for n, v in zip(JOINT_NAMES, record["joints"]))
-    pre = dict(zip(DRIVER_ORDER, message["pre_grasp_posture"]["points"][0]["positions"]))
+    by_name = dict(zip(posture["joint_names"], posture["points"][0]["positions"], strict=True))
+    assert all(by_name[ROS_NAME[n]] == pytest.approx(v) for n, v in zip(JOINT_NAMES, record["joints"], strict=True))
+    pre = dict(zip(DRIVER_ORDER, message["pre_grasp_posture"]["points"][0]["positions"], strict=True))
     assert pre["sdh_knuckle_joint"] == by_name["sdh_knuckle_joint"]
     assert pre["sdh_thumb_2_joint"] == pytest.approx(max(by_name["sdh_thumb_2_joint"] - 0.15, -np.pi / 2))
     assert message["pre_grasp_approach"]["desired_distance"] == 0.12
@@ -157,7 +173,7 @@ def test_joint_state_record(record):
     assert out["mimic_joint_state"]["name"] == [MIMIC_JOINT]
     assert out["mimic_joint_state"]["position"] == [record["joints"][0]]
     assert out["palm_pose"]["header"]["frame_id"] == "box" and out["palm_pose"]["child_frame_id"] == PALM_LINK
-    pre = dict(zip(out["pregrasp_joint_state"]["name"], out["pregrasp_joint_state"]["position"]))
+    pre = dict(zip(out["pregrasp_joint_state"]["name"], out["pregrasp_joint_state"]["position"], strict=True))
     assert pre["sdh_finger_13_joint"] == pytest.approx(max(record["joints"][2] - 0.15, -np.pi / 2))
 
 
@@ -168,7 +184,7 @@ def test_csv_parses_back(record):
     rows = list(csv.DictReader(io.StringIO(buffer.getvalue())))
     assert list(rows[0]) == CSV_COLUMNS and len(rows) == 2
     row = rows[0]
-    for name, value in zip(JOINT_NAMES, record["joints"]):
+    for name, value in zip(JOINT_NAMES, record["joints"], strict=True):
         assert float(row[ROS_NAME[name]]) == value    # repr round-trips exactly
     assert float(row[MIMIC_JOINT]) == record["joints"][0]
     assert float(row["pre_sdh_finger_22_joint"]) == pytest.approx(max(record["joints"][5] - 0.15, -np.pi / 2))

@@ -12,8 +12,7 @@ import pytest
 from gmctl.errors import InputError
 from gmctl.hand import kinematics as kin
 from gmctl.hand import urdf_path
-from gmctl.hand.collision import (SelfCollisionChecker, _segment_distance, clearance,
-                                  sample_free)
+from gmctl.hand.collision import SelfCollisionChecker, _segment_distance, clearance, sample_free
 from gmctl.hand.model import JOINT_NAMES, LOWER, UPPER, validate_joints
 
 HALF_PI = np.pi / 2

@@ -7,8 +7,15 @@ import pytest
 import trimesh
 
 from gmctl.errors import InputError
-from gmctl.planner.hfts import (HftsParams, Hierarchy, build_hierarchy, build_hierarchy_from_points,
-                                hierarchy_key, load_or_build_hierarchy, smooth_mask)
+from gmctl.planner.hfts import (
+    HftsParams,
+    Hierarchy,
+    build_hierarchy,
+    build_hierarchy_from_points,
+    hierarchy_key,
+    load_or_build_hierarchy,
+    smooth_mask,
+)
 
 
 class DictCache:

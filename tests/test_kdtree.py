@@ -65,7 +65,7 @@ def test_round_trip_rebuilds_the_tree(samples):
     assert "tree" not in " ".join(arrays)
     loaded = KdTreeHeuristic.from_arrays(arrays)
     query = codes[:30] + 0.003
-    for mine, theirs in zip(model.predict(query), loaded.predict(query)):
+    for mine, theirs in zip(model.predict(query), loaded.predict(query), strict=True):
         np.testing.assert_array_equal(mine, theirs)
     assert loaded.distance_weight == 3.0
     del arrays["codes"]

@@ -78,7 +78,7 @@ def test_mixture_log_pdf_matches_scipy():
     mix = random_mixture(rng)
     X = rng.normal(size=(50, 7))
     expected = np.log(
-        sum(w * multivariate_normal(mu, cov).pdf(X) for w, mu, cov in zip(mix.weights, mix.means, mix.covariances))
+        sum(w * multivariate_normal(mu, cov).pdf(X) for w, mu, cov in zip(mix.weights, mix.means, mix.covariances, strict=True))
     )
     np.testing.assert_allclose(mix.log_pdf(X), expected, rtol=1e-10)
 
@@ -115,7 +115,7 @@ def known_three_component_sample(n, seed):
     rng = np.random.default_rng(seed)
     means = np.array([np.zeros(7), np.full(7, 1.5), np.r_[np.full(4, -1.5), np.full(3, 1.5)]])
     counts = rng.multinomial(n, [0.5, 0.3, 0.2])
-    return np.concatenate([rng.normal(mu, 0.2, (k, 7)) for mu, k in zip(means, counts)]), means
+    return np.concatenate([rng.normal(mu, 0.2, (k, 7)) for mu, k in zip(means, counts, strict=True)]), means
 
 
 def test_bic_chooses_the_true_number_of_components():

@@ -11,8 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gmctl.errors import InputError
-from gmctl.objects import (GraspObject, builtin_mesh, builtin_names, catalogue, load_object, mesh_hash,
-                           surface_points)
+from gmctl.objects import GraspObject, builtin_mesh, builtin_names, catalogue, load_object, mesh_hash, surface_points
 from gmctl.objects.catalogue import JUG_RADIUS, _triangulate_polygon
 from gmctl.schemas import validate
 from gmctl.tolerances import OBJECT_MAX_EXTENT, OBJECT_MIN_EXTENT

@@ -11,12 +11,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import assert_clean_error
 from PIL import Image
 
 from gmctl.errors import EXIT_INPUT
 from gmctl.schemas import validate
 from gmctl.store import Store
-from helpers import assert_clean_error
 
 ROOT = Path(__file__).resolve().parent.parent
 FIGURES = ("fig4_manifold", "fig6_new_samples", "fig7_epsilon", "fig8_epsilon", "fig9_rstar", "p5_physics")

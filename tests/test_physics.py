@@ -7,17 +7,24 @@ import json
 import numpy as np
 import pytest
 import trimesh
-
 from helpers import assert_clean_error
+from test_execute import ball_grasp_record
+
 from gmctl.errors import InputError
 from gmctl.objects import load_object
 from gmctl.schemas import validate
 from gmctl.sim.decompose import SHAPE_HULL, ConvexParts
 from gmctl.sim.execute import REASONS, execute_grasp, experience_arrays
-from gmctl.sim.physics import (CONVEXITY_MIN, DEFAULT_MAX_DISPLACEMENT, DEFAULT_MIN_MASS, DIRECTION_NAMES,
-                               PhysicsResult, mass_properties, physics_check)
+from gmctl.sim.physics import (
+    CONVEXITY_MIN,
+    DEFAULT_MAX_DISPLACEMENT,
+    DEFAULT_MIN_MASS,
+    DIRECTION_NAMES,
+    PhysicsResult,
+    mass_properties,
+    physics_check,
+)
 from gmctl.store import Store
-from test_execute import ball_grasp_record
 
 #: A grasp that holds moves the ball far less than the threshold (it barely moves at all).
 FIRM = 2e-3

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import assert_clean_error, run_cli
 
 from gmctl.errors import EXIT_FAILURE, EXIT_INPUT, InputError
 from gmctl.objects import load_object
@@ -11,7 +12,6 @@ from gmctl.planner.hfts import HftsParams
 from gmctl.planner.plan import plan_grasps, triple_key
 from gmctl.schemas import validate
 from gmctl.workflow.plan_many import ObjectSpec, read_object_list
-from helpers import assert_clean_error, run_cli
 
 SMALL = ["--samples", "3000", "--trees", "3", "--depth", "6"]
 

@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 
 from gmctl.grasp.polygon_q1 import exact_q1_rows, polygon_parts, polygon_q1
-from gmctl.grasp.quality import (contact_wrenches, ferrari_canny, ferrari_canny_batch,
-                                 force_closure_possible, hull_q1)
+from gmctl.grasp.quality import contact_wrenches, ferrari_canny, ferrari_canny_batch, force_closure_possible, hull_q1
 from gmctl.objects import load_object, surface_points
 
 
@@ -13,7 +12,7 @@ def _qhull_reference(positions, normals, center, scale, mu, edges):
     """Q1 the old way: the necessary condition, then qhull's facet offsets per set."""
     wrenches, _ = contact_wrenches(positions, normals, center, scale, mu, edges)
     possible = force_closure_possible(positions, normals, center, scale, mu, edges)
-    return np.array([hull_q1(w) if ok else 0.0 for w, ok in zip(wrenches, possible)]), wrenches, possible
+    return np.array([hull_q1(w) if ok else 0.0 for w, ok in zip(wrenches, possible, strict=True)]), wrenches, possible
 
 
 def _random_sets(count, seed):

@@ -5,8 +5,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from gmctl.errors import InputError
-from gmctl.grasp.pose import (fit_rigid, matrix_to_quaternion, pose_matrix, positioning_error,
-                              transform_points)
+from gmctl.grasp.pose import fit_rigid, matrix_to_quaternion, pose_matrix, positioning_error, transform_points
 
 
 def _random_motion(n, seed):

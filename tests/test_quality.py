@@ -9,8 +9,15 @@ from scipy.spatial import ConvexHull, QhullError
 from scipy.spatial.transform import Rotation
 
 from gmctl.errors import InputError
-from gmctl.grasp.quality import (DEFAULT_EDGES, DEFAULT_MU, contact_wrenches, ferrari_canny,
-                                 ferrari_canny_batch, force_closure_possible, tangent_basis)
+from gmctl.grasp.quality import (
+    DEFAULT_EDGES,
+    DEFAULT_MU,
+    contact_wrenches,
+    ferrari_canny,
+    ferrari_canny_batch,
+    force_closure_possible,
+    tangent_basis,
+)
 from gmctl.tolerances import Q1_MIN
 
 RADIUS = 0.05
@@ -125,7 +132,7 @@ def test_batch_matches_single_calls_and_shapes():
     positions, normals = RADIUS * directions, directions
     batch = ferrari_canny_batch(positions, normals, ORIGIN, RADIUS)
     assert batch.shape == (30,)
-    singles = [ferrari_canny(p, n, ORIGIN, RADIUS) for p, n in zip(positions, normals)]
+    singles = [ferrari_canny(p, n, ORIGIN, RADIUS) for p, n in zip(positions, normals, strict=True)]
     np.testing.assert_allclose(batch, singles)
     assert 0 < np.count_nonzero(batch) < 30      # both verdicts occur
     assert np.all((batch == 0) | (batch >= Q1_MIN))

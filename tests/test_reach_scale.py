@@ -8,11 +8,11 @@ import pytest
 from gmctl.errors import InputError
 from gmctl.hand.collision import SelfCollisionChecker
 from gmctl.heuristic.loading import baseline_kdtree, generation_forest
-from gmctl.manifold.heuristics import load_heuristic
 from gmctl.heuristic.scaling import ReachScale, StandardisedReach, measure_reach_scale
 from gmctl.heuristic.training import fingertip_codes
 from gmctl.manifold.dream import dream
 from gmctl.manifold.evolve import EvolutionParams
+from gmctl.manifold.heuristics import load_heuristic
 from gmctl.objects import load_object
 from gmctl.planner.hfts import build_hierarchy
 from gmctl.planner.search import DEFAULT_ALPHA, SearchSpace

@@ -17,7 +17,6 @@ from gmctl.planner import realise
 from gmctl.planner.realise import Realisation, realise_grasp
 from gmctl.sim.scene import HandObjectScene
 
-
 #: A collision-free grasping configuration: the coupled fingers opposing the thumb, curled.
 GRASP_THETA = np.array([0.0, 0.3, 0.5, 0.3, 0.5, 0.3, 0.5])
 
@@ -159,7 +158,7 @@ def _pad_blocks(theta, pose, inset=0.0):
     tips = tips @ pose[:3, :3].T + pose[:3, 3]
     pads = pads @ pose[:3, :3].T
     blocks = []
-    for tip, pad in zip(tips, pads):
+    for tip, pad in zip(tips, pads, strict=True):
         frame = np.eye(4)
         # the block's x axis along the pad normal
         frame[:3, :3] = Rotation.align_vectors([pad], [[1.0, 0.0, 0.0]])[0].as_matrix()

@@ -12,6 +12,7 @@ import os
 
 import numpy as np
 import pytest
+from helpers import assert_clean_error, run_cli
 from PIL import Image
 
 from gmctl.errors import EXIT_INPUT, EXIT_USAGE, InputError
@@ -21,10 +22,22 @@ from gmctl.hand.model import JOINT_NAMES
 from gmctl.objects import load_object
 from gmctl.planner.realise import realise_grasp
 from gmctl.schemas import validate
-from gmctl.sim.render import (HAND_COLOUR, LABEL_HAND, LABEL_MARKER, LABEL_NORMAL, LABEL_OBJECT, MARKER_COLOURS, OBJECT_COLOUR,
-                              GraspRenderer, RenderSettings, object_picture, picture_from_record, project_points,
-                              render_grid, write_png)
-from helpers import assert_clean_error, run_cli
+from gmctl.sim.render import (
+    HAND_COLOUR,
+    LABEL_HAND,
+    LABEL_MARKER,
+    LABEL_NORMAL,
+    LABEL_OBJECT,
+    MARKER_COLOURS,
+    OBJECT_COLOUR,
+    GraspRenderer,
+    RenderSettings,
+    object_picture,
+    picture_from_record,
+    project_points,
+    render_grid,
+    write_png,
+)
 
 SIZE = (240, 180)
 
@@ -334,6 +347,6 @@ def test_cli_plan_then_render_and_export(tmp_path):
         assert record["joint_names"] == list(JOINT_NAMES)
     exported = run_cli(["export", "--format", "moveit"], input=planned.stdout)
     assert exported.exit_code == 0, exported.stderr
-    for record, out in zip(planned.ndjson(), exported.ndjson()):
+    for record, out in zip(planned.ndjson(), exported.ndjson(), strict=True):
         positions = out["grasp"]["grasp_posture"]["points"][0]["positions"]
         assert positions[0] == record["joints"][0] and positions[1] == record["joints"][3]   # knuckle, thumb

@@ -13,8 +13,16 @@ import pytest
 
 from gmctl.errors import InputError, LockedError, StoreError
 from gmctl.schemas import load_schema, validate
-from gmctl.store import (ExperienceBatch, GenerationData, Store, content_digest, describe_store,
-                         open_checked, verify_store, write_h5_atomic)
+from gmctl.store import (
+    ExperienceBatch,
+    GenerationData,
+    Store,
+    content_digest,
+    describe_store,
+    open_checked,
+    verify_store,
+    write_h5_atomic,
+)
 from gmctl.store.layout import EXPECTED, GENERATION_SCHEMA
 
 FORK = multiprocessing.get_context("fork")

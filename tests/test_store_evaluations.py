@@ -6,11 +6,11 @@ import shutil
 
 import numpy as np
 import pytest
+from test_store import write_chain
 
 from gmctl.errors import InputError
 from gmctl.schemas import validate
 from gmctl.store import Store, describe_store
-from test_store import write_chain
 
 SETTINGS = {"grasps": 3, "seed": 0, "objects": ["box"]}
 RECORDS = [{"schema": "gmctl.evaluation/1", "object": {"name": "box"}, "error_before_m": {"mean": 0.004}}]

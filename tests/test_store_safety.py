@@ -10,11 +10,11 @@ import os
 
 import h5py
 import pytest
-
 from helpers import assert_clean_error
+from test_dream import SMALL, experiences
+
 from gmctl.errors import EXIT_INPUT, EXIT_STORE, StoreError
 from gmctl.store import Store
-from test_dream import SMALL, experiences
 
 
 def flip_bytes(path, dataset="manifold/samples"):
@@ -107,7 +107,7 @@ def test_a_generation_is_checked_once_then_read_from_memory(dreamt_store):
     flip_bytes(generation.path)  # damage after the first (checked) read is not re-read
     assert generation.samples is samples
     with pytest.raises(StoreError, match="checksum"):
-        Store(dreamt_store).latest_generation().holdout
+        _ = Store(dreamt_store).latest_generation().holdout   # reading the holdout checks the file
 
 
 # ---------------------------------------------------------------- broken layouts, before any work

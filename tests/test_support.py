@@ -12,8 +12,14 @@ from gmctl.schemas import validate
 from gmctl.sim.execute import execute_grasp
 from gmctl.sim.lift import LiftSettings, lift_check
 from gmctl.sim.scene import get_scene
-from gmctl.sim.support import (DEFAULT_CLEARANCE, REASON_TABLE, SupportSettings, stable_poses, support_for,
-                               table_contacts)
+from gmctl.sim.support import (
+    DEFAULT_CLEARANCE,
+    REASON_TABLE,
+    SupportSettings,
+    stable_poses,
+    support_for,
+    table_contacts,
+)
 
 N_GRASPS = 8
 

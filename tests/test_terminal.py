@@ -16,7 +16,6 @@ import sys
 import time
 
 import pytest
-
 from test_dream import SMALL
 
 #: Fields that measure time: the only ones allowed to differ between two runs of one command.

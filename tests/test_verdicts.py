@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from gmctl.report.metrics import properties
-from gmctl.report.verdicts import (ALPHA, NOT_ENOUGH, NOT_SHOWN, SHOWN, combine, equivalent, faster, no_rise,
-                                   trend_falls)
+from gmctl.report.verdicts import ALPHA, NOT_ENOUGH, NOT_SHOWN, SHOWN, combine, equivalent, faster, no_rise, trend_falls
 from gmctl.schemas import validate
 
 
@@ -119,7 +118,7 @@ def _rows(sizes, errors):
     return [{"generation": g, "samples": 1000, "experiences": 40 if g else 0, "new_samples": s,
              "components": 8 if g else 0, "holdout_error_m": e, "kdtree_holdout_error_m": 0.002,
              "fixed_holdout_error_m": e, "kdtree_fixed_holdout_error_m": 0.002}
-            for g, (s, e) in enumerate(zip(sizes, errors))]
+            for g, (s, e) in enumerate(zip(sizes, errors, strict=True))]
 
 
 def test_report_properties_use_the_tests():

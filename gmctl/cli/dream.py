@@ -4,7 +4,17 @@ from __future__ import annotations
 
 import click
 
-from gmctl.cli.common import FiniteFloat, emit, info, json_option, progress, seed_option, status, store_option, wait_option
+from gmctl.cli.common import (
+    FiniteFloat,
+    emit,
+    info,
+    json_option,
+    progress,
+    seed_option,
+    status,
+    store_option,
+    wait_option,
+)
 from gmctl.errors import InputError
 from gmctl.manifold.evolve import PRESETS
 from gmctl.manifold.schedule import SCHEDULES

@@ -9,9 +9,16 @@ import click
 
 from gmctl.cli.common import emit, info, seed_option, store_option
 from gmctl.cli.plan import planner_options
-from gmctl.workflow.evolve import (DEFAULT_EVALUATE_ATTEMPTS, DEFAULT_EVALUATE_GRASPS, DEFAULT_GRASPS,
-                                   DEFAULT_MAX_GENERATIONS,
-                                   DEFAULT_TRAINING, Introduction, StabilityCriterion, preset_names)
+from gmctl.workflow.evolve import (
+    DEFAULT_EVALUATE_ATTEMPTS,
+    DEFAULT_EVALUATE_GRASPS,
+    DEFAULT_GRASPS,
+    DEFAULT_MAX_GENERATIONS,
+    DEFAULT_TRAINING,
+    Introduction,
+    StabilityCriterion,
+    preset_names,
+)
 from gmctl.workflow.rstar import P5_GRASPS, P5_OBJECTS
 
 

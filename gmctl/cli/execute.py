@@ -134,9 +134,8 @@ def command(source, store_dir, mesh, scale, min_quality, open_by, step, physics,
       gmctl plan --object box -n 20 | gmctl execute --physics --physics-load 2
       gmctl plan --object jug -n 10 --support-plane | gmctl execute --support-plane --physics --shake
     """
-    from gmctl.sim.execute import execute_grasp, experience_arrays
-
     from gmctl.sim.decompose import convex_parts
+    from gmctl.sim.execute import execute_grasp, experience_arrays
     from gmctl.sim.lift import LiftSettings
     from gmctl.sim.support import SupportSettings, support_for
     from gmctl.store import Store
@@ -147,7 +146,7 @@ def command(source, store_dir, mesh, scale, min_quality, open_by, step, physics,
     store = Store(store_dir)
     cache = store if not no_record else ReadOnlyCache(store)
     supports, parts = {}, {}
-    for line, planned, obj in grasps:
+    for _line, planned, obj in grasps:
         key = (obj.mesh_hash, planned.support_pose if pose_index is None else pose_index)
         if support_plane and key not in supports:
             supports[key] = support_for(obj, SupportSettings(pose_index=key[1] or 0))

@@ -5,8 +5,8 @@ from __future__ import annotations
 import click
 
 from gmctl.cli.common import emit, info, iter_ndjson, store_option
-from gmctl.store import Store
 from gmctl.records.importing import experience_records, records_to_batch, summarise
+from gmctl.store import Store
 
 
 @click.group()

@@ -69,8 +69,7 @@ def command(ctx, source, fmt, as_yaml, output, force, frame_id, open_by, approac
       gmctl plan --object box -n 5 | gmctl export --format csv -o grasps.csv
       gmctl export grasps.ndjson --format moveit --yaml --frame world -o grasps.yaml
     """
-    from gmctl.sim.export import (ExportSettings, joint_state_record, moveit_record, robot_grasp,
-                                  write_csv)
+    from gmctl.sim.export import ExportSettings, joint_state_record, moveit_record, robot_grasp, write_csv
 
     if as_yaml and fmt != "moveit":
         raise click.UsageError("--yaml applies to --format moveit only", ctx=ctx)

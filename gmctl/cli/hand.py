@@ -10,7 +10,6 @@ import click
 from gmctl.cli.common import csv_option, emit, json_option, print_table, progress, seed_option
 from gmctl.errors import InputError
 
-
 #: Most configurations one ``hand sample`` draws: 10^7 x 7 float64 is 560 MB in memory and on disk.
 MAX_SAMPLES = 10**7
 
@@ -21,7 +20,7 @@ def _hand_record() -> dict:
     return {
         "schema": "gmctl.hand/1",
         "joints": [{"name": name, "lower": float(lo), "upper": float(hi)}
-                   for name, lo, hi in zip(JOINT_NAMES, LOWER, UPPER)],
+                   for name, lo, hi in zip(JOINT_NAMES, LOWER, UPPER, strict=True)],
         "fingertips": list(FINGERTIP_NAMES),
         "joint_order": list(JOINT_NAMES),
     }
@@ -99,7 +98,7 @@ def fk_command(joints_text, as_json, as_csv):
         emit(record)
         return
     rows = [(name, *(f"{v:.5f}" for v in point), *(f"{v:+.4f}" for v in normal))
-            for name, point, normal in zip(FINGERTIP_NAMES, positions, normals)]
+            for name, point, normal in zip(FINGERTIP_NAMES, positions, normals, strict=True)]
     columns = ("fingertip", "x (m)", "y (m)", "z (m)", "nx", "ny", "nz")
     print_table("fingertips in the palm frame", columns, rows, as_csv,
                 notes=[f"self-collision: {'yes' if collides else 'no'}"], right=columns[1:])

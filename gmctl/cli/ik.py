@@ -27,8 +27,8 @@ def solve_ik(record: dict, store_dir, kind: str, seed: int) -> dict:
     """
     from gmctl.grasp.code import grasp_code
     from gmctl.grasp.contacts import parse_contact_record
-    from gmctl.manifold.heuristics import load_heuristic
     from gmctl.hand.model import JOINT_NAMES
+    from gmctl.manifold.heuristics import load_heuristic
     from gmctl.planner.realise import realise_grasp
 
     contacts = parse_contact_record(record)

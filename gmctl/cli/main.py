@@ -80,7 +80,7 @@ def cli():
 
 
 def _quiet(value: bool) -> bool:
-    from gmctl.cli.common import QUIET, debug_enabled
+    from gmctl.cli.common import QUIET
 
     QUIET["on"] = QUIET["on"] or bool(value)
     return value

@@ -179,7 +179,7 @@ def command(ctx, source, output, grid, columns, views, size, object_name, mesh, 
             if folder is not None:
                 folder.mkdir(exist_ok=True)
             with progress("rendering", len(pictures)) as advance:
-                for n, (picture, path) in enumerate(zip(pictures, paths)):
+                for n, (picture, path) in enumerate(zip(pictures, paths, strict=True)):
                     image = renderer.render(picture).image
                     files.append(_file_record(write_png(image, path, overwrite=force), image, [n]))
                     advance()

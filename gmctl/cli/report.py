@@ -7,8 +7,17 @@ from pathlib import Path
 import click
 from click.core import ParameterSource
 
-from gmctl.cli.common import csv_option, emit, info, json_option, print_table, progress, seed_option, store_option, \
-    table_console
+from gmctl.cli.common import (
+    csv_option,
+    emit,
+    info,
+    json_option,
+    print_table,
+    progress,
+    seed_option,
+    store_option,
+    table_console,
+)
 from gmctl.cli.plan import planner_options
 from gmctl.report.evaluate import DEFAULT_GRASPS
 
@@ -123,8 +132,14 @@ def command(ctx, store_dir, plot_dir, evaluate, objects, grasps, generations, rs
 def _evaluate(store, rows, evidence, objects, grasps, generations, rstar, iterations, attempts, seed) -> dict:
     """Plan (or read from the cache) the evaluation records; the gmctl.report_full/1 object."""
     from gmctl.objects import builtin_names
-    from gmctl.report.evaluate import (DEFAULT_OBJECTS, Evaluator, evaluate_generation, evaluation_properties,
-                                       experienced_objects, parse_generations)
+    from gmctl.report.evaluate import (
+        DEFAULT_OBJECTS,
+        Evaluator,
+        evaluate_generation,
+        evaluation_properties,
+        experienced_objects,
+        parse_generations,
+    )
 
     chosen = parse_generations(generations, [r["generation"] for r in rows])
     experienced = experienced_objects(store) if rows else {}

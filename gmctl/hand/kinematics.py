@@ -179,7 +179,7 @@ def pybullet_joint_targets(joints) -> dict[int, float]:
     """
     joints = np.asarray(joints, dtype=float).reshape(N_JOINTS)
     indices, angles = pybullet_joint_arrays(joints)
-    return {int(i): float(a) for i, a in zip(indices, angles)}
+    return {int(i): float(a) for i, a in zip(indices, angles, strict=True)}
 
 
 # -------------------------------------------------------------- transforms

@@ -67,7 +67,7 @@ def validate_joints(values) -> np.ndarray:
         raise InputError(f"a joint vector needs {N_JOINTS} values ({', '.join(JOINT_NAMES)}), "
                          f"got {len(items)}")
     out = np.empty(N_JOINTS)
-    for index, (name, item) in enumerate(zip(JOINT_NAMES, items)):
+    for index, (name, item) in enumerate(zip(JOINT_NAMES, items, strict=True)):
         number = _as_number(item)
         if number is None or not np.isfinite(number):
             shown = repr(item) if number is None else repr(number)

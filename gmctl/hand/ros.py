@@ -44,7 +44,7 @@ ROS_JOINT_NAMES = (
     "sdh_finger_23_joint",
 )
 #: ``{gmctl name: ROS name}``.
-ROS_NAME = dict(zip(JOINT_NAMES, ROS_JOINT_NAMES))
+ROS_NAME = dict(zip(JOINT_NAMES, ROS_JOINT_NAMES, strict=True))
 #: The order of the ROS driver's joint states and trajectory goals.
 DRIVER_ORDER = (
     "sdh_knuckle_joint",

@@ -19,8 +19,14 @@ import numpy as np
 from gmctl.hand.collision import SelfCollisionChecker, sample_free
 from gmctl.hand.model import LOWER, UPPER
 from gmctl.heuristic.scaling import measure_reach_scale
-from gmctl.heuristic.training import (FOREST_SETTINGS, HOLDOUT_SIZE, holdout_error, split_holdout,
-                                      train_forest, train_kdtree)
+from gmctl.heuristic.training import (
+    FOREST_SETTINGS,
+    HOLDOUT_SIZE,
+    holdout_error,
+    split_holdout,
+    train_forest,
+    train_kdtree,
+)
 from gmctl.manifold.evolve import EvolutionParams, em_seed, evolve
 from gmctl.manifold.gmm import Mixture
 from gmctl.manifold.schedule import DreamSchedule, experiences_to_wait_for

@@ -17,8 +17,7 @@ from scipy.special import ndtr, ndtri
 
 from gmctl.errors import InputError, InsufficientDataError
 from gmctl.hand.model import LOWER, UPPER
-from gmctl.manifold.gmm import (DEFAULT_M_MAX, DEFAULT_MAX_FIT_SAMPLES, BicChoice, BicSettings, Mixture,
-                                fit_gmm_bic)
+from gmctl.manifold.gmm import DEFAULT_M_MAX, DEFAULT_MAX_FIT_SAMPLES, BicChoice, BicSettings, Mixture, fit_gmm_bic
 from gmctl.manifold.novelty import neighbourhood_integral, new_sample_counts
 
 log = logging.getLogger(__name__)

@@ -242,7 +242,7 @@ def _jug() -> trimesh.Trimesh:
     vertices.append(tube_points.reshape(-1, 3))
     stations = [np.array(lower_ids)] + list(tube_ids) + [np.array(upper_ids)]
     tube_faces = []
-    for here, after in zip(stations[:-1], stations[1:]):
+    for here, after in zip(stations[:-1], stations[1:], strict=True):
         for m in range(12):
             a, b = here[m], here[(m + 1) % 12]
             c, d = after[(m + 1) % 12], after[m]

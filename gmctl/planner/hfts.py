@@ -316,7 +316,7 @@ def build_hierarchy_from_points(positions: np.ndarray, normals: np.ndarray, para
         for depth, k in enumerate(params.branching, start=1):
             next_frontier = []
             node_seeds = rng_seed.spawn(len(frontier))
-            for node, node_seed in zip(frontier, node_seeds):
+            for node, node_seed in zip(frontier, node_seeds, strict=True):
                 idx = members[node]
                 if idx.shape[0] <= 1:
                     continue  # a single point is a leaf

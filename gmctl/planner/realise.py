@@ -42,7 +42,7 @@ from gmctl import tolerances
 from gmctl.errors import InputError
 from gmctl.grasp.pose import fit_rigid, matrix_to_quaternion, pose_matrix
 from gmctl.hand.kinematics import forward_kinematics
-from gmctl.hand.model import LOWER, UPPER, N_JOINTS
+from gmctl.hand.model import LOWER, N_JOINTS, UPPER
 from gmctl.planner.lm import LmSettings, solve_batch
 from gmctl.sim.scene import default_checker, get_scene
 
@@ -450,7 +450,7 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
             normal_weight=normal_weight, settings=settings)
         nfev += used * starts.shape[0]
         tips, _ = forward_kinematics(thetas)
-        for joints, rotation, translation, run_tips in zip(thetas, rotations, translations, tips):
+        for joints, rotation, translation, run_tips in zip(thetas, rotations, translations, tips, strict=True):
             pose = pose_matrix(_orthonormalise(rotation), translation)[0]
             error = _placed_error(run_tips, pose, positions)
             if error > tolerance:

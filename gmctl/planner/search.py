@@ -41,11 +41,11 @@ import numpy as np
 
 from gmctl.errors import InputError, PlanningError
 from gmctl.grasp.code import contact_radius, grasp_code
-from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, contact_wrenches, possible_from_wrenches
+from gmctl.grasp.polygon_q1 import exact_q1_rows
+
 # Q1 of one wrench set, the last step of ferrari_canny: the search reuses the table's wrenches
 # instead of rebuilding them (and re-running the necessary condition) per call.
-from gmctl.grasp.quality import hull_q1
-from gmctl.grasp.polygon_q1 import exact_q1_rows
+from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, contact_wrenches, hull_q1, possible_from_wrenches
 
 #: Heuristic kinds the search accepts.
 KINDS = ("forest", "kdtree", "rstar")
@@ -479,7 +479,7 @@ def _hill_climb(space: SearchSpace, table: LevelTable, start: int, iterations: i
         return row, gamma, q, proposals, exact
     fingers = movable[rng.integers(0, movable.size, size=iterations)]
     fractions = rng.random(iterations)
-    for finger, fraction in zip(fingers, fractions):
+    for finger, fraction in zip(fingers, fractions, strict=True):
         index = np.array(np.unravel_index(row, shape))
         size = shape[finger]
         new_value = (index[finger] + 1 + int(fraction * (size - 1))) % size

@@ -42,8 +42,17 @@ from gmctl.objects import load_object
 from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
 from gmctl.planner.search import DEFAULT_ITERATIONS
 from gmctl.report.metrics import slope as _slope
-from gmctl.report.verdicts import (NOT_ENOUGH, NOT_SHOWN, SHOWN, combine, decision_holds, equivalent, faster,
-                                   no_rise, trend_falls)
+from gmctl.report.verdicts import (
+    NOT_ENOUGH,
+    NOT_SHOWN,
+    SHOWN,
+    combine,
+    decision_holds,
+    equivalent,
+    faster,
+    no_rise,
+    trend_falls,
+)
 from gmctl.store.h5io import attr_str, open_checked
 from gmctl.store.layout import CHECKSUM_ATTRIBUTE
 
@@ -566,7 +575,7 @@ def evaluation_properties(records: list[dict], experienced: dict[int, list[str]]
                          "known": not star["fallback"], "faster": quicker, "quality_equal": equal,
                          "error_equal": error_equal, "holds": decision_holds(decision), "decision": decision,
                          "tests": {k: (None if t is None else t.to_dict())
-                                   for k, t in zip(("error", "quality", "time"), parts)}})
+                                   for k, t in zip(("error", "quality", "time"), parts, strict=True)}})
         p4_decision = combine([r["decision"] for r in rows])
         p4 = {"holds": decision_holds(p4_decision), "decision": p4_decision, "quality_tolerance": quality_tolerance,
               "error_margin_m": error_margin_m, "objects": rows}

@@ -62,7 +62,7 @@ def slope(xs, ys) -> float | None:
 
     None for fewer than 2 points left, or fewer than 2 distinct ``xs`` among them.
     """
-    points = [(x, y) for x, y in zip(xs, ys) if y is not None and math.isfinite(y)]
+    points = [(x, y) for x, y in zip(xs, ys, strict=True) if y is not None and math.isfinite(y)]
     if len(points) < 2 or len({x for x, _ in points}) < 2:
         return None
     x, y = np.array(points, dtype=float).T

@@ -183,7 +183,7 @@ def figure4(data: PaperData, folder: Path, panels: int = FIG4_PANELS) -> list[Pa
     colours = {}
     palette = ("tab:red", "tab:blue", "tab:green", "tab:purple", "tab:orange", "tab:brown")
     csv_rows = []
-    for ax, index in zip(axes, chosen):
+    for ax, index in zip(axes, chosen, strict=True):
         generation = last if index == last.index else store.load_generation(index)
         samples = generation.samples
         shown = samples[rng.choice(samples.shape[0], min(FIG4_POINTS, samples.shape[0]), replace=False)]
@@ -206,7 +206,7 @@ def figure4(data: PaperData, folder: Path, panels: int = FIG4_PANELS) -> list[Pa
     axes[0].set_ylabel(f"PC 2 ({100 * variance[1]:.0f}%)")
     handles = {}
     for ax in axes:
-        for handle, label in zip(*ax.get_legend_handles_labels()):
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
             handles.setdefault(label, handle)
     if handles:
         fig.legend(list(handles.values()), list(handles), loc="center left", bbox_to_anchor=(1.0, 0.5),
@@ -233,7 +233,7 @@ def figure6(data: PaperData, folder: Path) -> list[Path]:
         label = name + ("" if n_samples == REFERENCE_SAMPLES else f" (N_i = {n_samples}, scaled)")
         ax.plot(x, y, "-", marker="o", markersize=2, linewidth=1, label=label)
         csv_rows += [[name, n_samples, r["generation"], r["new_samples"], r["experiences"], f"{v:.1f}"]
-                     for r, v in zip(rows, y)]
+                     for r, v in zip(rows, y, strict=True)]
     for g, names in introductions.items():
         ax.axvline(g + 1, color="k", linestyle=":", linewidth=0.8)
         ax.annotate(f"{', '.join(names)} ({MAIN})", (g + 1, 0.98), xycoords=("data", "axes fraction"),
@@ -268,14 +268,14 @@ def figure7(data: PaperData, folder: Path) -> list[Path]:
     fig = Figure(figsize=(4 * columns, 3 * lines), layout="constrained")
     axes = fig.subplots(lines, columns, sharex=True, squeeze=False).ravel()
     csv_rows = []
-    for ax, name in zip(axes, names):
+    for ax, name in zip(axes, names, strict=True):
         for kind, style, colour, label in (("forest", "o-", "tab:blue", "R"), ("kdtree", "s--", "0.5", "kd-tree [14]")):
             x, mean, se, rows = _epsilon_series(data.epsilon, kind, name)
             if x.size:
                 ax.errorbar(x, mean, yerr=se, fmt=style, color=colour, markersize=3, capsize=2, linewidth=1,
                             label=label)
                 csv_rows += [[name, kind, r["generation"], f"{m:.4f}", f"{s:.4f}", r["error_before_m"]["n"]]
-                             for r, m, s in zip(rows, mean, se)]
+                             for r, m, s in zip(rows, mean, se, strict=True)]
         ax.set_title(name + (" (trained)" if name in trained else ""))
         ax.set_ylim(bottom=0)
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
@@ -306,7 +306,7 @@ def figure8(data: PaperData, folder: Path) -> list[Path]:
         x, mean, se, rows = _epsilon_series(data.epsilon, "forest", name)
         if x.size:
             ax.errorbar(x, mean, yerr=se, fmt="o-", markersize=3, capsize=2, linewidth=1, label=name)
-            csv_rows += [[name, "forest", r["generation"], f"{m:.4f}", f"{s:.4f}"] for r, m, s in zip(rows, mean, se)]
+            csv_rows += [[name, "forest", r["generation"], f"{m:.4f}", f"{s:.4f}"] for r, m, s in zip(rows, mean, se, strict=True)]
     for g, names in introductions.items():
         ax.axvline(g, color="k", linestyle=":", linewidth=0.8)
         ax.annotate(f"{', '.join(names)} introduced", (g, 0.98), xycoords=("data", "axes fraction"), rotation=90,
@@ -387,7 +387,7 @@ def figure_p5(data: PaperData, folder: Path) -> list[Path]:
     ax.legend(fontsize=8, loc="upper right", ncol=2)
     ax.grid(alpha=0.3, axis="y")
     ax.set_xticklabels([f"{label}\n{np.mean(t['plans']):.1f} plans/trial" for label, t in
-                        zip([n + (" (R)" if t["fallback"] else "") for n, t in zip(names, trials)], trials)],
+                        zip([n + (" (R)" if t["fallback"] else "") for n, t in zip(names, trials, strict=True)], trials, strict=True)],
                        fontsize=8)
     rows = [[t["object"]["name"], t["heuristic_used"], t["grasps"], t["successes"], f"{np.mean(t['plans']):.2f}",
              ";".join(f"{k}={v}" for k, v in t["reasons"].items())] for t in trials]

@@ -66,7 +66,7 @@ def plot_report(store, rows: list[dict], folder, max_panels: int = 6) -> list[Pa
         pca = PCA(n_components=2).fit(newest.samples)
         fig, axes = _subplots(1, len(picks), figsize=(3 * len(picks), 3), squeeze=False)
         rng = np.random.default_rng(0)
-        for ax, pick in zip(axes[0], picks):
+        for ax, pick in zip(axes[0], picks, strict=True):
             index = rows[pick]["generation"]
             generation = newest if index == newest.index else store.load_generation(index)
             samples = generation.samples
@@ -140,14 +140,14 @@ def plot_evaluation(records: list[dict], p3: dict, folder) -> list[Path]:
         fig, axes = _subplots(1, 3, figsize=(12, 3.5))
         panels = (("error_before_m", 100, "Err (cm)"), ("quality", 1, "Q (Q1)"), ("time_s", 1, "Time (s)"))
         by_name = {r["object"]["name"]: r for r in stars}
-        for ax, (field, scale, label) in zip(axes, panels):
+        for ax, (field, scale, label) in zip(axes, panels, strict=True):
             for offset, source, name, colour in ((-0.2, plain, "R", "tab:blue"), (0.2, by_name, "R*", "tab:orange")):
                 mean = [np.nan if source[o][field]["mean"] is None else scale * source[o][field]["mean"]
                         for o in shown]
                 std = [np.nan if source[o][field]["std"] is None else scale * source[o][field]["std"] for o in shown]
                 bars = ax.bar(x + offset, mean, 0.4, yerr=std, label=name, color=colour, capsize=2)
                 if source is by_name:  # R* bars that are really R's (fallback) are hatched
-                    for bar, o in zip(bars, shown):
+                    for bar, o in zip(bars, shown, strict=True):
                         if by_name[o]["fallback"]:
                             bar.set_hatch("//")
                             bar.set_alpha(0.5)

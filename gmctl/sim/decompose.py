@@ -144,7 +144,7 @@ class ConvexParts:
                 or offsets[0] != 0 or offsets[-1] != len(vertices) or np.any(np.diff(offsets) < 4):
             raise InputError("a cached decomposition has malformed arrays")
         ratios = np.asarray(arrays["ratios"], float)
-        return cls(parts=[vertices[a:b] for a, b in zip(offsets[:-1], offsets[1:])], shape=str(meta["shape"]),
+        return cls(parts=[vertices[a:b] for a, b in zip(offsets[:-1], offsets[1:], strict=True)], shape=str(meta["shape"]),
                    method=str(meta["method"]), convexity=float(ratios[0]), volume_ratio=float(ratios[1]),
                    from_cache=True)
 

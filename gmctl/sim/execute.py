@@ -62,20 +62,25 @@ import numpy as np
 
 from gmctl.errors import InputError
 from gmctl.grasp.code import contact_radius, grasp_code
-from gmctl.grasp.pose import check_pose   # re-exported: it was defined here
+from gmctl.grasp.pose import check_pose  # re-exported: it was defined here
 from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, ferrari_canny
-from gmctl.hand.kinematics import (DISTAL_LENGTH, FINGER_JOINTS, LINK_RADIUS, PROXIMAL_LENGTH, finger_frames,
-                                   forward_kinematics, import_pybullet)
+from gmctl.hand.kinematics import (
+    DISTAL_LENGTH,
+    FINGER_JOINTS,
+    LINK_RADIUS,
+    PROXIMAL_LENGTH,
+    finger_frames,
+    forward_kinematics,
+    import_pybullet,
+)
 from gmctl.hand.model import FINGERTIP_NAMES, LOWER, N_JOINTS, UPPER, validate_joints
 from gmctl.objects.load import GraspObject
 from gmctl.objects.reference import object_reference, parse_reference
 from gmctl.schemas import check_record
-
 from gmctl.sim.lift import LiftSettings, lift_check
 from gmctl.sim.physics import PhysicsResult, physics_check
 from gmctl.sim.scene import FINGER_LINKS, default_checker, get_scene
 from gmctl.sim.support import REASON_TABLE, Support, hand_table_collisions
-
 
 #: Records that can be executed: planned grasps, and outcomes (their joints and pose tried again).
 EXECUTABLE_SCHEMAS = ("gmctl.grasp/1", "gmctl.outcome/1")

@@ -41,11 +41,29 @@ from gmctl.hand import urdf_path
 from gmctl.hand.kinematics import connect_pybullet, import_pybullet, pybullet_joint_arrays, pybullet_load_flags
 from gmctl.hand.model import UPPER, validate_joints
 from gmctl.sim.decompose import ConvexParts, convex_parts
-from gmctl.sim.physics import (DEFAULT_DENSITY, DEFAULT_FINGER_TORQUE, DEFAULT_MAX_DISPLACEMENT,
-                               DEFAULT_MAX_ROTATION, DEFAULT_MIN_MASS, DEFAULT_SETTLE_S, DEFAULT_SQUEEZE,
-                               DROP_DISTANCE, HULL_MARGIN, REASON_DROPPED, REASON_SLIPPED, REASON_UNSTABLE,
-                               ROLLING_FRICTION, SOLVER_ITERATIONS, SPINNING_FRICTION, TIME_STEP, G,
-                               PhysicsResult, mass_properties, object_shape, shape_fields)
+from gmctl.sim.physics import (
+    DEFAULT_DENSITY,
+    DEFAULT_FINGER_TORQUE,
+    DEFAULT_MAX_DISPLACEMENT,
+    DEFAULT_MAX_ROTATION,
+    DEFAULT_MIN_MASS,
+    DEFAULT_SETTLE_S,
+    DEFAULT_SQUEEZE,
+    DROP_DISTANCE,
+    HULL_MARGIN,
+    REASON_DROPPED,
+    REASON_SLIPPED,
+    REASON_UNSTABLE,
+    ROLLING_FRICTION,
+    SOLVER_ITERATIONS,
+    SPINNING_FRICTION,
+    TIME_STEP,
+    G,
+    PhysicsResult,
+    mass_properties,
+    object_shape,
+    shape_fields,
+)
 from gmctl.sim.support import Support
 
 #: Largest force (N) of the constraint that carries the hand (the hand weighs about 2 kg).
@@ -163,7 +181,7 @@ class _TableWorld:
                                               physicsClientId=cid)
             self.joint_indices, angles = pybullet_joint_arrays(joints)
             self.joint_indices = [int(i) for i in self.joint_indices]
-            for index, angle in zip(self.joint_indices, angles):
+            for index, angle in zip(self.joint_indices, angles, strict=True):
                 p.resetJointState(self.hand, index, float(angle), 0.0, physicsClientId=cid)
             for link in range(-1, p.getNumJoints(self.hand, physicsClientId=cid)):
                 p.changeDynamics(self.hand, link, lateralFriction=1.0, spinningFriction=0.0, rollingFriction=0.0,

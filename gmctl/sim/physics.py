@@ -183,7 +183,7 @@ class PhysicsResult:
             "max_rotation_rad": float(self.max_rotation_rad),
             "directions": {name: {"displacement_m": float(d), "rotation_rad": float(r), "contact": bool(c)}
                            for name, d, r, c in zip(self.directions, self.displacements_m, self.rotations_rad,
-                                                    self.contact)},
+                                                    self.contact, strict=True)},
             "settle_displacement_m": float(self.settle_displacement_m),
             "settle_rotation_rad": float(self.settle_rotation_rad),
             "mass_kg": float(self.mass_kg),
@@ -307,7 +307,7 @@ class _World:
                                               physicsClientId=cid)
             self.joint_indices, angles = pybullet_joint_arrays(joints)
             self.joint_indices = [int(i) for i in self.joint_indices]
-            for index, angle in zip(self.joint_indices, angles):
+            for index, angle in zip(self.joint_indices, angles, strict=True):
                 p.resetJointState(self.hand, index, float(angle), 0.0, physicsClientId=cid)
             for link in range(-1, p.getNumJoints(self.hand, physicsClientId=cid)):
                 # neutral multipliers: the object's coefficients are then those of every contact

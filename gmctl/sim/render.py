@@ -45,8 +45,17 @@ from scipy.spatial.transform import Rotation
 from gmctl.errors import InputError
 from gmctl.files import write_atomic
 from gmctl.hand import urdf_path
-from gmctl.hand.kinematics import (BASE_RADIUS, LINK_RADIUS, PALM_BOX, base_axes, connect_pybullet, import_pybullet,
-                                   link_segments, pybullet_joint_arrays, pybullet_load_flags)
+from gmctl.hand.kinematics import (
+    BASE_RADIUS,
+    LINK_RADIUS,
+    PALM_BOX,
+    base_axes,
+    connect_pybullet,
+    import_pybullet,
+    link_segments,
+    pybullet_joint_arrays,
+    pybullet_load_flags,
+)
 from gmctl.hand.model import FINGERTIP_NAMES, N_JOINTS, validate_joints
 from gmctl.sim.execute import check_pose
 
@@ -453,7 +462,7 @@ class GraspRenderer:
     def _set_hand(self, joints, pose):
         p, cid = self._p, self._scene
         indices, angles = pybullet_joint_arrays(joints)
-        for index, angle in zip(indices, angles):
+        for index, angle in zip(indices, angles, strict=True):
             p.resetJointState(self.hand_id, int(index), float(angle), 0.0, physicsClientId=cid)
         base = pose @ self._base_inertial
         p.resetBasePositionAndOrientation(self.hand_id, base[:3, 3].tolist(),
@@ -718,11 +727,11 @@ def draw_caption(image: np.ndarray, band: int, text: str, status: str = "", ok: 
         x += draw.textlength(status + "   ", font=font)
     if legend:
         small = _font(max(9, int(size * 0.85)))
-        items = list(zip(FINGERTIP_NAMES, MARKER_COLOURS))
+        items = list(zip(FINGERTIP_NAMES, MARKER_COLOURS, strict=True))
         widths = [draw.textlength(name, font=small) + size + 6 for name, _ in items]
         right = canvas.width - 6 - sum(widths)
         if right > x:   # only when it fits beside the text
-            for (name, colour), width in zip(items, widths):
+            for (name, colour), width in zip(items, widths, strict=True):
                 radius = size // 3
                 cy = band // 2
                 draw.ellipse([right, cy - radius, right + 2 * radius, cy + radius], fill=_rgb255(colour))

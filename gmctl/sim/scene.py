@@ -40,8 +40,14 @@ from trimesh.proximity import signed_distance
 from gmctl.errors import InputError
 from gmctl.hand import urdf_path
 from gmctl.hand.collision import SelfCollisionChecker
-from gmctl.hand.kinematics import (FINGER_JOINTS, PYBULLET_TIP_LINKS, connect_pybullet, import_pybullet,
-                                   pybullet_joint_arrays, pybullet_load_flags)
+from gmctl.hand.kinematics import (
+    FINGER_JOINTS,
+    PYBULLET_TIP_LINKS,
+    connect_pybullet,
+    import_pybullet,
+    pybullet_joint_arrays,
+    pybullet_load_flags,
+)
 from gmctl.hand.model import FINGERTIP_NAMES, LOWER, N_JOINTS, UPPER
 from gmctl.objects import mesh_hash
 
@@ -186,7 +192,7 @@ class HandObjectScene:
         pose = _check_pose(pose)
         p, cid = self._p, self.client
         indices, angles = pybullet_joint_arrays(joints)
-        for index, angle in zip(indices, angles):
+        for index, angle in zip(indices, angles, strict=True):
             p.resetJointState(self.hand_id, int(index), float(angle), 0.0, physicsClientId=cid)
         base = pose @ self._base_inertial
         p.resetBasePositionAndOrientation(self.hand_id, base[:3, 3].tolist(),
@@ -242,7 +248,7 @@ class HandObjectScene:
         if not np.any(inside):
             return
         depth = signed_distance(self.mesh, centres[inside])  # trimesh: positive inside
-        for index, d in zip(np.array(owners)[inside], depth):
+        for index, d in zip(np.array(owners)[inside], depth, strict=True):
             name = self._names_of[int(index)]
             found[name] = min(found.get(name, np.inf), -float(d))
 

@@ -39,9 +39,9 @@ import numpy as np
 
 from gmctl.errors import InputError, InsufficientDataError
 from gmctl.heuristic.forest import ProbabilisticForest
-from gmctl.manifold.heuristics import ensure_generation
 from gmctl.manifold.dream import dream
 from gmctl.manifold.evolve import PRESETS, EvolutionParams
+from gmctl.manifold.heuristics import ensure_generation
 from gmctl.manifold.stability import StabilityCriterion, is_stable
 from gmctl.objects import builtin_names, load_object
 from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps

@@ -21,8 +21,8 @@ from typing import Callable, Iterator
 from threadpoolctl import threadpool_limits
 
 from gmctl.errors import InputError, PlanningError
-from gmctl.manifold.heuristics import load_heuristic
 from gmctl.heuristic.rstar import rstar_fallback_reason
+from gmctl.manifold.heuristics import load_heuristic
 from gmctl.objects import load_object
 from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
 from gmctl.planner.search import DEFAULT_ITERATIONS
@@ -238,7 +238,7 @@ def plan_objects(specs: list[ObjectSpec], store_dir, settings: PlanSettings, job
     with ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_init_worker,
                              initargs=(str(store.root), replace(settings))) as pool:
         futures = [pool.submit(_plan_in_worker, spec) for spec in specs]
-        for obj, future in zip(objects, futures):
+        for obj, future in zip(objects, futures, strict=True):
             records, skipped = future.result()
             if on_object:
                 on_object(obj)
