@@ -29,6 +29,7 @@ def _pipeline(plan_args, store) -> int:
     plan = subprocess.Popen(_gmctl("plan", "--store", store, *plan_args), stdout=subprocess.PIPE)
     execute = subprocess.Popen(_gmctl("execute", "--store", store, "--physics"), stdin=plan.stdout,
                                stdout=subprocess.DEVNULL)
+    assert plan.stdout is not None   # stdout=PIPE
     plan.stdout.close()
     execute.wait()
     plan.wait()

@@ -95,7 +95,7 @@ def _input_problem(exc: BaseException) -> str:
     if isinstance(exc, OverflowError):
         return f"a number is too large ({' '.join(str(exc).split()) or 'overflow'})"
     name = getattr(exc, "filename", None)
-    what = exc.strerror or type(exc).__name__
+    what = getattr(exc, "strerror", None) or type(exc).__name__
     shown = f"{str(name)[:80]}..." if name is not None and len(str(name)) > 80 else name
     return f"{what}: {shown}" if shown is not None else what
 

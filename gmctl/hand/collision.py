@@ -104,7 +104,7 @@ def _min_along_segment(start, end, sdf):
     return np.minimum(np.minimum(f1, f2), ends)
 
 
-def clearance(joints, cap: float = np.inf) -> np.ndarray:
+def clearance(joints, cap: float = np.inf) -> np.ndarray | float:
     """Smallest signed distance between links that may touch (numpy, same shapes as the URDF).
 
     Parameters
@@ -247,8 +247,8 @@ class SelfCollisionChecker:
         q = _as_batch(joints)
         if self._client is None:
             self._connect()
-        indices, angles = kin.pybullet_joint_arrays(q)
-        indices = [int(i) for i in indices]
+        joint_indices, angles = kin.pybullet_joint_arrays(q)
+        indices = [int(i) for i in joint_indices]
         body, client = self._body, self._client
         result = np.zeros(q.shape[0], dtype=bool)
         for row, config in enumerate(angles.tolist()):
@@ -285,7 +285,7 @@ class SelfCollisionChecker:
                 depth[pair] = max(depth.get(pair, 0.0), -point[8])
         return [(a, b, d) for (a, b), d in sorted(depth.items())]
 
-    def in_collision(self, joints) -> np.ndarray:
+    def in_collision(self, joints) -> np.ndarray | bool:
         """Whether each configuration collides with itself.
 
         Parameters
@@ -301,7 +301,7 @@ class SelfCollisionChecker:
         if not self.prefilter:
             result = self.pybullet_in_collision(q)
         else:
-            gap = clearance(q, cap=self.band)
+            gap = np.asarray(clearance(q, cap=self.band))   # an array: q is a batch
             result = gap < 0.0
             border = np.abs(gap) <= self.band
             if border.any():
@@ -344,8 +344,7 @@ def sample_free(n: int, seed: int | None = None, rng: np.random.Generator | None
     if rng is None:
         rng = np.random.default_rng(seed)
     own_checker = checker is None
-    if own_checker:
-        checker = SelfCollisionChecker()
+    checker = SelfCollisionChecker() if checker is None else checker
     accepted = []
     count = 0
     try:

@@ -230,7 +230,7 @@ class ProbabilisticForest(Heuristic):
             positive_int("min_samples_leaf", self.min_samples_leaf, 1)
         for name in ("ridge", "noise_floor"):
             value = getattr(self, name)
-            if not isinstance(value, numbers.Real) or not np.isfinite(value) or value <= 0:
+            if not isinstance(value, numbers.Real) or not np.isfinite(float(value)) or value <= 0:
                 raise InputError(f"{name} must be a positive number, got {value!r}")
 
     def _set_fitted(self, tree_arrays, x_mean, x_scale, y_mean, y_to_white, white_to_y,
@@ -480,7 +480,7 @@ def _whitening(Y_centred: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _tree_seeds(random_state, n_trees: int) -> list[np.random.SeedSequence]:
     """One independent seed per tree from ``random_state`` (int, Generator or None)."""
     if isinstance(random_state, np.random.Generator):
-        entropy = int(random_state.integers(0, 2**63 - 1))
+        entropy: int | None = int(random_state.integers(0, 2**63 - 1))
     elif random_state is None or isinstance(random_state, numbers.Integral):
         entropy = None if random_state is None else int(random_state)
         if entropy is not None and entropy < 0:

@@ -69,7 +69,7 @@ class KdTreeHeuristic(Heuristic):
         """
         X, Y = check_training_data(X, Y, min_samples=1)
         weight = self.distance_weight
-        if not isinstance(weight, numbers.Real) or not np.isfinite(weight) or weight <= 0:
+        if not isinstance(weight, numbers.Real) or not np.isfinite(float(weight)) or weight <= 0:
             raise InputError(f"distance_weight must be a positive number, got {weight!r}")
         code_min = X.min(axis=0)
         code_range = X.max(axis=0) - code_min

@@ -168,7 +168,7 @@ def dream(store, params: EvolutionParams, seed: int, forest_settings: dict | Non
                             kdtree_samples=baseline, bootstrapped=False, fixed_holdout=generation0.holdout,
                             kdtree_scale=generation0.stats.get("reach_scale", {}).get("kdtree"),
                             extra_stats={"shortfall": int(result.shortfall), "repeated_experiences": repeats,
-                                         "bic_choice": result.bic_choice.to_dict(),
+                                         "bic_choice": result.bic_choice.to_dict() if result.bic_choice else None,
                                          "bic": [None if not np.isfinite(b) else float(b) for b in result.bic]})
 
 

@@ -47,7 +47,7 @@ def _triangulate_polygon(polygon: np.ndarray) -> np.ndarray:
         Triangles (indices into ``polygon``), counter-clockwise.
     """
     remaining = list(range(len(polygon)))
-    triangles = []
+    triangles: list[tuple[int, ...]] = []
 
     def cross(o, a, b):
         return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
@@ -186,7 +186,7 @@ def _jug() -> trimesh.Trimesh:
     ring_vertices = np.stack([ring_r[:, None] * np.cos(theta), ring_r[:, None] * np.sin(theta),
                               np.repeat(ring_z[:, None], sections, axis=1)], axis=-1).reshape(-1, 3)
     bottom_index, top_index = n_rings * sections, n_rings * sections + 1
-    vertices = [ring_vertices, [[0.0, 0.0, 0.0], [0.0, 0.0, JUG_HEIGHT]]]
+    vertices: list = [ring_vertices, [[0.0, 0.0, 0.0], [0.0, 0.0, JUG_HEIGHT]]]
 
     def vid(ring, column):
         return ring * sections + column % sections
@@ -247,15 +247,15 @@ def _jug() -> trimesh.Trimesh:
             a, b = here[m], here[(m + 1) % 12]
             c, d = after[(m + 1) % 12], after[m]
             tube_faces += [(a, b, c), (a, c, d)]
-    vertices = np.vstack(vertices)
-    tube_faces = np.array(tube_faces)
+    points = np.vstack(vertices)
+    tube = np.array(tube_faces)
     # orient the tube outward: the middle station's faces must face away from the centre line
-    middle = len(tube_faces) // 2
-    triangle = vertices[tube_faces[middle]]
+    middle = len(tube) // 2
+    triangle = points[tube[middle]]
     face_normal = np.cross(triangle[1] - triangle[0], triangle[2] - triangle[0])
     if np.dot(face_normal, triangle.mean(axis=0) - path[len(path) // 2]) < 0:
-        tube_faces = tube_faces[:, ::-1]
-    mesh = trimesh.Trimesh(vertices, np.vstack([np.array(faces), tube_faces]), process=True)
+        tube = tube[:, ::-1]
+    mesh = trimesh.Trimesh(points, np.vstack([np.array(faces), tube]), process=True)
     return _centred(mesh)
 
 

@@ -66,7 +66,7 @@ def parse_reference(value) -> dict:
     if not isinstance(value, dict):
         raise InputError("object must be a name or {\"name\": ..., \"mesh_hash\": ..., \"source\": ..., "
                          f"\"scale\": ...}}, got {type(value).__name__}")
-    reference = {}
+    reference: dict[str, str | float | None] = {}
     for field in ("name", "mesh_hash", "source"):
         item = value.get(field)
         if item is not None and (not isinstance(item, str) or not item):

@@ -436,7 +436,9 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
     # order and only for runs within the tolerance (a miss ranks last whatever it touches); the
     # first valid run is kept, else the best: collisions rank before misses, ties by the error.
     settings = LmSettings(max_iterations=max(int(max_nfev) - 1, 0))
-    best, nfev = None, 0
+    best: tuple | None = None
+    nfev = 0
+    reason: str | None
     batches = [(theta0[None], pose0[None])]
     n_restarts = max(int(restarts), 0)
     for batch_index in range(2 if n_restarts else 1):
@@ -463,9 +465,11 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
                 best = (rank, joints, pose, error, reason, checked)
             if reason is None:
                 break
+        assert best is not None   # every batch holds at least one start
         if best[4] is None or best[4] not in restart_reasons:
             break
 
+    assert best is not None
     _, joints, pose, error_after, reason, checked = best
     self_collision, touching = judge(joints, pose) if checked is None else checked
     return Realisation(

@@ -136,9 +136,11 @@ def records_to_batch(records) -> ExperienceBatch:
     """
     validator = jsonschema.Draft202012Validator(load_schema(RECORD_SCHEMA))
     objects = {}
-    rows = {"joints": [], "object": [], "mesh_hash": [], "r": [], "quality": [], "generation": [],
-            "seed": []}
-    centres, pose_rows, position_rows = [], [], []
+    rows: dict[str, list] = {"joints": [], "object": [], "mesh_hash": [], "r": [], "quality": [],
+                             "generation": [], "seed": []}
+    centres: list = []
+    pose_rows: list = []
+    position_rows: list = []
     for line, record in records:
         try:
             errors = sorted(validator.iter_errors(record), key=lambda e: list(e.absolute_path))

@@ -400,9 +400,9 @@ def parse_generations(text: str, available: list[int]) -> list[int]:
     try:
         for part in (p.strip() for p in text.split(",")):
             if "-" in part:
-                span, _, step = part.partition(":")
+                span, _, step_text = part.partition(":")
                 first, last = (int(v) for v in span.split("-", 1))
-                step = int(step) if step else 1
+                step = int(step_text) if step_text else 1
                 if step < 1 or last < first:
                     raise ValueError(part)
                 chosen |= {g for g in available if first <= g <= last and (g - first) % step == 0}
@@ -509,7 +509,7 @@ def evaluation_properties(records: list[dict], experienced: dict[int, list[str]]
           "other_objects_hold": decision_holds(others), "decision": both,
           "training_objects_decision": training, "other_objects_decision": others, "objects": p2_objects}
 
-    first_seen = {}
+    first_seen: dict = {}
     for g in sorted(experienced):
         for o in experienced[g]:
             first_seen.setdefault(o, g)
@@ -554,7 +554,7 @@ def evaluation_properties(records: list[dict], experienced: dict[int, list[str]]
         for star in rstar_records:
             plain = next((r for r in records if r["heuristic"] == "forest" and r["generation"] == star["generation"]
                           and r["object"]["name"] == star["object"]["name"]), None)
-            tests = {}
+            tests: dict = {}
             if plain is not None and not star["fallback"]:
                 name = star["object"]["name"]
                 values, star_values = plain.get("values", {}), star.get("values", {})

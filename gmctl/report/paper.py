@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
+from matplotlib.transforms import Bbox
 from sklearn.decomposition import PCA
 
 from gmctl.errors import InputError
@@ -82,12 +83,12 @@ class PaperData:
 
     def introductions(self) -> dict[int, list[str]]:
         """Objects first planned on at a generation after the start (first consumed at g + 1)."""
-        first = {}
+        first: dict = {}
         for g in sorted(self.experienced):
             for name in self.experienced[g]:
                 first.setdefault(name, g)
         start = min(first.values()) if first else None
-        found = {}
+        found: dict = {}
         for name, g in first.items():
             if g != start:
                 found.setdefault(g - 1, []).append(name)
@@ -180,7 +181,7 @@ def figure4(data: PaperData, folder: Path, panels: int = FIG4_PANELS) -> list[Pa
     rng = np.random.default_rng(0)
     fig = Figure(figsize=(3.2 * len(chosen) + 1.2, 3.4), layout="constrained")
     axes = fig.subplots(1, len(chosen), sharex=True, sharey=True, squeeze=False)[0]
-    colours = {}
+    colours: dict = {}
     palette = ("tab:red", "tab:blue", "tab:green", "tab:purple", "tab:orange", "tab:brown")
     csv_rows = []
     for ax, index in zip(axes, chosen, strict=True):
@@ -204,7 +205,7 @@ def figure4(data: PaperData, folder: Path, panels: int = FIG4_PANELS) -> list[Pa
         ax.set_xlabel(f"PC 1 ({100 * variance[0]:.0f}% of the variance)")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel(f"PC 2 ({100 * variance[1]:.0f}%)")
-    handles = {}
+    handles: dict = {}
     for ax in axes:
         for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
             handles.setdefault(label, handle)
@@ -356,7 +357,7 @@ def figure9(data: PaperData, folder: Path) -> list[Path]:
     cells = [[r[0], r[1], _pm(r[2], r[3]), _pm(r[4], r[5]), _pm(r[6], r[7]), f"{r[9]}/{r[10]}"]
              for r in rows] or [["-"] * 6]
     table = ax.table(cellText=cells, colLabels=["object", "heuristic", "Err (cm)", "Q", "Time (s)", "valid"],
-                     loc="upper center", cellLoc="center", bbox=(0, 0, 1, 1))
+                     loc="upper center", cellLoc="center", bbox=Bbox.from_bounds(0, 0, 1, 1))
     table.auto_set_font_size(False)
     table.set_fontsize(8)
     for (line, _), cell in table.get_celld().items():

@@ -197,7 +197,8 @@ def stdout_to_stderr():
 
 def _obj_parts(path) -> list:
     """The vertices used by each ``o`` group of an OBJ file."""
-    vertices, groups = [], []
+    vertices: list[list[float]] = []
+    groups: list[set[int]] = []
     with open(path) as handle:
         for line in handle:
             if line.startswith("o "):
@@ -208,8 +209,8 @@ def _obj_parts(path) -> list:
                 if not groups:
                     groups.append(set())
                 groups[-1].update(int(token.split("/")[0]) - 1 for token in line.split()[1:])
-    vertices = np.asarray(vertices, float)
-    return [vertices[sorted(group)] for group in groups if len(group) >= 4]
+    points = np.asarray(vertices, float)
+    return [points[sorted(group)] for group in groups if len(group) >= 4]
 
 
 def decompose(mesh, settings: DecompositionSettings = DecompositionSettings()) -> ConvexParts:

@@ -654,7 +654,7 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
         result.reason = REASON_SELF
     elif not result.force_closure:
         result.reason = REASON_NO_FC
-    elif result.quality < min_quality:
+    elif result.quality is None or result.quality < min_quality:   # set: all three touch
         result.reason = REASON_LOW_Q
     if result.reason is None and physics:
         options = {"mu": mu, **(physics_options or {})}

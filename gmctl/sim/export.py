@@ -181,7 +181,7 @@ def _header(frame_id: str) -> dict:
     return {"seq": 0, "stamp": {"secs": 0, "nsecs": 0}, "frame_id": frame_id}
 
 
-def _joint_state(joints) -> dict:
+def _joint_state(joints) -> tuple[dict, dict]:
     """A sensor_msgs/JointState of the driver's 7 joints, and the driver's message of the mimic joint."""
     main = {"header": _header(""), "name": list(DRIVER_ORDER),
             "position": [float(v) for v in to_driver_order(joints)], "velocity": [], "effort": []}

@@ -179,8 +179,8 @@ class _TableWorld:
             p.resetBasePositionAndOrientation(self.hand, base[:3, 3].tolist(),
                                               _quat(base[:3, :3]),
                                               physicsClientId=cid)
-            self.joint_indices, angles = pybullet_joint_arrays(joints)
-            self.joint_indices = [int(i) for i in self.joint_indices]
+            joint_indices, angles = pybullet_joint_arrays(joints)
+            self.joint_indices = [int(i) for i in joint_indices]
             for index, angle in zip(self.joint_indices, angles, strict=True):
                 p.resetJointState(self.hand, index, float(angle), 0.0, physicsClientId=cid)
             for link in range(-1, p.getNumJoints(self.hand, physicsClientId=cid)):
@@ -292,7 +292,7 @@ def lift_check(obj, joints, pose, support: Support, settings: LiftSettings = Lif
 def _phases(settings: LiftSettings):
     """(name, seconds, hand offset as a function of the time in the phase) for each phase after the settle."""
     up = np.array([0.0, 0.0, settings.lift_m])
-    phases = [("lift", settings.lift_s, lambda t: up * _smooth(t / settings.lift_s)),
+    phases: list = [("lift", settings.lift_s, lambda t: up * _smooth(t / settings.lift_s)),
               ("hold", settings.hold_s, lambda t: up)]
     if settings.shake:
         omega = 2 * np.pi * settings.shake_hz
@@ -319,7 +319,7 @@ def _run(world, settings: LiftSettings, parts) -> PhysicsResult:
         return PhysicsResult(stable=False, reason=REASON_UNSTABLE, max_displacement_m=settle_displacement,
                              max_rotation_rad=settle_rotation, steps=steps, **common)
     held = world.object_in_palm()
-    names, displacements, rotations, contact = [], [], [], []
+    names, moved_by, turned_by, touching = [], [], [], []
     for name, seconds, offset in _phases(settings):
         for step in range(1, max(1, int(round(seconds / TIME_STEP))) + 1):
             world.move_hand(offset(step * TIME_STEP))
@@ -327,10 +327,10 @@ def _run(world, settings: LiftSettings, parts) -> PhysicsResult:
             steps += 1
         now = world.object_in_palm()
         names.append(name)
-        displacements.append(float(np.linalg.norm(now[:3, 3] - held[:3, 3])))
-        rotations.append(_angle(held[:3, :3].T @ now[:3, :3]))
-        contact.append(world.in_hand())
-    displacements, rotations, contact = np.array(displacements), np.array(rotations), np.array(contact)
+        moved_by.append(float(np.linalg.norm(now[:3, 3] - held[:3, 3])))
+        turned_by.append(_angle(held[:3, :3].T @ now[:3, :3]))
+        touching.append(world.in_hand())
+    displacements, rotations, contact = np.array(moved_by), np.array(turned_by), np.array(touching)
     risen = float(world.object_frame()[2, 3] - settled[2, 3])
     lifted = risen >= settings.lift_m - settings.max_displacement and not world.on_table()
     moved = (displacements > settings.max_displacement) | (rotations > settings.max_rotation)

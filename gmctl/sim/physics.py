@@ -305,8 +305,8 @@ class _World:
             p.resetBasePositionAndOrientation(self.hand, base[:3, 3].tolist(),
                                               Rotation.from_matrix(base[:3, :3]).as_quat().tolist(),
                                               physicsClientId=cid)
-            self.joint_indices, angles = pybullet_joint_arrays(joints)
-            self.joint_indices = [int(i) for i in self.joint_indices]
+            joint_indices, angles = pybullet_joint_arrays(joints)
+            self.joint_indices = [int(i) for i in joint_indices]
             for index, angle in zip(self.joint_indices, angles, strict=True):
                 p.resetJointState(self.hand, index, float(angle), 0.0, physicsClientId=cid)
             for link in range(-1, p.getNumJoints(self.hand, physicsClientId=cid)):
@@ -479,7 +479,7 @@ def _run(world, units, names, duration_s, settle_s, load_factor, squeeze, max_di
     load = load_factor * world.mass * G
     n_steps = max(1, int(round(duration_s / TIME_STEP)))
     min_steps = int(round(REST_AFTER_S / TIME_STEP))
-    displacements, rotations, contact = [], [], []
+    moved_by, turned_by, touching = [], [], []
     for unit in units:
         p.restoreState(stateId=saved, physicsClientId=cid)
         world.drive(squeeze)
@@ -495,10 +495,10 @@ def _run(world, units, names, duration_s, settle_s, load_factor, squeeze, max_di
             if step >= min_steps and step % REST_EVERY == 0 and world.at_rest():
                 break
         position, quat = world.object_pose()
-        displacements.append(float(np.linalg.norm(position - settled_position)))
-        rotations.append(_rotation_angle(settled_quat, quat))
-        contact.append(world.touching())
-    displacements, rotations, contact = np.array(displacements), np.array(rotations), np.array(contact)
+        moved_by.append(float(np.linalg.norm(position - settled_position)))
+        turned_by.append(_rotation_angle(settled_quat, quat))
+        touching.append(world.touching())
+    displacements, rotations, contact = np.array(moved_by), np.array(turned_by), np.array(touching)
     moved = (displacements > max_displacement) | (rotations > max_rotation)
     reason = None
     if np.any(moved & ((displacements > DROP_DISTANCE) | ~contact)):

@@ -44,6 +44,7 @@ from scipy.spatial.transform import Rotation
 
 from gmctl.errors import InputError
 from gmctl.files import write_atomic
+from gmctl.grasp.pose import check_pose
 from gmctl.hand import urdf_path
 from gmctl.hand.kinematics import (
     BASE_RADIUS,
@@ -57,7 +58,7 @@ from gmctl.hand.kinematics import (
     pybullet_load_flags,
 )
 from gmctl.hand.model import FINGERTIP_NAMES, N_JOINTS, validate_joints
-from gmctl.sim.execute import check_pose
+from gmctl.objects.load import GraspObject
 
 #: RGB colours (0-1) of the hand, the object and the contact markers (finger1, thumb, finger2).
 HAND_COLOUR = (0.50, 0.52, 0.56)
@@ -172,7 +173,7 @@ class GraspPicture:
         Colours the verdict: True green, False red, None grey.
     """
 
-    obj: object
+    obj: GraspObject
     joints: np.ndarray | None = None
     pose: np.ndarray | None = None
     positions: np.ndarray | None = None
@@ -393,8 +394,8 @@ class GraspRenderer:
     def __init__(self, settings: RenderSettings = RenderSettings()):
         self.settings = settings
         self._p = import_pybullet()
-        self._scene = connect_pybullet()
-        self._markers = None
+        self._scene: int | None = connect_pybullet()
+        self._markers: int | None = None
         try:
             self._markers = connect_pybullet()
             self._build()
@@ -718,7 +719,7 @@ def draw_caption(image: np.ndarray, band: int, text: str, status: str = "", ok: 
     size = max(10, int(band * 0.62))
     font = _font(size)
     y = (band - size) // 2
-    x = max(4, band // 3)
+    x: float = max(4, band // 3)
     draw.text((x, y), text, fill=(20, 20, 20), font=font)
     x += draw.textlength(text + "   ", font=font)
     if status:
@@ -731,10 +732,10 @@ def draw_caption(image: np.ndarray, band: int, text: str, status: str = "", ok: 
         widths = [draw.textlength(name, font=small) + size + 6 for name, _ in items]
         right = canvas.width - 6 - sum(widths)
         if right > x:   # only when it fits beside the text
-            for (name, colour), width in zip(items, widths, strict=True):
+            for (name, marker), width in zip(items, widths, strict=True):
                 radius = size // 3
                 cy = band // 2
-                draw.ellipse([right, cy - radius, right + 2 * radius, cy + radius], fill=_rgb255(colour))
+                draw.ellipse([right, cy - radius, right + 2 * radius, cy + radius], fill=_rgb255(marker))
                 draw.text((right + 2 * radius + 4, y + 1), name, fill=(60, 60, 60), font=small)
                 right += width
     return np.asarray(canvas)
@@ -780,7 +781,7 @@ def render_grid(pictures: Sequence[GraspPicture], settings: RenderSettings = Ren
     if not pictures:
         raise InputError("no grasps to render: give at least one grasp record")
     own = renderer is None
-    renderer = GraspRenderer(settings) if own else renderer
+    renderer = GraspRenderer(settings) if renderer is None else renderer
     settings = renderer.settings
     try:
         if columns is None:

@@ -231,13 +231,13 @@ class HandObjectScene:
         missing = [i for n, i in self.link_index.items() if n not in found]
         if not missing:
             return
-        centres, owners = [], []
+        centre_rows, owners = [], []
         for index in missing:
             frame = self._link_frame(index)
             for centre in self._shape_centres[index]:
-                centres.append(frame[:3, :3] @ centre + frame[:3, 3])
+                centre_rows.append(frame[:3, :3] @ centre + frame[:3, 3])
                 owners.append(index)
-        centres = np.array(centres)
+        centres = np.array(centre_rows)
         # cheap reject: only centres inside the object's bounding box can be inside it
         lo, hi = self.mesh.bounds
         near = np.all((centres >= lo) & (centres <= hi), axis=1)

@@ -143,7 +143,7 @@ class Experiences(ExperienceBatch):
         The batch each row came from.
     """
 
-    batch: np.ndarray = None
+    batch: np.ndarray | None = None
 
     @classmethod
     def empty(cls) -> "Experiences":

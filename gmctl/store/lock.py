@@ -116,16 +116,17 @@ class WriterLock:
                     raise LockedError(f"{self.path} is held by {holder}{waited}; "
                                       "wait for it or pass --wait SECONDS") from None
                 time.sleep(POLL_INTERVAL_S)
-        holder = {"pid": os.getpid(), "host": socket.gethostname(), "command": _command_line()[:200],
-                  "since": utc_now()}
-        _write_note(fd, json.dumps(holder))
+        note = {"pid": os.getpid(), "host": socket.gethostname(), "command": _command_line()[:200],
+                "since": utc_now()}
+        _write_note(fd, json.dumps(note))
         self._fd, self._pid = fd, os.getpid()
 
     def release(self) -> None:
         """Give the lock up (clear the holder note first, so nobody reads a stale name)."""
-        if not self.held:
+        fd = self._fd
+        if not self.held or fd is None:
             return
-        fd, self._fd, self._pid = self._fd, None, None
+        self._fd, self._pid = None, None
         try:
             _write_note(fd, "")
         except OSError:

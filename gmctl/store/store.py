@@ -188,7 +188,7 @@ class Store:
         path = self._generation_path(int(index))
         if not path.is_file():
             newest = self._newest_generation_path()
-            hint = (f"the newest is {int(GENERATION_NAME.match(newest.name).group(1))}" if newest
+            hint = (f"the newest is {int(GENERATION_NAME.match(newest.name).group(1))}" if newest  # type: ignore[union-attr]
                     else "the store has no generations yet; run gmctl dream")
             raise InputError(f"no generation {index} in {self.root}; {hint}")
         return Generation(read_info(path), eager=eager)
@@ -342,7 +342,7 @@ class Store:
                              f"{self.root / EXPERIENCES_DIR}")
         for _ in range(NAME_ATTEMPTS):
             existing = self.rstar_models()
-            version = int(RSTAR_NAME.match(existing[-1].name).group(1)) + 1 if existing else 1
+            version = int(RSTAR_NAME.match(existing[-1].name).group(1)) + 1 if existing else 1  # type: ignore[union-attr]
             try:
                 return write_h5_atomic(self.root / RSTAR_DIR / rstar_file_name(version),
                                        fill_rstar(arrays, meta, batches, version))
@@ -397,7 +397,7 @@ class Store:
             An evaluation file is foreign or damaged.
         """
         found = [read_evaluation(p) for p in self._files(EVALUATIONS_DIR, EVALUATION_NAME.match)
-                 if kind is None or EVALUATION_NAME.match(p.name).group(1) == kind]
+                 if kind is None or EVALUATION_NAME.match(p.name).group(1) == kind]  # type: ignore[union-attr]
         return sorted(found, key=lambda e: (e.generation, e.created))
 
     # ------------------------------------------------------------------ cache

@@ -216,7 +216,7 @@ class _Checker:
         consumed_by: dict = {}
         for name in names:
             path = self.root / GENERATIONS_DIR / name
-            index = int(GENERATION_NAME.match(name).group(1))
+            index = int(GENERATION_NAME.match(name).group(1))  # type: ignore[union-attr]  # listed by this pattern
             attrs = self.check_file(path, GENERATION_SCHEMA)
             if attrs is None:
                 continue
@@ -255,7 +255,7 @@ class _Checker:
                     self.add(ERROR, path, f"consumed experience batch {batch}, which generation "
                                           f"{consumed_by[batch]} consumed already")
                 consumed_by.setdefault(batch, index)
-        indices = sorted(int(GENERATION_NAME.match(n).group(1)) for n in names)
+        indices = sorted(int(GENERATION_NAME.match(n).group(1)) for n in names)  # type: ignore[union-attr]
         missing = sorted(set(range(indices[-1] + 1)) - set(indices)) if indices else []
         if missing:
             self.add(ERROR, self.root / GENERATIONS_DIR,
@@ -276,7 +276,7 @@ class _Checker:
             except StoreError as exc:
                 self.add(ERROR, path, str(exc))
                 continue
-            if version != int(RSTAR_NAME.match(name).group(1)):
+            if version != int(RSTAR_NAME.match(name).group(1)):  # type: ignore[union-attr]  # listed by this pattern
                 self.add(ERROR, path, f"says it is version {version}, but its name says otherwise")
             for batch in seen if isinstance(seen, list) else []:
                 if batch not in batches:

@@ -400,7 +400,7 @@ class Evolution:
         s = self.settings
         latest = ensure_generation(self.store, s.params, s.seed, on_bootstrap=self.log)
         self.progress(latest.index)  # a resumed run starts where the store is
-        made = []
+        made: list = []
         while True:
             newest = latest.index
             self.evaluate_missing(newest)

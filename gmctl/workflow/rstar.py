@@ -137,7 +137,9 @@ def physics_trials(store, rstar: RStar, forest, generation: int, name: str, gras
     kind, heuristic = ("rstar", rstar) if covered else ("forest", forest)
     p5_seed = int(np.random.SeedSequence([int(seed), int(generation), _P5_STREAM]).generate_state(1)[0])
     started = time.perf_counter()
-    plans, outcomes, reasons = [], [], Counter()
+    plans: list = []
+    outcomes: list = []
+    reasons: Counter[str] = Counter()
     for trial in range(int(grasps)):
         trial_seed = int(np.random.SeedSequence([p5_seed, trial]).generate_state(1)[0])
         chosen, used = None, 0
@@ -154,7 +156,7 @@ def physics_trials(store, rstar: RStar, forest, generation: int, name: str, gras
         outcome = execute_grasp(chosen, obj, physics=True)
         outcomes.append(outcome)
         if not outcome.success:
-            reasons[outcome.reason] += 1
+            reasons[str(outcome.reason)] += 1   # a failed execution names its reason
     return {"schema": PHYSICS_SCHEMA, "object": {"name": obj.name, "mesh_hash": obj.mesh_hash},
             "heuristic_used": kind, "fallback": not covered, "grasps": int(grasps),
             "planned_valid": len(outcomes), "successes": int(sum(o.success for o in outcomes)),
