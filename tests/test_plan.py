@@ -101,7 +101,8 @@ def test_planned_grasps_are_sound(planned, objects, name):
 
 def test_same_seed_same_grasps_and_grasp_k_whatever_n(planned, objects, forest):
     again = list(plan_grasps(objects["box"], forest, "forest", 2, seed=4, generation=0))
-    for first, second in zip(planned["box"], again, strict=True):
+    assert len(again) == 2
+    for first, second in zip(planned["box"][:2], again, strict=True):   # grasp k whatever n
         assert untimed(first) == untimed(second)
     other = list(plan_grasps(objects["box"], forest, "forest", 3, seed=5, generation=0))
     assert [r["positions"] for r in other] != [r["positions"] for r in planned["box"]]
