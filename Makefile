@@ -26,8 +26,10 @@ test: $(STAMP)  ## run the test suite
 bench: $(STAMP)  ## print the speed figures (forward kinematics, Q1, forest, dreaming, planning)
 	$(BIN)/python -m bench
 
-lint: $(STAMP)  ## byte-compile everything (cheap syntax check)
+lint: $(STAMP)  ## byte-compile, ruff (pyflakes, bugbear, import order) everywhere, mypy on the core
 	$(BIN)/python -m compileall -q gmctl tests bench examples
+	$(BIN)/ruff check gmctl tests bench examples
+	$(BIN)/mypy
 
 schemas: $(STAMP)  ## regenerate schemas/gmctl.store.v1.json from the store layout in gmctl/store/layout.py
 	$(BIN)/python -m gmctl.store.layout_schema --write

@@ -134,10 +134,10 @@ def test_the_same_seed_gives_the_same_model(kind, training):
     assert a.keys() == b.keys()
     for name in a:
         np.testing.assert_array_equal(a[name], b[name], err_msg=name)
-    for left, right in zip(first.predict(query), second.predict(query)):
+    for left, right in zip(first.predict(query), second.predict(query), strict=True):
         np.testing.assert_array_equal(left, right)
     refit = first.fit(X, Y)  # fitting again is idempotent
-    for left, right in zip(refit.predict(query), second.predict(query)):
+    for left, right in zip(refit.predict(query), second.predict(query), strict=True):
         np.testing.assert_array_equal(left, right)
 
 
@@ -157,7 +157,7 @@ def test_arrays_are_numeric_and_round_trip_to_identical_predictions(kind, traini
     # as stored: copies of the arrays, nothing shared with the model
     restored = type(model).from_arrays({name: np.array(value) for name, value in arrays.items()})
     assert restored.is_fitted and restored.n_features_in_ == model.n_features_in_
-    for left, right in zip(model.predict(query), restored.predict(query)):
+    for left, right in zip(model.predict(query), restored.predict(query), strict=True):
         np.testing.assert_array_equal(left, right)
     again = restored.to_arrays()
     assert again.keys() == arrays.keys()
@@ -198,6 +198,6 @@ def test_rstar_predicts_with_its_forest_and_survives_the_store(training, fitted)
     stored = SimpleNamespace(arrays=forest.to_arrays(), meta=rstar.meta)  # what gmctl.store.rstar reads back
     restored = RStar.from_stored(stored)
     assert restored.generation == 2 and restored.knows("a" * 64)
-    for left, middle, right in zip(rstar.predict(query), forest.predict(query), restored.predict(query)):
+    for left, middle, right in zip(rstar.predict(query), forest.predict(query), restored.predict(query), strict=True):
         np.testing.assert_array_equal(left, middle)
         np.testing.assert_array_equal(left, right)

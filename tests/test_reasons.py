@@ -4,8 +4,15 @@ from __future__ import annotations
 
 import json
 
-from gmctl.grasp.reasons import (EXECUTION_REASONS, PHYSICS_REASONS, PLANNING_REASONS, REALISATION_REASONS,
-                                 FailureReason, PhysicsReason, reason_text)
+from gmctl.grasp.reasons import (
+    EXECUTION_REASONS,
+    PHYSICS_REASONS,
+    PLANNING_REASONS,
+    REALISATION_REASONS,
+    FailureReason,
+    PhysicsReason,
+    reason_text,
+)
 from gmctl.planner import realise
 from gmctl.schemas import load_schema
 from gmctl.sim import execute, physics

@@ -10,7 +10,18 @@ object moved with a :class:`PhysicsReason` (the ``physics`` field of an outcome)
 
 from __future__ import annotations
 
-from enum import StrEnum
+from enum import Enum
+
+
+class StrEnum(str, Enum):
+    """A ``str`` enum that prints and formats as its value (``enum.StrEnum`` of Python 3.11 on;
+    gmctl supports 3.10)."""
+
+    def __str__(self) -> str:
+        return str(self.value)
+
+    def __format__(self, spec: str) -> str:
+        return str(self.value).__format__(spec)
 
 
 class FailureReason(StrEnum):

@@ -111,6 +111,10 @@ def quiet_c_output():
             os.close(fd)
 
 
+with quiet_c_output():   # pybullet's banner on import would land in stdout's data
+    import pybullet
+
+
 def import_pybullet():
     """Import pybullet (quietly).
 
@@ -119,10 +123,6 @@ def import_pybullet():
     module
         The ``pybullet`` module.
     """
-    if "pybullet" in sys.modules:
-        return sys.modules["pybullet"]
-    with quiet_c_output():
-        import pybullet
     return pybullet
 
 
@@ -179,7 +179,7 @@ def pybullet_joint_targets(joints) -> dict[int, float]:
     """
     joints = np.asarray(joints, dtype=float).reshape(N_JOINTS)
     indices, angles = pybullet_joint_arrays(joints)
-    return {int(i): float(a) for i, a in zip(indices, angles)}
+    return {int(i): float(a) for i, a in zip(indices, angles, strict=True)}
 
 
 # -------------------------------------------------------------- transforms

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from gmctl.errors import InputError
 from gmctl.tolerances import JOINT_LIMIT_TOL
 
 JOINT_NAMES = (
@@ -55,8 +56,6 @@ def validate_joints(values) -> np.ndarray:
         Wrong number of values, a value that is not a finite number, or one outside its
         joint's limits; the message names the joint and its limits.
     """
-    from gmctl.errors import InputError
-
     if isinstance(values, (str, bytes)):
         raise InputError(f"a joint vector must be {N_JOINTS} numbers ({', '.join(JOINT_NAMES)}), got a string")
     try:
@@ -69,7 +68,7 @@ def validate_joints(values) -> np.ndarray:
         raise InputError(f"a joint vector needs {N_JOINTS} values ({', '.join(JOINT_NAMES)}), "
                          f"got {len(items)}")
     out = np.empty(N_JOINTS)
-    for index, (name, item) in enumerate(zip(JOINT_NAMES, items)):
+    for index, (name, item) in enumerate(zip(JOINT_NAMES, items, strict=True)):
         number = _as_number(item)
         if number is None or not np.isfinite(number):
             shown = repr(item) if number is None else repr(number)

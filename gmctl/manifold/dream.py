@@ -19,8 +19,14 @@ import numpy as np
 from gmctl.hand.collision import SelfCollisionChecker, sample_free
 from gmctl.hand.model import LOWER, UPPER
 from gmctl.heuristic.scaling import measure_reach_scale
-from gmctl.heuristic.training import (FOREST_SETTINGS, HOLDOUT_SIZE, holdout_error, split_holdout,
-                                      train_forest, train_kdtree)
+from gmctl.heuristic.training import (
+    FOREST_SETTINGS,
+    HOLDOUT_SIZE,
+    holdout_error,
+    split_holdout,
+    train_forest,
+    train_kdtree,
+)
 from gmctl.manifold.evolve import EvolutionParams, em_seed, evolve
 from gmctl.manifold.gmm import Mixture
 from gmctl.manifold.schedule import DreamSchedule, experiences_to_wait_for
@@ -162,7 +168,7 @@ def dream(store, params: EvolutionParams, seed: int, forest_settings: dict | Non
                             kdtree_samples=baseline, bootstrapped=False, fixed_holdout=generation0.holdout,
                             kdtree_scale=generation0.stats.get("reach_scale", {}).get("kdtree"),
                             extra_stats={"shortfall": int(result.shortfall), "repeated_experiences": repeats,
-                                         "bic_choice": result.bic_choice.to_dict(),
+                                         "bic_choice": result.bic_choice.to_dict() if result.bic_choice else None,
                                          "bic": [None if not np.isfinite(b) else float(b) for b in result.bic]})
 
 

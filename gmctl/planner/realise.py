@@ -43,8 +43,9 @@ from gmctl.errors import InputError
 from gmctl.grasp.pose import fit_rigid, matrix_to_quaternion, pose_matrix
 from gmctl.grasp.reasons import REALISATION_REASONS, FailureReason, reason_text
 from gmctl.hand.kinematics import forward_kinematics
-from gmctl.hand.model import LOWER, UPPER, N_JOINTS
+from gmctl.hand.model import LOWER, N_JOINTS, UPPER
 from gmctl.planner.lm import LmSettings, solve_batch
+from gmctl.sim.scene import default_checker, get_scene
 
 #: Weight of the normal residuals (metres per unit of normal difference): a pad normal off by
 #: 0.1 rad costs as much as a fingertip 1 mm off its contact. Positions decide validity, so
@@ -418,13 +419,9 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
 
     pose0, error_before = initial_pose(theta0, positions)
     if checker is None:
-        from gmctl.sim.scene import default_checker
-
         checker = default_checker()
     object_checked = obj is not None or scene is not None
     if obj is not None and scene is None:
-        from gmctl.sim.scene import get_scene
-
         scene = get_scene(obj)
 
     def judge(joints, pose):
@@ -438,7 +435,9 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
     # order and only for runs within the tolerance (a miss ranks last whatever it touches); the
     # first valid run is kept, else the best: collisions rank before misses, ties by the error.
     settings = LmSettings(max_iterations=max(int(max_nfev) - 1, 0))
-    best, nfev = None, 0
+    best: tuple | None = None
+    nfev = 0
+    reason: str | None
     batches = [(theta0[None], pose0[None])]
     n_restarts = max(int(restarts), 0)
     for batch_index in range(2 if n_restarts else 1):
@@ -452,7 +451,7 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
             normal_weight=normal_weight, settings=settings)
         nfev += used * starts.shape[0]
         tips, _ = forward_kinematics(thetas)
-        for joints, rotation, translation, run_tips in zip(thetas, rotations, translations, tips):
+        for joints, rotation, translation, run_tips in zip(thetas, rotations, translations, tips, strict=True):
             pose = pose_matrix(_orthonormalise(rotation), translation)[0]
             error = _placed_error(run_tips, pose, positions)
             if error > tolerance:
@@ -466,9 +465,11 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
                 best = (rank, joints, pose, error, reason, checked)
             if reason is None:
                 break
+        assert best is not None   # every batch holds at least one start
         if best[4] is None or best[4] not in restart_reasons:
             break
 
+    assert best is not None
     _, joints, pose, error_after, reason, checked = best
     self_collision, touching = judge(joints, pose) if checked is None else checked
     return Realisation(

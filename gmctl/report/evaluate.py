@@ -37,12 +37,25 @@ import numpy as np
 from gmctl import __version__
 from gmctl.errors import InputError
 from gmctl.heuristic.base import KINDS
-from gmctl.heuristic.loading import baseline_kdtree, generation_forest
+from gmctl.heuristic.loading import baseline_kdtree, generation_forest, load_rstar
+from gmctl.heuristic.rstar import RStar
+from gmctl.objects import load_object
 from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
 from gmctl.planner.search import DEFAULT_ITERATIONS
 from gmctl.report.metrics import slope as _slope
-from gmctl.report.verdicts import (NOT_ENOUGH, NOT_SHOWN, SHOWN, combine, decision_holds, equivalent, faster,
-                                   no_rise, trend_falls)
+from gmctl.report.verdicts import (
+    NOT_ENOUGH,
+    NOT_SHOWN,
+    SHOWN,
+    combine,
+    decision_holds,
+    equivalent,
+    faster,
+    no_rise,
+    trend_falls,
+)
+from gmctl.store.h5io import attr_str, open_checked
+from gmctl.store.layout import CHECKSUM_ATTRIBUTE
 
 EVALUATION_SCHEMA = "gmctl.evaluation/1"
 #: The six objects of the paper's Fig. 7 and 9.
@@ -170,9 +183,6 @@ def cache_key(parts: dict) -> str:
 
 # ---------------------------------------------------------------------------- the evaluator
 def _file_checksum(path) -> str:
-    from gmctl.store.h5io import attr_str, open_checked
-    from gmctl.store.layout import CHECKSUM_ATTRIBUTE
-
     with open_checked(path) as h5:
         return attr_str(h5, CHECKSUM_ATTRIBUTE, path)
 
@@ -217,8 +227,6 @@ class Evaluator:
         if not isinstance(obj, str):
             return obj
         if obj not in self._objects:
-            from gmctl.objects import load_object
-
             self._objects[obj] = load_object(obj)
         return self._objects[obj]
 
@@ -246,9 +254,6 @@ class Evaluator:
             The store has no R* (train one with ``gmctl train``).
         """
         if self._rstar is None:
-            from gmctl.heuristic.loading import load_rstar
-            from gmctl.heuristic.rstar import RStar
-
             stored = self.store.latest_rstar()
             if stored is None:
                 load_rstar(self.store)  # raises InsufficientDataError with the usual message
@@ -395,9 +400,9 @@ def parse_generations(text: str, available: list[int]) -> list[int]:
     try:
         for part in (p.strip() for p in text.split(",")):
             if "-" in part:
-                span, _, step = part.partition(":")
+                span, _, step_text = part.partition(":")
                 first, last = (int(v) for v in span.split("-", 1))
-                step = int(step) if step else 1
+                step = int(step_text) if step_text else 1
                 if step < 1 or last < first:
                     raise ValueError(part)
                 chosen |= {g for g in available if first <= g <= last and (g - first) % step == 0}
@@ -504,7 +509,7 @@ def evaluation_properties(records: list[dict], experienced: dict[int, list[str]]
           "other_objects_hold": decision_holds(others), "decision": both,
           "training_objects_decision": training, "other_objects_decision": others, "objects": p2_objects}
 
-    first_seen = {}
+    first_seen: dict = {}
     for g in sorted(experienced):
         for o in experienced[g]:
             first_seen.setdefault(o, g)
@@ -549,7 +554,7 @@ def evaluation_properties(records: list[dict], experienced: dict[int, list[str]]
         for star in rstar_records:
             plain = next((r for r in records if r["heuristic"] == "forest" and r["generation"] == star["generation"]
                           and r["object"]["name"] == star["object"]["name"]), None)
-            tests = {}
+            tests: dict = {}
             if plain is not None and not star["fallback"]:
                 name = star["object"]["name"]
                 values, star_values = plain.get("values", {}), star.get("values", {})
@@ -570,7 +575,7 @@ def evaluation_properties(records: list[dict], experienced: dict[int, list[str]]
                          "known": not star["fallback"], "faster": quicker, "quality_equal": equal,
                          "error_equal": error_equal, "holds": decision_holds(decision), "decision": decision,
                          "tests": {k: (None if t is None else t.to_dict())
-                                   for k, t in zip(("error", "quality", "time"), parts)}})
+                                   for k, t in zip(("error", "quality", "time"), parts, strict=True)}})
         p4_decision = combine([r["decision"] for r in rows])
         p4 = {"holds": decision_holds(p4_decision), "decision": p4_decision, "quality_tolerance": quality_tolerance,
               "error_margin_m": error_margin_m, "objects": rows}

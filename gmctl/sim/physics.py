@@ -57,10 +57,14 @@ import tempfile
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from gmctl.errors import InputError
+from gmctl.grasp.pose import check_pose
 from gmctl.grasp.quality import DEFAULT_MU
 from gmctl.grasp.reasons import PHYSICS_REASONS, PhysicsReason, reason_text
+from gmctl.hand import urdf_path
+from gmctl.hand.kinematics import connect_pybullet, import_pybullet, pybullet_joint_arrays, pybullet_load_flags
 from gmctl.hand.model import UPPER, validate_joints
 from gmctl.sim.decompose import SHAPE_HULL, ConvexParts, convex_parts
 from gmctl.tolerances import NORMAL_MIN_NORM
@@ -176,7 +180,7 @@ class PhysicsResult:
             "max_rotation_rad": float(self.max_rotation_rad),
             "directions": {name: {"displacement_m": float(d), "rotation_rad": float(r), "contact": bool(c)}
                            for name, d, r, c in zip(self.directions, self.displacements_m, self.rotations_rad,
-                                                    self.contact)},
+                                                    self.contact, strict=True)},
             "settle_displacement_m": float(self.settle_displacement_m),
             "settle_rotation_rad": float(self.settle_rotation_rad),
             "mass_kg": float(self.mass_kg),
@@ -281,12 +285,6 @@ class _World:
     """One physics world: the fixed hand at the palm pose and the dynamic object."""
 
     def __init__(self, mesh, joints, pose, *, density, min_mass, mu, finger_torque, parts: ConvexParts):
-        from scipy.spatial.transform import Rotation
-
-        from gmctl.hand import urdf_path
-        from gmctl.hand.kinematics import connect_pybullet, import_pybullet, pybullet_joint_arrays, \
-            pybullet_load_flags
-
         self.p = p = import_pybullet()
         self.cid = cid = connect_pybullet()
         try:
@@ -304,9 +302,9 @@ class _World:
             p.resetBasePositionAndOrientation(self.hand, base[:3, 3].tolist(),
                                               Rotation.from_matrix(base[:3, :3]).as_quat().tolist(),
                                               physicsClientId=cid)
-            self.joint_indices, angles = pybullet_joint_arrays(joints)
-            self.joint_indices = [int(i) for i in self.joint_indices]
-            for index, angle in zip(self.joint_indices, angles):
+            joint_indices, angles = pybullet_joint_arrays(joints)
+            self.joint_indices = [int(i) for i in joint_indices]
+            for index, angle in zip(self.joint_indices, angles, strict=True):
                 p.resetJointState(self.hand, index, float(angle), 0.0, physicsClientId=cid)
             for link in range(-1, p.getNumJoints(self.hand, physicsClientId=cid)):
                 # neutral multipliers: the object's coefficients are then those of every contact
@@ -337,8 +335,6 @@ class _World:
 
     def drive(self, squeeze):
         """Position control of all 8 joints: the knuckle (both joints) held, the fingers squeezing."""
-        from gmctl.hand.kinematics import pybullet_joint_arrays
-
         p = self.p
         squeezed = self.joints.copy()
         squeezed[1:] = np.minimum(squeezed[1:] + squeeze, UPPER[1:])   # no knuckle: it only spreads
@@ -424,8 +420,6 @@ def physics_check(obj, joints, pose, *, directions=6, duration_s: float = DEFAUL
     InputError
         Bad joints, pose or parameters.
     """
-    from gmctl.sim.execute import check_pose
-
     mesh = getattr(obj, "mesh", obj)
     if not hasattr(mesh, "vertices") or not hasattr(mesh, "faces"):
         raise InputError("physics_check needs an object with a triangle mesh (GraspObject or trimesh)")
@@ -482,7 +476,7 @@ def _run(world, units, names, duration_s, settle_s, load_factor, squeeze, max_di
     load = load_factor * world.mass * G
     n_steps = max(1, int(round(duration_s / TIME_STEP)))
     min_steps = int(round(REST_AFTER_S / TIME_STEP))
-    displacements, rotations, contact = [], [], []
+    moved_by, turned_by, touching = [], [], []
     for unit in units:
         p.restoreState(stateId=saved, physicsClientId=cid)
         world.drive(squeeze)
@@ -498,10 +492,10 @@ def _run(world, units, names, duration_s, settle_s, load_factor, squeeze, max_di
             if step >= min_steps and step % REST_EVERY == 0 and world.at_rest():
                 break
         position, quat = world.object_pose()
-        displacements.append(float(np.linalg.norm(position - settled_position)))
-        rotations.append(_rotation_angle(settled_quat, quat))
-        contact.append(world.touching())
-    displacements, rotations, contact = np.array(displacements), np.array(rotations), np.array(contact)
+        moved_by.append(float(np.linalg.norm(position - settled_position)))
+        turned_by.append(_rotation_angle(settled_quat, quat))
+        touching.append(world.touching())
+    displacements, rotations, contact = np.array(moved_by), np.array(turned_by), np.array(touching)
     moved = (displacements > max_displacement) | (rotations > max_rotation)
     reason = None
     if np.any(moved & ((displacements > DROP_DISTANCE) | ~contact)):

@@ -44,11 +44,21 @@ from scipy.spatial.transform import Rotation
 
 from gmctl.errors import InputError
 from gmctl.files import write_atomic
+from gmctl.grasp.pose import check_pose
 from gmctl.hand import urdf_path
-from gmctl.hand.kinematics import (BASE_RADIUS, LINK_RADIUS, PALM_BOX, base_axes, connect_pybullet, import_pybullet,
-                                   link_segments, pybullet_joint_arrays, pybullet_load_flags)
+from gmctl.hand.kinematics import (
+    BASE_RADIUS,
+    LINK_RADIUS,
+    PALM_BOX,
+    base_axes,
+    connect_pybullet,
+    import_pybullet,
+    link_segments,
+    pybullet_joint_arrays,
+    pybullet_load_flags,
+)
 from gmctl.hand.model import FINGERTIP_NAMES, N_JOINTS, validate_joints
-from gmctl.sim.execute import check_pose
+from gmctl.objects.load import GraspObject
 from gmctl.sim.support import Support, support_from_record
 from gmctl.tolerances import NORMAL_MIN_NORM
 
@@ -174,7 +184,7 @@ class GraspPicture:
         The table the object rests on (drawn under it); None: free space.
     """
 
-    obj: object
+    obj: GraspObject
     joints: np.ndarray | None = None
     pose: np.ndarray | None = None
     positions: np.ndarray | None = None
@@ -401,8 +411,8 @@ class GraspRenderer:
     def __init__(self, settings: RenderSettings = RenderSettings()):
         self.settings = settings
         self._p = import_pybullet()
-        self._scene = connect_pybullet()
-        self._markers = None
+        self._scene: int | None = connect_pybullet()
+        self._markers: int | None = None
         try:
             self._markers = connect_pybullet()
             self._build()
@@ -471,7 +481,7 @@ class GraspRenderer:
     def _set_hand(self, joints, pose):
         p, cid = self._p, self._scene
         indices, angles = pybullet_joint_arrays(joints)
-        for index, angle in zip(indices, angles):
+        for index, angle in zip(indices, angles, strict=True):
             p.resetJointState(self.hand_id, int(index), float(angle), 0.0, physicsClientId=cid)
         base = pose @ self._base_inertial
         p.resetBasePositionAndOrientation(self.hand_id, base[:3, 3].tolist(),
@@ -761,7 +771,7 @@ def draw_caption(image: np.ndarray, band: int, text: str, status: str = "", ok: 
     size = max(10, int(band * 0.62))
     font = _font(size)
     y = (band - size) // 2
-    x = max(4, band // 3)
+    x: float = max(4, band // 3)
     draw.text((x, y), text, fill=(20, 20, 20), font=font)
     x += draw.textlength(text + "   ", font=font)
     if status:
@@ -770,14 +780,14 @@ def draw_caption(image: np.ndarray, band: int, text: str, status: str = "", ok: 
         x += draw.textlength(status + "   ", font=font)
     if legend:
         small = _font(max(9, int(size * 0.85)))
-        items = list(zip(FINGERTIP_NAMES, MARKER_COLOURS))
+        items = list(zip(FINGERTIP_NAMES, MARKER_COLOURS, strict=True))
         widths = [draw.textlength(name, font=small) + size + 6 for name, _ in items]
         right = canvas.width - 6 - sum(widths)
         if right > x:   # only when it fits beside the text
-            for (name, colour), width in zip(items, widths):
+            for (name, marker), width in zip(items, widths, strict=True):
                 radius = size // 3
                 cy = band // 2
-                draw.ellipse([right, cy - radius, right + 2 * radius, cy + radius], fill=_rgb255(colour))
+                draw.ellipse([right, cy - radius, right + 2 * radius, cy + radius], fill=_rgb255(marker))
                 draw.text((right + 2 * radius + 4, y + 1), name, fill=(60, 60, 60), font=small)
                 right += width
     return np.asarray(canvas)
@@ -823,7 +833,7 @@ def render_grid(pictures: Sequence[GraspPicture], settings: RenderSettings = Ren
     if not pictures:
         raise InputError("no grasps to render: give at least one grasp record")
     own = renderer is None
-    renderer = GraspRenderer(settings) if own else renderer
+    renderer = GraspRenderer(settings) if renderer is None else renderer
     settings = renderer.settings
     try:
         if columns is None:

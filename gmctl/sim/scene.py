@@ -34,12 +34,22 @@ import os
 from collections import OrderedDict
 
 import numpy as np
+from scipy.spatial.transform import Rotation
+from trimesh.proximity import signed_distance
 
 from gmctl.errors import InputError
 from gmctl.hand import urdf_path
-from gmctl.hand.kinematics import (FINGER_JOINTS, PYBULLET_TIP_LINKS, connect_pybullet, import_pybullet,
-                                   pybullet_joint_arrays, pybullet_load_flags)
+from gmctl.hand.collision import SelfCollisionChecker
+from gmctl.hand.kinematics import (
+    FINGER_JOINTS,
+    PYBULLET_TIP_LINKS,
+    connect_pybullet,
+    import_pybullet,
+    pybullet_joint_arrays,
+    pybullet_load_flags,
+)
 from gmctl.hand.model import FINGERTIP_NAMES, LOWER, N_JOINTS, UPPER
+from gmctl.objects import mesh_hash
 from gmctl.tolerances import POSE_ROTATION_TOL
 
 #: Links that carry the fingertips: they may touch the object (rows finger1, thumb, finger2).
@@ -73,8 +83,6 @@ def _check_joints(joints) -> np.ndarray:
 
 
 def _quaternion_xyzw(rotation) -> list:
-    from scipy.spatial.transform import Rotation
-
     return list(Rotation.from_matrix(rotation).as_quat())
 
 
@@ -185,7 +193,7 @@ class HandObjectScene:
         pose = _check_pose(pose)
         p, cid = self._p, self.client
         indices, angles = pybullet_joint_arrays(joints)
-        for index, angle in zip(indices, angles):
+        for index, angle in zip(indices, angles, strict=True):
             p.resetJointState(self.hand_id, int(index), float(angle), 0.0, physicsClientId=cid)
         base = pose @ self._base_inertial
         p.resetBasePositionAndOrientation(self.hand_id, base[:3, 3].tolist(),
@@ -224,26 +232,24 @@ class HandObjectScene:
         missing = [i for n, i in self.link_index.items() if n not in found]
         if not missing:
             return
-        centres, owners = [], []
+        centre_rows, owners = [], []
         for index in missing:
             frame = self._link_frame(index)
             for centre in self._shape_centres[index]:
-                centres.append(frame[:3, :3] @ centre + frame[:3, 3])
+                centre_rows.append(frame[:3, :3] @ centre + frame[:3, 3])
                 owners.append(index)
-        centres = np.array(centres)
+        centres = np.array(centre_rows)
         # cheap reject: only centres inside the object's bounding box can be inside it
         lo, hi = self.mesh.bounds
         near = np.all((centres >= lo) & (centres <= hi), axis=1)
         if not np.any(near):
             return
-        from trimesh.proximity import signed_distance
-
         inside = np.zeros(len(centres), dtype=bool)
         inside[near] = self.mesh.contains(centres[near])
         if not np.any(inside):
             return
         depth = signed_distance(self.mesh, centres[inside])  # trimesh: positive inside
-        for index, d in zip(np.array(owners)[inside], depth):
+        for index, d in zip(np.array(owners)[inside], depth, strict=True):
             name = self._names_of[int(index)]
             found[name] = min(found.get(name, np.inf), -float(d))
 
@@ -376,8 +382,6 @@ class HandObjectScene:
 
 
 def _transform(position, quaternion_xyzw) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
     out = np.eye(4)
     out[:3, :3] = Rotation.from_quat(np.asarray(quaternion_xyzw, dtype=float)).as_matrix()
     out[:3, 3] = position
@@ -393,8 +397,6 @@ def _mesh_key(obj) -> str:
     key = getattr(obj, "mesh_hash", None)
     if key:
         return str(key)
-    from gmctl.objects import mesh_hash
-
     return mesh_hash(getattr(obj, "mesh", obj))
 
 
@@ -437,8 +439,6 @@ def default_checker():
     """
     global _CHECKER
     if _CHECKER is None:
-        from gmctl.hand.collision import SelfCollisionChecker
-
         _CHECKER = SelfCollisionChecker()
     return _CHECKER
 

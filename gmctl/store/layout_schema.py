@@ -10,6 +10,8 @@ Regenerate it with::
 
 from __future__ import annotations
 
+from typing import Any, cast
+
 import argparse
 import json
 import re
@@ -77,13 +79,23 @@ def _attributes_schema(schema: str, attributes: dict) -> dict:
             meaning = ATTRIBUTE_DESCRIPTIONS[schema][name]
         except KeyError:
             raise KeyError(f"attribute {name} of {schema} has no entry in layout.ATTRIBUTE_DESCRIPTIONS") from None
-        properties[name] = {"type": _ATTRIBUTE_TYPES[kind], **ATTRIBUTE_CONSTRAINTS.get(schema, {}).get(name, {}),
+        properties[name] = {"type": _ATTRIBUTE_TYPES[kind], **_constraints(schema, name),
                             "description": meaning}
     return {"type": "object", "required": [*COMMON_ATTRIBUTES, *attributes], "properties": properties}
 
 
+def _expected() -> dict[str, Any]:
+    """``layout.EXPECTED`` as the nested dicts and tuples it is (typed for mypy)."""
+    return cast("dict[str, Any]", EXPECTED)
+
+
+def _constraints(schema: str, name: str) -> dict:
+    """JSON Schema keywords that narrow attribute ``name`` of ``schema`` (may be none)."""
+    return dict(cast("dict[str, dict[str, dict]]", ATTRIBUTE_CONSTRAINTS).get(schema, {}).get(name, {}))
+
+
 def _file_schema(schema: str) -> dict:
-    datasets, groups, attributes = EXPECTED[schema]
+    datasets, groups, attributes = _expected()[schema]
     groups_schema: dict = {"type": "array", "items": {"type": "string"}}
     if groups:
         groups_schema["allOf"] = [{"contains": {"const": group}} for group in groups]
@@ -104,7 +116,7 @@ def _file_schema(schema: str) -> dict:
 
 def _sizes_used() -> list[str]:
     sizes: list[str] = []
-    for datasets, _, _ in EXPECTED.values():
+    for datasets, _, _ in _expected().values():
         for _, shape in datasets.values():
             sizes += [size for size in shape if isinstance(size, str) and size not in sizes]
     return sizes

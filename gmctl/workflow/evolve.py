@@ -39,9 +39,9 @@ import numpy as np
 
 from gmctl.errors import InputError, InsufficientDataError
 from gmctl.heuristic.forest import ProbabilisticForest
-from gmctl.heuristic.loading import ensure_generation
 from gmctl.manifold.dream import dream
 from gmctl.manifold.evolve import PRESETS, EvolutionParams
+from gmctl.manifold.heuristics import ensure_generation
 from gmctl.manifold.stability import StabilityCriterion, is_stable
 from gmctl.objects import builtin_names, load_object
 from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
@@ -405,7 +405,7 @@ class Evolution:
         s = self.settings
         latest = ensure_generation(self.store, s.params, s.seed, on_bootstrap=self.log)
         self.progress(latest.index)  # a resumed run starts where the store is
-        made = []
+        made: list = []
         while True:
             newest = latest.index
             self.evaluate_missing(newest)
