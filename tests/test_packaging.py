@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import site
 import subprocess
 import sys
@@ -21,10 +22,24 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 
 
+#: Top-level folders of a checkout that are no sources (stores, environments, build output).
+NOT_SOURCES = {".git", ".venv", "build", "dist", "store", "paper-store", "paper-out", "paper-quick-store",
+               "paper-quick-out", ".pytest_cache", ".hypothesis"}
+
+
+def _not_sources(folder, names):
+    top = NOT_SOURCES if Path(folder) == ROOT else set()
+    return [n for n in names if n in top or n == "__pycache__" or n.endswith(".egg-info")]
+
+
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("dist")
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(out), str(ROOT)],
+    # from a copy of the sources: a build/ folder left in the checkout by an earlier build could
+    # put files into the wheel that the sources no longer have
+    source = tmp_path_factory.mktemp("src") / "gmctl"
+    shutil.copytree(ROOT, source, symlinks=True, ignore=_not_sources)
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(out), str(source)],
                    check=True, capture_output=True, timeout=600)
     (built,) = out.glob("gmctl-*.whl")
     return built

@@ -278,7 +278,7 @@ def figure7(data: PaperData, folder: Path) -> list[Path]:
     fig = Figure(figsize=(4 * columns, 3 * lines), layout="constrained")
     axes = fig.subplots(lines, columns, sharex=True, squeeze=False).ravel()
     csv_rows = []
-    for ax, name in zip(axes, names, strict=True):
+    for ax, name in zip(axes[:len(names)], names, strict=True):  # the spare panels are hidden below
         for kind, style, colour, label in (("forest", "o-", "tab:blue", "R"), ("kdtree", "s--", "0.5", "kd-tree [14]")):
             x, mean, se, rows = _epsilon_series(data.epsilon, kind, name)
             if x.size:
