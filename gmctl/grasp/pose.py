@@ -168,3 +168,14 @@ def check_pose(pose) -> np.ndarray:
     if not np.allclose(rotation.T @ rotation, np.eye(3), atol=POSE_TOL) or np.linalg.det(rotation) < 0:
         raise InputError("pose's rotation part is not a proper rotation (orthonormal, det +1)")
     return pose
+
+
+def skew(vectors) -> np.ndarray:
+    """Cross-product matrices [v]x of vectors (..., 3) -> (..., 3, 3): ``skew(v) @ u == cross(v, u)``."""
+    vectors = np.asarray(vectors, dtype=float)
+    out = np.zeros(vectors.shape + (3,))
+    x, y, z = vectors[..., 0], vectors[..., 1], vectors[..., 2]
+    out[..., 0, 1], out[..., 0, 2] = -z, y
+    out[..., 1, 0], out[..., 1, 2] = z, -x
+    out[..., 2, 0], out[..., 2, 1] = -y, x
+    return out

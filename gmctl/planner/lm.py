@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gmctl.grasp.pose import skew
 from gmctl.hand.kinematics import forward_kinematics
 from gmctl.hand.model import LOWER, N_JOINTS, UPPER
 from gmctl.tolerances import SMALL_ROTATION_ANGLE
@@ -69,18 +70,8 @@ def rotations_from_vectors(omega: np.ndarray) -> np.ndarray:
     safe = np.where(small, 1.0, angle)
     a = np.where(small, 1.0, np.sin(safe) / safe)
     b = np.where(small, 0.5, (1.0 - np.cos(safe)) / safe**2)
-    skew = _skew(omega)
-    return np.eye(3) + a[:, None, None] * skew + b[:, None, None] * (skew @ skew)
-
-
-def _skew(vectors: np.ndarray) -> np.ndarray:
-    """Cross-product matrices (..., 3, 3) of vectors (..., 3)."""
-    out = np.zeros(vectors.shape + (3,))
-    x, y, z = vectors[..., 0], vectors[..., 1], vectors[..., 2]
-    out[..., 0, 1], out[..., 0, 2] = -z, y
-    out[..., 1, 0], out[..., 1, 2] = z, -x
-    out[..., 2, 0], out[..., 2, 1] = -y, x
-    return out
+    k = skew(omega)
+    return np.eye(3) + a[:, None, None] * k + b[:, None, None] * (k @ k)
 
 
 class _Problem:
@@ -111,8 +102,8 @@ class _Problem:
         jac[:, :9, :7] = d_tips.reshape(b, 7, 9).swapaxes(1, 2)
         jac[:, 9:, :7] = d_pads.reshape(b, 7, 9).swapaxes(1, 2)
         # d(R u)/d delta = -[R u]x for R <- exp([delta]x) R at delta = 0
-        jac[:, :9, 7:10] = -_skew(base_tips).reshape(b, 9, 3)
-        jac[:, 9:, 7:10] = -self.weight * _skew(base_pads).reshape(b, 9, 3)
+        jac[:, :9, 7:10] = -skew(base_tips).reshape(b, 9, 3)
+        jac[:, 9:, 7:10] = -self.weight * skew(base_pads).reshape(b, 9, 3)
         jac[:, :9, 10:13] = np.tile(np.eye(3), (3, 1))
         jac[:, 9:, 10:13] = 0.0
         cost = 0.5 * np.einsum("bi,bi->b", residual, residual)

@@ -40,7 +40,7 @@ import numpy as np
 
 from gmctl import tolerances
 from gmctl.errors import InputError
-from gmctl.grasp.pose import fit_rigid, matrix_to_quaternion, pose_matrix
+from gmctl.grasp.pose import fit_rigid, matrix_to_quaternion, pose_matrix, skew
 from gmctl.grasp.reasons import REALISATION_REASONS, FailureReason, reason_text
 from gmctl.hand.kinematics import forward_kinematics
 from gmctl.hand.model import LOWER, N_JOINTS, UPPER
@@ -146,22 +146,11 @@ class Realisation:
 
 
 # ------------------------------------------------------------------ rotation maths
-def _skew(vectors):
-    """Cross-product matrices [v]x of vectors (..., 3) -> (..., 3, 3)."""
-    vectors = np.asarray(vectors, dtype=float)
-    out = np.zeros(vectors.shape + (3,))
-    x, y, z = vectors[..., 0], vectors[..., 1], vectors[..., 2]
-    out[..., 0, 1], out[..., 0, 2] = -z, y
-    out[..., 1, 0], out[..., 1, 2] = z, -x
-    out[..., 2, 0], out[..., 2, 1] = -y, x
-    return out
-
-
 def rotation_from_vector(omega):
     """Rodrigues' formula: rotation vector (3,) -> rotation matrix (3, 3)."""
     omega = np.asarray(omega, dtype=float)
     angle = float(np.linalg.norm(omega))
-    K = _skew(omega)
+    K = skew(omega)
     if angle < tolerances.SMALL_ROTATION_ANGLE:
         return np.eye(3) + K + 0.5 * K @ K
     return (np.eye(3) + np.sin(angle) / angle * K
@@ -171,7 +160,7 @@ def rotation_from_vector(omega):
 def _left_jacobian(omega):
     """Left Jacobian J_l (3, 3) of SO(3): exp(omega + d) ~ exp(J_l d) exp(omega)."""
     angle = float(np.linalg.norm(omega))
-    K = _skew(omega)
+    K = skew(omega)
     if angle < 1e-6:
         return np.eye(3) + 0.5 * K + K @ K / 6.0
     return (np.eye(3) + (1.0 - np.cos(angle)) / angle**2 * K
@@ -220,8 +209,8 @@ class _GraspResiduals:
         left = _left_jacobian(x[7:10])
         base_tips = 0.5 * (tips[0] + tips[N_JOINTS])  # F(theta) to O(h^2)
         base_pads = 0.5 * (pads[0] + pads[N_JOINTS])
-        jac[:9, 7:10] = (-_skew(base_tips @ rotation.T) @ left).reshape(9, 3)
-        jac[9:, 7:10] = self.weight * (-_skew(base_pads @ rotation.T) @ left).reshape(9, 3)
+        jac[:9, 7:10] = (-skew(base_tips @ rotation.T) @ left).reshape(9, 3)
+        jac[9:, 7:10] = self.weight * (-skew(base_pads @ rotation.T) @ left).reshape(9, 3)
         # translation
         jac[:9, 10:13] = np.tile(np.eye(3), (3, 1))
         return jac

@@ -169,6 +169,38 @@ def _optional_int(record, name) -> int:
     return int(value)
 
 
+def joints_and_pose(record) -> tuple[str, np.ndarray, np.ndarray]:
+    """The schema, joints and pose of a grasp record (``gmctl.grasp/1``) or an outcome (``gmctl.outcome/1``).
+
+    What execution, rendering and export all read first; a record without ``schema`` counts
+    as a grasp record.
+
+    Returns
+    -------
+    schema : str
+    joints : ndarray (7,)
+        Within the joint limits.
+    pose : ndarray (4, 4)
+        A proper rigid transform (palm frame in the object frame).
+
+    Raises
+    ------
+    InputError
+        Not a JSON object, another schema, ``joints`` or ``pose`` missing or malformed.
+    """
+    if not isinstance(record, dict):
+        raise InputError(f"a grasp record must be a JSON object, got {type(record).__name__}")
+    schema = record.get("schema", "gmctl.grasp/1")
+    if schema not in EXECUTABLE_SCHEMAS:
+        raise InputError(f"schema {schema!r} is not {' or '.join(EXECUTABLE_SCHEMAS)}; pipe the output of "
+                         "gmctl plan (or gmctl execute)")
+    for name in ("joints", "pose"):
+        if name not in record:
+            raise InputError(f"the field {name!r} is missing; a grasp record (gmctl.grasp/1) needs "
+                             "joints and pose")
+    return schema, validate_joints(record["joints"]), check_pose(record["pose"])
+
+
 def planned_grasp(record) -> PlannedGrasp:
     """Check a grasp record (a dict as ``gmctl plan`` prints it) and take what execution uses.
 
@@ -188,18 +220,8 @@ def planned_grasp(record) -> PlannedGrasp:
     InputError
         A missing or malformed field, named in the message.
     """
-    if not isinstance(record, dict):
-        raise InputError(f"a grasp record must be a JSON object, got {type(record).__name__}")
-    schema = record.get("schema")
-    if schema is not None and schema not in EXECUTABLE_SCHEMAS:
-        raise InputError(f"schema {schema!r} is not {' or '.join(EXECUTABLE_SCHEMAS)}; pipe the output of "
-                         "gmctl plan (or gmctl execute, to try its grasps again)")
-    for name in ("joints", "pose"):
-        if name not in record:
-            raise InputError(f"the field {name!r} is missing; a grasp record (gmctl.grasp/1) needs "
-                             "joints and pose")
-    joints = validate_joints(record["joints"])
-    pose = check_pose(record["pose"])
+    _, joints, pose = joints_and_pose(record)
+    schema = record.get("schema")  # None: a minimal hand-made record, checked field by field only
     valid = record.get("valid", True)
     if not isinstance(valid, bool):
         raise InputError(f"valid must be true or false, got {valid!r}")

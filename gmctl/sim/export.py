@@ -29,9 +29,9 @@ import numpy as np
 from gmctl.errors import InputError
 from gmctl.grasp.pose import matrix_to_quaternion
 from gmctl.hand.kinematics import FINGER_JOINTS
-from gmctl.hand.model import LOWER, validate_joints
+from gmctl.hand.model import LOWER
 from gmctl.hand.ros import DRIVER_ORDER, MIMIC_JOINT, PALM_LINK, mimic_position, to_driver_order
-from gmctl.sim.execute import DEFAULT_OPEN_BY, check_pose
+from gmctl.sim.execute import DEFAULT_OPEN_BY, joints_and_pose
 
 JOINTSTATE_SCHEMA = "gmctl.jointstate/1"
 MOVEIT_SCHEMA = "gmctl.moveit_grasp/1"
@@ -141,17 +141,7 @@ def robot_grasp(record: dict, settings: ExportSettings = ExportSettings(), index
     InputError
         An unknown schema, or missing or malformed ``joints`` / ``pose`` / ``object``.
     """
-    if not isinstance(record, dict):
-        raise InputError(f"a grasp record must be a JSON object, got {type(record).__name__}")
-    schema = record.get("schema", "gmctl.grasp/1")
-    if schema not in ("gmctl.grasp/1", "gmctl.outcome/1"):
-        raise InputError(f"schema {schema!r} is neither gmctl.grasp/1 (gmctl plan) nor gmctl.outcome/1 "
-                         "(gmctl execute)")
-    for name in ("joints", "pose"):
-        if name not in record:
-            raise InputError(f"the field {name!r} is missing; a grasp record needs joints and pose")
-    joints = validate_joints(record["joints"])
-    pose = check_pose(record["pose"])
+    schema, joints, pose = joints_and_pose(record)
     obj = record.get("object") or {}
     if not isinstance(obj, dict):
         raise InputError("object must be a JSON object {\"name\": ..., \"mesh_hash\": ...}")

@@ -44,7 +44,6 @@ from scipy.spatial.transform import Rotation
 
 from gmctl.errors import InputError
 from gmctl.files import write_atomic
-from gmctl.grasp.pose import check_pose
 from gmctl.hand import urdf_path
 from gmctl.hand.kinematics import (
     BASE_RADIUS,
@@ -57,8 +56,9 @@ from gmctl.hand.kinematics import (
     pybullet_joint_arrays,
     pybullet_load_flags,
 )
-from gmctl.hand.model import FINGERTIP_NAMES, N_JOINTS, validate_joints
+from gmctl.hand.model import FINGERTIP_NAMES, N_JOINTS
 from gmctl.objects.load import GraspObject
+from gmctl.sim.execute import joints_and_pose
 from gmctl.sim.support import Support, support_from_record
 from gmctl.tolerances import NORMAL_MIN_NORM
 
@@ -319,17 +319,7 @@ def picture_from_record(record: dict, obj, index: int | None = None) -> GraspPic
     InputError
         An unknown schema or a missing or malformed field, named in the message.
     """
-    if not isinstance(record, dict):
-        raise InputError(f"a grasp record must be a JSON object, got {type(record).__name__}")
-    schema = record.get("schema", "gmctl.grasp/1")
-    if schema not in ("gmctl.grasp/1", "gmctl.outcome/1"):
-        raise InputError(f"schema {schema!r} is neither gmctl.grasp/1 (gmctl plan) nor gmctl.outcome/1 "
-                         "(gmctl execute)")
-    for name in ("joints", "pose"):
-        if name not in record:
-            raise InputError(f"the field {name!r} is missing; a grasp record needs joints and pose")
-    joints = validate_joints(record["joints"])
-    pose = check_pose(record["pose"])
+    schema, joints, pose = joints_and_pose(record)
     positions = _triple(record.get("positions"), "positions")
     normals = _triple(record.get("normals"), "normals")
     if (positions is None) != (normals is None):
