@@ -301,9 +301,14 @@ class Store:
         """
         pending = self.pending_batches()
         consumed = [b for b in self.experience_batches() if b not in set(pending)]
-        rows = self.load_experiences(pending)
-        keep = rows.first_occurrences(self.load_experiences(consumed))
-        return pending, rows.select(keep), int((~keep).sum())
+        rows, repeats = self._distinct_rows(pending, consumed)
+        return pending, rows, repeats
+
+    def _distinct_rows(self, batches: list[str], earlier: list[str]) -> tuple[Experiences, int]:
+        """The rows of ``batches`` that repeat no row of ``earlier`` and no earlier row; how many did."""
+        rows = self.load_experiences(batches)
+        keep = rows.first_occurrences(self.load_experiences(earlier))
+        return rows.select(keep), int((~keep).sum())
 
     def experiences_of(self, info: GenerationInfo) -> Experiences:
         """The rows a generation's dream consumed, as its ``experience_joints`` holds them.
@@ -312,8 +317,7 @@ class Store:
         batches or an earlier row (what :meth:`pending_experiences` gave that dream).
         """
         earlier = [b for g in self.generations() if g.index < info.index for b in g.consumed]
-        rows = self.load_experiences(list(info.consumed))
-        return rows.select(rows.first_occurrences(self.load_experiences(earlier)))
+        return self._distinct_rows(list(info.consumed), earlier)[0]
 
     def load_experiences(self, batches: list[str] | None = None) -> Experiences:
         """The rows of ``batches`` (default: all, M_E*) concatenated, with ``batch`` per row.
