@@ -209,7 +209,8 @@ def planned_grasp(record) -> PlannedGrasp:
     record : dict
         Needs ``joints`` (7 angles within the limits) and ``pose`` (4x4, palm in object frame);
         optional ``valid`` (bool, default true), ``quality`` (number or null), ``generation``
-        and ``seed`` (integers >= -1), ``object`` ({name, mesh_hash}).
+        and ``seed`` (integers >= -1), ``object`` (a name, or {name, mesh_hash, source, scale}),
+        ``index`` (the grasp's, >= 0), ``support`` ({pose_index, ...} of a grasp planned on a table).
 
     Returns
     -------
