@@ -58,6 +58,7 @@ from gmctl.sim.physics import (
     TIME_STEP,
     G,
     PhysicsResult,
+    PybulletWorld,
     mass_properties,
     object_shape,
     shape_fields,
@@ -134,7 +135,7 @@ def _angle(rotation) -> float:
     return float(np.linalg.norm(Rotation.from_matrix(rotation).as_rotvec()))
 
 
-class _TableWorld:
+class _TableWorld(PybulletWorld):
     """The table, the object resting on it and the hand carried by a constraint (table frame)."""
 
     def __init__(self, mesh, parts: ConvexParts, joints, pose, support: Support, settings: LiftSettings):
@@ -231,14 +232,6 @@ class _TableWorld:
 
     def in_hand(self) -> bool:
         return bool(self.p.getContactPoints(self.hand, self.object, physicsClientId=self.cid))
-
-    def close(self):
-        if getattr(self, "cid", None) is not None:
-            try:
-                self.p.disconnect(physicsClientId=self.cid)
-            except Exception:  # already gone
-                pass
-            self.cid = None
 
 
 def _smooth(fraction: float) -> float:

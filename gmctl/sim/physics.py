@@ -55,6 +55,7 @@ from __future__ import annotations
 import os
 import tempfile
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -281,7 +282,22 @@ def object_shape(p, cid: int, parts: ConvexParts) -> int:
 
 
 # ------------------------------------------------------------------ the world
-class _World:
+class PybulletWorld:
+    """A physics world of its own pybullet client (``p``, ``cid``), closed once with :meth:`close`."""
+
+    p: Any  # the pybullet module
+    cid: int | None
+
+    def close(self):
+        if getattr(self, "cid", None) is not None:
+            try:
+                self.p.disconnect(physicsClientId=self.cid)
+            except Exception:  # already gone
+                pass
+            self.cid = None
+
+
+class _World(PybulletWorld):
     """One physics world: the fixed hand at the palm pose and the dynamic object."""
 
     def __init__(self, mesh, joints, pose, *, density, min_mass, mu, finger_torque, parts: ConvexParts):
@@ -364,13 +380,6 @@ class _World:
         linear, angular = self.p.getBaseVelocity(self.object, physicsClientId=self.cid)
         return bool(np.linalg.norm(linear) < REST_SPEED and np.linalg.norm(angular) < REST_SPIN)
 
-    def close(self):
-        if getattr(self, "cid", None) is not None:
-            try:
-                self.p.disconnect(physicsClientId=self.cid)
-            except Exception:  # already gone
-                pass
-            self.cid = None
 
 
 def physics_check(obj, joints, pose, *, directions=6, duration_s: float = DEFAULT_DURATION_S,
