@@ -21,6 +21,29 @@ def _umask() -> int:
     return mask
 
 
+def check_writable(path: Path, overwrite: bool = False) -> Path:
+    """Refuse an output file before any work is done: a folder, an existing file, a missing folder.
+
+    Returns
+    -------
+    Path
+        The folder the file goes into.
+
+    Raises
+    ------
+    InputError
+        One line naming the problem and what to do.
+    """
+    if path.is_dir():
+        raise InputError(f"{path} is a folder; give a file name for -o")
+    if path.exists() and not overwrite:
+        raise InputError(f"{path} exists; pass --force to replace it or choose another -o")
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise InputError(f"cannot write {path}: the folder {folder} does not exist")
+    return folder
+
+
 def write_atomic(path, data: bytes, overwrite: bool = False) -> Path:
     """Write ``data`` to ``path`` atomically.
 
@@ -41,13 +64,7 @@ def write_atomic(path, data: bytes, overwrite: bool = False) -> Path:
         The file exists (and not ``overwrite``), is a folder, or cannot be written.
     """
     path = Path(path)
-    if path.is_dir():
-        raise InputError(f"{path} is a folder; give a file name for -o")
-    if path.exists() and not overwrite:
-        raise InputError(f"{path} exists; pass --force to replace it or choose another -o")
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise InputError(f"cannot write {path}: the folder {folder} does not exist")
+    folder = check_writable(path, overwrite)
     try:
         handle, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     except OSError as exc:

@@ -11,7 +11,7 @@ import click
 
 from gmctl.cli.common import FiniteFloat, info, iter_ndjson, to_json
 from gmctl.errors import InputError
-from gmctl.files import write_atomic
+from gmctl.files import check_writable, write_atomic
 from gmctl.sim.execute import DEFAULT_OPEN_BY
 
 FORMATS = ("jointstate", "moveit", "csv")
@@ -74,13 +74,7 @@ def command(ctx, source, fmt, as_yaml, output, force, frame_id, open_by, approac
     if as_yaml and fmt != "moveit":
         raise click.UsageError("--yaml applies to --format moveit only", ctx=ctx)
     if output is not None:
-        if output.is_dir():
-            raise InputError(f"{output} is a folder; give a file name for -o")
-        if output.exists() and not force:
-            raise InputError(f"{output} exists; pass --force to replace it or choose another -o")
-        folder = output.parent if str(output.parent) else Path(".")
-        if not folder.is_dir():
-            raise InputError(f"cannot write {output}: the folder {folder} does not exist")
+        check_writable(output, force)  # before reading and converting every record
     settings = ExportSettings(open_by=open_by, approach_distance=approach_distance,
                               approach_min_distance=min(0.05, approach_distance),
                               retreat_distance=retreat_distance, retreat_min_distance=min(0.05, retreat_distance),
