@@ -160,3 +160,18 @@ def test_report_at_a_terminal_writes_its_table_to_the_file(terminal_store, tmp_p
     assert "generations in" in text and "P.1" in text  # `gmctl report > report.txt` is not empty
     assert text == (tmp_path / "plain.txt").read_text()
     assert "generations in" not in terminal
+
+
+def test_evolve_at_a_terminal_writes_every_generation_record_to_the_file(tmp_path):
+    tiny = ["--samples", "1500", "--grasps", "2", "--iterations", "5", "--attempts", "2", "--trees", "3",
+            "--depth", "6", "--generations", "1", "--objects", "box"]
+    codes, terminal = at_terminal([["evolve", "--store", tmp_path / "tty", *tiny]], tmp_path / "tty.ndjson")
+    assert codes == [0], terminal
+    assert plainly([["evolve", "--store", tmp_path / "plain", *tiny]], tmp_path / "plain.ndjson") == [0]
+    seen = records(tmp_path / "tty.ndjson")
+    assert [r["generation"] for r in seen] == [1] and all(r["schema"] == "gmctl.evolve/1" for r in seen)
+    assert "evolving: generation" in terminal  # the bar was on the terminal, not in the file
+    # a batch is named by its writing time and process: the only other fields that may differ
+    def comparable(rows):
+        return [{k: v for k, v in r.items() if k not in {"batch", "dream_timings_s"}} for r in rows]
+    assert comparable(seen) == comparable(records(tmp_path / "plain.ndjson"))
