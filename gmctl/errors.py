@@ -71,3 +71,9 @@ class PlanningError(GmctlError):
     """No valid grasp was found within the allowed attempts."""
 
     exit_code = EXIT_FAILURE
+
+
+class UsageError(GmctlError):
+    """An option that cannot work with the input it meets (e.g. a contact region that misses the object)."""
+
+    exit_code = EXIT_USAGE

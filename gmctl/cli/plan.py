@@ -32,6 +32,25 @@ def load_planner_heuristic(store, kind: str, obj, seed: int):
     return heuristic_for(store, kind, obj, seed, on_bootstrap=info)
 
 
+def contact_region(ctx: click.Context, box: str | None, near: str | None, radius: float | None):
+    """The ``ContactRegion`` of ``--region`` / ``--near`` / ``--radius`` (None when none is given).
+
+    Malformed values are usage errors (exit 2), named by their option.
+    """
+    from gmctl.errors import InputError
+    from gmctl.planner.region import ContactRegion
+
+    if box is None and near is None and radius is None:
+        return None
+    if (near is None) != (radius is None):
+        raise click.UsageError("--near X,Y,Z and --radius R go together (the ball the contacts lie in)", ctx=ctx)
+    try:
+        return ContactRegion.from_text(box=box, near=near, radius=radius)
+    except InputError as exc:
+        hint = "'--region'" if box is not None and "centre" not in str(exc) else "'--near'"
+        raise click.BadParameter(str(exc), ctx=ctx, param_hint=hint) from None
+
+
 def planner_options(f):
     """``--iterations`` and ``--attempts``: the planner's settings (also used by ``gmctl report``)."""
     f = click.option("--attempts", type=click.IntRange(1, 10**4), default=DEFAULT_ATTEMPTS, show_default=True,
@@ -64,6 +83,14 @@ def planner_options(f):
               help="The object rests on a table in a stable pose; no hand link may touch the table.")
 @click.option("--pose-index", type=click.IntRange(min=0), default=0, show_default=True,
               help="With --support-plane: the stable pose, 0 = most probable.")
+@click.option("--region", "region_box", metavar="X0,Y0,Z0,X1,Y1,Z1", default=None,
+              help="Plan only grasps whose three contacts lie in this box (object frame, m), e.g. the jug's "
+                   "handle: -0.095,-0.015,-0.06,-0.053,0.015,0.06.")
+@click.option("--near", "region_near", metavar="X,Y,Z", default=None,
+              help="With --radius: plan only grasps whose three contacts lie within --radius of this point "
+                   "(object frame, m; with --region too: in both).")
+@click.option("--radius", "region_radius", type=FiniteFloat(low=0, low_open=True), default=None,
+              help="With --near: the radius (m) of the ball the contacts lie in.")
 @click.option("--jobs", type=click.IntRange(min=1), default=None,
               help="Processes planning objects in parallel (default: the number of cores).")
 @planner_options
@@ -71,7 +98,7 @@ def planner_options(f):
 @seed_option
 @click.pass_context
 def command(ctx, object_names, meshes, scale, objects_from, count, kind, alpha, allow_duplicates, support_plane,
-            pose_index, jobs, iterations, attempts, store_dir, seed):
+            pose_index, region_box, region_near, region_radius, jobs, iterations, attempts, store_dir, seed):
     """Plan N fingertip grasps on each object; one gmctl.grasp/1 JSON record a line on stdout.
 
     Each grasp is an HFTS search maximising Q1 + alpha R (R* alone with --heuristic rstar),
@@ -83,7 +110,9 @@ def command(ctx, object_names, meshes, scale, objects_from, count, kind, alpha, 
     rests on a table in stable pose --pose-index (records carry it as support) and a grasp
     whose hand comes within 2 mm of the table is invalid and re-planned. Several objects
     (--object, --mesh, --objects-from, in that order) are planned in --jobs processes; the
-    records come object by object, the same as with --jobs 1. Uses the newest generation of
+    records come object by object, the same as with --jobs 1. --region and/or --near/--radius
+    restrict all three contacts to a part of each object (records carry it as region; exit 2
+    when it holds no surface point). Uses the newest generation of
     the store (an empty store is bootstrapped first). Exit code 1 when some grasp found no
     valid realisation (its record is still printed, valid false); 3 for a bad object or mesh.
 
@@ -93,6 +122,7 @@ def command(ctx, object_names, meshes, scale, objects_from, count, kind, alpha, 
       gmctl plan --mesh mug.stl --scale 0.001 -n 5 --heuristic kdtree --seed 3
       gmctl plan --object box --object pen -n 20 --jobs 2 | gmctl execute
       gmctl plan --object jug -n 10 --support-plane | gmctl execute --physics
+      gmctl plan --object jug -n 10 --heuristic kdtree --region -0.095,-0.015,-0.06,-0.053,0.015,0.06
     """
     from gmctl.sim.support import SupportSettings
     from gmctl.workflow.plan_many import ObjectSpec, PlanSettings, available_cores, plan_objects, read_object_list
@@ -108,9 +138,11 @@ def command(ctx, object_names, meshes, scale, objects_from, count, kind, alpha, 
         raise click.BadParameter(f"alpha must be a finite number, got {alpha}", ctx=ctx, param_hint="'--alpha'")
     if pose_index and not support_plane:
         raise click.UsageError("--pose-index needs --support-plane", ctx=ctx)
+    region = contact_region(ctx, region_box, region_near, region_radius)
     settings = PlanSettings(kind=kind, count=count, seed=seed, alpha=alpha, iterations=iterations, attempts=attempts,
                             distinct=not allow_duplicates,
-                            support=SupportSettings(pose_index=pose_index) if support_plane else None)
+                            support=SupportSettings(pose_index=pose_index) if support_plane else None,
+                            region=region)
     jobs = available_cores() if jobs is None else jobs
     tally = {}   # object name -> [records, valid, kind used, generation]
     failed = []

@@ -26,6 +26,9 @@ Two options wrap the search and the realisation without changing them:
   tried with finger1 and finger2 swapped (:func:`mirrored`: the hand on the other side of the
   contacts, e.g. from above instead of from below the table), then re-planned like any invalid
   one. Records carry ``support`` (null in free space).
+- ``region`` (:class:`gmctl.planner.region.ContactRegion`): a box and/or ball in the object
+  frame; the hierarchy is built from the surface points inside it (cached per region), so every
+  contact lies in it. Records carry ``region`` (null: the whole surface).
 """
 
 from __future__ import annotations
@@ -46,6 +49,7 @@ from gmctl.hand.model import JOINT_NAMES
 from gmctl.objects.reference import object_reference
 from gmctl.planner.hfts import HftsParams, load_or_build_hierarchy
 from gmctl.planner.realise import PLANNER_RESTART_REASONS, realise_grasp
+from gmctl.planner.region import ContactRegion, restrict_hierarchy
 from gmctl.planner.search import DEFAULT_ITERATIONS, SearchSpace, check_kind, search_grasp
 from gmctl.sim.scene import get_scene
 from gmctl.sim.support import DEFAULT_CLEARANCE, hand_table_collisions
@@ -86,7 +90,8 @@ def _finite(value):
 def plan_grasps(obj, heuristic, kind: str, n: int, seed: int, alpha: float | None = None,
                 iterations: int = DEFAULT_ITERATIONS, attempts: int = DEFAULT_ATTEMPTS, generation: int = -1,
                 cache=None, *, params: HftsParams = HftsParams(), realise=None, scene=None,
-                checker=None, distinct: bool = False, support=None) -> Iterator[dict]:
+                checker=None, distinct: bool = False, support=None,
+                region: ContactRegion | None = None) -> Iterator[dict]:
     """Plan ``n`` grasps on an object: an iterator of ``gmctl.grasp/1`` records, one per grasp.
 
     Parameters
@@ -124,6 +129,9 @@ def plan_grasps(obj, heuristic, kind: str, n: int, seed: int, alpha: float | Non
         when fewer distinct grasps were found.
     support : gmctl.sim.support.Support, optional
         The table the object rests on: grasps whose hand touches it are invalid and re-planned.
+    region : gmctl.planner.region.ContactRegion, optional
+        Where the contacts may lie: the hierarchy is built from the surface inside it, so all
+        three contacts of every grasp are in it (:mod:`gmctl.planner.region`).
 
     Returns
     -------
@@ -137,6 +145,8 @@ def plan_grasps(obj, heuristic, kind: str, n: int, seed: int, alpha: float | Non
     PlanningError
         The object's surface gave fewer than three contact clusters, or with ``support`` no
         part of it is high enough above the table (at the first grasp).
+    UsageError
+        ``region`` holds fewer than three of the object's surface points (at the first grasp).
     """
     # checked now, not at the first next(): a caller learns of bad arguments before it starts
     check_kind(kind)
@@ -144,7 +154,7 @@ def plan_grasps(obj, heuristic, kind: str, n: int, seed: int, alpha: float | Non
     if alpha is not None and not np.isfinite(alpha):
         raise InputError(f"alpha must be a finite number, got {alpha}")
     return _plan(obj, heuristic, kind, int(n), int(seed), alpha, int(iterations), int(attempts), int(generation),
-                 cache, params, realise, scene, checker, bool(distinct), support)
+                 cache, params, realise, scene, checker, bool(distinct), support, region)
 
 
 def avoiding_table(realise, support, scene=None):
@@ -180,29 +190,33 @@ def triple_key(nodes) -> tuple:
 
 
 def _plan(obj, heuristic, kind, n, seed, alpha, iterations, attempts, generation, cache, params, realise, scene,
-          checker, distinct, support):
+          checker, distinct, support, region):
     if realise is None:
         def realise(positions, normals, theta0, obj, rng=None):
             return realise_grasp(positions, normals, theta0, obj, rng=rng, scene=scene, checker=checker,
                                  restart_reasons=PLANNER_RESTART_REASONS)
 
+    keep, keep_key = None, ""
     if support is not None:
         realise = avoiding_table(realise, support, scene)
         height = MIN_CONTACT_HEIGHT + max(0.0, support.clearance - DEFAULT_CLEARANCE)
-        table = f"-table-{support.pose_index}-{np.round(support.normal, 9).tolist()}-{support.offset:.9g}-{height:.9g}"
+        keep_key = f"-table-{support.pose_index}-{np.round(support.normal, 9).tolist()}-{support.offset:.9g}-{height:.9g}"
         high = support.height(obj.mesh.vertices).max()
         if high < height:
             raise PlanningError(f"{obj.name} in stable pose {support.pose_index} is {high * 1000:.0f} mm high: no "
                                 f"fingertip can touch it {height * 1000:.0f} mm above the table; try another "
                                 "--pose-index or plan in free space")
-        tree, _ = load_or_build_hierarchy(obj, params, cache, keep=lambda points: support.height(points) >= height,
-                                          keep_key=table)
-    else:
-        tree, _ = load_or_build_hierarchy(obj, params, cache)
+
+        def keep(points):
+            return support.height(points) >= height
+    if region is not None:
+        params, keep, keep_key = restrict_hierarchy(obj, region, params, keep, keep_key)
+    tree, _ = load_or_build_hierarchy(obj, params, cache, keep=keep, keep_key=keep_key)
     space = SearchSpace.for_object(tree, obj, heuristic, kind, alpha=alpha)
     if not distinct:
         for index in range(int(n)):
-            yield plan_one(space, obj, realise, seed, index, iterations, attempts, generation, support=support)
+            yield plan_one(space, obj, realise, seed, index, iterations, attempts, generation, support=support,
+                           region=region)
         return
     taken: set = set()
     returned = 0
@@ -210,7 +224,7 @@ def _plan(obj, heuristic, kind, n, seed, alpha, iterations, attempts, generation
         if returned == n:
             return
         record = plan_one(space, obj, realise, seed, index, iterations, attempts, generation, exclude=taken,
-                          support=support)
+                          support=support, region=region)
         if record is None:
             continue   # every attempt repeated an earlier grasp
         taken.add(triple_key(record.pop("_nodes")))
@@ -220,12 +234,12 @@ def _plan(obj, heuristic, kind, n, seed, alpha, iterations, attempts, generation
 
 def plan_one(space: SearchSpace, obj, realise, seed: int, index: int, iterations: int = DEFAULT_ITERATIONS,
              attempts: int = DEFAULT_ATTEMPTS, generation: int = -1, *, exclude: set | None = None,
-             support=None) -> dict | None:
+             support=None, region: ContactRegion | None = None) -> dict | None:
     """Plan grasp ``index`` in a prepared search space; return its record (see ``plan_grasps``).
 
     With ``exclude`` (a set of :func:`triple_key`), attempts landing on those triples are
     re-planned; None when every attempt did. The record then carries the triple as ``_nodes``
-    (for the caller to take out).
+    (for the caller to take out). ``region`` is only recorded (the space was built inside it).
     """
     started = time.perf_counter()
     rng = grasp_rng(seed, index)
@@ -302,6 +316,7 @@ def plan_one(space: SearchSpace, obj, realise, seed: int, index: int, iterations
         "alpha": space.alpha,
         "iterations": int(iterations),
         "support": None if support is None else support.to_record(),
+        "region": None if region is None else region.to_record(),
     }
     if exclude is not None:
         record["_nodes"] = found.nodes

@@ -25,6 +25,7 @@ from gmctl.heuristic.rstar import rstar_fallback_reason
 from gmctl.manifold.heuristics import load_heuristic
 from gmctl.objects import load_object
 from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
+from gmctl.planner.region import ContactRegion, region_points
 from gmctl.planner.search import DEFAULT_ITERATIONS
 from gmctl.sim.scene import clear_scene_cache
 from gmctl.sim.support import SupportSettings, support_for
@@ -58,6 +59,8 @@ class PlanSettings:
         No two grasps of an object share a contact triple.
     support : SupportSettings or None
         The object rests on a table (None: free space, the paper's setting).
+    region : ContactRegion or None
+        Where the contacts may lie, in each object's frame (None: anywhere on the surface).
     """
 
     kind: str = "forest"
@@ -68,6 +71,7 @@ class PlanSettings:
     attempts: int = DEFAULT_ATTEMPTS
     distinct: bool = True
     support: SupportSettings | None = None
+    region: ContactRegion | None = None
 
 
 def available_cores() -> int:
@@ -154,7 +158,7 @@ def plan_object(obj, store, settings: PlanSettings, loaded: dict | None = None) 
     support = None if settings.support is None else support_for(obj, settings.support)
     for record in plan_grasps(obj, heuristic, used, settings.count, settings.seed, alpha=settings.alpha,
                               iterations=settings.iterations, attempts=settings.attempts, generation=generation,
-                              cache=store, distinct=settings.distinct, support=support):
+                              cache=store, distinct=settings.distinct, support=support, region=settings.region):
         if note:
             record["note"] = note
         yield record
@@ -209,6 +213,8 @@ def plan_objects(specs: list[ObjectSpec], store_dir, settings: PlanSettings, job
     ------
     InputError
         A bad object, scale or pose index (before anything is planned), or ``jobs`` < 1.
+    UsageError
+        ``settings.region`` misses an object's surface (before anything is planned).
     """
     if isinstance(jobs, bool) or int(jobs) != jobs or jobs < 1:
         raise InputError(f"jobs must be an integer >= 1, got {jobs!r}")
@@ -218,6 +224,9 @@ def plan_objects(specs: list[ObjectSpec], store_dir, settings: PlanSettings, job
     if settings.support is not None:
         for obj in objects:
             support_for(obj, settings.support)   # an impossible pose index fails now
+    if settings.region is not None:
+        for obj in objects:
+            region_points(obj, settings.region)   # so does a region that misses an object
     store = Store(store_dir)
     loaded: dict = {}
     # bootstraps an empty store, once, here

@@ -1,0 +1,240 @@
+"""Contact regions: planning grasps on one part of an object (``gmctl plan --region``, ``--near --radius``).
+
+A :class:`ContactRegion` is an axis-aligned box, a ball, or both (their intersection), in the
+object's frame (metres). Planning with a region builds the object's HFTS from the surface points
+inside it only, so *all three* contacts of every planned grasp lie in the region (a contact is a
+leaf's mean point, and the region is convex, so the mean of points inside it is inside it too).
+Everything else (search, realisation, validity) is unchanged; the hand may touch the rest of
+the object only where the planner's collision rule allows it (the fingertips).
+
+Why the smoothness radius changes. The HFTS drops "unsmooth" points, those whose neighbours
+within ``smooth_radius`` (12 mm) have widely varying normals (edges, corners). On a part thinner
+than about two radii the neighbourhood wraps round to the part's other side, so the whole part
+looks unsmooth: of the jug's 518 surface points on its 19.5 x 12 mm handle, 9 pass at 12 mm
+(the jug's full hierarchy then has almost no handle in it, and the few handle contacts the
+planner found, next to the handle's roots, collided with the body). The hierarchy's own rule
+already caps the radius at ``smooth_radius_fraction`` (1/4) of the object's smallest extent;
+with a region, it is capped at that fraction of the smallest extent of the region's surface
+points as well (the part being grasped is the object the rule is about), but not below 1.5
+point spacings (5 mm at 300 points/m; a flat region has no extent across its plane): 5 mm on
+the handle, where about 465 of the 518 points pass. The adapted radius is part of the parameters and so of the
+hierarchy's cache key, with the region itself.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+
+from gmctl.errors import InputError, UsageError
+from gmctl.objects import GraspObject
+from gmctl.planner.hfts import HftsParams, object_surface_points
+
+#: Fewest surface points a region must hold (a grasp needs three distinct contacts).
+MIN_REGION_POINTS = 3
+
+#: The region's smoothness radius is at least this many surface-point spacings (1 / points_per_metre).
+MIN_RADIUS_SPACINGS = 1.5
+
+PointFilter = Callable[[np.ndarray], np.ndarray]
+
+
+def parse_numbers(text: str, names: Sequence[str], what: str) -> tuple[float, ...]:
+    """One finite number per name from comma-separated text such as ``"-0.1,0,0.05"``.
+
+    Raises
+    ------
+    InputError
+        Not ``len(names)`` numbers, or one is not finite; the message names ``what`` and the form.
+    """
+    parts = [part.strip() for part in str(text).split(",")]
+    count = len(names)
+    form = ",".join(names)
+    if len(parts) != count:
+        raise InputError(f"{what} needs {count} comma-separated numbers ({form}), got {len(parts)}: {text!r}")
+    values = []
+    for part in parts:
+        try:
+            value = float(part)
+        except ValueError:
+            raise InputError(f"{what}: {part!r} is not a number (expected {form})") from None
+        if not math.isfinite(value):
+            raise InputError(f"{what}: {part!r} is not a finite number")
+        values.append(value)
+    return tuple(values)
+
+
+def _triple(values: Sequence[float] | None) -> tuple[float, float, float] | None:
+    if values is None:
+        return None
+    x, y, z = (float(v) for v in values)
+    return (x, y, z)
+
+
+@dataclass(frozen=True)
+class ContactRegion:
+    """Where the contacts may lie: a box, a ball or their intersection, object frame (m).
+
+    Attributes
+    ----------
+    low, high : tuple of 3 float or None
+        Opposite corners of the axis-aligned box (``low < high`` on every axis).
+    center : tuple of 3 float or None
+        Centre of the ball.
+    radius : float or None
+        Radius of the ball (> 0); given together with ``center``.
+    """
+
+    low: tuple[float, float, float] | None = None
+    high: tuple[float, float, float] | None = None
+    center: tuple[float, float, float] | None = None
+    radius: float | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("low", "high", "center"):
+            value = getattr(self, name)
+            if value is not None:
+                if len(value) != 3:
+                    raise InputError(f"region {name} must have 3 coordinates, got {len(value)}")
+                object.__setattr__(self, name, _triple(value))
+        if (self.low is None) != (self.high is None):
+            raise InputError("a region box needs both corners (x0,y0,z0,x1,y1,z1)")
+        if (self.center is None) != (self.radius is None):
+            raise InputError("a region ball needs both a centre (--near X,Y,Z) and a radius (--radius R)")
+        if self.low is None and self.center is None:
+            raise InputError("a region needs a box or a ball (centre and radius)")
+        values = [v for part in (self.low, self.high, self.center) if part is not None for v in part]
+        if self.radius is not None:
+            object.__setattr__(self, "radius", float(self.radius))
+            values.append(self.radius)
+        if not all(math.isfinite(v) for v in values):
+            raise InputError("region coordinates must be finite numbers")
+        if self.low is not None and self.high is not None:
+            for axis, lo, hi in zip("xyz", self.low, self.high, strict=True):
+                if not lo < hi:
+                    raise InputError(f"region box: {axis}0 = {lo:g} must be below {axis}1 = {hi:g} "
+                                     "(give the corners as x0,y0,z0,x1,y1,z1 with x0 < x1, y0 < y1, z0 < z1)")
+        if self.radius is not None and not self.radius > 0:
+            raise InputError(f"the region radius must be > 0 m, got {self.radius:g}")
+
+    @classmethod
+    def from_text(cls, box: str | None = None, near: str | None = None,
+                  radius: float | None = None) -> "ContactRegion":
+        """The region of ``--region x0,y0,z0,x1,y1,z1`` and/or ``--near X,Y,Z --radius R``."""
+        low = high = None
+        if box is not None:
+            numbers = parse_numbers(box, ("x0", "y0", "z0", "x1", "y1", "z1"), "the region box")
+            low, high = numbers[:3], numbers[3:]
+        center = parse_numbers(near, ("x", "y", "z"), "the region centre") if near is not None else None
+        return cls(low=_triple(low), high=_triple(high), center=_triple(center), radius=radius)
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        """Which points lie in the region (boundary included).
+
+        Parameters
+        ----------
+        points : np.ndarray, shape (n, 3)
+
+        Returns
+        -------
+        np.ndarray, shape (n,), bool
+        """
+        points = np.asarray(points, float).reshape(-1, 3)
+        inside = np.ones(points.shape[0], dtype=bool)
+        if self.low is not None and self.high is not None:
+            inside &= np.all((points >= np.asarray(self.low)) & (points <= np.asarray(self.high)), axis=1)
+        if self.center is not None and self.radius is not None:
+            inside &= np.linalg.norm(points - np.asarray(self.center), axis=1) <= self.radius
+        return inside
+
+    def to_record(self) -> dict:
+        """The region as the grasp record's ``region`` field (``schemas/gmctl.grasp.v1.json``)."""
+        return {"box": None if self.low is None or self.high is None else [list(self.low), list(self.high)],
+                "center": None if self.center is None else list(self.center),
+                "radius": self.radius}
+
+    def key(self) -> str:
+        """Canonical text of the region (part of the hierarchy's cache key)."""
+        return json.dumps(self.to_record(), sort_keys=True)
+
+    def describe(self) -> str:
+        """The region in a message: ``box (x0, y0, z0)-(x1, y1, z1) m`` and/or ``ball ... m``."""
+        parts = []
+        if self.low is not None and self.high is not None:
+            parts.append("box ({:g}, {:g}, {:g})-({:g}, {:g}, {:g}) m".format(*self.low, *self.high))
+        if self.center is not None and self.radius is not None:
+            parts.append("ball of radius {:g} m about ({:g}, {:g}, {:g})".format(self.radius, *self.center))
+        return " and ".join(parts)
+
+
+def region_points(obj: GraspObject, region: ContactRegion, params: HftsParams = HftsParams()) -> np.ndarray:
+    """The object's sampled surface points (those the hierarchy is built from) inside the region.
+
+    Returns
+    -------
+    np.ndarray, shape (k, 3)
+
+    Raises
+    ------
+    UsageError
+        Fewer than :data:`MIN_REGION_POINTS` of them lie in the region (it misses the object).
+    """
+    positions, _, sampled = object_surface_points(obj, params)
+    inside = positions[region.contains(positions)]
+    if inside.shape[0] < MIN_REGION_POINTS:
+        low, high = obj.mesh.bounds
+        raise UsageError(f"the region {region.describe()} holds {inside.shape[0]} of the {sampled} surface points of "
+                         f"{obj.name}; give a region that meets its surface (the object spans "
+                         "({:.3g}, {:.3g}, {:.3g})-({:.3g}, {:.3g}, {:.3g}) m)".format(*low, *high))
+    return inside
+
+
+def restrict_hierarchy(obj: GraspObject, region: ContactRegion, params: HftsParams = HftsParams(),
+                       keep: PointFilter | None = None, keep_key: str = "") -> tuple[HftsParams, PointFilter, str]:
+    """The hierarchy parameters, point filter and cache-key text of planning inside a region.
+
+    Parameters
+    ----------
+    obj : GraspObject
+    region : ContactRegion
+    params : HftsParams
+        The parameters without the region.
+    keep, keep_key : optional
+        Another point filter (e.g. above a table) and its key text, combined with the region's.
+
+    Returns
+    -------
+    params : HftsParams
+        ``params`` with the smoothness radius capped at ``smooth_radius_fraction`` of the
+        smallest extent of the region's surface points (module docstring).
+    keep : callable
+        ``keep(points (n, 3)) -> bool (n,)``: inside the region (and kept by ``keep``).
+    keep_key : str
+
+    Raises
+    ------
+    UsageError
+        The region holds fewer than :data:`MIN_REGION_POINTS` surface points.
+    """
+    inside = region_points(obj, region, params)
+    extent = float(np.min(inside.max(axis=0) - inside.min(axis=0)))
+    # not below a few point spacings: a region of (nearly) coplanar points, such as one face of
+    # a box, has no extent across its plane, and a neighbourhood needs neighbours
+    floor = MIN_RADIUS_SPACINGS / params.points_per_metre
+    radius = min(params.smooth_radius, max(params.smooth_radius_fraction * extent, floor))
+    params = dataclasses.replace(params, smooth_radius=radius)
+    other = keep
+
+    def keep_in_region(points: np.ndarray) -> np.ndarray:
+        kept = region.contains(points)
+        return kept if other is None else kept & np.asarray(other(points), dtype=bool)
+
+    return params, keep_in_region, f"{keep_key}-region-{region.key()}"
+
+
+__all__ = ["MIN_REGION_POINTS", "ContactRegion", "parse_numbers", "region_points", "restrict_hierarchy"]

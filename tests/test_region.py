@@ -1,0 +1,184 @@
+"""Planning on a part of an object: ``gmctl plan --region`` / ``--near --radius`` (gmctl.planner.region)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from helpers import assert_clean_error, copy_small_store, run_cli
+
+from gmctl.errors import EXIT_FAILURE, EXIT_USAGE, InputError, UsageError
+from gmctl.hand.collision import sample_free
+from gmctl.heuristic.scaling import standardised
+from gmctl.heuristic.training import train_kdtree
+from gmctl.objects import load_object
+from gmctl.planner.hfts import HftsParams, build_hierarchy, hierarchy_key, object_surface_points, smooth_mask
+from gmctl.planner.plan import plan_grasps
+from gmctl.planner.region import ContactRegion, region_points, restrict_hierarchy
+from gmctl.schemas import validate
+
+#: The jug's handle: the tube on the -x side, out of the body (radius 5 cm), between its roots.
+HANDLE = "-0.095,-0.015,-0.06,-0.053,0.015,0.06"
+HANDLE_REGION = ContactRegion.from_text(box=HANDLE)
+#: The upper third of the box (0.05 x 0.09 x 0.14, centred).
+BOX_TOP = ContactRegion(low=(-1.0, -1.0, 0.025), high=(1.0, 1.0, 1.0))
+
+
+@pytest.fixture(scope="module")
+def jug():
+    return load_object("jug")
+
+
+@pytest.fixture(scope="module")
+def store(small_store_template, tmp_path_factory):
+    return copy_small_store(small_store_template, tmp_path_factory.mktemp("region") / "store")
+
+
+# ------------------------------------------------------------------ the region itself
+def test_a_box_and_a_ball_contain_what_lies_in_them():
+    points = np.array([[0.0, 0.0, 0.0], [0.05, 0.0, 0.0], [0.2, 0.0, 0.0], [0.0, 0.0, 0.101]])
+    box = ContactRegion(low=(-0.1, -0.1, -0.1), high=(0.1, 0.1, 0.1))
+    ball = ContactRegion(center=(0.05, 0.0, 0.0), radius=0.06)
+    both = ContactRegion(low=(-0.1, -0.1, -0.1), high=(0.1, 0.1, 0.1), center=(0.05, 0.0, 0.0), radius=0.06)
+    assert box.contains(points).tolist() == [True, True, False, False]
+    assert ball.contains(points).tolist() == [True, True, False, False]
+    assert ContactRegion(center=(0.2, 0.0, 0.0), radius=0.01).contains(points).tolist() == [False, False, True, False]
+    assert both.contains(np.array([[0.105, 0.0, 0.0], [0.0, 0.0, 0.0]])).tolist() == [False, True]
+
+
+@pytest.mark.parametrize("kwargs, words", [
+    ({"box": "1,2,3"}, ["6 comma-separated numbers", "x0,y0,z0,x1,y1,z1"]),
+    ({"box": "0,0,0,1,a,1"}, ["'a' is not a number"]),
+    ({"box": "0,0,0,1,nan,1"}, ["not a finite number"]),
+    ({"box": "0,0,0,-1,1,1"}, ["x0 = 0 must be below x1 = -1"]),
+    ({"near": "0,0"}, ["3 comma-separated numbers"]),
+    ({"near": "0,0,0"}, ["radius"]),
+    ({"near": "0,0,0", "radius": -0.1}, ["radius must be > 0"]),
+    ({}, ["a box or a ball"]),
+])
+def test_malformed_regions_are_refused(kwargs, words):
+    with pytest.raises(InputError) as caught:
+        ContactRegion.from_text(**kwargs)
+    for word in words:
+        assert word in str(caught.value)
+
+
+def test_the_record_carries_the_region():
+    region = ContactRegion.from_text(box="0,0,0,1,1,1", near="0.5,0.5,0.5", radius=0.2)
+    assert region.to_record() == {"box": [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]], "center": [0.5, 0.5, 0.5], "radius": 0.2}
+    assert ContactRegion.from_text(near="0,0,0", radius=1.0).to_record()["box"] is None
+
+
+# ------------------------------------------------------------------ the hierarchy of a region
+def test_a_region_off_the_object_is_a_usage_error(jug):
+    with pytest.raises(UsageError, match="holds 0 of the") as caught:
+        region_points(jug, ContactRegion(low=(1.0, 1.0, 1.0), high=(2.0, 2.0, 2.0)))
+    assert caught.value.exit_code == EXIT_USAGE
+
+
+def test_the_handle_survives_the_smoothness_filter_only_at_the_regions_scale(jug):
+    """The cause of there being no handle grasps: at 12 mm the whole 12 mm thick handle is 'unsmooth'."""
+    params = HftsParams()
+    positions, normals, _ = object_surface_points(jug, params)
+    on_handle = HANDLE_REGION.contains(positions)
+    assert on_handle.sum() > 400
+    whole = smooth_mask(positions, normals, params.smooth_radius, params.smooth_max_variance, params.min_points)
+    assert (whole & on_handle).sum() < 0.05 * on_handle.sum()
+    restricted, keep, key = restrict_hierarchy(jug, HANDLE_REGION, params)
+    assert 0.004 < restricted.smooth_radius < 0.006   # 1/4 of the handle's 19.5 mm width, 5 mm floor
+    smooth = smooth_mask(positions, normals, restricted.smooth_radius, params.smooth_max_variance, params.min_points)
+    assert (smooth & on_handle).sum() > 0.8 * on_handle.sum()
+    # the region and the adapted radius are in the cache key
+    assert hierarchy_key(jug.mesh_hash + key, restricted) != hierarchy_key(jug.mesh_hash, params)
+    other, _, other_key = restrict_hierarchy(jug, ContactRegion.from_text(box="-0.095,-0.015,0,-0.053,0.015,0.06"))
+    assert other_key != key
+    tree = build_hierarchy(jug, restricted, keep)
+    assert tree.meta["points_used"] > 300
+    assert HANDLE_REGION.contains(tree.position).all()
+
+
+def test_every_contact_of_a_region_plan_lies_in_the_region(forest):
+    box = load_object("box")
+    records = list(plan_grasps(box, forest, "forest", 3, seed=1, iterations=10, attempts=1, distinct=True,
+                               region=BOX_TOP))
+    assert records
+    for record in records:
+        validate(record)
+        assert BOX_TOP.contains(np.array(record["positions"])).all(), record["positions"]
+        assert record["region"] == BOX_TOP.to_record()
+    # without the region the same seed puts contacts below it
+    free = list(plan_grasps(box, forest, "forest", 3, seed=1, iterations=10, attempts=1, distinct=True))
+    assert not all(BOX_TOP.contains(np.array(r["positions"])).all() for r in free)
+    assert all(r["region"] is None for r in free)
+
+
+# ------------------------------------------------------------------ the command line
+@pytest.mark.parametrize("args, words", [
+    (["--region", "1,2,3"], ["--region", "6 comma-separated numbers"]),
+    (["--region", "0,0,0,-1,1,1"], ["--region", "must be below"]),
+    (["--near", "0,0,0"], ["--near", "--radius"]),
+    (["--radius", "0.01"], ["--near", "--radius"]),
+    (["--near", "0,x,0", "--radius", "0.01"], ["--near", "'x' is not a number"]),
+    (["--near", "0,0,0", "--radius", "0"], ["--radius", "must be > 0"]),
+    (["--region", "1,1,1,2,2,2"], ["region", "holds 0 of the", "box"]),
+    (["--near", "0,0,0", "--radius", "0.01"], ["region", "holds 0 of the", "box"]),   # inside the solid box
+])
+def test_bad_regions_are_refused_cleanly(store, args, words):
+    result = run_cli(["plan", "--object", "box", "--store", store, *args])
+    assert_clean_error(result, EXIT_USAGE, *words)
+    assert result.stdout == ""
+
+
+def test_a_region_that_misses_one_of_several_objects_fails_before_planning(store):
+    result = run_cli(["plan", "--object", "box", "--object", "pen", "--store", store, "--region",
+                      "0.01,-1,-1,1,1,1"])   # the box reaches x = 0.025, the pen only 0.006
+    assert_clean_error(result, EXIT_USAGE, "pen")
+    assert result.stdout == ""
+
+
+def test_region_records_round_trip_through_execute_and_render(store, tmp_path):
+    args = ["plan", "--object", "box", "-n", "3", "--store", store, "--iterations", "10",
+            "--region", "-1,-1,0.025,1,1,1"]
+    one = run_cli([*args, "--jobs", "1"])
+    assert one.exit_code in (0, EXIT_FAILURE), one.stderr
+    records = one.ndjson()
+    assert len(records) == 3
+    for record in records:
+        validate(record)
+        assert record["region"]["box"] == [[-1.0, -1.0, 0.025], [1.0, 1.0, 1.0]]
+        assert record["region"]["center"] is None and record["region"]["radius"] is None
+        assert BOX_TOP.contains(np.array(record["positions"])).all()
+    # --jobs 2 over two objects: the same box records (timings aside)
+    two = run_cli([*args, "--object", "glue", "--jobs", "2"])
+    assert two.exit_code in (0, EXIT_FAILURE), two.stderr
+    box_records = [r for r in two.ndjson() if r["object"]["name"] == "box"]
+    assert [r["positions"] for r in box_records] == [r["positions"] for r in records]
+    glue = [r for r in two.ndjson() if r["object"]["name"] == "glue"]
+    assert glue and all(np.array(r["positions"])[:, 2].min() >= 0.025 for r in glue)
+    executed = run_cli(["execute", "--no-record", "--store", store], input=one.stdout)
+    assert executed.exit_code in (0, EXIT_FAILURE), executed.stderr
+    outcomes = executed.ndjson()
+    assert len(outcomes) == 3
+    for outcome in outcomes:
+        validate(outcome)
+    picture = tmp_path / "region.png"
+    rendered = run_cli(["render", "-o", picture, "--views", "1", "--size", "160x120"], input=one.stdout)
+    assert rendered.exit_code == 0, rendered.stderr
+    assert json.loads(rendered.stdout)["grasps"] == 3 and picture.stat().st_size > 1000
+
+
+@pytest.mark.slow
+def test_planning_on_the_jugs_handle_gives_a_valid_handle_grasp(jug):
+    """The kd-tree on 30 000 configurations (the small test store's 3000 give no valid handle grasp)."""
+    heuristic = standardised(train_kdtree(sample_free(30_000, seed=0)), sample_free(2000, seed=1))
+    records = list(plan_grasps(jug, heuristic, "kdtree", 3, seed=0, distinct=True, region=HANDLE_REGION))
+    assert len(records) == 3
+    valid = [r for r in records if r["valid"]]
+    assert valid, [r["reason"] for r in records]
+    for record in records:
+        validate(record)
+        positions = np.array(record["positions"])
+        assert HANDLE_REGION.contains(positions).all()
+        # on the handle: out of the body, whose radius is 5 cm
+        assert (np.hypot(positions[:, 0], positions[:, 1]) > 0.052).all()
