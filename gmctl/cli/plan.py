@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
 from gmctl.cli.common import FiniteFloat, emit, info, progress, seed_option, store_option
 from gmctl.errors import EXIT_FAILURE
 from gmctl.heuristic.base import KINDS
+
+if TYPE_CHECKING:
+    from gmctl.planner.region import ContactRegion
 from gmctl.planner.plan import DEFAULT_ATTEMPTS
 from gmctl.planner.search import DEFAULT_ALPHA, DEFAULT_ITERATIONS
 
@@ -32,7 +36,8 @@ def load_planner_heuristic(store, kind: str, obj, seed: int):
     return heuristic_for(store, kind, obj, seed, on_bootstrap=info)
 
 
-def contact_region(ctx: click.Context, box: str | None, near: str | None, radius: float | None):
+def contact_region(ctx: click.Context, box: str | None, near: str | None,
+                   radius: float | None) -> "ContactRegion | None":
     """The ``ContactRegion`` of ``--region`` / ``--near`` / ``--radius`` (None when none is given).
 
     Malformed values are usage errors (exit 2), named by their option.

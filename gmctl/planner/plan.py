@@ -207,7 +207,7 @@ def _plan(obj, heuristic, kind, n, seed, alpha, iterations, attempts, generation
                                 f"fingertip can touch it {height * 1000:.0f} mm above the table; try another "
                                 "--pose-index or plan in free space")
 
-        def keep(points):
+        def keep(points: np.ndarray) -> np.ndarray:
             return support.height(points) >= height
     if region is not None:
         params, keep, keep_key = restrict_hierarchy(obj, region, params, keep, keep_key)
