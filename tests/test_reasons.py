@@ -21,7 +21,8 @@ from gmctl.sim import execute, physics
 def test_reasons_are_the_documented_strings():
     assert {reason.value for reason in FailureReason} == {
         "error_above_tolerance", "self_collision", "object_collision", "no_force_closure", "table_collision",
-        "invalid_plan", "cannot_open", "link_collision", "no_contact", "low_quality", "physics_drop"}
+        "outside_region", "invalid_plan", "cannot_open", "link_collision", "no_contact", "low_quality",
+        "physics_drop"}
     assert [reason.value for reason in PhysicsReason] == ["unstable_start", "dropped", "slipped"]
     assert FailureReason.NO_FORCE_CLOSURE == "no_force_closure" and f"{FailureReason.NO_CONTACT}" == "no_contact"
     # a record carries the plain string; JSON is the same either way

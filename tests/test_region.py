@@ -9,13 +9,16 @@ import pytest
 from helpers import assert_clean_error, copy_small_store, run_cli
 
 from gmctl.errors import EXIT_FAILURE, EXIT_USAGE, InputError, UsageError
-from gmctl.hand.collision import sample_free
-from gmctl.heuristic.scaling import standardised
-from gmctl.heuristic.training import train_kdtree
 from gmctl.objects import load_object
 from gmctl.planner.hfts import HftsParams, build_hierarchy, hierarchy_key, object_surface_points, smooth_mask
 from gmctl.planner.plan import plan_grasps
-from gmctl.planner.region import ContactRegion, region_points, restrict_hierarchy
+from gmctl.planner.region import (
+    ContactRegion,
+    RegionSearchSpace,
+    region_points,
+    region_search_space,
+    restrict_hierarchy,
+)
 from gmctl.schemas import validate
 
 #: The jug's handle: the tube on the -x side, out of the body (radius 5 cm), between its roots.
@@ -56,6 +59,7 @@ def test_a_box_and_a_ball_contain_what_lies_in_them():
     ({"near": "0,0,0"}, ["radius"]),
     ({"near": "0,0,0", "radius": -0.1}, ["radius must be > 0"]),
     ({}, ["a box or a ball"]),
+    ({"box": "0,0,0,1,1,1", "fingers": "pinky"}, ["fingers must be one of", "any"]),
 ])
 def test_malformed_regions_are_refused(kwargs, words):
     with pytest.raises(InputError) as caught:
@@ -66,7 +70,8 @@ def test_malformed_regions_are_refused(kwargs, words):
 
 def test_the_record_carries_the_region():
     region = ContactRegion.from_text(box="0,0,0,1,1,1", near="0.5,0.5,0.5", radius=0.2)
-    assert region.to_record() == {"box": [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]], "center": [0.5, 0.5, 0.5], "radius": 0.2}
+    assert region.to_record() == {"box": [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]], "center": [0.5, 0.5, 0.5], "radius": 0.2,
+                                  "fingers": "all"}
     assert ContactRegion.from_text(near="0,0,0", radius=1.0).to_record()["box"] is None
 
 
@@ -113,6 +118,45 @@ def test_every_contact_of_a_region_plan_lies_in_the_region(forest):
     assert all(r["region"] is None for r in free)
 
 
+@pytest.mark.parametrize("fingers", ["any", "thumb"])
+def test_any_or_one_fingers_contact_lies_in_the_region(forest, fingers):
+    box = load_object("box")
+    region = ContactRegion(low=BOX_TOP.low, high=BOX_TOP.high, fingers=fingers)
+    records = list(plan_grasps(box, forest, "forest", 3, seed=1, iterations=10, attempts=1, distinct=True,
+                               region=region))
+    assert records
+    inside = np.array([region.contains(np.array(r["positions"])) for r in records])
+    assert (inside[:, 1] if fingers == "thumb" else inside.any(axis=1)).all(), inside
+    # the other contacts are not held to the region: on the box's top third alone, three contacts
+    # could not come this far apart (14 cm tall box)
+    assert not inside.all(), inside
+    for record in records:
+        validate(record)
+        assert record["region"]["fingers"] == fingers
+        assert record["reason"] != "outside_region"
+
+
+def test_the_search_of_a_region_never_leaves_it_for_a_better_gamma(forest):
+    """The tables of a RegionSearchSpace mark the triples without a region node invalid."""
+    box = load_object("box")
+    region = ContactRegion(low=BOX_TOP.low, high=BOX_TOP.high, fingers="any")
+    params, keep, key = restrict_hierarchy(box, region)
+    tree = build_hierarchy(box, params, keep)
+    space = region_search_space(tree, box, forest, "forest", region)
+    assert isinstance(space, RegionSearchSpace)
+    top = space.start_nodes
+    table = space.table((top, top, top))
+    reaching = space.reaches[table.nodes]
+    assert not (table.valid & ~reaching.any(axis=1)).any()
+    assert (table.valid & reaching.any(axis=1)).sum() > 0
+    outside = int(np.flatnonzero(~reaching.any(axis=1) & (table.nodes[:, 0] != table.nodes[:, 1])
+                                 & (table.nodes[:, 1] != table.nodes[:, 2])
+                                 & (table.nodes[:, 0] != table.nodes[:, 2]))[0])
+    assert space.exact_gamma(table, outside)[0] == -np.inf
+    # the whole surface is in the tree (the region only decides which triples count)
+    assert tree.meta["points_used"] > 2 * build_hierarchy(box, params, lambda p: region.contains(p)).meta["points_used"]
+
+
 # ------------------------------------------------------------------ the command line
 @pytest.mark.parametrize("args, words", [
     (["--region", "1,2,3"], ["--region", "6 comma-separated numbers"]),
@@ -123,6 +167,8 @@ def test_every_contact_of_a_region_plan_lies_in_the_region(forest):
     (["--near", "0,0,0", "--radius", "0"], ["--radius", "must be > 0"]),
     (["--region", "1,1,1,2,2,2"], ["region", "holds 0 of the", "box"]),
     (["--near", "0,0,0", "--radius", "0.01"], ["region", "holds 0 of the", "box"]),   # inside the solid box
+    (["--region-fingers", "any"], ["--region-fingers needs --region"]),
+    (["--region", "-1,-1,0,1,1,1", "--region-fingers", "pinky"], ["--region-fingers", "pinky"]),
 ])
 def test_bad_regions_are_refused_cleanly(store, args, words):
     result = run_cli(["plan", "--object", "box", "--store", store, *args])
@@ -169,16 +215,23 @@ def test_region_records_round_trip_through_execute_and_render(store, tmp_path):
 
 
 @pytest.mark.slow
-def test_planning_on_the_jugs_handle_gives_a_valid_handle_grasp(jug):
-    """The kd-tree on 30 000 configurations (the small test store's 3000 give no valid handle grasp)."""
-    heuristic = standardised(train_kdtree(sample_free(30_000, seed=0)), sample_free(2000, seed=1))
-    records = list(plan_grasps(jug, heuristic, "kdtree", 3, seed=0, distinct=True, region=HANDLE_REGION))
-    assert len(records) == 3
-    valid = [r for r in records if r["valid"]]
-    assert valid, [r["reason"] for r in records]
+def test_planning_on_the_jugs_handle_gives_valid_grasps_that_hold(store):
+    """At least one contact on the handle (--region-fingers any): valid plans that execute."""
+    result = run_cli(["plan", "--object", "jug", "-n", "4", "--heuristic", "kdtree", "--region", HANDLE,
+                      "--region-fingers", "any", "--store", store])
+    assert result.exit_code in (0, EXIT_FAILURE), result.stderr
+    records = result.ndjson()
+    assert len(records) == 4
     for record in records:
         validate(record)
+        assert record["region"]["fingers"] == "any"
         positions = np.array(record["positions"])
-        assert HANDLE_REGION.contains(positions).all()
+        assert HANDLE_REGION.contains(positions).any()
+    valid = [r for r in records if r["valid"]]
+    assert valid, [r["reason"] for r in records]
+    for record in valid:
+        positions = np.array(record["positions"])
         # on the handle: out of the body, whose radius is 5 cm
-        assert (np.hypot(positions[:, 0], positions[:, 1]) > 0.052).all()
+        assert (np.hypot(positions[:, 0], positions[:, 1]) > 0.052).any()
+    executed = run_cli(["execute", "--no-record", "--store", store], input="".join(json.dumps(r) + "\n" for r in valid))
+    assert any(outcome["success"] for outcome in executed.ndjson()), executed.stderr

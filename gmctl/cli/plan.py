@@ -36,9 +36,9 @@ def load_planner_heuristic(store, kind: str, obj, seed: int):
     return heuristic_for(store, kind, obj, seed, on_bootstrap=info)
 
 
-def contact_region(ctx: click.Context, box: str | None, near: str | None,
-                   radius: float | None) -> "ContactRegion | None":
-    """The ``ContactRegion`` of ``--region`` / ``--near`` / ``--radius`` (None when none is given).
+def contact_region(ctx: click.Context, box: str | None, near: str | None, radius: float | None,
+                   fingers: str | None = None) -> "ContactRegion | None":
+    """The ``ContactRegion`` of ``--region`` / ``--near`` / ``--radius`` / ``--region-fingers`` (None: none given).
 
     Malformed values are usage errors (exit 2), named by their option.
     """
@@ -46,11 +46,13 @@ def contact_region(ctx: click.Context, box: str | None, near: str | None,
     from gmctl.planner.region import ContactRegion
 
     if box is None and near is None and radius is None:
+        if fingers is not None:
+            raise click.UsageError("--region-fingers needs --region or --near/--radius", ctx=ctx)
         return None
     if (near is None) != (radius is None):
         raise click.UsageError("--near X,Y,Z and --radius R go together (the ball the contacts lie in)", ctx=ctx)
     try:
-        return ContactRegion.from_text(box=box, near=near, radius=radius)
+        return ContactRegion.from_text(box=box, near=near, radius=radius, fingers=fingers or "all")
     except InputError as exc:
         hint = "'--region'" if box is not None and "centre" not in str(exc) else "'--near'"
         raise click.BadParameter(str(exc), ctx=ctx, param_hint=hint) from None
@@ -96,6 +98,9 @@ def planner_options(f):
                    "(object frame, m; with --region too: in both).")
 @click.option("--radius", "region_radius", type=FiniteFloat(low=0, low_open=True), default=None,
               help="With --near: the radius (m) of the ball the contacts lie in.")
+@click.option("--region-fingers", type=click.Choice(["all", "any", "finger1", "thumb", "finger2"]), default=None,
+              help="Whose contacts lie in the region: all three (default), at least one (any: e.g. one on a "
+                   "handle, the others where they hold best), or one finger's.")
 @click.option("--jobs", type=click.IntRange(min=1), default=None,
               help="Processes planning objects in parallel (default: the number of cores).")
 @planner_options
@@ -103,7 +108,7 @@ def planner_options(f):
 @seed_option
 @click.pass_context
 def command(ctx, object_names, meshes, scale, objects_from, count, kind, alpha, allow_duplicates, support_plane,
-            pose_index, region_box, region_near, region_radius, jobs, iterations, attempts, store_dir, seed):
+            pose_index, region_box, region_near, region_radius, region_fingers, jobs, iterations, attempts, store_dir, seed):
     """Plan N fingertip grasps on each object; one gmctl.grasp/1 JSON record a line on stdout.
 
     Each grasp is an HFTS search maximising Q1 + alpha R (R* alone with --heuristic rstar),
@@ -116,8 +121,8 @@ def command(ctx, object_names, meshes, scale, objects_from, count, kind, alpha, 
     whose hand comes within 2 mm of the table is invalid and re-planned. Several objects
     (--object, --mesh, --objects-from, in that order) are planned in --jobs processes; the
     records come object by object, the same as with --jobs 1. --region and/or --near/--radius
-    restrict all three contacts to a part of each object (records carry it as region; exit 2
-    when it holds no surface point). Uses the newest generation of
+    restrict the contacts to a part of each object, all three or as --region-fingers says
+    (records carry it as region; exit 2 when it holds no surface point). Uses the newest generation of
     the store (an empty store is bootstrapped first). Exit code 1 when some grasp found no
     valid realisation (its record is still printed, valid false); 3 for a bad object or mesh.
 
@@ -127,7 +132,7 @@ def command(ctx, object_names, meshes, scale, objects_from, count, kind, alpha, 
       gmctl plan --mesh mug.stl --scale 0.001 -n 5 --heuristic kdtree --seed 3
       gmctl plan --object box --object pen -n 20 --jobs 2 | gmctl execute
       gmctl plan --object jug -n 10 --support-plane | gmctl execute --physics
-      gmctl plan --object jug -n 10 --heuristic kdtree --region -0.095,-0.015,-0.06,-0.053,0.015,0.06
+      gmctl plan --object jug -n 10 --region -0.095,-0.015,-0.06,-0.053,0.015,0.06 --region-fingers any
     """
     from gmctl.sim.support import SupportSettings
     from gmctl.workflow.plan_many import ObjectSpec, PlanSettings, available_cores, plan_objects, read_object_list
@@ -143,7 +148,7 @@ def command(ctx, object_names, meshes, scale, objects_from, count, kind, alpha, 
         raise click.BadParameter(f"alpha must be a finite number, got {alpha}", ctx=ctx, param_hint="'--alpha'")
     if pose_index and not support_plane:
         raise click.UsageError("--pose-index needs --support-plane", ctx=ctx)
-    region = contact_region(ctx, region_box, region_near, region_radius)
+    region = contact_region(ctx, region_box, region_near, region_radius, region_fingers)
     settings = PlanSettings(kind=kind, count=count, seed=seed, alpha=alpha, iterations=iterations, attempts=attempts,
                             distinct=not allow_duplicates,
                             support=SupportSettings(pose_index=pose_index) if support_plane else None,

@@ -37,6 +37,8 @@ class FailureReason(StrEnum):
     NO_FORCE_CLOSURE = "no_force_closure"
     #: planning and execution with a support plane: the hand touches the table
     TABLE_COLLISION = "table_collision"
+    #: planning with a contact region: the search ended without the contacts the region asks for
+    OUTSIDE_REGION = "outside_region"
     #: execution: the record was not a valid plan, so it was not executed
     INVALID_PLAN = "invalid_plan"
     #: execution: the hand cannot be opened at the planned pose without touching the object
@@ -63,7 +65,8 @@ class PhysicsReason(StrEnum):
 REALISATION_REASONS = (FailureReason.ERROR_ABOVE_TOLERANCE, FailureReason.SELF_COLLISION,
                        FailureReason.OBJECT_COLLISION)
 #: Failures of a planned grasp (``gmctl.grasp/1``).
-PLANNING_REASONS = (*REALISATION_REASONS, FailureReason.NO_FORCE_CLOSURE, FailureReason.TABLE_COLLISION)
+PLANNING_REASONS = (*REALISATION_REASONS, FailureReason.NO_FORCE_CLOSURE, FailureReason.TABLE_COLLISION,
+                    FailureReason.OUTSIDE_REGION)
 #: Failures of an execution (``gmctl.outcome/1``), in the order they are checked
 #: (``physics_drop`` only with the dynamics check).
 EXECUTION_REASONS = (FailureReason.INVALID_PLAN, FailureReason.CANNOT_OPEN, FailureReason.TABLE_COLLISION,

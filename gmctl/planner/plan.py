@@ -49,7 +49,7 @@ from gmctl.hand.model import JOINT_NAMES
 from gmctl.objects.reference import object_reference
 from gmctl.planner.hfts import HftsParams, load_or_build_hierarchy
 from gmctl.planner.realise import PLANNER_RESTART_REASONS, realise_grasp
-from gmctl.planner.region import ContactRegion, restrict_hierarchy
+from gmctl.planner.region import ContactRegion, region_search_space, requiring_region, restrict_hierarchy
 from gmctl.planner.search import DEFAULT_ITERATIONS, SearchSpace, check_kind, search_grasp
 from gmctl.sim.scene import get_scene
 from gmctl.sim.support import DEFAULT_CLEARANCE, hand_table_collisions
@@ -212,7 +212,9 @@ def _plan(obj, heuristic, kind, n, seed, alpha, iterations, attempts, generation
     if region is not None:
         params, keep, keep_key = restrict_hierarchy(obj, region, params, keep, keep_key)
     tree, _ = load_or_build_hierarchy(obj, params, cache, keep=keep, keep_key=keep_key)
-    space = SearchSpace.for_object(tree, obj, heuristic, kind, alpha=alpha)
+    space = region_search_space(tree, obj, heuristic, kind, region, alpha=alpha)
+    if region is not None:
+        realise = requiring_region(realise, region)
     if not distinct:
         for index in range(int(n)):
             yield plan_one(space, obj, realise, seed, index, iterations, attempts, generation, support=support,

@@ -32,9 +32,15 @@ from typing import Callable, Sequence
 import numpy as np
 
 from gmctl.errors import InputError, UsageError
+from gmctl.grasp.reasons import FailureReason
+from gmctl.hand.model import FINGERTIP_NAMES
 from gmctl.objects import GraspObject
-from gmctl.planner.hfts import HftsParams, object_surface_points
+from gmctl.planner.hfts import HftsParams, Hierarchy, object_surface_points, smooth_mask
+from gmctl.planner.realise import Realisation
+from gmctl.planner.search import LevelTable, SearchSpace
 
+#: ``--region-fingers``: whose contacts must lie in the region.
+FINGER_CHOICES = ("all", "any", *FINGERTIP_NAMES)
 #: Fewest surface points a region must hold (a grasp needs three distinct contacts).
 MIN_REGION_POINTS = 3
 
@@ -88,14 +94,20 @@ class ContactRegion:
         Centre of the ball.
     radius : float or None
         Radius of the ball (> 0); given together with ``center``.
+    fingers : {"all", "any", "finger1", "thumb", "finger2"}
+        Whose contacts lie in the region: all three (the default), at least one, or that
+        finger's (module docstring).
     """
 
     low: tuple[float, float, float] | None = None
     high: tuple[float, float, float] | None = None
     center: tuple[float, float, float] | None = None
     radius: float | None = None
+    fingers: str = "all"
 
     def __post_init__(self) -> None:
+        if self.fingers not in FINGER_CHOICES:
+            raise InputError(f"region fingers must be one of {', '.join(FINGER_CHOICES)}, got {self.fingers!r}")
         for name in ("low", "high", "center"):
             value = getattr(self, name)
             if value is not None:
@@ -123,15 +135,15 @@ class ContactRegion:
             raise InputError(f"the region radius must be > 0 m, got {self.radius:g}")
 
     @classmethod
-    def from_text(cls, box: str | None = None, near: str | None = None,
-                  radius: float | None = None) -> "ContactRegion":
-        """The region of ``--region x0,y0,z0,x1,y1,z1`` and/or ``--near X,Y,Z --radius R``."""
+    def from_text(cls, box: str | None = None, near: str | None = None, radius: float | None = None,
+                  fingers: str = "all") -> "ContactRegion":
+        """The region of ``--region x0,y0,z0,x1,y1,z1`` and/or ``--near X,Y,Z --radius R``, ``--region-fingers``."""
         low = high = None
         if box is not None:
             numbers = parse_numbers(box, ("x0", "y0", "z0", "x1", "y1", "z1"), "the region box")
             low, high = numbers[:3], numbers[3:]
         center = parse_numbers(near, ("x", "y", "z"), "the region centre") if near is not None else None
-        return cls(low=_triple(low), high=_triple(high), center=_triple(center), radius=radius)
+        return cls(low=_triple(low), high=_triple(high), center=_triple(center), radius=radius, fingers=fingers)
 
     def contains(self, points: np.ndarray) -> np.ndarray:
         """Which points lie in the region (boundary included).
@@ -156,7 +168,7 @@ class ContactRegion:
         """The region as the grasp record's ``region`` field (``schemas/gmctl.grasp.v1.json``)."""
         return {"box": None if self.low is None or self.high is None else [list(self.low), list(self.high)],
                 "center": None if self.center is None else list(self.center),
-                "radius": self.radius}
+                "radius": self.radius, "fingers": self.fingers}
 
     def key(self) -> str:
         """Canonical text of the region (part of the hierarchy's cache key)."""
@@ -170,6 +182,25 @@ class ContactRegion:
         if self.center is not None and self.radius is not None:
             parts.append("ball of radius {:g} m about ({:g}, {:g}, {:g})".format(self.radius, *self.center))
         return " and ".join(parts)
+
+    def satisfied(self, inside: np.ndarray) -> np.ndarray:
+        """Whether contact triples have their contacts in the region as ``fingers`` asks.
+
+        Parameters
+        ----------
+        inside : np.ndarray, shape (K, 3), bool
+            Per triple, whether each finger's contact (finger1, thumb, finger2) is inside.
+
+        Returns
+        -------
+        np.ndarray, shape (K,), bool
+        """
+        inside = np.asarray(inside, dtype=bool).reshape(-1, 3)
+        if self.fingers == "all":
+            return np.asarray(inside.all(axis=1))
+        if self.fingers == "any":
+            return np.asarray(inside.any(axis=1))
+        return inside[:, FINGERTIP_NAMES.index(self.fingers)]
 
 
 def region_points(obj: GraspObject, region: ContactRegion, params: HftsParams = HftsParams()) -> np.ndarray:
@@ -227,14 +258,85 @@ def restrict_hierarchy(obj: GraspObject, region: ContactRegion, params: HftsPara
     # a box, has no extent across its plane, and a neighbourhood needs neighbours
     floor = MIN_RADIUS_SPACINGS / params.points_per_metre
     radius = min(params.smooth_radius, max(params.smooth_radius_fraction * extent, floor))
+    whole_radius = min(params.smooth_radius, params.smooth_radius_fraction * float(np.min(obj.mesh.extents)))
     params = dataclasses.replace(params, smooth_radius=radius)
     other = keep
+    smooth_outside: set = set()
+    if region.fingers != "all":
+        # the rest of the surface is filtered as without a region: the points smooth at the
+        # object's own radius (the same sampled points the build filters at the region's)
+        positions, normals, _ = object_surface_points(obj, params)
+        smooth = smooth_mask(positions, normals, whole_radius, params.smooth_max_variance, params.min_points)
+        smooth_outside = {row.tobytes() for row in positions[smooth]}
 
     def keep_in_region(points: np.ndarray) -> np.ndarray:
         kept = region.contains(points)
+        if region.fingers != "all":
+            kept |= np.array([row.tobytes() in smooth_outside for row in np.asarray(points, float)], dtype=bool)
         return kept if other is None else kept & np.asarray(other(points), dtype=bool)
 
     return params, keep_in_region, f"{keep_key}-region-{region.key()}"
 
 
-__all__ = ["MIN_REGION_POINTS", "ContactRegion", "parse_numbers", "region_points", "restrict_hierarchy"]
+class RegionSearchSpace(SearchSpace):
+    """A search space whose candidate triples must have their contacts in a region as it asks.
+
+    For ``fingers`` other than ``"all"`` the hierarchy holds the whole surface; a node "reaches"
+    the region when one of its leaves lies in it. Every level's table then marks as invalid the
+    triples without the asked-for nodes reaching the region (``any``: at least one; a finger:
+    that finger's), so the hill climbing and the descent never choose them, and at the leaves
+    the contacts are in the region. A start triple that does not qualify has Gamma = -inf, so
+    the first qualifying proposal replaces it.
+    """
+
+    def __init__(self, hierarchy: Hierarchy, center: np.ndarray, torque_scale: float, heuristic: object,
+                 kind: str, region: ContactRegion, alpha: float | None = None, **kwargs: object) -> None:
+        self.region = region
+        self.reaches = _nodes_reaching(hierarchy, region)
+        super().__init__(hierarchy, center, torque_scale, heuristic, kind, alpha=alpha, **kwargs)
+
+    def table(self, lists, bound_iterations: int | None = None) -> LevelTable:  # noqa: ANN001 (as the base)
+        table = super().table(lists, bound_iterations)
+        table.valid &= self.region.satisfied(self.reaches[table.nodes])
+        return table
+
+    def exact_gamma(self, table: LevelTable, row: int) -> tuple[float, float | None]:
+        if not table.valid[row]:
+            return -np.inf, 0.0 if self.uses_quality else None
+        return super().exact_gamma(table, row)
+
+
+def _nodes_reaching(tree: Hierarchy, region: ContactRegion) -> np.ndarray:
+    """Per node (M,), bool: one of its leaves (its own mean, for a leaf) lies in the region."""
+    reaches = np.zeros(tree.n_nodes, dtype=bool)
+    leaves = tree.first_child < 0
+    reaches[leaves] = region.contains(tree.position[leaves])
+    # children come after their parents (breadth first): one pass from the last node up
+    for node in range(tree.n_nodes - 1, 0, -1):
+        if reaches[node]:
+            reaches[tree.parent[node]] = True
+    return reaches
+
+
+def region_search_space(tree: Hierarchy, obj: GraspObject, heuristic: object, kind: str,
+                        region: ContactRegion | None, alpha: float | None = None) -> SearchSpace:
+    """The search space of planning on ``tree`` (built by :func:`restrict_hierarchy`) for ``region``."""
+    if region is None or region.fingers == "all":
+        return SearchSpace.for_object(tree, obj, heuristic, kind, alpha=alpha)
+    return RegionSearchSpace(tree, obj.center_mass, obj.torque_scale, heuristic, kind, region, alpha=alpha)
+
+
+def requiring_region(realise: Callable[..., Realisation], region: ContactRegion) -> Callable[..., Realisation]:
+    """``realise`` whose realisations are invalid (``outside_region``) when the contacts miss the region."""
+    def realise_in_region(positions: np.ndarray, normals: np.ndarray, theta0: np.ndarray, obj: GraspObject,
+                          rng: np.random.Generator | None = None) -> Realisation:
+        realisation = realise(positions, normals, theta0, obj, rng=rng)
+        if region.satisfied(region.contains(positions)[None])[0]:
+            return realisation
+        return dataclasses.replace(realisation, valid=False, reason=FailureReason.OUTSIDE_REGION)
+
+    return realise_in_region
+
+
+__all__ = ["FINGER_CHOICES", "MIN_REGION_POINTS", "ContactRegion", "RegionSearchSpace", "parse_numbers",
+           "region_points", "region_search_space", "requiring_region", "restrict_hierarchy"]
