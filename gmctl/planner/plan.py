@@ -27,8 +27,9 @@ Two options wrap the search and the realisation without changing them:
   contacts, e.g. from above instead of from below the table), then re-planned like any invalid
   one. Records carry ``support`` (null in free space).
 - ``region`` (:class:`gmctl.planner.region.ContactRegion`): a box and/or ball in the object
-  frame; the hierarchy is built from the surface points inside it (cached per region), so every
-  contact lies in it. Records carry ``region`` (null: the whole surface).
+  frame; all three contacts lie in it (the hierarchy is built from the surface inside it), or
+  at least one or one finger's (the search space takes only such triples). Records carry
+  ``region`` (null: the whole surface).
 """
 
 from __future__ import annotations
@@ -130,8 +131,8 @@ def plan_grasps(obj, heuristic, kind: str, n: int, seed: int, alpha: float | Non
     support : gmctl.sim.support.Support, optional
         The table the object rests on: grasps whose hand touches it are invalid and re-planned.
     region : gmctl.planner.region.ContactRegion, optional
-        Where the contacts may lie: the hierarchy is built from the surface inside it, so all
-        three contacts of every grasp are in it (:mod:`gmctl.planner.region`).
+        Where the contacts (all three, or as its ``fingers`` says) lie
+        (:mod:`gmctl.planner.region`).
 
     Returns
     -------

@@ -1,24 +1,38 @@
 """Contact regions: planning grasps on one part of an object (``gmctl plan --region``, ``--near --radius``).
 
 A :class:`ContactRegion` is an axis-aligned box, a ball, or both (their intersection), in the
-object's frame (metres). Planning with a region builds the object's HFTS from the surface points
-inside it only, so *all three* contacts of every planned grasp lie in the region (a contact is a
-leaf's mean point, and the region is convex, so the mean of points inside it is inside it too).
-Everything else (search, realisation, validity) is unchanged; the hand may touch the rest of
-the object only where the planner's collision rule allows it (the fingertips).
+object's frame (metres), and ``fingers``: whose contacts must lie in it.
+
+- ``fingers="all"`` (the default): the object's HFTS is built from the surface points inside
+  the region only, so all three contacts of every grasp lie in it (a contact is a leaf's mean
+  point, and the region is convex, so the mean of points inside it is inside it too).
+- ``"any"``, ``"finger1"``, ``"thumb"``, ``"finger2"``: the HFTS holds the whole surface, and
+  the search (:class:`RegionSearchSpace`) only takes triples with at least one contact (or that
+  finger's) in the region; the other contacts go where the objective puts them.
+
+Search, realisation and validity are otherwise unchanged. A grasp whose search still ended
+outside the region (a start it could not leave) is re-planned like an invalid one
+(``outside_region``).
 
 Why the smoothness radius changes. The HFTS drops "unsmooth" points, those whose neighbours
 within ``smooth_radius`` (12 mm) have widely varying normals (edges, corners). On a part thinner
 than about two radii the neighbourhood wraps round to the part's other side, so the whole part
-looks unsmooth: of the jug's 518 surface points on its 19.5 x 12 mm handle, 9 pass at 12 mm
-(the jug's full hierarchy then has almost no handle in it, and the few handle contacts the
-planner found, next to the handle's roots, collided with the body). The hierarchy's own rule
-already caps the radius at ``smooth_radius_fraction`` (1/4) of the object's smallest extent;
-with a region, it is capped at that fraction of the smallest extent of the region's surface
-points as well (the part being grasped is the object the rule is about), but not below 1.5
-point spacings (5 mm at 300 points/m; a flat region has no extent across its plane): 5 mm on
-the handle, where about 465 of the 518 points pass. The adapted radius is part of the parameters and so of the
-hierarchy's cache key, with the region itself.
+looks unsmooth: of the jug's 518 surface points on its 19.5 x 12 mm handle, 9 pass at 12 mm.
+The jug's full hierarchy therefore has almost no handle in it, which is why plans on the whole
+jug almost never touched it. The hierarchy's own rule already caps the radius at
+``smooth_radius_fraction`` (1/4) of the object's smallest extent; with a region the region's
+points are filtered at that fraction of *their* smallest extent (the part being grasped is the
+object the rule is about), but not below 1.5 point spacings (5 mm at 300 points/m; a flat
+region has no extent across its plane): 5 mm on the handle, where about 465 of the 518 points
+pass. The rest of the surface (``fingers`` other than ``"all"``) keeps the object's own radius.
+The radius, the region and ``fingers`` are part of the hierarchy's cache key.
+
+Which ``fingers`` for a handle. All three contacts on the jug's handle (19.5 x 12 mm, 29 mm
+from the body) are a pinch the SDH's 28 mm fingertips can hardly make: of 120 planned grasps
+20 were valid, and none survived ``gmctl execute`` (closing from the opened hand, a proximal
+link met the jug or a distal link reached the body before the handle: the planner lets distal
+links rest on the object anywhere). With ``fingers="any"`` the other contacts go to the body
+and most planned grasps are valid and hold (README, "On a part of the object").
 """
 
 from __future__ import annotations
