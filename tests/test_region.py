@@ -98,6 +98,8 @@ def test_the_handle_survives_the_smoothness_filter_only_at_the_regions_scale(jug
     assert hierarchy_key(jug.mesh_hash + key, restricted) != hierarchy_key(jug.mesh_hash, params)
     other, _, other_key = restrict_hierarchy(jug, ContactRegion.from_text(box="-0.095,-0.015,0,-0.053,0.015,0.06"))
     assert other_key != key
+    anywhere = ContactRegion(low=HANDLE_REGION.low, high=HANDLE_REGION.high, fingers="any")
+    assert restrict_hierarchy(jug, anywhere, params)[2] != key
     tree = build_hierarchy(jug, restricted, keep)
     assert tree.meta["points_used"] > 300
     assert HANDLE_REGION.contains(tree.position).all()

@@ -4,17 +4,14 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import click
 
 from gmctl.cli.common import FiniteFloat, emit, info, progress, seed_option, store_option
-from gmctl.errors import EXIT_FAILURE
+from gmctl.errors import EXIT_FAILURE, InputError
 from gmctl.heuristic.base import KINDS
-
-if TYPE_CHECKING:
-    from gmctl.planner.region import ContactRegion
 from gmctl.planner.plan import DEFAULT_ATTEMPTS
+from gmctl.planner.region import FINGER_CHOICES, ContactRegion
 from gmctl.planner.search import DEFAULT_ALPHA, DEFAULT_ITERATIONS
 
 
@@ -37,14 +34,11 @@ def load_planner_heuristic(store, kind: str, obj, seed: int):
 
 
 def contact_region(ctx: click.Context, box: str | None, near: str | None, radius: float | None,
-                   fingers: str | None = None) -> "ContactRegion | None":
+                   fingers: str | None = None) -> ContactRegion | None:
     """The ``ContactRegion`` of ``--region`` / ``--near`` / ``--radius`` / ``--region-fingers`` (None: none given).
 
     Malformed values are usage errors (exit 2), named by their option.
     """
-    from gmctl.errors import InputError
-    from gmctl.planner.region import ContactRegion
-
     if box is None and near is None and radius is None:
         if fingers is not None:
             raise click.UsageError("--region-fingers needs --region or --near/--radius", ctx=ctx)
@@ -98,7 +92,7 @@ def planner_options(f):
                    "(object frame, m; with --region too: in both).")
 @click.option("--radius", "region_radius", type=FiniteFloat(low=0, low_open=True), default=None,
               help="With --near: the radius (m) of the ball the contacts lie in.")
-@click.option("--region-fingers", type=click.Choice(["all", "any", "finger1", "thumb", "finger2"]), default=None,
+@click.option("--region-fingers", type=click.Choice(FINGER_CHOICES), default=None,
               help="Whose contacts lie in the region: all three (default), at least one (any: e.g. one on a "
                    "handle, the others where they hold best), or one finger's.")
 @click.option("--jobs", type=click.IntRange(min=1), default=None,

@@ -309,7 +309,7 @@ class RegionSearchSpace(SearchSpace):
         self.reaches = _nodes_reaching(hierarchy, region)
         super().__init__(hierarchy, center, torque_scale, heuristic, kind, alpha=alpha, **kwargs)
 
-    def table(self, lists, bound_iterations: int | None = None) -> LevelTable:  # noqa: ANN001 (as the base)
+    def table(self, lists: Sequence[np.ndarray], bound_iterations: int | None = None) -> LevelTable:
         table = super().table(lists, bound_iterations)
         table.valid &= self.region.satisfied(self.reaches[table.nodes])
         return table
