@@ -22,7 +22,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "gmctl"
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("__init__",),                             # the package root: __version__
     ("errors", "tolerances"),                  # the errors the CLI maps to exit codes; fixed scales
-    ("schemas", "files"),                      # record schemas, atomic output files
+    ("schemas", "files", "rotations"),         # record schemas, atomic output files; SO(3), poses
     ("hand", "objects", "store"),              # the SDH; the objects; the HDF5 memory (arrays only)
     ("grasp",),                                # grasp code, Q1, rigid fits and poses
     ("heuristic", "sim", "records"),           # R, R*, kd-tree; pybullet scenes; experience records

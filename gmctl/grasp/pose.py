@@ -3,20 +3,24 @@
 ``fit_rigid`` is the Kabsch / Umeyama least-squares fit without scaling, batched,
 always returning proper rotations (det = +1: a best fit that would need a reflection
 is replaced by the best proper rotation). Quaternions are (x, y, z, w), scalar last
-(scipy's order). ``check_pose`` validates a 4x4 hand pose H (every record's ``pose``); the
-execution, the physics check, rendering and export all read poses through it.
+(scipy's order). The rotation and pose helpers (``pose_matrix``, ``matrix_to_quaternion``,
+``transform_points``, ``check_pose``, ``skew``) live in :mod:`gmctl.rotations`; the names are
+imported here so that older imports keep working.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from gmctl.errors import InputError
-from gmctl.tolerances import POSE_ROTATION_TOL
-
-#: Rotation parts of a pose must be orthonormal to this.
-POSE_TOL = POSE_ROTATION_TOL
+from gmctl.rotations import (  # noqa: F401  (re-exported: they were defined here)
+    POSE_TOL,
+    check_pose,
+    matrix_to_quaternion,
+    pose_matrix,
+    skew,
+    transform_points,
+)
 
 
 def _as_point_sets(array, name: str) -> np.ndarray:
@@ -65,25 +69,6 @@ def fit_rigid(source, target):
     return rotation, translation
 
 
-def transform_points(rotation, translation, points) -> np.ndarray:
-    """Apply rigid motions to point sets: R p + t.
-
-    Parameters
-    ----------
-    rotation : array_like, shape (N, 3, 3)
-    translation : array_like, shape (N, 3)
-    points : array_like, shape (N, k, 3)
-
-    Returns
-    -------
-    moved : ndarray, shape (N, k, 3)
-    """
-    rotation = np.asarray(rotation, dtype=float)
-    translation = np.asarray(translation, dtype=float)
-    points = np.asarray(points, dtype=float)
-    return np.einsum("nij,nkj->nki", rotation, points) + translation[:, None, :]
-
-
 def positioning_error(fingertips, contacts) -> np.ndarray:
     """The paper's epsilon: mean fingertip-to-contact distance after the best rigid fit.
 
@@ -104,78 +89,3 @@ def positioning_error(fingertips, contacts) -> np.ndarray:
     rotation, translation = fit_rigid(fingertips, contacts)
     moved = transform_points(rotation, translation, fingertips)
     return np.linalg.norm(contacts - moved, axis=-1).mean(axis=-1)
-
-
-def pose_matrix(rotation, translation) -> np.ndarray:
-    """Homogeneous 4x4 matrices [[R, t], [0, 1]].
-
-    Parameters
-    ----------
-    rotation : array_like, shape (N, 3, 3)
-    translation : array_like, shape (N, 3)
-
-    Returns
-    -------
-    matrix : ndarray, shape (N, 4, 4)
-    """
-    rotation = np.asarray(rotation, dtype=float).reshape(-1, 3, 3)
-    translation = np.asarray(translation, dtype=float).reshape(-1, 3)
-    matrix = np.zeros((rotation.shape[0], 4, 4))
-    matrix[:, :3, :3] = rotation
-    matrix[:, :3, 3] = translation
-    matrix[:, 3, 3] = 1.0
-    return matrix
-
-
-def matrix_to_quaternion(rotation) -> np.ndarray:
-    """Unit quaternions of rotation matrices, in (x, y, z, w) order (scalar last).
-
-    Parameters
-    ----------
-    rotation : array_like, shape (N, 3, 3)
-
-    Returns
-    -------
-    quaternion : ndarray, shape (N, 4)
-        (x, y, z, w), with w >= 0 (the canonical one of the pair q, -q).
-    """
-    rotation = np.asarray(rotation, dtype=float).reshape(-1, 3, 3)
-    quaternion = Rotation.from_matrix(rotation).as_quat()
-    # q and -q are the same rotation: pick w >= 0 so output is reproducible.
-    return np.where(quaternion[:, 3:4] < 0, -quaternion, quaternion)
-
-
-def check_pose(pose) -> np.ndarray:
-    """A 4x4 homogeneous pose with a proper rotation, as floats (4, 4).
-
-    Raises
-    ------
-    InputError
-        Wrong shape, non-finite entries, last row not (0, 0, 0, 1), rotation not orthonormal
-        (to ``POSE_TOL``) or a reflection.
-    """
-    try:
-        pose = np.asarray(pose, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError("pose must be a 4x4 matrix of numbers (rows of the palm pose)") from None
-    if pose.shape != (4, 4):
-        raise InputError(f"pose must be a 4x4 matrix, got shape {pose.shape}")
-    if not np.all(np.isfinite(pose)):
-        raise InputError("pose must hold finite numbers")
-    if not np.allclose(pose[3], [0.0, 0.0, 0.0, 1.0], atol=POSE_TOL):
-        raise InputError("pose must be homogeneous: its last row must be 0 0 0 1")
-    rotation = pose[:3, :3]
-    if not np.allclose(rotation.T @ rotation, np.eye(3), atol=POSE_TOL) or np.linalg.det(rotation) < 0:
-        raise InputError("pose's rotation part is not a proper rotation (orthonormal, det +1)")
-    return pose
-
-
-def skew(vectors) -> np.ndarray:
-    """Cross-product matrices [v]x of vectors (..., 3) -> (..., 3, 3): ``skew(v) @ u == cross(v, u)``."""
-    vectors = np.asarray(vectors, dtype=float)
-    out = np.zeros(vectors.shape + (3,))
-    x, y, z = vectors[..., 0], vectors[..., 1], vectors[..., 2]
-    out[..., 0, 1], out[..., 0, 2] = -z, y
-    out[..., 1, 0], out[..., 1, 2] = z, -x
-    out[..., 2, 0], out[..., 2, 1] = -y, x
-    return out

@@ -25,10 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gmctl.grasp.pose import skew
 from gmctl.hand.kinematics import forward_kinematics
 from gmctl.hand.model import LOWER, N_JOINTS, UPPER
-from gmctl.tolerances import SMALL_ROTATION_ANGLE
+from gmctl.rotations import rotations_from_vectors, skew
 
 
 @dataclass(frozen=True)
@@ -61,17 +60,6 @@ class LmSettings:
     cost_rtol: float = 1e-10
     cost_atol: float = 1e-16
     joint_step: float = 1e-6
-
-
-def rotations_from_vectors(omega: np.ndarray) -> np.ndarray:
-    """Rodrigues' formula, batched: rotation vectors (B, 3) -> rotation matrices (B, 3, 3)."""
-    angle = np.linalg.norm(omega, axis=-1)
-    small = angle < SMALL_ROTATION_ANGLE
-    safe = np.where(small, 1.0, angle)
-    a = np.where(small, 1.0, np.sin(safe) / safe)
-    b = np.where(small, 0.5, (1.0 - np.cos(safe)) / safe**2)
-    k = skew(omega)
-    return np.eye(3) + a[:, None, None] * k + b[:, None, None] * (k @ k)
 
 
 class _Problem:

@@ -38,7 +38,6 @@ import numpy as np
 
 from gmctl.errors import InputError, PlanningError
 from gmctl.grasp.code import grasp_code
-from gmctl.grasp.pose import matrix_to_quaternion
 from gmctl.grasp.quality import ferrari_canny
 from gmctl.grasp.reasons import FailureReason, reason_text
 from gmctl.hand.kinematics import LINK_RADIUS
@@ -47,6 +46,7 @@ from gmctl.objects.reference import object_reference
 from gmctl.planner.hfts import HftsParams, load_or_build_hierarchy
 from gmctl.planner.realise import PLANNER_RESTART_REASONS, realise_grasp
 from gmctl.planner.search import DEFAULT_ITERATIONS, SearchSpace, check_kind, search_grasp
+from gmctl.rotations import quaternion_xyzw
 from gmctl.sim.scene import get_scene
 from gmctl.sim.support import DEFAULT_CLEARANCE, hand_table_collisions
 
@@ -63,11 +63,6 @@ DISTINCT_EXTRA_FACTOR = 3
 def grasp_rng(seed: int, index: int) -> np.random.Generator:
     """The generator of grasp ``index`` of a command run with ``seed``."""
     return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(int(index),)))
-
-
-def quaternion_xyzw(rotation: np.ndarray) -> np.ndarray:
-    """Unit quaternion (x, y, z, w) of a rotation matrix (3, 3), with w >= 0."""
-    return matrix_to_quaternion(rotation)[0]
 
 
 def _check_arguments(n, seed, iterations, attempts):

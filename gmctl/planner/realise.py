@@ -40,11 +40,14 @@ import numpy as np
 
 from gmctl import tolerances
 from gmctl.errors import InputError
-from gmctl.grasp.pose import fit_rigid, matrix_to_quaternion, pose_matrix, skew
+from gmctl.grasp.pose import fit_rigid
 from gmctl.grasp.reasons import REALISATION_REASONS, FailureReason, reason_text
 from gmctl.hand.kinematics import forward_kinematics
 from gmctl.hand.model import LOWER, N_JOINTS, UPPER
 from gmctl.planner.lm import LmSettings, solve_batch
+from gmctl.rotations import left_jacobian as _left_jacobian
+from gmctl.rotations import matrix_to_quaternion, pose_matrix, rotation_from_vector, skew
+from gmctl.rotations import orthonormalise as _orthonormalise
 from gmctl.sim.scene import default_checker, get_scene
 
 #: Weight of the normal residuals (metres per unit of normal difference): a pad normal off by
@@ -143,28 +146,6 @@ class Realisation:
             "object_collision": list(self.object_collision),
             "object_checked": bool(self.object_checked),
         }
-
-
-# ------------------------------------------------------------------ rotation maths
-def rotation_from_vector(omega):
-    """Rodrigues' formula: rotation vector (3,) -> rotation matrix (3, 3)."""
-    omega = np.asarray(omega, dtype=float)
-    angle = float(np.linalg.norm(omega))
-    K = skew(omega)
-    if angle < tolerances.SMALL_ROTATION_ANGLE:
-        return np.eye(3) + K + 0.5 * K @ K
-    return (np.eye(3) + np.sin(angle) / angle * K
-            + (1.0 - np.cos(angle)) / angle**2 * K @ K)
-
-
-def _left_jacobian(omega):
-    """Left Jacobian J_l (3, 3) of SO(3): exp(omega + d) ~ exp(J_l d) exp(omega)."""
-    angle = float(np.linalg.norm(omega))
-    K = skew(omega)
-    if angle < 1e-6:
-        return np.eye(3) + 0.5 * K + K @ K / 6.0
-    return (np.eye(3) + (1.0 - np.cos(angle)) / angle**2 * K
-            + (angle - np.sin(angle)) / angle**3 * K @ K)
 
 
 # ------------------------------------------------------------------ residuals
@@ -317,16 +298,6 @@ def post_optimise(positions, normals, theta0, pose0, *, normal_weight=DEFAULT_NO
         positions, normals, np.asarray(theta0, float)[None], pose0[None, :3, :3], pose0[None, :3, 3],
         normal_weight=normal_weight, settings=settings)
     return theta[0], pose_matrix(_orthonormalise(rotation[0]), translation[0])[0], nfev
-
-
-def _orthonormalise(rotation):
-    """Nearest proper rotation (removes round-off of the composed rotations)."""
-    u, _, vt = np.linalg.svd(rotation)
-    fixed = u @ vt
-    if np.linalg.det(fixed) < 0:
-        u[:, -1] *= -1
-        fixed = u @ vt
-    return fixed
 
 
 def _check_contacts(positions, normals):

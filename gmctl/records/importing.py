@@ -29,6 +29,7 @@ from gmctl.hand.kinematics import forward_kinematics
 from gmctl.hand.model import validate_joints
 from gmctl.objects import load_object
 from gmctl.objects.reference import BUILTIN_SOURCE, parse_reference
+from gmctl.rotations import check_pose
 from gmctl.schemas import load_schema
 from gmctl.store.experiences import ExperienceBatch
 
@@ -43,18 +44,6 @@ def _schema_message(error) -> str:
     if len(text) > 160:
         text = text[:157] + "..."
     return f"{where}: {text}" if where else text
-
-
-def _check_pose(pose) -> np.ndarray:
-    pose = np.asarray(pose, dtype=float)
-    rotation = pose[:3, :3]
-    if not np.all(np.isfinite(pose)):
-        raise InputError("pose must hold finite numbers")
-    if not np.allclose(pose[3], [0, 0, 0, 1], atol=ROTATION_TOL):
-        raise InputError("pose must be a homogeneous 4x4 matrix (last row 0 0 0 1)")
-    if not np.allclose(rotation.T @ rotation, np.eye(3), atol=ROTATION_TOL) or np.linalg.det(rotation) < 0:
-        raise InputError("pose's rotation part must be a proper rotation matrix")
-    return pose
 
 
 #: gmctl's own records that ``experience add`` reads as experiences, and the field saying each
@@ -155,7 +144,7 @@ def records_to_batch(records) -> ExperienceBatch:
                 raise InputError(f"mesh_hash {record['mesh_hash'][:12]}... does not match object "
                                  f"{record['object']!r} (mesh_hash {obj.mesh_hash[:12]}...); "
                                  "the experience was made on another mesh")
-            pose = _check_pose(record["pose"]) if "pose" in record else None
+            pose = check_pose(record["pose"], tolerance=ROTATION_TOL) if "pose" in record else None
         except InputError as exc:
             raise InputError(f"line {line}: {exc}") from None
         rows["joints"].append(joints)

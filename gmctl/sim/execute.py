@@ -62,7 +62,6 @@ import numpy as np
 
 from gmctl.errors import InputError
 from gmctl.grasp.code import contact_radius, grasp_code
-from gmctl.grasp.pose import check_pose  # re-exported: it was defined here
 from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, ferrari_canny
 from gmctl.grasp.reasons import EXECUTION_REASONS, FailureReason, reason_text
 from gmctl.hand.kinematics import (
@@ -77,6 +76,7 @@ from gmctl.hand.kinematics import (
 from gmctl.hand.model import FINGERTIP_NAMES, LOWER, N_JOINTS, UPPER, validate_joints
 from gmctl.objects.load import GraspObject
 from gmctl.objects.reference import object_reference, parse_reference
+from gmctl.rotations import check_pose  # re-exported: it was defined here
 from gmctl.schemas import check_record
 from gmctl.sim.lift import LiftSettings, lift_check
 from gmctl.sim.physics import PhysicsResult, physics_check

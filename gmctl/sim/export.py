@@ -27,10 +27,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from gmctl.errors import InputError
-from gmctl.grasp.pose import matrix_to_quaternion
 from gmctl.hand.kinematics import FINGER_JOINTS
 from gmctl.hand.model import LOWER
 from gmctl.hand.ros import DRIVER_ORDER, MIMIC_JOINT, PALM_LINK, mimic_position, to_driver_order
+from gmctl.rotations import matrix_to_quaternion
 from gmctl.sim.execute import DEFAULT_OPEN_BY, joints_and_pose
 
 JOINTSTATE_SCHEMA = "gmctl.jointstate/1"

@@ -33,7 +33,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from gmctl.errors import InputError
 from gmctl.grasp.quality import DEFAULT_MU
@@ -41,6 +40,7 @@ from gmctl.grasp.reasons import PhysicsReason
 from gmctl.hand import urdf_path
 from gmctl.hand.kinematics import connect_pybullet, import_pybullet, pybullet_joint_arrays, pybullet_load_flags
 from gmctl.hand.model import UPPER, validate_joints
+from gmctl.rotations import bullet_quaternion, pose_from_quaternion, rotation_angle
 from gmctl.sim.decompose import ConvexParts, convex_parts
 from gmctl.sim.physics import (
     DEFAULT_DENSITY,
@@ -119,22 +119,6 @@ class LiftSettings:
                 raise InputError(f"lift test: {name} must be a number >= 0, got {value}")
 
 
-def _matrix(position, quaternion) -> np.ndarray:
-    out = np.eye(4)
-    out[:3, :3] = Rotation.from_quat(np.asarray(quaternion, float)).as_matrix()
-    out[:3, 3] = position
-    return out
-
-
-def _quat(rotation) -> list:
-    """xyzw quaternion of a rotation matrix, as pybullet takes it."""
-    return Rotation.from_matrix(rotation).as_quat().tolist()
-
-
-def _angle(rotation) -> float:
-    return float(np.linalg.norm(Rotation.from_matrix(rotation).as_rotvec()))
-
-
 class _TableWorld(PybulletWorld):
     """The table, the object resting on it and the hand carried by a constraint (table frame)."""
 
@@ -160,9 +144,9 @@ class _TableWorld(PybulletWorld):
             self.object_inertial = inertial
             self.object = p.createMultiBody(baseMass=mass, baseCollisionShapeIndex=shape,
                                             baseInertialFramePosition=center.tolist(),
-                                            baseInertialFrameOrientation=_quat(axes), physicsClientId=cid)
+                                            baseInertialFrameOrientation=bullet_quaternion(axes), physicsClientId=cid)
             p.resetBasePositionAndOrientation(self.object, placed[:3, 3].tolist(),
-                                              _quat(placed[:3, :3]),
+                                              bullet_quaternion(placed[:3, :3]),
                                               physicsClientId=cid)
             p.changeDynamics(self.object, -1, localInertiaDiagonal=moments.tolist(), lateralFriction=settings.mu,
                              spinningFriction=SPINNING_FRICTION, rollingFriction=ROLLING_FRICTION,
@@ -173,10 +157,10 @@ class _TableWorld(PybulletWorld):
             self.hand = p.loadURDF(str(urdf_path()), useFixedBase=False, flags=pybullet_load_flags(),
                                    physicsClientId=cid)
             dynamics = p.getDynamicsInfo(self.hand, -1, physicsClientId=cid)
-            self.hand_inertial = _matrix(dynamics[3], dynamics[4])
+            self.hand_inertial = pose_from_quaternion(dynamics[3], dynamics[4])
             base = support.transform @ pose @ self.hand_inertial
             p.resetBasePositionAndOrientation(self.hand, base[:3, 3].tolist(),
-                                              _quat(base[:3, :3]),
+                                              bullet_quaternion(base[:3, :3]),
                                               physicsClientId=cid)
             joint_indices, angles = pybullet_joint_arrays(joints)
             self.joint_indices = [int(i) for i in joint_indices]
@@ -188,7 +172,7 @@ class _TableWorld(PybulletWorld):
             self.base_start = base
             self.carrier = p.createConstraint(self.hand, -1, -1, -1, p.JOINT_FIXED, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0],
                                               base[:3, 3].tolist(),
-                                              childFrameOrientation=_quat(base[:3, :3]),
+                                              childFrameOrientation=bullet_quaternion(base[:3, :3]),
                                               physicsClientId=cid)
             p.changeConstraint(self.carrier, maxForce=HOLD_FORCE, physicsClientId=cid)
             self.joints = np.asarray(joints, float).copy()
@@ -209,7 +193,7 @@ class _TableWorld(PybulletWorld):
         """Carry the hand to its start pose shifted by ``offset`` (3,) m, table frame."""
         target = self.base_start[:3, 3] + np.asarray(offset, float)
         self.p.changeConstraint(self.carrier, jointChildPivot=target.tolist(),
-                                jointChildFrameOrientation=_quat(self.base_start[:3, :3]),
+                                jointChildFrameOrientation=bullet_quaternion(self.base_start[:3, :3]),
                                 maxForce=HOLD_FORCE, physicsClientId=self.cid)
 
     def step(self):
@@ -218,11 +202,11 @@ class _TableWorld(PybulletWorld):
     def object_frame(self) -> np.ndarray:
         """The object frame in the table frame (4, 4)."""
         position, quat = self.p.getBasePositionAndOrientation(self.object, physicsClientId=self.cid)
-        return _matrix(position, quat) @ np.linalg.inv(self.object_inertial)
+        return pose_from_quaternion(position, quat) @ np.linalg.inv(self.object_inertial)
 
     def palm_frame(self) -> np.ndarray:
         position, quat = self.p.getBasePositionAndOrientation(self.hand, physicsClientId=self.cid)
-        return _matrix(position, quat) @ np.linalg.inv(self.hand_inertial)
+        return pose_from_quaternion(position, quat) @ np.linalg.inv(self.hand_inertial)
 
     def object_in_palm(self) -> np.ndarray:
         return np.linalg.inv(self.palm_frame()) @ self.object_frame()
@@ -304,7 +288,7 @@ def _run(world, settings: LiftSettings, parts) -> PhysicsResult:
         steps += 1
     settled = world.object_frame()
     settle_displacement = float(np.linalg.norm(settled[:3, 3] - start[:3, 3]))
-    settle_rotation = _angle(start[:3, :3].T @ settled[:3, :3])
+    settle_rotation = rotation_angle(start[:3, :3].T @ settled[:3, :3])
     common.update(settle_displacement_m=settle_displacement, settle_rotation_rad=settle_rotation)
     if settle_displacement > settings.max_displacement or settle_rotation > settings.max_rotation:
         return PhysicsResult(stable=False, reason=PhysicsReason.UNSTABLE_START, max_displacement_m=settle_displacement,
@@ -319,7 +303,7 @@ def _run(world, settings: LiftSettings, parts) -> PhysicsResult:
         now = world.object_in_palm()
         names.append(name)
         moved_by.append(float(np.linalg.norm(now[:3, 3] - held[:3, 3])))
-        turned_by.append(_angle(held[:3, :3].T @ now[:3, :3]))
+        turned_by.append(rotation_angle(held[:3, :3].T @ now[:3, :3]))
         touching.append(world.in_hand())
     displacements, rotations, contact = np.array(moved_by), np.array(turned_by), np.array(touching)
     risen = float(world.object_frame()[2, 3] - settled[2, 3])

@@ -58,15 +58,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from gmctl.errors import InputError
-from gmctl.grasp.pose import check_pose
 from gmctl.grasp.quality import DEFAULT_MU
 from gmctl.grasp.reasons import PHYSICS_REASONS, PhysicsReason, reason_text
 from gmctl.hand import urdf_path
 from gmctl.hand.kinematics import connect_pybullet, import_pybullet, pybullet_joint_arrays, pybullet_load_flags
 from gmctl.hand.model import UPPER, validate_joints
+from gmctl.rotations import bullet_quaternion, check_pose, pose_from_quaternion, quaternion_angle
 from gmctl.sim.decompose import SHAPE_HULL, ConvexParts, convex_parts
 from gmctl.tolerances import NORMAL_MIN_NORM
 
@@ -222,12 +221,6 @@ def _positive(name, value, allow_zero=False):
     return value
 
 
-def _rotation_angle(q_from, q_to) -> float:
-    """Angle (rad) of the rotation between two xyzw quaternions."""
-    dot = abs(float(np.dot(q_from, q_to)))
-    return 2.0 * float(np.arccos(min(1.0, dot)))
-
-
 def mass_properties(mesh, density: float = DEFAULT_DENSITY, min_mass: float = DEFAULT_MIN_MASS):
     """Mass, centre of mass and principal inertia of a mesh at a density.
 
@@ -311,12 +304,10 @@ class _World(PybulletWorld):
             self.hand = p.loadURDF(str(urdf_path()), useFixedBase=True, flags=pybullet_load_flags(),
                                    physicsClientId=cid)
             inertial = p.getDynamicsInfo(self.hand, -1, physicsClientId=cid)
-            local = np.eye(4)
-            local[:3, :3] = Rotation.from_quat(inertial[4]).as_matrix()
-            local[:3, 3] = inertial[3]
+            local = pose_from_quaternion(inertial[3], inertial[4])
             base = pose @ local
             p.resetBasePositionAndOrientation(self.hand, base[:3, 3].tolist(),
-                                              Rotation.from_matrix(base[:3, :3]).as_quat().tolist(),
+                                              bullet_quaternion(base[:3, :3]),
                                               physicsClientId=cid)
             joint_indices, angles = pybullet_joint_arrays(joints)
             self.joint_indices = [int(i) for i in joint_indices]
@@ -334,7 +325,7 @@ class _World(PybulletWorld):
             shape = object_shape(p, cid, parts)
             if shape < 0:
                 raise InputError("pybullet could not build a convex collision shape of the object")
-            self.inertial_quat = Rotation.from_matrix(axes).as_quat()
+            self.inertial_quat = np.asarray(bullet_quaternion(axes))
             self.center = center
             self.mass = mass
             self.object = p.createMultiBody(baseMass=mass, baseCollisionShapeIndex=shape,
@@ -475,7 +466,7 @@ def _run(world, units, names, duration_s, settle_s, load_factor, squeeze, max_di
         steps += 1
     settled_position, settled_quat = world.object_pose()
     settle_displacement = float(np.linalg.norm(settled_position - start_position))
-    settle_rotation = _rotation_angle(start_quat, settled_quat)
+    settle_rotation = quaternion_angle(start_quat, settled_quat)
     common.update(settle_displacement_m=settle_displacement, settle_rotation_rad=settle_rotation)
     if settle_displacement > max_displacement or settle_rotation > max_rotation:
         return PhysicsResult(stable=False, reason=PhysicsReason.UNSTABLE_START, max_displacement_m=settle_displacement,
@@ -502,7 +493,7 @@ def _run(world, units, names, duration_s, settle_s, load_factor, squeeze, max_di
                 break
         position, quat = world.object_pose()
         moved_by.append(float(np.linalg.norm(position - settled_position)))
-        turned_by.append(_rotation_angle(settled_quat, quat))
+        turned_by.append(quaternion_angle(settled_quat, quat))
         touching.append(world.touching())
     displacements, rotations, contact = np.array(moved_by), np.array(turned_by), np.array(touching)
     moved = (displacements > max_displacement) | (rotations > max_rotation)

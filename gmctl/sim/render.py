@@ -40,7 +40,6 @@ from typing import Sequence
 
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
-from scipy.spatial.transform import Rotation
 
 from gmctl.errors import InputError
 from gmctl.files import write_atomic
@@ -58,6 +57,7 @@ from gmctl.hand.kinematics import (
 )
 from gmctl.hand.model import FINGERTIP_NAMES, N_JOINTS
 from gmctl.objects.load import GraspObject
+from gmctl.rotations import bullet_quaternion, pose_from_quaternion, quaternion_z_to
 from gmctl.sim.execute import joints_and_pose
 from gmctl.sim.support import Support, support_from_record
 from gmctl.tolerances import NORMAL_MIN_NORM
@@ -364,24 +364,6 @@ def object_picture(obj, support: Support | None = None) -> GraspPicture:
 
 
 # ----------------------------------------------------------------- renderer
-def _transform(position, quaternion_xyzw) -> np.ndarray:
-    out = np.eye(4)
-    out[:3, :3] = Rotation.from_quat(np.asarray(quaternion_xyzw, dtype=float)).as_matrix()
-    out[:3, 3] = position
-    return out
-
-
-def _quaternion_z_to(direction) -> list:
-    """Quaternion (x, y, z, w) of a rotation taking +z onto ``direction`` (unit)."""
-    direction = np.asarray(direction, dtype=float)
-    z = np.array([0.0, 0.0, 1.0])
-    axis = np.cross(z, direction)
-    sine, cosine = np.linalg.norm(axis), float(np.dot(z, direction))
-    if sine < 1e-12:
-        return [0.0, 0.0, 0.0, 1.0] if cosine > 0 else [1.0, 0.0, 0.0, 0.0]
-    return list(Rotation.from_rotvec(axis / sine * math.atan2(sine, cosine)).as_quat())
-
-
 def _linear_depth(buffer, near, far) -> np.ndarray:
     """Distance along the view axis (m) of an OpenGL depth buffer in [0, 1]."""
     return far * near / (far - (far - near) * np.asarray(buffer, dtype=float))
@@ -436,7 +418,7 @@ class GraspRenderer:
             p.changeVisualShape(self.hand_id, link, rgbaColor=[*HAND_COLOUR, 1.0], physicsClientId=cid)
         dynamics = p.getDynamicsInfo(self.hand_id, -1, physicsClientId=cid)
         # pybullet places a base by its inertial frame, not by the URDF link frame
-        self._base_inertial = _transform(dynamics[3], dynamics[4])
+        self._base_inertial = pose_from_quaternion(dynamics[3], dynamics[4])
         self._hide_hand()
         self._object_ids = {}       # mesh hash -> body id (one shown at a time)
         self._shown_object = None
@@ -475,7 +457,7 @@ class GraspRenderer:
             p.resetJointState(self.hand_id, int(index), float(angle), 0.0, physicsClientId=cid)
         base = pose @ self._base_inertial
         p.resetBasePositionAndOrientation(self.hand_id, base[:3, 3].tolist(),
-                                          list(Rotation.from_matrix(base[:3, :3]).as_quat()), physicsClientId=cid)
+                                          bullet_quaternion(base[:3, :3]), physicsClientId=cid)
 
     def _ensure_markers(self, length):
         """The marker bodies, rebuilt when the normal length changes."""
@@ -507,7 +489,7 @@ class GraspRenderer:
                 p.resetBasePositionAndOrientation(line, _AWAY, [0, 0, 0, 1], physicsClientId=cid)
                 continue
             p.resetBasePositionAndOrientation(sphere, positions[i].tolist(), [0, 0, 0, 1], physicsClientId=cid)
-            p.resetBasePositionAndOrientation(line, positions[i].tolist(), _quaternion_z_to(normals[i]),
+            p.resetBasePositionAndOrientation(line, positions[i].tolist(), quaternion_z_to(normals[i]),
                                               physicsClientId=cid)
 
     # ------------------------------------------------------------- camera
@@ -678,7 +660,7 @@ class GraspRenderer:
         slab[:3, 3] = [centre[0], centre[1], -TABLE_THICKNESS / 2]
         placed = support.table_in_object() @ slab
         p.resetBasePositionAndOrientation(self._table_id, placed[:3, 3].tolist(),
-                                          list(Rotation.from_matrix(placed[:3, :3]).as_quat()), physicsClientId=cid)
+                                          bullet_quaternion(placed[:3, :3]), physicsClientId=cid)
 
     def _prepare(self, picture: GraspPicture):
         self._current = picture.obj

@@ -34,7 +34,6 @@ import os
 from collections import OrderedDict
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 from trimesh.proximity import signed_distance
 
 from gmctl.errors import InputError
@@ -50,7 +49,7 @@ from gmctl.hand.kinematics import (
 )
 from gmctl.hand.model import FINGERTIP_NAMES, LOWER, N_JOINTS, UPPER
 from gmctl.objects import mesh_hash
-from gmctl.tolerances import POSE_ROTATION_TOL
+from gmctl.rotations import bullet_quaternion, check_pose, pose_from_quaternion
 
 #: Links that carry the fingertips: they may touch the object (rows finger1, thumb, finger2).
 FINGERTIP_LINKS = ("finger1_distal", "thumb_distal", "finger2_distal")
@@ -64,26 +63,11 @@ CLOSE_DIRECTION = np.array([0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
 SCENE_CACHE_SIZE = 4
 
 
-def _check_pose(pose) -> np.ndarray:
-    pose = np.asarray(pose, dtype=float)
-    if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
-        raise InputError(f"hand pose must be a finite 4x4 matrix, got shape {pose.shape}")
-    rotation = pose[:3, :3]
-    if (not np.allclose(rotation @ rotation.T, np.eye(3), atol=POSE_ROTATION_TOL)
-            or np.linalg.det(rotation) < 0):
-        raise InputError("hand pose rotation is not a proper rotation (orthonormal, det +1)")
-    return pose
-
-
 def _check_joints(joints) -> np.ndarray:
     joints = np.asarray(joints, dtype=float).reshape(-1)
     if joints.shape != (N_JOINTS,) or not np.all(np.isfinite(joints)):
         raise InputError(f"expected {N_JOINTS} finite joint angles, got shape {joints.shape}")
     return joints
-
-
-def _quaternion_xyzw(rotation) -> list:
-    return list(Rotation.from_matrix(rotation).as_quat())
 
 
 class HandObjectScene:
@@ -158,7 +142,7 @@ class HandObjectScene:
         self._names_of = {i: n for n, i in self.link_index.items()}
         # pybullet places a base by its inertial frame: keep the palm's local inertial offset
         dynamics = p.getDynamicsInfo(self.hand_id, -1, physicsClientId=cid)
-        self._base_inertial = _transform(dynamics[3], dynamics[4])
+        self._base_inertial = pose_from_quaternion(dynamics[3], dynamics[4])
         # the inside test needs a closed mesh; an open one is checked on its triangles only
         self._can_test_inside = bool(getattr(mesh, "is_watertight", False))
         self.joints = np.zeros(N_JOINTS)
@@ -190,14 +174,14 @@ class HandObjectScene:
             Palm frame in the object (world) frame.
         """
         joints = _check_joints(joints)
-        pose = _check_pose(pose)
+        pose = check_pose(pose)
         p, cid = self._p, self.client
         indices, angles = pybullet_joint_arrays(joints)
         for index, angle in zip(indices, angles, strict=True):
             p.resetJointState(self.hand_id, int(index), float(angle), 0.0, physicsClientId=cid)
         base = pose @ self._base_inertial
         p.resetBasePositionAndOrientation(self.hand_id, base[:3, 3].tolist(),
-                                          _quaternion_xyzw(base[:3, :3]), physicsClientId=cid)
+                                          bullet_quaternion(base[:3, :3]), physicsClientId=cid)
         self.joints = joints.copy()
         self.pose = pose.copy()
 
@@ -259,7 +243,7 @@ class HandObjectScene:
             return self.pose.copy()
         state = p.getLinkState(self.hand_id, index, computeForwardKinematics=True,
                                physicsClientId=cid)
-        return _transform(state[4], state[5])
+        return pose_from_quaternion(state[4], state[5])
 
     def fingertip_positions(self) -> np.ndarray:
         """Fingertip contact points from pybullet, in the object frame.
@@ -279,7 +263,7 @@ class HandObjectScene:
         p, cid = self._p, self.client
         states = p.getLinkStates(self.hand_id, list(PYBULLET_TIP_LINKS), computeForwardKinematics=True,
                                  physicsClientId=cid)
-        return np.array([_transform(s[4], s[5])[:3, 0] for s in states])
+        return np.array([pose_from_quaternion(s[4], s[5])[:3, 0] for s in states])
 
     # ------------------------------------------------------------ closing
     def step_close(self, joint_deltas, distance: float = 0.0) -> dict:
@@ -379,13 +363,6 @@ class HandObjectScene:
 
     def __del__(self):
         self.close()
-
-
-def _transform(position, quaternion_xyzw) -> np.ndarray:
-    out = np.eye(4)
-    out[:3, :3] = Rotation.from_quat(np.asarray(quaternion_xyzw, dtype=float)).as_matrix()
-    out[:3, 3] = position
-    return out
 
 
 # ---------------------------------------------------------------- cache
