@@ -49,7 +49,8 @@ def measure(obj, heuristic, store, n=N_GRASPS):
 
 def main(argv):
     store = Store(argv[0] if argv else "store")
-    heuristic, generation = load_heuristic(store, "forest", seed=0)
+    loaded = load_heuristic(store, "forest", seed=0)
+    heuristic, generation = loaded.model, loaded.generation
     print(f"forest of generation {generation}, {N_GRASPS} distinct grasps per object, free space, seed 0")
     for source, scale in OBJECTS:
         obj = load_object(source, scale=scale)

@@ -70,7 +70,7 @@ def left_jacobian(omega: ArrayLike) -> np.ndarray:
 
 def orthonormalise(rotation: ArrayLike) -> np.ndarray:
     """Nearest proper rotation (3, 3) of a matrix (3, 3) (removes round-off of composed rotations)."""
-    u, _, vt = np.linalg.svd(rotation)
+    u, _, vt = np.linalg.svd(np.asarray(rotation, dtype=float))
     fixed = u @ vt
     if np.linalg.det(fixed) < 0:
         u[:, -1] *= -1

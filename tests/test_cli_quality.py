@@ -7,8 +7,8 @@ import pytest
 from helpers import assert_clean_error
 
 from gmctl.errors import EXIT_INPUT, EXIT_USAGE, InputError
-from gmctl.grasp.contacts import parse_contact_record
 from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, ferrari_canny
+from gmctl.records.contacts import parse_contact_record
 from gmctl.schemas import validate
 
 S3 = np.sqrt(3) / 2

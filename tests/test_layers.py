@@ -25,7 +25,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("schemas", "files", "rotations"),         # record schemas, atomic output files; SO(3), poses
     ("hand", "objects", "store"),              # the SDH; the objects; the HDF5 memory (arrays only)
     ("grasp",),                                # grasp code, Q1, rigid fits and poses
-    ("heuristic", "sim", "records"),           # R, R*, kd-tree; pybullet scenes; experience records
+    ("records",),                              # parse, validate, write records; experiences into batches
+    ("heuristic", "sim"),                      # R, R*, kd-tree; pybullet scenes, execution, physics
     ("planner",),                              # HFTS search, realising grasps (checks in sim scenes)
     ("manifold",),                             # GMM, Alg. 1/2, dreaming; a store's heuristics
     ("report",),                               # metrics, evaluations, verdicts, plots, the paper
@@ -207,7 +208,7 @@ def test_checker_finds_upward_sideways_and_relative_imports(tmp_path, monkeypatc
     assert problems == [
         "gmctl/hand/kinematics.py:1: gmctl.hand.kinematics (layer 3: hand) runs sideways (same layer) to layer 3 "
         "(objects): from gmctl.objects import load",
-        "gmctl/hand/model.py:5: gmctl.hand.model (layer 3: hand) runs upward to layer 7 (manifold): "
+        "gmctl/hand/model.py:5: gmctl.hand.model (layer 3: hand) runs upward to layer 8 (manifold): "
         "from gmctl.manifold import dream",
         "gmctl/tolerances.py:1: gmctl.tolerances (layer 1: tolerances) runs upward to layer 4 (grasp): "
         "from gmctl import grasp",

@@ -24,6 +24,7 @@ from gmctl.sim.physics import (
     mass_properties,
     physics_check,
 )
+from gmctl.sim.settings import PhysicsSettings
 from gmctl.store import Store
 
 #: A grasp that holds moves the ball far less than the threshold (it barely moves at all).
@@ -101,6 +102,23 @@ def test_weak_fingers_or_a_heavy_pull_drop_the_ball(ball, reached):
     assert weak.reason == "dropped"
     pulled = physics_check(ball, reached.joints, reached.pose, load_factor=200.0)
     assert pulled.reason == "dropped" and pulled.load_n == pytest.approx(200 * pulled.mass_kg * 9.81)
+
+
+def test_settings_object_and_keyword_changes_are_the_same_check(ball, good, reached):
+    by_settings = physics_check(ball, reached.joints, reached.pose, PhysicsSettings(load_factor=200.0, directions=2))
+    by_keywords = physics_check(ball, reached.joints, reached.pose, load_factor=200.0, directions=2)
+    assert by_settings.to_record() == by_keywords.to_record() and by_settings.reason == "dropped"
+    executed = execute_grasp(good, ball, physics=True,
+                             physics_settings=PhysicsSettings(load_factor=200.0, directions=2))
+    assert executed.reason == "physics_drop" and executed.physics.to_record() == by_settings.to_record()
+
+
+def test_physics_settings_name_what_is_wrong():
+    with pytest.raises(InputError, match="unknown physics option.*lod_factor.*load_factor"):
+        PhysicsSettings().with_(lod_factor=2.0)
+    with pytest.raises(InputError, match="max_rotation"):
+        PhysicsSettings(max_rotation=0.0).validated()
+    assert PhysicsSettings(duration_s=1).validated().duration_s == 1.0
 
 
 def test_same_input_same_displacements(ball, reached, firm):

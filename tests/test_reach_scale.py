@@ -81,7 +81,9 @@ def test_scale_is_stored_per_generation_and_used_by_the_planner(evolved_store):
     forest_scales = [ReachScale.from_dict(s["forest"]) for s in stored]
     assert len({s.center for s in forest_scales}) == 4  # measured anew on every generation's samples
     assert all(s["kdtree"] == stored[0]["kdtree"] for s in stored)  # the baseline does not evolve
-    heuristic, index = load_heuristic(evolved_store, "forest")
+    loaded = load_heuristic(evolved_store, "forest")
+    heuristic, index = loaded.model, loaded.generation
+    assert loaded.kind == "forest" and loaded.source_sha256 == evolved_store.load_generation(3).sha256
     assert index == 3 and isinstance(heuristic, StandardisedReach)
     latest = evolved_store.load_generation(3)
     codes = np.random.default_rng(0).uniform(0.0, 0.1, (5, 6))

@@ -10,8 +10,7 @@ from gmctl.cli.common import FiniteFloat, emit, info, iter_ndjson, progress, sto
 from gmctl.errors import EmptyInputError, InputError
 from gmctl.grasp.reasons import FailureReason
 from gmctl.objects.reference import ObjectLoader
-from gmctl.sim.execute import DEFAULT_MIN_QUALITY, DEFAULT_OPEN_BY, DEFAULT_STEP
-from gmctl.sim.physics import DEFAULT_LOAD_FACTOR
+from gmctl.sim.settings import DEFAULT_LOAD_FACTOR, DEFAULT_MIN_QUALITY, DEFAULT_OPEN_BY, DEFAULT_STEP
 
 
 class ReadOnlyCache:
@@ -49,7 +48,7 @@ def read_grasps(source: str, loader: ObjectLoader):
     EmptyInputError
         The input holds no record (exit 1: a broken upstream stage must not pass unnoticed).
     """
-    from gmctl.sim.execute import planned_grasp
+    from gmctl.records.grasp import planned_grasp
 
     grasps = []
     for line, record in iter_ndjson(source, "grasp record (gmctl.grasp/1)"):
@@ -135,9 +134,11 @@ def command(source, store_dir, mesh, scale, min_quality, open_by, step, physics,
       gmctl plan --object box -n 20 | gmctl execute --physics --physics-load 2
       gmctl plan --object jug -n 10 --support-plane | gmctl execute --support-plane --physics --shake
     """
+    from gmctl.records.outcome import experience_arrays
     from gmctl.sim.decompose import convex_parts
-    from gmctl.sim.execute import execute_grasp, experience_arrays
+    from gmctl.sim.execute import execute_grasp
     from gmctl.sim.lift import LiftSettings
+    from gmctl.sim.settings import PhysicsSettings
     from gmctl.sim.support import SupportSettings, support_for
     from gmctl.store import Store
 
@@ -162,8 +163,8 @@ def command(source, store_dir, mesh, scale, min_quality, open_by, step, physics,
             support = supports.get((obj.mesh_hash, planned.support_pose if pose_index is None else pose_index))
             outcome = execute_grasp(planned, obj, open_by=open_by, step=step, min_quality=min_quality,
                                     physics=physics, support=support, lift=lift,
-                                    physics_options={"load_factor": physics_load,
-                                                     "parts": parts.get(obj.mesh_hash)})
+                                    physics_settings=PhysicsSettings(load_factor=physics_load),
+                                    physics_options={"parts": parts.get(obj.mesh_hash)})
             emit(outcome.to_record(line=line))
             outcomes.append(outcome)
             advance()

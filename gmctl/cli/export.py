@@ -12,7 +12,7 @@ import click
 from gmctl.cli.common import FiniteFloat, info, iter_ndjson, to_json
 from gmctl.errors import InputError
 from gmctl.files import check_writable, write_atomic
-from gmctl.sim.execute import DEFAULT_OPEN_BY
+from gmctl.sim.settings import DEFAULT_OPEN_BY
 
 FORMATS = ("jointstate", "moveit", "csv")
 

@@ -26,10 +26,10 @@ def solve_ik(record: dict, store_dir, kind: str, seed: int) -> dict:
         Seeds the restarts of the post-optimisation.
     """
     from gmctl.grasp.code import grasp_code
-    from gmctl.grasp.contacts import parse_contact_record
     from gmctl.hand.model import JOINT_NAMES
     from gmctl.manifold.heuristics import load_heuristic
     from gmctl.planner.realise import realise_grasp
+    from gmctl.records.contacts import parse_contact_record
 
     contacts = parse_contact_record(record)
     positions = np.asarray(contacts.positions, dtype=float)
@@ -42,7 +42,8 @@ def solve_ik(record: dict, store_dir, kind: str, seed: int) -> dict:
         obj = load_object(object_name)
     from gmctl.store import Store
 
-    heuristic, generation = load_heuristic(Store(store_dir), kind, seed=seed, on_bootstrap=info)
+    loaded = load_heuristic(Store(store_dir), kind, seed=seed, on_bootstrap=info)
+    heuristic, generation = loaded.model, loaded.generation
     code = grasp_code(positions, normals)
     theta, reach = heuristic.predict(code[None])
     realisation = realise_grasp(positions, normals, theta[0], obj, rng=np.random.default_rng(seed))

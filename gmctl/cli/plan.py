@@ -14,24 +14,6 @@ from gmctl.planner.plan import DEFAULT_ATTEMPTS
 from gmctl.planner.search import DEFAULT_ALPHA, DEFAULT_ITERATIONS
 
 
-def load_planner_heuristic(store, kind: str, obj, seed: int):
-    """The heuristic to plan on ``obj`` with, falling back from R* to R where R* has no data.
-
-    The decision is ``gmctl.manifold.heuristics.planner_heuristic``'s (by the data, not the mesh);
-    this adds the bootstrap's progress bar and messages.
-
-    Returns
-    -------
-    heuristic, kind_used, generation, note (str or None)
-    """
-    from gmctl.workflow.plan_many import heuristic_for
-
-    if store.latest_generation() is None:
-        with progress("bootstrapping: sampling C_free", None) as advance:
-            return heuristic_for(store, kind, obj, seed, on_bootstrap=info, progress=advance)
-    return heuristic_for(store, kind, obj, seed, on_bootstrap=info)
-
-
 def planner_options(f):
     """``--iterations`` and ``--attempts``: the planner's settings (also used by ``gmctl report``)."""
     f = click.option("--attempts", type=click.IntRange(1, 10**4), default=DEFAULT_ATTEMPTS, show_default=True,

@@ -20,8 +20,8 @@ def quality_record(record: dict, mu: float | None = None, edges: int | None = No
         Friction cone edges, default ``DEFAULT_EDGES``.
     """
     from gmctl.grasp.code import contact_radius, grasp_code
-    from gmctl.grasp.contacts import parse_contact_record
     from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, ferrari_canny
+    from gmctl.records.contacts import parse_contact_record
 
     contacts = parse_contact_record(record)
     mu = mu if mu is not None else (contacts.mu if contacts.mu is not None else DEFAULT_MU)

@@ -60,8 +60,19 @@ def load_rstar(store):
     InsufficientDataError
         No R* has been trained in this store.
     """
+    model, _ = latest_rstar(store)
+    return model, model.generation
+
+
+def latest_rstar(store):
+    """The newest R* model and its stored file (``gmctl.store.rstar.RStarModel``: path, checksum).
+
+    Raises
+    ------
+    InsufficientDataError
+        No R* has been trained in this store.
+    """
     found = store.latest_rstar()
     if found is None:
         raise InsufficientDataError(f"no R* in {store.root}; train one first with 'gmctl train'")
-    model = RStar.from_stored(found)
-    return model, model.generation
+    return RStar.from_stored(found), found

@@ -2,20 +2,51 @@
 
 An empty store is bootstrapped first (generation 0, as ``gmctl dream`` would), which is why
 this sits above the dreaming of :mod:`gmctl.manifold.dream`; the loaders of stored heuristics
-themselves are :mod:`gmctl.heuristic.loading`. Readers take no lock; only the bootstrap does.
+themselves are :mod:`gmctl.heuristic.loading`. Readers take no lock; only the bootstrap does. What is loaded comes as a :class:`LoadedHeuristic`
+(the model, its kind, its generation and the checksum of the file it came from); the R* -> R
+fall-back of the planner is :func:`planner_heuristic`.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Any, Callable
+
 from gmctl.errors import InputError
 from gmctl.heuristic.base import KINDS
-from gmctl.heuristic.loading import baseline_kdtree, generation_forest, load_rstar
+from gmctl.heuristic.loading import baseline_kdtree, generation_forest, latest_rstar
 from gmctl.heuristic.rstar import rstar_fallback_reason
 from gmctl.manifold.dream import bootstrap
 from gmctl.manifold.evolve import EvolutionParams
 
 #: How long a planner waits for another process's bootstrap or dream (s).
 BOOTSTRAP_WAIT_S = 900.0
+
+
+@dataclass(frozen=True)
+class LoadedHeuristic:
+    """A heuristic loaded from a store, with where it came from.
+
+    Attributes
+    ----------
+    model : object
+        ``predict(X) -> (theta (N, 7), reach (N,))`` (R and the kd-tree wrapped in
+        ``StandardisedReach``, or ``RStar``); what ``plan_grasps`` takes as its heuristic.
+    kind : {"forest", "kdtree", "rstar"}
+    generation : int
+        The generation it belongs to (for R*, the newest generation at training).
+    source_sha256 : str
+        ``content_sha256`` of the file it was read from (the generation's, generation 0's for
+        the kd-tree, the R* file's).
+    source : str
+        That file's path.
+    """
+
+    model: Any
+    kind: str
+    generation: int
+    source_sha256: str
+    source: str
 
 
 def ensure_generation(store, params=None, seed: int = 0, on_bootstrap=None, progress=None):
@@ -51,7 +82,8 @@ def ensure_generation(store, params=None, seed: int = 0, on_bootstrap=None, prog
     return latest
 
 
-def load_heuristic(store, kind: str, *, params=None, seed: int = 0, on_bootstrap=None, progress=None):
+def load_heuristic(store: Any, kind: str, *, params: EvolutionParams | None = None, seed: int = 0,
+                   on_bootstrap: Callable | None = None, progress: Callable | None = None) -> LoadedHeuristic:
     """The heuristic of the given kind from the newest generation of ``store``.
 
     Parameters
@@ -65,35 +97,50 @@ def load_heuristic(store, kind: str, *, params=None, seed: int = 0, on_bootstrap
 
     Returns
     -------
-    heuristic : object with ``predict(X) -> (theta (N, 7), reach (N,))``
-    generation : int
-        Index of the generation it belongs to (for R*, the newest generation at training).
+    LoadedHeuristic
     """
     if kind not in KINDS:
         raise InputError(f"unknown heuristic {kind!r}; choose one of {', '.join(KINDS)}")
     latest = ensure_generation(store, params, seed, on_bootstrap, progress)
     if kind == "forest":
-        return generation_forest(latest), latest.index
+        return LoadedHeuristic(generation_forest(latest), kind, latest.index, latest.sha256, str(latest.path))
     if kind == "kdtree":
-        return baseline_kdtree(store.load_generation(0)), latest.index
-    return load_rstar(store)
+        first = store.load_generation(0)
+        return LoadedHeuristic(baseline_kdtree(first), kind, latest.index, first.sha256, str(first.path))
+    model, found = latest_rstar(store)
+    return LoadedHeuristic(model, kind, model.generation, found.sha256, str(found.path))
 
 
-def planner_heuristic(store, kind: str, obj, *, seed: int = 0, on_bootstrap=None, progress=None):
+def planner_heuristic(store: Any, kind: str, obj: Any, *, seed: int = 0, on_bootstrap: Callable | None = None,
+                      progress: Callable | None = None, loaded: dict[str, LoadedHeuristic] | None = None
+                      ) -> tuple[LoadedHeuristic, str | None]:
     """The heuristic to plan on ``obj`` with: ``kind``, or R where R* has no data for ``obj``.
 
     Whether R* can plan ``obj`` is decided by the data (``RStar.covers``: the object's contact
     triples against the (code, r) R* was trained on), not by the object's name or mesh.
 
+    Parameters
+    ----------
+    loaded : dict, optional
+        ``{kind: LoadedHeuristic}`` already loaded (filled in): each kind is read once.
+
     Returns
     -------
-    heuristic, kind_used, generation, note
-        ``note`` (str or None) says why R* fell back to R.
+    heuristic : LoadedHeuristic
+        Its ``kind`` is the kind used (``forest`` after a fall-back).
+    note : str or None
+        Why R* fell back to R.
     """
-    heuristic, generation = load_heuristic(store, kind, seed=seed, on_bootstrap=on_bootstrap, progress=progress)
-    if kind == "rstar" and not heuristic.covers(obj):
-        note = (f"R* does not cover {obj.name!r} ({rstar_fallback_reason(heuristic, obj)}); "
+    loaded = {} if loaded is None else loaded
+
+    def get(which: str) -> LoadedHeuristic:
+        if which not in loaded:
+            loaded[which] = load_heuristic(store, which, seed=seed, on_bootstrap=on_bootstrap, progress=progress)
+        return loaded[which]
+
+    heuristic = get(kind)
+    if kind == "rstar" and not heuristic.model.covers(obj):
+        note = (f"R* does not cover {obj.name!r} ({rstar_fallback_reason(heuristic.model, obj)}); "
                 "planning with the forest R instead")
-        heuristic, generation = load_heuristic(store, "forest", seed=seed, on_bootstrap=on_bootstrap)
-        return heuristic, "forest", generation, note
-    return heuristic, kind, generation, None
+        return get("forest"), note
+    return heuristic, None

@@ -45,14 +45,12 @@ from gmctl.hand.model import JOINT_NAMES
 from gmctl.objects.reference import object_reference
 from gmctl.planner.hfts import HftsParams, load_or_build_hierarchy
 from gmctl.planner.realise import PLANNER_RESTART_REASONS, realise_grasp
-from gmctl.planner.search import DEFAULT_ITERATIONS, SearchSpace, check_kind, search_grasp
+from gmctl.planner.search import DEFAULT_ATTEMPTS, DEFAULT_ITERATIONS, SearchSpace, check_kind, search_grasp
 from gmctl.rotations import quaternion_xyzw
 from gmctl.sim.scene import get_scene
 from gmctl.sim.support import DEFAULT_CLEARANCE, hand_table_collisions
 
 GRASP_SCHEMA = "gmctl.grasp/1"
-#: Re-planning attempts per grasp (the reference implementation used up to 10).
-DEFAULT_ATTEMPTS = 10
 #: With a support, contacts lie at least this high (m) above the table: a fingertip's radius
 #: (the distal capsule's) plus the default clearance.
 MIN_CONTACT_HEIGHT = LINK_RADIUS + DEFAULT_CLEARANCE

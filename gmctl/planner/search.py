@@ -50,6 +50,8 @@ from gmctl.heuristic.base import KINDS  # the kinds the search accepts
 
 #: HFTS iterations per level (the paper's value).
 DEFAULT_ITERATIONS = 40
+#: Re-planning attempts per grasp (the reference implementation used up to 10; used by planner.plan).
+DEFAULT_ATTEMPTS = 10
 #: Default alpha per heuristic: alpha R should span what Q spans. R is the standardised reach of
 #: gmctl.heuristic.scaling (stable across generations). Over the top-level tables of rivella and
 #: box, Q1's p10-p90 span is 0.07-0.12; R's is 0.44-0.67 (forest, generation 0 and evolved) and

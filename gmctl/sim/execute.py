@@ -54,16 +54,14 @@ The first failing check names the reason (the order of :data:`REASONS`).
 
 from __future__ import annotations
 
-import inspect
 import weakref
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from gmctl.errors import InputError
 from gmctl.grasp.code import contact_radius, grasp_code
 from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, ferrari_canny
-from gmctl.grasp.reasons import EXECUTION_REASONS, FailureReason, reason_text
+from gmctl.grasp.reasons import EXECUTION_REASONS, FailureReason
 from gmctl.hand.kinematics import (
     DISTAL_LENGTH,
     FINGER_JOINTS,
@@ -73,27 +71,25 @@ from gmctl.hand.kinematics import (
     forward_kinematics,
     import_pybullet,
 )
-from gmctl.hand.model import FINGERTIP_NAMES, LOWER, N_JOINTS, UPPER, validate_joints
+from gmctl.hand.model import FINGERTIP_NAMES, LOWER, UPPER
 from gmctl.objects.load import GraspObject
-from gmctl.objects.reference import object_reference, parse_reference
-from gmctl.rotations import check_pose  # re-exported: it was defined here
-from gmctl.schemas import check_record
+from gmctl.objects.reference import object_reference
+from gmctl.records.grasp import (  # noqa: F401  (PlannedGrasp, joints_and_pose, planned_grasp: re-exported)
+    EXECUTABLE_SCHEMAS,
+    PlannedGrasp,
+    as_planned,
+    joints_and_pose,
+    planned_grasp,
+)
+from gmctl.records.outcome import Outcome, experience_arrays  # noqa: F401  (experience_arrays: re-exported)
+from gmctl.rotations import check_pose  # noqa: F401  (re-exported: it was defined here)
 from gmctl.sim.lift import LiftSettings, lift_check
-from gmctl.sim.physics import PhysicsResult, physics_check
+from gmctl.sim.physics import physics_check
 from gmctl.sim.scene import FINGER_LINKS, default_checker, get_scene
+from gmctl.sim.settings import DEFAULT_MIN_QUALITY, DEFAULT_OPEN_BY, DEFAULT_STEP, PhysicsSettings
 from gmctl.sim.support import Support, hand_table_collisions
 from gmctl.tolerances import JOINT_LIMIT_TOL
 
-#: Records that can be executed: planned grasps, and outcomes (their joints and pose tried again).
-EXECUTABLE_SCHEMAS = ("gmctl.grasp/1", "gmctl.outcome/1")
-#: Joint angle (rad) by which every finger's proximal and distal joints open before closing.
-DEFAULT_OPEN_BY = 0.15
-#: Largest joint step (rad) while opening and closing a finger.
-DEFAULT_STEP = 0.02
-#: Smallest Q1 accepted as a stable grasp. Q1 of a good three-finger grasp of the built-in
-#: objects is 0.05-0.3 (mu = 1, torques over the torque scale); 0.01 rejects grasps that are in
-#: force closure only by a hair (e.g. two fingertips nearly opposite and the third on an edge).
-DEFAULT_MIN_QUALITY = 0.01
 #: A link this close to the object (m) touches it.
 TOUCH_TOL = 1e-4
 #: Upper bound (m/rad) of the speed of any point of a finger's links when its proximal and
@@ -116,292 +112,6 @@ _LIMIT_EPS = JOINT_LIMIT_TOL
 #: At an edge, pybullet's contact normal replaces the nearest face's normal when they differ
 #: by more than this (rad).
 EDGE_ANGLE = np.radians(10.0)
-
-
-# --------------------------------------------------------------------- records
-@dataclass
-class PlannedGrasp:
-    """The part of a grasp record (``gmctl.grasp/1``) that execution uses.
-
-    Attributes
-    ----------
-    joints : ndarray (7,)
-        Planned hand configuration (rad).
-    pose : ndarray (4, 4)
-        Palm frame in the object frame (proper rotation).
-    valid : bool
-        The planner's verdict; invalid plans are not executed.
-    quality : float or None
-        Q1 the planner predicted at the planned contacts.
-    generation, seed : int
-        The generation whose heuristic planned it and the planning seed (-1 if unknown).
-    object_name : str or None
-        ``object.name`` of the record.
-    mesh_hash : str or None
-        ``object.mesh_hash`` of the record.
-    index : int or None
-        The grasp's index k in its record (``gmctl plan`` numbers its grasps from 0).
-    object_ref : dict or None
-        The record's ``object`` field, normalised (:func:`gmctl.objects.reference.parse_reference`).
-    support_pose : int or None
-        ``support.pose_index`` of a grasp planned on a table (None: planned in free space).
-    """
-
-    joints: np.ndarray
-    pose: np.ndarray
-    valid: bool = True
-    quality: float | None = None
-    generation: int = -1
-    seed: int = -1
-    object_name: str | None = None
-    mesh_hash: str | None = None
-    index: int | None = None
-    object_ref: dict | None = None
-    support_pose: int | None = None
-
-
-def _optional_int(record, name) -> int:
-    value = record.get(name, -1)
-    if value is None:
-        return -1
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < -1:
-        raise InputError(f"{name} must be an integer >= -1, got {value!r}")
-    return int(value)
-
-
-def joints_and_pose(record) -> tuple[str, np.ndarray, np.ndarray]:
-    """The schema, joints and pose of a grasp record (``gmctl.grasp/1``) or an outcome (``gmctl.outcome/1``).
-
-    What execution, rendering and export all read first; a record without ``schema`` counts
-    as a grasp record.
-
-    Returns
-    -------
-    schema : str
-    joints : ndarray (7,)
-        Within the joint limits.
-    pose : ndarray (4, 4)
-        A proper rigid transform (palm frame in the object frame).
-
-    Raises
-    ------
-    InputError
-        Not a JSON object, another schema, ``joints`` or ``pose`` missing or malformed.
-    """
-    if not isinstance(record, dict):
-        raise InputError(f"a grasp record must be a JSON object, got {type(record).__name__}")
-    schema = record.get("schema", "gmctl.grasp/1")
-    if schema not in EXECUTABLE_SCHEMAS:
-        raise InputError(f"schema {schema!r} is not {' or '.join(EXECUTABLE_SCHEMAS)}; pipe the output of "
-                         "gmctl plan (or gmctl execute)")
-    for name in ("joints", "pose"):
-        if name not in record:
-            raise InputError(f"the field {name!r} is missing; a grasp record (gmctl.grasp/1) needs "
-                             "joints and pose")
-    return schema, validate_joints(record["joints"]), check_pose(record["pose"])
-
-
-def planned_grasp(record) -> PlannedGrasp:
-    """Check a grasp record (a dict as ``gmctl plan`` prints it) and take what execution uses.
-
-    Parameters
-    ----------
-    record : dict
-        Needs ``joints`` (7 angles within the limits) and ``pose`` (4x4, palm in object frame);
-        optional ``valid`` (bool, default true), ``quality`` (number or null), ``generation``
-        and ``seed`` (integers >= -1), ``object`` (a name, or {name, mesh_hash, source, scale}),
-        ``index`` (the grasp's, >= 0), ``support`` ({pose_index, ...} of a grasp planned on a table).
-
-    Returns
-    -------
-    PlannedGrasp
-
-    Raises
-    ------
-    InputError
-        A missing or malformed field, named in the message.
-    """
-    _, joints, pose = joints_and_pose(record)
-    schema = record.get("schema")  # None: a minimal hand-made record, checked field by field only
-    valid = record.get("valid", True)
-    if not isinstance(valid, bool):
-        raise InputError(f"valid must be true or false, got {valid!r}")
-    quality = record.get("quality")
-    if schema == "gmctl.outcome/1":
-        quality = record.get("planned_quality")  # an outcome's quality is the reached one
-    if quality is not None:
-        if isinstance(quality, bool) or not isinstance(quality, (int, float)) or not np.isfinite(quality):
-            raise InputError(f"quality must be a number or null, got {quality!r}")
-        quality = float(quality)
-    reference = parse_reference(record["object"]) if record.get("object") is not None else None
-    index = record.get("index")
-    if index is not None and (isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < 2**63):
-        raise InputError(f"index must be a whole number >= 0, got {index!r}")
-    support_pose = None
-    support = record.get("support")
-    if support is not None:
-        pose_index = support.get("pose_index") if isinstance(support, dict) else None
-        if isinstance(pose_index, bool) or not isinstance(pose_index, (int, np.integer)) or pose_index < 0:
-            raise InputError("support must be null or an object with an integer pose_index >= 0 "
-                             "(as gmctl plan --support-plane prints)")
-        support_pose = int(pose_index)
-    if schema is not None:
-        check_record(record, schema)  # the other fields of a record that names its schema, too
-    return PlannedGrasp(joints=joints, pose=pose, valid=valid, quality=quality,
-                        generation=_optional_int(record, "generation"), seed=_optional_int(record, "seed"),
-                        object_name=reference["name"] if reference else None,
-                        mesh_hash=reference["mesh_hash"] if reference else None,
-                        index=index, object_ref=reference, support_pose=support_pose)
-
-
-def _as_planned(record_or_arrays) -> PlannedGrasp:
-    if isinstance(record_or_arrays, PlannedGrasp):
-        return record_or_arrays
-    if isinstance(record_or_arrays, dict):
-        return planned_grasp(record_or_arrays)
-    if isinstance(record_or_arrays, (tuple, list)) and len(record_or_arrays) == 2:
-        joints, pose = record_or_arrays
-        return PlannedGrasp(joints=validate_joints(joints), pose=check_pose(pose))
-    raise InputError("execute_grasp needs a grasp record (dict), a PlannedGrasp or (joints, pose)")
-
-
-# --------------------------------------------------------------------- outcome
-@dataclass
-class Outcome:
-    """The result of executing one grasp.
-
-    Attributes
-    ----------
-    success : bool
-        A stable grasp: every check passed.
-    reason : str or None
-        None on success, else one of :data:`REASONS`.
-    joints : ndarray (7,)
-        The configuration reached (the planned one for ``invalid_plan`` and ``cannot_open``:
-        the fingers as far open as they went).
-    pose : ndarray (4, 4)
-        The palm pose (as planned).
-    positions : ndarray (3, 3) or None
-        Contact points on the object (object frame, rows finger1, thumb, finger2); None unless
-        every fingertip touched.
-    normals : ndarray (3, 3) or None
-        Outward unit surface normals at those points.
-    quality : float or None
-        Q1 at the reached contacts (None unless every fingertip touched).
-    force_closure : bool
-        Q1 > 0 at the reached contacts.
-    planned_quality : float or None
-        Q1 the planner predicted.
-    generation, seed : int
-        From the plan (-1 if unknown).
-    touched : dict
-        ``{finger name: link that stopped it}`` (finger1, thumb, finger2; absent: no touch).
-    colliding_links : tuple of str
-        Links touching the object that must not (non-fingertip links).
-    r : float
-        Distance (m) from the object's centre of mass to the contacts' centroid (NaN if unknown).
-    code : ndarray (6,)
-        Grasp code of the fingertips at the reached joints (Eq. 1, forward kinematics).
-    object_name, mesh_hash : str
-        The object executed on.
-    steps : int
-        Kinematic steps taken (opening and closing).
-    physics : PhysicsResult or None
-        The dynamic check (:func:`gmctl.sim.physics.physics_check`); None when it was not run
-        (``physics=False``, or an analytic check failed first).
-    support : Support or None
-        The table the object rested on (None: free space).
-    table_links : tuple of str
-        Links that came within the clearance of the table.
-    """
-
-    success: bool
-    reason: str | None
-    joints: np.ndarray
-    pose: np.ndarray
-    positions: np.ndarray | None = None
-    normals: np.ndarray | None = None
-    quality: float | None = None
-    force_closure: bool = False
-    planned_quality: float | None = None
-    generation: int = -1
-    seed: int = -1
-    touched: dict = field(default_factory=dict)
-    colliding_links: tuple = ()
-    r: float = float("nan")
-    code: np.ndarray = field(default_factory=lambda: np.full(6, np.nan))
-    object_name: str = ""
-    mesh_hash: str = ""
-    steps: int = 0
-    physics: PhysicsResult | None = None
-    index: int | None = None
-    object_ref: dict | None = None
-    support: Support | None = None
-    table_links: tuple = ()
-
-    def to_record(self, line: int | None = None) -> dict:
-        """The outcome as a ``gmctl.outcome/1`` record (JSON-ready).
-
-        Parameters
-        ----------
-        line : int, optional
-            Line number of the grasp record in the input (1-based); None if not from a file.
-        """
-        def rows(array):
-            return None if array is None else [[float(v) for v in row] for row in array]
-
-        return {
-            "schema": "gmctl.outcome/1",
-            "index": self.index,
-            "line": line,
-            "object": self.object_ref or {"name": self.object_name, "mesh_hash": self.mesh_hash},
-            "success": bool(self.success),
-            "reason": reason_text(self.reason),
-            "quality": None if self.quality is None else float(self.quality),
-            "force_closure": bool(self.force_closure),
-            "positions": rows(self.positions),
-            "normals": rows(self.normals),
-            "joints": [float(v) for v in self.joints],
-            "pose": rows(self.pose),
-            "touched": {k: v for k, v in self.touched.items()},
-            "colliding_links": list(self.colliding_links),
-            "r": None if not np.isfinite(self.r) else float(self.r),
-            "planned_quality": None if self.planned_quality is None else float(self.planned_quality),
-            "generation": int(self.generation),
-            "seed": int(self.seed),
-            "steps": int(self.steps),
-            "physics": None if self.physics is None else self.physics.to_record(),
-            "support": None if self.support is None else self.support.to_record(),
-            "table_links": list(self.table_links),
-        }
-
-
-def experience_arrays(outcomes) -> dict:
-    """The successful outcomes as arrays for :meth:`gmctl.store.Store.add_experiences`.
-
-    Parameters
-    ----------
-    outcomes : iterable of Outcome
-
-    Returns
-    -------
-    dict
-        ``joints`` (n, 7) reached, ``object`` (n,), ``mesh_hash`` (n,), ``r`` (n,) from the
-        reached contacts, ``code`` (n, 6) of the fingertips, ``quality`` (n,) Q1 at the reached
-        contacts, ``source`` "simulation", ``generation`` (n,), ``seed`` (n,). n may be 0.
-    """
-    good = [o for o in outcomes if o.success]
-    return {
-        "joints": np.array([o.joints for o in good], dtype=float).reshape(-1, N_JOINTS),
-        "object": np.array([o.object_name for o in good], dtype=str),
-        "mesh_hash": np.array([o.mesh_hash for o in good], dtype=str),
-        "r": np.array([o.r for o in good], dtype=float),
-        "code": np.array([o.code for o in good], dtype=float).reshape(-1, 6),
-        "quality": np.array([o.quality for o in good], dtype=float),
-        "source": np.array(["simulation"] * len(good), dtype=str),
-        "generation": np.array([o.generation for o in good], dtype=np.int64),
-        "seed": np.array([o.seed for o in good], dtype=np.int64),
-    }
 
 
 # ------------------------------------------------------------------- the scene
@@ -549,8 +259,8 @@ def _close_finger(scene, queries, joints, pose, finger, step):
 def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT_OPEN_BY,
                   step: float = DEFAULT_STEP, min_quality: float = DEFAULT_MIN_QUALITY,
                   mu: float = DEFAULT_MU, edges: int = DEFAULT_EDGES, checker=None, physics: bool = False,
-                  physics_options: dict | None = None, support: Support | None = None,
-                  lift: LiftSettings | None = None) -> Outcome:
+                  physics_settings: PhysicsSettings | None = None, physics_options: dict | None = None,
+                  support: Support | None = None, lift: LiftSettings | None = None) -> Outcome:
     """Execute one planned grasp kinematically in pybullet and judge it (module docstring).
 
     Parameters
@@ -576,9 +286,11 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
         Also run the dynamic check (:func:`gmctl.sim.physics.physics_check`) when every analytic
         check passed; a drop fails the grasp with ``physics_drop``. Off by default (0.1-0.3 s
         a grasp, against a few ms for the analytic check).
+    physics_settings : PhysicsSettings, optional
+        The dynamic check's settings; default ``PhysicsSettings(mu=mu)`` (this call's ``mu``).
     physics_options : dict, optional
-        Keyword arguments of ``physics_check`` (e.g. ``load_factor``, ``parts``); ``mu`` defaults
-        to this call's ``mu``. Its ``parts`` is also the lift test's.
+        Fields of ``physics_settings`` to change (e.g. ``load_factor``), and ``parts`` (the
+        object's convex parts, also the lift test's).
     support : Support, optional
         The object rests on this table: the hand must keep off it, and ``physics`` is the lift test.
     lift : LiftSettings, optional
@@ -594,19 +306,16 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
     InputError
         A malformed record or bad parameters.
     """
-    planned = _as_planned(record_or_arrays)
+    planned = as_planned(record_or_arrays)
     if not (np.isfinite(open_by) and open_by >= 0):
         raise InputError(f"open_by must be a finite angle >= 0 rad, got {open_by}")
     if not (np.isfinite(step) and step > 0):
         raise InputError(f"step must be a positive angle in rad, got {step}")
     if not (np.isfinite(min_quality) and min_quality >= 0):
         raise InputError(f"min_quality must be a number >= 0, got {min_quality}")
-    if physics_options:
-        known = {name for name, p in inspect.signature(physics_check).parameters.items()
-                 if p.kind is inspect.Parameter.KEYWORD_ONLY}
-        unknown = sorted(set(physics_options) - known)
-        if unknown:
-            raise InputError(f"unknown physics option(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+    options = dict(physics_options or {})
+    parts = options.pop("parts", None)
+    physics_settings = (physics_settings or PhysicsSettings(mu=mu)).with_(**options)
     if scene is None:
         scene = get_scene(obj)
     common = dict(pose=planned.pose.copy(), planned_quality=planned.quality, generation=planned.generation,
@@ -673,12 +382,10 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
     elif result.quality is None or result.quality < min_quality:   # set: all three touch
         result.reason = FailureReason.LOW_QUALITY
     if result.reason is None and physics:
-        options = {"mu": mu, **(physics_options or {})}
         if support is None:
-            result.physics = physics_check(obj, joints, planned.pose, **options)
+            result.physics = physics_check(obj, joints, planned.pose, physics_settings, parts=parts)
         else:
-            result.physics = lift_check(obj, joints, planned.pose, support, lift or LiftSettings(mu=mu),
-                                        parts=options.get("parts"))
+            result.physics = lift_check(obj, joints, planned.pose, support, lift or LiftSettings(mu=mu), parts=parts)
         if not result.physics.stable:
             result.reason = FailureReason.PHYSICS_DROP
     result.success = result.reason is None

@@ -30,8 +30,9 @@ from gmctl.errors import InputError
 from gmctl.hand.kinematics import FINGER_JOINTS
 from gmctl.hand.model import LOWER
 from gmctl.hand.ros import DRIVER_ORDER, MIMIC_JOINT, PALM_LINK, mimic_position, to_driver_order
+from gmctl.records.grasp import joints_and_pose
 from gmctl.rotations import matrix_to_quaternion
-from gmctl.sim.execute import DEFAULT_OPEN_BY, joints_and_pose
+from gmctl.sim.settings import DEFAULT_OPEN_BY
 
 JOINTSTATE_SCHEMA = "gmctl.jointstate/1"
 MOVEIT_SCHEMA = "gmctl.moveit_grasp/1"

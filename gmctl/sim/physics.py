@@ -58,36 +58,36 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gmctl.errors import InputError
-from gmctl.grasp.quality import DEFAULT_MU
 from gmctl.grasp.reasons import PHYSICS_REASONS, PhysicsReason, reason_text
 from gmctl.hand import urdf_path
 from gmctl.hand.kinematics import connect_pybullet, import_pybullet, pybullet_joint_arrays, pybullet_load_flags
 from gmctl.hand.model import UPPER, validate_joints
 from gmctl.rotations import bullet_quaternion, check_pose, pose_from_quaternion, quaternion_angle
 from gmctl.sim.decompose import SHAPE_HULL, ConvexParts, convex_parts
-from gmctl.tolerances import NORMAL_MIN_NORM
+from gmctl.sim.settings import (  # noqa: F401  (the defaults are re-exported: they were defined here)
+    DEFAULT_DENSITY,
+    DEFAULT_DURATION_S,
+    DEFAULT_FINGER_TORQUE,
+    DEFAULT_LOAD_FACTOR,
+    DEFAULT_MAX_DISPLACEMENT,
+    DEFAULT_MAX_ROTATION,
+    DEFAULT_MIN_MASS,
+    DEFAULT_SETTLE_S,
+    DEFAULT_SQUEEZE,
+    DIRECTION_NAMES,
+    DIRECTIONS,
+    PhysicsSettings,
+    load_directions,
+)
 
 #: Simulation time step (s) and constraint-solver iterations (VGN and BURG use these values).
 TIME_STEP = 1.0 / 240.0
 SOLVER_ITERATIONS = 150
-#: Object density (kg/m^3) and the smallest mass (kg) of a simulated object (BURG's 50 g).
-DEFAULT_DENSITY = 500.0
-DEFAULT_MIN_MASS = 0.05
 #: Gravitational acceleration (m/s^2): the load is ``load_factor`` x mass x G.
 G = 9.81
-DEFAULT_LOAD_FACTOR = 1.0
-#: Joint angle (rad) by which the proximal and distal targets lie beyond the reached angles.
-DEFAULT_SQUEEZE = 0.05
-#: Largest motor torque (N m) of every joint (the SDH's finger joints give about 2 N m).
-DEFAULT_FINGER_TORQUE = 2.0
-#: Seconds of squeezing before the load, and of load in each direction.
-DEFAULT_SETTLE_S = 0.25
-DEFAULT_DURATION_S = 0.5
-#: A grasp moves the object less than this (m) and turns it less than this (rad) under load.
-DEFAULT_MAX_DISPLACEMENT = 0.02
-DEFAULT_MAX_ROTATION = 0.5
 #: An object this far (m) from its squeezed pose has left the hand ("dropped").
 DROP_DISTANCE = 0.05
 #: A direction ends early once the object, loaded at least ``REST_AFTER_S`` seconds, moves
@@ -106,10 +106,6 @@ ROLLING_FRICTION = 1e-4
 #: Collision margin (m) of the object's hull: small, so a touching fingertip is not pushed away
 #: at the start, but not 0 (convex-convex queries need a little margin to be robust).
 HULL_MARGIN = 5e-4
-
-#: The load directions, in order, and their names.
-DIRECTIONS = np.array([[1.0, 0, 0], [-1.0, 0, 0], [0, 1.0, 0], [0, -1.0, 0], [0, 0, 1.0], [0, 0, -1.0]])
-DIRECTION_NAMES = ("+x", "-x", "+y", "-y", "+z", "-z")
 
 
 
@@ -195,32 +191,6 @@ class PhysicsResult:
 
 
 # ------------------------------------------------------------------ helpers
-def _directions(directions) -> tuple[np.ndarray, tuple]:
-    """Load directions (k, 3) unit and their names, from an int k <= 6 or an array (k, 3)."""
-    if isinstance(directions, (int, np.integer)) and not isinstance(directions, bool):
-        if not 1 <= directions <= len(DIRECTIONS):
-            raise InputError(f"directions must be 1 to 6 (the first of +x -x +y -y +z -z), got {directions}")
-        return DIRECTIONS[:directions].copy(), DIRECTION_NAMES[:directions]
-    try:
-        array = np.asarray(directions, dtype=float)
-    except (TypeError, ValueError):
-        raise InputError("directions must be a count 1-6 or an array of 3-vectors") from None
-    if array.ndim != 2 or array.shape[1] != 3 or len(array) == 0 or not np.all(np.isfinite(array)):
-        raise InputError(f"directions must be a count 1-6 or a (k, 3) array, got shape {array.shape}")
-    length = np.linalg.norm(array, axis=1)
-    if np.any(length < NORMAL_MIN_NORM):
-        raise InputError("directions must not contain a zero vector")
-    array = array / length[:, None]
-    return array, tuple(np.array2string(row, precision=3, separator=",") for row in array)
-
-
-def _positive(name, value, allow_zero=False):
-    value = float(value)
-    if not np.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
-        raise InputError(f"{name} must be a {'non-negative' if allow_zero else 'positive'} number, got {value}")
-    return value
-
-
 def mass_properties(mesh, density: float = DEFAULT_DENSITY, min_mass: float = DEFAULT_MIN_MASS):
     """Mass, centre of mass and principal inertia of a mesh at a density.
 
@@ -373,12 +343,8 @@ class _World(PybulletWorld):
 
 
 
-def physics_check(obj, joints, pose, *, directions=6, duration_s: float = DEFAULT_DURATION_S,
-                  settle_s: float = DEFAULT_SETTLE_S, load_factor: float = DEFAULT_LOAD_FACTOR,
-                  squeeze: float = DEFAULT_SQUEEZE, finger_torque: float = DEFAULT_FINGER_TORQUE,
-                  density: float = DEFAULT_DENSITY, min_mass: float = DEFAULT_MIN_MASS, mu: float = DEFAULT_MU,
-                  max_displacement: float = DEFAULT_MAX_DISPLACEMENT,
-                  max_rotation: float = DEFAULT_MAX_ROTATION, parts: ConvexParts | None = None) -> PhysicsResult:
+def physics_check(obj: Any, joints: ArrayLike, pose: ArrayLike, settings: PhysicsSettings | None = None, *,
+                  parts: ConvexParts | None = None, **changes: Any) -> PhysicsResult:
     """Hold the object with the hand at ``joints``, ``pose`` and pull it along each direction.
 
     Parameters
@@ -389,27 +355,14 @@ def physics_check(obj, joints, pose, *, directions=6, duration_s: float = DEFAUL
         The reached configuration (fingertips touching), order of ``JOINT_NAMES``.
     pose : array_like (4, 4)
         Palm frame in the object frame.
-    directions : int or array_like (k, 3)
-        The first k of +x, -x, +y, -y, +z, -z (6: all), or k direction vectors.
-    duration_s : float
-        Seconds of load in each direction (> 0).
-    settle_s : float
-        Seconds of squeezing before the load (>= 0).
-    load_factor : float
-        The pull as a multiple of the object's weight (>= 0).
-    squeeze : float
-        Joint angle (rad) the proximal and distal targets lie beyond ``joints`` (>= 0).
-    finger_torque : float
-        Largest motor torque of every joint (N m, > 0).
-    density, min_mass : float
-        Object density (kg/m^3) and smallest mass (kg).
-    mu : float
-        Friction coefficient of every hand-object contact.
-    max_displacement, max_rotation : float
-        Thresholds (m, rad) of a stable grasp.
+    settings : PhysicsSettings, optional
+        Directions, durations, load, squeeze, torque, mass, friction and thresholds (default
+        ``PhysicsSettings()``).
     parts : ConvexParts, optional
         The object's collision shape; default :func:`gmctl.sim.decompose.convex_parts` of the
         object (computed once per process, or read from a store's cache by the caller).
+    **changes
+        Fields of ``settings`` to change for this call (``physics_check(obj, j, H, load_factor=2)``).
 
     Returns
     -------
@@ -425,25 +378,14 @@ def physics_check(obj, joints, pose, *, directions=6, duration_s: float = DEFAUL
         raise InputError("physics_check needs an object with a triangle mesh (GraspObject or trimesh)")
     joints = validate_joints(joints)
     pose = check_pose(pose)
-    units, names = _directions(directions)
-    duration_s = _positive("duration_s", duration_s)
-    settle_s = _positive("settle_s", settle_s, allow_zero=True)
-    load_factor = _positive("load_factor", load_factor, allow_zero=True)
-    squeeze = _positive("squeeze", squeeze, allow_zero=True)
-    finger_torque = _positive("finger_torque", finger_torque)
-    density = _positive("density", density)
-    min_mass = _positive("min_mass", min_mass, allow_zero=True)
-    mu = _positive("mu", mu, allow_zero=True)
-    max_displacement = _positive("max_displacement", max_displacement)
-    max_rotation = _positive("max_rotation", max_rotation)
+    settings = (settings or PhysicsSettings()).with_(**changes).validated()
 
     if parts is None:
         parts = convex_parts(obj)
-    world = _World(mesh, joints, pose, density=density, min_mass=min_mass, mu=mu, finger_torque=finger_torque,
-                   parts=parts)
+    world = _World(mesh, joints, pose, density=settings.density, min_mass=settings.min_mass, mu=settings.mu,
+                   finger_torque=settings.finger_torque, parts=parts)
     try:
-        return _run(world, units, names, duration_s, settle_s, load_factor, squeeze, max_displacement,
-                    max_rotation, parts)
+        return _run(world, settings, parts)
     finally:
         world.close()
 
@@ -454,9 +396,11 @@ def shape_fields(parts: ConvexParts) -> dict:
                 hull_approximation=parts.shape == SHAPE_HULL and not parts.convexity >= CONVEXITY_MIN)
 
 
-def _run(world, units, names, duration_s, settle_s, load_factor, squeeze, max_displacement, max_rotation,
-         parts) -> PhysicsResult:
+def _run(world: _World, settings: PhysicsSettings, parts: ConvexParts) -> PhysicsResult:
     p, cid = world.p, world.cid
+    units, names = load_directions(settings.directions)
+    duration_s, settle_s, load_factor = settings.duration_s, settings.settle_s, settings.load_factor
+    squeeze, max_displacement, max_rotation = settings.squeeze, settings.max_displacement, settings.max_rotation
     start_position, start_quat = world.object_pose()
     common = dict(mass_kg=world.mass, load_n=load_factor * world.mass * G, **shape_fields(parts))
     world.drive(squeeze)
@@ -510,4 +454,4 @@ def _run(world, units, names, duration_s, settle_s, load_factor, squeeze, max_di
 
 __all__ = ["CONVEXITY_MIN", "DEFAULT_DURATION_S", "DEFAULT_FINGER_TORQUE", "DEFAULT_LOAD_FACTOR",
            "DEFAULT_MAX_DISPLACEMENT", "DEFAULT_MAX_ROTATION", "DEFAULT_SQUEEZE", "DIRECTIONS", "DIRECTION_NAMES",
-           "PHYSICS_REASONS", "PhysicsResult", "mass_properties", "object_shape", "physics_check", "shape_fields"]
+           "PHYSICS_REASONS", "PhysicsResult", "PhysicsSettings", "mass_properties", "object_shape", "physics_check", "shape_fields"]

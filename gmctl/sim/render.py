@@ -57,8 +57,8 @@ from gmctl.hand.kinematics import (
 )
 from gmctl.hand.model import FINGERTIP_NAMES, N_JOINTS
 from gmctl.objects.load import GraspObject
+from gmctl.records.grasp import joints_and_pose
 from gmctl.rotations import bullet_quaternion, pose_from_quaternion, quaternion_z_to
-from gmctl.sim.execute import joints_and_pose
 from gmctl.sim.support import Support, support_from_record
 from gmctl.tolerances import NORMAL_MIN_NORM
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from gmctl.store.h5io import (attr_int, attr_json, attr_str, dumps_attr, open_checked, read_arrays,
                               stamp, write_arrays)
-from gmctl.store.layout import RSTAR_SCHEMA
+from gmctl.store.layout import CHECKSUM_ATTRIBUTE, RSTAR_SCHEMA
 
 
 @dataclass
@@ -31,6 +31,8 @@ class RStarModel:
         Training settings and figures.
     batches : list of str
         The experience batches it saw.
+    sha256 : str
+        The file's ``content_sha256`` (verified on reading).
     """
 
     version: int
@@ -39,6 +41,7 @@ class RStarModel:
     arrays: dict
     meta: dict
     batches: list
+    sha256: str = ""
 
 
 def fill_rstar(arrays: dict, meta: dict, batches: list, version: int):
@@ -57,4 +60,5 @@ def read_rstar(path: Path) -> RStarModel:
     with open_checked(path, RSTAR_SCHEMA, verify=True) as h5:
         return RStarModel(version=attr_int(h5, "version", path), path=Path(path),
                           created=attr_str(h5, "created", path), arrays=read_arrays(h5["model"]),
-                          meta=attr_json(h5, "meta", path), batches=list(attr_json(h5, "batches", path)))
+                          meta=attr_json(h5, "meta", path), batches=list(attr_json(h5, "batches", path)),
+                          sha256=attr_str(h5, CHECKSUM_ATTRIBUTE, path))

@@ -21,9 +21,9 @@ from typing import Callable, Iterator
 from threadpoolctl import threadpool_limits
 
 from gmctl.errors import InputError, PlanningError
-from gmctl.heuristic.rstar import rstar_fallback_reason
-from gmctl.manifold.heuristics import load_heuristic
+from gmctl.manifold.heuristics import LoadedHeuristic, load_heuristic, planner_heuristic
 from gmctl.objects import load_object
+from gmctl.objects.load import GraspObject
 from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
 from gmctl.planner.search import DEFAULT_ITERATIONS
 from gmctl.sim.scene import clear_scene_cache
@@ -119,41 +119,17 @@ def read_object_list(path) -> list[ObjectSpec]:
     return specs
 
 
-def heuristic_for(store, kind: str, obj, seed: int, loaded: dict | None = None, on_bootstrap=None,
-                  progress=None):
-    """The heuristic to plan on ``obj`` with, falling back from R* to R on an object R* has not seen.
+def plan_object(obj: GraspObject, store: Store, settings: PlanSettings,
+                loaded: dict[str, LoadedHeuristic] | None = None) -> Iterator[dict]:
+    """The grasp records of one object (lazily), each carrying the R* fall-back note if any.
 
-    Parameters
-    ----------
-    loaded : dict, optional
-        ``{kind: (heuristic, generation)}`` already loaded (filled in): each kind is read once.
-
-    Returns
-    -------
-    heuristic, kind_used, generation, note (str or None)
+    ``loaded`` (``{kind: LoadedHeuristic}``, filled in) keeps each kind read once across objects.
     """
-    loaded = {} if loaded is None else loaded
-
-    def get(which):
-        if which not in loaded:
-            loaded[which] = load_heuristic(store, which, seed=seed, on_bootstrap=on_bootstrap, progress=progress)
-        return loaded[which]
-
-    heuristic, generation = get(kind)
-    if kind == "rstar" and not heuristic.covers(obj):  # decided by R*'s data, not by the mesh
-        note = (f"R* does not cover {obj.name!r} ({rstar_fallback_reason(heuristic, obj)}); "
-                "planning with the forest R instead")
-        heuristic, generation = get("forest")
-        return heuristic, "forest", generation, note
-    return heuristic, kind, generation, None
-
-
-def plan_object(obj, store, settings: PlanSettings, loaded: dict | None = None) -> Iterator[dict]:
-    """The grasp records of one object (lazily), each carrying the R* fall-back note if any."""
-    heuristic, used, generation, note = heuristic_for(store, settings.kind, obj, settings.seed, loaded)
+    heuristic, note = planner_heuristic(store, settings.kind, obj, seed=settings.seed, loaded=loaded)
     support = None if settings.support is None else support_for(obj, settings.support)
-    for record in plan_grasps(obj, heuristic, used, settings.count, settings.seed, alpha=settings.alpha,
-                              iterations=settings.iterations, attempts=settings.attempts, generation=generation,
+    for record in plan_grasps(obj, heuristic.model, heuristic.kind, settings.count, settings.seed,
+                              alpha=settings.alpha, iterations=settings.iterations, attempts=settings.attempts,
+                              generation=heuristic.generation,
                               cache=store, distinct=settings.distinct, support=support):
         if note:
             record["note"] = note
@@ -219,9 +195,10 @@ def plan_objects(specs: list[ObjectSpec], store_dir, settings: PlanSettings, job
         for obj in objects:
             support_for(obj, settings.support)   # an impossible pose index fails now
     store = Store(store_dir)
-    loaded: dict = {}
+    loaded: dict[str, LoadedHeuristic] = {}
     # bootstraps an empty store, once, here
-    heuristic_for(store, settings.kind, objects[0], settings.seed, loaded, on_bootstrap, progress)
+    planner_heuristic(store, settings.kind, objects[0], seed=settings.seed, on_bootstrap=on_bootstrap,
+                      progress=progress, loaded=loaded)
     jobs = min(int(jobs), len(objects))
     if jobs == 1:
         for obj in objects:
@@ -249,5 +226,5 @@ def plan_objects(specs: list[ObjectSpec], store_dir, settings: PlanSettings, job
             yield from records
 
 
-__all__ = ["ObjectSpec", "PlanSettings", "available_cores", "heuristic_for", "plan_object", "plan_objects",
+__all__ = ["ObjectSpec", "PlanSettings", "available_cores", "plan_object", "plan_objects",
            "read_object_list"]
