@@ -20,6 +20,7 @@ import click
 import numpy as np
 
 from gmctl.errors import EmptyInputError, InputError
+from gmctl.workflow.hooks import Hooks
 
 DEFAULT_STORE = "store"
 
@@ -84,6 +85,16 @@ def seed_option(f):
     """``--seed``: the random seed (0 .. 2^63-1), recorded with every result."""
     return click.option("--seed", type=click.IntRange(0, MAX_INT64), default=0, show_default=True,
                         help="Random seed (0 to 2^63-1); the same seed gives the same result.")(f)
+
+
+def planner_options(f):
+    """``--iterations`` and ``--attempts``: the planner's settings (``gmctl plan``, ``report``, ``evolve``)."""
+    from gmctl.planner.search import DEFAULT_ATTEMPTS, DEFAULT_ITERATIONS  # only where a command uses them
+
+    f = click.option("--attempts", type=click.IntRange(1, 10**4), default=DEFAULT_ATTEMPTS, show_default=True,
+                     help="Searches per grasp until one is realised validly.")(f)
+    return click.option("--iterations", type=click.IntRange(0, 10**5), default=DEFAULT_ITERATIONS,
+                        show_default=True, help="Hill-climbing iterations per HFTS level.")(f)
 
 
 def store_option(f):
@@ -226,6 +237,13 @@ def status(message: str):
     with Live(Spinner("dots", text=message), console=console(), transient=True,
               redirect_stdout=False, redirect_stderr=False):
         yield
+
+
+def hooks(prefix: str = "") -> Hooks:
+    """The workflow hooks of a command: notes (after ``prefix``, e.g. ``"gmctl dream: "``), progress
+    bars and spinners on stderr."""
+    return Hooks(info=(lambda message: info(prefix + message)) if prefix else info, progress=progress,
+                 status=status)
 
 
 # ------------------------------------------------------------------- input

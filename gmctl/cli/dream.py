@@ -7,23 +7,21 @@ import click
 from gmctl.cli.common import (
     FiniteFloat,
     emit,
+    hooks,
     info,
     json_option,
-    progress,
     seed_option,
-    status,
     store_option,
     wait_option,
 )
 from gmctl.errors import InputError
-from gmctl.manifold.evolve import PRESETS
 from gmctl.manifold.schedule import SCHEDULES
 
 
 @click.command("dream")
 @store_option
 @seed_option
-@click.option("--preset", type=click.Choice(sorted(PRESETS)), default="balanced", show_default=True,
+@click.option("--preset", type=click.Choice(sorted(SCHEDULES)), default="balanced", show_default=True,
               help="Evolution speed preset of the paper (Sec. IV-A, Fig. 4); balanced-random dreams only "
                    "after n_r + n_b experiences, each drawn from [10, 30] per generation.")
 @click.option("--beta", type=FiniteFloat(low=0, low_open=True), default=None, help="Evolution speed beta (overrides the preset).")
@@ -53,57 +51,25 @@ def command(store_dir, seed, preset, beta, rho, sigma, n_samples, m_max, trees, 
       gmctl dream --json
       # crontab: */30 * * * *  cd /data && gmctl dream --wait 60
     """
-    from gmctl.manifold.dream import dream, experiences_needed
-    from gmctl.store import Store
+    from gmctl.workflow.dream import DreamSettings, dream_store
 
     changes = {k: v for k, v in {"beta": beta, "rho": rho, "sigma": sigma, "n_samples": n_samples,
                                  "m_max": m_max}.items() if v is not None}
+    settings = DreamSettings(preset=preset, changes=tuple(changes.items()), trees=trees, depth=depth, seed=seed,
+                             wait_s=wait_s)
     try:
-        params = PRESETS[preset].with_(**changes) if changes else PRESETS[preset].validate()
+        settings.params()
     except InputError as exc:  # e.g. rho below beta: a wrong command line (exit 2), not bad input
         raise click.UsageError(str(exc)) from None
-    forest_settings = {"n_trees": trees, "max_depth": depth}
-    store = Store(store_dir)
-    # balanced-random (Fig. 4b) dreams only after n_r + n_b experiences, drawn per generation
-    schedule = preset if SCHEDULES[preset].low != SCHEDULES[preset].high else None
-    with store.lock(timeout=wait_s):
-        if schedule is not None:
-            needed, pending = experiences_needed(store, seed, schedule)
-            if pending and pending < needed:
-                _nothing_written(store, seed, as_json, f"preset {preset} waits for {needed} experiences before "
-                                 f"generation {store.latest_generation().index + 1}; {pending} pending")
-                return
-        if store.latest_generation() is None:
-            info(f"gmctl dream: empty store {store_dir}: bootstrapping generation 0 "
-                 f"({params.n_samples} uniform C_free samples)")
-            with progress("sampling C_free", params.n_samples) as advance:
-                summary = dream(store, params, seed, forest_settings, progress=advance)
-        else:
-            with status("dreaming: GMM/BIC, new samples around the experiences, forest R"):
-                summary = dream(store, params, seed, forest_settings, schedule=schedule)
+    result = dream_store(store_dir, settings, hooks(prefix="gmctl dream: "))
+    summary = result.summary
     if summary is None:
-        _nothing_written(store, seed, as_json, "the pending experiences all repeat experiences dreamt of before"
-                         if store.pending_batches() else f"no pending experiences in {store_dir}")
-        return
+        info(f"gmctl dream: {result.reason}; nothing written")
     if as_json:
-        emit(summary.record())
-    else:
+        emit(result.record)
+    elif summary is not None:
         what = "bootstrapped" if summary.bootstrapped else "evolved"
         info(f"gmctl dream: {what} generation {summary.generation}: {summary.samples} samples, "
              f"|S_n| = {summary.new_samples}, {summary.components} GMM components, "
              f"{summary.experiences} experiences; holdout error {summary.holdout_error_m * 1000:.2f} mm "
              f"(kd-tree {summary.kdtree_holdout_error_m * 1000:.2f} mm)")
-
-
-def _nothing_written(store, seed: int, as_json: bool, reason: str) -> None:
-    """The note (and with --json the record, generation null) of a dream that wrote nothing.
-
-    A script always gets its record and can tell "nothing to do" from a failure.
-    """
-    info(f"gmctl dream: {reason}; nothing written")
-    if as_json:
-        newest = store.latest_generation()
-        emit({"schema": "gmctl.dream/1", "generation": None, "newest": newest.index if newest else None,
-              "reason": reason, "samples": 0, "new_samples": 0, "components": 0, "experiences": 0,
-              "batches": [], "seed": seed, "holdout_error_m": None, "kdtree_holdout_error_m": None,
-              "bootstrapped": False, "timings_s": {}})

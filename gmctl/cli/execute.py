@@ -6,71 +6,8 @@ from pathlib import Path
 
 import click
 
-from gmctl.cli.common import FiniteFloat, emit, info, iter_ndjson, progress, store_option
-from gmctl.errors import EmptyInputError, InputError
-from gmctl.grasp.reasons import FailureReason
-from gmctl.objects.reference import ObjectLoader
+from gmctl.cli.common import FiniteFloat, emit, hooks, info, iter_ndjson, store_option
 from gmctl.sim.settings import DEFAULT_LOAD_FACTOR, DEFAULT_MIN_QUALITY, DEFAULT_OPEN_BY, DEFAULT_STEP
-
-
-class ReadOnlyCache:
-    """A store's cache for reading only (``--no-record`` writes nothing)."""
-
-    def __init__(self, store):
-        self.store = store
-
-    def cache_get(self, key):
-        return self.store.cache_get(key)
-
-    def cache_put(self, key, arrays, meta=None):
-        return None
-
-
-def cache_has_parts(cache, obj) -> bool:
-    """Whether the object's convex decomposition is already at hand (no need to say it is computed)."""
-    from gmctl.sim.decompose import DecompositionSettings, convexity, decomposition_key
-
-    if convexity(obj.mesh) >= DecompositionSettings().min_convexity:
-        return True
-    return cache.cache_get(decomposition_key(obj.mesh_hash)) is not None
-
-
-def read_grasps(source: str, loader: ObjectLoader):
-    """Check every grasp record of the input first; ``(line, PlannedGrasp, GraspObject)`` list.
-
-    Each record's object is loaded from the record itself (built-in name, or mesh source and
-    scale, checked against its mesh hash), or is the ``--mesh`` the user gave.
-
-    Raises
-    ------
-    InputError
-        ``line N: ...`` for the first malformed record (nothing has been executed or written).
-    EmptyInputError
-        The input holds no record (exit 1: a broken upstream stage must not pass unnoticed).
-    """
-    from gmctl.records.grasp import planned_grasp
-
-    grasps = []
-    for line, record in iter_ndjson(source, "grasp record (gmctl.grasp/1)"):
-        try:
-            planned = planned_grasp(record)
-            obj = loader.load(planned.object_ref) if planned.object_ref else loader.override
-            if obj is None:
-                raise InputError("the record names no object; give object {name, mesh_hash} or pass --mesh PATH")
-        except InputError as exc:
-            raise InputError(f"line {line}: {exc}") from None
-        grasps.append((line, planned, obj))
-    if not grasps:
-        raise EmptyInputError(f"no grasp records in {'stdin' if source == '-' else source}; pipe the output "
-                              "of gmctl plan, or give a FILE of grasp records")
-    return grasps
-
-
-def object_loader(mesh: Path | None, scale: float) -> ObjectLoader:
-    """The loader of the records' objects, with the user's ``--mesh`` (if any) first."""
-    from gmctl.objects import load_object
-
-    return ObjectLoader(load_object(mesh, scale=scale) if mesh is not None else None)
 
 
 @click.command("execute")
@@ -134,49 +71,22 @@ def command(source, store_dir, mesh, scale, min_quality, open_by, step, physics,
       gmctl plan --object box -n 20 | gmctl execute --physics --physics-load 2
       gmctl plan --object jug -n 10 --support-plane | gmctl execute --support-plane --physics --shake
     """
-    from gmctl.records.outcome import experience_arrays
-    from gmctl.sim.decompose import convex_parts
-    from gmctl.sim.execute import execute_grasp
-    from gmctl.sim.lift import LiftSettings
     from gmctl.sim.settings import PhysicsSettings
-    from gmctl.sim.support import SupportSettings, support_for
-    from gmctl.store import Store
+    from gmctl.workflow.execute import ExecuteSettings, execute_grasps, object_loader, read_grasps
 
     if (pose_index is not None or shake) and not support_plane:
         raise click.UsageError("--pose-index and --shake need --support-plane")
-    grasps = read_grasps(source, object_loader(mesh, scale))
-    store = Store(store_dir)
-    cache = store if not no_record else ReadOnlyCache(store)
-    supports, parts = {}, {}
-    for _line, planned, obj in grasps:
-        key = (obj.mesh_hash, planned.support_pose if pose_index is None else pose_index)
-        if support_plane and key not in supports:
-            supports[key] = support_for(obj, SupportSettings(pose_index=key[1] or 0))
-        if physics and obj.mesh_hash not in parts:
-            if not cache_has_parts(cache, obj):
-                info(f"decomposing {obj.name} into convex parts for physics (once; cached in the store)")
-            parts[obj.mesh_hash] = convex_parts(obj, cache=cache)
-    lift = LiftSettings(shake=shake)
-    outcomes = []
-    with progress("executing grasps", len(grasps)) as advance:
-        for line, planned, obj in grasps:
-            support = supports.get((obj.mesh_hash, planned.support_pose if pose_index is None else pose_index))
-            outcome = execute_grasp(planned, obj, open_by=open_by, step=step, min_quality=min_quality,
-                                    physics=physics, support=support, lift=lift,
-                                    physics_settings=PhysicsSettings(load_factor=physics_load),
-                                    physics_options={"parts": parts.get(obj.mesh_hash)})
-            emit(outcome.to_record(line=line))
-            outcomes.append(outcome)
-            advance()
-    successes = sum(outcome.success for outcome in outcomes)
-    summary = f"{successes}/{len(outcomes)} grasps succeeded"
+    settings = ExecuteSettings(min_quality=min_quality, open_by=open_by, step=step, physics=physics,
+                               physics_settings=PhysicsSettings(load_factor=physics_load), support_plane=support_plane,
+                               pose_index=pose_index, shake=shake, record=not no_record)
+    records = iter_ndjson(source, "grasp record (gmctl.grasp/1)")
+    grasps = read_grasps(records, object_loader(mesh, scale), "stdin" if source == "-" else source)
+    result = execute_grasps(grasps, store_dir, settings, lambda line, outcome: emit(outcome.to_record(line=line)),
+                            hooks())
+    summary = f"{result.successes}/{len(result.outcomes)} grasps succeeded"
     if physics:
-        dropped = sum(outcome.reason == FailureReason.PHYSICS_DROP for outcome in outcomes)
-        summary += f" ({dropped} dropped in physics)"
+        summary += f" ({result.dropped} dropped in physics)"
     if no_record:
         info(f"{summary}; nothing recorded (--no-record)")
-        return
-    batch = None
-    if successes:
-        batch = store.add_experiences(experience_arrays(outcomes), source="simulation")
-    info(f"{summary}; recorded batch {batch}" if batch else f"{summary}; nothing recorded")
+    else:
+        info(f"{summary}; recorded batch {result.batch}" if result.batch else f"{summary}; nothing recorded")

@@ -5,8 +5,6 @@ from __future__ import annotations
 import click
 
 from gmctl.cli.common import emit, info, iter_ndjson, store_option
-from gmctl.records.importing import experience_records, records_to_batch, summarise
-from gmctl.store import Store
 
 
 @click.group()
@@ -44,19 +42,17 @@ def add(source, store_dir, dry_run):
       gmctl experience add robot.ndjson --store ./store --dry-run
       gmctl plan --object box -n 10 | gmctl execute --no-record | gmctl experience add --store other
     """
-    kept, skipped = experience_records(iter_ndjson(source, "experience record (gmctl.experience/1), "
-                                                           "grasp or outcome record"))
-    if skipped:
-        info(f"skipped {skipped} record(s) that are no experience (invalid plans, failed executions)")
-    batch = records_to_batch(kept)
-    name = None
-    if not dry_run:
-        name = Store(store_dir).add_experiences(batch, source="import")
-    summary = summarise(batch)
-    if len(batch) == 0:
+    from gmctl.workflow.experience import import_experiences
+
+    result = import_experiences(iter_ndjson(source, "experience record (gmctl.experience/1), grasp or outcome record"),
+                                store_dir, dry_run)
+    record = result.record
+    if result.skipped:
+        info(f"skipped {result.skipped} record(s) that are no experience (invalid plans, failed executions)")
+    if result.count == 0:
         info("no records in the input; nothing written")
     elif dry_run:
-        info(f"{len(batch)} experience(s) are valid; nothing written (--dry-run)")
+        info(f"{result.count} experience(s) are valid; nothing written (--dry-run)")
     else:
-        info(f"imported {len(batch)} experience(s) as batch {name} ({summary['r_known']} with a known r)")
-    emit({"schema": "gmctl.import/1", "store": str(store_dir), "batch": name, "count": len(batch), **summary})
+        info(f"imported {result.count} experience(s) as batch {record['batch']} ({record['r_known']} with a known r)")
+    emit(record)

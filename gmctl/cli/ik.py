@@ -5,59 +5,11 @@ from __future__ import annotations
 import click
 import numpy as np
 
-from gmctl.cli.common import emit, info, json_option, read_json, seed_option, store_option, table_console
+from gmctl.cli.common import emit, hooks, json_option, read_json, seed_option, store_option, table_console
 from gmctl.errors import EXIT_FAILURE
 
-HEURISTICS = ("forest", "kdtree")
-
-
-def solve_ik(record: dict, store_dir, kind: str, seed: int) -> dict:
-    """The ``gmctl.ik/1`` record for one contact record (the core of the command).
-
-    Parameters
-    ----------
-    record : dict
-        A contact record (``schemas/gmctl.contacts.v1.json``), as ``gmctl quality`` reads it.
-    store_dir : path
-        The store whose newest generation supplies the heuristic (an empty store is
-        bootstrapped first, as ``gmctl dream`` would).
-    kind : {"forest", "kdtree"}
-    seed : int
-        Seeds the restarts of the post-optimisation.
-    """
-    from gmctl.grasp.code import grasp_code
-    from gmctl.hand.model import JOINT_NAMES
-    from gmctl.manifold.heuristics import load_heuristic
-    from gmctl.planner.realise import realise_grasp
-    from gmctl.records.contacts import parse_contact_record
-
-    contacts = parse_contact_record(record)
-    positions = np.asarray(contacts.positions, dtype=float)
-    normals = np.asarray(contacts.normals, dtype=float)
-    obj = None
-    object_name = contacts.object_name
-    if object_name is not None:
-        from gmctl.objects import load_object
-
-        obj = load_object(object_name)
-    from gmctl.store import Store
-
-    loaded = load_heuristic(Store(store_dir), kind, seed=seed, on_bootstrap=info)
-    heuristic, generation = loaded.model, loaded.generation
-    code = grasp_code(positions, normals)
-    theta, reach = heuristic.predict(code[None])
-    realisation = realise_grasp(positions, normals, theta[0], obj, rng=np.random.default_rng(seed))
-    return {
-        "schema": "gmctl.ik/1",
-        **realisation.to_dict(),
-        "joint_names": list(JOINT_NAMES),
-        "object": object_name,
-        "heuristic": kind,
-        "generation": int(generation),
-        "reach": float(reach[0]),
-        "seed": int(seed),
-        "code": [float(v) for v in code],
-    }
+#: gmctl.workflow.ik.IK_HEURISTICS, written out so that --help imports no planner (a test compares).
+IK_HEURISTICS = ("forest", "kdtree")
 
 
 def _table(result: dict) -> None:
@@ -82,7 +34,7 @@ def _table(result: dict) -> None:
 
 @click.command()
 @click.argument("source", metavar="[FILE|-]", default="-", required=False)
-@click.option("--heuristic", "kind", type=click.Choice(HEURISTICS), default="forest", show_default=True,
+@click.option("--heuristic", "kind", type=click.Choice(IK_HEURISTICS), default="forest", show_default=True,
               help="Heuristic that proposes the start configuration: the forest R or the kd-tree baseline.")
 @store_option
 @seed_option
@@ -104,7 +56,9 @@ def command(ctx, source, kind, store_dir, seed, as_json):
       gmctl ik contacts.json --json
       gmctl ik - --heuristic kdtree --json < contacts.json | jq .error_after_m
     """
-    result = solve_ik(read_json(source, what="contact record"), store_dir, kind, seed)
+    from gmctl.workflow.ik import solve_ik
+
+    result = solve_ik(read_json(source, what="contact record"), store_dir, kind, seed, hooks())
     if as_json:
         emit(result)
     else:

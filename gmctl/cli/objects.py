@@ -10,7 +10,6 @@ import click
 
 from gmctl.cli.common import FiniteFloat, csv_option, emit, info, json_option, print_table
 from gmctl.errors import InputError
-from gmctl.objects import catalogue, load_object
 
 #: Formats ``gmctl objects export`` writes.
 EXPORT_EXTENSIONS = ("stl", "obj", "ply")
@@ -63,6 +62,8 @@ def command(ctx, as_json, as_csv):
     """
     if ctx.invoked_subcommand is not None:
         return
+    from gmctl.objects import catalogue
+
     records = [{"schema": "gmctl.object/1", **entry} for entry in catalogue()]
     if as_json:
         emit(records)
@@ -90,6 +91,8 @@ def show(name_or_path, scale, as_json, as_csv):
       gmctl objects show rivella
       gmctl objects show part_in_mm.stl --scale 0.001 --json
     """
+    from gmctl.objects import load_object
+
     record = object_info(load_object(name_or_path, scale=scale))
     if as_json:
         emit(record)
@@ -128,6 +131,8 @@ def export(name_or_path, output, scale, force, as_json):
       gmctl objects export jug -o jug.stl
       gmctl objects export part_in_mm.obj --scale 0.001 -o part.ply --force
     """
+    from gmctl.objects import load_object
+
     extension = output.suffix.lower().lstrip(".")
     if extension not in EXPORT_EXTENSIONS:
         raise InputError(f"cannot export to '{output.suffix or output.name}': use a file name ending in "

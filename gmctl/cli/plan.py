@@ -7,19 +7,18 @@ from pathlib import Path
 
 import click
 
-from gmctl.cli.common import FiniteFloat, emit, info, progress, seed_option, store_option
+from gmctl.cli.common import (
+    FiniteFloat,
+    emit,
+    info,
+    planner_options,
+    progress,
+    seed_option,
+    store_option,
+)
 from gmctl.errors import EXIT_FAILURE
 from gmctl.heuristic.base import KINDS
-from gmctl.planner.plan import DEFAULT_ATTEMPTS
-from gmctl.planner.search import DEFAULT_ALPHA, DEFAULT_ITERATIONS
-
-
-def planner_options(f):
-    """``--iterations`` and ``--attempts``: the planner's settings (also used by ``gmctl report``)."""
-    f = click.option("--attempts", type=click.IntRange(1, 10**4), default=DEFAULT_ATTEMPTS, show_default=True,
-                     help="Searches per grasp until one is realised validly.")(f)
-    return click.option("--iterations", type=click.IntRange(0, 10**5), default=DEFAULT_ITERATIONS,
-                        show_default=True, help="Hill-climbing iterations per HFTS level.")(f)
+from gmctl.planner.search import DEFAULT_ALPHA
 
 
 @click.command("plan")

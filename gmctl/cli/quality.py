@@ -7,41 +7,6 @@ import click
 from gmctl.cli.common import FiniteFloat, emit, read_json
 
 
-def quality_record(record: dict, mu: float | None = None, edges: int | None = None) -> dict:
-    """The ``gmctl.quality/1`` record of one contact record (the core of the command).
-
-    Parameters
-    ----------
-    record : dict
-        A contact record (``schemas/gmctl.contacts.v1.json``).
-    mu : float, optional
-        Overrides the record's ``mu`` (which overrides ``DEFAULT_MU``).
-    edges : int, optional
-        Friction cone edges, default ``DEFAULT_EDGES``.
-    """
-    from gmctl.grasp.code import contact_radius, grasp_code
-    from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, ferrari_canny
-    from gmctl.records.contacts import parse_contact_record
-
-    contacts = parse_contact_record(record)
-    mu = mu if mu is not None else (contacts.mu if contacts.mu is not None else DEFAULT_MU)
-    edges = edges if edges is not None else DEFAULT_EDGES
-    q1 = ferrari_canny(contacts.positions, contacts.normals, contacts.center, contacts.torque_scale,
-                       mu=mu, edges=edges)
-    return {
-        "schema": "gmctl.quality/1",
-        "q1": q1,
-        "force_closure": bool(q1 > 0),
-        "code": grasp_code(contacts.positions, contacts.normals).tolist(),
-        "radius": float(contact_radius(contacts.positions, contacts.center)),
-        "mu": float(mu),
-        "edges": int(edges),
-        "torque_scale": float(contacts.torque_scale),
-        "center": contacts.center.tolist(),
-        "object": contacts.object_name,
-    }
-
-
 @click.command()
 @click.argument("source", metavar="[FILE|-]", default="-", required=False)
 @click.option("--mu", type=FiniteFloat(low=0, low_open=True), default=None,
@@ -68,4 +33,6 @@ def command(source, mu, edges, as_json):
              "normals": [[1,0,0],[-0.5,0.866,0],[-0.5,-0.866,0]],
              "object": "ball"}' | gmctl quality --mu 0.5 | jq .q1
     """
+    from gmctl.workflow.quality import quality_record
+
     emit(quality_record(read_json(source, what="contact record"), mu=mu, edges=edges))

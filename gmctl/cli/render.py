@@ -28,8 +28,8 @@ def _parse_size(ctx, param, value):
 
 def _read_pictures(source: str, mesh, scale):
     """Every record of the input checked first: the list of GraspPicture (nothing rendered yet)."""
-    from gmctl.cli.execute import object_loader
     from gmctl.sim.render import picture_from_record
+    from gmctl.workflow.execute import object_loader
 
     loader = object_loader(mesh, scale)
     pictures, indices = [], []

@@ -10,15 +10,16 @@ from click.core import ParameterSource
 from gmctl.cli.common import (
     csv_option,
     emit,
+    hooks,
     info,
     json_option,
+    planner_options,
     print_table,
     progress,
     seed_option,
     store_option,
     table_console,
 )
-from gmctl.cli.plan import planner_options
 from gmctl.report.evaluate import DEFAULT_GRASPS
 
 #: Options that only mean something with --evaluate.
@@ -87,8 +88,7 @@ def command(ctx, store_dir, plot_dir, evaluate, objects, grasps, generations, rs
       gmctl report --evaluate --rstar --generations last --json | jq .properties.p4
       gmctl report --paper paper-out/ --stores paper-store/
     """
-    from gmctl.report.metrics import generation_rows, properties
-    from gmctl.store import Store
+    from gmctl.workflow.report import ReportSettings, report
 
     if stores_root is not None and paper_dir is None:
         raise click.UsageError("--stores only applies with --paper DIR", ctx=ctx)
@@ -104,74 +104,22 @@ def command(ctx, store_dir, plot_dir, evaluate, objects, grasps, generations, rs
             raise click.UsageError(f"--{given[0]} only applies with --evaluate (or --rstar)", ctx=ctx)
     if seed < 0:
         raise click.BadParameter(f"the seed must be >= 0, got {seed}", ctx=ctx, param_hint="'--seed'")
-
-    store = Store(store_dir)
-    rows = generation_rows(store)
-    if not rows:
-        info(f"gmctl report: {store_dir} has no generation yet; run 'gmctl dream' or 'gmctl plan' first")
-    evidence = properties(rows)
-    full = _evaluate(store, rows, evidence, objects, grasps, generations, rstar, iterations, attempts, seed) \
-        if evaluate else None
-
-    if as_json:
-        emit(full if full is not None else rows)
-    else:
-        _print_generations(store_dir, rows, evidence, as_csv)
-        if full is not None and full["evaluation"] and not as_csv:
-            _print_evaluation(full)
-    if plot_dir is not None and rows:
-        from gmctl.report.plots import plot_evaluation, plot_report
-
-        written = plot_report(store, rows, plot_dir)
-        if full is not None and full["evaluation"]:
-            written += plot_evaluation(full["evaluation"], full["properties"]["p3"], plot_dir)
-        for path in written:
-            info(f"gmctl report: wrote {path}")
-
-
-def _evaluate(store, rows, evidence, objects, grasps, generations, rstar, iterations, attempts, seed) -> dict:
-    """Plan (or read from the cache) the evaluation records; the gmctl.report_full/1 object."""
-    from gmctl.objects import builtin_names
-    from gmctl.report.evaluate import (
-        DEFAULT_OBJECTS,
-        Evaluator,
-        evaluate_generation,
-        evaluation_properties,
-        experienced_objects,
-        parse_generations,
-    )
-
-    chosen = parse_generations(generations, [r["generation"] for r in rows])
-    experienced = experienced_objects(store) if rows else {}
-    if objects is None:
-        builtin = set(builtin_names())
-        extra = sorted({o for objs in experienced.values() for o in objs if o in builtin} - set(DEFAULT_OBJECTS))
-        names = list(DEFAULT_OBJECTS) + extra
-    else:
-        names = list(dict.fromkeys(n.strip() for n in objects.split(",") if n.strip()))
+    names = None
+    if objects is not None:
+        names = tuple(dict.fromkeys(n.strip() for n in objects.split(",") if n.strip()))
         if not names:
             raise click.BadParameter("name at least one object, e.g. --objects rivella,box",
                                      param_hint="'--objects'")
-    evaluator = Evaluator(store, grasps, seed, iterations, attempts)
-    loaded = [evaluator.grasp_object(n) for n in names]  # a bad name fails before any planning
-    if rstar and chosen:
-        evaluator.rstar()  # no R*: exit 6 before any planning
-    records = []
-    total = len(chosen) * len(loaded) * 2 + (len(loaded) if rstar and chosen else 0)
-    with progress("evaluating heuristics by planning", total) as advance:
-        for g in chosen:
-            kinds = ("forest", "kdtree", "rstar") if rstar and g == chosen[-1] else ("forest", "kdtree")
-            records += evaluate_generation(store, g, loaded, grasps, seed, kinds, evaluator=evaluator,
-                                           progress=advance)
-    if chosen:
-        info(f"gmctl report: {evaluator.planned + evaluator.cached} evaluations "
-             f"({evaluator.cached} from the cache, {evaluator.planned} planned, {grasps} grasps each)")
-    verdicts = evaluation_properties(records, experienced)
-    return {"schema": "gmctl.report_full/1", "generations": rows, "evaluation": records,
-            "properties": {"holdout": evidence, **verdicts},
-            "settings": {"objects": names, "grasps": grasps, "seed": seed, "generations": chosen, "rstar": rstar,
-                         "rstar_generation": chosen[-1] if rstar and chosen else None,
-                         "iterations": iterations, "attempts": attempts}}
+    settings = ReportSettings(evaluate=evaluate, objects=names, grasps=grasps, generations=generations, rstar=rstar,
+                              iterations=iterations, attempts=attempts, seed=seed, plot_dir=plot_dir)
+    result = report(store_dir, settings, hooks(prefix="gmctl report: "))
+    full = result.full
+    if as_json:
+        emit(full if full is not None else result.rows)
+    else:
+        _print_generations(store_dir, result.rows, result.evidence, as_csv)
+        if full is not None and full["evaluation"] and not as_csv:
+            _print_evaluation(full)
 
 
 def _paper(ctx, paper_dir, root, as_json):

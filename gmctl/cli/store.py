@@ -5,9 +5,6 @@ from __future__ import annotations
 import click
 
 from gmctl.cli.common import csv_option, emit, info, json_option, print_table, store_option, wait_option
-from gmctl.errors import StoreError
-from gmctl.store import Store, describe_store, verify_store
-from gmctl.store.layout import require_store_folder
 
 
 @click.group()
@@ -37,6 +34,9 @@ def verify(store_dir, as_json):
       gmctl store verify --store ./store
       gmctl store verify --json | jq '.problems[].message'
     """
+    from gmctl.errors import StoreError
+    from gmctl.store import verify_store
+
     report = verify_store(store_dir)
     for problem in report.problems:
         info(problem.line())
@@ -82,6 +82,9 @@ def log(store_dir, as_json, as_csv):
       gmctl store log
       gmctl store log --json | jq -c '[.generation, .samples, .new_samples]'
     """
+    from gmctl.store import Store
+    from gmctl.store.layout import require_store_folder
+
     require_store_folder(store_dir)
     records = [log_record(g) for g in Store(store_dir).generations()]
     if as_json:
@@ -110,6 +113,8 @@ def describe(store_dir):
     Example:
       gmctl store describe | jq '.files[] | {path, datasets}'
     """
+    from gmctl.store import describe_store
+
     emit(describe_store(store_dir))
 
 
@@ -128,6 +133,9 @@ def clean(store_dir, wait_s, drop_cache):
       gmctl store clean --wait 60
       gmctl store clean --cache
     """
+    from gmctl.store import Store
+    from gmctl.store.layout import require_store_folder
+
     require_store_folder(store_dir)
     store = Store(store_dir)
     with store.lock(timeout=wait_s):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from gmctl.cli.common import emit, info, json_option, seed_option, status, store_option, wait_option
+from gmctl.cli.common import emit, hooks, info, json_option, seed_option, store_option, wait_option
 
 
 @click.command("train")
@@ -27,24 +27,11 @@ def command(store_dir, seed, min_experiences, wait_s, as_json):
       gmctl train --json
       gmctl plan --object box -n 5 --heuristic rstar
     """
-    from gmctl.heuristic.rstar import MIN_EXPERIENCES, train_rstar
-    from gmctl.store import Store
+    from gmctl.workflow.train import train_store_rstar
 
-    store = Store(store_dir)
-    with store.lock(timeout=wait_s):
-        batches = store.experience_batches()
-        experiences = store.load_experiences(batches)
-        latest = store.latest_generation()
-        generation = latest.index if latest is not None else -1
-        with status(f"training R* on {len(experiences)} experiences"):
-            model = train_rstar(experiences, seed=seed, generation=generation,
-                                min_experiences=min_experiences or MIN_EXPERIENCES)
-        path = store.write_rstar(model.forest.to_arrays(), model.meta, batches)
-    record = {"schema": "gmctl.train/1", "path": str(path), "experiences": model.meta["experiences"],
-              "objects": model.meta["objects"], "generation": generation, "seed": seed,
-              "batches": len(batches)}
+    record = train_store_rstar(store_dir, seed, min_experiences, wait_s, hooks())
     if as_json:
         emit(record)
     else:
         info(f"gmctl train: R* trained on {record['experiences']} experiences "
-             f"({', '.join(record['objects'])}) -> {path}")
+             f"({', '.join(record['objects'])}) -> {record['path']}")
