@@ -65,7 +65,7 @@ class DreamResult:
 def _nothing_written(store: Store, seed: int, reason: str) -> DreamResult:
     """A dream that wrote nothing: a script still gets its record and can tell "nothing to do" from a failure."""
     newest = store.latest_generation()
-    record = {"schema": DREAM_SCHEMA, "generation": None, "newest": newest.index if newest else None,
+    record: dict = {"schema": DREAM_SCHEMA, "generation": None, "newest": newest.index if newest else None,
               "reason": reason, "samples": 0, "new_samples": 0, "components": 0, "experiences": 0,
               "batches": [], "seed": seed, "holdout_error_m": None, "kdtree_holdout_error_m": None,
               "bootstrapped": False, "timings_s": {}}
@@ -99,9 +99,10 @@ def dream_store(store_dir: str | Path, settings: DreamSettings, hooks: Hooks = S
     with store.lock(timeout=settings.wait_s):
         if waits is not None:
             needed, pending = experiences_needed(store, seed, waits)
-            if pending and pending < needed:
+            newest = store.latest_generation()
+            if pending and pending < needed and newest is not None:  # needed is 0 on an empty store
                 return _nothing_written(store, seed, f"preset {settings.preset} waits for {needed} experiences "
-                                        f"before generation {store.latest_generation().index + 1}; {pending} pending")
+                                        f"before generation {newest.index + 1}; {pending} pending")
         if store.latest_generation() is None:
             hooks.info(f"empty store {store_dir}: bootstrapping generation 0 ({params.n_samples} uniform C_free "
                        "samples)")
