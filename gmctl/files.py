@@ -44,7 +44,7 @@ def check_writable(path: Path, overwrite: bool = False) -> Path:
     return folder
 
 
-def write_atomic(path, data: bytes, overwrite: bool = False) -> Path:
+def write_atomic(path: str | os.PathLike, data: bytes, overwrite: bool = False) -> Path:
     """Write ``data`` to ``path`` atomically.
 
     Parameters

@@ -12,15 +12,19 @@ from __future__ import annotations
 import functools
 import json
 from importlib import resources
+from typing import TYPE_CHECKING, Any
 
 import jsonschema
 
 from gmctl.errors import InputError
 
+if TYPE_CHECKING:
+    from importlib.resources.abc import Traversable
+
 SCHEMA_DIR = resources.files("gmctl") / "schema_files"
 
 
-def schema_path(name: str):
+def schema_path(name: str) -> Traversable:
     """The schema file (a ``Traversable``) for a versioned name like ``gmctl.grasp/1``."""
     base, _, version = name.partition("/")
     return SCHEMA_DIR / f"{base}.v{version}.json"
@@ -32,7 +36,7 @@ def load_schema(name: str) -> dict:
     return json.loads(schema_path(name).read_text(encoding="utf-8"))
 
 
-def validate(record, name: str | None = None) -> None:
+def validate(record: dict, name: str | None = None) -> None:
     """Validate a record against its schema; raise ``jsonschema.ValidationError``.
 
     Parameters
@@ -48,14 +52,14 @@ def validate(record, name: str | None = None) -> None:
 
 
 @functools.lru_cache(maxsize=None)
-def _validator(name: str, partial: bool):
+def _validator(name: str, partial: bool) -> jsonschema.Draft202012Validator:
     schema = load_schema(name)
     if partial:  # the fields given must be right; the ones left out are the reader's business
         schema = _without_required(schema)
     return jsonschema.Draft202012Validator(schema)
 
 
-def _without_required(node):
+def _without_required(node: Any) -> Any:
     """A copy of a schema with every ``required`` list removed (types and ranges kept)."""
     if isinstance(node, dict):
         return {k: _without_required(v) for k, v in node.items() if k != "required"}

@@ -15,9 +15,13 @@ import os
 import sys
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, Iterator, NoReturn
 
 import click
 import numpy as np
+
+if TYPE_CHECKING:
+    from rich.console import Console
 
 from gmctl.errors import EmptyInputError, InputError
 from gmctl.workflow.hooks import Hooks
@@ -26,12 +30,12 @@ DEFAULT_STORE = "store"
 
 
 # ----------------------------------------------------------------- options
-def json_option(f):
+def json_option(f: Callable) -> Callable:
     """``--json``: print JSON on stdout instead of a table."""
     return click.option("--json", "as_json", is_flag=True, help="Print JSON on stdout instead of a table.")(f)
 
 
-def csv_option(f):
+def csv_option(f: Callable) -> Callable:
     """``--csv``: print the table as CSV on stdout."""
     return click.option("--csv", "as_csv", is_flag=True, help="Print the table as CSV on stdout.")(f)
 
@@ -40,7 +44,7 @@ def csv_option(f):
 QUIET = {"on": False}
 
 
-def _set_quiet(ctx, param, value):
+def _set_quiet(ctx: click.Context, param: click.Parameter | None, value: Any) -> Any:
     if value:
         QUIET["on"] = True
     return value
@@ -67,7 +71,7 @@ class FiniteFloat(click.ParamType):
     def __init__(self, low: float | None = None, high: float | None = None, low_open: bool = False):
         self.low, self.high, self.low_open = low, high, low_open
 
-    def convert(self, value, param, ctx):
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> float:
         try:
             number = float(value)
         except (TypeError, ValueError):
@@ -81,13 +85,13 @@ class FiniteFloat(click.ParamType):
         return number
 
 
-def seed_option(f):
+def seed_option(f: Callable) -> Callable:
     """``--seed``: the random seed (0 .. 2^63-1), recorded with every result."""
     return click.option("--seed", type=click.IntRange(0, MAX_INT64), default=0, show_default=True,
                         help="Random seed (0 to 2^63-1); the same seed gives the same result.")(f)
 
 
-def planner_options(f):
+def planner_options(f: Callable) -> Callable:
     """``--iterations`` and ``--attempts``: the planner's settings (``gmctl plan``, ``report``, ``evolve``)."""
     from gmctl.planner.search import DEFAULT_ATTEMPTS, DEFAULT_ITERATIONS  # only where a command uses them
 
@@ -97,21 +101,21 @@ def planner_options(f):
                         show_default=True, help="Hill-climbing iterations per HFTS level.")(f)
 
 
-def store_option(f):
+def store_option(f: Callable) -> Callable:
     """``--store``: the store folder (env ``GMCTL_STORE``, default ``./store``)."""
     return click.option("--store", "store_dir", type=click.Path(file_okay=False, path_type=Path),
                         envvar="GMCTL_STORE", default=DEFAULT_STORE, show_default=True,
                         help="Store folder (also GMCTL_STORE).")(f)
 
 
-def wait_option(f):
+def wait_option(f: Callable) -> Callable:
     """``--wait SECONDS``: how long to wait for the store's writer lock (0: fail at once, exit 5)."""
     return click.option("--wait", "wait_s", type=FiniteFloat(low=0), default=0.0, show_default=True,
                         metavar="SECONDS", help="Wait this long for the store's writer lock.")(f)
 
 
 # ------------------------------------------------------------------ output
-def _default(o):
+def _default(o: Any) -> Any:
     if isinstance(o, np.ndarray):
         return o.tolist()
     if isinstance(o, np.generic):
@@ -121,12 +125,12 @@ def _default(o):
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
-def to_json(record) -> str:
+def to_json(record: dict) -> str:
     """One record as compact JSON (numpy arrays become lists)."""
     return json.dumps(record, default=_default, separators=(",", ":"), allow_nan=False)
 
 
-def emit(record) -> None:
+def emit(record: dict) -> None:
     """Print one record as one line of JSON on stdout, flushed (pipelines read it at once).
 
     When the reader has gone (``gmctl plan ... | head``) there is no one left to work for:
@@ -143,14 +147,14 @@ def emit(record) -> None:
         raise SystemExit(0) from None
 
 
-def console():
+def console() -> Console:
     """A rich console on stderr (for displays that are not the result)."""
     from rich.console import Console
 
     return Console(stderr=True)
 
 
-def table_console():
+def table_console() -> Console:
     """A rich console on stdout, for a table the user asked for.
 
     On a terminal it fits the window; into a file or a pipe it prints plain text, wide
@@ -161,7 +165,7 @@ def table_console():
     return Console(file=sys.stdout, width=None if sys.stdout.isatty() else 200, soft_wrap=False)
 
 
-def print_table(title: str, columns, rows, as_csv: bool = False, notes=(), right=()) -> None:
+def print_table(title: str, columns: Any, rows: Any, as_csv: bool = False, notes: Any = (), right: Any = ()) -> None:
     """The table the user asked for, on stdout: rich text, or CSV with ``as_csv``.
 
     Parameters
@@ -205,7 +209,7 @@ def info(message: str) -> None:
 
 
 @contextmanager
-def progress(description: str, total: int | None):
+def progress(description: str, total: int | None) -> Iterator[Callable[..., None]]:
     """A rich progress bar on stderr when it is a terminal; silent otherwise (cron).
 
     Yields a callable ``advance(n=1)``.
@@ -225,7 +229,7 @@ def progress(description: str, total: int | None):
 
 
 @contextmanager
-def status(message: str):
+def status(message: str) -> Iterator[None]:
     """A rich spinner with a message on stderr when it is a terminal; silent otherwise (cron)."""
     if QUIET["on"] or not sys.stderr.isatty():
         yield
@@ -259,11 +263,11 @@ def read_text(source: str) -> str:
         raise InputError(f"cannot read {source}: {exc}") from None
 
 
-def _refuse_constant(name: str):
+def _refuse_constant(name: str) -> NoReturn:
     raise ValueError(f"{name} is not a number JSON allows; numbers must be finite")
 
 
-def parse_json(text: str):
+def parse_json(text: str) -> Any:
     """Strict JSON: NaN and Infinity are refused, and so is nesting too deep to parse.
 
     Raises
@@ -296,7 +300,7 @@ def read_json(source: str, what: str = "record") -> dict:
     return record
 
 
-def iter_ndjson(source: str, what: str = "record"):
+def iter_ndjson(source: str, what: str = "record") -> Iterator[tuple[int, Any]]:
     """Yield ``(line_number, dict)`` for each non-blank line of NDJSON (file or ``-``).
 
     A malformed line raises ``InputError`` naming its line number.

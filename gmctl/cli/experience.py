@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import click
 
 from gmctl.cli.common import emit, info, iter_ndjson, store_option
 
 
 @click.group()
-def command():
+def command() -> None:
     """Import experiences made elsewhere into the store.
 
     \b
@@ -21,7 +23,7 @@ def command():
 @click.argument("source", metavar="[FILE|-]", default="-")
 @store_option
 @click.option("--dry-run", is_flag=True, help="Check the records and print the summary; write nothing.")
-def add(source, store_dir, dry_run):
+def add(source: str, store_dir: Path, dry_run: bool) -> None:
     """Import successful grasps as NDJSON records (one gmctl.experience/1 object a line).
 
     gmctl's own records are read too: valid grasp records of gmctl plan and successful

@@ -6,6 +6,7 @@ import io
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -17,7 +18,7 @@ from gmctl.sim.settings import DEFAULT_OPEN_BY
 FORMATS = ("jointstate", "moveit", "csv")
 
 
-def _yaml_module():
+def _yaml_module() -> Any:
     """PyYAML when it is installed, else None (JSON is valid YAML 1.2 and is written instead)."""
     try:
         import yaml
@@ -47,8 +48,8 @@ def _yaml_module():
               show_default=True, help="Desired retreat distance back along the palm normal (m).")
 @click.option("--valid-only", is_flag=True, help="Leave out grasps whose record says valid (or success) false.")
 @click.pass_context
-def command(ctx, source, fmt, as_yaml, output, force, frame_id, open_by, approach_distance, retreat_distance,
-            valid_only):
+def command(ctx: click.Context, source: str, fmt: Any, as_yaml: Any, output: Any, force: bool, frame_id: str, open_by: float, approach_distance: Any, retreat_distance: Any,
+            valid_only: bool) -> None:
     """Export grasps for a robot with the ROS SDH driver's joint names and order.
 
     Reads gmctl.grasp/1 (gmctl plan) or gmctl.outcome/1 (gmctl execute) records from FILE

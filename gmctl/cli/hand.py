@@ -4,8 +4,13 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import click
+import numpy as np
+
+if TYPE_CHECKING:
+    import h5py
 
 from gmctl.cli.common import csv_option, emit, json_option, print_table, progress, seed_option
 from gmctl.errors import InputError
@@ -30,7 +35,7 @@ def _hand_record() -> dict:
 @json_option
 @csv_option
 @click.pass_context
-def command(ctx, as_json, as_csv):
+def command(ctx: click.Context, as_json: bool, as_csv: bool) -> None:
     """The Schunk SDH: joint names and limits (rad), fingertip names.
 
     Joint order everywhere: knuckle, finger1_proximal, finger1_distal,
@@ -54,7 +59,7 @@ def command(ctx, as_json, as_csv):
                 right=("#", "lower", "upper"))
 
 
-def _parse_joints(text: str):
+def _parse_joints(text: str) -> np.ndarray:
     """``K,A1,A2,T1,T2,B1,B2`` -> validated (7,) array (``InputError`` naming the joint)."""
     from gmctl.hand.model import validate_joints
 
@@ -67,7 +72,7 @@ def _parse_joints(text: str):
               help="7 joint angles (rad), comma-separated, in the joint order.")
 @json_option
 @csv_option
-def fk_command(joints_text, as_json, as_csv):
+def fk_command(joints_text: Any, as_json: bool, as_csv: bool) -> None:
     """Fingertip positions (m) and pad normals in the palm frame, and self-collision.
 
     Rows are the fingertips finger1, thumb, finger2. Values outside the joint
@@ -112,7 +117,7 @@ def fk_command(joints_text, as_json, as_csv):
               help="HDF5 file to write (dataset 'joints' (N, 7)).")
 @click.option("--force", is_flag=True, help="Replace OUTPUT if it exists.")
 @json_option
-def sample_command(count, seed, output, force, as_json):
+def sample_command(count: int, seed: int, output: Any, force: bool, as_json: bool) -> None:
     """Draw N configurations uniformly from C_free into an HDF5 file.
 
     Uniform within the joint limits, self-colliding draws redrawn; the same
@@ -122,8 +127,6 @@ def sample_command(count, seed, output, force, as_json):
     Example:
       gmctl hand sample -n 100000 --seed 0 -o cfree.h5 --json
     """
-    import numpy as np
-
     from gmctl import __version__
     from gmctl.hand.collision import sample_free
     from gmctl.hand.model import JOINT_NAMES, LOWER, UPPER
@@ -138,7 +141,7 @@ def sample_command(count, seed, output, force, as_json):
         joints = sample_free(count, seed=seed, progress=advance)
     seconds = time.perf_counter() - start
 
-    def fill(h5):
+    def fill(h5: h5py.Group) -> None:
         dataset = h5.create_dataset("joints", data=joints.astype(np.float64))
         dataset.attrs["units"] = "rad"
         h5.attrs["schema"] = "gmctl.samples/1"
@@ -175,7 +178,7 @@ def sample_command(count, seed, output, force, as_json):
 @click.option("-o", "--output", required=True, metavar="FILE|-",
               help="File to write the URDF to ('-': stdout).")
 @click.option("--force", is_flag=True, help="Replace OUTPUT if it exists.")
-def urdf_command(output, force):
+def urdf_command(output: Any, force: bool) -> None:
     """Write the URDF of the SDH that gmctl uses (primitive shapes, ROS joint geometry).
 
     Its joint origins, axes and limits are those of ROS's schunk_description SDH (the

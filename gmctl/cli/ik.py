@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import click
 import numpy as np
 
@@ -40,7 +42,7 @@ def _table(result: dict) -> None:
 @seed_option
 @json_option
 @click.pass_context
-def command(ctx, source, kind, store_dir, seed, as_json):
+def command(ctx: click.Context, source: str, kind: str, store_dir: Path, seed: int, as_json: bool) -> None:
     """Joints and palm pose that put the fingertips on three contacts.
 
     Reads one contact record (the format of `gmctl quality`: positions and outward normals

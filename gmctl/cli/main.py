@@ -11,6 +11,7 @@ import importlib
 import logging
 import sys
 import warnings
+from typing import Any
 
 import click
 
@@ -39,17 +40,17 @@ SUBCOMMANDS = {
 class LazyGroup(click.Group):
     """A group that imports a subcommand's module only when it is used."""
 
-    def list_commands(self, ctx):
+    def list_commands(self, ctx: click.Context) -> list[str]:
         return list(SUBCOMMANDS)
 
-    def get_command(self, ctx, name):
+    def get_command(self, ctx: click.Context, name: str) -> click.Command | None:
         if name not in SUBCOMMANDS:
             return None
         module = importlib.import_module(f"gmctl.cli.{name}")
         _add_quiet(module.command)
         return module.command
 
-    def format_commands(self, ctx, formatter):
+    def format_commands(self, ctx: click.Context, formatter: Any) -> None:
         rows = [(name, SUBCOMMANDS[name]) for name in SUBCOMMANDS]
         with formatter.section("Commands"):
             formatter.write_dl(rows)
@@ -70,7 +71,7 @@ def _add_quiet(command: click.Command) -> None:
 @click.option("-q", "--quiet", is_flag=True, expose_value=False, is_eager=True,
               callback=lambda ctx, param, value: _quiet(value),
               help="No notes or progress on stderr (errors still shown).")
-def cli():
+def cli() -> None:
     """Fingertip grasp planning for the Schunk SDH on an evolving grasping manifold.
 
     \b
@@ -100,7 +101,7 @@ def _input_problem(exc: BaseException) -> str:
     return f"{what}: {shown}" if shown is not None else what
 
 
-def _command_words(argv) -> list:
+def _command_words(argv: list[str] | None) -> list:
     """The subcommand words of the command line (no options, no long values)."""
     words = list(sys.argv[1:] if argv is None else argv)
     return [w for w in words[:3] if not w.startswith("-") and len(w) < 40][:2]
@@ -109,7 +110,7 @@ def _command_words(argv) -> list:
 class _NoteHandler(logging.Handler):
     """The library's warnings as notes on stderr (``gmctl: warning: ...``), silent with ``-q``."""
 
-    def emit(self, record):
+    def emit(self, record: logging.LogRecord) -> None:
         from gmctl.cli.common import QUIET
 
         if not QUIET["on"]:
@@ -123,7 +124,7 @@ def _log_warnings_to_stderr() -> None:
         logger.addHandler(_NoteHandler(logging.WARNING))
 
 
-def main(argv=None) -> int:
+def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
     from gmctl.cli.common import QUIET, debug_enabled
 

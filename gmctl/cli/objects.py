@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import uuid
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -18,7 +19,7 @@ scale_option = click.option("--scale", type=FiniteFloat(low=0, low_open=True), d
                             help="Factor applied to the mesh, e.g. 0.001 for a file in millimetres.")
 
 
-def object_info(obj) -> dict:
+def object_info(obj: Any) -> dict:
     """The ``gmctl.object_info/1`` record of a loaded object."""
     return {
         "schema": "gmctl.object_info/1",
@@ -46,7 +47,7 @@ def _cm(value: float) -> str:
 @json_option
 @csv_option
 @click.pass_context
-def command(ctx, as_json, as_csv):
+def command(ctx: click.Context, as_json: bool, as_csv: bool) -> None:
     """The built-in objects (a table on stderr, or JSON with --json) and user meshes.
 
     Built-in objects are single watertight meshes in metres with the centre of mass at
@@ -80,7 +81,7 @@ def command(ctx, as_json, as_csv):
 @scale_option
 @json_option
 @csv_option
-def show(name_or_path, scale, as_json, as_csv):
+def show(name_or_path: str, scale: float, as_json: bool, as_csv: bool) -> None:
     """Properties of a built-in object or a mesh file, after the checks gmctl makes.
 
     Extents, bounds, centre of mass, volume, area, watertightness, the mesh hash and
@@ -120,7 +121,7 @@ def show(name_or_path, scale, as_json, as_csv):
 @scale_option
 @click.option("--force", is_flag=True, help="Overwrite the output file if it exists.")
 @json_option
-def export(name_or_path, output, scale, force, as_json):
+def export(name_or_path: str, output: Any, scale: float, force: bool, as_json: bool) -> None:
     """Write an object's mesh (as gmctl uses it: metres, checked) to a file.
 
     The file is written under a temporary name in the same folder and renamed, so it
@@ -149,7 +150,7 @@ def export(name_or_path, output, scale, force, as_json):
         emit({**object_info(obj), "path": str(output)})
 
 
-def _write_atomic(mesh, output: Path, extension: str, overwrite: bool) -> None:
+def _write_atomic(mesh: Path | None, output: Path, extension: str, overwrite: bool) -> None:
     temp = output.parent / f".tmp-{output.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}"
     try:
         try:

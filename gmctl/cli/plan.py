@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -51,8 +52,8 @@ from gmctl.planner.search import DEFAULT_ALPHA
 @store_option
 @seed_option
 @click.pass_context
-def command(ctx, object_names, meshes, scale, objects_from, count, kind, alpha, allow_duplicates, support_plane,
-            pose_index, jobs, iterations, attempts, store_dir, seed):
+def command(ctx: click.Context, object_names: Any, meshes: Any, scale: float, objects_from: Any, count: int, kind: str, alpha: float | None, allow_duplicates: Any, support_plane: bool,
+            pose_index: int | None, jobs: int | None, iterations: int, attempts: int, store_dir: Path, seed: int) -> None:
     """Plan N fingertip grasps on each object; one gmctl.grasp/1 JSON record a line on stdout.
 
     Each grasp is an HFTS search maximising Q1 + alpha R (R* alone with --heuristic rstar),
@@ -99,10 +100,10 @@ def command(ctx, object_names, meshes, scale, objects_from, count, kind, alpha, 
 
     skipped = {}
 
-    def on_object(obj):
+    def on_object(obj: Any) -> None:
         order.append(obj.name)
 
-    def on_skip(obj, message):
+    def on_skip(obj: Any, message: str) -> None:
         skipped[obj.name] = message
 
     with progress(f"planning {count} grasps on {len(specs)} object(s)", count * len(specs)) as advance:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -16,7 +17,7 @@ RENDER_SCHEMA = "gmctl.render/1"
 FOLDER_PATTERN = "grasp-{n:03d}.png"
 
 
-def _parse_size(ctx, param, value):
+def _parse_size(ctx: click.Context, param: click.Parameter | None, value: Any) -> tuple[int, int] | None:
     try:
         width, height = (int(part) for part in value.lower().split("x"))
     except ValueError:
@@ -26,7 +27,7 @@ def _parse_size(ctx, param, value):
     return width, height
 
 
-def _read_pictures(source: str, mesh, scale):
+def _read_pictures(source: str, mesh: Path | None, scale: float) -> tuple[list, list[int | None]]:
     """Every record of the input checked first: the list of GraspPicture (nothing rendered yet)."""
     from gmctl.sim.render import picture_from_record
     from gmctl.workflow.execute import object_loader
@@ -50,7 +51,7 @@ def _read_pictures(source: str, mesh, scale):
     return pictures, indices
 
 
-def _targets(output: str, count: int, grid: bool, indices, ctx) -> list:
+def _targets(output: str, count: int, grid: bool, indices: Any, ctx: click.Context) -> list:
     """The file each picture goes to: one path (a sheet or one picture) or one per picture."""
     is_folder = output.endswith(("/", os.sep)) or Path(output).is_dir()
     if is_folder:
@@ -80,7 +81,7 @@ def _targets(output: str, count: int, grid: bool, indices, ctx) -> list:
     return paths
 
 
-def _check_writable(paths, force: bool, create_folder: Path | None) -> None:
+def _check_writable(paths: Any, force: bool, create_folder: Path | None) -> None:
     """Refuse, before rendering, outputs that exist (without --force) or cannot be written."""
     if create_folder is not None and not create_folder.exists():
         parent = create_folder.parent if str(create_folder.parent) else Path(".")
@@ -129,8 +130,8 @@ def _check_writable(paths, force: bool, create_folder: Path | None) -> None:
 @click.option("--no-caption", is_flag=True, help="Leave out the caption band.")
 @click.option("--force", is_flag=True, help="Replace output files that exist.")
 @click.pass_context
-def command(ctx, source, output, grid, columns, views, size, object_name, mesh, scale, support_plane, pose_index,
-            no_caption, force):
+def command(ctx: click.Context, source: str, output: Any, grid: bool, columns: Any, views: Any, size: Any, object_name: str | None, mesh: Path | None, scale: float, support_plane: bool, pose_index: int | None,
+            no_caption: bool, force: bool) -> None:
     """Draw grasps as PNG pictures: the object, the SDH at each grasp's pose and joints,
     the contacts as coloured spheres with their normals (finger1 red, thumb green,
     finger2 blue), and a caption with index, Q, epsilon and validity (or, for outcomes of
@@ -213,5 +214,5 @@ def command(ctx, source, output, grid, columns, views, size, object_name, mesh, 
          + (f" ({len(pictures)} grasps in one sheet)" if sheet else ""))
 
 
-def _file_record(path: Path, image, grasps) -> dict:
+def _file_record(path: Path, image: Any, grasps: int) -> dict:
     return {"path": str(path), "width": int(image.shape[1]), "height": int(image.shape[0]), "grasps": grasps}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import click
 from click.core import ParameterSource
@@ -26,11 +27,11 @@ from gmctl.report.evaluate import DEFAULT_GRASPS
 EVALUATION_OPTIONS = ("objects", "grasps", "generations", "iterations", "attempts", "seed")
 
 
-def _mm(value):
+def _mm(value: Any) -> str:
     return "-" if value is None else f"{1000 * value:.2f}"
 
 
-def _verdict(value):
+def _verdict(value: Any) -> str:
     return "not enough numbers" if value is None else ("yes" if value else "no")
 
 
@@ -62,8 +63,8 @@ def _verdict(value):
 @json_option
 @csv_option
 @click.pass_context
-def command(ctx, store_dir, plot_dir, evaluate, objects, grasps, generations, rstar, paper_dir, stores_root,
-            iterations, attempts, seed, as_json, as_csv):
+def command(ctx: click.Context, store_dir: Path, plot_dir: Path | None, evaluate: bool, objects: str | None, grasps: int, generations: str, rstar: bool, paper_dir: Path | None, stores_root: Path | None,
+            iterations: int, attempts: int, seed: int, as_json: bool, as_csv: bool) -> None:
     """One line per generation: samples, experiences consumed, |S_n|, GMM components,
     and the held-out positioning error of R beside the kd-tree baseline's.
 
@@ -122,7 +123,7 @@ def command(ctx, store_dir, plot_dir, evaluate, objects, grasps, generations, rs
             _print_evaluation(full)
 
 
-def _paper(ctx, paper_dir, root, as_json):
+def _paper(ctx: click.Context, paper_dir: Path | None, root: Path, as_json: bool) -> None:
     """``--paper DIR``: the paper's figures and paper.md (evaluations are read, never planned here)."""
     from gmctl.report.paper import write_paper
 
@@ -139,7 +140,7 @@ def _paper(ctx, paper_dir, root, as_json):
     info(f"gmctl report: {len(result['files'])} files in {paper_dir} (paper.md lists the verdicts)")
 
 
-def _print_generations(store_dir, rows, evidence, as_csv=False):
+def _print_generations(store_dir: Path, rows: Any, evidence: Any, as_csv: bool = False) -> None:
     columns = ("gen", "samples", "experiences", "|S_n|", "GMM m", "R error (mm)", "kd-tree error (mm)")
     cells = [(str(r["generation"]), str(r["samples"]), str(r["experiences"]), str(r["new_samples"]),
               str(r["components"]), _mm(r["holdout_error_m"]), _mm(r["kdtree_holdout_error_m"])) for r in rows]
@@ -148,7 +149,7 @@ def _print_generations(store_dir, rows, evidence, as_csv=False):
     print_table(f"generations in {store_dir}", columns, cells, as_csv, notes=notes, right=columns)
 
 
-def _print_evaluation(full):
+def _print_evaluation(full: dict) -> None:
     from rich import box
     from rich.table import Table
 
@@ -210,7 +211,7 @@ def _runs(experienced: dict) -> str:
     return "; ".join(f"gen {a}{'' if a == b else f'-{b}'}: {o}" for a, b, o in runs) or "none"
 
 
-def _print_rstar(full, by_key, out):
+def _print_rstar(full: dict, by_key: Any, out: Any) -> None:
     from rich.table import Table
 
     g = full["settings"]["rstar_generation"]
@@ -219,7 +220,7 @@ def _print_rstar(full, by_key, out):
                           ("Time (s)", "right"), ("valid", "right")):
         table.add_column(name, justify=justify, no_wrap=name == "heuristic")
 
-    def pm(stat, scale=1.0, digits=2):
+    def pm(stat: dict, scale: float = 1.0, digits: Any = 2) -> str:
         if stat.get("mean") is None:
             return "-"
         return f"{scale * stat['mean']:.{digits}f} ± {scale * stat['std']:.{digits}f}"

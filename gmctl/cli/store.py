@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any
+
 import click
 
 from gmctl.cli.common import csv_option, emit, info, json_option, print_table, store_option, wait_option
 
 
 @click.group()
-def command():
+def command() -> None:
     """Verify the store, list its generations, describe its layout.
 
     \b
@@ -21,7 +24,7 @@ def command():
 @command.command()
 @store_option
 @json_option
-def verify(store_dir, as_json):
+def verify(store_dir: Path, as_json: bool) -> None:
     """Check every file of the store; exit 0 when sound, 4 on any damage.
 
     Checks each file's schema version, its content_sha256 against its content, the
@@ -50,11 +53,11 @@ def verify(store_dir, as_json):
          f"{report.evaluations} evaluations, {report.cache_files} cache files; {len(report.warnings)} warning(s))")
 
 
-def log_record(generation) -> dict:
+def log_record(generation: Any) -> dict:
     """The ``gmctl.store_log/1`` record of a ``GenerationInfo``."""
     stats = generation.stats or {}
 
-    def number(name, kind):
+    def number(name: str, kind: str) -> Any:
         value = stats.get(name)
         return kind(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else None
 
@@ -71,7 +74,7 @@ def log_record(generation) -> dict:
 @store_option
 @json_option
 @csv_option
-def log(store_dir, as_json, as_csv):
+def log(store_dir: Path, as_json: bool, as_csv: bool) -> None:
     """The generations, oldest first: a table on stdout, NDJSON with --json, CSV with --csv.
 
     Each line: index, created, manifold samples, consumed experiences, new samples
@@ -104,7 +107,7 @@ def log(store_dir, as_json, as_csv):
 
 @command.command()
 @store_option
-def describe(store_dir):
+def describe(store_dir: Path) -> None:
     """The store's files, groups, datasets (dtype, shape) and attributes as one JSON document.
 
     The document follows schemas/gmctl.store.v1.json, the written form of the layout.
@@ -122,7 +125,7 @@ def describe(store_dir):
 @store_option
 @wait_option
 @click.option("--cache", "drop_cache", is_flag=True, help="Also delete the cache (rebuilt on demand).")
-def clean(store_dir, wait_s, drop_cache):
+def clean(store_dir: Path, wait_s: float, drop_cache: bool) -> None:
     """Delete leftovers of interrupted writes (.tmp-* files) whose writer is gone.
 
     Takes the writer lock (fails with exit 5 while a dream or training runs, unless

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import click
 
 from gmctl.cli.common import emit, hooks, info, json_option, seed_option, store_option, wait_option
@@ -14,7 +16,7 @@ from gmctl.cli.common import emit, hooks, info, json_option, seed_option, store_
               help="Fewest experiences with a known r to train on (default 100).")
 @wait_option
 @json_option
-def command(store_dir, seed, min_experiences, wait_s, as_json):
+def command(store_dir: Path, seed: int, min_experiences: int | None, wait_s: float, as_json: bool) -> None:
     """Train R*, the heuristic that also predicts quality, on all experiences.
 
     R* maps (grasp code, r) to a hand configuration and its posterior; with

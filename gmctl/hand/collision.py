@@ -14,7 +14,10 @@ five times over.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gmctl.errors import InputError
 from gmctl.hand import kinematics as kin
@@ -41,7 +44,7 @@ _PALM_CAPSULES = np.array([1, 3, 5])                                            
 
 
 # ------------------------------------------------------------ numpy geometry
-def _segment_distance(p1, q1, p2, q2):
+def _segment_distance(p1: Any, q1: Any, p2: Any, q2: Any) -> np.ndarray:
     """Distance between segments [p1, q1] and [p2, q2], all (..., 3) -> (...)."""
     d1, d2, r = q1 - p1, q2 - p2, p1 - p2
     a = np.einsum("...i,...i->...", d1, d1)
@@ -62,7 +65,7 @@ def _segment_distance(p1, q1, p2, q2):
     return np.linalg.norm(closest1 - closest2, axis=-1)
 
 
-def _box_sdf(points, lower, upper):
+def _box_sdf(points: np.ndarray, lower: Any, upper: Any) -> np.ndarray:
     """Signed distance of points (..., 3) to an axis-aligned box (negative inside)."""
     centre, half = (upper + lower) / 2, (upper - lower) / 2
     q = np.abs(points - centre) - half
@@ -71,7 +74,7 @@ def _box_sdf(points, lower, upper):
     return outside + inside
 
 
-def _vertical_cylinder_sdf(points, axis_xy, z_low, z_high, radius):
+def _vertical_cylinder_sdf(points: np.ndarray, axis_xy: Any, z_low: Any, z_high: Any, radius: Any) -> np.ndarray:
     """Signed distance of points (..., 3) to vertical cylinders (axis_xy (..., 2) broadcast)."""
     radial = np.linalg.norm(points[..., :2] - axis_xy, axis=-1) - radius
     axial = np.abs(points[..., 2] - (z_low + z_high) / 2) - (z_high - z_low) / 2
@@ -79,7 +82,7 @@ def _vertical_cylinder_sdf(points, axis_xy, z_low, z_high, radius):
     return outside + np.minimum(np.maximum(radial, axial), 0.0)
 
 
-def _min_along_segment(start, end, sdf):
+def _min_along_segment(start: Any, end: Any, sdf: Any) -> np.ndarray:
     """min over t in [0, 1] of sdf(start + t (end - start)), start/end (..., 3) -> (...).
 
     The signed distance to a convex shape is convex along a line, so a golden-section
@@ -104,7 +107,7 @@ def _min_along_segment(start, end, sdf):
     return np.minimum(np.minimum(f1, f2), ends)
 
 
-def clearance(joints, cap: float = np.inf) -> np.ndarray | float:
+def clearance(joints: ArrayLike, cap: float = np.inf) -> np.ndarray | float:
     """Smallest signed distance between links that may touch (numpy, same shapes as the URDF).
 
     Parameters
@@ -129,7 +132,7 @@ def clearance(joints, cap: float = np.inf) -> np.ndarray | float:
     return float(out[0]) if single else out
 
 
-def _clearance_chunk(q, cap=np.inf):
+def _clearance_chunk(q: Any, cap: Any = np.inf) -> np.ndarray:
     """Clearance of (n, 7) configurations; values >= ``cap`` are only known to be >= cap."""
     segments = kin.link_segments(q)                                   # (n, 6, 2, 3)
     radius = kin.LINK_RADIUS
@@ -189,12 +192,12 @@ class SelfCollisionChecker:
     def __init__(self, prefilter: bool = True, band: float = BORDER_BAND):
         self.prefilter = prefilter
         self.band = band
-        self._client = None
+        self._client: int | None = None
         self._body = None
         self.pybullet_checks = 0   # how many configurations pybullet decided (for benchmarks)
 
     # -- pybullet session
-    def _connect(self):
+    def _connect(self) -> None:
         pybullet = kin.import_pybullet()
 
         self._client = kin.connect_pybullet()
@@ -223,7 +226,7 @@ class SelfCollisionChecker:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: Any):
         self.close()
 
     def __del__(self):
@@ -232,7 +235,7 @@ class SelfCollisionChecker:
         except Exception:  # noqa: BLE001 - interpreter shutdown
             pass
 
-    def pybullet_in_collision(self, joints) -> np.ndarray:
+    def pybullet_in_collision(self, joints: ArrayLike) -> np.ndarray:
         """pybullet's verdict for every configuration (no prefilter).
 
         Parameters
@@ -260,7 +263,7 @@ class SelfCollisionChecker:
         self.pybullet_checks += q.shape[0]
         return result
 
-    def colliding_links(self, joints) -> list[tuple[str, str, float]]:
+    def colliding_links(self, joints: ArrayLike) -> list[tuple[str, str, float]]:
         """The pairs of links that penetrate in one configuration, by pybullet.
 
         Parameters
@@ -285,7 +288,7 @@ class SelfCollisionChecker:
                 depth[pair] = max(depth.get(pair, 0.0), -point[8])
         return [(a, b, d) for (a, b), d in sorted(depth.items())]
 
-    def in_collision(self, joints) -> np.ndarray | bool:
+    def in_collision(self, joints: ArrayLike) -> np.ndarray | bool:
         """Whether each configuration collides with itself.
 
         Parameters
@@ -309,14 +312,14 @@ class SelfCollisionChecker:
         return bool(result[0]) if single else result
 
 
-def _as_batch(joints) -> np.ndarray:
+def _as_batch(joints: ArrayLike) -> np.ndarray:
     """Joint vectors as a float (N, 7) array (``InputError`` on another shape)."""
     return kin._as_batch(joints)[0]
 
 
 # ------------------------------------------------------------------ sampling
 def sample_free(n: int, seed: int | None = None, rng: np.random.Generator | None = None,
-                checker: SelfCollisionChecker | None = None, progress=None) -> np.ndarray:
+                checker: SelfCollisionChecker | None = None, progress: Any = None) -> np.ndarray:
     """Draw ``n`` configurations uniformly from C_free (within the limits, no self-collision).
 
     Rejection sampling: draw uniformly in the joint limits, redraw the colliding ones.

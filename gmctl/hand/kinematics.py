@@ -20,8 +20,10 @@ import contextlib
 import ctypes
 import os
 import sys
+from typing import Any, Iterator
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gmctl.errors import InputError
 from gmctl.hand.model import FINGERTIP_NAMES, JOINT_NAMES, N_JOINTS
@@ -82,7 +84,7 @@ _PYBULLET_COLUMNS = np.array([0 if name == "knuckle_mirror" else JOINT_NAMES.ind
 
 
 @contextlib.contextmanager
-def quiet_c_output():
+def quiet_c_output() -> Iterator[None]:
     """Send what C code prints on file descriptors 1 and 2 to /dev/null meanwhile.
 
     pybullet prints "pybullet build time: ..." on stderr each time it connects; stdout
@@ -115,7 +117,7 @@ with quiet_c_output():   # pybullet's banner on import would land in stdout's da
     import pybullet
 
 
-def import_pybullet():
+def import_pybullet() -> Any:
     """Import pybullet (quietly).
 
     Returns
@@ -150,7 +152,7 @@ def pybullet_load_flags() -> int:
     return pybullet.URDF_USE_IMPLICIT_CYLINDER
 
 
-def pybullet_joint_arrays(joints) -> tuple[np.ndarray, np.ndarray]:
+def pybullet_joint_arrays(joints: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """pybullet joint indices and target angles for 7-DoF joint vectors.
 
     The knuckle DoF is written to both knuckle joints (pybullet ignores ``<mimic>``).
@@ -170,7 +172,7 @@ def pybullet_joint_arrays(joints) -> tuple[np.ndarray, np.ndarray]:
     return _PYBULLET_INDICES.copy(), joints[..., _PYBULLET_COLUMNS]
 
 
-def pybullet_joint_targets(joints) -> dict[int, float]:
+def pybullet_joint_targets(joints: ArrayLike) -> dict[int, float]:
     """``{pybullet joint index: angle}`` for one 7-DoF joint vector (both knuckle joints set).
 
     Parameters
@@ -183,7 +185,7 @@ def pybullet_joint_targets(joints) -> dict[int, float]:
 
 
 # -------------------------------------------------------------- transforms
-def _as_batch(joints) -> tuple[np.ndarray, bool]:
+def _as_batch(joints: ArrayLike) -> tuple[np.ndarray, bool]:
     """Joint vectors as a float (N, 7) array; also whether the input was one vector."""
     array = np.asarray(joints, dtype=float)
     single = array.ndim == 1
@@ -216,7 +218,7 @@ def _rot_y_shifted(angle: np.ndarray, dz: float) -> np.ndarray:
     return out
 
 
-def finger_frames(joints) -> np.ndarray:
+def finger_frames(joints: ArrayLike) -> np.ndarray:
     """Frames of every finger link in the palm frame.
 
     Parameters
@@ -244,7 +246,7 @@ def finger_frames(joints) -> np.ndarray:
     return frames[0] if single else frames
 
 
-def _planar_chain(joints):
+def _planar_chain(joints: ArrayLike) -> tuple:
     """The finger chains multiplied out, for speed.
 
     Each finger moves in the plane spanned by its base frame's x and z axes: after the
@@ -264,7 +266,7 @@ def _planar_chain(joints):
     return single, yaw, proximal_angle, distal_angle
 
 
-def _to_palm(yaw_cos, yaw_sin, planar_x, planar_z, out=None):
+def _to_palm(yaw_cos: Any, yaw_sin: Any, planar_x: Any, planar_z: Any, out: Any = None) -> np.ndarray:
     """Points (x, 0, z) of the base frames to the palm frame, (N, 3) each -> (N, 3, 3)."""
     if out is None:
         out = np.empty(np.shape(planar_x) + (3,))
@@ -274,7 +276,7 @@ def _to_palm(yaw_cos, yaw_sin, planar_x, planar_z, out=None):
     return out
 
 
-def forward_kinematics(joints) -> tuple[np.ndarray, np.ndarray]:
+def forward_kinematics(joints: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Fingertip contact points and pad normals in the palm frame.
 
     Parameters
@@ -311,7 +313,7 @@ def forward_kinematics(joints) -> tuple[np.ndarray, np.ndarray]:
     return positions, normals
 
 
-def link_segments(joints) -> np.ndarray:
+def link_segments(joints: ArrayLike) -> np.ndarray:
     """Capsule axes of the six finger links in the palm frame.
 
     Parameters
@@ -340,7 +342,7 @@ def link_segments(joints) -> np.ndarray:
     return segments[0] if single else segments
 
 
-def base_axes(joints) -> np.ndarray:
+def base_axes(joints: ArrayLike) -> np.ndarray:
     """Axis of each finger base cylinder in the palm frame.
 
     Parameters

@@ -8,6 +8,8 @@ finger2 proximal, finger2 distal). Units: radians. Numbers from
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from gmctl.errors import InputError
@@ -37,7 +39,7 @@ N_FINGERTIPS = len(FINGERTIP_NAMES)
 LIMIT_TOL = JOINT_LIMIT_TOL
 
 
-def validate_joints(values) -> np.ndarray:
+def validate_joints(values: Any) -> np.ndarray:
     """Check one joint vector given by a user and return it as floats.
 
     Parameters
@@ -84,7 +86,7 @@ def validate_joints(values) -> np.ndarray:
     return out
 
 
-def _as_number(item):
+def _as_number(item: Any) -> float | None:
     """A float for an int/float (or numeric string), None for anything else (bools are not angles)."""
     if isinstance(item, (bool, np.bool_)):
         return None

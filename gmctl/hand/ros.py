@@ -30,6 +30,7 @@ positions in the same order.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gmctl.hand.model import JOINT_NAMES, N_JOINTS
 
@@ -66,7 +67,7 @@ MIMIC_OFFSET = 0.0
 PALM_LINK = "sdh_palm_link"
 
 
-def to_driver_order(joints) -> np.ndarray:
+def to_driver_order(joints: ArrayLike) -> np.ndarray:
     """gmctl joint vectors in the ROS driver's order.
 
     Parameters
@@ -85,7 +86,7 @@ def to_driver_order(joints) -> np.ndarray:
     return joints[..., DRIVER_COLUMNS]
 
 
-def mimic_position(joints) -> np.ndarray:
+def mimic_position(joints: ArrayLike) -> np.ndarray:
     """Angle of ``sdh_finger_21_joint`` for gmctl joint vectors (7,) or (N, 7): the knuckle's."""
     joints = np.asarray(joints, dtype=float)
     return MIMIC_MULTIPLIER * joints[..., 0] + MIMIC_OFFSET

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 import trimesh
@@ -49,7 +49,7 @@ def _triangulate_polygon(polygon: np.ndarray) -> np.ndarray:
     remaining = list(range(len(polygon)))
     triangles: list[tuple[int, ...]] = []
 
-    def cross(o, a, b):
+    def cross(o: Any, a: Any, b: Any) -> float:
         return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 
     while len(remaining) > 3:
@@ -72,7 +72,7 @@ def _triangulate_polygon(polygon: np.ndarray) -> np.ndarray:
     return np.array(triangles, dtype=np.int64)
 
 
-def _extrude(polygon, height: float) -> trimesh.Trimesh:
+def _extrude(polygon: Any, height: float) -> trimesh.Trimesh:
     """Extrude a simple counter-clockwise polygon (n, 2) along +z into a closed prism."""
     polygon = np.asarray(polygon, dtype=np.float64)
     n = len(polygon)
@@ -188,7 +188,7 @@ def _jug() -> trimesh.Trimesh:
     bottom_index, top_index = n_rings * sections, n_rings * sections + 1
     vertices: list = [ring_vertices, [[0.0, 0.0, 0.0], [0.0, 0.0, JUG_HEIGHT]]]
 
-    def vid(ring, column):
+    def vid(ring: Any, column: Any) -> int:
         return ring * sections + column % sections
 
     # holes: 4 columns wide around theta = pi (the -x side), 2 rows high

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import os
+from typing import Any
 
 from gmctl.errors import InputError
 from gmctl.objects.catalogue import builtin_names
@@ -40,7 +41,7 @@ def object_reference(obj: GraspObject) -> dict:
     return {"name": obj.name, "mesh_hash": obj.mesh_hash, "source": source, "scale": float(obj.scale)}
 
 
-def parse_reference(value) -> dict:
+def parse_reference(value: Any) -> dict:
     """Check a record's ``object`` field and normalise it to a reference dict.
 
     Parameters
@@ -103,7 +104,7 @@ class ObjectLoader:
             self._loaded[key] = load_object(where, scale=scale)
         return self._loaded[key]
 
-    def load(self, value) -> GraspObject:
+    def load(self, value: Any) -> GraspObject:
         """The object a record's ``object`` field names.
 
         Raises

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import trimesh
 
 from gmctl.errors import InputError
 
 
-def surface_points(obj_or_mesh, count: int, seed: int | np.random.Generator = 0):
+def surface_points(obj_or_mesh: Any, count: int, seed: int | np.random.Generator = 0) -> tuple[np.ndarray, np.ndarray]:
     """Sample points uniformly by area on a mesh, with their outward face normals.
 
     Parameters

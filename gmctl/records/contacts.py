@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -63,7 +64,7 @@ class ContactRecord:
     object_name: str | None = None
 
 
-def _number(value, where: str) -> float:
+def _number(value: Any, where: str) -> float:
     # bool is an int in Python but never a coordinate.
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise InputError(f"{where} must be a number, got {value!r}")
@@ -73,7 +74,7 @@ def _number(value, where: str) -> float:
     return value
 
 
-def _vector(value, name: str) -> np.ndarray:
+def _vector(value: Any, name: str) -> np.ndarray:
     if not isinstance(value, list):
         raise InputError(f"{name} must be 3 numbers, got {type(value).__name__}")
     if len(value) != 3:

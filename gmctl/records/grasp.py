@@ -64,7 +64,7 @@ class PlannedGrasp:
     support_pose: int | None = None
 
 
-def _optional_int(record, name) -> int:
+def _optional_int(record: dict, name: str) -> int:
     value = record.get(name, -1)
     if value is None:
         return -1
@@ -73,7 +73,7 @@ def _optional_int(record, name) -> int:
     return int(value)
 
 
-def joints_and_pose(record) -> tuple[str, np.ndarray, np.ndarray]:
+def joints_and_pose(record: dict) -> tuple[str, np.ndarray, np.ndarray]:
     """The schema, joints and pose of a grasp record (``gmctl.grasp/1``) or an outcome (``gmctl.outcome/1``).
 
     What execution, rendering and export all read first; a record without ``schema`` counts
@@ -105,7 +105,7 @@ def joints_and_pose(record) -> tuple[str, np.ndarray, np.ndarray]:
     return schema, validate_joints(record["joints"]), check_pose(record["pose"])
 
 
-def planned_grasp(record) -> PlannedGrasp:
+def planned_grasp(record: dict) -> PlannedGrasp:
     """Check a grasp record (a dict as ``gmctl plan`` prints it) and take what execution uses.
 
     Parameters

@@ -19,6 +19,7 @@ Any bad record rejects the whole batch, naming its line.
 from __future__ import annotations
 
 from collections import Counter
+from typing import Any
 
 import jsonschema
 import numpy as np
@@ -38,7 +39,7 @@ RECORD_SCHEMA = "gmctl.experience/1"
 ROTATION_TOL = 1e-4
 
 
-def _schema_message(error) -> str:
+def _schema_message(error: Any) -> str:
     where = "/".join(str(p) for p in error.absolute_path)
     text = " ".join(str(error.message).split())
     if len(text) > 160:
@@ -82,7 +83,7 @@ def as_experience(record: dict) -> dict | None:
     return experience
 
 
-def experience_records(records):
+def experience_records(records: Any) -> tuple[list[tuple[int, dict]], int]:
     """``(line, record)`` pairs with gmctl's own records turned into experiences.
 
     Returns
@@ -104,7 +105,7 @@ def experience_records(records):
     return kept, skipped
 
 
-def records_to_batch(records) -> ExperienceBatch:
+def records_to_batch(records: Any) -> ExperienceBatch:
     """Check and complete import records into one batch (all or nothing).
 
     Parameters

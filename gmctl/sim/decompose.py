@@ -25,10 +25,12 @@ import os
 import sys
 import tempfile
 from dataclasses import asdict, dataclass
+from typing import Any, Iterator
 
 import coacd
 import numpy as np
 import trimesh
+from numpy.typing import ArrayLike
 
 from gmctl.errors import InputError, StoreError
 from gmctl.hand.kinematics import import_pybullet
@@ -110,7 +112,7 @@ class ConvexParts:
         """The parts as ``trimesh.Trimesh`` convex hulls."""
         return [trimesh.convex.convex_hull(np.asarray(vertices, float)) for vertices in self.parts]
 
-    def contains(self, points) -> np.ndarray:
+    def contains(self, points: ArrayLike) -> np.ndarray:
         """Whether each point (n, 3) lies inside some part: bool (n,)."""
         points = np.asarray(points, dtype=float).reshape(-1, 3)
         inside = np.zeros(len(points), dtype=bool)
@@ -149,7 +151,7 @@ class ConvexParts:
                    from_cache=True)
 
 
-def convexity(mesh) -> float:
+def convexity(mesh: Any) -> float:
     """Volume / convex hull volume of a watertight mesh (NaN for an open one)."""
     hull_volume = float(mesh.convex_hull.volume)
     if not (mesh.is_watertight and hull_volume > 0):
@@ -157,14 +159,14 @@ def convexity(mesh) -> float:
     return float(abs(mesh.volume)) / hull_volume
 
 
-def _volume_ratio(mesh, parts) -> float:
+def _volume_ratio(mesh: Any, parts: Any) -> float:
     if not mesh.is_watertight:
         return float("nan")
     total = sum(float(trimesh.convex.convex_hull(np.asarray(part, float)).volume) for part in parts)
     return total / float(abs(mesh.volume))
 
 
-def _coacd(mesh, settings: DecompositionSettings) -> list:
+def _coacd(mesh: Any, settings: DecompositionSettings) -> list:
     coacd.set_log_level("off")   # it logs on stdout, which carries gmctl's records
     result = coacd.run_coacd(coacd.Mesh(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)),
                              threshold=float(settings.threshold), max_convex_hull=int(settings.max_parts),
@@ -172,7 +174,7 @@ def _coacd(mesh, settings: DecompositionSettings) -> list:
     return [np.asarray(vertices, float) for vertices, _ in result]
 
 
-def _vhacd(mesh, settings: DecompositionSettings) -> list:
+def _vhacd(mesh: Any, settings: DecompositionSettings) -> list:
     p = import_pybullet()
     with tempfile.TemporaryDirectory(prefix="gmctl-vhacd-") as folder:
         source, target = os.path.join(folder, "in.obj"), os.path.join(folder, "out.obj")
@@ -183,7 +185,7 @@ def _vhacd(mesh, settings: DecompositionSettings) -> list:
 
 
 @contextlib.contextmanager
-def stdout_to_stderr():
+def stdout_to_stderr() -> Iterator[None]:
     """Send what C code writes on file descriptor 1 to descriptor 2 meanwhile (stdout carries records)."""
     sys.stdout.flush()
     saved = os.dup(1)
@@ -195,7 +197,7 @@ def stdout_to_stderr():
         os.close(saved)
 
 
-def _obj_parts(path) -> list:
+def _obj_parts(path: str | os.PathLike) -> list:
     """The vertices used by each ``o`` group of an OBJ file."""
     vertices: list[list[float]] = []
     groups: list[set[int]] = []
@@ -213,7 +215,7 @@ def _obj_parts(path) -> list:
     return [points[sorted(group)] for group in groups if len(group) >= 4]
 
 
-def decompose(mesh, settings: DecompositionSettings = DecompositionSettings()) -> ConvexParts:
+def decompose(mesh: Any, settings: DecompositionSettings = DecompositionSettings()) -> ConvexParts:
     """The convex parts of a mesh (no caching).
 
     Parameters
@@ -250,7 +252,7 @@ def decomposition_key(mesh_hash: str, settings: DecompositionSettings = Decompos
 _MEMORY: dict = {}
 
 
-def convex_parts(obj, settings: DecompositionSettings = DecompositionSettings(), cache=None) -> ConvexParts:
+def convex_parts(obj: Any, settings: DecompositionSettings = DecompositionSettings(), cache: Any = None) -> ConvexParts:
     """The object's convex parts: from the cache, this process's memory, or computed (and cached).
 
     Parameters

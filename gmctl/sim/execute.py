@@ -55,8 +55,10 @@ The first failing check names the reason (the order of :data:`REASONS`).
 from __future__ import annotations
 
 import weakref
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gmctl.errors import InputError
 from gmctl.grasp.code import contact_radius, grasp_code
@@ -118,7 +120,7 @@ EDGE_ANGLE = np.radians(10.0)
 class _FingerQueries:
     """pybullet link indices of a scene's hand, per finger, and closest-point queries."""
 
-    def __init__(self, scene):
+    def __init__(self, scene: Any):
         self.p = import_pybullet()   # without its banner on stdout
         names = scene.link_index
         self.finger_links = FINGER_LINKS
@@ -128,13 +130,13 @@ class _FingerQueries:
         self.finger_link_names = frozenset(name for links in FINGER_LINKS for name in links)
         self.index = np.array([[names[proximal], names[distal]] for proximal, distal in FINGER_LINKS])
 
-    def distance(self, scene, link_index: int, radius: float) -> float:
+    def distance(self, scene: Any, link_index: int, radius: float) -> float:
         """Smallest signed distance (m) of one link to the object, or inf beyond ``radius``."""
         points = self.p.getClosestPoints(scene.hand_id, scene.object_id, float(radius),
                                          linkIndexA=int(link_index), physicsClientId=scene.client)
         return min((point[8] for point in points), default=np.inf)
 
-    def contact(self, scene, link_index: int, radius: float, near):
+    def contact(self, scene: Any, link_index: int, radius: float, near: float) -> tuple[np.ndarray, np.ndarray] | None:
         """Where one link touches the object: the point (3,) on the object and pybullet's normal (3,).
 
         A pad lying flat on a face touches it along a line, and pybullet reports one point per
@@ -154,14 +156,14 @@ class _FingerQueries:
 _QUERIES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
-def _queries(scene) -> _FingerQueries:
+def _queries(scene: Any) -> _FingerQueries:
     found = _QUERIES.get(scene)
     if found is None:
         found = _QUERIES[scene] = _FingerQueries(scene)
     return found
 
 
-def surface_normals(mesh, points, hints=None, max_angle: float = EDGE_ANGLE) -> np.ndarray:
+def surface_normals(mesh: Any, points: ArrayLike, hints: Any = None, max_angle: float = EDGE_ANGLE) -> np.ndarray:
     """Outward unit normals (k, 3) at contact points (k, 3) on a mesh.
 
     The normal of the face nearest to each point; at an edge or a corner the nearest face is
@@ -188,7 +190,7 @@ def _finger_columns(finger: int) -> np.ndarray:
     return FINGER_JOINTS[finger, 1:]
 
 
-def _open(scene, joints, pose, open_by, step):
+def _open(scene: Any, joints: np.ndarray, pose: np.ndarray, open_by: float, step: float) -> tuple[np.ndarray, set, int]:
     """Open the fingers by ``open_by``, then further until free; returns joints, contacts, steps."""
     joints = joints.copy()
     for finger in range(3):
@@ -216,7 +218,7 @@ def _open(scene, joints, pose, open_by, step):
     return joints, contacts, steps
 
 
-def _out_of_reach(queries, joints, pose, finger) -> bool:
+def _out_of_reach(queries: Any, joints: np.ndarray, pose: np.ndarray, finger: int) -> bool:
     """Whether no point of the finger can reach the object whatever its proximal and distal angles.
 
     The object lies in a sphere about its bounding box centre that holds every vertex; every
@@ -228,7 +230,7 @@ def _out_of_reach(queries, joints, pose, finger) -> bool:
     return float(np.linalg.norm(origin - obj_centre)) > obj_radius + FINGER_REACH
 
 
-def _close_finger(scene, queries, joints, pose, finger, step):
+def _close_finger(scene: Any, queries: Any, joints: np.ndarray, pose: np.ndarray, finger: int, step: float) -> tuple[str | None, int]:
     """Close one finger by conservative advancement; returns (link name or None, steps)."""
     columns = _finger_columns(finger)
     proximal, distal = queries.index[finger]
@@ -256,9 +258,9 @@ def _close_finger(scene, queries, joints, pose, finger, step):
         steps += 1
 
 
-def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT_OPEN_BY,
+def execute_grasp(record_or_arrays: Any, obj: Any, scene: Any = None, *, open_by: float = DEFAULT_OPEN_BY,
                   step: float = DEFAULT_STEP, min_quality: float = DEFAULT_MIN_QUALITY,
-                  mu: float = DEFAULT_MU, edges: int = DEFAULT_EDGES, checker=None, physics: bool = False,
+                  mu: float = DEFAULT_MU, edges: int = DEFAULT_EDGES, checker: Any = None, physics: bool = False,
                   physics_settings: PhysicsSettings | None = None, physics_options: dict | None = None,
                   support: Support | None = None, lift: LiftSettings | None = None) -> Outcome:
     """Execute one planned grasp kinematically in pybullet and judge it (module docstring).
@@ -356,7 +358,8 @@ def execute_grasp(record_or_arrays, obj, scene=None, *, open_by: float = DEFAULT
 
     if all_touch:
         pad_points = tips @ planned.pose[:3, :3].T + planned.pose[:3, 3]   # object frame
-        found = [queries.contact(scene, queries.index[f, 1], 2 * TOUCH_TOL, pad_points[f]) for f in range(3)]
+        # all three distal links touch, so each has a closest point
+        found: list[Any] = [queries.contact(scene, queries.index[f, 1], 2 * TOUCH_TOL, pad_points[f]) for f in range(3)]
         points = np.array([point for point, _ in found])
         normals = surface_normals(scene.mesh, points, hints=np.array([normal for _, normal in found]))
         result.positions, result.normals = points, normals

@@ -23,8 +23,10 @@ from __future__ import annotations
 import csv
 import math
 from dataclasses import dataclass
+from typing import Any, Iterable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gmctl.errors import InputError
 from gmctl.hand.kinematics import FINGER_JOINTS
@@ -114,7 +116,7 @@ class RobotGrasp:
     retreat: np.ndarray
 
 
-def pregrasp_joints(joints, open_by: float = DEFAULT_OPEN_BY) -> np.ndarray:
+def pregrasp_joints(joints: ArrayLike, open_by: float = DEFAULT_OPEN_BY) -> np.ndarray:
     """The pre-grasp posture of ``gmctl execute``: fingers opened by ``open_by``, knuckle kept.
 
     Parameters
@@ -172,7 +174,7 @@ def _header(frame_id: str) -> dict:
     return {"seq": 0, "stamp": {"secs": 0, "nsecs": 0}, "frame_id": frame_id}
 
 
-def _joint_state(joints) -> tuple[dict, dict]:
+def _joint_state(joints: ArrayLike) -> tuple[dict, dict]:
     """A sensor_msgs/JointState of the driver's 7 joints, and the driver's message of the mimic joint."""
     main = {"header": _header(""), "name": list(DRIVER_ORDER),
             "position": [float(v) for v in to_driver_order(joints)], "velocity": [], "effort": []}
@@ -181,23 +183,23 @@ def _joint_state(joints) -> tuple[dict, dict]:
     return main, mimic
 
 
-def _pose(matrix) -> dict:
+def _pose(matrix: Any) -> dict:
     x, y, z = (float(v) for v in matrix[:3, 3])
     qx, qy, qz, qw = (float(v) for v in matrix_to_quaternion(matrix[:3, :3])[0])
     return {"position": {"x": x, "y": y, "z": z}, "orientation": {"x": qx, "y": qy, "z": qz, "w": qw}}
 
 
-def _vector(v) -> dict:
+def _vector(v: Any) -> dict:
     return {"x": float(v[0]), "y": float(v[1]), "z": float(v[2])}
 
 
-def _translation(frame_id, direction, desired, smallest) -> dict:
+def _translation(frame_id: str, direction: ArrayLike, desired: Any, smallest: Any) -> dict:
     """A moveit_msgs/GripperTranslation."""
     return {"direction": {"header": _header(frame_id), "vector": _vector(direction)},
             "desired_distance": float(desired), "min_distance": float(smallest)}
 
 
-def _posture(joints, seconds) -> dict:
+def _posture(joints: ArrayLike, seconds: float) -> dict:
     """A trajectory_msgs/JointTrajectory of one point, driver order."""
     return {"header": _header(""), "joint_names": list(DRIVER_ORDER),
             "points": [{"positions": [float(v) for v in to_driver_order(joints)], "velocities": [],
@@ -297,7 +299,7 @@ def csv_row(grasp: RobotGrasp, settings: ExportSettings = ExportSettings()) -> l
             + [repr(float(v)) for v in grasp.retreat] + [repr(float(settings.retreat_distance))])
 
 
-def write_csv(grasps, stream, settings: ExportSettings = ExportSettings()) -> int:
+def write_csv(grasps: Iterable[RobotGrasp], stream: Any, settings: ExportSettings = ExportSettings()) -> int:
     """Write a header and one row a grasp to a text stream; returns the number of rows."""
     writer = csv.writer(stream, lineterminator="\n")
     writer.writerow(CSV_COLUMNS)

@@ -31,8 +31,10 @@ risen at least ``lift_m - max_displacement``. Otherwise ``dropped`` when it ends
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gmctl.errors import InputError
 from gmctl.grasp.quality import DEFAULT_MU
@@ -122,7 +124,7 @@ class LiftSettings:
 class _TableWorld(PybulletWorld):
     """The table, the object resting on it and the hand carried by a constraint (table frame)."""
 
-    def __init__(self, mesh, parts: ConvexParts, joints, pose, support: Support, settings: LiftSettings):
+    def __init__(self, mesh: Any, parts: ConvexParts, joints: ArrayLike, pose: ArrayLike, support: Support, settings: LiftSettings):
         self.p = p = import_pybullet()
         self.cid = cid = connect_pybullet()
         try:
@@ -180,7 +182,7 @@ class _TableWorld(PybulletWorld):
             self.close()
             raise
 
-    def drive(self, squeeze, finger_torque):
+    def drive(self, squeeze: float, finger_torque: float) -> None:
         squeezed = self.joints.copy()
         squeezed[1:] = np.minimum(squeezed[1:] + squeeze, UPPER[1:])
         targets = pybullet_joint_arrays(squeezed)[1]
@@ -189,14 +191,14 @@ class _TableWorld(PybulletWorld):
                                          targetVelocities=[0.0] * len(targets),
                                          forces=[finger_torque] * len(targets), physicsClientId=self.cid)
 
-    def move_hand(self, offset) -> None:
+    def move_hand(self, offset: Any) -> None:
         """Carry the hand to its start pose shifted by ``offset`` (3,) m, table frame."""
         target = self.base_start[:3, 3] + np.asarray(offset, float)
         self.p.changeConstraint(self.carrier, jointChildPivot=target.tolist(),
                                 jointChildFrameOrientation=bullet_quaternion(self.base_start[:3, :3]),
                                 maxForce=HOLD_FORCE, physicsClientId=self.cid)
 
-    def step(self):
+    def step(self) -> None:
         self.p.stepSimulation(physicsClientId=self.cid)
 
     def object_frame(self) -> np.ndarray:
@@ -224,7 +226,7 @@ def _smooth(fraction: float) -> float:
     return fraction * fraction * (3.0 - 2.0 * fraction)
 
 
-def lift_check(obj, joints, pose, support: Support, settings: LiftSettings = LiftSettings(),
+def lift_check(obj: Any, joints: ArrayLike, pose: ArrayLike, support: Support, settings: LiftSettings = LiftSettings(),
                parts: ConvexParts | None = None) -> PhysicsResult:
     """Close the hand on the object resting on the table, lift it, hold it (and shake it).
 
@@ -264,7 +266,7 @@ def lift_check(obj, joints, pose, support: Support, settings: LiftSettings = Lif
         world.close()
 
 
-def _phases(settings: LiftSettings):
+def _phases(settings: LiftSettings) -> list:
     """(name, seconds, hand offset as a function of the time in the phase) for each phase after the settle."""
     up = np.array([0.0, 0.0, settings.lift_m])
     phases: list = [("lift", settings.lift_s, lambda t: up * _smooth(t / settings.lift_s)),
@@ -278,7 +280,7 @@ def _phases(settings: LiftSettings):
     return phases
 
 
-def _run(world, settings: LiftSettings, parts) -> PhysicsResult:
+def _run(world: Any, settings: LiftSettings, parts: Any) -> PhysicsResult:
     common = dict(mass_kg=world.mass, load_n=world.mass * G, test="lift", **shape_fields(parts))
     start = world.object_frame()
     world.drive(settings.squeeze, settings.finger_torque)

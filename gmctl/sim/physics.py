@@ -191,7 +191,7 @@ class PhysicsResult:
 
 
 # ------------------------------------------------------------------ helpers
-def mass_properties(mesh, density: float = DEFAULT_DENSITY, min_mass: float = DEFAULT_MIN_MASS):
+def mass_properties(mesh: Any, density: float = DEFAULT_DENSITY, min_mass: float = DEFAULT_MIN_MASS) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
     """Mass, centre of mass and principal inertia of a mesh at a density.
 
     Parameters
@@ -227,7 +227,7 @@ def mass_properties(mesh, density: float = DEFAULT_DENSITY, min_mass: float = DE
     return mass, np.asarray(source.center_mass, dtype=float), np.maximum(moments, 1e-12), axes
 
 
-def object_shape(p, cid: int, parts: ConvexParts) -> int:
+def object_shape(p: Any, cid: int, parts: ConvexParts) -> int:
     """A pybullet collision shape of the object's convex parts (object frame); -1 on failure.
 
     One part is a convex mesh from vertices; several are written as one OBJ file with an ``o``
@@ -251,7 +251,7 @@ class PybulletWorld:
     p: Any  # the pybullet module
     cid: int | None
 
-    def close(self):
+    def close(self) -> None:
         if getattr(self, "cid", None) is not None:
             try:
                 self.p.disconnect(physicsClientId=self.cid)
@@ -263,7 +263,7 @@ class PybulletWorld:
 class _World(PybulletWorld):
     """One physics world: the fixed hand at the palm pose and the dynamic object."""
 
-    def __init__(self, mesh, joints, pose, *, density, min_mass, mu, finger_torque, parts: ConvexParts):
+    def __init__(self, mesh: Any, joints: ArrayLike, pose: ArrayLike, *, density: Any, min_mass: Any, mu: float, finger_torque: float, parts: ConvexParts):
         self.p = p = import_pybullet()
         self.cid = cid = connect_pybullet()
         try:
@@ -310,7 +310,7 @@ class _World(PybulletWorld):
             self.close()
             raise
 
-    def drive(self, squeeze):
+    def drive(self, squeeze: float) -> None:
         """Position control of all 8 joints: the knuckle (both joints) held, the fingers squeezing."""
         p = self.p
         squeezed = self.joints.copy()
@@ -321,14 +321,14 @@ class _World(PybulletWorld):
                                     targetVelocities=[0.0] * len(targets),
                                     forces=[self.finger_torque] * len(targets), physicsClientId=self.cid)
 
-    def object_pose(self):
+    def object_pose(self) -> tuple[np.ndarray, np.ndarray]:
         position, quat = self.p.getBasePositionAndOrientation(self.object, physicsClientId=self.cid)
         return np.array(position), np.array(quat)
 
     def touching(self) -> bool:
         return bool(self.p.getContactPoints(self.hand, self.object, physicsClientId=self.cid))
 
-    def step(self, force=None, at=None):
+    def step(self, force: bool | None = None, at: Any = None) -> None:
         """One time step; ``force`` (3,) N on the object's centre of mass ``at`` (3,), world frame."""
         p = self.p
         if force is not None:

@@ -34,11 +34,13 @@ from __future__ import annotations
 
 import io
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 from PIL import Image, ImageDraw, ImageFont
 
 from gmctl.errors import InputError
@@ -216,7 +218,7 @@ class View:
     view_matrix: tuple
     projection_matrix: tuple
 
-    def project(self, points) -> np.ndarray:
+    def project(self, points: ArrayLike) -> np.ndarray:
         """Pixel coordinates (column, row) of world points, with this view's camera.
 
         Parameters
@@ -250,7 +252,7 @@ class Rendering:
     band: int = 0
 
 
-def project_points(points, view_matrix, projection_matrix, width: int, height: int) -> np.ndarray:
+def project_points(points: ArrayLike, view_matrix: Any, projection_matrix: Any, width: int, height: int) -> np.ndarray:
     """Project world points to pixel coordinates with pybullet camera matrices.
 
     Parameters
@@ -277,7 +279,7 @@ def project_points(points, view_matrix, projection_matrix, width: int, height: i
 
 
 # ------------------------------------------------------------------ records
-def _triple(value, name):
+def _triple(value: Any, name: str) -> np.ndarray | None:
     if value is None:
         return None
     try:
@@ -290,14 +292,14 @@ def _triple(value, name):
     return array
 
 
-def _number(record, name):
+def _number(record: dict, name: str) -> float | None:
     value = record.get(name)
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         return None
     return float(value)
 
 
-def picture_from_record(record: dict, obj, index: int | None = None) -> GraspPicture:
+def picture_from_record(record: dict, obj: Any, index: int | None = None) -> GraspPicture:
     """A :class:`GraspPicture` of a grasp record (``gmctl.grasp/1``) or an outcome (``gmctl.outcome/1``).
 
     Parameters
@@ -354,7 +356,7 @@ def picture_from_record(record: dict, obj, index: int | None = None) -> GraspPic
                         caption="  ".join(parts), status=status, ok=ok, support=support)
 
 
-def object_picture(obj, support: Support | None = None) -> GraspPicture:
+def object_picture(obj: Any, support: Support | None = None) -> GraspPicture:
     """A :class:`GraspPicture` of an object alone (on a table with ``support``), with its name and extents."""
     extents = np.asarray(obj.mesh.extents, dtype=float) * 1000.0
     caption = f"{obj.name}  {extents[0]:.0f} x {extents[1]:.0f} x {extents[2]:.0f} mm"
@@ -364,7 +366,7 @@ def object_picture(obj, support: Support | None = None) -> GraspPicture:
 
 
 # ----------------------------------------------------------------- renderer
-def _linear_depth(buffer, near, far) -> np.ndarray:
+def _linear_depth(buffer: Any, near: float, far: float) -> np.ndarray:
     """Distance along the view axis (m) of an OpenGL depth buffer in [0, 1]."""
     return far * near / (far - (far - near) * np.asarray(buffer, dtype=float))
 
@@ -395,7 +397,7 @@ class GraspRenderer:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: Any):
         self.close()
 
     def close(self) -> None:
@@ -409,7 +411,7 @@ class GraspRenderer:
         self._scene = self._markers = None
 
     # ------------------------------------------------------------ building
-    def _build(self):
+    def _build(self) -> None:
         p, cid = self._p, self._scene
         self.hand_id = p.loadURDF(str(urdf_path()), useFixedBase=True, flags=pybullet_load_flags(),
                                   physicsClientId=cid)
@@ -420,17 +422,17 @@ class GraspRenderer:
         # pybullet places a base by its inertial frame, not by the URDF link frame
         self._base_inertial = pose_from_quaternion(dynamics[3], dynamics[4])
         self._hide_hand()
-        self._object_ids = {}       # mesh hash -> body id (one shown at a time)
-        self._shown_object = None
-        self._marker_ids = []       # (sphere, normal line) per fingertip
+        self._object_ids: dict = {}       # mesh hash -> body id (one shown at a time)
+        self._shown_object: Any = None
+        self._marker_ids: list = []       # (sphere, normal line) per fingertip
         self._normal_length = None
-        self._hulls = {}            # mesh hash -> convex hull vertices (camera framing)
+        self._hulls: dict = {}            # mesh hash -> convex hull vertices (camera framing)
         self._table_id = None       # the support plane's slab, built when first needed
 
-    def _hide_hand(self):
+    def _hide_hand(self) -> None:
         self._p.resetBasePositionAndOrientation(self.hand_id, _AWAY, [0, 0, 0, 1], physicsClientId=self._scene)
 
-    def _show_object(self, obj):
+    def _show_object(self, obj: Any) -> None:
         p, cid = self._p, self._scene
         key = getattr(obj, "mesh_hash", None) or id(obj)
         if self._shown_object is not None and self._shown_object != key:
@@ -450,7 +452,7 @@ class GraspRenderer:
         p.resetBasePositionAndOrientation(self._object_ids[key], [0, 0, 0], [0, 0, 0, 1], physicsClientId=cid)
         self._shown_object = key
 
-    def _set_hand(self, joints, pose):
+    def _set_hand(self, joints: np.ndarray, pose: np.ndarray) -> None:
         p, cid = self._p, self._scene
         indices, angles = pybullet_joint_arrays(joints)
         for index, angle in zip(indices, angles, strict=True):
@@ -459,7 +461,7 @@ class GraspRenderer:
         p.resetBasePositionAndOrientation(self.hand_id, base[:3, 3].tolist(),
                                           bullet_quaternion(base[:3, :3]), physicsClientId=cid)
 
-    def _ensure_markers(self, length):
+    def _ensure_markers(self, length: Any) -> None:
         """The marker bodies, rebuilt when the normal length changes."""
         p, cid = self._p, self._markers
         if self._marker_ids and self._normal_length is not None and abs(self._normal_length - length) < 1e-9:
@@ -481,10 +483,10 @@ class GraspRenderer:
             self._marker_ids.append((sphere, line))
         self._normal_length = length
 
-    def _set_markers(self, positions, normals):
+    def _set_markers(self, positions: np.ndarray | None, normals: np.ndarray | None) -> None:
         p, cid = self._p, self._markers
         for i, (sphere, line) in enumerate(self._marker_ids):
-            if positions is None:
+            if positions is None or normals is None:
                 p.resetBasePositionAndOrientation(sphere, _AWAY, [0, 0, 0, 1], physicsClientId=cid)
                 p.resetBasePositionAndOrientation(line, _AWAY, [0, 0, 0, 1], physicsClientId=cid)
                 continue
@@ -493,7 +495,7 @@ class GraspRenderer:
                                               physicsClientId=cid)
 
     # ------------------------------------------------------------- camera
-    def _scene_points(self, picture):
+    def _scene_points(self, picture: Any) -> tuple[np.ndarray, np.ndarray]:
         """What the camera must keep in the picture: points and the radius about each.
 
         The object's convex hull vertices, and from gmctl's kinematic model the palm box's
@@ -523,7 +525,7 @@ class GraspRenderer:
             radii += [np.full(3, self.settings.marker_radius), np.full(3, self.settings.normal_radius)]
         return np.concatenate(points), np.concatenate(radii)
 
-    def _hull_points(self, obj) -> np.ndarray:
+    def _hull_points(self, obj: Any) -> np.ndarray:
         """Vertices of the object's convex hull (k, 3): what a camera must keep in the picture."""
         key = getattr(obj, "mesh_hash", None) or id(obj)
         if key not in self._hulls:
@@ -533,7 +535,8 @@ class GraspRenderer:
                 self._hulls[key] = np.asarray(obj.mesh.vertices, dtype=float)
         return self._hulls[key]
 
-    def camera(self, picture, view: int, points=None):
+    def camera(self, picture: Any, view: int, points: np.ndarray | None = None
+               ) -> tuple[tuple[float, ...], tuple[float, ...], float, float]:
         """View and projection matrices for view ``view`` of a picture, framing what it shows.
 
         Returns
@@ -594,7 +597,7 @@ class GraspRenderer:
         return view_matrix, projection, near, far
 
     # ------------------------------------------------------------ drawing
-    def _image(self, client, view_matrix, projection, lit: bool):
+    def _image(self, client: Any, view_matrix: Any, projection: Any, lit: bool) -> Any:
         p, s = self._p, self.settings
         options = dict(renderer=p.ER_TINY_RENDERER, flags=p.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX,
                        shadow=int(s.shadow and lit), physicsClientId=client)
@@ -662,7 +665,7 @@ class GraspRenderer:
         p.resetBasePositionAndOrientation(self._table_id, placed[:3, 3].tolist(),
                                           bullet_quaternion(placed[:3, :3]), physicsClientId=cid)
 
-    def _prepare(self, picture: GraspPicture):
+    def _prepare(self, picture: GraspPicture) -> None:
         self._current = picture.obj
         self._show_object(picture.obj)
         self._set_table(picture.support)
@@ -704,14 +707,14 @@ class GraspRenderer:
 
 
 # ------------------------------------------------------------------ caption
-def _font(size: int):
+def _font(size: int) -> Any:
     try:
         return ImageFont.load_default(size=size)
     except TypeError:   # Pillow < 10.1 has one bitmap size only
         return ImageFont.load_default()
 
 
-def _rgb255(colour) -> tuple:
+def _rgb255(colour: Any) -> tuple:
     return tuple(int(round(c * 255)) for c in colour)
 
 
@@ -834,7 +837,7 @@ def render_grid(pictures: Sequence[GraspPicture], settings: RenderSettings = Ren
 
 
 # ------------------------------------------------------------------ writing
-def write_png(image: np.ndarray, path, overwrite: bool = False) -> Path:
+def write_png(image: np.ndarray, path: str | os.PathLike, overwrite: bool = False) -> Path:
     """Write an RGB image as a PNG, atomically (a temporary file in the same folder, renamed).
 
     Parameters

@@ -32,8 +32,10 @@ from __future__ import annotations
 
 import os
 from collections import OrderedDict
+from typing import Any, Callable
 
 import numpy as np
+from numpy.typing import ArrayLike
 from trimesh.proximity import signed_distance
 
 from gmctl.errors import InputError
@@ -63,7 +65,7 @@ CLOSE_DIRECTION = np.array([0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
 SCENE_CACHE_SIZE = 4
 
 
-def _check_joints(joints) -> np.ndarray:
+def _check_joints(joints: ArrayLike) -> np.ndarray:
     joints = np.asarray(joints, dtype=float).reshape(-1)
     if joints.shape != (N_JOINTS,) or not np.all(np.isfinite(joints)):
         raise InputError(f"expected {N_JOINTS} finite joint angles, got shape {joints.shape}")
@@ -98,13 +100,13 @@ class HandObjectScene:
 
     fingertip_links = FINGERTIP_LINKS
 
-    def __init__(self, obj):
+    def __init__(self, obj: Any):
         self._p = import_pybullet()   # without its banner
         mesh = getattr(obj, "mesh", obj)
         if not hasattr(mesh, "vertices") or not hasattr(mesh, "faces"):
             raise InputError("the scene needs an object with a triangle mesh (GraspObject or trimesh)")
         self.mesh = mesh
-        self.client = connect_pybullet()
+        self.client: int | None = connect_pybullet()
         try:
             self._build(mesh)
         except Exception:
@@ -112,7 +114,7 @@ class HandObjectScene:
             raise
 
     # ------------------------------------------------------------- building
-    def _build(self, mesh):
+    def _build(self, mesh: Any) -> None:
         p, cid = self._p, self.client
         self.hand_id = p.loadURDF(str(urdf_path()), useFixedBase=True,
                                   flags=pybullet_load_flags(), physicsClientId=cid)
@@ -150,7 +152,7 @@ class HandObjectScene:
         self.set_hand(self.joints, self.pose)
 
     # --------------------------------------------------------------- state
-    def joint_indices(self):
+    def joint_indices(self) -> tuple[np.ndarray, Callable[[np.ndarray], np.ndarray]]:
         """pybullet joint indices and 7-vector columns that drive them.
 
         Returns
@@ -163,7 +165,7 @@ class HandObjectScene:
         indices, _ = pybullet_joint_arrays(np.zeros(N_JOINTS))
         return indices, lambda joints: pybullet_joint_arrays(joints)[1]
 
-    def set_hand(self, joints, pose) -> None:
+    def set_hand(self, joints: ArrayLike, pose: ArrayLike) -> None:
         """Place the hand kinematically (no dynamics): joint angles and palm pose.
 
         Parameters
@@ -266,7 +268,7 @@ class HandObjectScene:
         return np.array([pose_from_quaternion(s[4], s[5])[:3, 0] for s in states])
 
     # ------------------------------------------------------------ closing
-    def step_close(self, joint_deltas, distance: float = 0.0) -> dict:
+    def step_close(self, joint_deltas: Any, distance: float = 0.0) -> dict:
         """Move the joints by ``joint_deltas`` (clipped to the limits) and report contacts.
 
         Parameters
@@ -286,7 +288,7 @@ class HandObjectScene:
         return self.link_contacts(distance)
 
     def close_until_contact(self, step: float = 0.01, max_steps: int = 200,
-                            direction=CLOSE_DIRECTION):
+                            direction: ArrayLike = CLOSE_DIRECTION) -> tuple[np.ndarray, np.ndarray]:
         """Close each finger along ``direction`` until one of its links touches the object.
 
         Fingers move together; a finger stops at the first step where one of its links is in
@@ -310,7 +312,7 @@ class HandObjectScene:
         return self._move_fingers(+1.0, step, max_steps, direction)
 
     def open_until_free(self, step: float = 0.01, max_steps: int = 200,
-                        direction=CLOSE_DIRECTION):
+                        direction: ArrayLike = CLOSE_DIRECTION) -> tuple[np.ndarray, np.ndarray]:
         """Open each finger (against ``direction``) until none of its links touches the object.
 
         Returns
@@ -322,7 +324,7 @@ class HandObjectScene:
         joints, touching = self._move_fingers(-1.0, step, max_steps, direction)
         return joints, ~touching
 
-    def _move_fingers(self, sign, step, max_steps, direction):
+    def _move_fingers(self, sign: Any, step: float, max_steps: Any, direction: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         direction = _check_joints(direction)
         touching = self._fingers_touching(self.link_contacts())
         # closing stops at contact; opening stops once free
@@ -358,7 +360,7 @@ class HandObjectScene:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: Any):
         self.close()
 
     def __del__(self):
@@ -370,14 +372,14 @@ _CACHE: "OrderedDict[str, HandObjectScene]" = OrderedDict()
 _CACHE_PID = os.getpid()
 
 
-def _mesh_key(obj) -> str:
+def _mesh_key(obj: Any) -> str:
     key = getattr(obj, "mesh_hash", None)
     if key:
         return str(key)
     return mesh_hash(getattr(obj, "mesh", obj))
 
 
-def get_scene(obj) -> HandObjectScene:
+def get_scene(obj: Any) -> HandObjectScene:
     """The process's scene for ``obj`` (built once, then reused; up to ``SCENE_CACHE_SIZE``).
 
     Parameters
@@ -409,7 +411,7 @@ def get_scene(obj) -> HandObjectScene:
 _CHECKER = None
 
 
-def default_checker():
+def default_checker() -> SelfCollisionChecker:
     """The process's self-collision checker (it owns a pybullet client), created once.
 
     Shared by the realisation of planned grasps and their execution.

@@ -22,8 +22,10 @@ from __future__ import annotations
 
 import weakref
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from gmctl.errors import InputError
@@ -86,7 +88,7 @@ class Support:
     poses: int
     clearance: float = DEFAULT_CLEARANCE
 
-    def height(self, points) -> np.ndarray:
+    def height(self, points: ArrayLike) -> np.ndarray:
         """Height (m) of points (n, 3) in the object frame above the table: (n,)."""
         return np.asarray(points, float).reshape(-1, 3) @ self.normal - self.offset
 
@@ -106,7 +108,7 @@ class Support:
 _POSES: dict = {}
 
 
-def stable_poses(obj) -> tuple[np.ndarray, np.ndarray]:
+def stable_poses(obj: Any) -> tuple[np.ndarray, np.ndarray]:
     """The object's stable poses on a plane, most probable first.
 
     Returns
@@ -126,7 +128,7 @@ def stable_poses(obj) -> tuple[np.ndarray, np.ndarray]:
     return _POSES[key]
 
 
-def support_for(obj, settings: SupportSettings = SupportSettings()) -> Support:
+def support_for(obj: Any, settings: SupportSettings = SupportSettings()) -> Support:
     """The object resting on a table in stable pose ``settings.pose_index``.
 
     Raises
@@ -147,7 +149,7 @@ def support_for(obj, settings: SupportSettings = SupportSettings()) -> Support:
                    clearance=float(settings.clearance))
 
 
-def support_from_record(record, obj) -> Support | None:
+def support_from_record(record: dict, obj: Any) -> Support | None:
     """The support a grasp record was planned with (its ``support`` field), recomputed for ``obj``.
 
     Returns None for a record planned in free space (``support`` absent or null).
@@ -166,7 +168,7 @@ def support_from_record(record, obj) -> Support | None:
 _PLANES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
-def _plane_body(scene, support: Support) -> int:
+def _plane_body(scene: Any, support: Support) -> int:
     p, cid = import_pybullet(), scene.client
     found = _PLANES.get(scene)
     if found is None or found[2] != cid:
@@ -184,7 +186,7 @@ def _plane_body(scene, support: Support) -> int:
     return body
 
 
-def table_contacts(scene, support: Support, clearance: float | None = None) -> dict:
+def table_contacts(scene: Any, support: Support, clearance: float | None = None) -> dict:
     """Hand links within ``clearance`` of the table, at the scene's current hand state.
 
     Parameters
@@ -210,7 +212,7 @@ def table_contacts(scene, support: Support, clearance: float | None = None) -> d
     return found
 
 
-def hand_table_collisions(scene, joints, pose, support: Support) -> tuple:
+def hand_table_collisions(scene: Any, joints: ArrayLike, pose: ArrayLike, support: Support) -> tuple:
     """Names of the hand links touching the table with the hand at ``joints``, ``pose`` (sorted)."""
     scene.set_hand(joints, pose)
     return tuple(sorted(table_contacts(scene, support)))

@@ -7,6 +7,10 @@ by the next put), never as an error.
 
 from __future__ import annotations
 
+from typing import Callable
+
+import h5py
+
 import logging
 from pathlib import Path
 
@@ -34,10 +38,10 @@ def check_key(key: str) -> str:
     return key
 
 
-def fill_cache(key: str, arrays: dict, meta: dict):
+def fill_cache(key: str, arrays: dict, meta: dict) -> Callable[[h5py.Group], None]:
     """The ``fill(h5)`` function of a cache file."""
 
-    def fill(h5):
+    def fill(h5: h5py.Group) -> None:
         write_arrays(h5.require_group("arrays"), arrays, f"cache {key}")
         stamp(h5, CACHE_SCHEMA, {"key": key, "meta": dumps_attr(meta or {})})
 

@@ -6,6 +6,8 @@ layout; ``gmctl store describe`` prints it for a real store.
 
 from __future__ import annotations
 
+from typing import Any
+
 import math
 from pathlib import Path
 
@@ -16,7 +18,7 @@ from gmctl.store.h5io import open_checked
 from gmctl.store.layout import FOLDERS, SCHEMA_OF_FOLDER, is_temporary, require_store_folder
 
 
-def _attribute(value):
+def _attribute(value: Any) -> Any:
     if isinstance(value, bytes):
         return value.decode("utf-8", "replace")
     if isinstance(value, np.ndarray):
@@ -44,7 +46,7 @@ def describe_file(path: str | Path, expected: str | None = None) -> dict:
     with open_checked(path, expected) as h5:
         groups, datasets = [], {}
 
-        def visit(name, obj):
+        def visit(name: str, obj: Any) -> None:
             if isinstance(obj, h5py.Dataset):
                 datasets[name] = {"dtype": _dtype_name(obj), "shape": list(obj.shape)}
             else:

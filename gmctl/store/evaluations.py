@@ -10,6 +10,10 @@ are JSON (``records`` attribute); ``settings`` says how they were made.
 
 from __future__ import annotations
 
+from typing import Callable
+
+import h5py
+
 import hashlib
 import json
 from dataclasses import dataclass
@@ -62,10 +66,10 @@ def evaluation_file_name(kind: str, generation: int, settings: dict) -> str:
     return f"{kind}-{int(generation):06d}-{settings_key(settings)}.h5"
 
 
-def fill_evaluation(kind: str, generation: int, settings: dict, records: list):
+def fill_evaluation(kind: str, generation: int, settings: dict, records: list) -> Callable[[h5py.Group], None]:
     """The ``fill(h5)`` function of an evaluation file."""
 
-    def fill(h5):
+    def fill(h5: h5py.Group) -> None:
         # the number of records as a dataset, so that the layout check has something to count
         h5.create_dataset("count", data=np.int64(len(records)))
         stamp(h5, EVALUATIONS_SCHEMA, {"kind": str(kind), "generation": np.int64(generation),

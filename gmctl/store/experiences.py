@@ -7,6 +7,9 @@ unique name (UTC time, pid, random suffix), so any number of ``gmctl execute`` o
 
 from __future__ import annotations
 
+from typing import Any, Callable
+import h5py
+
 import os
 import secrets
 import socket
@@ -90,7 +93,7 @@ class ExperienceBatch:
         if not np.all(np.isfinite(joints)):
             raise InputError("experiences: joints must be finite numbers")
 
-        def strings(name, default):
+        def strings(name: str, default: Any) -> np.ndarray:
             value = arrays.get(name, default)
             if value is None:
                 raise InputError(f"experiences: the field {name} is required")
@@ -101,7 +104,7 @@ class ExperienceBatch:
                 raise InputError(f"experiences: {name} has shape {value.shape}, expected ({n},)")
             return np.array([str(v) for v in value], dtype=str) if n else np.zeros(0, dtype=str)
 
-        def numbers(name, default, shape, dtype):
+        def numbers(name: str, default: Any, shape: Any, dtype: Any) -> np.ndarray:
             value = arrays.get(name, default)
             if value is None:
                 raise InputError(f"experiences: the field {name} {('(n, %d)' % shape) if shape else '(n,)'} "
@@ -204,10 +207,10 @@ def new_batch_name() -> str:
     return f"{now}-{os.getpid()}-{secrets.token_hex(4)}"
 
 
-def fill_batch(batch: ExperienceBatch):
+def fill_batch(batch: ExperienceBatch) -> Callable[[h5py.Group], None]:
     """The ``fill(h5)`` function that writes a checked batch."""
 
-    def fill(h5):
+    def fill(h5: h5py.Group) -> None:
         h5.create_dataset("joints", data=batch.joints)
         string_dataset(h5, "object", batch.object)
         string_dataset(h5, "mesh_hash", batch.mesh_hash)
@@ -223,7 +226,7 @@ def fill_batch(batch: ExperienceBatch):
     return fill
 
 
-def read_batch(path) -> ExperienceBatch:
+def read_batch(path: str | os.PathLike) -> ExperienceBatch:
     """Read one batch file (refuses foreign or unknown files)."""
     with open_checked(path, EXPERIENCES_SCHEMA, verify=True) as h5:
         arrays = {f.name: read_dataset(h5[f.name]) for f in fields(ExperienceBatch)}

@@ -8,6 +8,9 @@ the held-out configurations, the statistics of the dream that made it, and its l
 
 from __future__ import annotations
 
+from typing import Any, Callable
+import h5py
+
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -104,7 +107,7 @@ class GenerationData:
                               consumed_batches=consumed, stats=dict(self.stats), baseline=baseline)
 
 
-def _float_array(value, shape, what) -> np.ndarray:
+def _float_array(value: Any, shape: Any, what: str) -> np.ndarray:
     array = np.asarray(value, dtype=np.float64)
     if array.ndim != len(shape) or any(s is not None and a != s for a, s in zip(array.shape, shape)):
         wanted = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
@@ -112,13 +115,13 @@ def _float_array(value, shape, what) -> np.ndarray:
     return array
 
 
-def fill_generation(data: GenerationData, index: int, parent_sha256: str):
+def fill_generation(data: GenerationData, index: int, parent_sha256: str) -> Callable[[h5py.Group], None]:
     """The ``fill(h5)`` function that writes ``data`` as generation ``index`` (data already checked)."""
 
-    def fill(h5):
+    def fill(h5: h5py.Group) -> None:
         h5.create_dataset("manifold/samples", data=data.samples)
         for name in ("weights", "means", "covariances"):
-            h5.create_dataset(f"gmm/{name}", data=data.gmm[name])
+            h5.create_dataset(f"gmm/{name}", data=(data.gmm or {})[name])
         write_arrays(h5.require_group("forest"), data.forest_arrays, "forest_arrays")
         h5.create_dataset("holdout/joints", data=data.holdout)
         h5.create_dataset("baseline/joints", data=data.baseline)
@@ -179,7 +182,7 @@ def read_info(path: Path) -> GenerationInfo:
         return _info(h5, path)
 
 
-def _info(h5, path: Path) -> GenerationInfo:
+def _info(h5: h5py.Group, path: Path) -> GenerationInfo:
     samples = h5.get("manifold/samples")
     experience_joints = h5.get("stats/experience_joints")
     return GenerationInfo(
@@ -239,7 +242,7 @@ class Generation:
         self._verified = True
         return self
 
-    def _get(self, name: str):
+    def _get(self, name: str) -> Any:
         if name not in self._cache:
             # the first read checks the whole file's checksum: a damaged generation is never used
             with open_checked(self.path, GENERATION_SCHEMA, verify=not self._verified) as h5:
@@ -280,7 +283,7 @@ class Generation:
         return f"Generation({self.index}, {self.info.n_samples} samples, {self.path})"
 
 
-def _gmm(h5) -> dict | None:
+def _gmm(h5: h5py.Group) -> dict | None:
     if "gmm/weights" not in h5 or h5["gmm/weights"].shape[0] == 0:
         return None
     return {name: read_dataset(h5[f"gmm/{name}"]) for name in ("weights", "means", "covariances")}

@@ -9,6 +9,8 @@ and what to do, and turns low-level read failures inside its block into the same
 
 from __future__ import annotations
 
+from typing import Any, Iterator
+
 import hashlib
 import json
 import math
@@ -34,7 +36,7 @@ def utc_now() -> str:
 
 
 # ------------------------------------------------------------------ JSON attributes
-def _plain(value):
+def _plain(value: Any) -> Any:
     """``value`` with numpy types made plain and non-finite floats made None (JSON null)."""
     if isinstance(value, dict):
         return {str(k): _plain(v) for k, v in value.items()}
@@ -51,7 +53,7 @@ def _plain(value):
     return value
 
 
-def dumps_attr(value) -> str:
+def dumps_attr(value: Any) -> str:
     """JSON text for an attribute; NaN and infinities become null (strict JSON everywhere)."""
     try:
         return json.dumps(_plain(value), sort_keys=True, allow_nan=False)
@@ -59,7 +61,7 @@ def dumps_attr(value) -> str:
         raise InputError(f"cannot store {value!r} as JSON: {exc}") from None
 
 
-def loads_attr(text: str, path, name: str):
+def loads_attr(text: str, path: str | os.PathLike, name: str) -> Any:
     """Parse a JSON attribute; a broken one is store damage."""
     try:
         return json.loads(text)
@@ -94,7 +96,7 @@ def stamp(h5: h5py.File, schema: str, attributes: dict) -> None:
 
 
 # ------------------------------------------------------------------ digest
-def _canonical_value(value) -> bytes:
+def _canonical_value(value: Any) -> bytes:
     """Bytes that identify an attribute value (type, shape and content)."""
     if isinstance(value, str):
         return b"str:" + value.encode("utf-8")
@@ -108,7 +110,7 @@ def _canonical_value(value) -> bytes:
     return array.dtype.str.encode() + repr(array.shape).encode() + np.ascontiguousarray(array).tobytes()
 
 
-def _join_strings(items) -> bytes:
+def _join_strings(items: Any) -> bytes:
     parts = []
     for item in items:
         encoded = item.encode("utf-8", "surrogateescape")
@@ -178,7 +180,7 @@ def read_arrays(group: h5py.Group) -> dict[str, np.ndarray]:
     """The arrays under ``group`` as a dict keyed by relative path (inverse of :func:`write_arrays`)."""
     arrays = {}
 
-    def visit(name, obj):
+    def visit(name: str, obj: Any) -> None:
         if isinstance(obj, h5py.Dataset):
             arrays[name] = read_dataset(obj)
 
@@ -193,7 +195,7 @@ def read_dataset(ds: h5py.Dataset) -> np.ndarray:
     return ds[()]
 
 
-def string_dataset(group: h5py.Group, name: str, values) -> None:
+def string_dataset(group: h5py.Group, name: str, values: Any) -> None:
     """A (n,) dataset of UTF-8 strings."""
     group.create_dataset(name, data=np.asarray(list(values), dtype=object),
                          dtype=h5py.string_dtype("utf-8"))
@@ -204,7 +206,7 @@ def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
-def check_schema(h5: h5py.File, path, expected: str | None) -> str:
+def check_schema(h5: h5py.File, path: str | os.PathLike, expected: str | None) -> str:
     """The file's schema; refuse a foreign file, an unknown version or the wrong kind."""
     schema = h5.attrs.get("schema")
     if isinstance(schema, bytes):
@@ -226,7 +228,7 @@ def check_schema(h5: h5py.File, path, expected: str | None) -> str:
     return schema
 
 
-def check_digest(h5: h5py.File, path) -> None:
+def check_digest(h5: h5py.File, path: str | os.PathLike) -> None:
     """Recompute the file's content digest; a mismatch is damage (``StoreError``)."""
     recorded = h5.attrs.get(CHECKSUM_ATTRIBUTE)
     if isinstance(recorded, bytes):
@@ -237,7 +239,7 @@ def check_digest(h5: h5py.File, path) -> None:
 
 
 @contextmanager
-def open_checked(path: str | os.PathLike, expected: str | None = None, verify: bool = False):
+def open_checked(path: str | os.PathLike, expected: str | None = None, verify: bool = False) -> Iterator[h5py.File]:
     """Open a store file read-only after checking it is a gmctl file of the ``expected`` schema.
 
     Yields the open ``h5py.File``. Any low-level failure while reading inside the block
@@ -277,7 +279,7 @@ def open_checked(path: str | os.PathLike, expected: str | None = None, verify: b
             pass
 
 
-def attr_str(h5: h5py.File, name: str, path) -> str:
+def attr_str(h5: h5py.File, name: str, path: str | os.PathLike) -> str:
     """A required string attribute."""
     if name not in h5.attrs:
         raise StoreError(f"{path} lacks attribute {name}; the file is damaged, restore it or move it out")
@@ -285,7 +287,7 @@ def attr_str(h5: h5py.File, name: str, path) -> str:
     return value.decode("utf-8") if isinstance(value, bytes) else str(value)
 
 
-def attr_int(h5: h5py.File, name: str, path) -> int:
+def attr_int(h5: h5py.File, name: str, path: str | os.PathLike) -> int:
     """A required integer attribute."""
     if name not in h5.attrs:
         raise StoreError(f"{path} lacks attribute {name}; the file is damaged, restore it or move it out")
@@ -295,6 +297,6 @@ def attr_int(h5: h5py.File, name: str, path) -> int:
         raise StoreError(f"{path}: attribute {name} is not an integer; the file is damaged") from None
 
 
-def attr_json(h5: h5py.File, name: str, path):
+def attr_json(h5: h5py.File, name: str, path: str | os.PathLike) -> Any:
     """A required JSON attribute, parsed."""
     return loads_attr(attr_str(h5, name, path), path, name)

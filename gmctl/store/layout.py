@@ -15,6 +15,8 @@ Every file carries the attributes of :data:`COMMON_ATTRIBUTES`.
 
 from __future__ import annotations
 
+import os
+
 import re
 from pathlib import Path
 
@@ -73,7 +75,7 @@ def rstar_file_name(version: int) -> str:
     return f"rstar-{version:06d}.h5"
 
 
-def require_store_folder(root) -> Path:
+def require_store_folder(root: str | os.PathLike) -> Path:
     """``root`` as a Path; a ``StoreError`` when it is not an existing folder (for readers)."""
     root = Path(root)
     if not root.is_dir():

@@ -8,6 +8,8 @@ releases a flock when its process dies, so a killed ``gmctl dream`` never leaves
 
 from __future__ import annotations
 
+from typing import Any
+
 import errno
 import fcntl
 import json
@@ -138,7 +140,7 @@ class WriterLock:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: Any):
         self.release()
         return False
 

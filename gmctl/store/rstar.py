@@ -6,6 +6,10 @@
 
 from __future__ import annotations
 
+from typing import Callable
+
+import h5py
+
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,10 +48,10 @@ class RStarModel:
     sha256: str = ""
 
 
-def fill_rstar(arrays: dict, meta: dict, batches: list, version: int):
+def fill_rstar(arrays: dict, meta: dict, batches: list, version: int) -> Callable[[h5py.Group], None]:
     """The ``fill(h5)`` function of an R* file."""
 
-    def fill(h5):
+    def fill(h5: h5py.Group) -> None:
         write_arrays(h5.require_group("model"), arrays, "R* arrays")
         stamp(h5, RSTAR_SCHEMA, {"version": np.int64(version), "meta": dumps_attr(meta),
                                  "batches": dumps_attr([str(b) for b in batches])})

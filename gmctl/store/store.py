@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 import os
 import re
+from typing import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -85,7 +86,7 @@ class Store:
                              "(gmctl store verify lists what is wrong)")
         return directory
 
-    def _files(self, folder: str, pattern) -> list[Path]:
+    def _files(self, folder: str, pattern: Callable[[str], object]) -> list[Path]:
         directory = self._folder(folder)
         if directory is None:
             return []
@@ -123,7 +124,7 @@ class Store:
 
     # ------------------------------------------------------------------ lock
     @contextmanager
-    def lock(self, timeout: float = 0.0):
+    def lock(self, timeout: float = 0.0) -> Iterator[Store]:
         """Hold the writer lock for the block (reentrant within this ``Store``).
 
         Parameters

@@ -9,6 +9,10 @@ damaged cache files are warnings (the cache is rebuilt on demand); everything el
 
 from __future__ import annotations
 
+from typing import Any, Callable, cast
+import os
+import re
+
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -84,12 +88,19 @@ class VerifyReport:
                 "problems": [asdict(p) for p in self.problems]}
 
 
+def _matched(pattern: re.Pattern, name: str) -> re.Match:
+    """The match of a name already filtered by ``pattern``."""
+    found = pattern.match(name)
+    assert found is not None, name
+    return found
+
+
 class _Checker:
     def __init__(self, root: Path):
         self.root = root
         self.report = VerifyReport(store=str(root))
 
-    def add(self, severity, path, message):
+    def add(self, severity: str, path: str | os.PathLike, message: str) -> None:
         self.report.problems.append(Problem(severity, str(path), message))
 
     # ---------------------------------------------------------------- one file
@@ -113,8 +124,8 @@ class _Checker:
             self.add(severity, path, str(exc))
             return None
 
-    def check_layout(self, h5, path, schema, severity):
-        datasets, groups, attributes = EXPECTED[schema]
+    def check_layout(self, h5: h5py.Group, path: str | os.PathLike, schema: str, severity: str) -> None:
+        datasets, groups, attributes = cast(Any, EXPECTED[schema])
         for name in list(COMMON_ATTRIBUTES) + list(attributes):
             if name not in h5.attrs:
                 self.add(severity, path, f"lacks attribute {name}; the file is damaged")
@@ -151,7 +162,7 @@ class _Checker:
                         break
 
     # ---------------------------------------------------------------- folders
-    def entries(self, folder: str, pattern) -> list:
+    def entries(self, folder: str, pattern: Callable[[str], object]) -> list:
         """Matching file names in ``folder``, sorted; warns about leftovers and strays."""
         directory = self.root / folder
         if directory.is_symlink():
@@ -209,7 +220,7 @@ class _Checker:
                 self.add(ERROR, path, str(exc))
         return {name[:-3] for name in names}
 
-    def check_generations(self, batches: set):
+    def check_generations(self, batches: set) -> None:
         names = self.entries(GENERATIONS_DIR, GENERATION_NAME.match)
         self.report.generations = len(names)
         digests: dict = {}
@@ -262,7 +273,7 @@ class _Checker:
                      f"generation(s) {', '.join(map(str, missing))} missing: indices must run from 0 "
                      "without gaps; restore them")
 
-    def check_rstar(self, batches: set):
+    def check_rstar(self, batches: set) -> None:
         names = self.entries(RSTAR_DIR, RSTAR_NAME.match)
         self.report.rstar_models = len(names)
         for name in names:
@@ -283,15 +294,15 @@ class _Checker:
                     self.add(ERROR, path, f"was trained on experience batch {batch}, which is missing; "
                                           "restore it")
 
-    def check_evaluations(self):
+    def check_evaluations(self) -> None:
         names = self.entries(EVALUATIONS_DIR, EVALUATION_NAME.match)
         self.report.evaluations = len(names)
-        generations = {int(GENERATION_NAME.match(n).group(1)) for n in self.entries_quiet(GENERATIONS_DIR)}
+        generations = {int(_matched(GENERATION_NAME, n).group(1)) for n in self.entries_quiet(GENERATIONS_DIR)}
         for name in names:
             path = self.root / EVALUATIONS_DIR / name
             if self.check_file(path, EVALUATIONS_SCHEMA) is None:
                 continue
-            kind, index = EVALUATION_NAME.match(name).group(1), int(EVALUATION_NAME.match(name).group(2))
+            kind, index = _matched(EVALUATION_NAME, name).group(1), int(_matched(EVALUATION_NAME, name).group(2))
             try:
                 with open_checked(path, EVALUATIONS_SCHEMA) as h5:
                     recorded_kind, generation = attr_str(h5, "kind", path), attr_int(h5, "generation", path)
@@ -312,7 +323,7 @@ class _Checker:
             return []
         return sorted(e.name for e in directory.iterdir() if e.is_file() and GENERATION_NAME.match(e.name))
 
-    def check_cache(self):
+    def check_cache(self) -> None:
         names = self.entries(CACHE_DIR, lambda n: n.endswith(".h5"))
         self.report.cache_files = len(names)
         for name in names:
@@ -323,7 +334,7 @@ class _Checker:
                 self.add(WARNING, path, "the cache file will be ignored and rebuilt; delete it to save the work")
 
 
-def _shape_text(shape) -> str:
+def _shape_text(shape: Any) -> str:
     return "(" + ", ".join(str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
 
 

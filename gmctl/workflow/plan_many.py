@@ -38,7 +38,7 @@ class ObjectSpec:
     source: str
     scale: float = 1.0
 
-    def load(self):
+    def load(self) -> GraspObject:
         return load_object(self.source, scale=self.scale)
 
 
@@ -78,7 +78,7 @@ def available_cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def read_object_list(path) -> list[ObjectSpec]:
+def read_object_list(path: str | os.PathLike) -> list[ObjectSpec]:
     """Objects from a file: one built-in name or mesh path a line, optionally a scale after it.
 
     ``#`` starts a comment; blank lines are skipped. A relative mesh path is relative to the
@@ -159,7 +159,7 @@ def _plan_in_worker(spec: ObjectSpec) -> tuple[list[dict], str | None]:
         return [], str(exc)
 
 
-def plan_objects(specs: list[ObjectSpec], store_dir, settings: PlanSettings, jobs: int = 1,
+def plan_objects(specs: list[ObjectSpec], store_dir: str | os.PathLike, settings: PlanSettings, jobs: int = 1,
                  on_object: Callable | None = None, on_bootstrap: Callable | None = None,
                  progress: Callable | None = None, on_skip: Callable | None = None) -> Iterator[dict]:
     """Grasp records of every object, in the objects' order, planned in ``jobs`` processes.
