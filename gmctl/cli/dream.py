@@ -38,7 +38,8 @@ from gmctl.manifold.schedule import SCHEDULES
 @click.option("--depth", type=click.IntRange(1, 40), default=10, show_default=True, help="Tree depth.")
 @wait_option
 @json_option
-def command(store_dir: Path, seed: int, preset: str, beta: float | None, rho: float | None, sigma: float | None, n_samples: int | None, m_max: int | None, trees: int, depth: int, wait_s: float, as_json: bool) -> None:
+def command(store_dir: Path, seed: int, preset: str, beta: float | None, rho: float | None, sigma: float | None,
+            n_samples: int | None, m_max: int | None, trees: int, depth: int, wait_s: float, as_json: bool) -> None:
     """Evolve the grasping manifold from the pending experiences (for cron).
 
     On an empty store it bootstraps generation 0 (N_i uniform collision-free

@@ -33,8 +33,9 @@ from gmctl.sim.settings import DEFAULT_LOAD_FACTOR, DEFAULT_MIN_QUALITY, DEFAULT
               help="With --support-plane: the stable pose (default: the record's support pose, else 0).")
 @click.option("--shake", is_flag=True, help="With --support-plane --physics: also shake the lifted object.")
 @click.option("--no-record", is_flag=True, help="Judge the grasps but write nothing to the store.")
-def command(source: str, store_dir: Path, mesh: Path | None, scale: float, min_quality: float, open_by: float, step: float, physics: bool, physics_load: float, support_plane: bool,
-            pose_index: int | None, shake: bool, no_record: bool) -> None:
+def command(source: str, store_dir: Path, mesh: Path | None, scale: float, min_quality: float, open_by: float,
+            step: float, physics: bool, physics_load: float, support_plane: bool, pose_index: int | None, shake: bool,
+            no_record: bool) -> None:
     """Execute planned grasps in pybullet; record the successes as experiences.
 
     Reads grasp records (NDJSON, gmctl.grasp/1, as gmctl plan prints them) from FILE

@@ -52,8 +52,9 @@ from gmctl.planner.search import DEFAULT_ALPHA
 @store_option
 @seed_option
 @click.pass_context
-def command(ctx: click.Context, object_names: Any, meshes: Any, scale: float, objects_from: Any, count: int, kind: str, alpha: float | None, allow_duplicates: Any, support_plane: bool,
-            pose_index: int | None, jobs: int | None, iterations: int, attempts: int, store_dir: Path, seed: int) -> None:
+def command(ctx: click.Context, object_names: Any, meshes: Any, scale: float, objects_from: Any, count: int, kind: str,
+            alpha: float | None, allow_duplicates: Any, support_plane: bool, pose_index: int | None, jobs: int | None,
+            iterations: int, attempts: int, store_dir: Path, seed: int) -> None:
     """Plan N fingertip grasps on each object; one gmctl.grasp/1 JSON record a line on stdout.
 
     Each grasp is an HFTS search maximising Q1 + alpha R (R* alone with --heuristic rstar),

@@ -130,7 +130,8 @@ def _check_writable(paths: Any, force: bool, create_folder: Path | None) -> None
 @click.option("--no-caption", is_flag=True, help="Leave out the caption band.")
 @click.option("--force", is_flag=True, help="Replace output files that exist.")
 @click.pass_context
-def command(ctx: click.Context, source: str, output: Any, grid: bool, columns: Any, views: Any, size: Any, object_name: str | None, mesh: Path | None, scale: float, support_plane: bool, pose_index: int | None,
+def command(ctx: click.Context, source: str, output: Any, grid: bool, columns: Any, views: Any, size: Any,
+            object_name: str | None, mesh: Path | None, scale: float, support_plane: bool, pose_index: int | None,
             no_caption: bool, force: bool) -> None:
     """Draw grasps as PNG pictures: the object, the SDH at each grasp's pose and joints,
     the contacts as coloured spheres with their normals (finger1 red, thumb green,

@@ -63,7 +63,8 @@ def _verdict(value: Any) -> str:
 @json_option
 @csv_option
 @click.pass_context
-def command(ctx: click.Context, store_dir: Path, plot_dir: Path | None, evaluate: bool, objects: str | None, grasps: int, generations: str, rstar: bool, paper_dir: Path | None, stores_root: Path | None,
+def command(ctx: click.Context, store_dir: Path, plot_dir: Path | None, evaluate: bool, objects: str | None,
+            grasps: int, generations: str, rstar: bool, paper_dir: Path | None, stores_root: Path | None,
             iterations: int, attempts: int, seed: int, as_json: bool, as_csv: bool) -> None:
     """One line per generation: samples, experiences consumed, |S_n|, GMM components,
     and the held-out positioning error of R beside the kd-tree baseline's.

@@ -2,9 +2,9 @@
 
 An empty store is bootstrapped first (generation 0, as ``gmctl dream`` would), which is why
 this sits above the dreaming of :mod:`gmctl.manifold.dream`; the loaders of stored heuristics
-themselves are :mod:`gmctl.heuristic.loading`. Readers take no lock; only the bootstrap does. What is loaded comes as a :class:`LoadedHeuristic`
-(the model, its kind, its generation and the checksum of the file it came from); the R* -> R
-fall-back of the planner is :func:`planner_heuristic`.
+themselves are :mod:`gmctl.heuristic.loading`. Readers take no lock; only the bootstrap does.
+What is loaded comes as a :class:`LoadedHeuristic` (the model, its kind, its generation and the
+checksum of the file it came from); the R* -> R fall-back of the planner is :func:`planner_heuristic`.
 """
 
 from __future__ import annotations

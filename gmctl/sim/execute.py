@@ -87,7 +87,7 @@ from gmctl.records.outcome import Outcome, experience_arrays  # noqa: F401  (exp
 from gmctl.rotations import check_pose  # noqa: F401  (re-exported: it was defined here)
 from gmctl.sim.lift import LiftSettings, lift_check
 from gmctl.sim.physics import physics_check
-from gmctl.sim.scene import FINGER_LINKS, default_checker, get_scene
+from gmctl.sim.scene import FINGER_LINKS, HandObjectScene, default_checker, get_scene
 from gmctl.sim.settings import DEFAULT_MIN_QUALITY, DEFAULT_OPEN_BY, DEFAULT_STEP, PhysicsSettings
 from gmctl.sim.support import Support, hand_table_collisions
 from gmctl.tolerances import JOINT_LIMIT_TOL
@@ -120,7 +120,7 @@ EDGE_ANGLE = np.radians(10.0)
 class _FingerQueries:
     """pybullet link indices of a scene's hand, per finger, and closest-point queries."""
 
-    def __init__(self, scene: Any):
+    def __init__(self, scene: HandObjectScene):
         self.p = import_pybullet()   # without its banner on stdout
         names = scene.link_index
         self.finger_links = FINGER_LINKS
@@ -130,13 +130,14 @@ class _FingerQueries:
         self.finger_link_names = frozenset(name for links in FINGER_LINKS for name in links)
         self.index = np.array([[names[proximal], names[distal]] for proximal, distal in FINGER_LINKS])
 
-    def distance(self, scene: Any, link_index: int, radius: float) -> float:
+    def distance(self, scene: HandObjectScene, link_index: int, radius: float) -> float:
         """Smallest signed distance (m) of one link to the object, or inf beyond ``radius``."""
         points = self.p.getClosestPoints(scene.hand_id, scene.object_id, float(radius),
                                          linkIndexA=int(link_index), physicsClientId=scene.client)
         return min((point[8] for point in points), default=np.inf)
 
-    def contact(self, scene: Any, link_index: int, radius: float, near: float) -> tuple[np.ndarray, np.ndarray] | None:
+    def contact(self, scene: HandObjectScene, link_index: int, radius: float,
+                near: float) -> tuple[np.ndarray, np.ndarray] | None:
         """Where one link touches the object: the point (3,) on the object and pybullet's normal (3,).
 
         A pad lying flat on a face touches it along a line, and pybullet reports one point per
@@ -156,7 +157,7 @@ class _FingerQueries:
 _QUERIES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
-def _queries(scene: Any) -> _FingerQueries:
+def _queries(scene: HandObjectScene) -> _FingerQueries:
     found = _QUERIES.get(scene)
     if found is None:
         found = _QUERIES[scene] = _FingerQueries(scene)
@@ -190,7 +191,8 @@ def _finger_columns(finger: int) -> np.ndarray:
     return FINGER_JOINTS[finger, 1:]
 
 
-def _open(scene: Any, joints: np.ndarray, pose: np.ndarray, open_by: float, step: float) -> tuple[np.ndarray, set, int]:
+def _open(scene: HandObjectScene, joints: np.ndarray, pose: np.ndarray, open_by: float,
+          step: float) -> tuple[np.ndarray, dict, int]:
     """Open the fingers by ``open_by``, then further until free; returns joints, contacts, steps."""
     joints = joints.copy()
     for finger in range(3):
@@ -218,7 +220,7 @@ def _open(scene: Any, joints: np.ndarray, pose: np.ndarray, open_by: float, step
     return joints, contacts, steps
 
 
-def _out_of_reach(queries: Any, joints: np.ndarray, pose: np.ndarray, finger: int) -> bool:
+def _out_of_reach(queries: _FingerQueries, joints: np.ndarray, pose: np.ndarray, finger: int) -> bool:
     """Whether no point of the finger can reach the object whatever its proximal and distal angles.
 
     The object lies in a sphere about its bounding box centre that holds every vertex; every
@@ -230,7 +232,8 @@ def _out_of_reach(queries: Any, joints: np.ndarray, pose: np.ndarray, finger: in
     return float(np.linalg.norm(origin - obj_centre)) > obj_radius + FINGER_REACH
 
 
-def _close_finger(scene: Any, queries: Any, joints: np.ndarray, pose: np.ndarray, finger: int, step: float) -> tuple[str | None, int]:
+def _close_finger(scene: HandObjectScene, queries: _FingerQueries, joints: np.ndarray, pose: np.ndarray, finger: int,
+                  step: float) -> tuple[str | None, int]:
     """Close one finger by conservative advancement; returns (link name or None, steps)."""
     columns = _finger_columns(finger)
     proximal, distal = queries.index[finger]
@@ -258,11 +261,12 @@ def _close_finger(scene: Any, queries: Any, joints: np.ndarray, pose: np.ndarray
         steps += 1
 
 
-def execute_grasp(record_or_arrays: Any, obj: Any, scene: Any = None, *, open_by: float = DEFAULT_OPEN_BY,
-                  step: float = DEFAULT_STEP, min_quality: float = DEFAULT_MIN_QUALITY,
-                  mu: float = DEFAULT_MU, edges: int = DEFAULT_EDGES, checker: Any = None, physics: bool = False,
-                  physics_settings: PhysicsSettings | None = None, physics_options: dict | None = None,
-                  support: Support | None = None, lift: LiftSettings | None = None) -> Outcome:
+def execute_grasp(record_or_arrays: Any, obj: Any, scene: HandObjectScene | None = None, *,
+                  open_by: float = DEFAULT_OPEN_BY, step: float = DEFAULT_STEP,
+                  min_quality: float = DEFAULT_MIN_QUALITY, mu: float = DEFAULT_MU, edges: int = DEFAULT_EDGES,
+                  checker: Any = None, physics: bool = False, physics_settings: PhysicsSettings | None = None,
+                  physics_options: dict | None = None, support: Support | None = None,
+                  lift: LiftSettings | None = None) -> Outcome:
     """Execute one planned grasp kinematically in pybullet and judge it (module docstring).
 
     Parameters

@@ -124,7 +124,8 @@ class LiftSettings:
 class _TableWorld(PybulletWorld):
     """The table, the object resting on it and the hand carried by a constraint (table frame)."""
 
-    def __init__(self, mesh: Any, parts: ConvexParts, joints: ArrayLike, pose: ArrayLike, support: Support, settings: LiftSettings):
+    def __init__(self, mesh: Any, parts: ConvexParts, joints: ArrayLike, pose: ArrayLike, support: Support,
+                 settings: LiftSettings):
         self.p = p = import_pybullet()
         self.cid = cid = connect_pybullet()
         try:
@@ -280,7 +281,7 @@ def _phases(settings: LiftSettings) -> list:
     return phases
 
 
-def _run(world: Any, settings: LiftSettings, parts: Any) -> PhysicsResult:
+def _run(world: _TableWorld, settings: LiftSettings, parts: ConvexParts) -> PhysicsResult:
     common = dict(mass_kg=world.mass, load_n=world.mass * G, test="lift", **shape_fields(parts))
     start = world.object_frame()
     world.drive(settings.squeeze, settings.finger_torque)

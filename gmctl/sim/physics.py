@@ -191,7 +191,8 @@ class PhysicsResult:
 
 
 # ------------------------------------------------------------------ helpers
-def mass_properties(mesh: Any, density: float = DEFAULT_DENSITY, min_mass: float = DEFAULT_MIN_MASS) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+def mass_properties(mesh: Any, density: float = DEFAULT_DENSITY,
+                    min_mass: float = DEFAULT_MIN_MASS) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
     """Mass, centre of mass and principal inertia of a mesh at a density.
 
     Parameters
@@ -263,7 +264,8 @@ class PybulletWorld:
 class _World(PybulletWorld):
     """One physics world: the fixed hand at the palm pose and the dynamic object."""
 
-    def __init__(self, mesh: Any, joints: ArrayLike, pose: ArrayLike, *, density: Any, min_mass: Any, mu: float, finger_torque: float, parts: ConvexParts):
+    def __init__(self, mesh: Any, joints: ArrayLike, pose: ArrayLike, *, density: Any, min_mass: Any, mu: float,
+                 finger_torque: float, parts: ConvexParts):
         self.p = p = import_pybullet()
         self.cid = cid = connect_pybullet()
         try:
@@ -454,4 +456,5 @@ def _run(world: _World, settings: PhysicsSettings, parts: ConvexParts) -> Physic
 
 __all__ = ["CONVEXITY_MIN", "DEFAULT_DURATION_S", "DEFAULT_FINGER_TORQUE", "DEFAULT_LOAD_FACTOR",
            "DEFAULT_MAX_DISPLACEMENT", "DEFAULT_MAX_ROTATION", "DEFAULT_SQUEEZE", "DIRECTIONS", "DIRECTION_NAMES",
-           "PHYSICS_REASONS", "PhysicsResult", "PhysicsSettings", "mass_properties", "object_shape", "physics_check", "shape_fields"]
+           "PHYSICS_REASONS", "PhysicsResult", "PhysicsSettings", "mass_properties", "object_shape", "physics_check",
+           "shape_fields"]

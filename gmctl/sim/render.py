@@ -495,7 +495,7 @@ class GraspRenderer:
                                               physicsClientId=cid)
 
     # ------------------------------------------------------------- camera
-    def _scene_points(self, picture: Any) -> tuple[np.ndarray, np.ndarray]:
+    def _scene_points(self, picture: GraspPicture) -> tuple[np.ndarray, np.ndarray]:
         """What the camera must keep in the picture: points and the radius about each.
 
         The object's convex hull vertices, and from gmctl's kinematic model the palm box's
@@ -519,7 +519,7 @@ class GraspRenderer:
             local = np.concatenate([palm, links, bases])
             points.append(local @ picture.pose[:3, :3].T + picture.pose[:3, 3])
             radii += [np.zeros(len(palm)), np.full(len(links), LINK_RADIUS), np.full(len(bases), BASE_RADIUS)]
-        if picture.positions is not None:
+        if picture.positions is not None and picture.normals is not None:
             ends = picture.positions + picture.normals * self._normal_length
             points += [picture.positions, ends]
             radii += [np.full(3, self.settings.marker_radius), np.full(3, self.settings.normal_radius)]
@@ -535,7 +535,7 @@ class GraspRenderer:
                 self._hulls[key] = np.asarray(obj.mesh.vertices, dtype=float)
         return self._hulls[key]
 
-    def camera(self, picture: Any, view: int, points: np.ndarray | None = None
+    def camera(self, picture: GraspPicture, view: int, points: np.ndarray | None = None
                ) -> tuple[tuple[float, ...], tuple[float, ...], float, float]:
         """View and projection matrices for view ``view`` of a picture, framing what it shows.
 

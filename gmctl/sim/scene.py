@@ -324,7 +324,8 @@ class HandObjectScene:
         joints, touching = self._move_fingers(-1.0, step, max_steps, direction)
         return joints, ~touching
 
-    def _move_fingers(self, sign: Any, step: float, max_steps: Any, direction: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    def _move_fingers(self, sign: Any, step: float, max_steps: Any,
+                      direction: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         direction = _check_joints(direction)
         touching = self._fingers_touching(self.link_contacts())
         # closing stops at contact; opening stops once free

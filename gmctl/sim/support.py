@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import weakref
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -31,6 +31,9 @@ from scipy.spatial.transform import Rotation
 from gmctl.errors import InputError
 from gmctl.hand.kinematics import import_pybullet
 from gmctl.objects import mesh_hash
+
+if TYPE_CHECKING:
+    from gmctl.sim.scene import HandObjectScene  # for annotations only
 
 #: A hand link closer than this (m) to the table touches it (leaves room for the fingers'
 #: closing sweep, which is checked at its ends only).
@@ -168,7 +171,7 @@ def support_from_record(record: dict, obj: Any) -> Support | None:
 _PLANES: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
-def _plane_body(scene: Any, support: Support) -> int:
+def _plane_body(scene: HandObjectScene, support: Support) -> int:
     p, cid = import_pybullet(), scene.client
     found = _PLANES.get(scene)
     if found is None or found[2] != cid:
@@ -186,7 +189,7 @@ def _plane_body(scene: Any, support: Support) -> int:
     return body
 
 
-def table_contacts(scene: Any, support: Support, clearance: float | None = None) -> dict:
+def table_contacts(scene: HandObjectScene, support: Support, clearance: float | None = None) -> dict:
     """Hand links within ``clearance`` of the table, at the scene's current hand state.
 
     Parameters
@@ -212,7 +215,7 @@ def table_contacts(scene: Any, support: Support, clearance: float | None = None)
     return found
 
 
-def hand_table_collisions(scene: Any, joints: ArrayLike, pose: ArrayLike, support: Support) -> tuple:
+def hand_table_collisions(scene: HandObjectScene, joints: ArrayLike, pose: ArrayLike, support: Support) -> tuple:
     """Names of the hand links touching the table with the hand at ``joints``, ``pose`` (sorted)."""
     scene.set_hand(joints, pose)
     return tuple(sorted(table_contacts(scene, support)))
