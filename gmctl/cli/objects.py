@@ -5,12 +5,12 @@ from __future__ import annotations
 import os
 import uuid
 from pathlib import Path
+from typing import Any
 
 import click
 
 from gmctl.cli.common import FiniteFloat, csv_option, emit, info, json_option, print_table
 from gmctl.errors import InputError
-from gmctl.objects import catalogue, load_object
 
 #: Formats ``gmctl objects export`` writes.
 EXPORT_EXTENSIONS = ("stl", "obj", "ply")
@@ -19,7 +19,7 @@ scale_option = click.option("--scale", type=FiniteFloat(low=0, low_open=True), d
                             help="Factor applied to the mesh, e.g. 0.001 for a file in millimetres.")
 
 
-def object_info(obj) -> dict:
+def object_info(obj: Any) -> dict:
     """The ``gmctl.object_info/1`` record of a loaded object."""
     return {
         "schema": "gmctl.object_info/1",
@@ -47,7 +47,7 @@ def _cm(value: float) -> str:
 @json_option
 @csv_option
 @click.pass_context
-def command(ctx, as_json, as_csv):
+def command(ctx: click.Context, as_json: bool, as_csv: bool) -> None:
     """The built-in objects (a table on stderr, or JSON with --json) and user meshes.
 
     Built-in objects are single watertight meshes in metres with the centre of mass at
@@ -63,6 +63,8 @@ def command(ctx, as_json, as_csv):
     """
     if ctx.invoked_subcommand is not None:
         return
+    from gmctl.objects import catalogue
+
     records = [{"schema": "gmctl.object/1", **entry} for entry in catalogue()]
     if as_json:
         emit(records)
@@ -79,7 +81,7 @@ def command(ctx, as_json, as_csv):
 @scale_option
 @json_option
 @csv_option
-def show(name_or_path, scale, as_json, as_csv):
+def show(name_or_path: str, scale: float, as_json: bool, as_csv: bool) -> None:
     """Properties of a built-in object or a mesh file, after the checks gmctl makes.
 
     Extents, bounds, centre of mass, volume, area, watertightness, the mesh hash and
@@ -90,6 +92,8 @@ def show(name_or_path, scale, as_json, as_csv):
       gmctl objects show rivella
       gmctl objects show part_in_mm.stl --scale 0.001 --json
     """
+    from gmctl.objects import load_object
+
     record = object_info(load_object(name_or_path, scale=scale))
     if as_json:
         emit(record)
@@ -117,7 +121,7 @@ def show(name_or_path, scale, as_json, as_csv):
 @scale_option
 @click.option("--force", is_flag=True, help="Overwrite the output file if it exists.")
 @json_option
-def export(name_or_path, output, scale, force, as_json):
+def export(name_or_path: str, output: Any, scale: float, force: bool, as_json: bool) -> None:
     """Write an object's mesh (as gmctl uses it: metres, checked) to a file.
 
     The file is written under a temporary name in the same folder and renamed, so it
@@ -128,6 +132,8 @@ def export(name_or_path, output, scale, force, as_json):
       gmctl objects export jug -o jug.stl
       gmctl objects export part_in_mm.obj --scale 0.001 -o part.ply --force
     """
+    from gmctl.objects import load_object
+
     extension = output.suffix.lower().lstrip(".")
     if extension not in EXPORT_EXTENSIONS:
         raise InputError(f"cannot export to '{output.suffix or output.name}': use a file name ending in "
@@ -144,7 +150,7 @@ def export(name_or_path, output, scale, force, as_json):
         emit({**object_info(obj), "path": str(output)})
 
 
-def _write_atomic(mesh, output: Path, extension: str, overwrite: bool) -> None:
+def _write_atomic(mesh: Path | None, output: Path, extension: str, overwrite: bool) -> None:
     temp = output.parent / f".tmp-{output.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}"
     try:
         try:

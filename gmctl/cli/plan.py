@@ -4,33 +4,29 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import click
 
-from gmctl.cli.common import FiniteFloat, emit, info, progress, seed_option, store_option
+from gmctl.cli.common import (
+    FiniteFloat,
+    emit,
+    info,
+    planner_options,
+    progress,
+    seed_option,
+    store_option,
+)
 from gmctl.errors import EXIT_FAILURE, InputError
+from gmctl.hand.model import FINGERTIP_NAMES
 from gmctl.heuristic.base import KINDS
-from gmctl.planner.plan import DEFAULT_ATTEMPTS
-from gmctl.planner.region import FINGER_CHOICES, ContactRegion
-from gmctl.planner.search import DEFAULT_ALPHA, DEFAULT_ITERATIONS
+from gmctl.planner.search import DEFAULT_ALPHA
 
+if TYPE_CHECKING:
+    from gmctl.planner.region import ContactRegion
 
-def load_planner_heuristic(store, kind: str, obj, seed: int):
-    """The heuristic to plan on ``obj`` with, falling back from R* to R where R* has no data.
-
-    The decision is ``gmctl.manifold.heuristics.planner_heuristic``'s (by the data, not the mesh);
-    this adds the bootstrap's progress bar and messages.
-
-    Returns
-    -------
-    heuristic, kind_used, generation, note (str or None)
-    """
-    from gmctl.workflow.plan_many import heuristic_for
-
-    if store.latest_generation() is None:
-        with progress("bootstrapping: sampling C_free", None) as advance:
-            return heuristic_for(store, kind, obj, seed, on_bootstrap=info, progress=advance)
-    return heuristic_for(store, kind, obj, seed, on_bootstrap=info)
+#: --region-fingers: the region holds all contacts, any one, or the named finger's (as planner.region).
+FINGER_CHOICES = ("all", "any", *FINGERTIP_NAMES)
 
 
 def contact_region(ctx: click.Context, box: str | None, near: str | None, radius: float | None,
@@ -39,6 +35,8 @@ def contact_region(ctx: click.Context, box: str | None, near: str | None, radius
 
     Malformed values are usage errors (exit 2), named by their option.
     """
+    from gmctl.planner.region import ContactRegion
+
     if box is None and near is None and radius is None:
         if fingers is not None:
             raise click.UsageError("--region-fingers needs --region or --near/--radius", ctx=ctx)
@@ -52,12 +50,6 @@ def contact_region(ctx: click.Context, box: str | None, near: str | None, radius
         raise click.BadParameter(str(exc), ctx=ctx, param_hint=hint) from None
 
 
-def planner_options(f):
-    """``--iterations`` and ``--attempts``: the planner's settings (also used by ``gmctl report``)."""
-    f = click.option("--attempts", type=click.IntRange(1, 10**4), default=DEFAULT_ATTEMPTS, show_default=True,
-                     help="Searches per grasp until one is realised validly.")(f)
-    return click.option("--iterations", type=click.IntRange(0, 10**5), default=DEFAULT_ITERATIONS,
-                        show_default=True, help="Hill-climbing iterations per HFTS level.")(f)
 
 
 @click.command("plan")
@@ -101,8 +93,10 @@ def planner_options(f):
 @store_option
 @seed_option
 @click.pass_context
-def command(ctx, object_names, meshes, scale, objects_from, count, kind, alpha, allow_duplicates, support_plane,
-            pose_index, region_box, region_near, region_radius, region_fingers, jobs, iterations, attempts, store_dir, seed):
+def command(ctx: click.Context, object_names: Any, meshes: Any, scale: float, objects_from: Any, count: int, kind: str,
+            alpha: float | None, allow_duplicates: Any, support_plane: bool, pose_index: int | None,
+            region_box: str | None, region_near: str | None, region_radius: float | None, region_fingers: str | None,
+            jobs: int | None, iterations: int, attempts: int, store_dir: Path, seed: int) -> None:
     """Plan N fingertip grasps on each object; one gmctl.grasp/1 JSON record a line on stdout.
 
     Each grasp is an HFTS search maximising Q1 + alpha R (R* alone with --heuristic rstar),
@@ -154,10 +148,10 @@ def command(ctx, object_names, meshes, scale, objects_from, count, kind, alpha, 
 
     skipped = {}
 
-    def on_object(obj):
+    def on_object(obj: Any) -> None:
         order.append(obj.name)
 
-    def on_skip(obj, message):
+    def on_skip(obj: Any, message: str) -> None:
         skipped[obj.name] = message
 
     with progress(f"planning {count} grasps on {len(specs)} object(s)", count * len(specs)) as advance:

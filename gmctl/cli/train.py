@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import click
 
-from gmctl.cli.common import emit, info, json_option, seed_option, status, store_option, wait_option
+from gmctl.cli.common import emit, hooks, info, json_option, seed_option, store_option, wait_option
 
 
 @click.command("train")
@@ -14,7 +16,7 @@ from gmctl.cli.common import emit, info, json_option, seed_option, status, store
               help="Fewest experiences with a known r to train on (default 100).")
 @wait_option
 @json_option
-def command(store_dir, seed, min_experiences, wait_s, as_json):
+def command(store_dir: Path, seed: int, min_experiences: int | None, wait_s: float, as_json: bool) -> None:
     """Train R*, the heuristic that also predicts quality, on all experiences.
 
     R* maps (grasp code, r) to a hand configuration and its posterior; with
@@ -27,24 +29,11 @@ def command(store_dir, seed, min_experiences, wait_s, as_json):
       gmctl train --json
       gmctl plan --object box -n 5 --heuristic rstar
     """
-    from gmctl.heuristic.rstar import MIN_EXPERIENCES, train_rstar
-    from gmctl.store import Store
+    from gmctl.workflow.train import train_store_rstar
 
-    store = Store(store_dir)
-    with store.lock(timeout=wait_s):
-        batches = store.experience_batches()
-        experiences = store.load_experiences(batches)
-        latest = store.latest_generation()
-        generation = latest.index if latest is not None else -1
-        with status(f"training R* on {len(experiences)} experiences"):
-            model = train_rstar(experiences, seed=seed, generation=generation,
-                                min_experiences=min_experiences or MIN_EXPERIENCES)
-        path = store.write_rstar(model.forest.to_arrays(), model.meta, batches)
-    record = {"schema": "gmctl.train/1", "path": str(path), "experiences": model.meta["experiences"],
-              "objects": model.meta["objects"], "generation": generation, "seed": seed,
-              "batches": len(batches)}
+    record = train_store_rstar(store_dir, seed, min_experiences, wait_s, hooks())
     if as_json:
         emit(record)
     else:
         info(f"gmctl train: R* trained on {record['experiences']} experiences "
-             f"({', '.join(record['objects'])}) -> {path}")
+             f"({', '.join(record['objects'])}) -> {record['path']}")

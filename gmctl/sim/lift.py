@@ -31,9 +31,10 @@ risen at least ``lift_m - max_displacement``. Otherwise ``dropped`` when it ends
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+from numpy.typing import ArrayLike
 
 from gmctl.errors import InputError
 from gmctl.grasp.quality import DEFAULT_MU
@@ -41,6 +42,7 @@ from gmctl.grasp.reasons import PhysicsReason
 from gmctl.hand import urdf_path
 from gmctl.hand.kinematics import connect_pybullet, import_pybullet, pybullet_joint_arrays, pybullet_load_flags
 from gmctl.hand.model import UPPER, validate_joints
+from gmctl.rotations import bullet_quaternion, pose_from_quaternion, rotation_angle
 from gmctl.sim.decompose import ConvexParts, convex_parts
 from gmctl.sim.physics import (
     DEFAULT_DENSITY,
@@ -119,26 +121,11 @@ class LiftSettings:
                 raise InputError(f"lift test: {name} must be a number >= 0, got {value}")
 
 
-def _matrix(position, quaternion) -> np.ndarray:
-    out = np.eye(4)
-    out[:3, :3] = Rotation.from_quat(np.asarray(quaternion, float)).as_matrix()
-    out[:3, 3] = position
-    return out
-
-
-def _quat(rotation) -> list:
-    """xyzw quaternion of a rotation matrix, as pybullet takes it."""
-    return Rotation.from_matrix(rotation).as_quat().tolist()
-
-
-def _angle(rotation) -> float:
-    return float(np.linalg.norm(Rotation.from_matrix(rotation).as_rotvec()))
-
-
 class _TableWorld(PybulletWorld):
     """The table, the object resting on it and the hand carried by a constraint (table frame)."""
 
-    def __init__(self, mesh, parts: ConvexParts, joints, pose, support: Support, settings: LiftSettings):
+    def __init__(self, mesh: Any, parts: ConvexParts, joints: ArrayLike, pose: ArrayLike, support: Support,
+                 settings: LiftSettings):
         self.p = p = import_pybullet()
         self.cid = cid = connect_pybullet()
         try:
@@ -160,9 +147,9 @@ class _TableWorld(PybulletWorld):
             self.object_inertial = inertial
             self.object = p.createMultiBody(baseMass=mass, baseCollisionShapeIndex=shape,
                                             baseInertialFramePosition=center.tolist(),
-                                            baseInertialFrameOrientation=_quat(axes), physicsClientId=cid)
+                                            baseInertialFrameOrientation=bullet_quaternion(axes), physicsClientId=cid)
             p.resetBasePositionAndOrientation(self.object, placed[:3, 3].tolist(),
-                                              _quat(placed[:3, :3]),
+                                              bullet_quaternion(placed[:3, :3]),
                                               physicsClientId=cid)
             p.changeDynamics(self.object, -1, localInertiaDiagonal=moments.tolist(), lateralFriction=settings.mu,
                              spinningFriction=SPINNING_FRICTION, rollingFriction=ROLLING_FRICTION,
@@ -173,10 +160,10 @@ class _TableWorld(PybulletWorld):
             self.hand = p.loadURDF(str(urdf_path()), useFixedBase=False, flags=pybullet_load_flags(),
                                    physicsClientId=cid)
             dynamics = p.getDynamicsInfo(self.hand, -1, physicsClientId=cid)
-            self.hand_inertial = _matrix(dynamics[3], dynamics[4])
+            self.hand_inertial = pose_from_quaternion(dynamics[3], dynamics[4])
             base = support.transform @ pose @ self.hand_inertial
             p.resetBasePositionAndOrientation(self.hand, base[:3, 3].tolist(),
-                                              _quat(base[:3, :3]),
+                                              bullet_quaternion(base[:3, :3]),
                                               physicsClientId=cid)
             joint_indices, angles = pybullet_joint_arrays(joints)
             self.joint_indices = [int(i) for i in joint_indices]
@@ -188,7 +175,7 @@ class _TableWorld(PybulletWorld):
             self.base_start = base
             self.carrier = p.createConstraint(self.hand, -1, -1, -1, p.JOINT_FIXED, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0],
                                               base[:3, 3].tolist(),
-                                              childFrameOrientation=_quat(base[:3, :3]),
+                                              childFrameOrientation=bullet_quaternion(base[:3, :3]),
                                               physicsClientId=cid)
             p.changeConstraint(self.carrier, maxForce=HOLD_FORCE, physicsClientId=cid)
             self.joints = np.asarray(joints, float).copy()
@@ -196,7 +183,7 @@ class _TableWorld(PybulletWorld):
             self.close()
             raise
 
-    def drive(self, squeeze, finger_torque):
+    def drive(self, squeeze: float, finger_torque: float) -> None:
         squeezed = self.joints.copy()
         squeezed[1:] = np.minimum(squeezed[1:] + squeeze, UPPER[1:])
         targets = pybullet_joint_arrays(squeezed)[1]
@@ -205,24 +192,24 @@ class _TableWorld(PybulletWorld):
                                          targetVelocities=[0.0] * len(targets),
                                          forces=[finger_torque] * len(targets), physicsClientId=self.cid)
 
-    def move_hand(self, offset) -> None:
+    def move_hand(self, offset: Any) -> None:
         """Carry the hand to its start pose shifted by ``offset`` (3,) m, table frame."""
         target = self.base_start[:3, 3] + np.asarray(offset, float)
         self.p.changeConstraint(self.carrier, jointChildPivot=target.tolist(),
-                                jointChildFrameOrientation=_quat(self.base_start[:3, :3]),
+                                jointChildFrameOrientation=bullet_quaternion(self.base_start[:3, :3]),
                                 maxForce=HOLD_FORCE, physicsClientId=self.cid)
 
-    def step(self):
+    def step(self) -> None:
         self.p.stepSimulation(physicsClientId=self.cid)
 
     def object_frame(self) -> np.ndarray:
         """The object frame in the table frame (4, 4)."""
         position, quat = self.p.getBasePositionAndOrientation(self.object, physicsClientId=self.cid)
-        return _matrix(position, quat) @ np.linalg.inv(self.object_inertial)
+        return pose_from_quaternion(position, quat) @ np.linalg.inv(self.object_inertial)
 
     def palm_frame(self) -> np.ndarray:
         position, quat = self.p.getBasePositionAndOrientation(self.hand, physicsClientId=self.cid)
-        return _matrix(position, quat) @ np.linalg.inv(self.hand_inertial)
+        return pose_from_quaternion(position, quat) @ np.linalg.inv(self.hand_inertial)
 
     def object_in_palm(self) -> np.ndarray:
         return np.linalg.inv(self.palm_frame()) @ self.object_frame()
@@ -240,7 +227,7 @@ def _smooth(fraction: float) -> float:
     return fraction * fraction * (3.0 - 2.0 * fraction)
 
 
-def lift_check(obj, joints, pose, support: Support, settings: LiftSettings = LiftSettings(),
+def lift_check(obj: Any, joints: ArrayLike, pose: ArrayLike, support: Support, settings: LiftSettings = LiftSettings(),
                parts: ConvexParts | None = None) -> PhysicsResult:
     """Close the hand on the object resting on the table, lift it, hold it (and shake it).
 
@@ -280,7 +267,7 @@ def lift_check(obj, joints, pose, support: Support, settings: LiftSettings = Lif
         world.close()
 
 
-def _phases(settings: LiftSettings):
+def _phases(settings: LiftSettings) -> list:
     """(name, seconds, hand offset as a function of the time in the phase) for each phase after the settle."""
     up = np.array([0.0, 0.0, settings.lift_m])
     phases: list = [("lift", settings.lift_s, lambda t: up * _smooth(t / settings.lift_s)),
@@ -294,7 +281,7 @@ def _phases(settings: LiftSettings):
     return phases
 
 
-def _run(world, settings: LiftSettings, parts) -> PhysicsResult:
+def _run(world: _TableWorld, settings: LiftSettings, parts: ConvexParts) -> PhysicsResult:
     common = dict(mass_kg=world.mass, load_n=world.mass * G, test="lift", **shape_fields(parts))
     start = world.object_frame()
     world.drive(settings.squeeze, settings.finger_torque)
@@ -304,7 +291,7 @@ def _run(world, settings: LiftSettings, parts) -> PhysicsResult:
         steps += 1
     settled = world.object_frame()
     settle_displacement = float(np.linalg.norm(settled[:3, 3] - start[:3, 3]))
-    settle_rotation = _angle(start[:3, :3].T @ settled[:3, :3])
+    settle_rotation = rotation_angle(start[:3, :3].T @ settled[:3, :3])
     common.update(settle_displacement_m=settle_displacement, settle_rotation_rad=settle_rotation)
     if settle_displacement > settings.max_displacement or settle_rotation > settings.max_rotation:
         return PhysicsResult(stable=False, reason=PhysicsReason.UNSTABLE_START, max_displacement_m=settle_displacement,
@@ -319,7 +306,7 @@ def _run(world, settings: LiftSettings, parts) -> PhysicsResult:
         now = world.object_in_palm()
         names.append(name)
         moved_by.append(float(np.linalg.norm(now[:3, 3] - held[:3, 3])))
-        turned_by.append(_angle(held[:3, :3].T @ now[:3, :3]))
+        turned_by.append(rotation_angle(held[:3, :3].T @ now[:3, :3]))
         touching.append(world.in_hand())
     displacements, rotations, contact = np.array(moved_by), np.array(turned_by), np.array(touching)
     risen = float(world.object_frame()[2, 3] - settled[2, 3])

@@ -32,9 +32,10 @@ from __future__ import annotations
 
 import os
 from collections import OrderedDict
+from typing import Any, Callable
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+from numpy.typing import ArrayLike
 from trimesh.proximity import signed_distance
 
 from gmctl.errors import InputError
@@ -50,7 +51,7 @@ from gmctl.hand.kinematics import (
 )
 from gmctl.hand.model import FINGERTIP_NAMES, LOWER, N_JOINTS, UPPER
 from gmctl.objects import mesh_hash
-from gmctl.tolerances import POSE_ROTATION_TOL
+from gmctl.rotations import bullet_quaternion, check_pose, pose_from_quaternion
 
 #: Links that carry the fingertips: they may touch the object (rows finger1, thumb, finger2).
 FINGERTIP_LINKS = ("finger1_distal", "thumb_distal", "finger2_distal")
@@ -64,26 +65,11 @@ CLOSE_DIRECTION = np.array([0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
 SCENE_CACHE_SIZE = 4
 
 
-def _check_pose(pose) -> np.ndarray:
-    pose = np.asarray(pose, dtype=float)
-    if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
-        raise InputError(f"hand pose must be a finite 4x4 matrix, got shape {pose.shape}")
-    rotation = pose[:3, :3]
-    if (not np.allclose(rotation @ rotation.T, np.eye(3), atol=POSE_ROTATION_TOL)
-            or np.linalg.det(rotation) < 0):
-        raise InputError("hand pose rotation is not a proper rotation (orthonormal, det +1)")
-    return pose
-
-
-def _check_joints(joints) -> np.ndarray:
+def _check_joints(joints: ArrayLike) -> np.ndarray:
     joints = np.asarray(joints, dtype=float).reshape(-1)
     if joints.shape != (N_JOINTS,) or not np.all(np.isfinite(joints)):
         raise InputError(f"expected {N_JOINTS} finite joint angles, got shape {joints.shape}")
     return joints
-
-
-def _quaternion_xyzw(rotation) -> list:
-    return list(Rotation.from_matrix(rotation).as_quat())
 
 
 class HandObjectScene:
@@ -114,13 +100,13 @@ class HandObjectScene:
 
     fingertip_links = FINGERTIP_LINKS
 
-    def __init__(self, obj):
+    def __init__(self, obj: Any):
         self._p = import_pybullet()   # without its banner
         mesh = getattr(obj, "mesh", obj)
         if not hasattr(mesh, "vertices") or not hasattr(mesh, "faces"):
             raise InputError("the scene needs an object with a triangle mesh (GraspObject or trimesh)")
         self.mesh = mesh
-        self.client = connect_pybullet()
+        self.client: int | None = connect_pybullet()
         try:
             self._build(mesh)
         except Exception:
@@ -128,7 +114,7 @@ class HandObjectScene:
             raise
 
     # ------------------------------------------------------------- building
-    def _build(self, mesh):
+    def _build(self, mesh: Any) -> None:
         p, cid = self._p, self.client
         self.hand_id = p.loadURDF(str(urdf_path()), useFixedBase=True,
                                   flags=pybullet_load_flags(), physicsClientId=cid)
@@ -158,7 +144,7 @@ class HandObjectScene:
         self._names_of = {i: n for n, i in self.link_index.items()}
         # pybullet places a base by its inertial frame: keep the palm's local inertial offset
         dynamics = p.getDynamicsInfo(self.hand_id, -1, physicsClientId=cid)
-        self._base_inertial = _transform(dynamics[3], dynamics[4])
+        self._base_inertial = pose_from_quaternion(dynamics[3], dynamics[4])
         # the inside test needs a closed mesh; an open one is checked on its triangles only
         self._can_test_inside = bool(getattr(mesh, "is_watertight", False))
         self.joints = np.zeros(N_JOINTS)
@@ -166,7 +152,7 @@ class HandObjectScene:
         self.set_hand(self.joints, self.pose)
 
     # --------------------------------------------------------------- state
-    def joint_indices(self):
+    def joint_indices(self) -> tuple[np.ndarray, Callable[[np.ndarray], np.ndarray]]:
         """pybullet joint indices and 7-vector columns that drive them.
 
         Returns
@@ -179,7 +165,7 @@ class HandObjectScene:
         indices, _ = pybullet_joint_arrays(np.zeros(N_JOINTS))
         return indices, lambda joints: pybullet_joint_arrays(joints)[1]
 
-    def set_hand(self, joints, pose) -> None:
+    def set_hand(self, joints: ArrayLike, pose: ArrayLike) -> None:
         """Place the hand kinematically (no dynamics): joint angles and palm pose.
 
         Parameters
@@ -190,14 +176,14 @@ class HandObjectScene:
             Palm frame in the object (world) frame.
         """
         joints = _check_joints(joints)
-        pose = _check_pose(pose)
+        pose = check_pose(pose)
         p, cid = self._p, self.client
         indices, angles = pybullet_joint_arrays(joints)
         for index, angle in zip(indices, angles, strict=True):
             p.resetJointState(self.hand_id, int(index), float(angle), 0.0, physicsClientId=cid)
         base = pose @ self._base_inertial
         p.resetBasePositionAndOrientation(self.hand_id, base[:3, 3].tolist(),
-                                          _quaternion_xyzw(base[:3, :3]), physicsClientId=cid)
+                                          bullet_quaternion(base[:3, :3]), physicsClientId=cid)
         self.joints = joints.copy()
         self.pose = pose.copy()
 
@@ -259,7 +245,7 @@ class HandObjectScene:
             return self.pose.copy()
         state = p.getLinkState(self.hand_id, index, computeForwardKinematics=True,
                                physicsClientId=cid)
-        return _transform(state[4], state[5])
+        return pose_from_quaternion(state[4], state[5])
 
     def fingertip_positions(self) -> np.ndarray:
         """Fingertip contact points from pybullet, in the object frame.
@@ -279,10 +265,10 @@ class HandObjectScene:
         p, cid = self._p, self.client
         states = p.getLinkStates(self.hand_id, list(PYBULLET_TIP_LINKS), computeForwardKinematics=True,
                                  physicsClientId=cid)
-        return np.array([_transform(s[4], s[5])[:3, 0] for s in states])
+        return np.array([pose_from_quaternion(s[4], s[5])[:3, 0] for s in states])
 
     # ------------------------------------------------------------ closing
-    def step_close(self, joint_deltas, distance: float = 0.0) -> dict:
+    def step_close(self, joint_deltas: Any, distance: float = 0.0) -> dict:
         """Move the joints by ``joint_deltas`` (clipped to the limits) and report contacts.
 
         Parameters
@@ -302,7 +288,7 @@ class HandObjectScene:
         return self.link_contacts(distance)
 
     def close_until_contact(self, step: float = 0.01, max_steps: int = 200,
-                            direction=CLOSE_DIRECTION):
+                            direction: ArrayLike = CLOSE_DIRECTION) -> tuple[np.ndarray, np.ndarray]:
         """Close each finger along ``direction`` until one of its links touches the object.
 
         Fingers move together; a finger stops at the first step where one of its links is in
@@ -326,7 +312,7 @@ class HandObjectScene:
         return self._move_fingers(+1.0, step, max_steps, direction)
 
     def open_until_free(self, step: float = 0.01, max_steps: int = 200,
-                        direction=CLOSE_DIRECTION):
+                        direction: ArrayLike = CLOSE_DIRECTION) -> tuple[np.ndarray, np.ndarray]:
         """Open each finger (against ``direction``) until none of its links touches the object.
 
         Returns
@@ -338,7 +324,8 @@ class HandObjectScene:
         joints, touching = self._move_fingers(-1.0, step, max_steps, direction)
         return joints, ~touching
 
-    def _move_fingers(self, sign, step, max_steps, direction):
+    def _move_fingers(self, sign: Any, step: float, max_steps: Any,
+                      direction: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         direction = _check_joints(direction)
         touching = self._fingers_touching(self.link_contacts())
         # closing stops at contact; opening stops once free
@@ -374,18 +361,11 @@ class HandObjectScene:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: Any):
         self.close()
 
     def __del__(self):
         self.close()
-
-
-def _transform(position, quaternion_xyzw) -> np.ndarray:
-    out = np.eye(4)
-    out[:3, :3] = Rotation.from_quat(np.asarray(quaternion_xyzw, dtype=float)).as_matrix()
-    out[:3, 3] = position
-    return out
 
 
 # ---------------------------------------------------------------- cache
@@ -393,14 +373,14 @@ _CACHE: "OrderedDict[str, HandObjectScene]" = OrderedDict()
 _CACHE_PID = os.getpid()
 
 
-def _mesh_key(obj) -> str:
+def _mesh_key(obj: Any) -> str:
     key = getattr(obj, "mesh_hash", None)
     if key:
         return str(key)
     return mesh_hash(getattr(obj, "mesh", obj))
 
 
-def get_scene(obj) -> HandObjectScene:
+def get_scene(obj: Any) -> HandObjectScene:
     """The process's scene for ``obj`` (built once, then reused; up to ``SCENE_CACHE_SIZE``).
 
     Parameters
@@ -432,7 +412,7 @@ def get_scene(obj) -> HandObjectScene:
 _CHECKER = None
 
 
-def default_checker():
+def default_checker() -> SelfCollisionChecker:
     """The process's self-collision checker (it owns a pybullet client), created once.
 
     Shared by the realisation of planned grasps and their execution.

@@ -6,6 +6,10 @@
 
 from __future__ import annotations
 
+from typing import Callable
+
+import h5py
+
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -13,7 +17,7 @@ import numpy as np
 
 from gmctl.store.h5io import (attr_int, attr_json, attr_str, dumps_attr, open_checked, read_arrays,
                               stamp, write_arrays)
-from gmctl.store.layout import RSTAR_SCHEMA
+from gmctl.store.layout import CHECKSUM_ATTRIBUTE, RSTAR_SCHEMA
 
 
 @dataclass
@@ -31,6 +35,8 @@ class RStarModel:
         Training settings and figures.
     batches : list of str
         The experience batches it saw.
+    sha256 : str
+        The file's ``content_sha256`` (verified on reading).
     """
 
     version: int
@@ -39,12 +45,13 @@ class RStarModel:
     arrays: dict
     meta: dict
     batches: list
+    sha256: str = ""
 
 
-def fill_rstar(arrays: dict, meta: dict, batches: list, version: int):
+def fill_rstar(arrays: dict, meta: dict, batches: list, version: int) -> Callable[[h5py.Group], None]:
     """The ``fill(h5)`` function of an R* file."""
 
-    def fill(h5):
+    def fill(h5: h5py.Group) -> None:
         write_arrays(h5.require_group("model"), arrays, "R* arrays")
         stamp(h5, RSTAR_SCHEMA, {"version": np.int64(version), "meta": dumps_attr(meta),
                                  "batches": dumps_attr([str(b) for b in batches])})
@@ -57,4 +64,5 @@ def read_rstar(path: Path) -> RStarModel:
     with open_checked(path, RSTAR_SCHEMA, verify=True) as h5:
         return RStarModel(version=attr_int(h5, "version", path), path=Path(path),
                           created=attr_str(h5, "created", path), arrays=read_arrays(h5["model"]),
-                          meta=attr_json(h5, "meta", path), batches=list(attr_json(h5, "batches", path)))
+                          meta=attr_json(h5, "meta", path), batches=list(attr_json(h5, "batches", path)),
+                          sha256=attr_str(h5, CHECKSUM_ATTRIBUTE, path))
