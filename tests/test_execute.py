@@ -24,6 +24,7 @@ from gmctl.sim.execute import (
     surface_normals,
 )
 from gmctl.sim.scene import HandObjectScene
+from gmctl.sim.settings import ExecutionSettings
 
 BALL_RADIUS = 0.035
 
@@ -249,6 +250,21 @@ def test_bad_parameters_are_refused(ball, scene, good):
         execute_grasp(good, ball, scene, step=0.0)
     with pytest.raises(InputError, match="min_quality"):
         execute_grasp(good, ball, scene, min_quality=-1.0)
+    with pytest.raises(InputError, match="open_by"):
+        execute_grasp(good, ball, scene, ExecutionSettings(open_by=float("nan")))
+    with pytest.raises(InputError, match="unknown execution option.*opne_by.*known: edges"):
+        execute_grasp(good, ball, scene, opne_by=0.4)
+
+
+def test_settings_object_and_keywords_execute_alike(ball, scene, good):
+    by_settings = execute_grasp(good, ball, scene, ExecutionSettings(open_by=0.4, step=0.05)).to_record(1)
+    by_keywords = execute_grasp(good, ball, scene, open_by=0.4, step=0.05).to_record(1)
+    assert by_settings == by_keywords
+    assert by_settings["steps"] != execute_grasp(good, ball, scene).to_record(1)["steps"]   # the settings count
+    reached = execute_grasp(good, ball, scene).quality
+    strict = ExecutionSettings(min_quality=reached * 1.01)
+    assert execute_grasp(good, ball, scene, strict).reason == "low_quality"
+    assert execute_grasp(good, ball, scene, strict, min_quality=reached * 0.99).success   # a keyword overrides
 
 
 def test_normals_at_an_edge_follow_the_contact_normal():

@@ -60,10 +60,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from gmctl.errors import InputError
 from gmctl.grasp.code import contact_radius, grasp_code
-from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, ferrari_canny
+from gmctl.grasp.quality import ferrari_canny
 from gmctl.grasp.reasons import EXECUTION_REASONS, FailureReason
+from gmctl.hand.collision import SelfCollisionChecker
 from gmctl.hand.kinematics import (
     DISTAL_LENGTH,
     FINGER_JOINTS,
@@ -85,10 +85,11 @@ from gmctl.records.grasp import (  # noqa: F401  (PlannedGrasp, joints_and_pose,
 )
 from gmctl.records.outcome import Outcome, experience_arrays  # noqa: F401  (experience_arrays: re-exported)
 from gmctl.rotations import check_pose  # noqa: F401  (re-exported: it was defined here)
+from gmctl.sim.decompose import ConvexParts
 from gmctl.sim.lift import LiftSettings, lift_check
 from gmctl.sim.physics import physics_check
 from gmctl.sim.scene import FINGER_LINKS, HandObjectScene, default_checker, get_scene
-from gmctl.sim.settings import DEFAULT_MIN_QUALITY, DEFAULT_OPEN_BY, DEFAULT_STEP, PhysicsSettings
+from gmctl.sim.settings import DEFAULT_MIN_QUALITY, DEFAULT_OPEN_BY, DEFAULT_STEP, ExecutionSettings
 from gmctl.sim.support import Support, hand_table_collisions
 from gmctl.tolerances import JOINT_LIMIT_TOL
 
@@ -261,12 +262,10 @@ def _close_finger(scene: HandObjectScene, queries: _FingerQueries, joints: np.nd
         steps += 1
 
 
-def execute_grasp(record_or_arrays: Any, obj: Any, scene: HandObjectScene | None = None, *,
-                  open_by: float = DEFAULT_OPEN_BY, step: float = DEFAULT_STEP,
-                  min_quality: float = DEFAULT_MIN_QUALITY, mu: float = DEFAULT_MU, edges: int = DEFAULT_EDGES,
-                  checker: Any = None, physics: bool = False, physics_settings: PhysicsSettings | None = None,
-                  physics_options: dict | None = None, support: Support | None = None,
-                  lift: LiftSettings | None = None) -> Outcome:
+def execute_grasp(record_or_arrays: PlannedGrasp | dict | tuple, obj: GraspObject,
+                  scene: HandObjectScene | None = None, settings: ExecutionSettings | None = None, *,
+                  support: Support | None = None, parts: ConvexParts | None = None,
+                  checker: SelfCollisionChecker | None = None, **changes: Any) -> Outcome:
     """Execute one planned grasp kinematically in pybullet and judge it (module docstring).
 
     Parameters
@@ -278,29 +277,20 @@ def execute_grasp(record_or_arrays: Any, obj: Any, scene: HandObjectScene | None
         The object (mesh in the object frame, ``center_mass``, ``torque_scale``).
     scene : HandObjectScene, optional
         A scene of ``obj``; default the process's cached one (:func:`gmctl.sim.scene.get_scene`).
-    open_by : float
-        Opening (rad) of each finger's proximal and distal joints before closing, >= 0.
-    step : float
-        Largest joint step (rad) while opening and closing, > 0.
-    min_quality : float
-        Smallest Q1 of a success, >= 0.
-    mu, edges : float, int
-        Friction coefficient and friction-cone edges of Q1 (gmctl's defaults).
-    checker : SelfCollisionChecker, optional
-        Default: one per process.
-    physics : bool
-        Also run the dynamic check (:func:`gmctl.sim.physics.physics_check`) when every analytic
-        check passed; a drop fails the grasp with ``physics_drop``. Off by default (0.1-0.3 s
-        a grasp, against a few ms for the analytic check).
-    physics_settings : PhysicsSettings, optional
-        The dynamic check's settings; default ``PhysicsSettings(mu=mu)`` (this call's ``mu``).
-    physics_options : dict, optional
-        Fields of ``physics_settings`` to change (e.g. ``load_factor``), and ``parts`` (the
-        object's convex parts, also the lift test's).
+    settings : ExecutionSettings, optional
+        Opening, step, Q1 threshold, friction, and whether (and how) physics checks the grasp;
+        default ``ExecutionSettings()``.
     support : Support, optional
         The object rests on this table: the hand must keep off it, and ``physics`` is the lift test.
-    lift : LiftSettings, optional
-        The lift test's settings (default ``LiftSettings(mu=mu)``).
+    parts : ConvexParts, optional
+        The object's convex parts for the physics check or lift test (default computed once per
+        process; a caller with a store passes its cached ones).
+    checker : SelfCollisionChecker, optional
+        Default: one per process.
+    **changes
+        Fields of ``settings`` to change for this call (``execute_grasp(g, obj, step=0.05)``, the
+        keywords this function took before ``ExecutionSettings``); also ``physics_options``, a dict
+        of ``physics_settings`` fields to change and optionally ``parts``.
 
     Returns
     -------
@@ -310,18 +300,14 @@ def execute_grasp(record_or_arrays: Any, obj: Any, scene: HandObjectScene | None
     Raises
     ------
     InputError
-        A malformed record or bad parameters.
+        A malformed record or bad settings.
     """
     planned = as_planned(record_or_arrays)
-    if not (np.isfinite(open_by) and open_by >= 0):
-        raise InputError(f"open_by must be a finite angle >= 0 rad, got {open_by}")
-    if not (np.isfinite(step) and step > 0):
-        raise InputError(f"step must be a positive angle in rad, got {step}")
-    if not (np.isfinite(min_quality) and min_quality >= 0):
-        raise InputError(f"min_quality must be a number >= 0, got {min_quality}")
-    options = dict(physics_options or {})
-    parts = options.pop("parts", None)
-    physics_settings = (physics_settings or PhysicsSettings(mu=mu)).with_(**options)
+    options = dict(changes.pop("physics_options", None) or {})
+    parts = options.pop("parts", parts)
+    settings = (settings or ExecutionSettings()).with_(**changes).validated()
+    physics_settings = settings.physics_or_default().with_(**options)
+    mu = settings.mu
     if scene is None:
         scene = get_scene(obj)
     common = dict(pose=planned.pose.copy(), planned_quality=planned.quality, generation=planned.generation,
@@ -332,7 +318,7 @@ def execute_grasp(record_or_arrays: Any, obj: Any, scene: HandObjectScene | None
     if not planned.valid:
         return Outcome(success=False, reason=FailureReason.INVALID_PLAN, joints=planned.joints.copy(), **common)
 
-    joints, contacts, steps = _open(scene, planned.joints, planned.pose, open_by, step)
+    joints, contacts, steps = _open(scene, planned.joints, planned.pose, settings.open_by, settings.step)
     if contacts:
         return Outcome(success=False, reason=FailureReason.CANNOT_OPEN, joints=joints,
                        colliding_links=tuple(sorted(contacts)), steps=steps, **common)
@@ -345,7 +331,7 @@ def execute_grasp(record_or_arrays: Any, obj: Any, scene: HandObjectScene | None
     queries = _queries(scene)
     touched = {}
     for finger in range(3):
-        link, finger_steps = _close_finger(scene, queries, joints, planned.pose, finger, step)
+        link, finger_steps = _close_finger(scene, queries, joints, planned.pose, finger, settings.step)
         steps += finger_steps
         if link is not None:
             touched[FINGERTIP_NAMES[finger]] = link
@@ -368,7 +354,7 @@ def execute_grasp(record_or_arrays: Any, obj: Any, scene: HandObjectScene | None
         normals = surface_normals(scene.mesh, points, hints=np.array([normal for _, normal in found]))
         result.positions, result.normals = points, normals
         result.quality = float(ferrari_canny(points, normals, obj.center_mass, obj.torque_scale, mu=mu,
-                                             edges=edges))
+                                             edges=settings.edges))
         result.force_closure = result.quality > 0.0
         result.r = float(contact_radius(points, obj.center_mass))
 
@@ -386,19 +372,20 @@ def execute_grasp(record_or_arrays: Any, obj: Any, scene: HandObjectScene | None
         result.reason = FailureReason.SELF_COLLISION
     elif not result.force_closure:
         result.reason = FailureReason.NO_FORCE_CLOSURE
-    elif result.quality is None or result.quality < min_quality:   # set: all three touch
+    elif result.quality is None or result.quality < settings.min_quality:   # set: all three touch
         result.reason = FailureReason.LOW_QUALITY
-    if result.reason is None and physics:
+    if result.reason is None and settings.physics:
         if support is None:
             result.physics = physics_check(obj, joints, planned.pose, physics_settings, parts=parts)
         else:
-            result.physics = lift_check(obj, joints, planned.pose, support, lift or LiftSettings(mu=mu), parts=parts)
+            result.physics = lift_check(obj, joints, planned.pose, support, settings.lift or LiftSettings(mu=mu),
+                                        parts=parts)
         if not result.physics.stable:
             result.reason = FailureReason.PHYSICS_DROP
     result.success = result.reason is None
     return result
 
 
-__all__ = ["DEFAULT_MIN_QUALITY", "DEFAULT_OPEN_BY", "DEFAULT_STEP", "LINK_SPEED", "Outcome", "PlannedGrasp",
+__all__ = ["DEFAULT_MIN_QUALITY", "DEFAULT_OPEN_BY", "DEFAULT_STEP", "ExecutionSettings", "LINK_SPEED", "Outcome", "PlannedGrasp",
            "REASONS", "TOUCH_TOL", "check_pose", "execute_grasp", "experience_arrays",
            "planned_grasp", "surface_normals"]

@@ -2,21 +2,24 @@
 simulator (so that ``gmctl execute --help`` shows them without loading pybullet).
 
 :class:`PhysicsSettings` replaces the long keyword list :func:`gmctl.sim.physics.physics_check`
-passed down to its world and its loop; the execution defaults are those of
-:func:`gmctl.sim.execute.execute_grasp`.
+passed down to its world and its loop; :class:`ExecutionSettings` (which holds a
+``PhysicsSettings``) the eleven keywords :func:`gmctl.sim.execute.execute_grasp` took.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from gmctl.errors import InputError
-from gmctl.grasp.quality import DEFAULT_MU
+from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU
 from gmctl.tolerances import NORMAL_MIN_NORM
+
+if TYPE_CHECKING:   # sim.lift loads the simulator's helpers; the settings stay light
+    from gmctl.sim.lift import LiftSettings
 
 # ------------------------------------------------------------------ execution
 #: Joint angle (rad) by which every finger's proximal and distal joints open before closing.
@@ -139,7 +142,63 @@ class PhysicsSettings:
             max_rotation=positive("max_rotation", self.max_rotation))
 
 
+@dataclass(frozen=True)
+class ExecutionSettings:
+    """How :func:`gmctl.sim.execute.execute_grasp` opens, closes and judges a grasp.
+
+    Attributes
+    ----------
+    open_by : float
+        Opening (rad) of each finger's proximal and distal joints before closing, >= 0.
+    step : float
+        Largest joint step (rad) while opening and closing, > 0.
+    min_quality : float
+        Smallest Q1 of a success, >= 0.
+    mu, edges : float, int
+        Friction coefficient and friction-cone edges of Q1 (gmctl's defaults).
+    physics : bool
+        Also run the dynamic check (free space) or the lift test (on a table) when every
+        analytic check passed; a drop fails the grasp with ``physics_drop``. Off by default
+        (0.1-0.3 s a grasp, against a few ms for the analytic check).
+    physics_settings : PhysicsSettings or None
+        The dynamic check's settings; None: ``PhysicsSettings(mu=mu)`` (this ``mu``).
+    lift : LiftSettings or None
+        The lift test's settings; None: ``LiftSettings(mu=mu)``.
+    """
+
+    open_by: float = DEFAULT_OPEN_BY
+    step: float = DEFAULT_STEP
+    min_quality: float = DEFAULT_MIN_QUALITY
+    mu: float = DEFAULT_MU
+    edges: int = DEFAULT_EDGES
+    physics: bool = False
+    physics_settings: PhysicsSettings | None = None
+    lift: LiftSettings | None = None
+
+    def with_(self, **changes: Any) -> ExecutionSettings:
+        """A copy with some fields changed; an unknown name is an ``InputError`` listing the known ones."""
+        known = {f.name for f in dataclasses.fields(self)}
+        unknown = sorted(set(changes) - known)
+        if unknown:
+            raise InputError(f"unknown execution option(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+        return dataclasses.replace(self, **changes)
+
+    def validated(self) -> ExecutionSettings:
+        """The settings unchanged; ``InputError`` naming the first bad number."""
+        if not (np.isfinite(self.open_by) and self.open_by >= 0):
+            raise InputError(f"open_by must be a finite angle >= 0 rad, got {self.open_by}")
+        if not (np.isfinite(self.step) and self.step > 0):
+            raise InputError(f"step must be a positive angle in rad, got {self.step}")
+        if not (np.isfinite(self.min_quality) and self.min_quality >= 0):
+            raise InputError(f"min_quality must be a number >= 0, got {self.min_quality}")
+        return self
+
+    def physics_or_default(self) -> PhysicsSettings:
+        """``physics_settings``, or ``PhysicsSettings(mu=mu)`` when None."""
+        return self.physics_settings if self.physics_settings is not None else PhysicsSettings(mu=self.mu)
+
+
 __all__ = ["DEFAULT_DENSITY", "DEFAULT_DURATION_S", "DEFAULT_FINGER_TORQUE", "DEFAULT_LOAD_FACTOR",
            "DEFAULT_MAX_DISPLACEMENT", "DEFAULT_MAX_ROTATION", "DEFAULT_MIN_MASS", "DEFAULT_MIN_QUALITY",
            "DEFAULT_OPEN_BY", "DEFAULT_SETTLE_S", "DEFAULT_SQUEEZE", "DEFAULT_STEP", "DIRECTIONS",
-           "DIRECTION_NAMES", "PhysicsSettings", "load_directions", "positive"]
+           "DIRECTION_NAMES", "ExecutionSettings", "PhysicsSettings", "load_directions", "positive"]

@@ -48,6 +48,7 @@ from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
 from gmctl.planner.search import DEFAULT_ITERATIONS
 from gmctl.report.evaluate import DEFAULT_OBJECTS, Evaluator, evaluate_generation
 from gmctl.sim.execute import execute_grasp, experience_arrays
+from gmctl.sim.settings import ExecutionSettings
 from gmctl.sim.support import SupportSettings, support_for
 
 EVOLVE_SCHEMA = "gmctl.evolve/1"
@@ -431,6 +432,7 @@ class Evolution:
         per_object = {}
         if batch is None:
             forest = ProbabilisticForest.from_arrays(latest.forest_arrays)
+            execution = ExecutionSettings(physics=s.physics)
             outcomes = []
             for name in names:
                 obj = self.grasp_object(name)
@@ -441,7 +443,7 @@ class Evolution:
                                            cache=self.store, support=support))
                 timings["plan"] += time.perf_counter() - started
                 started = time.perf_counter()
-                mine = [execute_grasp(r, obj, physics=s.physics, support=support) for r in records]
+                mine = [execute_grasp(r, obj, settings=execution, support=support) for r in records]
                 timings["execute"] += time.perf_counter() - started
                 per_object[name] = {"planned": len(records), "valid": sum(bool(r["valid"]) for r in records),
                                     "succeeded": sum(o.success for o in mine)}

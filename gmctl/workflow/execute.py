@@ -22,7 +22,7 @@ from gmctl.records.outcome import Outcome, experience_arrays
 from gmctl.sim.decompose import DecompositionSettings, convex_parts, convexity, decomposition_key
 from gmctl.sim.execute import execute_grasp
 from gmctl.sim.lift import LiftSettings
-from gmctl.sim.settings import DEFAULT_MIN_QUALITY, DEFAULT_OPEN_BY, DEFAULT_STEP, PhysicsSettings
+from gmctl.sim.settings import DEFAULT_MIN_QUALITY, DEFAULT_OPEN_BY, DEFAULT_STEP, ExecutionSettings, PhysicsSettings
 from gmctl.sim.support import SupportSettings, support_for
 from gmctl.store import Store
 from gmctl.workflow.hooks import SILENT, Hooks
@@ -128,6 +128,12 @@ class ExecuteSettings:
         if (self.pose_index is not None or self.shake) and not self.support_plane:
             raise InputError("pose_index and shake need support_plane")
 
+    def execution(self) -> ExecutionSettings:
+        """The settings of each grasp's execution (:func:`gmctl.sim.execute.execute_grasp`)."""
+        return ExecutionSettings(open_by=self.open_by, step=self.step, min_quality=self.min_quality,
+                                 physics=self.physics, physics_settings=self.physics_settings,
+                                 lift=LiftSettings(shake=self.shake))
+
 
 @dataclass(frozen=True)
 class ExecuteResult:
@@ -176,15 +182,12 @@ def execute_grasps(grasps: list[Grasp], store_dir: str | Path, settings: Execute
             if not cache_has_parts(cache, obj):
                 hooks.info(f"decomposing {obj.name} into convex parts for physics (once; cached in the store)")
             parts[obj.mesh_hash] = convex_parts(obj, cache=cache)
-    lift = LiftSettings(shake=settings.shake)
+    execution = settings.execution()
     outcomes = []
     with hooks.progress("executing grasps", len(grasps)) as advance:
         for line, planned, obj in grasps:
-            outcome = execute_grasp(planned, obj, open_by=settings.open_by, step=settings.step,
-                                    min_quality=settings.min_quality, physics=settings.physics,
-                                    support=supports.get((obj.mesh_hash, table_pose(planned))), lift=lift,
-                                    physics_settings=settings.physics_settings,
-                                    physics_options={"parts": parts.get(obj.mesh_hash)})
+            outcome = execute_grasp(planned, obj, settings=execution, parts=parts.get(obj.mesh_hash),
+                                    support=supports.get((obj.mesh_hash, table_pose(planned))))
             if on_outcome is not None:
                 on_outcome(line, outcome)
             outcomes.append(outcome)

@@ -31,6 +31,7 @@ from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
 from gmctl.planner.search import DEFAULT_ITERATIONS
 from gmctl.report.evaluate import DEFAULT_OBJECTS, Evaluator
 from gmctl.sim.execute import execute_grasp
+from gmctl.sim.settings import ExecutionSettings
 
 PHYSICS_SCHEMA = "gmctl.rstar_physics/1"
 #: The objects of the P.5 check and the trials per object (the paper: six per object, 30 in all).
@@ -153,7 +154,7 @@ def physics_trials(store, rstar: RStar, forest, generation: int, name: str, gras
         if chosen is None:
             reasons[NO_VALID_PLAN] += 1
             continue
-        outcome = execute_grasp(chosen, obj, physics=True)
+        outcome = execute_grasp(chosen, obj, settings=ExecutionSettings(physics=True))
         outcomes.append(outcome)
         if not outcome.success:
             reasons[str(outcome.reason)] += 1   # a failed execution names its reason
