@@ -54,8 +54,6 @@ def test_version(cli):
 # ------------------------------------------------------------------ start-up: --help loads no heavy library
 #: Libraries that make start-up slow (seconds on a loaded machine); --help must not import them.
 HEAVY = ("sklearn", "pybullet", "trimesh", "h5py", "jsonschema", "rich")
-# report and evolve are left out: their --help shows defaults defined beside code that needs the
-# core (report: the evaluation's DEFAULT_GRASPS; evolve: the protocol's settings).
 _PROBE = """
 import sys
 sys.argv = ["gmctl", *{args!r}, "--help"]
@@ -66,26 +64,56 @@ except SystemExit:
     pass
 print(" ".join(sorted(name for name in {heavy!r} if name in sys.modules)), file=sys.stderr)
 """
+#: The control: a fresh interpreter that imports the planner loads the heavy libraries.
+_IMPORT_PROBE = """
+import sys
+import {module}
+print(" ".join(sorted(name for name in {heavy!r} if name in sys.modules)), file=sys.stderr)
+"""
+
+
+def _heavy_loaded(code: str, expect_usage: bool = True) -> set[str]:
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    if expect_usage:
+        assert "Usage:" in done.stdout, done.stderr
+    return set(done.stderr.split("\n")[-2].split())
 
 
 def _help_imports(args: tuple[str, ...]) -> set[str]:
     """The heavy libraries a fresh interpreter has imported after ``gmctl ARGS --help``."""
-    done = subprocess.run([sys.executable, "-c", _PROBE.format(args=list(args), heavy=HEAVY)],
-                          capture_output=True, text=True, timeout=120)
-    assert "Usage:" in done.stdout, done.stderr
-    return set(done.stderr.split("\n")[-2].split())
+    return _heavy_loaded(_PROBE.format(args=list(args), heavy=HEAVY))
 
 
-@pytest.mark.parametrize("path", [(), ("plan",), ("execute",), ("dream",), ("ik",), ("quality",), ("train",),
-                                  ("store", "log"), ("objects", "show"), ("experience", "add"), ("export",),
-                                  ("render",), ("hand",)], ids=lambda p: " ".join(p) or "gmctl")
+@pytest.mark.parametrize("path", [(), *(path for path, _ in _all_commands())], ids=lambda p: " ".join(p) or "gmctl")
 def test_help_imports_no_heavy_library(path):
     assert _help_imports(path) == set()
 
 
 def test_the_probe_sees_a_heavy_import():
-    # the check can fail: report's --help still loads the core (HEAVY_HELP)
-    assert {"sklearn", "pybullet", "trimesh"} <= _help_imports(("report",))
+    # the check can fail: the planner needs scikit-learn, pybullet and trimesh
+    loaded = _heavy_loaded(_IMPORT_PROBE.format(module="gmctl.planner.plan", heavy=HEAVY), expect_usage=False)
+    assert {"sklearn", "pybullet", "trimesh"} <= loaded
+
+
+def test_evolve_and_report_help_show_the_defaults_the_protocols_use():
+    from gmctl.cli.evolve import PRESET_NAMES
+    from gmctl.cli.evolve import command as evolve_command
+    from gmctl.cli.report import command as report_command
+    from gmctl.report import evaluate
+    from gmctl.workflow import evolve, rstar
+
+    shown = {param.name: param.default for param in evolve_command.params}
+    settings = evolve.EvolveSettings()
+    assert PRESET_NAMES == evolve.preset_names()
+    assert shown["objects"] == ",".join(settings.objects) == "rivella,box"
+    assert (shown["grasps"], shown["max_generations"]) == (settings.grasps, settings.max_generations) == (20, 300)
+    assert (shown["evaluate_grasps"], shown["evaluate_attempts"]) == (settings.evaluate_grasps,
+                                                                       settings.evaluate_attempts) == (100, 1)
+    assert (shown["p5_objects"], shown["p5_grasps"]) == (",".join(rstar.P5_OBJECTS), rstar.P5_GRASPS)
+    assert (shown["stable_window"], shown["stable_fraction"]) == (settings.stability.window,
+                                                                   settings.stability.fraction)
+    assert {param.name: param.default for param in report_command.params}["grasps"] == evaluate.DEFAULT_GRASPS == 10
 
 
 def test_ik_choices_are_the_workflow_s():

@@ -9,17 +9,21 @@ import click
 
 from gmctl.cli.common import emit, info, seed_option, store_option
 from gmctl.cli.plan import planner_options
-from gmctl.workflow.evolve import (
-    DEFAULT_EVALUATE_ATTEMPTS,
-    DEFAULT_EVALUATE_GRASPS,
-    DEFAULT_GRASPS,
-    DEFAULT_MAX_GENERATIONS,
-    DEFAULT_TRAINING,
-    Introduction,
-    StabilityCriterion,
-    preset_names,
+from gmctl.defaults import (
+    EVOLVE_EVALUATE_ATTEMPTS,
+    EVOLVE_EVALUATE_GRASPS,
+    EVOLVE_GRASPS,
+    EVOLVE_MAX_GENERATIONS,
+    P5_GRASPS,
+    P5_OBJECTS,
+    RANDOM_PRESET,
+    TRAINING_OBJECTS,
 )
-from gmctl.workflow.rstar import P5_GRASPS, P5_OBJECTS
+from gmctl.manifold.schedule import SCHEDULES
+from gmctl.manifold.stability import StabilityCriterion
+
+#: The presets evolve accepts (``workflow.evolve.preset_names()``, without loading the core).
+PRESET_NAMES = sorted(set(SCHEDULES) | {RANDOM_PRESET})
 
 
 def _names(text: str) -> tuple:
@@ -50,9 +54,9 @@ def _progress_bar(total: int | None):
 @click.command("evolve")
 @store_option
 @seed_option
-@click.option("--objects", default=",".join(DEFAULT_TRAINING), show_default=True, metavar="A,B",
+@click.option("--objects", default=",".join(TRAINING_OBJECTS), show_default=True, metavar="A,B",
               help="Training objects from the start.")
-@click.option("--grasps", type=click.IntRange(min=1), default=DEFAULT_GRASPS, show_default=True,
+@click.option("--grasps", type=click.IntRange(min=1), default=EVOLVE_GRASPS, show_default=True,
               help="Grasps planned per object and generation (balanced-random: a random 10-30).")
 @click.option("--grasps-range", default=None, metavar="LOW-HIGH",
               help="A random number of grasps per object and generation in [LOW, HIGH] instead of --grasps "
@@ -61,11 +65,11 @@ def _progress_bar(total: int | None):
               help="Evolve until the store's newest generation is N.")
 @click.option("--until-stable", is_flag=True,
               help="Stop once stable with no introduction left (the criterion: see --help's text).")
-@click.option("--max-generations", type=click.IntRange(min=1), default=DEFAULT_MAX_GENERATIONS,
+@click.option("--max-generations", type=click.IntRange(min=1), default=EVOLVE_MAX_GENERATIONS,
               show_default=True, help="With --until-stable and no --generations: stop here at the latest.")
 @click.option("--introduce", "introductions", multiple=True, metavar="NAME@stable[:G]|NAME@G",
               help="Add an object to the training set when stable (at G at the latest) or at generation G; repeatable, in order.")
-@click.option("--preset", type=click.Choice(preset_names()), default="balanced", show_default=True,
+@click.option("--preset", type=click.Choice(PRESET_NAMES), default="balanced", show_default=True,
               help="Evolution preset passed to dream (balanced-random: |M_E| random, Fig. 4b).")
 @click.option("--samples", "n_samples", type=click.IntRange(min=100), default=None,
               help="N_i, manifold samples per generation (default 100000).")
@@ -79,9 +83,9 @@ def _progress_bar(total: int | None):
               help="With --support-plane: the stable pose, 0 = most probable.")
 @click.option("--evaluate-every", type=click.IntRange(min=0), default=0, show_default=True, metavar="K",
               help="Evaluate R and the kd-tree by planning every K generations (0: never).")
-@click.option("--evaluate-grasps", type=click.IntRange(min=1), default=DEFAULT_EVALUATE_GRASPS,
+@click.option("--evaluate-grasps", type=click.IntRange(min=1), default=EVOLVE_EVALUATE_GRASPS,
               show_default=True, help="Grasps per object of an evaluation.")
-@click.option("--evaluate-attempts", type=click.IntRange(min=1), default=DEFAULT_EVALUATE_ATTEMPTS,
+@click.option("--evaluate-attempts", type=click.IntRange(min=1), default=EVOLVE_EVALUATE_ATTEMPTS,
               show_default=True, help="Searches per evaluated grasp (epsilon counts every grasp, valid or not).")
 @click.option("--evaluate-objects", default="rivella,box,pen,jug,ball,key", show_default=True, metavar="A,B",
               help="Evaluated objects (the training and introduced ones are added).")
@@ -127,7 +131,7 @@ def command(store_dir, seed, objects, grasps, grasps_range, generations, until_s
 
     from gmctl.sim.support import SupportSettings
     from gmctl.store import Store
-    from gmctl.workflow.evolve import Evolution, settings_for_preset
+    from gmctl.workflow.evolve import Evolution, Introduction, settings_for_preset
     from gmctl.workflow.rstar import RStarSettings, evaluate_rstar
 
     if generations is None and not until_stable and not rstar:

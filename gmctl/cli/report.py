@@ -21,7 +21,7 @@ from gmctl.cli.common import (
     store_option,
     table_console,
 )
-from gmctl.report.evaluate import DEFAULT_GRASPS
+from gmctl.defaults import EVALUATION_GRASPS
 
 #: Options that only mean something with --evaluate.
 EVALUATION_OPTIONS = ("objects", "grasps", "generations", "iterations", "attempts", "seed")
@@ -45,7 +45,7 @@ def _verdict(value: Any) -> str:
 @click.option("--objects", default=None, metavar="A,B,...",
               help="Objects to plan on (default rivella,box,pen,jug,ball,key and every built-in object "
                    "the store has experiences on).")
-@click.option("--grasps", type=click.IntRange(min=1), default=DEFAULT_GRASPS, show_default=True,
+@click.option("--grasps", type=click.IntRange(min=1), default=EVALUATION_GRASPS, show_default=True,
               help="Grasps per object, heuristic and generation.")
 @click.option("--generations", default="all", show_default=True, metavar="all|last|0,5,10|0-100:10",
               help="Generations to evaluate.")

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gmctl import __version__
+from gmctl.defaults import EVALUATION_GRASPS, EVALUATION_OBJECTS
 from gmctl.errors import InputError
 from gmctl.heuristic.base import KINDS
 from gmctl.heuristic.loading import baseline_kdtree, generation_forest, load_rstar
@@ -58,10 +59,10 @@ from gmctl.store.h5io import attr_str, open_checked
 from gmctl.store.layout import CHECKSUM_ATTRIBUTE
 
 EVALUATION_SCHEMA = "gmctl.evaluation/1"
-#: The six objects of the paper's Fig. 7 and 9.
-DEFAULT_OBJECTS = ("rivella", "box", "pen", "jug", "ball", "key")
-#: Grasps per object, heuristic and generation (the paper used 100).
-DEFAULT_GRASPS = 10
+#: The six objects of the paper's Fig. 7 and 9, and the grasps per object, heuristic and
+#: generation (the paper used 100): in gmctl.defaults, where report --help reads them without the core.
+DEFAULT_OBJECTS = EVALUATION_OBJECTS
+DEFAULT_GRASPS = EVALUATION_GRASPS
 #: P.3: an earlier object's epsilon "does not rise" when no significant rise is found (one-sided
 #: Mann-Whitney, per-grasp epsilon after vs before an introduction) and the rise's bootstrap CI
 #: stays below this (m).

@@ -37,6 +37,14 @@ from typing import Callable
 
 import numpy as np
 
+from gmctl.defaults import (
+    EVOLVE_EVALUATE_ATTEMPTS,
+    EVOLVE_EVALUATE_GRASPS,
+    EVOLVE_GRASPS,
+    EVOLVE_MAX_GENERATIONS,
+    RANDOM_PRESET,
+    TRAINING_OBJECTS,
+)
 from gmctl.errors import InputError, InsufficientDataError
 from gmctl.heuristic.forest import ProbabilisticForest
 from gmctl.manifold.dream import dream
@@ -52,22 +60,15 @@ from gmctl.sim.settings import ExecutionSettings
 from gmctl.sim.support import SupportSettings, support_for
 
 EVOLVE_SCHEMA = "gmctl.evolve/1"
-#: Training objects of the paper's evolutions (Sec. IV-A).
-DEFAULT_TRAINING = ("rivella", "box")
-#: Grasps per object and generation: |M_E| = 40 on two objects, as the paper.
-DEFAULT_GRASPS = 20
-#: Grasps per object of an evaluation (the paper: 100 simulated grasps per object per generation).
-DEFAULT_EVALUATE_GRASPS = 100
-#: Searches per evaluated grasp: epsilon measures the heuristic on every planned grasp, valid or
-#: not, so one search per grasp suffices (re-planning hard objects up to 10 times cost 2-5 s a
-#: grasp at N_i = 10^5, which the budget of make paper cannot pay for 800 grasps a generation).
-DEFAULT_EVALUATE_ATTEMPTS = 1
-#: The preset of Fig. 4b: the balanced constants with a random |M_E| per generation.
-RANDOM_PRESET = "balanced-random"
+# the defaults --help shows live in gmctl.defaults (light: evolve --help loads no core)
+DEFAULT_TRAINING = TRAINING_OBJECTS
+DEFAULT_GRASPS = EVOLVE_GRASPS
+DEFAULT_EVALUATE_GRASPS = EVOLVE_EVALUATE_GRASPS
+DEFAULT_EVALUATE_ATTEMPTS = EVOLVE_EVALUATE_ATTEMPTS
 #: n_r, n_b in [10, 30] of Fig. 4b.
 RANDOM_GRASPS = (10, 30)
 #: Largest generation ``until_stable`` goes to when it never becomes stable.
-DEFAULT_MAX_GENERATIONS = 300
+DEFAULT_MAX_GENERATIONS = EVOLVE_MAX_GENERATIONS
 #: Word of the seed sequence of the random |M_E|, apart from the planning seeds.
 _RANDOM_STREAM = 1
 

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gmctl import defaults
 from gmctl.heuristic.forest import ProbabilisticForest
 from gmctl.heuristic.rstar import RStar, train_rstar
 from gmctl.objects import load_object
@@ -35,8 +36,8 @@ from gmctl.sim.settings import ExecutionSettings
 
 PHYSICS_SCHEMA = "gmctl.rstar_physics/1"
 #: The objects of the P.5 check and the trials per object (the paper: six per object, 30 in all).
-P5_OBJECTS = ("rivella", "box", "pen", "jug", "ball")
-P5_GRASPS = 6
+#: (gmctl.defaults, where evolve --help reads them without the core)
+P5_OBJECTS, P5_GRASPS = defaults.P5_OBJECTS, defaults.P5_GRASPS
 #: The paper's own P.5 result (Fig. 11): successful real pick-and-place trials.
 PAPER_P5 = (27, 30)
 #: Plans per P.5 trial until one is valid (the paper re-planned until a grasp was reachable).

@@ -1,0 +1,40 @@
+"""Defaults of the protocols that command-line help shows, in a module that imports nothing.
+
+``gmctl report --help`` and ``gmctl evolve --help`` show these numbers; keeping them here (the
+bottom layer) lets the CLI show them without loading the modules that use them (scikit-learn,
+pybullet, trimesh). Each module that uses a default binds it under its own name
+(``report.evaluate.DEFAULT_GRASPS``, ``workflow.evolve.DEFAULT_GRASPS``, ``workflow.rstar.P5_GRASPS``).
+"""
+
+from __future__ import annotations
+
+# ------------------------------------------------------------------ report: evaluation by planning
+#: The six objects of the paper's Fig. 7 and 9.
+EVALUATION_OBJECTS = ("rivella", "box", "pen", "jug", "ball", "key")
+#: Grasps per object, heuristic and generation of ``gmctl report --evaluate`` (the paper used 100).
+EVALUATION_GRASPS = 10
+
+# ------------------------------------------------------------------ evolve: the paper's protocol
+#: The training objects from the start (the paper's first two).
+TRAINING_OBJECTS = ("rivella", "box")
+#: Grasps per object and generation: |M_E| = 40 on two objects, as the paper.
+EVOLVE_GRASPS = 20
+#: Grasps per object of an evaluation (the paper: 100 simulated grasps per object per generation).
+EVOLVE_EVALUATE_GRASPS = 100
+#: Searches per evaluated grasp: epsilon measures the heuristic on every planned grasp, valid or
+#: not, so one search per grasp suffices (re-planning hard objects up to 10 times cost 2-5 s a
+#: grasp at N_i = 10^5, which the budget of make paper cannot pay for 800 grasps a generation).
+EVOLVE_EVALUATE_ATTEMPTS = 1
+#: ``--until-stable`` without ``--generations`` stops here at the latest.
+EVOLVE_MAX_GENERATIONS = 300
+#: The preset of Fig. 4b: the balanced constants with a random |M_E| per generation.
+RANDOM_PRESET = "balanced-random"
+
+# ------------------------------------------------------------------ R*: the physics check (P.5)
+#: The objects of the P.5 check and the trials per object (the paper: six per object, 30 in all).
+P5_OBJECTS = ("rivella", "box", "pen", "jug", "ball")
+P5_GRASPS = 6
+
+__all__ = ["EVALUATION_GRASPS", "EVALUATION_OBJECTS", "EVOLVE_EVALUATE_ATTEMPTS", "EVOLVE_EVALUATE_GRASPS",
+           "EVOLVE_GRASPS", "EVOLVE_MAX_GENERATIONS", "P5_GRASPS", "P5_OBJECTS", "RANDOM_PRESET",
+           "TRAINING_OBJECTS"]
