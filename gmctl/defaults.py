@@ -8,6 +8,10 @@ pybullet, trimesh). Each module that uses a default binds it under its own name
 
 from __future__ import annotations
 
+# ------------------------------------------------------------------ hand: C_free samples
+#: Most configurations one ``hand sample`` draws: 10^7 x 7 float64 is 560 MB in memory and on disk.
+MAX_SAMPLES = 10**7
+
 # ------------------------------------------------------------------ report: evaluation by planning
 #: The six objects of the paper's Fig. 7 and 9.
 EVALUATION_OBJECTS = ("rivella", "box", "pen", "jug", "ball", "key")
@@ -36,5 +40,5 @@ P5_OBJECTS = ("rivella", "box", "pen", "jug", "ball")
 P5_GRASPS = 6
 
 __all__ = ["EVALUATION_GRASPS", "EVALUATION_OBJECTS", "EVOLVE_EVALUATE_ATTEMPTS", "EVOLVE_EVALUATE_GRASPS",
-           "EVOLVE_GRASPS", "EVOLVE_MAX_GENERATIONS", "P5_GRASPS", "P5_OBJECTS", "RANDOM_PRESET",
+           "EVOLVE_GRASPS", "EVOLVE_MAX_GENERATIONS", "MAX_SAMPLES", "P5_GRASPS", "P5_OBJECTS", "RANDOM_PRESET",
            "TRAINING_OBJECTS"]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import json
 import sys
 from pathlib import Path
@@ -11,10 +10,10 @@ from typing import Any
 import click
 
 from gmctl.cli.common import FiniteFloat, info, iter_ndjson, to_json
-from gmctl.errors import InputError
 from gmctl.files import check_writable, write_atomic
 from gmctl.sim.settings import DEFAULT_OPEN_BY
 
+#: The formats (``gmctl.workflow.export.FORMATS``; a test holds the two equal).
 FORMATS = ("jointstate", "moveit", "csv")
 
 
@@ -70,51 +69,33 @@ def command(ctx: click.Context, source: str, fmt: Any, as_yaml: Any, output: Any
       gmctl plan --object box -n 5 | gmctl export --format csv -o grasps.csv
       gmctl export grasps.ndjson --format moveit --yaml --frame world -o grasps.yaml
     """
-    from gmctl.sim.export import ExportSettings, joint_state_record, moveit_record, robot_grasp, write_csv
+    from gmctl.workflow.export import export_grasps, export_settings
 
     if as_yaml and fmt != "moveit":
         raise click.UsageError("--yaml applies to --format moveit only", ctx=ctx)
     if output is not None:
         check_writable(output, force)  # before reading and converting every record
-    settings = ExportSettings(open_by=open_by, approach_distance=approach_distance,
-                              approach_min_distance=min(0.05, approach_distance),
-                              retreat_distance=retreat_distance, retreat_min_distance=min(0.05, retreat_distance),
-                              frame_id=frame_id)
-    grasps = []
-    for line, record in iter_ndjson(source, "grasp record (gmctl.grasp/1) or outcome (gmctl.outcome/1)"):
-        try:
-            grasps.append(robot_grasp(record, settings, index=len(grasps)))
-        except InputError as exc:
-            raise InputError(f"line {line}: {exc}") from None
-    if not grasps:
-        where = "stdin" if source == "-" else source
-        raise InputError(f"no grasp records in {where}; pipe the output of gmctl plan or gmctl execute")
-    total = len(grasps)
-    if valid_only:
-        grasps = [g for g in grasps if g.valid is not False]
-    if fmt == "csv":
-        buffer = io.StringIO()
-        write_csv(grasps, buffer, settings)
-        text = buffer.getvalue()
-    else:
-        make = moveit_record if fmt == "moveit" else joint_state_record
-        records = [make(g, settings) for g in grasps]
-        if as_yaml:
-            yaml = _yaml_module()
-            if yaml is None:
-                info("gmctl export: PyYAML is not installed; writing the list as JSON, which YAML 1.2 "
-                     "loaders read as YAML")
-                text = json.dumps(records, indent=1) + "\n"
-            else:
-                text = yaml.safe_dump(records, sort_keys=False)
+    settings = export_settings(open_by, approach_distance, retreat_distance, frame_id)
+    records = iter_ndjson(source, "grasp record (gmctl.grasp/1) or outcome (gmctl.outcome/1)")
+    result = export_grasps(records, fmt, settings, valid_only, where="stdin" if source == "-" else source)
+    if result.csv is not None:
+        text = result.csv
+    elif as_yaml:
+        yaml = _yaml_module()
+        if yaml is None:
+            info("gmctl export: PyYAML is not installed; writing the list as JSON, which YAML 1.2 "
+                 "loaders read as YAML")
+            text = json.dumps(result.records, indent=1) + "\n"
         else:
-            text = "".join(to_json(record) + "\n" for record in records)
+            text = yaml.safe_dump(result.records, sort_keys=False)
+    else:
+        text = "".join(to_json(record) + "\n" for record in result.records)
     if output is None:
         sys.stdout.write(text)
         sys.stdout.flush()
     else:
         write_atomic(output, text.encode("utf-8"), overwrite=force)
-    skipped = total - len(grasps)
-    info(f"exported {len(grasps)} grasp{'s' if len(grasps) != 1 else ''} ({fmt})"
+    skipped, exported = result.left_out, len(result.grasps)
+    info(f"exported {exported} grasp{'s' if exported != 1 else ''} ({fmt})"
          + (f", left out {skipped} invalid" if skipped else "")
          + (f" to {output}" if output is not None else ""))

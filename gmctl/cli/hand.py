@@ -2,33 +2,13 @@
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import click
-import numpy as np
 
-if TYPE_CHECKING:
-    import h5py
-
-from gmctl.cli.common import csv_option, emit, json_option, print_table, progress, seed_option
-from gmctl.errors import InputError
-
-#: Most configurations one ``hand sample`` draws: 10^7 x 7 float64 is 560 MB in memory and on disk.
-MAX_SAMPLES = 10**7
-
-
-def _hand_record() -> dict:
-    from gmctl.hand.model import FINGERTIP_NAMES, JOINT_NAMES, LOWER, UPPER
-
-    return {
-        "schema": "gmctl.hand/1",
-        "joints": [{"name": name, "lower": float(lo), "upper": float(hi)}
-                   for name, lo, hi in zip(JOINT_NAMES, LOWER, UPPER, strict=True)],
-        "fingertips": list(FINGERTIP_NAMES),
-        "joint_order": list(JOINT_NAMES),
-    }
+from gmctl.cli.common import csv_option, emit, hooks, json_option, print_table, seed_option
+from gmctl.defaults import MAX_SAMPLES
 
 
 @click.group(invoke_without_command=True)
@@ -49,7 +29,9 @@ def command(ctx: click.Context, as_json: bool, as_csv: bool) -> None:
     """
     if ctx.invoked_subcommand is not None:
         return
-    record = _hand_record()
+    from gmctl.workflow.hand import hand_record
+
+    record = hand_record()
     if as_json:
         emit(record)
         return
@@ -57,14 +39,6 @@ def command(ctx: click.Context, as_json: bool, as_csv: bool) -> None:
     print_table("Schunk SDH joints (rad)", ("#", "joint", "lower", "upper"), rows, as_csv,
                 notes=["fingertips (contacts c1, c2, c3): " + ", ".join(record["fingertips"])],
                 right=("#", "lower", "upper"))
-
-
-def _parse_joints(text: str) -> np.ndarray:
-    """``K,A1,A2,T1,T2,B1,B2`` -> validated (7,) array (``InputError`` naming the joint)."""
-    from gmctl.hand.model import validate_joints
-
-    items = [item.strip() for item in text.split(",")]
-    return validate_joints(items)
 
 
 @command.command("fk")
@@ -82,31 +56,18 @@ def fk_command(joints_text: Any, as_json: bool, as_csv: bool) -> None:
     Example:
       gmctl hand fk --joints 0,0.3,0.3,0.3,0.3,0.3,0.3 --json
     """
-    from gmctl.hand.collision import SelfCollisionChecker
-    from gmctl.hand.kinematics import forward_kinematics
-    from gmctl.hand.model import FINGERTIP_NAMES, JOINT_NAMES
+    from gmctl.workflow.hand import fk_record
 
-    joints = _parse_joints(joints_text)
-    positions, normals = forward_kinematics(joints)
-    with SelfCollisionChecker() as checker:
-        collides = bool(checker.in_collision(joints))
-    record = {
-        "schema": "gmctl.fk/1",
-        "joints": joints.tolist(),
-        "joint_order": list(JOINT_NAMES),
-        "fingertips": list(FINGERTIP_NAMES),
-        "positions": positions.tolist(),
-        "normals": normals.tolist(),
-        "self_collision": collides,
-    }
+    record = fk_record([item.strip() for item in joints_text.split(",")])
+    positions, normals = record["positions"], record["normals"]
     if as_json:
         emit(record)
         return
     rows = [(name, *(f"{v:.5f}" for v in point), *(f"{v:+.4f}" for v in normal))
-            for name, point, normal in zip(FINGERTIP_NAMES, positions, normals, strict=True)]
+            for name, point, normal in zip(record["fingertips"], positions, normals, strict=True)]
     columns = ("fingertip", "x (m)", "y (m)", "z (m)", "nx", "ny", "nz")
     print_table("fingertips in the palm frame", columns, rows, as_csv,
-                notes=[f"self-collision: {'yes' if collides else 'no'}"], right=columns[1:])
+                notes=[f"self-collision: {'yes' if record['self_collision'] else 'no'}"], right=columns[1:])
 
 
 @command.command("sample")
@@ -127,51 +88,14 @@ def sample_command(count: int, seed: int, output: Any, force: bool, as_json: boo
     Example:
       gmctl hand sample -n 100000 --seed 0 -o cfree.h5 --json
     """
-    from gmctl import __version__
-    from gmctl.hand.collision import sample_free
-    from gmctl.hand.model import JOINT_NAMES, LOWER, UPPER
-    from gmctl.store.atomic import write_h5_atomic
+    from gmctl.workflow.hand import sample_configurations
 
-    if output.exists() and not force:
-        raise InputError(f"{output} exists; pass --force to replace it or choose another -o")
-    if output.is_dir():
-        raise InputError(f"{output} is a folder; give a file name for -o")
-    start = time.perf_counter()
-    with progress("sampling C_free", total=count) as advance:
-        joints = sample_free(count, seed=seed, progress=advance)
-    seconds = time.perf_counter() - start
-
-    def fill(h5: h5py.Group) -> None:
-        dataset = h5.create_dataset("joints", data=joints.astype(np.float64))
-        dataset.attrs["units"] = "rad"
-        h5.attrs["schema"] = "gmctl.samples/1"
-        h5.attrs["seed"] = int(seed)
-        h5.attrs["joint_names"] = list(JOINT_NAMES)
-        h5.attrs["lower"] = LOWER
-        h5.attrs["upper"] = UPPER
-        h5.attrs["gmctl_version"] = __version__
-
-    try:
-        write_h5_atomic(output, fill, overwrite=force, in_store=False)
-    except FileExistsError:
-        raise InputError(f"{output} exists; pass --force to replace it or choose another -o") from None
-    except OSError as exc:
-        raise InputError(f"cannot write {output}: {exc.strerror or exc}") from None
-    summary = {
-        "schema": "gmctl.samples/1",
-        "path": str(output),
-        "n": int(joints.shape[0]),
-        "seed": int(seed),
-        "joint_names": list(JOINT_NAMES),
-        "gmctl_version": __version__,
-        "datasets": {"joints": {"shape": list(joints.shape), "dtype": "float64", "units": "rad"}},
-        "seconds": round(seconds, 3),
-    }
+    summary = sample_configurations(count, seed, output, force, hooks())
     if as_json:
         emit(summary)
     else:
         click.echo(f"wrote {summary['n']} collision-free configurations to {output} "
-                   f"(seed {seed}, {seconds:.1f} s)", err=True)
+                   f"(seed {seed}, {summary['seconds']:.1f} s)", err=True)
 
 
 @command.command("urdf")
@@ -190,12 +114,10 @@ def urdf_command(output: Any, force: bool) -> None:
     Example:
       gmctl hand urdf -o sdh.urdf
     """
-    from gmctl.files import write_atomic
-    from gmctl.hand import urdf_path
+    from gmctl.workflow.hand import urdf_text, write_urdf
 
-    text = urdf_path().read_text(encoding="utf-8")
     if output == "-":
-        click.echo(text, nl=False)
+        click.echo(urdf_text(), nl=False)
         return
-    path = write_atomic(output, text.encode("utf-8"), overwrite=force)
+    path = write_urdf(output, force)
     click.echo(f"wrote the SDH URDF to {path}", err=True)

@@ -2,41 +2,15 @@
 
 from __future__ import annotations
 
-import os
-import uuid
 from pathlib import Path
 from typing import Any
 
 import click
 
 from gmctl.cli.common import FiniteFloat, csv_option, emit, info, json_option, print_table
-from gmctl.errors import InputError
-
-#: Formats ``gmctl objects export`` writes.
-EXPORT_EXTENSIONS = ("stl", "obj", "ply")
 
 scale_option = click.option("--scale", type=FiniteFloat(low=0, low_open=True), default=1.0, show_default=True,
                             help="Factor applied to the mesh, e.g. 0.001 for a file in millimetres.")
-
-
-def object_info(obj: Any) -> dict:
-    """The ``gmctl.object_info/1`` record of a loaded object."""
-    return {
-        "schema": "gmctl.object_info/1",
-        "name": obj.name,
-        "source": obj.source,
-        "scale": obj.scale,
-        "extents_m": [float(e) for e in obj.extents],
-        "bounds_m": [[float(c) for c in row] for row in obj.mesh.bounds],
-        "center_mass": [float(c) for c in obj.center_mass],
-        "volume_m3": obj.volume,
-        "area_m2": obj.area,
-        "watertight": obj.watertight,
-        "mesh_hash": obj.mesh_hash,
-        "torque_scale": obj.torque_scale,
-        "vertex_count": int(len(obj.mesh.vertices)),
-        "face_count": int(len(obj.mesh.faces)),
-    }
 
 
 def _cm(value: float) -> str:
@@ -63,9 +37,9 @@ def command(ctx: click.Context, as_json: bool, as_csv: bool) -> None:
     """
     if ctx.invoked_subcommand is not None:
         return
-    from gmctl.objects import catalogue
+    from gmctl.workflow.objects import object_records
 
-    records = [{"schema": "gmctl.object/1", **entry} for entry in catalogue()]
+    records = object_records()
     if as_json:
         emit(records)
         return
@@ -92,9 +66,9 @@ def show(name_or_path: str, scale: float, as_json: bool, as_csv: bool) -> None:
       gmctl objects show rivella
       gmctl objects show part_in_mm.stl --scale 0.001 --json
     """
-    from gmctl.objects import load_object
+    from gmctl.workflow.objects import show_object
 
-    record = object_info(load_object(name_or_path, scale=scale))
+    record = show_object(name_or_path, scale)
     if as_json:
         emit(record)
         return
@@ -132,42 +106,9 @@ def export(name_or_path: str, output: Any, scale: float, force: bool, as_json: b
       gmctl objects export jug -o jug.stl
       gmctl objects export part_in_mm.obj --scale 0.001 -o part.ply --force
     """
-    from gmctl.objects import load_object
+    from gmctl.workflow.objects import export_object
 
-    extension = output.suffix.lower().lstrip(".")
-    if extension not in EXPORT_EXTENSIONS:
-        raise InputError(f"cannot export to '{output.suffix or output.name}': use a file name ending in "
-                         f"{', '.join('.' + e for e in EXPORT_EXTENSIONS)}")
-    folder = output.parent
-    if not folder.is_dir():
-        raise InputError(f"folder {folder} does not exist; create it or choose another output path")
-    if output.exists() and not force:
-        raise InputError(f"{output} exists; pass --force to overwrite it")
-    obj = load_object(name_or_path, scale=scale)
-    _write_atomic(obj.mesh, output, extension, overwrite=force)
-    info(f"wrote {output} ({len(obj.mesh.vertices)} vertices, {len(obj.mesh.faces)} faces)")
+    record = export_object(name_or_path, output, scale, force)
+    info(f"wrote {output} ({record['vertex_count']} vertices, {record['face_count']} faces)")
     if as_json:
-        emit({**object_info(obj), "path": str(output)})
-
-
-def _write_atomic(mesh: Path | None, output: Path, extension: str, overwrite: bool) -> None:
-    temp = output.parent / f".tmp-{output.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}"
-    try:
-        try:
-            mesh.export(str(temp), file_type=extension)
-        except OSError as exc:
-            raise InputError(f"cannot write {output}: {exc.strerror or exc}") from None
-        if overwrite:
-            os.replace(temp, output)
-        else:
-            try:
-                os.link(temp, output)  # fails if the name was taken meanwhile: never clobber
-            except FileExistsError:
-                raise InputError(f"{output} exists; pass --force to overwrite it") from None
-            except OSError:  # file systems without hard links
-                if output.exists():
-                    raise InputError(f"{output} exists; pass --force to overwrite it") from None
-                os.replace(temp, output)
-    finally:
-        if temp.exists():
-            temp.unlink()
+        emit(record)

@@ -9,10 +9,8 @@ from typing import Any
 
 import click
 
-from gmctl.cli.common import FiniteFloat, emit, info, iter_ndjson, progress
-from gmctl.errors import InputError
+from gmctl.cli.common import FiniteFloat, emit, hooks, iter_ndjson
 
-RENDER_SCHEMA = "gmctl.render/1"
 #: File names in an output folder (``-o DIR/``): the grasp's position in the input.
 FOLDER_PATTERN = "grasp-{n:03d}.png"
 
@@ -25,30 +23,6 @@ def _parse_size(ctx: click.Context, param: click.Parameter | None, value: Any) -
     if not (16 <= width <= 4096 and 16 <= height <= 4096):
         raise click.BadParameter(f"{value} is outside 16x16 to 4096x4096 pixels", ctx=ctx, param=param)
     return width, height
-
-
-def _read_pictures(source: str, mesh: Path | None, scale: float) -> tuple[list, list[int | None]]:
-    """Every record of the input checked first: the list of GraspPicture (nothing rendered yet)."""
-    from gmctl.sim.render import picture_from_record
-    from gmctl.workflow.execute import object_loader
-
-    loader = object_loader(mesh, scale)
-    pictures, indices = [], []
-    for line, record in iter_ndjson(source, "grasp record (gmctl.grasp/1) or outcome (gmctl.outcome/1)"):
-        try:
-            obj = loader.load(record["object"]) if record.get("object") is not None else loader.override
-            if obj is None:
-                raise InputError("the record names no object; give object {name, mesh_hash} or pass --mesh PATH")
-            pictures.append(picture_from_record(record, obj, index=len(pictures)))
-        except InputError as exc:
-            raise InputError(f"line {line}: {exc}") from None
-        index = record.get("index")
-        indices.append(index if isinstance(index, int) and not isinstance(index, bool) else None)
-    if not pictures:
-        where = "stdin" if source == "-" else source
-        raise InputError(f"no grasp records in {where}; pipe the output of gmctl plan or gmctl execute, "
-                         "or give --object NAME to render an object alone")
-    return pictures, indices
 
 
 def _targets(output: str, count: int, grid: bool, indices: Any, ctx: click.Context) -> list:
@@ -79,28 +53,6 @@ def _targets(output: str, count: int, grid: bool, indices: Any, ctx: click.Conte
             raise click.BadParameter(f"{path} does not end in .png; pictures are PNG files",
                                      ctx=ctx, param_hint="'-o'")
     return paths
-
-
-def _check_writable(paths: Any, force: bool, create_folder: Path | None) -> None:
-    """Refuse, before rendering, outputs that exist (without --force) or cannot be written."""
-    if create_folder is not None and not create_folder.exists():
-        parent = create_folder.parent if str(create_folder.parent) else Path(".")
-        if not parent.is_dir():
-            raise InputError(f"cannot create the folder {create_folder}: {parent} does not exist")
-        if not os.access(parent, os.W_OK):
-            raise InputError(f"cannot create the folder {create_folder}: {parent} is not writable")
-    for path in paths:
-        if path.is_dir():
-            raise InputError(f"{path} is a folder; give a file name ending in .png for -o")
-        if path.exists() and not force:
-            raise InputError(f"{path} exists; pass --force to replace it or choose another -o")
-        folder = path.parent if str(path.parent) else Path(".")
-        if create_folder is not None and folder == create_folder and not folder.exists():
-            continue
-        if not folder.is_dir():
-            raise InputError(f"cannot write {path}: the folder {folder} does not exist")
-        if not os.access(folder, os.W_OK):
-            raise InputError(f"cannot write {path}: the folder {folder} is not writable")
 
 
 @click.command("render")
@@ -153,7 +105,10 @@ def command(ctx: click.Context, source: str, output: Any, grid: bool, columns: A
       gmctl plan --object jug -n 4 --support-plane | gmctl render -o jug-on-table.png
       gmctl plan --mesh part.stl --scale 0.001 -n 3 | gmctl render - --mesh part.stl --scale 0.001 -o part.png
     """
-    from gmctl.sim.render import GraspRenderer, RenderSettings, object_picture, render_grid, write_png
+    from gmctl.sim.render import RenderSettings
+    from gmctl.sim.support import SupportSettings
+    from gmctl.workflow.execute import object_loader
+    from gmctl.workflow.render import RenderJob, object_alone, read_pictures, render_pictures
 
     width, height = size
     if object_name is not None and mesh is not None:
@@ -173,47 +128,14 @@ def command(ctx: click.Context, source: str, output: Any, grid: bool, columns: A
                                    "give FILE, or --object NAME", ctx=ctx)
         source = "-"
     if alone:
-        from gmctl.objects import load_object
-        from gmctl.sim.support import SupportSettings, support_for
-
-        obj = load_object(object_name or mesh, scale=scale)
-        support = support_for(obj, SupportSettings(pose_index=pose_index)) if support_plane else None
-        pictures, indices = [object_picture(obj, support)], [None]
+        support = SupportSettings(pose_index=pose_index) if support_plane else None
+        pictures, indices = [object_alone(object_name or mesh, scale, support)], [None]
     else:
-        pictures, indices = _read_pictures(source, mesh, scale)
-    paths = _targets(output, len(pictures), grid, indices, ctx)
-    folder = Path(output) if output.endswith(("/", os.sep)) else None
-    _check_writable(paths, force, folder)
-    settings = RenderSettings(width=width, height=height, views=views, caption=not no_caption)
-    sheet = len(paths) == 1 and (grid or len(pictures) > 1)
-    files = []
-    with GraspRenderer(settings) as renderer:
-        if sheet:
-            with progress("rendering", None):
-                image = render_grid(pictures, columns=columns, renderer=renderer)
-            files.append(_file_record(write_png(image, paths[0], overwrite=force), image, list(range(len(pictures)))))
-        else:
-            if folder is not None:
-                folder.mkdir(exist_ok=True)
-            with progress("rendering", len(pictures)) as advance:
-                for n, (picture, path) in enumerate(zip(pictures, paths, strict=True)):
-                    image = renderer.render(picture).image
-                    files.append(_file_record(write_png(image, path, overwrite=force), image, [n]))
-                    advance()
-    emit({
-        "schema": RENDER_SCHEMA,
-        "files": files,
-        "grasps": 0 if alone else len(pictures),
-        "object_only": alone,
-        "grid": sheet,
-        "views": views,
-        "view_size": [width, height],
-        "caption": not no_caption,
-        "renderer": "pybullet TinyRenderer",
-    })
-    info(f"wrote {len(files)} picture{'s' if len(files) != 1 else ''}"
-         + (f" ({len(pictures)} grasps in one sheet)" if sheet else ""))
-
-
-def _file_record(path: Path, image: Any, grasps: int) -> dict:
-    return {"path": str(path), "width": int(image.shape[1]), "height": int(image.shape[0]), "grasps": grasps}
+        where = "stdin" if source == "-" else source
+        records = iter_ndjson(source, "grasp record (gmctl.grasp/1) or outcome (gmctl.outcome/1)")
+        pictures, indices = read_pictures(records, object_loader(mesh, scale), where)
+    job = RenderJob(paths=tuple(_targets(output, len(pictures), grid, indices, ctx)),
+                    settings=RenderSettings(width=width, height=height, views=views, caption=not no_caption),
+                    grid=grid, columns=columns, folder=Path(output) if output.endswith(("/", os.sep)) else None,
+                    force=force, object_only=alone)
+    emit(render_pictures(pictures, job, hooks()))

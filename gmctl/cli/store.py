@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import click
 
@@ -38,9 +37,9 @@ def verify(store_dir: Path, as_json: bool) -> None:
       gmctl store verify --json | jq '.problems[].message'
     """
     from gmctl.errors import StoreError
-    from gmctl.store import verify_store
+    from gmctl.workflow.store import check_store
 
-    report = verify_store(store_dir)
+    report = check_store(store_dir)
     for problem in report.problems:
         info(problem.line())
     if as_json:
@@ -51,23 +50,6 @@ def verify(store_dir: Path, as_json: bool) -> None:
     info(f"{store_dir}: sound ({report.files_checked} files: {report.generations} generations, "
          f"{report.experience_batches} experience batches, {report.rstar_models} R* models, "
          f"{report.evaluations} evaluations, {report.cache_files} cache files; {len(report.warnings)} warning(s))")
-
-
-def log_record(generation: Any) -> dict:
-    """The ``gmctl.store_log/1`` record of a ``GenerationInfo``."""
-    stats = generation.stats or {}
-
-    def number(name: str, kind: str) -> Any:
-        value = stats.get(name)
-        return kind(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else None
-
-    return {"schema": "gmctl.store_log/1", "generation": generation.index, "parent": generation.parent,
-            "created": generation.created, "samples": generation.n_samples,
-            "experiences": generation.n_experiences, "batches": len(generation.consumed),
-            "new_samples": number("new_samples", int), "components": number("components", int),
-            "holdout_error_m": number("holdout_error_m", float),
-            "kdtree_holdout_error_m": number("kdtree_holdout_error_m", float),
-            "seed": generation.seed, "sha256": generation.sha256, "path": str(generation.path)}
 
 
 @command.command()
@@ -85,11 +67,9 @@ def log(store_dir: Path, as_json: bool, as_csv: bool) -> None:
       gmctl store log
       gmctl store log --json | jq -c '[.generation, .samples, .new_samples]'
     """
-    from gmctl.store import Store
-    from gmctl.store.layout import require_store_folder
+    from gmctl.workflow.store import store_log
 
-    require_store_folder(store_dir)
-    records = [log_record(g) for g in Store(store_dir).generations()]
+    records = store_log(store_dir)
     if as_json:
         for record in records:
             emit(record)
@@ -116,9 +96,9 @@ def describe(store_dir: Path) -> None:
     Example:
       gmctl store describe | jq '.files[] | {path, datasets}'
     """
-    from gmctl.store import describe_store
+    from gmctl.workflow.store import describe
 
-    emit(describe_store(store_dir))
+    emit(describe(store_dir))
 
 
 @command.command()
@@ -136,13 +116,9 @@ def clean(store_dir: Path, wait_s: float, drop_cache: bool) -> None:
       gmctl store clean --wait 60
       gmctl store clean --cache
     """
-    from gmctl.store import Store
-    from gmctl.store.layout import require_store_folder
+    from gmctl.workflow.store import clean_store
 
-    require_store_folder(store_dir)
-    store = Store(store_dir)
-    with store.lock(timeout=wait_s):
-        removed = store.clean(cache=drop_cache)
-    for path in removed:
+    record = clean_store(store_dir, wait_s, drop_cache)
+    for path in record["removed"]:
         info(f"removed {path}")
-    emit({"schema": "gmctl.store_clean/1", "store": str(store_dir), "removed": [str(p) for p in removed]})
+    emit(record)

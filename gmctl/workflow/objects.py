@@ -1,0 +1,113 @@
+"""``gmctl objects`` as library calls: the catalogue, an object's properties, a mesh written to a file."""
+
+from __future__ import annotations
+
+import os
+import uuid
+from pathlib import Path
+
+import trimesh
+
+from gmctl.errors import InputError
+from gmctl.objects import GraspObject, catalogue, load_object
+
+OBJECT_SCHEMA = "gmctl.object/1"
+OBJECT_INFO_SCHEMA = "gmctl.object_info/1"
+#: Formats :func:`export_object` writes (trimesh's exporters by file extension).
+EXPORT_EXTENSIONS = ("stl", "obj", "ply")
+
+
+def object_records() -> list[dict]:
+    """The built-in objects as ``gmctl.object/1`` records (name, extents, dimensions, description)."""
+    return [{"schema": OBJECT_SCHEMA, **entry} for entry in catalogue()]
+
+
+def object_info(obj: GraspObject) -> dict:
+    """The ``gmctl.object_info/1`` record of a loaded object (extents, bounds and lengths in m)."""
+    return {
+        "schema": OBJECT_INFO_SCHEMA,
+        "name": obj.name,
+        "source": obj.source,
+        "scale": obj.scale,
+        "extents_m": [float(e) for e in obj.extents],
+        "bounds_m": [[float(c) for c in row] for row in obj.mesh.bounds],
+        "center_mass": [float(c) for c in obj.center_mass],
+        "volume_m3": obj.volume,
+        "area_m2": obj.area,
+        "watertight": obj.watertight,
+        "mesh_hash": obj.mesh_hash,
+        "torque_scale": obj.torque_scale,
+        "vertex_count": int(len(obj.mesh.vertices)),
+        "face_count": int(len(obj.mesh.faces)),
+    }
+
+
+def show_object(name_or_path: str | os.PathLike, scale: float = 1.0) -> dict:
+    """The ``gmctl.object_info/1`` record of a built-in object or a mesh file, after gmctl's checks."""
+    return object_info(load_object(name_or_path, scale=scale))
+
+
+def export_object(name_or_path: str | os.PathLike, output: str | os.PathLike, scale: float = 1.0,
+                  force: bool = False) -> dict:
+    """Write an object's mesh, as gmctl uses it (metres, checked), to ``output`` atomically.
+
+    Parameters
+    ----------
+    name_or_path : str or path
+        A built-in object or a mesh file.
+    output : path
+        A ``.stl``, ``.obj`` or ``.ply`` file in an existing folder; an existing file is only
+        replaced with ``force`` (never clobbered by a race: the file is linked into place).
+    scale : float
+        Factor applied to a mesh file (0.001 for millimetres).
+
+    Returns
+    -------
+    dict
+        The object's ``gmctl.object_info/1`` record with ``path``.
+
+    Raises
+    ------
+    InputError
+        Another extension, a missing folder, an existing file, or an unwritable one.
+    """
+    output = Path(output)
+    extension = output.suffix.lower().lstrip(".")
+    if extension not in EXPORT_EXTENSIONS:
+        raise InputError(f"cannot export to '{output.suffix or output.name}': use a file name ending in "
+                         f"{', '.join('.' + e for e in EXPORT_EXTENSIONS)}")
+    folder = output.parent
+    if not folder.is_dir():
+        raise InputError(f"folder {folder} does not exist; create it or choose another output path")
+    if output.exists() and not force:
+        raise InputError(f"{output} exists; pass --force to overwrite it")
+    obj = load_object(name_or_path, scale=scale)
+    _write_mesh_atomic(obj.mesh, output, extension, overwrite=force)
+    return {**object_info(obj), "path": str(output)}
+
+
+def _write_mesh_atomic(mesh: trimesh.Trimesh, output: Path, extension: str, overwrite: bool) -> None:
+    temp = output.parent / f".tmp-{output.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}"
+    try:
+        try:
+            mesh.export(str(temp), file_type=extension)
+        except OSError as exc:
+            raise InputError(f"cannot write {output}: {exc.strerror or exc}") from None
+        if overwrite:
+            os.replace(temp, output)
+        else:
+            try:
+                os.link(temp, output)  # fails if the name was taken meanwhile: never clobber
+            except FileExistsError:
+                raise InputError(f"{output} exists; pass --force to overwrite it") from None
+            except OSError:  # file systems without hard links
+                if output.exists():
+                    raise InputError(f"{output} exists; pass --force to overwrite it") from None
+                os.replace(temp, output)
+    finally:
+        if temp.exists():
+            temp.unlink()
+
+
+__all__ = ["EXPORT_EXTENSIONS", "OBJECT_INFO_SCHEMA", "OBJECT_SCHEMA", "export_object", "object_info",
+           "object_records", "show_object"]
