@@ -47,8 +47,9 @@ def _yaml_module() -> Any:
               show_default=True, help="Desired retreat distance back along the palm normal (m).")
 @click.option("--valid-only", is_flag=True, help="Leave out grasps whose record says valid (or success) false.")
 @click.pass_context
-def command(ctx: click.Context, source: str, fmt: Any, as_yaml: Any, output: Any, force: bool, frame_id: str,
-            open_by: float, approach_distance: Any, retreat_distance: Any, valid_only: bool) -> None:
+def command(ctx: click.Context, source: str, fmt: str, as_yaml: bool, output: Path | None, force: bool,
+            frame_id: str | None, open_by: float, approach_distance: float, retreat_distance: float,
+            valid_only: bool) -> None:
     """Export grasps for a robot with the ROS SDH driver's joint names and order.
 
     Reads gmctl.grasp/1 (gmctl plan) or gmctl.outcome/1 (gmctl execute) records from FILE

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import click
 
@@ -46,7 +45,7 @@ def command(ctx: click.Context, as_json: bool, as_csv: bool) -> None:
               help="7 joint angles (rad), comma-separated, in the joint order.")
 @json_option
 @csv_option
-def fk_command(joints_text: Any, as_json: bool, as_csv: bool) -> None:
+def fk_command(joints_text: str, as_json: bool, as_csv: bool) -> None:
     """Fingertip positions (m) and pad normals in the palm frame, and self-collision.
 
     Rows are the fingertips finger1, thumb, finger2. Values outside the joint
@@ -78,7 +77,7 @@ def fk_command(joints_text: Any, as_json: bool, as_csv: bool) -> None:
               help="HDF5 file to write (dataset 'joints' (N, 7)).")
 @click.option("--force", is_flag=True, help="Replace OUTPUT if it exists.")
 @json_option
-def sample_command(count: int, seed: int, output: Any, force: bool, as_json: bool) -> None:
+def sample_command(count: int, seed: int, output: Path, force: bool, as_json: bool) -> None:
     """Draw N configurations uniformly from C_free into an HDF5 file.
 
     Uniform within the joint limits, self-colliding draws redrawn; the same
@@ -102,7 +101,7 @@ def sample_command(count: int, seed: int, output: Any, force: bool, as_json: boo
 @click.option("-o", "--output", required=True, metavar="FILE|-",
               help="File to write the URDF to ('-': stdout).")
 @click.option("--force", is_flag=True, help="Replace OUTPUT if it exists.")
-def urdf_command(output: Any, force: bool) -> None:
+def urdf_command(output: str, force: bool) -> None:
     """Write the URDF of the SDH that gmctl uses (primitive shapes, ROS joint geometry).
 
     Its joint origins, axes and limits are those of ROS's schunk_description SDH (the

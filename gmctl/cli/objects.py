@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import click
 
@@ -95,7 +94,7 @@ def show(name_or_path: str, scale: float, as_json: bool, as_csv: bool) -> None:
 @scale_option
 @click.option("--force", is_flag=True, help="Overwrite the output file if it exists.")
 @json_option
-def export(name_or_path: str, output: Any, scale: float, force: bool, as_json: bool) -> None:
+def export(name_or_path: str, output: Path, scale: float, force: bool, as_json: bool) -> None:
     """Write an object's mesh (as gmctl uses it: metres, checked) to a file.
 
     The file is written under a temporary name in the same folder and renamed, so it

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import click
 
@@ -23,6 +23,7 @@ from gmctl.heuristic.base import KINDS
 from gmctl.planner.search import DEFAULT_ALPHA
 
 if TYPE_CHECKING:
+    from gmctl.objects import GraspObject
     from gmctl.planner.region import ContactRegion
 
 #: --region-fingers: the region holds all contacts, any one, or the named finger's (as planner.region).
@@ -93,8 +94,9 @@ def contact_region(ctx: click.Context, box: str | None, near: str | None, radius
 @store_option
 @seed_option
 @click.pass_context
-def command(ctx: click.Context, object_names: Any, meshes: Any, scale: float, objects_from: Any, count: int, kind: str,
-            alpha: float | None, allow_duplicates: Any, support_plane: bool, pose_index: int | None,
+def command(ctx: click.Context, object_names: tuple[str, ...], meshes: tuple[Path, ...], scale: float,
+            objects_from: Path | None, count: int, kind: str,
+            alpha: float | None, allow_duplicates: bool, support_plane: bool, pose_index: int | None,
             region_box: str | None, region_near: str | None, region_radius: float | None, region_fingers: str | None,
             jobs: int | None, iterations: int, attempts: int, store_dir: Path, seed: int) -> None:
     """Plan N fingertip grasps on each object; one gmctl.grasp/1 JSON record a line on stdout.
@@ -148,10 +150,10 @@ def command(ctx: click.Context, object_names: Any, meshes: Any, scale: float, ob
 
     skipped = {}
 
-    def on_object(obj: Any) -> None:
+    def on_object(obj: GraspObject) -> None:
         order.append(obj.name)
 
-    def on_skip(obj: Any, message: str) -> None:
+    def on_skip(obj: GraspObject, message: str) -> None:
         skipped[obj.name] = message
 
     with progress(f"planning {count} grasps on {len(specs)} object(s)", count * len(specs)) as advance:

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import click
 
 from gmctl.cli.common import FiniteFloat, emit, read_json
@@ -17,7 +15,7 @@ from gmctl.cli.common import FiniteFloat, emit, read_json
               help="Edges per linearised friction cone (default 8).")
 @click.option("--json", "as_json", is_flag=True, hidden=True,
               help="Accepted for symmetry with other commands; the output is always JSON.")
-def command(source: str, mu: float, edges: Any, as_json: bool) -> None:
+def command(source: str, mu: float | None, edges: int | None, as_json: bool) -> None:
     """Ferrari-Canny Q1 and grasp code of three contacts, as one JSON record on stdout.
 
     Reads one contact record (FILE, or stdin for -): "positions" and "normals"

@@ -25,7 +25,7 @@ def _parse_size(ctx: click.Context, param: click.Parameter | None, value: Any) -
     return width, height
 
 
-def _targets(output: str, count: int, grid: bool, indices: Any, ctx: click.Context) -> list:
+def _targets(output: str, count: int, grid: bool, indices: list[int | None], ctx: click.Context) -> list[Path]:
     """The file each picture goes to: one path (a sheet or one picture) or one per picture."""
     is_folder = output.endswith(("/", os.sep)) or Path(output).is_dir()
     if is_folder:
@@ -82,9 +82,9 @@ def _targets(output: str, count: int, grid: bool, indices: Any, ctx: click.Conte
 @click.option("--no-caption", is_flag=True, help="Leave out the caption band.")
 @click.option("--force", is_flag=True, help="Replace output files that exist.")
 @click.pass_context
-def command(ctx: click.Context, source: str, output: Any, grid: bool, columns: Any, views: Any, size: Any,
-            object_name: str | None, mesh: Path | None, scale: float, support_plane: bool, pose_index: int | None,
-            no_caption: bool, force: bool) -> None:
+def command(ctx: click.Context, source: str | None, output: str, grid: bool, columns: int | None, views: int,
+            size: tuple[int, int], object_name: str | None, mesh: Path | None, scale: float, support_plane: bool,
+            pose_index: int | None, no_caption: bool, force: bool) -> None:
     """Draw grasps as PNG pictures: the object, the SDH at each grasp's pose and joints,
     the contacts as coloured spheres with their normals (finger1 red, thumb green,
     finger2 blue), and a caption with index, Q, epsilon and validity (or, for outcomes of

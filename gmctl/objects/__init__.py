@@ -6,8 +6,8 @@
 """
 
 from gmctl.objects.catalogue import builtin_mesh, builtin_names, catalogue
-from gmctl.objects.load import MESH_EXTENSIONS, GraspObject, load_object, mesh_hash
+from gmctl.objects.load import MESH_EXTENSIONS, GraspObject, ObjectOrMesh, load_object, mesh_hash, object_mesh
 from gmctl.objects.surface import surface_points
 
 __all__ = ["GraspObject", "MESH_EXTENSIONS", "builtin_mesh", "builtin_names", "catalogue",
-           "load_object", "mesh_hash", "surface_points"]
+           "load_object", "mesh_hash", "ObjectOrMesh", "object_mesh", "surface_points"]

@@ -14,6 +14,7 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypeAlias, cast
 
 import numpy as np
 import trimesh
@@ -73,6 +74,15 @@ class GraspObject:
     def extents(self) -> np.ndarray:
         """(3,) axis-aligned extents of the mesh (m)."""
         return np.asarray(self.mesh.extents, dtype=np.float64)
+
+
+#: What the simulator and the surface sampler take: a loaded object or a bare triangle mesh.
+ObjectOrMesh: TypeAlias = GraspObject | trimesh.Trimesh
+
+
+def object_mesh(obj: ObjectOrMesh) -> trimesh.Trimesh:
+    """The triangle mesh of a loaded object (its ``mesh``), or the mesh itself."""
+    return cast(trimesh.Trimesh, getattr(obj, "mesh", obj))   # duck-typed objects with a mesh count too
 
 
 def mesh_hash(mesh: trimesh.Trimesh) -> str:

@@ -2,15 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import trimesh
 
 from gmctl.errors import InputError
+from gmctl.objects.load import ObjectOrMesh, object_mesh
 
 
-def surface_points(obj_or_mesh: Any, count: int, seed: int | np.random.Generator = 0) -> tuple[np.ndarray, np.ndarray]:
+def surface_points(obj_or_mesh: ObjectOrMesh, count: int, seed: int | np.random.Generator = 0) -> tuple[np.ndarray, np.ndarray]:
     """Sample points uniformly by area on a mesh, with their outward face normals.
 
     Parameters
@@ -35,7 +34,7 @@ def surface_points(obj_or_mesh: Any, count: int, seed: int | np.random.Generator
     InputError
         If ``count`` is negative or not an integer, or the mesh has no area.
     """
-    mesh = getattr(obj_or_mesh, "mesh", obj_or_mesh)
+    mesh = object_mesh(obj_or_mesh)
     if not isinstance(mesh, trimesh.Trimesh):
         raise InputError(f"surface_points needs a GraspObject or a trimesh.Trimesh, got {type(obj_or_mesh).__name__}")
     if isinstance(count, bool) or int(count) != count or count < 0:

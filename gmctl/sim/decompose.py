@@ -34,7 +34,7 @@ from numpy.typing import ArrayLike
 
 from gmctl.errors import InputError, StoreError
 from gmctl.hand.kinematics import import_pybullet
-from gmctl.objects import mesh_hash
+from gmctl.objects import ObjectOrMesh, mesh_hash, object_mesh
 
 logger = logging.getLogger("gmctl.sim")
 
@@ -151,7 +151,7 @@ class ConvexParts:
                    from_cache=True)
 
 
-def convexity(mesh: Any) -> float:
+def convexity(mesh: trimesh.Trimesh) -> float:
     """Volume / convex hull volume of a watertight mesh (NaN for an open one)."""
     hull_volume = float(mesh.convex_hull.volume)
     if not (mesh.is_watertight and hull_volume > 0):
@@ -159,14 +159,14 @@ def convexity(mesh: Any) -> float:
     return float(abs(mesh.volume)) / hull_volume
 
 
-def _volume_ratio(mesh: Any, parts: Any) -> float:
+def _volume_ratio(mesh: trimesh.Trimesh, parts: list[np.ndarray]) -> float:
     if not mesh.is_watertight:
         return float("nan")
     total = sum(float(trimesh.convex.convex_hull(np.asarray(part, float)).volume) for part in parts)
     return total / float(abs(mesh.volume))
 
 
-def _coacd(mesh: Any, settings: DecompositionSettings) -> list:
+def _coacd(mesh: trimesh.Trimesh, settings: DecompositionSettings) -> list:
     coacd.set_log_level("off")   # it logs on stdout, which carries gmctl's records
     result = coacd.run_coacd(coacd.Mesh(np.asarray(mesh.vertices, float), np.asarray(mesh.faces, np.int64)),
                              threshold=float(settings.threshold), max_convex_hull=int(settings.max_parts),
@@ -174,7 +174,7 @@ def _coacd(mesh: Any, settings: DecompositionSettings) -> list:
     return [np.asarray(vertices, float) for vertices, _ in result]
 
 
-def _vhacd(mesh: Any, settings: DecompositionSettings) -> list:
+def _vhacd(mesh: trimesh.Trimesh, settings: DecompositionSettings) -> list:
     p = import_pybullet()
     with tempfile.TemporaryDirectory(prefix="gmctl-vhacd-") as folder:
         source, target = os.path.join(folder, "in.obj"), os.path.join(folder, "out.obj")
@@ -215,7 +215,7 @@ def _obj_parts(path: str | os.PathLike) -> list:
     return [points[sorted(group)] for group in groups if len(group) >= 4]
 
 
-def decompose(mesh: Any, settings: DecompositionSettings = DecompositionSettings()) -> ConvexParts:
+def decompose(mesh: trimesh.Trimesh, settings: DecompositionSettings = DecompositionSettings()) -> ConvexParts:
     """The convex parts of a mesh (no caching).
 
     Parameters
@@ -252,7 +252,7 @@ def decomposition_key(mesh_hash: str, settings: DecompositionSettings = Decompos
 _MEMORY: dict = {}
 
 
-def convex_parts(obj: Any, settings: DecompositionSettings = DecompositionSettings(), cache: Any = None) -> ConvexParts:
+def convex_parts(obj: ObjectOrMesh, settings: DecompositionSettings = DecompositionSettings(), cache: Any = None) -> ConvexParts:
     """The object's convex parts: from the cache, this process's memory, or computed (and cached).
 
     Parameters
@@ -266,7 +266,7 @@ def convex_parts(obj: Any, settings: DecompositionSettings = DecompositionSettin
     -------
     ConvexParts
     """
-    mesh = getattr(obj, "mesh", obj)
+    mesh = object_mesh(obj)
     digest = getattr(obj, "mesh_hash", None)
     if not digest:
         digest = mesh_hash(mesh)

@@ -58,6 +58,7 @@ import weakref
 from typing import Any
 
 import numpy as np
+import trimesh
 from numpy.typing import ArrayLike
 
 from gmctl.grasp.code import contact_radius, grasp_code
@@ -165,7 +166,7 @@ def _queries(scene: HandObjectScene) -> _FingerQueries:
     return found
 
 
-def surface_normals(mesh: Any, points: ArrayLike, hints: Any = None, max_angle: float = EDGE_ANGLE) -> np.ndarray:
+def surface_normals(mesh: trimesh.Trimesh, points: ArrayLike, hints: Any = None, max_angle: float = EDGE_ANGLE) -> np.ndarray:
     """Outward unit normals (k, 3) at contact points (k, 3) on a mesh.
 
     The normal of the face nearest to each point; at an edge or a corner the nearest face is

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import trimesh
 from numpy.typing import ArrayLike
 
 from gmctl.errors import InputError
@@ -42,6 +43,7 @@ from gmctl.grasp.reasons import PhysicsReason
 from gmctl.hand import urdf_path
 from gmctl.hand.kinematics import connect_pybullet, import_pybullet, pybullet_joint_arrays, pybullet_load_flags
 from gmctl.hand.model import UPPER, validate_joints
+from gmctl.objects import ObjectOrMesh, object_mesh
 from gmctl.rotations import bullet_quaternion, pose_from_quaternion, rotation_angle
 from gmctl.sim.decompose import ConvexParts, convex_parts
 from gmctl.sim.physics import (
@@ -124,7 +126,7 @@ class LiftSettings:
 class _TableWorld(PybulletWorld):
     """The table, the object resting on it and the hand carried by a constraint (table frame)."""
 
-    def __init__(self, mesh: Any, parts: ConvexParts, joints: ArrayLike, pose: ArrayLike, support: Support,
+    def __init__(self, mesh: trimesh.Trimesh, parts: ConvexParts, joints: ArrayLike, pose: ArrayLike, support: Support,
                  settings: LiftSettings):
         self.p = p = import_pybullet()
         self.cid = cid = connect_pybullet()
@@ -227,7 +229,7 @@ def _smooth(fraction: float) -> float:
     return fraction * fraction * (3.0 - 2.0 * fraction)
 
 
-def lift_check(obj: Any, joints: ArrayLike, pose: ArrayLike, support: Support, settings: LiftSettings = LiftSettings(),
+def lift_check(obj: ObjectOrMesh, joints: ArrayLike, pose: ArrayLike, support: Support, settings: LiftSettings = LiftSettings(),
                parts: ConvexParts | None = None) -> PhysicsResult:
     """Close the hand on the object resting on the table, lift it, hold it (and shake it).
 
@@ -252,7 +254,7 @@ def lift_check(obj: Any, joints: ArrayLike, pose: ArrayLike, support: Support, s
         with the object's displacement and rotation in the palm frame at the end of each, and
         whether it touched the hand; ``load_n`` its weight.
     """
-    mesh = getattr(obj, "mesh", obj)
+    mesh = object_mesh(obj)
     if not hasattr(mesh, "vertices") or not hasattr(mesh, "faces"):
         raise InputError("lift_check needs an object with a triangle mesh (GraspObject or trimesh)")
     joints = validate_joints(joints)

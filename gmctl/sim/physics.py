@@ -58,6 +58,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import trimesh
 from numpy.typing import ArrayLike
 
 from gmctl.errors import InputError
@@ -65,6 +66,7 @@ from gmctl.grasp.reasons import PHYSICS_REASONS, PhysicsReason, reason_text
 from gmctl.hand import urdf_path
 from gmctl.hand.kinematics import connect_pybullet, import_pybullet, pybullet_joint_arrays, pybullet_load_flags
 from gmctl.hand.model import UPPER, validate_joints
+from gmctl.objects import ObjectOrMesh, object_mesh
 from gmctl.rotations import bullet_quaternion, check_pose, pose_from_quaternion, quaternion_angle
 from gmctl.sim.decompose import SHAPE_HULL, ConvexParts, convex_parts
 from gmctl.sim.settings import (  # noqa: F401  (the defaults are re-exported: they were defined here)
@@ -191,7 +193,7 @@ class PhysicsResult:
 
 
 # ------------------------------------------------------------------ helpers
-def mass_properties(mesh: Any, density: float = DEFAULT_DENSITY,
+def mass_properties(mesh: trimesh.Trimesh, density: float = DEFAULT_DENSITY,
                     min_mass: float = DEFAULT_MIN_MASS) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
     """Mass, centre of mass and principal inertia of a mesh at a density.
 
@@ -264,7 +266,7 @@ class PybulletWorld:
 class _World(PybulletWorld):
     """One physics world: the fixed hand at the palm pose and the dynamic object."""
 
-    def __init__(self, mesh: Any, joints: ArrayLike, pose: ArrayLike, *, density: Any, min_mass: Any, mu: float,
+    def __init__(self, mesh: trimesh.Trimesh, joints: ArrayLike, pose: ArrayLike, *, density: Any, min_mass: Any, mu: float,
                  finger_torque: float, parts: ConvexParts):
         self.p = p = import_pybullet()
         self.cid = cid = connect_pybullet()
@@ -345,7 +347,7 @@ class _World(PybulletWorld):
 
 
 
-def physics_check(obj: Any, joints: ArrayLike, pose: ArrayLike, settings: PhysicsSettings | None = None, *,
+def physics_check(obj: ObjectOrMesh, joints: ArrayLike, pose: ArrayLike, settings: PhysicsSettings | None = None, *,
                   parts: ConvexParts | None = None, **changes: Any) -> PhysicsResult:
     """Hold the object with the hand at ``joints``, ``pose`` and pull it along each direction.
 
@@ -375,7 +377,7 @@ def physics_check(obj: Any, joints: ArrayLike, pose: ArrayLike, settings: Physic
     InputError
         Bad joints, pose or parameters.
     """
-    mesh = getattr(obj, "mesh", obj)
+    mesh = object_mesh(obj)
     if not hasattr(mesh, "vertices") or not hasattr(mesh, "faces"):
         raise InputError("physics_check needs an object with a triangle mesh (GraspObject or trimesh)")
     joints = validate_joints(joints)

@@ -299,7 +299,7 @@ def _number(record: dict, name: str) -> float | None:
     return float(value)
 
 
-def picture_from_record(record: dict, obj: Any, index: int | None = None) -> GraspPicture:
+def picture_from_record(record: dict, obj: GraspObject, index: int | None = None) -> GraspPicture:
     """A :class:`GraspPicture` of a grasp record (``gmctl.grasp/1``) or an outcome (``gmctl.outcome/1``).
 
     Parameters
@@ -356,7 +356,7 @@ def picture_from_record(record: dict, obj: Any, index: int | None = None) -> Gra
                         caption="  ".join(parts), status=status, ok=ok, support=support)
 
 
-def object_picture(obj: Any, support: Support | None = None) -> GraspPicture:
+def object_picture(obj: GraspObject, support: Support | None = None) -> GraspPicture:
     """A :class:`GraspPicture` of an object alone (on a table with ``support``), with its name and extents."""
     extents = np.asarray(obj.mesh.extents, dtype=float) * 1000.0
     caption = f"{obj.name}  {extents[0]:.0f} x {extents[1]:.0f} x {extents[2]:.0f} mm"
@@ -432,7 +432,7 @@ class GraspRenderer:
     def _hide_hand(self) -> None:
         self._p.resetBasePositionAndOrientation(self.hand_id, _AWAY, [0, 0, 0, 1], physicsClientId=self._scene)
 
-    def _show_object(self, obj: Any) -> None:
+    def _show_object(self, obj: GraspObject) -> None:
         p, cid = self._p, self._scene
         key = getattr(obj, "mesh_hash", None) or id(obj)
         if self._shown_object is not None and self._shown_object != key:
@@ -525,7 +525,7 @@ class GraspRenderer:
             radii += [np.full(3, self.settings.marker_radius), np.full(3, self.settings.normal_radius)]
         return np.concatenate(points), np.concatenate(radii)
 
-    def _hull_points(self, obj: Any) -> np.ndarray:
+    def _hull_points(self, obj: GraspObject) -> np.ndarray:
         """Vertices of the object's convex hull (k, 3): what a camera must keep in the picture."""
         key = getattr(obj, "mesh_hash", None) or id(obj)
         if key not in self._hulls:

@@ -35,6 +35,7 @@ from collections import OrderedDict
 from typing import Any, Callable
 
 import numpy as np
+import trimesh
 from numpy.typing import ArrayLike
 from trimesh.proximity import signed_distance
 
@@ -50,7 +51,7 @@ from gmctl.hand.kinematics import (
     pybullet_load_flags,
 )
 from gmctl.hand.model import FINGERTIP_NAMES, LOWER, N_JOINTS, UPPER
-from gmctl.objects import mesh_hash
+from gmctl.objects import ObjectOrMesh, mesh_hash, object_mesh
 from gmctl.rotations import bullet_quaternion, check_pose, pose_from_quaternion
 
 #: Links that carry the fingertips: they may touch the object (rows finger1, thumb, finger2).
@@ -100,9 +101,9 @@ class HandObjectScene:
 
     fingertip_links = FINGERTIP_LINKS
 
-    def __init__(self, obj: Any):
+    def __init__(self, obj: ObjectOrMesh) -> None:
         self._p = import_pybullet()   # without its banner
-        mesh = getattr(obj, "mesh", obj)
+        mesh = object_mesh(obj)
         if not hasattr(mesh, "vertices") or not hasattr(mesh, "faces"):
             raise InputError("the scene needs an object with a triangle mesh (GraspObject or trimesh)")
         self.mesh = mesh
@@ -114,7 +115,7 @@ class HandObjectScene:
             raise
 
     # ------------------------------------------------------------- building
-    def _build(self, mesh: Any) -> None:
+    def _build(self, mesh: trimesh.Trimesh) -> None:
         p, cid = self._p, self.client
         self.hand_id = p.loadURDF(str(urdf_path()), useFixedBase=True,
                                   flags=pybullet_load_flags(), physicsClientId=cid)
@@ -373,14 +374,14 @@ _CACHE: "OrderedDict[str, HandObjectScene]" = OrderedDict()
 _CACHE_PID = os.getpid()
 
 
-def _mesh_key(obj: Any) -> str:
+def _mesh_key(obj: ObjectOrMesh) -> str:
     key = getattr(obj, "mesh_hash", None)
     if key:
         return str(key)
-    return mesh_hash(getattr(obj, "mesh", obj))
+    return mesh_hash(object_mesh(obj))
 
 
-def get_scene(obj: Any) -> HandObjectScene:
+def get_scene(obj: ObjectOrMesh) -> HandObjectScene:
     """The process's scene for ``obj`` (built once, then reused; up to ``SCENE_CACHE_SIZE``).
 
     Parameters

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import weakref
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -30,7 +30,7 @@ from scipy.spatial.transform import Rotation
 
 from gmctl.errors import InputError
 from gmctl.hand.kinematics import import_pybullet
-from gmctl.objects import mesh_hash
+from gmctl.objects import ObjectOrMesh, mesh_hash, object_mesh
 
 if TYPE_CHECKING:
     from gmctl.sim.scene import HandObjectScene  # for annotations only
@@ -111,7 +111,7 @@ class Support:
 _POSES: dict = {}
 
 
-def stable_poses(obj: Any) -> tuple[np.ndarray, np.ndarray]:
+def stable_poses(obj: ObjectOrMesh) -> tuple[np.ndarray, np.ndarray]:
     """The object's stable poses on a plane, most probable first.
 
     Returns
@@ -120,7 +120,7 @@ def stable_poses(obj: Any) -> tuple[np.ndarray, np.ndarray]:
         Object frame -> table frame (table z = 0).
     probabilities : ndarray (k,)
     """
-    mesh = getattr(obj, "mesh", obj)
+    mesh = object_mesh(obj)
     key = getattr(obj, "mesh_hash", None) or mesh_hash(mesh)
     if key not in _POSES:
         transforms, probabilities = mesh.compute_stable_poses()
@@ -131,7 +131,7 @@ def stable_poses(obj: Any) -> tuple[np.ndarray, np.ndarray]:
     return _POSES[key]
 
 
-def support_for(obj: Any, settings: SupportSettings = SupportSettings()) -> Support:
+def support_for(obj: ObjectOrMesh, settings: SupportSettings = SupportSettings()) -> Support:
     """The object resting on a table in stable pose ``settings.pose_index``.
 
     Raises
@@ -152,7 +152,7 @@ def support_for(obj: Any, settings: SupportSettings = SupportSettings()) -> Supp
                    clearance=float(settings.clearance))
 
 
-def support_from_record(record: dict, obj: Any) -> Support | None:
+def support_from_record(record: dict, obj: ObjectOrMesh) -> Support | None:
     """The support a grasp record was planned with (its ``support`` field), recomputed for ``obj``.
 
     Returns None for a record planned in free space (``support`` absent or null).
