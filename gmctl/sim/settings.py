@@ -119,6 +119,8 @@ class PhysicsSettings:
 
     def with_(self, **changes: Any) -> PhysicsSettings:
         """A copy with some fields changed; an unknown name is an ``InputError`` listing the known ones."""
+        if not changes:   # the common call, once per executed grasp
+            return self
         known = {f.name for f in dataclasses.fields(self)}
         unknown = sorted(set(changes) - known)
         if unknown:
@@ -177,6 +179,8 @@ class ExecutionSettings:
 
     def with_(self, **changes: Any) -> ExecutionSettings:
         """A copy with some fields changed; an unknown name is an ``InputError`` listing the known ones."""
+        if not changes:   # the common call, once per executed grasp
+            return self
         known = {f.name for f in dataclasses.fields(self)}
         unknown = sorted(set(changes) - known)
         if unknown:
