@@ -14,7 +14,7 @@ from gmctl.hand.kinematics import forward_kinematics
 from gmctl.hand.model import LOWER, UPPER
 from gmctl.objects import load_object
 from gmctl.planner import realise
-from gmctl.planner.realise import Realisation, realise_grasp
+from gmctl.planner.realise import Realisation, RealiseSettings, realise_grasp
 from gmctl.sim.scene import HandObjectScene
 
 #: A collision-free grasping configuration: the coupled fingers opposing the thumb, curled.
@@ -137,14 +137,14 @@ def test_palm_inside_the_object_is_an_object_collision(checker):
     ball = load_object("ball")  # 7 cm diameter at the origin
     theta = GRASP_THETA
     positions, normals = _reachable(theta, np.eye(4))  # palm frame = object frame: palm in the ball
-    result = realise_grasp(positions, normals, theta, ball, checker=checker, restarts=0)
+    result = realise_grasp(positions, normals, theta, ball, checker=checker, settings=RealiseSettings(restarts=0))
     assert result.error_after_m < 1e-4
     assert result.valid is False
     assert result.reason == "object_collision"
     assert "palm" in result.object_collision
     assert result.object_checked is True
     # restarts look for another configuration; whatever they return is judged the same way
-    retried = realise_grasp(positions, normals, theta, ball, checker=checker, restarts=4)
+    retried = realise_grasp(positions, normals, theta, ball, checker=checker, settings=RealiseSettings(restarts=4))
     assert retried.nfev > result.nfev
     if retried.valid:
         assert retried.object_collision == () and retried.error_after_m <= tolerances.REALISED_TOL
@@ -177,7 +177,8 @@ def test_fingertips_touching_is_valid_and_deep_penetration_is_not(checker):
     assert result.object_collision == () and result.object_checked
     deep = 2 * tolerances.FINGERTIP_PENETRATION_TOL
     with HandObjectScene(_pad_blocks(theta, pose, inset=deep)) as scene:
-        result = realise_grasp(positions, normals, theta, scene=scene, checker=checker, restarts=0)
+        result = realise_grasp(positions, normals, theta, scene=scene, checker=checker,
+                               settings=RealiseSettings(restarts=0))
     assert result.reason == "object_collision"
     assert set(result.object_collision) >= {"finger1_distal", "thumb_distal", "finger2_distal"}
 
@@ -187,7 +188,7 @@ def test_self_collision_is_reported(checker):
     theta = np.array([np.pi / 2, 1.2, 1.2, 0.0, 0.0, 1.2, 1.2])
     assert checker.in_collision(theta[None])[0]
     positions, normals = _reachable(theta, np.eye(4))
-    result = realise_grasp(positions, normals, theta, checker=checker, restarts=0)
+    result = realise_grasp(positions, normals, theta, checker=checker, settings=RealiseSettings(restarts=0))
     assert result.error_after_m <= tolerances.REALISED_TOL
     assert result.self_collision and result.reason == "self_collision" and not result.valid
 
@@ -202,7 +203,8 @@ def test_normals_are_a_soft_preference(checker):
     assert result.error_after_m < tolerances.REALISED_TOL
     assert result.normal_error > np.radians(2)
     # without the normal term the position fit is exact
-    loose = realise_grasp(positions, normals @ tilt.T, theta, checker=checker, normal_weight=0.0)
+    loose = realise_grasp(positions, normals @ tilt.T, theta, checker=checker,
+                          settings=RealiseSettings(normal_weight=0.0))
     assert loose.error_after_m < 1e-6
 
 

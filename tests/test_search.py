@@ -7,9 +7,9 @@ import pytest
 
 from gmctl.errors import InputError, PlanningError
 from gmctl.grasp.code import contact_radius, grasp_code
-from gmctl.grasp.quality import contact_wrenches, ferrari_canny, ferrari_canny_batch
+from gmctl.grasp.quality import contact_wrenches, ferrari_canny, ferrari_canny_batch, q1_upper_bound
 from gmctl.planner.hfts import HftsParams, build_hierarchy_from_points
-from gmctl.planner.search import DEFAULT_ALPHA, SearchSpace, q1_upper_bound, search_grasp
+from gmctl.planner.search import DEFAULT_ALPHA, SearchSpace, search_grasp
 
 
 @pytest.fixture(scope="module")

@@ -348,3 +348,75 @@ def ferrari_canny(positions, normals, center, torque_scale, mu=DEFAULT_MU,
                          f"and {normals.shape}; use ferrari_canny_batch for (N, k, 3)")
     return float(ferrari_canny_batch(positions[None], normals[None], center, torque_scale,
                                      mu, edges)[0])
+
+
+# Start directions of the Q1 upper bound: the signed torque axes of wrench space. The nearest facet of a
+# three-contact hull is nearly always a torque limit; starting from the force axes as well found
+# the same bounds on rivella and box at twice the cost.
+_STARTS = np.concatenate([np.eye(6)[3:], -np.eye(6)[3:]])
+# step size (relative to the largest wrench component) and its geometric decay
+_BOUND_STEP = 1.0
+_BOUND_DECAY = 0.9
+
+
+def q1_upper_bound(wrenches: np.ndarray, iterations: int = 50,
+                   starts: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """An upper bound on Q1 for each wrench set, vectorised.
+
+    For a hull that contains the origin, Q1 (the distance to its nearest facet) equals
+    ``min over unit d of h(d)``, ``h(d) = max_i d . w_i``; any direction gives an upper bound. We
+    start from the 6 signed torque axes of wrench space (and any ``starts``) and take projected
+    subgradient steps on the sphere (the subgradient of h at d is the maximising wrench), keeping
+    the smallest h seen.
+
+    Parameters
+    ----------
+    wrenches : np.ndarray, shape (K, M, 6)
+    iterations : int
+    starts : np.ndarray, shape (K, s, 6) or (s, 6), optional
+        Extra start directions (e.g. the best direction of the parent grasp, whose children's
+        hulls are close to its own).
+
+    Returns
+    -------
+    bound : np.ndarray, shape (K,)
+        ``>= Q1`` of each set (when the origin is inside; otherwise Q1 is 0 and so is its bound
+        after ``force_closure_possible``).
+    direction : np.ndarray, shape (K, 6)
+        The unit direction that gave each bound.
+    """
+    k = wrenches.shape[0]
+    if k == 0:
+        return np.zeros(0), np.zeros((0, 6))
+    directions = np.broadcast_to(_STARTS, (k,) + _STARTS.shape)
+    if starts is not None:
+        starts = np.asarray(starts, float)
+        starts = np.broadcast_to(starts[None] if starts.ndim == 2 else starts, (k,) + starts.shape[-2:])
+        starts = starts / np.maximum(np.linalg.norm(starts, axis=-1, keepdims=True), 1e-12)
+        directions = np.concatenate([directions, starts], axis=1)
+    directions = np.array(directions, dtype=float)                     # (K, S, 6)
+    s = directions.shape[1]
+    transposed = wrenches.transpose(0, 2, 1)                           # (K, 6, M)
+    flat_wrenches = wrenches.reshape(-1, 6)
+    offsets = (np.arange(k) * wrenches.shape[1])[:, None]              # row starts in flat_wrenches
+    scale = np.abs(wrenches).max(axis=(1, 2))[:, None, None]
+    best = np.full((k, s), np.inf)
+    best_direction = directions.copy()
+    step_size = _BOUND_STEP
+    for step in range(int(iterations) + 1):
+        support = directions @ transposed                              # (K, S, M)
+        arg = support.argmax(axis=-1)                                  # (K, S)
+        h = support.max(axis=-1)
+        better = h < best
+        best = np.where(better, h, best)
+        best_direction[better] = directions[better]
+        if step == iterations:
+            break
+        grad = flat_wrenches[arg + offsets]                            # (K, S, 6)
+        grad -= np.einsum("ksd,ksd->ks", grad, directions)[..., None] * directions
+        directions -= (step_size / scale) * grad
+        directions /= np.sqrt(np.einsum("ksd,ksd->ks", directions, directions))[..., None]
+        step_size *= _BOUND_DECAY
+    which = best.argmin(axis=-1)
+    rows = np.arange(k)
+    return np.maximum(best[rows, which], 0.0), best_direction[rows, which]

@@ -1,5 +1,9 @@
 """Planning grasps on an object: HFTS search, realisation, re-planning, grasp records.
 
+:class:`GraspPlanner` holds one object, one heuristic and a :class:`PlannerSettings`, with what
+its grasps share: the search space and its caches, and its own pybullet scene and
+self-collision checker (released by ``close``). :func:`plan_grasps` is the one-call form.
+
 ``plan_grasps`` yields one ``gmctl.grasp/1`` record (``schemas/gmctl.grasp.v1.json``) per grasp:
 for grasp k it searches the object's HFTS (``search.py``) from a random start, realises the
 contacts with the heuristic's hand configuration (``realise.py``: hand pose, post-optimisation,
@@ -32,7 +36,8 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from typing import Iterator
+from dataclasses import dataclass
+from typing import Any, Callable, Iterator, Protocol
 
 import numpy as np
 
@@ -41,16 +46,31 @@ from gmctl.grasp.code import grasp_code
 from gmctl.grasp.pose import matrix_to_quaternion
 from gmctl.grasp.quality import ferrari_canny
 from gmctl.grasp.reasons import FailureReason, reason_text
+from gmctl.hand.collision import SelfCollisionChecker
 from gmctl.hand.kinematics import LINK_RADIUS
 from gmctl.hand.model import JOINT_NAMES
+from gmctl.objects import GraspObject
 from gmctl.objects.reference import object_reference
-from gmctl.planner.hfts import HftsParams, load_or_build_hierarchy
-from gmctl.planner.realise import PLANNER_RESTART_REASONS, realise_grasp
-from gmctl.planner.search import DEFAULT_ITERATIONS, SearchSpace, check_kind, search_grasp
-from gmctl.sim.scene import get_scene
-from gmctl.sim.support import DEFAULT_CLEARANCE, hand_table_collisions
+from gmctl.planner.hfts import HftsParams, Hierarchy, load_or_build_hierarchy
+from gmctl.planner.realise import PLANNER_REALISATION, Realisation, RealiseSettings, realise_grasp
+from gmctl.planner.search import DEFAULT_ITERATIONS, SearchResult, SearchSpace, check_kind, search_grasp
+from gmctl.sim.scene import HandObjectScene, default_checker, get_scene
+from gmctl.sim.support import DEFAULT_CLEARANCE, Support, hand_table_collisions
 
 GRASP_SCHEMA = "gmctl.grasp/1"
+#: A heuristic: ``predict(X (K, p)) -> theta (K, 7), reach (K,)`` (forest, kd-tree or R*).
+Heuristic = Any
+#: ``realise(positions, normals, theta0, obj, rng=...) -> Realisation``, standing in for the planner's.
+RealiseFunction = Callable[..., Realisation]
+
+
+class HierarchyCache(Protocol):
+    """Where hierarchies are cached (a ``gmctl.store.Store``)."""
+
+    def cache_get(self, key: str) -> Any: ...
+
+    def cache_put(self, key: str, arrays: dict, meta: dict | None = None) -> Any: ...
+
 #: Re-planning attempts per grasp (the reference implementation used up to 10).
 DEFAULT_ATTEMPTS = 10
 #: With a support, contacts lie at least this high (m) above the table: a fingertip's radius
@@ -70,24 +90,73 @@ def quaternion_xyzw(rotation: np.ndarray) -> np.ndarray:
     return matrix_to_quaternion(rotation)[0]
 
 
-def _check_arguments(n, seed, iterations, attempts):
-    for name, value, smallest in (("n", n, 0), ("seed", seed, 0), ("iterations", iterations, 0),
-                                  ("attempts", attempts, 1)):
-        if isinstance(value, bool) or int(value) != value or value < smallest:
-            raise InputError(f"{name} must be an integer >= {smallest}, got {value!r}")
+def _check_count(name: str, value: object, smallest: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or int(value) != value or value < smallest:
+        raise InputError(f"{name} must be an integer >= {smallest}, got {value!r}")
+    return int(value)
 
 
-def _finite(value):
+def _finite(value: float) -> float | None:
     """A float for JSON (None for NaN / infinity, which JSON cannot carry)."""
     value = float(value)
     return value if np.isfinite(value) else None
 
 
-def plan_grasps(obj, heuristic, kind: str, n: int, seed: int, alpha: float | None = None,
+@dataclass(frozen=True)
+class PlannerSettings:
+    """How grasps are planned: everything but the object, the heuristic, the count and the seed.
+
+    Attributes
+    ----------
+    alpha : float, optional
+        Weight of R in Gamma = Q + alpha R (default per heuristic,
+        :data:`gmctl.planner.search.DEFAULT_ALPHA`; unused for ``rstar``).
+    iterations : int
+        Hill-climbing iterations per HFTS level (40, the paper's value).
+    attempts : int
+        Searches per grasp until one realises validly (>= 1).
+    distinct : bool
+        No two records share a contact triple (module docstring); fewer than ``n`` records
+        when fewer distinct grasps were found.
+    hfts : HftsParams
+        Parameters of the hierarchy.
+    realisation : RealiseSettings
+        Post-optimisation and validity (default :data:`PLANNER_REALISATION`).
+
+    Raises
+    ------
+    InputError
+        On construction, for iterations < 0, attempts < 1 or a non-finite alpha.
+    """
+
+    alpha: float | None = None
+    iterations: int = DEFAULT_ITERATIONS
+    attempts: int = DEFAULT_ATTEMPTS
+    distinct: bool = False
+    hfts: HftsParams = HftsParams()
+    realisation: RealiseSettings = PLANNER_REALISATION
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "iterations", _check_count("iterations", self.iterations, 0))
+        object.__setattr__(self, "attempts", _check_count("attempts", self.attempts, 1))
+        object.__setattr__(self, "distinct", bool(self.distinct))
+        if self.alpha is not None and not np.isfinite(self.alpha):
+            raise InputError(f"alpha must be a finite number, got {self.alpha}")
+
+
+def plan_grasps(obj: GraspObject, heuristic: Heuristic, kind: str, n: int, seed: int, alpha: float | None = None,
                 iterations: int = DEFAULT_ITERATIONS, attempts: int = DEFAULT_ATTEMPTS, generation: int = -1,
-                cache=None, *, params: HftsParams = HftsParams(), realise=None, scene=None,
-                checker=None, distinct: bool = False, support=None) -> Iterator[dict]:
+                cache: HierarchyCache | None = None, *, params: HftsParams = HftsParams(),
+                realise: RealiseFunction | None = None, scene: HandObjectScene | None = None,
+                checker: SelfCollisionChecker | None = None, distinct: bool = False,
+                support: Support | None = None) -> Iterator[dict]:
     """Plan ``n`` grasps on an object: an iterator of ``gmctl.grasp/1`` records, one per grasp.
+
+    A thin wrapper of :class:`GraspPlanner` for callers that plan once per object: the
+    options become a :class:`PlannerSettings`, and the planner checks object contacts in the
+    process's shared scene of ``obj`` (:func:`gmctl.sim.scene.get_scene`, built once) unless
+    ``scene`` is given, so calling it again on the same object costs no new pybullet scene.
 
     Parameters
     ----------
@@ -101,27 +170,19 @@ def plan_grasps(obj, heuristic, kind: str, n: int, seed: int, alpha: float | Non
         Number of grasps.
     seed : int
         Command seed (>= 0); grasp k uses ``SeedSequence(seed, spawn_key=(k,))``.
-    alpha : float, optional
-        Weight of R in Gamma = Q + alpha R (default per heuristic,
-        :data:`gmctl.planner.search.DEFAULT_ALPHA`; unused for ``rstar``).
-    iterations : int
-        Hill-climbing iterations per HFTS level (40, the paper's value).
-    attempts : int
-        Searches per grasp until one realises validly.
+    alpha, iterations, attempts, distinct :
+        As in :class:`PlannerSettings`.
     generation : int
         Generation the heuristic belongs to (recorded; -1 when it is not from a store).
     cache : object with ``cache_get`` / ``cache_put``, optional
         Where the object's HFTS is cached (a ``gmctl.store.Store``); None builds it.
     params : HftsParams
-        Parameters of the hierarchy.
+        Parameters of the hierarchy (``PlannerSettings.hfts``).
     realise : callable, optional
-        ``realise(positions, normals, theta0, obj, rng=...) -> Realisation``; default
-        :func:`gmctl.planner.realise.realise_grasp` (with ``scene`` and ``checker`` passed on).
+        ``realise(positions, normals, theta0, obj, rng=...) -> Realisation`` in place of the
+        planner's :func:`gmctl.planner.realise.realise_grasp`.
     scene, checker : optional
-        Passed to the default ``realise_grasp``.
-    distinct : bool
-        No two records share a contact triple (module docstring); fewer than ``n`` records
-        when fewer distinct grasps were found.
+        The pybullet scene and self-collision checker to judge realisations in.
     support : gmctl.sim.support.Support, optional
         The table the object rests on: grasps whose hand touches it are invalid and re-planned.
 
@@ -138,30 +199,35 @@ def plan_grasps(obj, heuristic, kind: str, n: int, seed: int, alpha: float | Non
         The object's surface gave fewer than three contact clusters, or with ``support`` no
         part of it is high enough above the table (at the first grasp).
     """
-    # checked now, not at the first next(): a caller learns of bad arguments before it starts
-    check_kind(kind)
-    _check_arguments(n, seed, iterations, attempts)
-    if alpha is not None and not np.isfinite(alpha):
-        raise InputError(f"alpha must be a finite number, got {alpha}")
-    return _plan(obj, heuristic, kind, int(n), int(seed), alpha, int(iterations), int(attempts), int(generation),
-                 cache, params, realise, scene, checker, bool(distinct), support)
+    settings = PlannerSettings(alpha=alpha, iterations=iterations, attempts=attempts, distinct=distinct,
+                               hfts=params)
+    planner = GraspPlanner(obj, heuristic, kind, settings, generation=generation, cache=cache, support=support,
+                           realise=realise, scene=scene if scene is not None else _SharedScene(obj),
+                           checker=checker if checker is not None else _SHARED_CHECKER)
+    return planner.plan(n, seed)
 
 
-def avoiding_table(realise, support, scene=None):
-    """``realise`` whose valid realisations are invalid (``table_collision``) when the hand touches the table."""
-    def realise_on_table(positions, normals, theta0, obj, rng=None):
-        realisation = realise(positions, normals, theta0, obj, rng=rng)
-        if not realisation.valid:
-            return realisation
-        touching = hand_table_collisions(scene or get_scene(obj), realisation.joints, realisation.pose, support)
-        if not touching:
-            return realisation
-        return dataclasses.replace(realisation, valid=False, reason=FailureReason.TABLE_COLLISION)
+class _SharedScene:
+    """Stands for the process's shared scene of an object (built at first use, never closed here)."""
 
-    return realise_on_table
+    def __init__(self, obj: GraspObject) -> None:
+        self.obj = obj
+
+    def get(self) -> HandObjectScene:
+        return get_scene(self.obj)
 
 
-def mirrored(space: SearchSpace, found):
+class _SharedChecker:
+    """Stands for the process's shared self-collision checker."""
+
+    def get(self) -> SelfCollisionChecker:
+        return default_checker()
+
+
+_SHARED_CHECKER = _SharedChecker()
+
+
+def mirrored(space: SearchSpace, found: SearchResult) -> SearchResult:
     """The search result with finger1's and finger2's contacts swapped, and the heuristic's theta for it.
 
     Q1 does not depend on the fingers' order; the code, theta and R do.
@@ -174,20 +240,112 @@ def mirrored(space: SearchSpace, found):
                                reach=float(np.asarray(reach, float)[0]))
 
 
-def triple_key(nodes) -> tuple:
+def triple_key(nodes: np.ndarray) -> tuple:
     """A contact triple's identity up to the fingers' order: its sorted HFTS nodes."""
     return tuple(sorted(int(node) for node in nodes))
 
 
-def _plan(obj, heuristic, kind, n, seed, alpha, iterations, attempts, generation, cache, params, realise, scene,
-          checker, distinct, support):
-    if realise is None:
-        def realise(positions, normals, theta0, obj, rng=None):
-            return realise_grasp(positions, normals, theta0, obj, rng=rng, scene=scene, checker=checker,
-                                 restart_reasons=PLANNER_RESTART_REASONS)
+class GraspPlanner:
+    """Plans grasps on one object with one heuristic: the HFTS search, the realisation, re-planning.
 
-    if support is not None:
-        realise = avoiding_table(realise, support, scene)
+    The planner holds what every grasp of the object shares: the hierarchy and the search space
+    with its caches (Q1 per triple, level tables), built at the first grasp, and its own pybullet
+    scene of hand and object and self-collision checker, made when first needed and released by
+    :meth:`close` (or ``with GraspPlanner(...) as planner``). Planning grasp k twice, or with
+    another n, gives the same record (times aside).
+
+    Parameters
+    ----------
+    obj : gmctl.objects.GraspObject
+    heuristic : object
+        ``predict(X (K, p)) -> theta (K, 7), reach (K,)`` (see :func:`plan_grasps`).
+    kind : {"forest", "kdtree", "rstar"}
+    settings : PlannerSettings
+    generation : int
+        Generation the heuristic belongs to (recorded; -1 when it is not from a store).
+    cache : object with ``cache_get`` / ``cache_put``, optional
+        Where the object's HFTS is cached (a ``gmctl.store.Store``); None builds it.
+    support : gmctl.sim.support.Support, optional
+        The table the object rests on.
+    realise : callable, optional
+        ``realise(positions, normals, theta0, obj, rng=...) -> Realisation`` in place of
+        :func:`gmctl.planner.realise.realise_grasp` with ``settings.realisation``.
+    scene : HandObjectScene, optional
+        A scene to use instead of the planner's own (not closed by the planner).
+    checker : SelfCollisionChecker, optional
+        A checker to use instead of the planner's own (not closed by the planner).
+
+    Raises
+    ------
+    InputError
+        An unknown ``kind``.
+    """
+
+    def __init__(self, obj: GraspObject, heuristic: Heuristic, kind: str,
+                 settings: PlannerSettings = PlannerSettings(), *, generation: int = -1,
+                 cache: HierarchyCache | None = None, support: Support | None = None,
+                 realise: RealiseFunction | None = None, scene: HandObjectScene | _SharedScene | None = None,
+                 checker: SelfCollisionChecker | _SharedChecker | None = None) -> None:
+        self.obj = obj
+        self.heuristic = heuristic
+        self.kind = check_kind(kind)
+        self.settings = settings
+        self.generation = int(generation)
+        self.cache = cache
+        self.support = support
+        self._realise_override = realise
+        self._scene = scene
+        self._checker = checker
+        self._owned: list = []
+        self._space: SearchSpace | None = None
+
+    # -------------------------------------------------------------- resources
+    @property
+    def scene(self) -> HandObjectScene:
+        """The pybullet scene of hand and object that realisations are judged in (made at first use)."""
+        if self._scene is None:
+            self._scene = HandObjectScene(self.obj)
+            self._owned.append(self._scene)
+        return self._scene.get() if isinstance(self._scene, _SharedScene) else self._scene
+
+    @property
+    def checker(self) -> SelfCollisionChecker:
+        """The self-collision checker of realisations (made at first use)."""
+        if self._checker is None:
+            self._checker = SelfCollisionChecker()
+            self._owned.append(self._checker)
+        return self._checker.get() if isinstance(self._checker, _SharedChecker) else self._checker
+
+    def close(self) -> None:
+        """Release the pybullet clients this planner made (not those it was given)."""
+        while self._owned:
+            self._owned.pop().close()
+
+    def __enter__(self) -> "GraspPlanner":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @property
+    def space(self) -> SearchSpace:
+        """The search space (hierarchy, heuristic, caches); built at first use.
+
+        Raises
+        ------
+        PlanningError
+            Fewer than three contact clusters, or with a support no part high enough above the table.
+        """
+        if self._space is None:
+            self._space = SearchSpace.for_object(self._hierarchy(), self.obj, self.heuristic, self.kind,
+                                                 alpha=self.settings.alpha)
+        return self._space
+
+    def _hierarchy(self) -> Hierarchy:
+        obj, support, params = self.obj, self.support, self.settings.hfts
+        if support is None:
+            tree, _ = load_or_build_hierarchy(obj, params, self.cache)
+            return tree
         height = MIN_CONTACT_HEIGHT + max(0.0, support.clearance - DEFAULT_CLEARANCE)
         table = f"-table-{support.pose_index}-{np.round(support.normal, 9).tolist()}-{support.offset:.9g}-{height:.9g}"
         high = support.height(obj.mesh.vertices).max()
@@ -195,114 +353,143 @@ def _plan(obj, heuristic, kind, n, seed, alpha, iterations, attempts, generation
             raise PlanningError(f"{obj.name} in stable pose {support.pose_index} is {high * 1000:.0f} mm high: no "
                                 f"fingertip can touch it {height * 1000:.0f} mm above the table; try another "
                                 "--pose-index or plan in free space")
-        tree, _ = load_or_build_hierarchy(obj, params, cache, keep=lambda points: support.height(points) >= height,
+        tree, _ = load_or_build_hierarchy(obj, params, self.cache, keep=lambda points: support.height(points) >= height,
                                           keep_key=table)
-    else:
-        tree, _ = load_or_build_hierarchy(obj, params, cache)
-    space = SearchSpace.for_object(tree, obj, heuristic, kind, alpha=alpha)
-    if not distinct:
-        for index in range(int(n)):
-            yield plan_one(space, obj, realise, seed, index, iterations, attempts, generation, support=support)
-        return
-    taken: set = set()
-    returned = 0
-    for index in range(DISTINCT_EXTRA_FACTOR * int(n)):
-        if returned == n:
+        return tree
+
+    # -------------------------------------------------------------- realisation
+    def realise(self, positions: np.ndarray, normals: np.ndarray, theta0: np.ndarray,
+                rng: np.random.Generator) -> Realisation:
+        """Realise contacts with ``theta0`` (and, on a support, judge the hand against the table)."""
+        if self._realise_override is not None:
+            realisation = self._realise_override(positions, normals, theta0, self.obj, rng=rng)
+        else:
+            realisation = realise_grasp(positions, normals, theta0, self.obj, rng=rng, scene=self.scene,
+                                        checker=self.checker, settings=self.settings.realisation)
+        if self.support is None or not realisation.valid:
+            return realisation
+        if not hand_table_collisions(self.scene, realisation.joints, realisation.pose, self.support):
+            return realisation
+        return dataclasses.replace(realisation, valid=False, reason=FailureReason.TABLE_COLLISION)
+
+    # -------------------------------------------------------------- planning
+    def plan(self, n: int, seed: int) -> Iterator[dict]:
+        """Plan ``n`` grasps: an iterator of ``gmctl.grasp/1`` records (see :func:`plan_grasps`).
+
+        Raises
+        ------
+        InputError
+            ``n`` or ``seed`` not an integer >= 0 (at once).
+        PlanningError
+            At the first grasp, as :attr:`space`.
+        """
+        return self._records(_check_count("n", n, 0), _check_count("seed", seed, 0))
+
+    def _records(self, n: int, seed: int) -> Iterator[dict]:
+        if not self.settings.distinct:
+            for index in range(n):
+                record = self.plan_one(seed, index)
+                assert record is not None   # only an exclude set can leave a grasp without a record
+                yield record
             return
-        record = plan_one(space, obj, realise, seed, index, iterations, attempts, generation, exclude=taken,
-                          support=support)
-        if record is None:
-            continue   # every attempt repeated an earlier grasp
-        taken.add(triple_key(record.pop("_nodes")))
-        returned += 1
-        yield record
+        taken: set = set()
+        returned = 0
+        for index in range(DISTINCT_EXTRA_FACTOR * n):
+            if returned == n:
+                return
+            record = self.plan_one(seed, index, exclude=taken)
+            if record is None:
+                continue   # every attempt repeated an earlier grasp
+            taken.add(triple_key(record.pop("_nodes")))
+            returned += 1
+            yield record
 
+    def plan_one(self, seed: int, index: int, *, exclude: set | None = None) -> dict | None:
+        """Plan grasp ``index`` of a command run with ``seed``; return its record (see :func:`plan_grasps`).
 
-def plan_one(space: SearchSpace, obj, realise, seed: int, index: int, iterations: int = DEFAULT_ITERATIONS,
-             attempts: int = DEFAULT_ATTEMPTS, generation: int = -1, *, exclude: set | None = None,
-             support=None) -> dict | None:
-    """Plan grasp ``index`` in a prepared search space; return its record (see ``plan_grasps``).
-
-    With ``exclude`` (a set of :func:`triple_key`), attempts landing on those triples are
-    re-planned; None when every attempt did. The record then carries the triple as ``_nodes``
-    (for the caller to take out).
-    """
-    started = time.perf_counter()
-    rng = grasp_rng(seed, index)
-    stats_before = space.stats.as_dict()
-    realise_time = 0.0
-    quality_time = 0.0
-    best = None
-    used = 0
-    for attempt in range(1, int(attempts) + 1):
-        used = attempt
-        found = search_grasp(space, rng, iterations)
-        if exclude is not None and triple_key(found.nodes) in exclude:
-            continue   # the same contacts as an earlier grasp of this call: search again
-        # exact Q1 of the contacts: without force closure no hand configuration makes the grasp
-        # stable, so it is not valid however well it is realised. The search has it, except R*'s
-        quality = found.quality
-        if quality is None:
+        With ``exclude`` (a set of :func:`triple_key`), attempts landing on those triples are
+        re-planned; None when every attempt did. The record then carries the triple as ``_nodes``
+        (for the caller to take out).
+        """
+        space, obj, support = self.space, self.obj, self.support
+        iterations, attempts, generation = self.settings.iterations, self.settings.attempts, self.generation
+        realise = self.realise
+        started = time.perf_counter()
+        rng = grasp_rng(seed, index)
+        stats_before = space.stats.as_dict()
+        realise_time = 0.0
+        quality_time = 0.0
+        best = None
+        used = 0
+        for attempt in range(1, int(attempts) + 1):
+            used = attempt
+            found = search_grasp(space, rng, iterations)
+            if exclude is not None and triple_key(found.nodes) in exclude:
+                continue   # the same contacts as an earlier grasp of this call: search again
+            # exact Q1 of the contacts: without force closure no hand configuration makes the grasp
+            # stable, so it is not valid however well it is realised. The search has it, except R*'s
+            quality = found.quality
+            if quality is None:
+                clock = time.perf_counter()
+                quality = ferrari_canny(found.positions, found.normals, obj.center_mass, obj.torque_scale,
+                                        mu=space.mu, edges=space.edges)
+                quality_time += time.perf_counter() - clock
             clock = time.perf_counter()
-            quality = ferrari_canny(found.positions, found.normals, obj.center_mass, obj.torque_scale,
-                                    mu=space.mu, edges=space.edges)
-            quality_time += time.perf_counter() - clock
-        clock = time.perf_counter()
-        realisation = realise(found.positions, found.normals, found.theta, obj, rng=rng)
-        if support is not None and realisation.reason == FailureReason.TABLE_COLLISION:
-            # the hand came from the table's side of the contacts: try it from the other side
-            swapped = mirrored(space, found)
-            other = realise(swapped.positions, swapped.normals, swapped.theta, obj, rng=rng)
-            if other.valid or other.error_after_m < realisation.error_after_m:
-                found, realisation = swapped, other
-        realise_time += time.perf_counter() - clock
-        valid = bool(realisation.valid) and quality > 0.0
-        reason = realisation.reason if not realisation.valid else (None if valid else FailureReason.NO_FORCE_CLOSURE)
-        if best is None or valid or realisation.error_after_m < best[1].error_after_m:
-            best = (found, realisation, quality, valid, reason)
-        if valid:
-            break
-    if best is None:
-        return None
-    found, realisation, quality, valid, reason = best
-    stats = space.stats.as_dict()
-    quality_time += stats["time_q1"] - stats_before["time_q1"]
-    pose = np.asarray(realisation.pose, float)
-    record = {
-        "schema": GRASP_SCHEMA,
-        "object": object_reference(obj),
-        "index": int(index),
-        "positions": found.positions.tolist(),
-        "normals": found.normals.tolist(),
-        "code": found.code.tolist(),
-        "r": float(found.r),
-        "joints": np.asarray(realisation.joints, float).tolist(),
-        "joint_names": list(JOINT_NAMES),
-        "pose": pose.tolist(),
-        "position": pose[:3, 3].tolist(),
-        "quaternion": quaternion_xyzw(pose[:3, :3]).tolist(),
-        "quality": float(quality),
-        "reachability": _finite(found.reach),
-        "error_before_m": float(realisation.error_before_m),
-        "error_after_m": float(realisation.error_after_m),
-        "valid": valid,
-        "reason": reason_text(reason),
-        "attempts": int(used),
-        "time_s": time.perf_counter() - started,
-        "timings": {
-            "search_s": stats["time_search"] - stats_before["time_search"],
-            "q1_s": quality_time,
-            "heuristic_s": stats["time_heuristic"] - stats_before["time_heuristic"],
-            "bound_s": stats["time_bound"] - stats_before["time_bound"],
-            "realise_s": realise_time,
-        },
-        "heuristic": space.kind,
-        "generation": int(generation),
-        "seed": int(seed),
-        "alpha": space.alpha,
-        "iterations": int(iterations),
-        "support": None if support is None else support.to_record(),
-    }
-    if exclude is not None:
-        record["_nodes"] = found.nodes
-    return record
+            realisation = realise(found.positions, found.normals, found.theta, rng)
+            if support is not None and realisation.reason == FailureReason.TABLE_COLLISION:
+                # the hand came from the table's side of the contacts: try it from the other side
+                swapped = mirrored(space, found)
+                other = realise(swapped.positions, swapped.normals, swapped.theta, rng)
+                if other.valid or other.error_after_m < realisation.error_after_m:
+                    found, realisation = swapped, other
+            realise_time += time.perf_counter() - clock
+            valid = bool(realisation.valid) and quality > 0.0
+            reason = realisation.reason if not realisation.valid else (None if valid else FailureReason.NO_FORCE_CLOSURE)
+            if best is None or valid or realisation.error_after_m < best[1].error_after_m:
+                best = (found, realisation, quality, valid, reason)
+            if valid:
+                break
+        if best is None:
+            return None
+        found, realisation, quality, valid, reason = best
+        stats = space.stats.as_dict()
+        quality_time += stats["time_q1"] - stats_before["time_q1"]
+        pose = np.asarray(realisation.pose, float)
+        record = {
+            "schema": GRASP_SCHEMA,
+            "object": object_reference(obj),
+            "index": int(index),
+            "positions": found.positions.tolist(),
+            "normals": found.normals.tolist(),
+            "code": found.code.tolist(),
+            "r": float(found.r),
+            "joints": np.asarray(realisation.joints, float).tolist(),
+            "joint_names": list(JOINT_NAMES),
+            "pose": pose.tolist(),
+            "position": pose[:3, 3].tolist(),
+            "quaternion": quaternion_xyzw(pose[:3, :3]).tolist(),
+            "quality": float(quality),
+            "reachability": _finite(found.reach),
+            "error_before_m": float(realisation.error_before_m),
+            "error_after_m": float(realisation.error_after_m),
+            "valid": valid,
+            "reason": reason_text(reason),
+            "attempts": int(used),
+            "time_s": time.perf_counter() - started,
+            "timings": {
+                "search_s": stats["time_search"] - stats_before["time_search"],
+                "q1_s": quality_time,
+                "heuristic_s": stats["time_heuristic"] - stats_before["time_heuristic"],
+                "bound_s": stats["time_bound"] - stats_before["time_bound"],
+                "realise_s": realise_time,
+            },
+            "heuristic": space.kind,
+            "generation": int(generation),
+            "seed": int(seed),
+            "alpha": space.alpha,
+            "iterations": int(iterations),
+            "support": None if support is None else support.to_record(),
+        }
+        if exclude is not None:
+            record["_nodes"] = found.nodes
+        return record

@@ -42,10 +42,12 @@ from gmctl import tolerances
 from gmctl.errors import InputError
 from gmctl.grasp.pose import fit_rigid, matrix_to_quaternion, pose_matrix, skew
 from gmctl.grasp.reasons import REALISATION_REASONS, FailureReason, reason_text
+from gmctl.hand.collision import SelfCollisionChecker
 from gmctl.hand.kinematics import forward_kinematics
 from gmctl.hand.model import LOWER, N_JOINTS, UPPER
+from gmctl.objects import GraspObject
 from gmctl.planner.lm import LmSettings, solve_batch
-from gmctl.sim.scene import default_checker, get_scene
+from gmctl.sim.scene import HandObjectScene, default_checker, get_scene
 
 #: Weight of the normal residuals (metres per unit of normal difference): a pad normal off by
 #: 0.1 rad costs as much as a fingertip 1 mm off its contact. Positions decide validity, so
@@ -65,6 +67,42 @@ REASONS = REALISATION_REASONS
 #: First-run failures the planner restarts the post-optimisation for; after an object collision
 #: it re-plans instead (perturbed restarts freed 1 of 37 such grasps on rivella and box).
 PLANNER_RESTART_REASONS = (FailureReason.ERROR_ABOVE_TOLERANCE, FailureReason.SELF_COLLISION)
+
+
+@dataclass(frozen=True)
+class RealiseSettings:
+    """How :func:`realise_grasp` post-optimises and judges a grasp.
+
+    Attributes
+    ----------
+    tolerance : float
+        Largest accepted mean fingertip error after post-optimisation (m).
+    normal_weight : float
+        Weight (m) of the normal residuals; 0 ignores normals.
+    max_nfev : int
+        Residual evaluations per post-optimisation run.
+    restarts : int
+        Extra runs from perturbed starts (standard deviation ``k * RESTART_SIGMA`` for run k)
+        while the result is not valid; the first valid one is kept, else the best (collisions
+        rank before misses, ties by the error).
+    clearance : float
+        Non-fingertip links closer than this to the object (m) count as touching it.
+    restart_reasons : tuple of FailureReason
+        The failures of the first run that the restarts are tried for (default: all). The
+        planner leaves out ``object_collision`` (:data:`PLANNER_REALISATION`): restarts freed 1
+        of 37 such grasps on rivella and box, so it re-plans at once instead.
+    """
+
+    tolerance: float = tolerances.REALISED_TOL
+    normal_weight: float = DEFAULT_NORMAL_WEIGHT
+    max_nfev: int = DEFAULT_MAX_NFEV
+    restarts: int = DEFAULT_RESTARTS
+    clearance: float = 0.0
+    restart_reasons: tuple = REASONS
+
+
+#: The planner's realisation: restarts only for misses and self-collisions.
+PLANNER_REALISATION = RealiseSettings(restart_reasons=PLANNER_RESTART_REASONS)
 
 
 @dataclass
@@ -352,10 +390,10 @@ def _check_theta(theta0):
     return np.clip(theta0, LOWER, UPPER)
 
 
-def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=None, rng=None,
-                  tolerance=tolerances.REALISED_TOL, normal_weight=DEFAULT_NORMAL_WEIGHT,
-                  max_nfev=DEFAULT_MAX_NFEV, restarts=DEFAULT_RESTARTS,
-                  clearance=0.0, restart_reasons=REASONS) -> Realisation:
+def realise_grasp(positions: np.ndarray, normals: np.ndarray, theta0: np.ndarray, obj: GraspObject | None = None,
+                  *, scene: HandObjectScene | None = None, checker: SelfCollisionChecker | None = None,
+                  rng: np.random.Generator | None = None,
+                  settings: RealiseSettings = RealiseSettings()) -> Realisation:
     """Realise a fingertip grasp: H0, epsilon, post-optimisation, validity.
 
     Never raises for an unreachable grasp: it comes back with ``valid=False`` and a reason.
@@ -376,22 +414,8 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
         Default: one created (and cached) for this process.
     rng : numpy.random.Generator, optional
         Draws the restart perturbations; default ``default_rng(0)`` (deterministic).
-    tolerance : float
-        Largest accepted mean fingertip error after post-optimisation (m).
-    normal_weight : float
-        Weight (m) of the normal residuals; 0 ignores normals.
-    max_nfev : int
-        Residual evaluations per post-optimisation run.
-    restarts : int
-        Extra runs from perturbed starts (standard deviation ``k * RESTART_SIGMA`` for run k)
-        while the result is not valid; the first valid one is kept, else the best (collisions
-        rank before misses, ties by the error).
-    clearance : float
-        Non-fingertip links closer than this to the object (m) count as touching it.
-    restart_reasons : tuple of str
-        The failures of the first run that the restarts are tried for (default: all). The
-        planner leaves out ``"object_collision"``: restarts freed 1 of 37 such grasps on rivella
-        and box, so it re-plans at once instead.
+    settings : RealiseSettings
+        Tolerance, normal weight, evaluations, restarts, clearance and the failures restarted for.
 
     Returns
     -------
@@ -405,6 +429,7 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
     positions, normals = _check_contacts(positions, normals)
     theta0 = _check_theta(theta0)
     rng = np.random.default_rng(0) if rng is None else rng
+    tolerance, clearance = settings.tolerance, settings.clearance
 
     pose0, error_before = initial_pose(theta0, positions)
     if checker is None:
@@ -423,12 +448,12 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
     # solved together in one batch, only when run 0 is not valid. Collisions are checked in run
     # order and only for runs within the tolerance (a miss ranks last whatever it touches); the
     # first valid run is kept, else the best: collisions rank before misses, ties by the error.
-    settings = LmSettings(max_iterations=max(int(max_nfev) - 1, 0))
+    lm_settings = LmSettings(max_iterations=max(int(settings.max_nfev) - 1, 0))
     best: tuple | None = None
     nfev = 0
     reason: str | None
     batches = [(theta0[None], pose0[None])]
-    n_restarts = max(int(restarts), 0)
+    n_restarts = max(int(settings.restarts), 0)
     for batch_index in range(2 if n_restarts else 1):
         if batch_index == 1:
             sigma = RESTART_SIGMA * np.arange(1, n_restarts + 1)[:, None]
@@ -437,7 +462,7 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
         starts, start_poses = batches[batch_index]
         thetas, rotations, translations, used = solve_batch(
             positions, normals, starts, start_poses[:, :3, :3], start_poses[:, :3, 3],
-            normal_weight=normal_weight, settings=settings)
+            normal_weight=settings.normal_weight, settings=lm_settings)
         nfev += used * starts.shape[0]
         tips, _ = forward_kinematics(thetas)
         for joints, rotation, translation, run_tips in zip(thetas, rotations, translations, tips, strict=True):
@@ -455,7 +480,7 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
             if reason is None:
                 break
         assert best is not None   # every batch holds at least one start
-        if best[4] is None or best[4] not in restart_reasons:
+        if best[4] is None or best[4] not in settings.restart_reasons:
             break
 
     assert best is not None

@@ -45,7 +45,14 @@ from gmctl.grasp.polygon_q1 import exact_q1_rows
 
 # Q1 of one wrench set, the last step of ferrari_canny: the search reuses the table's wrenches
 # instead of rebuilding them (and re-running the necessary condition) per call.
-from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, contact_wrenches, hull_q1, possible_from_wrenches
+from gmctl.grasp.quality import (
+    DEFAULT_EDGES,
+    DEFAULT_MU,
+    contact_wrenches,
+    hull_q1,
+    possible_from_wrenches,
+    q1_upper_bound,
+)
 from gmctl.heuristic.base import KINDS  # the kinds the search accepts
 
 #: HFTS iterations per level (the paper's value).
@@ -62,15 +69,6 @@ DEFAULT_ALPHA = {"forest": 0.15, "kdtree": 0.06, "rstar": None}
 BOUND_ITERATIONS = 50
 TOP_BOUND_ITERATIONS = 40
 
-# Start directions of the bound: the signed torque axes of wrench space. The nearest facet of a
-# three-contact hull is nearly always a torque limit; starting from the force axes as well found
-# the same bounds on rivella and box at twice the cost.
-_STARTS = np.concatenate([np.eye(6)[3:], -np.eye(6)[3:]])
-# step size (relative to the largest wrench component) and its geometric decay
-_BOUND_STEP = 1.0
-_BOUND_DECAY = 0.9
-
-
 def default_alpha(kind: str) -> float | None:
     """The default alpha of a heuristic kind (None for ``rstar``)."""
     check_kind(kind)
@@ -81,70 +79,6 @@ def check_kind(kind: str) -> str:
     if kind not in KINDS:
         raise InputError(f"unknown heuristic {kind!r}; use one of {', '.join(KINDS)}")
     return kind
-
-
-# ------------------------------------------------------------------ Q1 bound
-def q1_upper_bound(wrenches: np.ndarray, iterations: int = BOUND_ITERATIONS,
-                   starts: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """An upper bound on Q1 for each wrench set, vectorised.
-
-    For a hull that contains the origin, Q1 (the distance to its nearest facet) equals
-    ``min over unit d of h(d)``, ``h(d) = max_i d . w_i``; any direction gives an upper bound. We
-    start from the 6 signed torque axes of wrench space (and any ``starts``) and take projected
-    subgradient steps on the sphere (the subgradient of h at d is the maximising wrench), keeping
-    the smallest h seen.
-
-    Parameters
-    ----------
-    wrenches : np.ndarray, shape (K, M, 6)
-    iterations : int
-    starts : np.ndarray, shape (K, s, 6) or (s, 6), optional
-        Extra start directions (e.g. the best direction of the parent grasp, whose children's
-        hulls are close to its own).
-
-    Returns
-    -------
-    bound : np.ndarray, shape (K,)
-        ``>= Q1`` of each set (when the origin is inside; otherwise Q1 is 0 and so is its bound
-        after ``force_closure_possible``).
-    direction : np.ndarray, shape (K, 6)
-        The unit direction that gave each bound.
-    """
-    k = wrenches.shape[0]
-    if k == 0:
-        return np.zeros(0), np.zeros((0, 6))
-    directions = np.broadcast_to(_STARTS, (k,) + _STARTS.shape)
-    if starts is not None:
-        starts = np.asarray(starts, float)
-        starts = np.broadcast_to(starts[None] if starts.ndim == 2 else starts, (k,) + starts.shape[-2:])
-        starts = starts / np.maximum(np.linalg.norm(starts, axis=-1, keepdims=True), 1e-12)
-        directions = np.concatenate([directions, starts], axis=1)
-    directions = np.array(directions, dtype=float)                     # (K, S, 6)
-    s = directions.shape[1]
-    transposed = wrenches.transpose(0, 2, 1)                           # (K, 6, M)
-    flat_wrenches = wrenches.reshape(-1, 6)
-    offsets = (np.arange(k) * wrenches.shape[1])[:, None]              # row starts in flat_wrenches
-    scale = np.abs(wrenches).max(axis=(1, 2))[:, None, None]
-    best = np.full((k, s), np.inf)
-    best_direction = directions.copy()
-    step_size = _BOUND_STEP
-    for step in range(int(iterations) + 1):
-        support = directions @ transposed                              # (K, S, M)
-        arg = support.argmax(axis=-1)                                  # (K, S)
-        h = support.max(axis=-1)
-        better = h < best
-        best = np.where(better, h, best)
-        best_direction[better] = directions[better]
-        if step == iterations:
-            break
-        grad = flat_wrenches[arg + offsets]                            # (K, S, 6)
-        grad -= np.einsum("ksd,ksd->ks", grad, directions)[..., None] * directions
-        directions -= (step_size / scale) * grad
-        directions /= np.sqrt(np.einsum("ksd,ksd->ks", directions, directions))[..., None]
-        step_size *= _BOUND_DECAY
-    which = best.argmin(axis=-1)
-    rows = np.arange(k)
-    return np.maximum(best[rows, which], 0.0), best_direction[rows, which]
 
 
 # ------------------------------------------------------------------ the search space
