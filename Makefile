@@ -20,8 +20,8 @@ install: $(STAMP)  ## create .venv and install gmctl with its test tools
 run: $(STAMP)  ## the main job: plan, execute and dream on rivella and box in ./store, then report
 	$(BIN)/python examples/run_demo.py
 
-test: $(STAMP)  ## run the test suite
-	$(BIN)/python -m pytest
+test: $(STAMP)  ## run the test suite (two workers, pytest-xdist; one module per worker at a time)
+	$(BIN)/python -m pytest -n 2 --dist loadfile
 
 bench: $(STAMP)  ## print the speed figures (forward kinematics, Q1, forest, dreaming, planning)
 	$(BIN)/python -m bench

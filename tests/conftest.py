@@ -5,6 +5,19 @@ from __future__ import annotations
 import pytest
 from helpers import run_cli
 
+#: Modules whose tests take longest (make paper-quick end to end, the evolution loop, the wheel
+#: in a fresh venv, decompositions, reports), run first: under ``pytest -n 2`` (make test) the
+#: other worker meanwhile takes the many short modules, instead of one long module starting last
+#: while the other worker idles.
+LONGEST_FIRST = ("test_paper.py", "test_evolve.py", "test_packaging.py", "test_decompose.py", "test_evaluate.py",
+                 "test_terminal.py", "test_dream.py", "test_manifold.py", "test_reach_scale.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Longest modules first (a stable sort: the order within each module is kept)."""
+    rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
+
 
 @pytest.fixture(scope="session")
 def samples():
@@ -37,6 +50,19 @@ def box_tree(box):
     from gmctl.planner.hfts import build_hierarchy
 
     return build_hierarchy(box)
+
+
+@pytest.fixture(scope="session")
+def jug_parts():
+    """The jug's convex parts (CoACD, default settings), decomposed once per test process.
+
+    They stay in the process's memory of decompositions, so a test that asks for them (or runs
+    after one that did) reads them from there instead of decomposing again (10-20 s each time).
+    """
+    from gmctl.objects import load_object
+    from gmctl.sim.decompose import convex_parts
+
+    return convex_parts(load_object("jug"))
 
 
 #: Dream settings of the small test stores: 3000 samples, a 3-tree forest of depth 6.

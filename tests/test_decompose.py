@@ -36,12 +36,6 @@ def jug():
     return load_object("jug")
 
 
-@pytest.fixture(scope="module")
-def jug_parts(jug, tmp_path_factory):
-    forget_decompositions()
-    return convex_parts(jug, cache=Store(tmp_path_factory.mktemp("decomp-store")))
-
-
 def handle_hole_points(jug) -> np.ndarray:
     """Points (n, 3) in the jug's handle hole: between the body and the handle, off the handle tube."""
     low, high = JUG_HANDLE_ROOTS
@@ -83,11 +77,19 @@ def test_a_convex_object_is_its_own_hull():
     assert parts.convexity == pytest.approx(1.0)
 
 
-def test_the_decomposition_is_cached_in_the_store(jug, tmp_path, monkeypatch):
+def test_the_decomposition_is_cached_in_the_store(jug, jug_parts, tmp_path, monkeypatch):
     store = Store(tmp_path / "store")
     forget_decompositions()
+    computed = []
+
+    def decompose_once(mesh, settings):
+        # stands in for CoACD (decomposed once per test process in the jug_parts fixture)
+        computed.append(settings)
+        return jug_parts
+
+    monkeypatch.setattr(decompose_module, "decompose", decompose_once)
     first = convex_parts(jug, cache=store)
-    assert not first.from_cache
+    assert not first.from_cache and computed == [DecompositionSettings()]
     key = decomposition_key(jug.mesh_hash, DecompositionSettings())
     assert store.cache_path(key).is_file()
 
