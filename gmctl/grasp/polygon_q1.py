@@ -121,10 +121,12 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
     H = np.where(bad[:, None, None], 0.0, H)
     Hk = H.reshape(n, 6, 3, 2).transpose(0, 2, 1, 3)                        # (N, 3, 6, 2): y = sum H_k g_k
     h = Hk @ v.T                                                            # (N, 3, 6, E): H_k v_j
-    P = np.einsum("nmd,nkdj->nmkj", origins, h)                             # o_m . H_k v_j
-    Q = np.einsum("nmd,nkdc->nmkc", origins, Hk)                            # H_k^T o_m  (N, 3, 3, 2)
+    # matmul rather than einsum throughout: einsum's per-call overhead dominates a single set
+    P = (origins[:, None] @ h).transpose(0, 2, 1, 3)                        # o_m . H_k v_j  (N, 3, 3, E)
+    Q = (origins[:, None] @ Hk).transpose(0, 2, 1, 3)                       # H_k^T o_m  (N, 3, 3, 2)
 
-    d = np.stack([np.einsum("ndj,ndj->nj", h[:, k], h[:, k]) for k in range(3)], axis=1)  # |H_k v_j|^2
+    d = (h * h).sum(axis=2)                                                 # |H_k v_j|^2  (N, 3, E)
+    ht = h.transpose(0, 1, 3, 2)                                            # (N, 3, E, 6)
     nearest = np.full(n, np.inf)        # smallest signed distance over the supporting candidates
 
     def record(det, side_low, side_high, norm2, scale):
@@ -147,16 +149,17 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
     cols = np.eye(3)[None, :, :, None] + P.transpose(0, 2, 1, 3)           # (N, k, 3, E): c_k(j)
     c0, c1, c2 = (cols[:, k].transpose(0, 2, 1) for k in range(3))         # (N, E, 3) each
     x12 = _cross(c1[:, :, None, :], c2[:, None, :, :])                     # (N, E1, E2, 3)
-    det = np.einsum("nad,nbcd->nabc", c0, x12)                             # (N, E0, E1, E2)
+    det = (c0 @ x12.reshape(n, e * e, 3).transpose(0, 2, 1)).reshape(n, e, e, e)   # (N, E0, E1, E2)
     ones = np.ones(3)
-    num0 = np.broadcast_to(x12.sum(axis=-1)[:, None, :, :], det.shape)
-    num1 = np.einsum("nad,ncd->nac", c0, _cross(ones, c2))[:, :, None, :]
-    num2 = np.einsum("nad,nbd->nab", c0, _cross(c1, ones))[:, :, :, None]
+    num0 = x12.sum(axis=-1)[:, None, :, :]                                 # (N, 1, E1, E2)
+    num1 = (c0 @ _cross(ones, c2).transpose(0, 2, 1))[:, :, None, :]       # (N, E0, 1, E2)
+    num2 = (c0 @ _cross(c1, ones).transpose(0, 2, 1))[:, :, :, None]       # (N, E0, E1, 1)
     norm2 = (num0**2 * d[:, 0, :, None, None] + num1**2 * d[:, 1, None, :, None]
              + num2**2 * d[:, 2, None, None, :]
-             + 2 * num0 * num1 * np.einsum("ndj,ndi->nji", h[:, 0], h[:, 1])[:, :, :, None]
-             + 2 * num0 * num2 * np.einsum("ndj,ndi->nji", h[:, 0], h[:, 2])[:, :, None, :]
-             + 2 * num1 * num2 * np.einsum("ndj,ndi->nji", h[:, 1], h[:, 2])[:, None, :, :])
+             + 2 * num0 * num1 * (ht[:, 0] @ h[:, 1])[:, :, :, None]
+             + 2 * num0 * num2 * (ht[:, 0] @ h[:, 2])[:, :, None, :]
+             + 2 * num1 * num2 * (ht[:, 1] @ h[:, 2])[:, None, :, :])
+    num0 = np.broadcast_to(num0, det.shape)
     slack = tol * np.maximum(np.maximum(np.abs(num0), np.abs(num1)), np.abs(num2))
     scale = np.sqrt(np.maximum(norm2.reshape(n, -1).max(axis=1), 1e-300))[:, None, None, None]
     record(det, (num0 >= -slack) & (num1 >= -slack) & (num2 >= -slack),
@@ -182,15 +185,15 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
     num_beta = (minor0 - minor1 + minor2) + np.zeros_like(det)
     z0 = m00 * (m22 - m12) - m10 * (m22 - m02) + m20 * (m12 - m02)
     z1 = m00 * (m11 - m21) - m10 * (m01 - m21) + m20 * (m01 - m11)
-    at = z0 * u[:, 0] + z1 * u[:, 1]                                       # num_z . u_l
-    before = z0 * u_prev[:, 0] + z1 * u_prev[:, 1]                         # num_z . u_l-1
-    after = z0 * u_next[:, 0] + z1 * u_next[:, 1]                          # num_z . u_l+1
+    # num_z . (u_l - u_l-1) and num_z . (u_l - u_l+1): vertex l maximises num_z . u where both >= 0
+    rise = z0 * (u[:, 0] - u_prev[:, 0]) + z1 * (u[:, 1] - u_prev[:, 1])
+    fall = z0 * (u[:, 0] - u_next[:, 0]) + z1 * (u[:, 1] - u_next[:, 1])
     zslack = tol * (np.abs(z0) + np.abs(z1))
-    is_max = (at >= before - zslack) & (at >= after - zslack)
-    is_min = (at <= before + zslack) & (at <= after + zslack)
+    is_max = (rise >= -zslack) & (fall >= -zslack)
+    is_min = (rise <= zslack) & (fall <= zslack)
     Hc = Hk[:, c]                                                          # (N, 6, 6, 2)
-    cross = np.einsum("nodj,nodc->nojc", h[:, b], Hc)                      # (N, 6, E, 2): (H_b v_j) . H_c
-    gram = np.einsum("nodc,node->noce", Hc, Hc)                            # (N, 6, 2, 2)
+    cross = ht[:, b] @ Hc                                                  # (N, 6, E, 2): (H_b v_j) . H_c
+    gram = Hc.transpose(0, 1, 3, 2) @ Hc                                   # (N, 6, 2, 2)
     norm2 = (num_beta**2 * d[:, b, :, None]
              + 2 * num_beta * (z0 * cross[..., 0, None] + z1 * cross[..., 1, None])
              + gram[:, :, 0, 0, None, None] * z0**2 + 2 * gram[:, :, 0, 1, None, None] * z0 * z1
@@ -205,12 +208,12 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
     qa, qb, qc = Q[:, a, c], Q[:, b, c], Q[:, c, c]                        # (N, 3, 2)
     det = qa[..., 0] * qb[..., 1] - qa[..., 1] * qb[..., 0]                # (N, 3)
     z = np.stack([qb[..., 1] - qa[..., 1], qa[..., 0] - qb[..., 0]], axis=-1)
-    offset = np.einsum("npc,npc->np", qc, z) - det
+    offset = (qc * z).sum(axis=-1) - det
     along = z @ u.T + offset[..., None]                                    # (N, 3, E): n . w - det
     slack = tol * (np.abs(z).sum(axis=-1) + np.abs(offset))
     Hc = Hk[:, c]
-    along_h = np.einsum("npdc,npc->npd", Hc, z)                            # H_c num_z
-    norm2 = np.einsum("npd,npd->np", along_h, along_h)
+    along_h = (Hc @ z[..., None])[..., 0]                                  # H_c num_z
+    norm2 = (along_h * along_h).sum(axis=-1)
     record(det, along.max(axis=-1) <= slack, along.min(axis=-1) >= -slack, norm2,
            np.sqrt(np.maximum(norm2, 1e-300)))
 
@@ -219,7 +222,7 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
     return q1, needs_hull
 
 
-def exact_q1_rows(wrenches: np.ndarray, edges: int, chunk: int = 32) -> tuple[np.ndarray, np.ndarray]:
+def exact_q1_rows(wrenches: np.ndarray, edges: int, chunk: int = 64) -> tuple[np.ndarray, np.ndarray]:
     """Q1 (``Q1_MIN`` applied) of wrench sets (N, 3 E, 6) that passed the necessary condition.
 
     Works in chunks of ``chunk`` sets to keep the (chunk, E^3) intermediates in cache.

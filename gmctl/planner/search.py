@@ -412,6 +412,11 @@ def _hill_climb(space: SearchSpace, table: LevelTable, start: int, iterations: i
         return row, gamma, q, proposals, exact
     fingers = movable[rng.integers(0, movable.size, size=iterations)]
     fractions = rng.random(iterations)
+    if upper[table.valid].max() <= gamma:
+        # no row can beat the start (a lower level starts at its table's best exact Gamma when the
+        # polygon method decided every row): every proposal would be refused. The draws above are
+        # still made, so the generator's later draws do not depend on this shortcut.
+        return row, gamma, q, iterations, exact
     for finger, fraction in zip(fingers, fractions, strict=True):
         index = np.array(np.unravel_index(row, shape))
         size = shape[finger]
