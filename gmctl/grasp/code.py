@@ -13,6 +13,7 @@ their pad normals (which point the other way). Contact order is
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gmctl.errors import InputError
 
@@ -24,7 +25,7 @@ _FIRST = np.array([0, 1, 2])
 _SECOND = np.array([1, 2, 0])
 
 
-def _as_triples(array, name: str) -> np.ndarray:
+def _as_triples(array: ArrayLike, name: str) -> np.ndarray:
     array = np.asarray(array, dtype=float)
     if array.ndim < 2 or array.shape[-2:] != (3, 3):
         raise InputError(f"{name} must have shape (..., 3, 3) (three contacts of x, y, z), "
@@ -32,7 +33,7 @@ def _as_triples(array, name: str) -> np.ndarray:
     return array
 
 
-def grasp_code(positions, normals) -> np.ndarray:
+def grasp_code(positions: ArrayLike, normals: ArrayLike) -> np.ndarray:
     """The grasp code C of Eq. 1, vectorised over any leading shape.
 
     Parameters
@@ -59,7 +60,7 @@ def grasp_code(positions, normals) -> np.ndarray:
                            np.linalg.norm(normal_gaps, axis=-1)], axis=-1)
 
 
-def contact_radius(positions, center) -> np.ndarray:
+def contact_radius(positions: ArrayLike, center: ArrayLike) -> np.ndarray:
     """r of Sec. III-D: distance from the object's centre of mass to the contacts' centroid.
 
     Parameters

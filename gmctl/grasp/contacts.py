@@ -63,7 +63,7 @@ class ContactRecord:
     object_name: str | None = None
 
 
-def _number(value, where: str) -> float:
+def _number(value: object, where: str) -> float:
     # bool is an int in Python but never a coordinate.
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise InputError(f"{where} must be a number, got {value!r}")
@@ -73,7 +73,7 @@ def _number(value, where: str) -> float:
     return value
 
 
-def _vector(value, name: str) -> np.ndarray:
+def _vector(value: object, name: str) -> np.ndarray:
     if not isinstance(value, list):
         raise InputError(f"{name} must be 3 numbers, got {type(value).__name__}")
     if len(value) != 3:

@@ -45,7 +45,7 @@ _PAIRS = np.array([(0, 1, 2), (0, 2, 1), (1, 2, 0)])
 
 
 @functools.lru_cache(maxsize=8)
-def _polygon(edges: int):
+def _polygon(edges: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Vertices u_l (E, 2) of the unit E-gon, the edge vectors v_j with v_j . u_j = v_j . u_j+1 = 1,
     and the vertices rolled by one each way (u_l-1, u_l+1)."""
     angles = 2.0 * np.pi * np.arange(edges) / edges
@@ -55,7 +55,7 @@ def _polygon(edges: int):
     return u, v, np.roll(u, 1, axis=0), np.roll(u, -1, axis=0)
 
 
-def _cross(x, y):
+def _cross(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Cross products of broadcast (..., 3) arrays (np.cross costs more on small arrays)."""
     x0, x1, x2 = x[..., 0], x[..., 1], x[..., 2]
     y0, y1, y2 = y[..., 0], y[..., 1], y[..., 2]
@@ -129,7 +129,8 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
     ht = h.transpose(0, 1, 3, 2)                                            # (N, 3, E, 6)
     nearest = np.full(n, np.inf)        # smallest signed distance over the supporting candidates
 
-    def record(det, side_low, side_high, norm2, scale):
+    def record(det: np.ndarray, side_low: np.ndarray, side_high: np.ndarray, norm2: np.ndarray,
+               scale: np.ndarray) -> None:
         """Fold candidates (hyperplane n . w = det, |n|^2 = norm2) into ``nearest``.
 
         ``side_low``: every wrench has n . w <= det; ``side_high``: every one has n . w >= det.

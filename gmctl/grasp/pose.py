@@ -10,6 +10,7 @@ execution, the physics check, rendering and export all read poses through it.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from gmctl.errors import InputError
@@ -19,7 +20,7 @@ from gmctl.tolerances import POSE_ROTATION_TOL
 POSE_TOL = POSE_ROTATION_TOL
 
 
-def _as_point_sets(array, name: str) -> np.ndarray:
+def _as_point_sets(array: ArrayLike, name: str) -> np.ndarray:
     array = np.asarray(array, dtype=float)
     if array.ndim == 2:
         array = array[None]
@@ -28,7 +29,7 @@ def _as_point_sets(array, name: str) -> np.ndarray:
     return array
 
 
-def fit_rigid(source, target):
+def fit_rigid(source: ArrayLike, target: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Best rigid motion taking ``source`` points onto ``target`` (least squares, no scaling).
 
     Minimises sum_i |target_i - (R source_i + t)|^2 per set.
@@ -84,7 +85,7 @@ def transform_points(rotation, translation, points) -> np.ndarray:
     return np.einsum("nij,nkj->nki", rotation, points) + translation[:, None, :]
 
 
-def positioning_error(fingertips, contacts) -> np.ndarray:
+def positioning_error(fingertips: ArrayLike, contacts: ArrayLike) -> np.ndarray:
     """The paper's epsilon: mean fingertip-to-contact distance after the best rigid fit.
 
     Parameters
@@ -145,7 +146,7 @@ def matrix_to_quaternion(rotation) -> np.ndarray:
     return np.where(quaternion[:, 3:4] < 0, -quaternion, quaternion)
 
 
-def check_pose(pose) -> np.ndarray:
+def check_pose(pose: ArrayLike) -> np.ndarray:
     """A 4x4 homogeneous pose with a proper rotation, as floats (4, 4).
 
     Raises
@@ -170,7 +171,7 @@ def check_pose(pose) -> np.ndarray:
     return pose
 
 
-def skew(vectors) -> np.ndarray:
+def skew(vectors: ArrayLike) -> np.ndarray:
     """Cross-product matrices [v]x of vectors (..., 3) -> (..., 3, 3): ``skew(v) @ u == cross(v, u)``."""
     vectors = np.asarray(vectors, dtype=float)
     out = np.zeros(vectors.shape + (3,))

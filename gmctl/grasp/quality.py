@@ -27,6 +27,7 @@ Definition used everywhere in gmctl (search, validation, reports)
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial import ConvexHull, QhullError
 
 from gmctl.errors import InputError
@@ -49,7 +50,8 @@ _TANGENT_ATOL = 1e-12
 _QHULL_ATTEMPTS = ("Q0", "Qt", "Qt Q12")
 
 
-def _check_inputs(positions, normals, center, torque_scale, mu, edges):
+def _check_inputs(positions: ArrayLike, normals: ArrayLike, center: ArrayLike, torque_scale: float, mu: float,
+                  edges: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float, int]:
     positions = np.asarray(positions, dtype=float)
     normals = np.asarray(normals, dtype=float)
     center = np.asarray(center, dtype=float)
@@ -67,7 +69,7 @@ def _check_inputs(positions, normals, center, torque_scale, mu, edges):
     return positions, normals, center, float(torque_scale), float(mu), int(edges)
 
 
-def _project_on_tangent(vectors: np.ndarray, normals: np.ndarray):
+def _project_on_tangent(vectors: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Component of ``vectors`` (..., 3) orthogonal to unit ``normals`` and whether it is usable."""
     tangent = vectors - np.sum(vectors * normals, axis=-1, keepdims=True) * normals
     length = np.linalg.norm(tangent, axis=-1)
@@ -75,7 +77,7 @@ def _project_on_tangent(vectors: np.ndarray, normals: np.ndarray):
     return tangent, length, usable
 
 
-def tangent_basis(positions, normals, center):
+def tangent_basis(positions: np.ndarray, normals: np.ndarray, center: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Tangent bases of each contact, chosen from the contacts so they move with them.
 
     Parameters
@@ -108,7 +110,8 @@ def tangent_basis(positions, normals, center):
     return t1, t2
 
 
-def contact_wrenches(positions, normals, center, torque_scale, mu=DEFAULT_MU, edges=DEFAULT_EDGES):
+def contact_wrenches(positions: ArrayLike, normals: ArrayLike, center: ArrayLike, torque_scale: float,
+                     mu: float = DEFAULT_MU, edges: int = DEFAULT_EDGES) -> tuple[np.ndarray, np.ndarray]:
     """The edge wrenches of every contact, vectorised.
 
     Parameters
@@ -206,8 +209,8 @@ def _probe_directions(normals: np.ndarray) -> np.ndarray:
     return np.concatenate([force_probes, np.broadcast_to(axes, (n_grasps, 12, 6))], axis=1)
 
 
-def force_closure_possible(positions, normals, center, torque_scale, mu=DEFAULT_MU,
-                           edges=DEFAULT_EDGES) -> np.ndarray:
+def force_closure_possible(positions: ArrayLike, normals: ArrayLike, center: ArrayLike, torque_scale: float,
+                           mu: float = DEFAULT_MU, edges: int = DEFAULT_EDGES) -> np.ndarray:
     """Cheap NECESSARY condition for force closure, to skip qhull on hopeless sets.
 
     True does not mean force closure; False means none (Q1 would be 0). A set fails
@@ -231,7 +234,7 @@ def force_closure_possible(positions, normals, center, torque_scale, mu=DEFAULT_
     return possible_from_wrenches(wrenches, valid, np.asarray(normals, dtype=float))
 
 
-def possible_from_wrenches(wrenches, valid, normals):
+def possible_from_wrenches(wrenches: np.ndarray, valid: np.ndarray, normals: np.ndarray) -> np.ndarray:
     """``force_closure_possible`` of wrenches already built by ``contact_wrenches``.
 
     Parameters
@@ -257,8 +260,8 @@ def possible_from_wrenches(wrenches, valid, normals):
     return valid & ~separated & _full_rank(wrenches)
 
 
-def ferrari_canny_batch(positions, normals, center, torque_scale, mu=DEFAULT_MU,
-                        edges=DEFAULT_EDGES) -> np.ndarray:
+def ferrari_canny_batch(positions: ArrayLike, normals: ArrayLike, center: ArrayLike, torque_scale: float,
+                        mu: float = DEFAULT_MU, edges: int = DEFAULT_EDGES) -> np.ndarray:
     """Ferrari-Canny Q1 of N contact sets (definition in the module docstring).
 
     The wrenches, the rank test, the necessary-condition pre-check and (for three contacts) the
@@ -319,8 +322,8 @@ def q1_of_wrenches(wrenches: np.ndarray, possible: np.ndarray, edges: int) -> np
     return q1
 
 
-def ferrari_canny(positions, normals, center, torque_scale, mu=DEFAULT_MU,
-                  edges=DEFAULT_EDGES) -> float:
+def ferrari_canny(positions: ArrayLike, normals: ArrayLike, center: ArrayLike, torque_scale: float,
+                  mu: float = DEFAULT_MU, edges: int = DEFAULT_EDGES) -> float:
     """Ferrari-Canny Q1 of one contact set (definition in the module docstring).
 
     Parameters

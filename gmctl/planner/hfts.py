@@ -40,6 +40,7 @@ import hashlib
 import json
 from collections import OrderedDict
 from dataclasses import asdict, dataclass, field
+from typing import Any, Callable
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -47,7 +48,7 @@ from sklearn.cluster import KMeans
 from threadpoolctl import threadpool_limits
 
 from gmctl.errors import InputError
-from gmctl.objects import surface_points
+from gmctl.objects import GraspObject, surface_points
 from gmctl.tolerances import NORMAL_MIN_NORM
 
 #: Version of the hierarchy layout; part of the cache key so an old cache is never misread.
@@ -161,7 +162,7 @@ class Hierarchy:
         """Indices of the nodes at one level, shape (k,)."""
         return np.flatnonzero(self.level == level)
 
-    def is_leaf(self, node) -> np.ndarray:
+    def is_leaf(self, node: int | np.ndarray) -> np.ndarray:
         return self.first_child[node] < 0
 
     def to_arrays(self) -> dict:
@@ -230,7 +231,7 @@ def smooth_mask(positions: np.ndarray, normals: np.ndarray, radius: float, max_v
     return mask
 
 
-def object_surface_points(obj, params: HftsParams) -> tuple[np.ndarray, np.ndarray, int]:
+def object_surface_points(obj: GraspObject, params: HftsParams) -> tuple[np.ndarray, np.ndarray, int]:
     """Sample an object's surface for the hierarchy.
 
     Returns
@@ -357,7 +358,8 @@ def hierarchy_key(mesh_hash: str, params: HftsParams = HftsParams()) -> str:
     return "hfts-" + hashlib.sha256(text.encode()).hexdigest()[:24]
 
 
-def build_hierarchy(obj, params: HftsParams = HftsParams(), keep=None) -> Hierarchy:
+def build_hierarchy(obj: GraspObject, params: HftsParams = HftsParams(),
+                    keep: Callable[[np.ndarray], np.ndarray] | None = None) -> Hierarchy:
     """Build the HFTS of an object: sample, filter unsmooth points, down-sample, cluster.
 
     Parameters
@@ -393,7 +395,8 @@ def build_hierarchy(obj, params: HftsParams = HftsParams(), keep=None) -> Hierar
     return tree
 
 
-def load_or_build_hierarchy(obj, params: HftsParams = HftsParams(), cache=None, keep=None,
+def load_or_build_hierarchy(obj: GraspObject, params: HftsParams = HftsParams(), cache: Any = None,
+                            keep: Callable[[np.ndarray], np.ndarray] | None = None,
                             keep_key: str = "") -> tuple[Hierarchy, bool]:
     """The object's hierarchy from the cache, or built (and put in the cache).
 
@@ -435,7 +438,8 @@ _BUILT: "OrderedDict[str, Hierarchy]" = OrderedDict()
 _BUILT_MAX = 8
 
 
-def _recently_built(key, obj, params, keep=None):
+def _recently_built(key: str, obj: GraspObject, params: HftsParams,
+                    keep: Callable[[np.ndarray], np.ndarray] | None = None) -> Hierarchy:
     tree = _BUILT.get(key)  # the key names the point filter too
     if tree is None:
         tree = build_hierarchy(obj, params, keep)

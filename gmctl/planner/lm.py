@@ -24,6 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gmctl.grasp.pose import skew
 from gmctl.hand.kinematics import forward_kinematics
@@ -77,7 +78,8 @@ def rotations_from_vectors(omega: np.ndarray) -> np.ndarray:
 class _Problem:
     """Residuals and Jacobians of B starts of one grasp."""
 
-    def __init__(self, contacts, contact_normals, normal_weight, joint_step):
+    def __init__(self, contacts: np.ndarray, contact_normals: np.ndarray, normal_weight: float,
+                 joint_step: float) -> None:
         self.contacts = contacts
         self.contact_normals = contact_normals
         self.weight = float(normal_weight)
@@ -85,7 +87,8 @@ class _Problem:
         steps = self.step * np.eye(N_JOINTS)
         self.offsets = np.concatenate([np.zeros((1, N_JOINTS)), steps, -steps])  # (15, 7)
 
-    def evaluate(self, theta, rotation, translation):
+    def evaluate(self, theta: np.ndarray, rotation: np.ndarray,
+                 translation: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Residuals (B, 18), cost (B,) and Jacobian (B, 18, 13) at the given states."""
         b = theta.shape[0]
         tips, pads = forward_kinematics((theta[:, None, :] + self.offsets).reshape(-1, N_JOINTS))
@@ -110,8 +113,9 @@ class _Problem:
         return residual, cost, jac
 
 
-def solve_batch(contacts, contact_normals, theta0, rotation0, translation0, *, normal_weight,
-                settings: LmSettings = LmSettings()):
+def solve_batch(contacts: ArrayLike, contact_normals: ArrayLike, theta0: ArrayLike, rotation0: ArrayLike,
+                translation0: ArrayLike, *, normal_weight: float,
+                settings: LmSettings = LmSettings()) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """Post-optimise B starts of one grasp at once.
 
     Parameters

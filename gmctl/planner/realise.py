@@ -37,6 +37,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gmctl import tolerances
 from gmctl.errors import InputError
@@ -195,7 +196,7 @@ def rotation_from_vector(omega):
             + (1.0 - np.cos(angle)) / angle**2 * K @ K)
 
 
-def _left_jacobian(omega):
+def _left_jacobian(omega: np.ndarray) -> np.ndarray:
     """Left Jacobian J_l (3, 3) of SO(3): exp(omega + d) ~ exp(J_l d) exp(omega)."""
     angle = float(np.linalg.norm(omega))
     K = skew(omega)
@@ -214,7 +215,8 @@ class _GraspResiduals:
     components w (R n_i(theta) + n_c_i) (zero when the pad normal points along -n_c_i).
     """
 
-    def __init__(self, contacts, contact_normals, rotation0, normal_weight):
+    def __init__(self, contacts: np.ndarray, contact_normals: np.ndarray, rotation0: np.ndarray,
+                 normal_weight: float) -> None:
         self.contacts = contacts
         self.contact_normals = contact_normals
         self.rotation0 = rotation0
@@ -223,10 +225,10 @@ class _GraspResiduals:
         steps = _JOINT_STEP * np.eye(N_JOINTS)
         self._steps = np.concatenate([steps, -steps])  # (14, 7)
 
-    def unpack(self, x):
+    def unpack(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return x[:N_JOINTS], rotation_from_vector(x[7:10]) @ self.rotation0, x[10:13]
 
-    def __call__(self, x):
+    def __call__(self, x: np.ndarray) -> np.ndarray:
         self.nfev += 1
         theta, rotation, translation = self.unpack(x)
         tips, pads = forward_kinematics(theta[None])
@@ -234,7 +236,7 @@ class _GraspResiduals:
         r_nrm = self.weight * (pads[0] @ rotation.T + self.contact_normals)
         return np.concatenate([r_pos.ravel(), r_nrm.ravel()])
 
-    def jacobian(self, x):
+    def jacobian(self, x: np.ndarray) -> np.ndarray:
         theta, rotation, translation = self.unpack(x)
         tips, pads = forward_kinematics(theta[None] + self._steps)  # (14, 3, 3) each
         d_tips = (tips[:N_JOINTS] - tips[N_JOINTS:]) / (2 * _JOINT_STEP)  # (7, 3, 3)
@@ -255,7 +257,7 @@ class _GraspResiduals:
 
 
 # ------------------------------------------------------------------ public API
-def initial_pose(theta, positions):
+def initial_pose(theta: ArrayLike, positions: ArrayLike) -> tuple[np.ndarray, float]:
     """The hand pose H0 that fits the fingertips F(theta) onto the contacts.
 
     Parameters
@@ -279,7 +281,7 @@ def initial_pose(theta, positions):
     return pose, _placed_error(tips[0], pose, positions)
 
 
-def initial_poses(thetas, positions):
+def initial_poses(thetas: ArrayLike, positions: ArrayLike) -> np.ndarray:
     """H0 of each of several configurations (B, 7) for one set of contacts (3, 3): (B, 4, 4)."""
     tips, _ = forward_kinematics(np.asarray(thetas, dtype=float))
     target = np.broadcast_to(np.asarray(positions, dtype=float), tips.shape)
@@ -287,7 +289,7 @@ def initial_poses(thetas, positions):
     return pose_matrix(rotation, translation)
 
 
-def fingertip_error(theta, pose, positions):
+def fingertip_error(theta: ArrayLike, pose: np.ndarray, positions: np.ndarray) -> float:
     """Mean distance (m) between the fingertips of ``theta`` placed by ``pose`` and the contacts.
 
     Parameters
@@ -302,13 +304,13 @@ def fingertip_error(theta, pose, positions):
     return _placed_error(tips[0], pose, positions)
 
 
-def _placed_error(tips, pose, positions):
+def _placed_error(tips: np.ndarray, pose: np.ndarray, positions: np.ndarray) -> float:
     """Mean distance (m) between fingertips (3, 3) in the palm frame placed by ``pose`` and the contacts."""
     placed = tips @ pose[:3, :3].T + pose[:3, 3]
     return float(np.mean(np.linalg.norm(placed - positions, axis=1)))
 
 
-def normal_misalignment(theta, pose, normals):
+def normal_misalignment(theta: ArrayLike, pose: np.ndarray, normals: np.ndarray) -> float:
     """Mean angle (rad) between the turned fingertip pad normals and the inward normals -n_i.
 
     Parameters
@@ -324,8 +326,9 @@ def normal_misalignment(theta, pose, normals):
     return float(np.mean(np.arccos(cosines)))
 
 
-def post_optimise(positions, normals, theta0, pose0, *, normal_weight=DEFAULT_NORMAL_WEIGHT,
-                  max_nfev=DEFAULT_MAX_NFEV):
+def post_optimise(positions: ArrayLike, normals: ArrayLike, theta0: ArrayLike, pose0: np.ndarray, *,
+                  normal_weight: float = DEFAULT_NORMAL_WEIGHT,
+                  max_nfev: int = DEFAULT_MAX_NFEV) -> tuple[np.ndarray, np.ndarray, int]:
     """Bounded least-squares refinement of the joints and the hand pose (one start).
 
     Parameters
@@ -357,7 +360,7 @@ def post_optimise(positions, normals, theta0, pose0, *, normal_weight=DEFAULT_NO
     return theta[0], pose_matrix(_orthonormalise(rotation[0]), translation[0])[0], nfev
 
 
-def _orthonormalise(rotation):
+def _orthonormalise(rotation: np.ndarray) -> np.ndarray:
     """Nearest proper rotation (removes round-off of the composed rotations)."""
     u, _, vt = np.linalg.svd(rotation)
     fixed = u @ vt
@@ -367,7 +370,7 @@ def _orthonormalise(rotation):
     return fixed
 
 
-def _check_contacts(positions, normals):
+def _check_contacts(positions: ArrayLike, normals: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     positions = np.asarray(positions, dtype=float)
     normals = np.asarray(normals, dtype=float)
     if positions.shape != (3, 3) or normals.shape != (3, 3):
@@ -382,7 +385,7 @@ def _check_contacts(positions, normals):
     return positions, normals / lengths[:, None]
 
 
-def _check_theta(theta0):
+def _check_theta(theta0: ArrayLike) -> np.ndarray:
     theta0 = np.asarray(theta0, dtype=float).reshape(-1)
     if theta0.shape != (N_JOINTS,) or not np.all(np.isfinite(theta0)):
         raise InputError(f"theta0 must be {N_JOINTS} finite joint angles, got shape {theta0.shape}")
@@ -438,7 +441,7 @@ def realise_grasp(positions: np.ndarray, normals: np.ndarray, theta0: np.ndarray
     if obj is not None and scene is None:
         scene = get_scene(obj)
 
-    def judge(joints, pose):
+    def judge(joints: np.ndarray, pose: np.ndarray) -> tuple[bool, tuple]:
         self_collision = bool(np.asarray(checker.in_collision(joints[None])).reshape(-1)[0])
         touching = (object_collisions(scene, joints, pose, clearance=clearance)
                     if scene is not None else ())
@@ -494,7 +497,8 @@ def realise_grasp(positions: np.ndarray, normals: np.ndarray, theta0: np.ndarray
         object_checked=object_checked, theta0=theta0, pose0=pose0, nfev=int(nfev))
 
 
-def object_collisions(scene, joints, pose, *, clearance=0.0):
+def object_collisions(scene: HandObjectScene, joints: np.ndarray, pose: np.ndarray, *,
+                      clearance: float = 0.0) -> tuple:
     """Names of the links that touch the object against the rule of this module.
 
     Parameters

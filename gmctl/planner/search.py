@@ -36,8 +36,10 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gmctl.errors import InputError, PlanningError
 from gmctl.grasp.code import contact_radius, grasp_code
@@ -54,6 +56,8 @@ from gmctl.grasp.quality import (
     q1_upper_bound,
 )
 from gmctl.heuristic.base import KINDS  # the kinds the search accepts
+from gmctl.objects import GraspObject
+from gmctl.planner.hfts import Hierarchy
 
 #: HFTS iterations per level (the paper's value).
 DEFAULT_ITERATIONS = 40
@@ -215,34 +219,39 @@ class SearchSpace:
         qhull on every proposal: slower, and the same grasps (the tests check that).
     """
 
-    def __init__(self, hierarchy, center, torque_scale, heuristic, kind, alpha=None, mu=DEFAULT_MU,
-                 edges=DEFAULT_EDGES, bound_iterations=BOUND_ITERATIONS,
-                 top_bound_iterations=TOP_BOUND_ITERATIONS, prune=True):
+    def __init__(self, hierarchy: Hierarchy, center: ArrayLike, torque_scale: float, heuristic: Any, kind: str,
+                 alpha: float | None = None, mu: float = DEFAULT_MU, edges: int = DEFAULT_EDGES,
+                 bound_iterations: int = BOUND_ITERATIONS, top_bound_iterations: int = TOP_BOUND_ITERATIONS,
+                 prune: bool = True) -> None:
         self.kind = check_kind(kind)
         self.tree = hierarchy
         self.center = np.asarray(center, float)
         self.torque_scale = float(torque_scale)
         self.heuristic = heuristic
         self.uses_quality = kind != "rstar"
-        self.alpha = float(DEFAULT_ALPHA[kind] if alpha is None else alpha) if self.uses_quality else None
-        if self.uses_quality and not np.isfinite(self.alpha):
+        chosen = DEFAULT_ALPHA[kind] if alpha is None else alpha
+        #: weight of R in Gamma (None for ``rstar``, whose objective is R* alone)
+        self.alpha: float | None = float(chosen) if self.uses_quality and chosen is not None else None
+        if self.uses_quality and (self.alpha is None or not np.isfinite(self.alpha)):
             raise InputError(f"alpha must be a finite number, got {alpha}")
+        self._weight = self.alpha if self.alpha is not None else 0.0   # alpha as a float, for the arithmetic
         self.mu = float(mu)
         self.edges = int(edges)
         self.bound_iterations = int(bound_iterations)
         self.top_bound_iterations = int(top_bound_iterations)
         self.prune = bool(prune)
         self.stats = SearchStats()
-        self._q1 = {}
-        self._tables = {}
+        self._q1: dict[tuple[int, int, int], float] = {}
+        self._tables: dict[tuple, LevelTable] = {}
         self.start_level, self.start_nodes = self._find_start_level()
 
     @classmethod
-    def for_object(cls, hierarchy, obj, heuristic, kind, alpha=None, **kwargs) -> "SearchSpace":
+    def for_object(cls, hierarchy: Hierarchy, obj: GraspObject, heuristic: Any, kind: str,
+                   alpha: float | None = None, **kwargs: Any) -> "SearchSpace":
         """The search space of a ``GraspObject`` (its centre of mass and torque scale)."""
         return cls(hierarchy, obj.center_mass, obj.torque_scale, heuristic, kind, alpha=alpha, **kwargs)
 
-    def _find_start_level(self):
+    def _find_start_level(self) -> tuple[int, np.ndarray]:
         tree = self.tree
         for level in range(1, tree.depth + 1):
             nodes = tree.nodes_at(level)
@@ -282,7 +291,7 @@ class SearchSpace:
         if not self.uses_quality:
             return float(table.reach[row]), None
         q = self.exact_quality(table, row)
-        return q + self.alpha * float(table.reach[row]), q
+        return q + self._weight * float(table.reach[row]), q
 
     def gamma_upper(self, table: LevelTable) -> np.ndarray:
         """Upper bound on Gamma of every row, shape (K,) (exact for ``rstar``)."""
@@ -291,7 +300,7 @@ class SearchSpace:
         if not self.prune:
             return np.where(table.valid, np.inf, -np.inf)
         with np.errstate(invalid="ignore"):  # alpha = 0 times the -inf of invalid rows
-            upper = table.q_upper + self.alpha * table.reach
+            upper = table.q_upper + self._weight * table.reach
         return np.where(table.valid, upper, -np.inf)
 
     # -------------------------------------------------------------- tables
@@ -302,7 +311,7 @@ class SearchSpace:
             return np.hstack([code, contact_radius(positions, self.center)[:, None]])
         return code
 
-    def table(self, lists, bound_iterations: int | None = None) -> LevelTable:
+    def table(self, lists: Sequence[ArrayLike], bound_iterations: int | None = None) -> LevelTable:
         """The (cached) table of the product of three candidate lists.
 
         Parameters
@@ -312,13 +321,13 @@ class SearchSpace:
         bound_iterations : int, optional
             Refinement steps of the Q1 bound (default ``self.bound_iterations``).
         """
-        lists = tuple(np.asarray(values, dtype=np.int64) for values in lists)
-        key = tuple(tuple(values.tolist()) for values in lists)
+        arrays = tuple(np.asarray(values, dtype=np.int64) for values in lists)
+        key = tuple(tuple(values.tolist()) for values in arrays)
         found = self._tables.get(key)
         if found is not None:
             self.stats.table_hits += 1
             return found
-        grid = np.stack(np.meshgrid(*lists, indexing="ij"), axis=-1).reshape(-1, 3)
+        grid = np.stack(np.meshgrid(*arrays, indexing="ij"), axis=-1).reshape(-1, 3)
         valid = (grid[:, 0] != grid[:, 1]) & (grid[:, 1] != grid[:, 2]) & (grid[:, 0] != grid[:, 2])
         k = grid.shape[0]
         reach = np.full(k, -np.inf)
@@ -352,12 +361,13 @@ class SearchSpace:
                     iterations = self.bound_iterations if bound_iterations is None else bound_iterations
                     self._fill_quality(hopeful, wrenches, q_upper, known, directions, iterations)
                 self.stats.time_bound += time.perf_counter() - start
-        table = LevelTable(lists=lists, nodes=grid, valid=valid, reach=reach, theta=theta, possible=possible,
+        table = LevelTable(lists=arrays, nodes=grid, valid=valid, reach=reach, theta=theta, possible=possible,
                            q_upper=q_upper, wrenches=wrenches, directions=directions, known=known)
         self._tables[key] = table
         return table
 
-    def _fill_quality(self, hopeful, wrenches, q_upper, known, directions, iterations):
+    def _fill_quality(self, hopeful: np.ndarray, wrenches: np.ndarray, q_upper: np.ndarray, known: np.ndarray,
+                      directions: np.ndarray, iterations: int) -> None:
         """Q1 of a table's hopeful rows: exact (``known``) where the polygon method decides it.
 
         Every row at once (:func:`gmctl.grasp.polygon_q1.exact_q1_rows`, about 0.1 ms a row):
@@ -385,7 +395,7 @@ class SearchSpace:
             score = table.reach
         else:
             with np.errstate(invalid="ignore"):
-                score = table.q_upper + self.alpha * table.reach
+                score = table.q_upper + self._weight * table.reach
         return int(np.argmax(np.where(table.valid, score, -np.inf)))
 
     def candidates(self, node: int) -> np.ndarray:
@@ -395,7 +405,8 @@ class SearchSpace:
 
 
 # ------------------------------------------------------------------ the search
-def _hill_climb(space: SearchSpace, table: LevelTable, start: int, iterations: int, rng, swaps: bool):
+def _hill_climb(space: SearchSpace, table: LevelTable, start: int, iterations: int, rng: np.random.Generator,
+                swaps: bool) -> tuple[int, float, float | None, int, int]:
     """40-iteration (``iterations``) stochastic hill climbing on one level's table.
 
     Returns (row, gamma, q, proposals, exact_evaluations).
