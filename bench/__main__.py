@@ -14,7 +14,7 @@ import time
 import bench
 
 
-def main(argv):
+def main(argv) -> None:
     parser = argparse.ArgumentParser(prog="python -m bench", description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="*", help="run only the benchmarks whose name contains one of these")
     parser.add_argument("--baseline", metavar="DIR", help="a baseline checkout to compare with (e.g. /work/wt-base)")

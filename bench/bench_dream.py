@@ -35,7 +35,7 @@ def _experiences(n=40, seed=0):
             "code": fingertip_codes(joints), "r": np.full(n, 0.01)}
 
 
-def run():
+def run() -> None:
     params = EvolutionParams(n_samples=100_000)
     with tempfile.TemporaryDirectory() as folder:
         store = Store(folder)

@@ -18,7 +18,7 @@ GRASPS = 10
 OBJECTS = ("rivella", "box", "ball")
 
 
-def run():
+def run() -> None:
     from gmctl.manifold.dream import bootstrap
     from gmctl.manifold.evolve import EvolutionParams
     from gmctl.report.evaluate import Evaluator, evaluate_generation

@@ -34,7 +34,7 @@ def _generations(n_samples: int) -> list[dict]:
     return records
 
 
-def run():
+def run() -> None:
     for n_samples, target in ((100_000, "make paper: 100 of them"), (20_000, "make paper: 300 of them")):
         records = _generations(n_samples)
         timings = {key: np.mean([r["timings_s"][key] for r in records]) for key in ("plan", "execute", "dream")}

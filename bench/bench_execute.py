@@ -29,7 +29,7 @@ def planned_grasps(name, heuristic, n=GRASPS_PER_OBJECT, seed=1):
     return obj, records
 
 
-def run():
+def run() -> None:
     joints = sample_free(3000, seed=0)
     heuristic = KdTreeHeuristic().fit(grasp_code(*forward_kinematics(joints)), joints)
     rates, outcomes = [], []
@@ -41,7 +41,7 @@ def run():
         per_object = [execute_grasp(r, obj, scene) for r in records]
         outcomes += per_object
 
-        def all_grasps(records=records, obj=obj, scene=scene):   # this object's, bound now
+        def all_grasps(records=records, obj=obj, scene=scene) -> None:   # this object's, bound now
             for record in records:
                 execute_grasp(record, obj, scene)
 

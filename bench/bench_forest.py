@@ -28,7 +28,7 @@ def synthetic_training_set(n=N_SAMPLES, seed=0):
     return np.hstack([distances, normals]), joints
 
 
-def run():
+def run() -> None:
     codes, joints = synthetic_training_set()
     queries = codes[np.random.default_rng(1).choice(len(codes), 1000, replace=False)]
 

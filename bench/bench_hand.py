@@ -10,7 +10,7 @@ from gmctl.hand.kinematics import forward_kinematics, link_segments
 from gmctl.hand.model import LOWER, UPPER
 
 
-def run():
+def run() -> None:
     rng = np.random.default_rng(0)
     batch = rng.uniform(LOWER, UPPER, size=(100_000, 7))
 

@@ -391,7 +391,7 @@ def _bic_subsample_check():
     return sub.n_components, full.n_components
 
 
-def run():
+def run() -> None:
     from gmctl.manifold.evolve import PRESETS, evolve
 
     checker, sample_free, kind = get_checker()

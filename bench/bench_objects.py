@@ -10,7 +10,7 @@ from gmctl.objects import load_object, surface_points
 from gmctl.objects.catalogue import SPECS
 
 
-def run():
+def run() -> None:
     build = timeit(lambda: [spec.build() for spec in SPECS.values()], repeat=3, warmup=1)
     figure("build all 12 built-in meshes (uncached)", 1e3 * np.median(build), "ms", "< 1000 ms")
     jug = timeit(lambda: SPECS["jug"].build(), repeat=5, warmup=1)

@@ -20,7 +20,7 @@ N_SAMPLES = 10_000
 LOADS = (1.0, 3.0, 10.0)
 
 
-def run():
+def run() -> None:
     from gmctl.hand.collision import sample_free
     from gmctl.heuristic.training import train_forest
     from gmctl.objects import load_object

@@ -53,7 +53,7 @@ def _rstar(records, objects):
     return RStar(forest, [obj.mesh_hash for obj in objects.values()], generation=0)
 
 
-def _report(label, records, kind, cpu=None):
+def _report(label, records, kind, cpu=None) -> None:
     times = np.array([r["time_s"] for r in records])
     figure(f"{label}: time per grasp, median", np.median(times), "s", f"< {TARGET_S} s")
     figure(f"{label}: time per grasp, p90", np.percentile(times, 90), "s")
@@ -83,7 +83,7 @@ def _timed(records):
         cpu.append(time.process_time() - start)
 
 
-def _alpha_ranges(objects, trees, forest, kdtree):
+def _alpha_ranges(objects, trees, forest, kdtree) -> None:
     """The Q and R spans over the top-level tables, and the alpha they imply."""
     from gmctl.planner.search import SearchSpace
 
@@ -99,7 +99,7 @@ def _alpha_ranges(objects, trees, forest, kdtree):
             figure(f"{name} {kind}: implied alpha (Q span {q_span:.3f} / R span)", q_span / r_span, "")
 
 
-def run():
+def run() -> None:
     from gmctl.objects import load_object
     from gmctl.planner.hfts import build_hierarchy
     from gmctl.planner.plan import plan_grasps
@@ -140,7 +140,7 @@ class _TreeCache:
     def cache_get(self, key):
         return self.entries.get(key)
 
-    def cache_put(self, key, arrays, meta=None):
+    def cache_put(self, key, arrays, meta=None) -> None:
         self.entries[key] = (arrays, meta or {})
 
 

@@ -43,7 +43,7 @@ def make_meshes(folder: Path, count: int = N_MESHES, seed: int = 0) -> list[Obje
     return specs
 
 
-def run():
+def run() -> None:
     with tempfile.TemporaryDirectory(prefix="gmctl-bench-many-") as folder:
         folder = Path(folder)
         store = Store(folder / "store")

@@ -25,7 +25,7 @@ def _sphere_triples(count, seed):
     return RADIUS * directions, normals
 
 
-def run():
+def run() -> None:
     center = np.zeros(3)
     positions, normals = _sphere_triples(500, seed=0)
     per_call = []

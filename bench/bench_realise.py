@@ -30,7 +30,7 @@ def _cases(rng, thetas):
     return cases
 
 
-def _run_starts(label, cases, starts, checker):
+def _run_starts(label, cases, starts, checker) -> None:
     from gmctl.planner.realise import realise_grasp
 
     times, before, after, valid, nfev = [], [], [], [], []
@@ -53,7 +53,7 @@ def _run_starts(label, cases, starts, checker):
     figure(f"{label}: residual evaluations, median", float(np.median(nfev)), "")
 
 
-def run():
+def run() -> None:
     from gmctl.grasp.code import grasp_code
     from gmctl.hand.collision import SelfCollisionChecker, sample_free
     from gmctl.hand.kinematics import forward_kinematics

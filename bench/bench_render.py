@@ -22,7 +22,7 @@ def box_picture():
                         normals=normals, caption="#0 box", status="valid", ok=True)
 
 
-def run():
+def run() -> None:
     picture = box_picture()
     for views, (width, height) in ((1, (480, 360)), (2, (480, 360)), (3, (640, 480))):
         with GraspRenderer(RenderSettings(width=width, height=height, views=views)) as renderer:

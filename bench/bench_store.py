@@ -22,7 +22,7 @@ def _generation(rng, parent, n=N_SAMPLES, n_exp=40):
         experience_joints=rng.normal(size=(n_exp if parent >= 0 else 0, 7)), stats={"new_samples": 0})
 
 
-def run():
+def run() -> None:
     rng = np.random.default_rng(0)
     with tempfile.TemporaryDirectory() as root:
         store = Store(root)
@@ -56,7 +56,7 @@ def run():
         assert report.sound
         figure("verify (10 generations of 5.9 MB, 52 batches)", elapsed, "s", "< 2 s")
 
-        def lock_cycle():
+        def lock_cycle() -> None:
             with store.lock():
                 pass
 

@@ -47,7 +47,7 @@ def measure(obj, heuristic, store, n=N_GRASPS):
     return analytic, hull_ok, parts_ok, parts, reasons
 
 
-def main(argv):
+def main(argv) -> None:
     store = Store(argv[0] if argv else "store")
     heuristic, generation = load_heuristic(store, "forest", seed=0)
     print(f"forest of generation {generation}, {N_GRASPS} distinct grasps per object, free space, seed 0")

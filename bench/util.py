@@ -17,7 +17,7 @@ def timeit(fn, repeat=20, warmup=2):
     return np.array(times)
 
 
-def figure(name, value, unit, target=None):
+def figure(name, value, unit, target=None) -> None:
     """Print one figure, with its target beside it when there is one."""
     line = f"   {name:<56s} {value:>12.4g} {unit}"
     if target is not None:

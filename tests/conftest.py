@@ -2,8 +2,19 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import TYPE_CHECKING, Callable
+
 import pytest
-from helpers import run_cli
+from helpers import CliResult, run_cli
+
+if TYPE_CHECKING:   # for the annotations only: the fixtures import gmctl when first used
+    import numpy as np
+
+    from gmctl.heuristic.scaling import StandardisedReach
+    from gmctl.objects import GraspObject
+    from gmctl.planner.hfts import Hierarchy
+    from gmctl.sim.decompose import ConvexParts
 
 #: Modules whose tests take longest (make paper-quick end to end, the evolution loop, the wheel
 #: in a fresh venv, decompositions, reports), run first: under ``pytest -n 2`` (make test) the
@@ -13,14 +24,14 @@ LONGEST_FIRST = ("test_paper.py", "test_evolve.py", "test_packaging.py", "test_d
                  "test_terminal.py", "test_dream.py", "test_manifold.py", "test_reach_scale.py")
 
 
-def pytest_collection_modifyitems(config, items):
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Longest modules first (a stable sort: the order within each module is kept)."""
     rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
 
 
 @pytest.fixture(scope="session")
-def samples():
+def samples() -> np.ndarray:
     """3000 uniform collision-free configurations (a small generation 0)."""
     from gmctl.hand.collision import sample_free
 
@@ -28,7 +39,7 @@ def samples():
 
 
 @pytest.fixture(scope="session")
-def forest(samples):
+def forest(samples: np.ndarray) -> StandardisedReach:
     """The forest R trained on ``samples`` (the paper's settings), its reach standardised as a
     generation's is (gmctl.heuristic.scaling; the default alpha assumes it)."""
     from gmctl.heuristic.scaling import standardised
@@ -38,14 +49,14 @@ def forest(samples):
 
 
 @pytest.fixture(scope="session")
-def box():
+def box() -> GraspObject:
     from gmctl.objects import load_object
 
     return load_object("box")
 
 
 @pytest.fixture(scope="session")
-def box_tree(box):
+def box_tree(box: GraspObject) -> Hierarchy:
     """The HFTS of the box with the default parameters."""
     from gmctl.planner.hfts import build_hierarchy
 
@@ -53,7 +64,7 @@ def box_tree(box):
 
 
 @pytest.fixture(scope="session")
-def jug_parts():
+def jug_parts() -> ConvexParts:
     """The jug's convex parts (CoACD, default settings), decomposed once per test process.
 
     They stay in the process's memory of decompositions, so a test that asks for them (or runs
@@ -70,7 +81,7 @@ SMALL_DREAM = ["--samples", "3000", "--trees", "3", "--depth", "6"]
 
 
 @pytest.fixture(scope="session")
-def small_store_template(tmp_path_factory):
+def small_store_template(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A store bootstrapped once by ``gmctl dream`` with ``SMALL_DREAM`` (seed 0); copy it, never
     write to it (``helpers.copy_small_store``)."""
     path = tmp_path_factory.mktemp("template") / "store"
@@ -80,6 +91,6 @@ def small_store_template(tmp_path_factory):
 
 
 @pytest.fixture
-def cli():
+def cli() -> Callable[..., CliResult]:
     """The CLI runner: ``cli(["hand", "--json"])`` -> CliResult."""
     return run_cli

@@ -9,6 +9,8 @@ from __future__ import annotations
 import json
 import shutil
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Sequence
 
 from click.testing import CliRunner
 
@@ -19,14 +21,15 @@ class CliResult:
     stdout: str
     stderr: str
 
-    def json(self):
+    def json(self) -> Any:
         return json.loads(self.stdout)
 
-    def ndjson(self):
+    def ndjson(self) -> list:
         return [json.loads(line) for line in self.stdout.splitlines() if line.strip()]
 
 
-def run_cli(args, input=None, env=None) -> CliResult:
+def run_cli(args: Sequence[object], input: str | bytes | None = None,
+            env: Mapping[str, str | None] | None = None) -> CliResult:
     """Run ``gmctl ARGS`` through ``gmctl.cli.main.main`` (the console script's path),
     so the exit codes and one-line errors are those a user sees."""
     from gmctl.cli.main import main
@@ -56,7 +59,7 @@ def assert_clean_error(result: CliResult, exit_code: int, *needles: str) -> None
         assert needle.lower() in result.stderr.lower(), (needle, result.stderr)
 
 
-def copy_small_store(template, path):
+def copy_small_store(template: Path, path: Path) -> Path:
     """A fresh copy of the bootstrapped template at ``path`` (what ``gmctl dream`` would write)."""
     shutil.copytree(template, path)
     return path

@@ -55,7 +55,7 @@ def _polygon(edges: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray
     return u, v, np.roll(u, 1, axis=0), np.roll(u, -1, axis=0)
 
 
-def _cross(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+def cross_product(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Cross products of broadcast (..., 3) arrays (np.cross costs more on small arrays)."""
     x0, x1, x2 = x[..., 0], x[..., 1], x[..., 2]
     y0, y1, y2 = y[..., 0], y[..., 1], y[..., 2]
@@ -149,12 +149,12 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
     # polygon m has n . w - det = num_m (v_jm . u_l - 1): all on the low side iff every num_k >= 0.
     cols = np.eye(3)[None, :, :, None] + P.transpose(0, 2, 1, 3)           # (N, k, 3, E): c_k(j)
     c0, c1, c2 = (cols[:, k].transpose(0, 2, 1) for k in range(3))         # (N, E, 3) each
-    x12 = _cross(c1[:, :, None, :], c2[:, None, :, :])                     # (N, E1, E2, 3)
+    x12 = cross_product(c1[:, :, None, :], c2[:, None, :, :])                     # (N, E1, E2, 3)
     det = (c0 @ x12.reshape(n, e * e, 3).transpose(0, 2, 1)).reshape(n, e, e, e)   # (N, E0, E1, E2)
     ones = np.ones(3)
     num0 = x12.sum(axis=-1)[:, None, :, :]                                 # (N, 1, E1, E2)
-    num1 = (c0 @ _cross(ones, c2).transpose(0, 2, 1))[:, :, None, :]       # (N, E0, 1, E2)
-    num2 = (c0 @ _cross(c1, ones).transpose(0, 2, 1))[:, :, :, None]       # (N, E0, E1, 1)
+    num1 = (c0 @ cross_product(ones, c2).transpose(0, 2, 1))[:, :, None, :]       # (N, E0, 1, E2)
+    num2 = (c0 @ cross_product(c1, ones).transpose(0, 2, 1))[:, :, :, None]       # (N, E0, E1, 1)
     norm2 = (num0**2 * d[:, 0, :, None, None] + num1**2 * d[:, 1, None, :, None]
              + num2**2 * d[:, 2, None, None, :]
              + 2 * num0 * num1 * (ht[:, 0] @ h[:, 1])[:, :, :, None]

@@ -54,7 +54,7 @@ def fit_rigid(source: ArrayLike, target: ArrayLike) -> tuple[np.ndarray, np.ndar
                          f"and {target.shape}")
     source_mean = source.mean(axis=1)
     target_mean = target.mean(axis=1)
-    covariance = np.einsum("nki,nkj->nij", target - target_mean[:, None], source - source_mean[:, None])
+    covariance = (target - target_mean[:, None]).transpose(0, 2, 1) @ (source - source_mean[:, None])
     u, _, vt = np.linalg.svd(covariance)
     # Flip the weakest axis where the unconstrained optimum is a reflection.
     sign = np.sign(np.linalg.det(u @ vt))
@@ -62,7 +62,7 @@ def fit_rigid(source: ArrayLike, target: ArrayLike) -> tuple[np.ndarray, np.ndar
     correction = np.ones((source.shape[0], 3))
     correction[:, 2] = sign
     rotation = (u * correction[:, None, :]) @ vt
-    translation = target_mean - np.einsum("nij,nj->ni", rotation, source_mean)
+    translation = target_mean - (rotation @ source_mean[:, :, None])[:, :, 0]
     return rotation, translation
 
 

@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike
 from scipy.spatial import ConvexHull, QhullError
 
 from gmctl.errors import InputError
-from gmctl.grasp.polygon_q1 import exact_q1_rows
+from gmctl.grasp.polygon_q1 import cross_product, exact_q1_rows
 from gmctl.tolerances import NORMAL_MIN_NORM, Q1_MIN, WRENCH_RANK_RTOL
 
 #: Coulomb friction coefficient used by search, validation and reports alike.
@@ -106,7 +106,7 @@ def tangent_basis(positions: np.ndarray, normals: np.ndarray, center: np.ndarray
         take = usable & ~chosen
         t1[take] = tangent[take] / length[take, None]
         chosen |= take
-    t2 = np.cross(normals, t1)
+    t2 = cross_product(normals, t1)
     return t1, t2
 
 
@@ -151,7 +151,7 @@ def contact_wrenches(positions: ArrayLike, normals: ArrayLike, center: ArrayLike
             + np.sin(angles)[:, None] * t2[:, :, None, :])           # (N, k, E, 3)
     forces = -normals[:, :, None, :] + mu * ring                     # push inwards
     lever = (positions - center)[:, :, None, :]
-    torques = np.cross(np.broadcast_to(lever, forces.shape), forces) / torque_scale
+    torques = cross_product(lever, forces) / torque_scale
     wrenches = np.concatenate([forces, torques], axis=-1)
     n_grasps = positions.shape[0]
     return wrenches.reshape(n_grasps, -1, 6), valid_normals
@@ -253,7 +253,7 @@ def possible_from_wrenches(wrenches: np.ndarray, valid: np.ndarray, normals: np.
         return np.zeros(normals.shape[0], dtype=bool)
     unit = normals / np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), NORMAL_MIN_NORM)
     probes = _probe_directions(unit)                                   # (N, P, 6)
-    support = np.einsum("npd,nmd->npm", probes, wrenches).max(axis=-1)  # (N, P)
+    support = (probes @ wrenches.transpose(0, 2, 1)).max(axis=-1)      # (N, P)
     scale = np.abs(wrenches).max(axis=(1, 2))
     # Only a clearly non-positive support rules closure out (necessary condition).
     separated = np.any(support <= WRENCH_RANK_RTOL * scale[:, None], axis=1)
@@ -416,9 +416,9 @@ def q1_upper_bound(wrenches: np.ndarray, iterations: int = 50,
         if step == iterations:
             break
         grad = flat_wrenches[arg + offsets]                            # (K, S, 6)
-        grad -= np.einsum("ksd,ksd->ks", grad, directions)[..., None] * directions
+        grad -= (grad * directions).sum(axis=-1)[..., None] * directions
         directions -= (step_size / scale) * grad
-        directions /= np.sqrt(np.einsum("ksd,ksd->ks", directions, directions))[..., None]
+        directions /= np.sqrt((directions * directions).sum(axis=-1))[..., None]
         step_size *= _BOUND_DECAY
     which = best.argmin(axis=-1)
     rows = np.arange(k)

@@ -109,7 +109,7 @@ class _Problem:
         jac[:, 9:, 7:10] = -self.weight * skew(base_pads).reshape(b, 9, 3)
         jac[:, :9, 10:13] = np.tile(np.eye(3), (3, 1))
         jac[:, 9:, 10:13] = 0.0
-        cost = 0.5 * np.einsum("bi,bi->b", residual, residual)
+        cost = 0.5 * (residual * residual).sum(axis=1)
         return residual, cost, jac
 
 
@@ -157,7 +157,7 @@ def solve_batch(contacts: ArrayLike, contact_normals: ArrayLike, theta0: ArrayLi
     for _ in range(int(settings.max_iterations)):
         if not active.any():
             break
-        gradient = np.einsum("bri,br->bi", jac, residual)               # (B, 13)
+        gradient = (jac.swapaxes(1, 2) @ residual[:, :, None])[:, :, 0]  # (B, 13)
         normal = jac.swapaxes(1, 2) @ jac                                # (B, 13, 13)
         # hold joints on a bound that the descent direction would push further out
         held = np.zeros((b, 13), dtype=bool)
