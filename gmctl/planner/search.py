@@ -412,7 +412,6 @@ def _hill_climb(space: SearchSpace, table: LevelTable, start: int, iterations: i
     Returns (row, gamma, q, proposals, exact_evaluations).
     """
     shape = np.array(table.shape)
-    strides = np.array([shape[1] * shape[2], shape[2], 1])
     upper = space.gamma_upper(table)
     row = int(start)
     gamma, q = space.exact_gamma(table, row)
@@ -428,19 +427,22 @@ def _hill_climb(space: SearchSpace, table: LevelTable, start: int, iterations: i
         # polygon method decided every row): every proposal would be refused. The draws above are
         # still made, so the generator's later draws do not depend on this shortcut.
         return row, gamma, q, iterations, exact
-    for finger, fraction in zip(fingers, fractions, strict=True):
-        index = np.array(np.unravel_index(row, shape))
-        size = shape[finger]
+    # plain Python ints and floats in the loop: numpy's per-call cost on scalars was most of its time
+    sizes = [int(v) for v in shape]
+    stride0, stride1 = sizes[1] * sizes[2], sizes[2]
+    valid, upper_values = table.valid.tolist(), upper.tolist()
+    for finger, fraction in zip(fingers.tolist(), fractions.tolist(), strict=True):
+        first, rest = divmod(row, stride0)
+        index = [first, *divmod(rest, stride1)]
+        size = sizes[finger]
         new_value = (index[finger] + 1 + int(fraction * (size - 1))) % size
-        if swaps:
+        if swaps and new_value in index:
             # top level: taking another finger's node swaps the two (keeps the contacts distinct)
-            other = np.flatnonzero(index == new_value)
-            if other.size:
-                index[other[0]] = index[finger]
+            index[index.index(new_value)] = index[finger]
         index[finger] = new_value
-        new_row = int(index @ strides)
+        new_row = index[0] * stride0 + index[1] * stride1 + index[2]
         proposals += 1
-        if new_row == row or not table.valid[new_row] or upper[new_row] <= gamma:
+        if new_row == row or not valid[new_row] or upper_values[new_row] <= gamma:
             continue
         new_gamma, new_q = space.exact_gamma(table, new_row)
         exact += 1
