@@ -10,11 +10,12 @@ import importlib
 import pkgutil
 import sys
 import time
+from typing import Any
 
 import bench
 
 
-def main(argv) -> None:
+def main(argv: Any) -> None:
     parser = argparse.ArgumentParser(prog="python -m bench", description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="*", help="run only the benchmarks whose name contains one of these")
     parser.add_argument("--baseline", metavar="DIR", help="a baseline checkout to compare with (e.g. /work/wt-base)")

@@ -8,6 +8,7 @@ errors. The paper took 5-10 min per generation; our target is under 30 s.
 
 import tempfile
 import time
+from typing import Any
 
 import numpy as np
 
@@ -19,7 +20,7 @@ from gmctl.manifold.evolve import EvolutionParams
 from gmctl.store import Store
 
 
-def _experiences(n=40, seed=0):
+def _experiences(n: int = 40, seed: int = 0) -> Any:
     # two grasp-like clusters of collision-free configurations
     with SelfCollisionChecker() as checker:
         centres = sample_free(2, seed=seed, checker=checker)

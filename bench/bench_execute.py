@@ -6,6 +6,8 @@ executed again and again (open, close until contact, judge). Also the worst case
 grasp in thin air, every finger travelling to its limit.
 """
 
+from typing import Any
+
 import numpy as np
 
 from bench.util import figure, timeit
@@ -22,7 +24,7 @@ OBJECTS = ("box", "ball", "rivella")
 GRASPS_PER_OBJECT = 4
 
 
-def planned_grasps(name, heuristic, n=GRASPS_PER_OBJECT, seed=1):
+def planned_grasps(name: Any, heuristic: Any, n: Any = GRASPS_PER_OBJECT, seed: int = 1) -> Any:
     """Valid grasp records planned on a built-in object."""
     obj = load_object(name)
     records = [r for r in plan_grasps(obj, heuristic, "kdtree", n, seed, iterations=10) if r["valid"]]
@@ -41,7 +43,7 @@ def run() -> None:
         per_object = [execute_grasp(r, obj, scene) for r in records]
         outcomes += per_object
 
-        def all_grasps(records=records, obj=obj, scene=scene) -> None:   # this object's, bound now
+        def all_grasps(records: Any = records, obj: Any = obj, scene: Any = scene) -> None:   # this object's, bound now
             for record in records:
                 execute_grasp(record, obj, scene)
 

@@ -6,6 +6,7 @@ three "normal differences"), so the forest maps 6 -> 7 as in Sec. III-C.
 """
 
 import time
+from typing import Any
 
 import numpy as np
 
@@ -17,7 +18,7 @@ N_SAMPLES = 100_000
 BATCH_SIZES = (1, 16, 160, 1000)
 
 
-def synthetic_training_set(n=N_SAMPLES, seed=0):
+def synthetic_training_set(n: Any = N_SAMPLES, seed: int = 0) -> Any:
     """Joints (n, 7) uniform in [-1.5, 1.5]^7 and a smooth code-like function of them (n, 6)."""
     rng = np.random.default_rng(seed)
     joints = rng.uniform(-1.5, 1.5, size=(n, 7))

@@ -11,6 +11,7 @@ multi-generation simulation the defaults were chosen with
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 
@@ -35,20 +36,20 @@ CLUSTER_RADIUS = 0.6
 class BallChecker:
     """A stand-in for SelfCollisionChecker: configurations inside a joint-space ball collide."""
 
-    def __init__(self, center, radius):
+    def __init__(self, center: Any, radius: Any) -> None:
         self.center = np.asarray(center, dtype=float)
         self.radius = float(radius)
 
-    def in_collision(self, joints):
+    def in_collision(self, joints: Any) -> Any:
         return np.linalg.norm(np.asarray(joints) - self.center, axis=1) < self.radius
 
 
-def fake_checker():
+def fake_checker() -> Any:
     """The ball checker used when the real one is missing: fingers curled hard inwards collide."""
     return BallChecker([0.8, 1.4, 1.4, 1.4, 1.4, 1.4, 1.4], 1.0)
 
 
-def get_checker():
+def get_checker() -> Any:
     """The real SelfCollisionChecker and sample_free if importable, else the fake and a uniform sampler."""
     from gmctl.hand.model import LOWER, UPPER
 
@@ -61,7 +62,7 @@ def get_checker():
         print(f"   note: using a fake ball checker ({type(exc).__name__}: {exc})", flush=True)
         checker = fake_checker()
 
-        def uniform_free(n, seed):
+        def uniform_free(n: Any, seed: Any) -> Any:
             rng = np.random.default_rng(seed)
             out = np.empty((0, 7))
             while len(out) < n:
@@ -72,7 +73,7 @@ def get_checker():
         return checker, uniform_free, "fake"
 
 
-def draw_experiences(rng, per_cluster=20, checker=None, centres=CLUSTER_CENTRES, std=CLUSTER_STD):
+def draw_experiences(rng: Any, per_cluster: int = 20, checker: Any = None, centres: Any = CLUSTER_CENTRES, std: Any = CLUSTER_STD) -> Any:
     """Experiences in clusters: per_cluster draws of N(centre, std^2 I) inside limits and C_free.
 
     Returns
@@ -93,13 +94,13 @@ def draw_experiences(rng, per_cluster=20, checker=None, centres=CLUSTER_CENTRES,
     return np.concatenate(out)
 
 
-def fraction_near(samples, centres=CLUSTER_CENTRES, radius=CLUSTER_RADIUS):
+def fraction_near(samples: Any, centres: Any = CLUSTER_CENTRES, radius: Any = CLUSTER_RADIUS) -> Any:
     """Fraction of the samples within ``radius`` of any centre."""
     dist = np.linalg.norm(samples[:, None, :] - centres[None, :, :], axis=2).min(axis=1)
     return float(np.mean(dist < radius))
 
 
-def simulate(params, n_generations, initial, checker, seed=0, per_cluster=20, log=None):
+def simulate(params: Any, n_generations: Any, initial: Any, checker: Any, seed: int = 0, per_cluster: int = 20, log: Any = None) -> Any:
     """Run Alg. 1 for several generations with experiences drawn afresh from the two clusters.
 
     Parameters
@@ -162,8 +163,8 @@ FEEDBACK_SAMPLES = 5000
 FEEDBACK_PER_CLUSTER = 10
 
 
-def draw_feedback_experiences(samples, rng, per_cluster, checker, centres=CLUSTER_CENTRES, std=CLUSTER_STD,
-                              candidates=FEEDBACK_CANDIDATES, keep=POSTOPT_KEEP):
+def draw_feedback_experiences(samples: Any, rng: Any, per_cluster: Any, checker: Any, centres: Any = CLUSTER_CENTRES, std: Any = CLUSTER_STD,
+                              candidates: Any = FEEDBACK_CANDIDATES, keep: Any = POSTOPT_KEEP) -> Any:
     """Experiences that come from the manifold's own neighbourhoods, as the planner's grasps do.
 
     For each experience, ``candidates`` target grasps t ~ N(centre, std^2 I) (the object's
@@ -204,8 +205,8 @@ def draw_feedback_experiences(samples, rng, per_cluster, checker, centres=CLUSTE
     return np.concatenate(out)
 
 
-def simulate_feedback(params, n_generations, initial, checker, seed=0, per_cluster=FEEDBACK_PER_CLUSTER,
-                      log=None, schedule=None, scale=1.0, bic_settings=None):
+def simulate_feedback(params: Any, n_generations: Any, initial: Any, checker: Any, seed: int = 0, per_cluster: Any = FEEDBACK_PER_CLUSTER,
+                      log: Any = None, schedule: Any = None, scale: float = 1.0, bic_settings: Any = None) -> Any:
     """Alg. 1 over generations as ``gmctl dream`` runs it, experiences fed back from the manifold.
 
     Like :func:`simulate`, but each generation's experiences come from
@@ -264,7 +265,7 @@ STABLE_WINDOW = StabilityCriterion().window
 STABLE_FRACTION = StabilityCriterion().fraction
 
 
-def stable_generation(sizes, fraction=STABLE_FRACTION, window=STABLE_WINDOW):
+def stable_generation(sizes: Any, fraction: Any = STABLE_FRACTION, window: Any = STABLE_WINDOW) -> Any:
     """The first generation from which the evolution counts as stable (None: not within the run).
 
     :func:`gmctl.manifold.stability.first_stable` of |S_n| of generations 1 .. n.
@@ -272,7 +273,7 @@ def stable_generation(sizes, fraction=STABLE_FRACTION, window=STABLE_WINDOW):
     return first_stable(sizes, StabilityCriterion(window=window, fraction=fraction))
 
 
-def plot_curve(rows, path, title, stable_at=None):
+def plot_curve(rows: Any, path: Any, title: Any, stable_at: Any = None) -> Any:
     """|S_n| over generations with its 5-generation mean, the threshold and the stable generation (PNG)."""
     import matplotlib
 
@@ -315,8 +316,8 @@ CALIBRATION_SCALE = 0.1
 CALIBRATION_GENERATIONS = 100
 
 
-def calibrate(out_dir, presets=("aggressive", "balanced", "balanced-random", "conservative"),
-              generations=CALIBRATION_GENERATIONS, seed=3, log=print):
+def calibrate(out_dir: Any, presets: Any = ("aggressive", "balanced", "balanced-random", "conservative"),
+              generations: Any = CALIBRATION_GENERATIONS, seed: int = 3, log: Any = print) -> Any:
     """Run the feedback simulation for each preset; write its rows (JSON) and curve (PNG).
 
     EM: a quarter of the manifold (as 2*10^4 of 10^5), one k-means++ start per m beside the warm
@@ -347,7 +348,7 @@ def calibrate(out_dir, presets=("aggressive", "balanced", "balanced-random", "co
     return results
 
 
-def finish_calibration(name, params, rows, out_dir):
+def finish_calibration(name: Any, params: Any, rows: Any, out_dir: Any) -> Any:
     """Write one preset's rows and curve; return ``{"rows", "summary"}``."""
     import json
     from pathlib import Path
@@ -362,7 +363,7 @@ def finish_calibration(name, params, rows, out_dir):
     return {"rows": rows, "summary": summary}
 
 
-def summarise_feedback(rows):
+def summarise_feedback(rows: Any) -> Any:
     """Figures of a :func:`simulate_feedback` run: window means, stable generation, m, concentration."""
     sizes = np.array([r["new_samples"] for r in rows], dtype=float)
     window = STABLE_WINDOW
@@ -379,7 +380,7 @@ def summarise_feedback(rows):
     }
 
 
-def _bic_subsample_check():
+def _bic_subsample_check() -> Any:
     """m chosen on a 2*10^4 subsample vs on all 10^5 points of a known 3-component 7-D mixture."""
     from gmctl.manifold.gmm import fit_gmm_bic
 
@@ -442,7 +443,7 @@ N_GENERATIONS = 20
 NOVEL_CENTRE = np.array([1.5, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0])
 
 
-def novel_versus_familiar(samples, params, checker, seed):
+def novel_versus_familiar(samples: Any, params: Any, checker: Any, seed: Any) -> Any:
     """Median N_r (Eq. 6) for 38 experiences from the two clusters and 2 from a new kind of grasp.
 
     Parameters
@@ -467,7 +468,7 @@ def novel_versus_familiar(samples, params, checker, seed):
     return float(np.median(n_r[:-2])), float(np.median(n_r[-2:]))
 
 
-def summarise(rows):
+def summarise(rows: Any) -> Any:
     """Key figures of a ``simulate`` run: first |S_n|, mean of the last 3, their ratio, etc."""
     sizes = np.array([r["new_samples"] for r in rows], dtype=float)
     halved = np.flatnonzero(sizes <= sizes[0] / 2)

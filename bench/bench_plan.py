@@ -12,6 +12,7 @@ split and the ranges of Q and R that set the default alpha.
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 
@@ -23,7 +24,7 @@ OBJECTS = ("rivella", "box")
 TARGET_S = 0.05
 
 
-def _generation_zero():
+def _generation_zero() -> Any:
     from gmctl.hand.collision import SelfCollisionChecker, sample_free
     from gmctl.heuristic.scaling import standardised
     from gmctl.heuristic.training import train_forest, train_kdtree
@@ -39,7 +40,7 @@ def _generation_zero():
     return manifold, forest, kdtree
 
 
-def _rstar(records, objects):
+def _rstar(records: Any, objects: Any) -> Any:
     """R* trained on the experiences the forest and kd-tree plans produced (their valid grasps)."""
     from gmctl.heuristic.forest import ProbabilisticForest
     from gmctl.heuristic.rstar import RStar
@@ -53,7 +54,7 @@ def _rstar(records, objects):
     return RStar(forest, [obj.mesh_hash for obj in objects.values()], generation=0)
 
 
-def _report(label, records, kind, cpu=None) -> None:
+def _report(label: Any, records: Any, kind: Any, cpu: Any = None) -> None:
     times = np.array([r["time_s"] for r in records])
     figure(f"{label}: time per grasp, median", np.median(times), "s", f"< {TARGET_S} s")
     figure(f"{label}: time per grasp, p90", np.percentile(times, 90), "s")
@@ -71,7 +72,7 @@ def _report(label, records, kind, cpu=None) -> None:
         figure(f"{label}: split {part[:-2]}, mean per grasp", np.mean([r["timings"][part] for r in records]), "s")
 
 
-def _timed(records):
+def _timed(records: Any) -> Any:
     """The records of a plan iterator and the CPU time (s) each took."""
     out, cpu = [], []
     while True:
@@ -83,7 +84,7 @@ def _timed(records):
         cpu.append(time.process_time() - start)
 
 
-def _alpha_ranges(objects, trees, forest, kdtree) -> None:
+def _alpha_ranges(objects: Any, trees: Any, forest: Any, kdtree: Any) -> None:
     """The Q and R spans over the top-level tables, and the alpha they imply."""
     from gmctl.planner.search import SearchSpace
 
@@ -131,16 +132,16 @@ def run() -> None:
 class _TreeCache:
     """Serves the hierarchies built above, as the store's cache does after the first plan."""
 
-    def __init__(self, trees):
+    def __init__(self, trees: Any) -> None:
         from gmctl.planner.hfts import HftsParams, hierarchy_key
 
         self.entries = {hierarchy_key(tree.meta["mesh_hash"], HftsParams()): (tree.to_arrays(), tree.meta)
                         for tree in trees.values()}
 
-    def cache_get(self, key):
+    def cache_get(self, key: Any) -> Any:
         return self.entries.get(key)
 
-    def cache_put(self, key, arrays, meta=None) -> None:
+    def cache_put(self, key: Any, arrays: Any, meta: Any = None) -> None:
         self.entries[key] = (arrays, meta or {})
 
 

@@ -1,6 +1,7 @@
 """Ferrari-Canny Q1 per evaluation; grasp code and rigid fit throughput."""
 
 import time
+from typing import Any
 
 import numpy as np
 
@@ -12,7 +13,7 @@ from gmctl.grasp.quality import ferrari_canny, ferrari_canny_batch, force_closur
 RADIUS = 0.05
 
 
-def _sphere_triples(count, seed):
+def _sphere_triples(count: Any, seed: Any) -> Any:
     """Force-closure-ish triples on a sphere: spread directions, normals tilted up to ~15 deg."""
     rng = np.random.default_rng(seed)
     base = 2 * np.pi * np.arange(3) / 3

@@ -9,6 +9,7 @@ samples (the heuristic's start, as the planner sees it).
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -18,7 +19,7 @@ from bench.util import figure, timeit
 N_GRASPS = 200
 
 
-def _cases(rng, thetas):
+def _cases(rng: Any, thetas: Any) -> Any:
     from gmctl.hand.kinematics import forward_kinematics
 
     cases = []
@@ -30,7 +31,7 @@ def _cases(rng, thetas):
     return cases
 
 
-def _run_starts(label, cases, starts, checker) -> None:
+def _run_starts(label: Any, cases: Any, starts: Any, checker: Any) -> None:
     from gmctl.planner.realise import realise_grasp
 
     times, before, after, valid, nfev = [], [], [], [], []

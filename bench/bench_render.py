@@ -5,6 +5,8 @@ gmctl plan found), rendered again and again: one view at 480x360, two views (the
 three views at 640x480; and a contact sheet of 9 grasps at 240x180, one view each.
 """
 
+from typing import Any
+
 import numpy as np
 
 from bench.util import figure, timeit
@@ -13,7 +15,7 @@ from gmctl.planner.realise import realise_grasp
 from gmctl.sim.render import GraspPicture, GraspRenderer, RenderSettings, render_grid
 
 
-def box_picture():
+def box_picture() -> Any:
     box = load_object("box")
     positions = np.array([[-0.025, -0.007, -0.024], [0.004, -0.0055, 0.07], [0.025, -0.007, -0.013]])
     normals = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])

@@ -2,6 +2,7 @@
 
 import tempfile
 import time
+from typing import Any
 
 import numpy as np
 
@@ -11,7 +12,7 @@ from gmctl.store import GenerationData, Store
 N_SAMPLES = 100_000  # a large manifold (the paper's N_i is of this order after a few dreams)
 
 
-def _generation(rng, parent, n=N_SAMPLES, n_exp=40):
+def _generation(rng: Any, parent: Any, n: Any = N_SAMPLES, n_exp: int = 40) -> Any:
     return GenerationData(
         samples=rng.uniform(-1.5, 1.5, (n, 7)),
         forest_arrays={f"tree{t}/{k}": rng.normal(size=2000) for t in range(10) for k in ("a", "b")},

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import sys
+from typing import Any
 
 import numpy as np
 import pybullet_data
@@ -29,7 +30,7 @@ OBJECTS = (("jug", 1.0),
            (os.path.join(pybullet_data.getDataPath(), "teddy2_VHACD_CHs.obj"), 0.1))
 
 
-def measure(obj, heuristic, store, n=N_GRASPS):
+def measure(obj: Any, heuristic: Any, store: Any, n: Any = N_GRASPS) -> Any:
     """(analytic successes, stable with the hull, stable with the parts, parts, reasons with the parts)."""
     parts = convex_parts(obj, cache=store)
     hull = ConvexParts([np.asarray(obj.mesh.convex_hull.vertices)], SHAPE_HULL, "hull", convexity(obj.mesh), 1.0)
@@ -47,7 +48,7 @@ def measure(obj, heuristic, store, n=N_GRASPS):
     return analytic, hull_ok, parts_ok, parts, reasons
 
 
-def main(argv) -> None:
+def main(argv: Any) -> None:
     store = Store(argv[0] if argv else "store")
     heuristic, generation = load_heuristic(store, "forest", seed=0)
     print(f"forest of generation {generation}, {N_GRASPS} distinct grasps per object, free space, seed 0")
