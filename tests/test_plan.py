@@ -13,7 +13,8 @@ from gmctl.grasp.code import contact_radius, grasp_code
 from gmctl.grasp.quality import ferrari_canny
 from gmctl.hand.model import LOWER, UPPER
 from gmctl.objects import load_object
-from gmctl.planner.plan import plan_grasps, quaternion_xyzw
+from gmctl.planner.plan import GraspPlanner, PlannerSettings, plan_grasps, quaternion_xyzw
+from gmctl.planner.realise import PLANNER_REALISATION
 from gmctl.schemas import validate
 from gmctl.tolerances import REALISED_TOL, SURFACE_TOL
 
@@ -181,3 +182,27 @@ def test_bad_arguments(objects, forest):
     with pytest.raises(InputError, match="alpha"):
         plan_grasps(objects["box"], forest, "forest", 1, seed=0, alpha=float("inf"))
     assert list(plan_grasps(objects["box"], forest, "forest", 0, seed=0)) == []
+
+
+def test_a_planner_object_plans_what_plan_grasps_plans_in_its_own_scene(planned, objects, forest):
+    settings = PlannerSettings()
+    assert settings.realisation == PLANNER_REALISATION and settings.attempts == 10 and settings.iterations == 40
+    with GraspPlanner(objects["box"], forest, "forest", settings, generation=0) as planner:
+        records = list(planner.plan(3, seed=4))
+        # the planner judged the grasps in a pybullet scene and checker of its own, not the process's
+        scene, checker = planner.scene, planner.checker
+        assert scene.client is not None and scene in planner._owned and checker in planner._owned
+        assert list(planner.plan(1, seed=4))[0]["positions"] == records[0]["positions"]   # its caches kept
+    assert [untimed(r) for r in records] == [untimed(r) for r in planned["box"]]
+    assert planner._owned == []   # closed on leaving the with block
+
+
+def test_planner_settings_refuse_bad_values(objects, forest):
+    for bad in ({"attempts": 0}, {"iterations": -1}, {"attempts": 2.5}, {"alpha": float("nan")}):
+        with pytest.raises(InputError, match=next(iter(bad))):
+            PlannerSettings(**bad)
+    planner = GraspPlanner(objects["box"], forest, "forest")
+    with pytest.raises(InputError, match="n must be"):
+        planner.plan(-1, seed=0)
+    with pytest.raises(InputError, match="heuristic"):
+        GraspPlanner(objects["box"], forest, "svm")
