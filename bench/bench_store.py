@@ -2,6 +2,7 @@
 
 import tempfile
 import time
+from typing import Any
 
 import numpy as np
 
@@ -11,7 +12,7 @@ from gmctl.store import GenerationData, Store
 N_SAMPLES = 100_000  # a large manifold (the paper's N_i is of this order after a few dreams)
 
 
-def _generation(rng, parent, n=N_SAMPLES, n_exp=40):
+def _generation(rng: Any, parent: Any, n: Any = N_SAMPLES, n_exp: int = 40) -> Any:
     return GenerationData(
         samples=rng.uniform(-1.5, 1.5, (n, 7)),
         forest_arrays={f"tree{t}/{k}": rng.normal(size=2000) for t in range(10) for k in ("a", "b")},
@@ -22,7 +23,7 @@ def _generation(rng, parent, n=N_SAMPLES, n_exp=40):
         experience_joints=rng.normal(size=(n_exp if parent >= 0 else 0, 7)), stats={"new_samples": 0})
 
 
-def run():
+def run() -> None:
     rng = np.random.default_rng(0)
     with tempfile.TemporaryDirectory() as root:
         store = Store(root)
@@ -56,7 +57,7 @@ def run():
         assert report.sound
         figure("verify (10 generations of 5.9 MB, 52 batches)", elapsed, "s", "< 2 s")
 
-        def lock_cycle():
+        def lock_cycle() -> None:
             with store.lock():
                 pass
 

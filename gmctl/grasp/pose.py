@@ -11,6 +11,7 @@ imported here so that older imports keep working.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gmctl.errors import InputError
 from gmctl.rotations import (  # noqa: F401  (re-exported: they were defined here)
@@ -23,7 +24,7 @@ from gmctl.rotations import (  # noqa: F401  (re-exported: they were defined her
 )
 
 
-def _as_point_sets(array, name: str) -> np.ndarray:
+def _as_point_sets(array: ArrayLike, name: str) -> np.ndarray:
     array = np.asarray(array, dtype=float)
     if array.ndim == 2:
         array = array[None]
@@ -32,7 +33,7 @@ def _as_point_sets(array, name: str) -> np.ndarray:
     return array
 
 
-def fit_rigid(source, target):
+def fit_rigid(source: ArrayLike, target: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Best rigid motion taking ``source`` points onto ``target`` (least squares, no scaling).
 
     Minimises sum_i |target_i - (R source_i + t)|^2 per set.
@@ -57,7 +58,7 @@ def fit_rigid(source, target):
                          f"and {target.shape}")
     source_mean = source.mean(axis=1)
     target_mean = target.mean(axis=1)
-    covariance = np.einsum("nki,nkj->nij", target - target_mean[:, None], source - source_mean[:, None])
+    covariance = (target - target_mean[:, None]).transpose(0, 2, 1) @ (source - source_mean[:, None])
     u, _, vt = np.linalg.svd(covariance)
     # Flip the weakest axis where the unconstrained optimum is a reflection.
     sign = np.sign(np.linalg.det(u @ vt))
@@ -65,11 +66,11 @@ def fit_rigid(source, target):
     correction = np.ones((source.shape[0], 3))
     correction[:, 2] = sign
     rotation = (u * correction[:, None, :]) @ vt
-    translation = target_mean - np.einsum("nij,nj->ni", rotation, source_mean)
+    translation = target_mean - (rotation @ source_mean[:, :, None])[:, :, 0]
     return rotation, translation
 
 
-def positioning_error(fingertips, contacts) -> np.ndarray:
+def positioning_error(fingertips: ArrayLike, contacts: ArrayLike) -> np.ndarray:
     """The paper's epsilon: mean fingertip-to-contact distance after the best rigid fit.
 
     Parameters

@@ -27,10 +27,11 @@ Definition used everywhere in gmctl (search, validation, reports)
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial import ConvexHull, QhullError
 
 from gmctl.errors import InputError
-from gmctl.grasp.polygon_q1 import exact_q1_rows
+from gmctl.grasp.polygon_q1 import cross_product, exact_q1_rows
 from gmctl.tolerances import NORMAL_MIN_NORM, Q1_MIN, WRENCH_RANK_RTOL
 
 #: Coulomb friction coefficient used by search, validation and reports alike.
@@ -49,7 +50,8 @@ _TANGENT_ATOL = 1e-12
 _QHULL_ATTEMPTS = ("Q0", "Qt", "Qt Q12")
 
 
-def _check_inputs(positions, normals, center, torque_scale, mu, edges):
+def _check_inputs(positions: ArrayLike, normals: ArrayLike, center: ArrayLike, torque_scale: float, mu: float,
+                  edges: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float, int]:
     positions = np.asarray(positions, dtype=float)
     normals = np.asarray(normals, dtype=float)
     center = np.asarray(center, dtype=float)
@@ -67,7 +69,7 @@ def _check_inputs(positions, normals, center, torque_scale, mu, edges):
     return positions, normals, center, float(torque_scale), float(mu), int(edges)
 
 
-def _project_on_tangent(vectors: np.ndarray, normals: np.ndarray):
+def _project_on_tangent(vectors: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Component of ``vectors`` (..., 3) orthogonal to unit ``normals`` and whether it is usable."""
     tangent = vectors - np.sum(vectors * normals, axis=-1, keepdims=True) * normals
     length = np.linalg.norm(tangent, axis=-1)
@@ -75,7 +77,7 @@ def _project_on_tangent(vectors: np.ndarray, normals: np.ndarray):
     return tangent, length, usable
 
 
-def tangent_basis(positions, normals, center):
+def tangent_basis(positions: np.ndarray, normals: np.ndarray, center: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Tangent bases of each contact, chosen from the contacts so they move with them.
 
     Parameters
@@ -104,11 +106,12 @@ def tangent_basis(positions, normals, center):
         take = usable & ~chosen
         t1[take] = tangent[take] / length[take, None]
         chosen |= take
-    t2 = np.cross(normals, t1)
+    t2 = cross_product(normals, t1)
     return t1, t2
 
 
-def contact_wrenches(positions, normals, center, torque_scale, mu=DEFAULT_MU, edges=DEFAULT_EDGES):
+def contact_wrenches(positions: ArrayLike, normals: ArrayLike, center: ArrayLike, torque_scale: float,
+                     mu: float = DEFAULT_MU, edges: int = DEFAULT_EDGES) -> tuple[np.ndarray, np.ndarray]:
     """The edge wrenches of every contact, vectorised.
 
     Parameters
@@ -148,7 +151,7 @@ def contact_wrenches(positions, normals, center, torque_scale, mu=DEFAULT_MU, ed
             + np.sin(angles)[:, None] * t2[:, :, None, :])           # (N, k, E, 3)
     forces = -normals[:, :, None, :] + mu * ring                     # push inwards
     lever = (positions - center)[:, :, None, :]
-    torques = np.cross(np.broadcast_to(lever, forces.shape), forces) / torque_scale
+    torques = cross_product(lever, forces) / torque_scale
     wrenches = np.concatenate([forces, torques], axis=-1)
     n_grasps = positions.shape[0]
     return wrenches.reshape(n_grasps, -1, 6), valid_normals
@@ -206,8 +209,8 @@ def _probe_directions(normals: np.ndarray) -> np.ndarray:
     return np.concatenate([force_probes, np.broadcast_to(axes, (n_grasps, 12, 6))], axis=1)
 
 
-def force_closure_possible(positions, normals, center, torque_scale, mu=DEFAULT_MU,
-                           edges=DEFAULT_EDGES) -> np.ndarray:
+def force_closure_possible(positions: ArrayLike, normals: ArrayLike, center: ArrayLike, torque_scale: float,
+                           mu: float = DEFAULT_MU, edges: int = DEFAULT_EDGES) -> np.ndarray:
     """Cheap NECESSARY condition for force closure, to skip qhull on hopeless sets.
 
     True does not mean force closure; False means none (Q1 would be 0). A set fails
@@ -231,7 +234,7 @@ def force_closure_possible(positions, normals, center, torque_scale, mu=DEFAULT_
     return possible_from_wrenches(wrenches, valid, np.asarray(normals, dtype=float))
 
 
-def possible_from_wrenches(wrenches, valid, normals):
+def possible_from_wrenches(wrenches: np.ndarray, valid: np.ndarray, normals: np.ndarray) -> np.ndarray:
     """``force_closure_possible`` of wrenches already built by ``contact_wrenches``.
 
     Parameters
@@ -250,15 +253,15 @@ def possible_from_wrenches(wrenches, valid, normals):
         return np.zeros(normals.shape[0], dtype=bool)
     unit = normals / np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), NORMAL_MIN_NORM)
     probes = _probe_directions(unit)                                   # (N, P, 6)
-    support = np.einsum("npd,nmd->npm", probes, wrenches).max(axis=-1)  # (N, P)
+    support = (probes @ wrenches.transpose(0, 2, 1)).max(axis=-1)      # (N, P)
     scale = np.abs(wrenches).max(axis=(1, 2))
     # Only a clearly non-positive support rules closure out (necessary condition).
     separated = np.any(support <= WRENCH_RANK_RTOL * scale[:, None], axis=1)
     return valid & ~separated & _full_rank(wrenches)
 
 
-def ferrari_canny_batch(positions, normals, center, torque_scale, mu=DEFAULT_MU,
-                        edges=DEFAULT_EDGES) -> np.ndarray:
+def ferrari_canny_batch(positions: ArrayLike, normals: ArrayLike, center: ArrayLike, torque_scale: float,
+                        mu: float = DEFAULT_MU, edges: int = DEFAULT_EDGES) -> np.ndarray:
     """Ferrari-Canny Q1 of N contact sets (definition in the module docstring).
 
     The wrenches, the rank test, the necessary-condition pre-check and (for three contacts) the
@@ -319,8 +322,8 @@ def q1_of_wrenches(wrenches: np.ndarray, possible: np.ndarray, edges: int) -> np
     return q1
 
 
-def ferrari_canny(positions, normals, center, torque_scale, mu=DEFAULT_MU,
-                  edges=DEFAULT_EDGES) -> float:
+def ferrari_canny(positions: ArrayLike, normals: ArrayLike, center: ArrayLike, torque_scale: float,
+                  mu: float = DEFAULT_MU, edges: int = DEFAULT_EDGES) -> float:
     """Ferrari-Canny Q1 of one contact set (definition in the module docstring).
 
     Parameters
@@ -348,3 +351,75 @@ def ferrari_canny(positions, normals, center, torque_scale, mu=DEFAULT_MU,
                          f"and {normals.shape}; use ferrari_canny_batch for (N, k, 3)")
     return float(ferrari_canny_batch(positions[None], normals[None], center, torque_scale,
                                      mu, edges)[0])
+
+
+# Start directions of the Q1 upper bound: the signed torque axes of wrench space. The nearest facet of a
+# three-contact hull is nearly always a torque limit; starting from the force axes as well found
+# the same bounds on rivella and box at twice the cost.
+_STARTS = np.concatenate([np.eye(6)[3:], -np.eye(6)[3:]])
+# step size (relative to the largest wrench component) and its geometric decay
+_BOUND_STEP = 1.0
+_BOUND_DECAY = 0.9
+
+
+def q1_upper_bound(wrenches: np.ndarray, iterations: int = 50,
+                   starts: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """An upper bound on Q1 for each wrench set, vectorised.
+
+    For a hull that contains the origin, Q1 (the distance to its nearest facet) equals
+    ``min over unit d of h(d)``, ``h(d) = max_i d . w_i``; any direction gives an upper bound. We
+    start from the 6 signed torque axes of wrench space (and any ``starts``) and take projected
+    subgradient steps on the sphere (the subgradient of h at d is the maximising wrench), keeping
+    the smallest h seen.
+
+    Parameters
+    ----------
+    wrenches : np.ndarray, shape (K, M, 6)
+    iterations : int
+    starts : np.ndarray, shape (K, s, 6) or (s, 6), optional
+        Extra start directions (e.g. the best direction of the parent grasp, whose children's
+        hulls are close to its own).
+
+    Returns
+    -------
+    bound : np.ndarray, shape (K,)
+        ``>= Q1`` of each set (when the origin is inside; otherwise Q1 is 0 and so is its bound
+        after ``force_closure_possible``).
+    direction : np.ndarray, shape (K, 6)
+        The unit direction that gave each bound.
+    """
+    k = wrenches.shape[0]
+    if k == 0:
+        return np.zeros(0), np.zeros((0, 6))
+    directions = np.broadcast_to(_STARTS, (k,) + _STARTS.shape)
+    if starts is not None:
+        starts = np.asarray(starts, float)
+        starts = np.broadcast_to(starts[None] if starts.ndim == 2 else starts, (k,) + starts.shape[-2:])
+        starts = starts / np.maximum(np.linalg.norm(starts, axis=-1, keepdims=True), 1e-12)
+        directions = np.concatenate([directions, starts], axis=1)
+    directions = np.array(directions, dtype=float)                     # (K, S, 6)
+    s = directions.shape[1]
+    transposed = wrenches.transpose(0, 2, 1)                           # (K, 6, M)
+    flat_wrenches = wrenches.reshape(-1, 6)
+    offsets = (np.arange(k) * wrenches.shape[1])[:, None]              # row starts in flat_wrenches
+    scale = np.abs(wrenches).max(axis=(1, 2))[:, None, None]
+    best = np.full((k, s), np.inf)
+    best_direction = directions.copy()
+    step_size = _BOUND_STEP
+    for step in range(int(iterations) + 1):
+        support = directions @ transposed                              # (K, S, M)
+        arg = support.argmax(axis=-1)                                  # (K, S)
+        h = support.max(axis=-1)
+        better = h < best
+        best = np.where(better, h, best)
+        best_direction[better] = directions[better]
+        if step == iterations:
+            break
+        grad = flat_wrenches[arg + offsets]                            # (K, S, 6)
+        grad -= (grad * directions).sum(axis=-1)[..., None] * directions
+        directions -= (step_size / scale) * grad
+        directions /= np.sqrt((directions * directions).sum(axis=-1))[..., None]
+        step_size *= _BOUND_DECAY
+    which = best.argmin(axis=-1)
+    rows = np.arange(k)
+    return np.maximum(best[rows, which], 0.0), best_direction[rows, which]

@@ -24,6 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gmctl.hand.kinematics import forward_kinematics
 from gmctl.hand.model import LOWER, N_JOINTS, UPPER
@@ -65,7 +66,8 @@ class LmSettings:
 class _Problem:
     """Residuals and Jacobians of B starts of one grasp."""
 
-    def __init__(self, contacts, contact_normals, normal_weight, joint_step):
+    def __init__(self, contacts: np.ndarray, contact_normals: np.ndarray, normal_weight: float,
+                 joint_step: float) -> None:
         self.contacts = contacts
         self.contact_normals = contact_normals
         self.weight = float(normal_weight)
@@ -73,7 +75,8 @@ class _Problem:
         steps = self.step * np.eye(N_JOINTS)
         self.offsets = np.concatenate([np.zeros((1, N_JOINTS)), steps, -steps])  # (15, 7)
 
-    def evaluate(self, theta, rotation, translation):
+    def evaluate(self, theta: np.ndarray, rotation: np.ndarray,
+                 translation: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Residuals (B, 18), cost (B,) and Jacobian (B, 18, 13) at the given states."""
         b = theta.shape[0]
         tips, pads = forward_kinematics((theta[:, None, :] + self.offsets).reshape(-1, N_JOINTS))
@@ -94,12 +97,13 @@ class _Problem:
         jac[:, 9:, 7:10] = -self.weight * skew(base_pads).reshape(b, 9, 3)
         jac[:, :9, 10:13] = np.tile(np.eye(3), (3, 1))
         jac[:, 9:, 10:13] = 0.0
-        cost = 0.5 * np.einsum("bi,bi->b", residual, residual)
+        cost = 0.5 * (residual * residual).sum(axis=1)
         return residual, cost, jac
 
 
-def solve_batch(contacts, contact_normals, theta0, rotation0, translation0, *, normal_weight,
-                settings: LmSettings = LmSettings()):
+def solve_batch(contacts: ArrayLike, contact_normals: ArrayLike, theta0: ArrayLike, rotation0: ArrayLike,
+                translation0: ArrayLike, *, normal_weight: float,
+                settings: LmSettings = LmSettings()) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """Post-optimise B starts of one grasp at once.
 
     Parameters
@@ -141,7 +145,7 @@ def solve_batch(contacts, contact_normals, theta0, rotation0, translation0, *, n
     for _ in range(int(settings.max_iterations)):
         if not active.any():
             break
-        gradient = np.einsum("bri,br->bi", jac, residual)               # (B, 13)
+        gradient = (jac.swapaxes(1, 2) @ residual[:, :, None])[:, :, 0]  # (B, 13)
         normal = jac.swapaxes(1, 2) @ jac                                # (B, 13, 13)
         # hold joints on a bound that the descent direction would push further out
         held = np.zeros((b, 13), dtype=bool)

@@ -37,18 +37,21 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gmctl import tolerances
 from gmctl.errors import InputError
 from gmctl.grasp.pose import fit_rigid
 from gmctl.grasp.reasons import REALISATION_REASONS, FailureReason, reason_text
+from gmctl.hand.collision import SelfCollisionChecker
 from gmctl.hand.kinematics import forward_kinematics
 from gmctl.hand.model import LOWER, N_JOINTS, UPPER
+from gmctl.objects import GraspObject
 from gmctl.planner.lm import LmSettings, solve_batch
 from gmctl.rotations import left_jacobian as _left_jacobian
 from gmctl.rotations import matrix_to_quaternion, pose_matrix, rotation_from_vector, skew
 from gmctl.rotations import orthonormalise as _orthonormalise
-from gmctl.sim.scene import default_checker, get_scene
+from gmctl.sim.scene import HandObjectScene, default_checker, get_scene
 
 #: Weight of the normal residuals (metres per unit of normal difference): a pad normal off by
 #: 0.1 rad costs as much as a fingertip 1 mm off its contact. Positions decide validity, so
@@ -68,6 +71,42 @@ REASONS = REALISATION_REASONS
 #: First-run failures the planner restarts the post-optimisation for; after an object collision
 #: it re-plans instead (perturbed restarts freed 1 of 37 such grasps on rivella and box).
 PLANNER_RESTART_REASONS = (FailureReason.ERROR_ABOVE_TOLERANCE, FailureReason.SELF_COLLISION)
+
+
+@dataclass(frozen=True)
+class RealiseSettings:
+    """How :func:`realise_grasp` post-optimises and judges a grasp.
+
+    Attributes
+    ----------
+    tolerance : float
+        Largest accepted mean fingertip error after post-optimisation (m).
+    normal_weight : float
+        Weight (m) of the normal residuals; 0 ignores normals.
+    max_nfev : int
+        Residual evaluations per post-optimisation run.
+    restarts : int
+        Extra runs from perturbed starts (standard deviation ``k * RESTART_SIGMA`` for run k)
+        while the result is not valid; the first valid one is kept, else the best (collisions
+        rank before misses, ties by the error).
+    clearance : float
+        Non-fingertip links closer than this to the object (m) count as touching it.
+    restart_reasons : tuple of FailureReason
+        The failures of the first run that the restarts are tried for (default: all). The
+        planner leaves out ``object_collision`` (:data:`PLANNER_REALISATION`): restarts freed 1
+        of 37 such grasps on rivella and box, so it re-plans at once instead.
+    """
+
+    tolerance: float = tolerances.REALISED_TOL
+    normal_weight: float = DEFAULT_NORMAL_WEIGHT
+    max_nfev: int = DEFAULT_MAX_NFEV
+    restarts: int = DEFAULT_RESTARTS
+    clearance: float = 0.0
+    restart_reasons: tuple = REASONS
+
+
+#: The planner's realisation: restarts only for misses and self-collisions.
+PLANNER_REALISATION = RealiseSettings(restart_reasons=PLANNER_RESTART_REASONS)
 
 
 @dataclass
@@ -157,7 +196,8 @@ class _GraspResiduals:
     components w (R n_i(theta) + n_c_i) (zero when the pad normal points along -n_c_i).
     """
 
-    def __init__(self, contacts, contact_normals, rotation0, normal_weight):
+    def __init__(self, contacts: np.ndarray, contact_normals: np.ndarray, rotation0: np.ndarray,
+                 normal_weight: float) -> None:
         self.contacts = contacts
         self.contact_normals = contact_normals
         self.rotation0 = rotation0
@@ -166,10 +206,10 @@ class _GraspResiduals:
         steps = _JOINT_STEP * np.eye(N_JOINTS)
         self._steps = np.concatenate([steps, -steps])  # (14, 7)
 
-    def unpack(self, x):
+    def unpack(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return x[:N_JOINTS], rotation_from_vector(x[7:10]) @ self.rotation0, x[10:13]
 
-    def __call__(self, x):
+    def __call__(self, x: np.ndarray) -> np.ndarray:
         self.nfev += 1
         theta, rotation, translation = self.unpack(x)
         tips, pads = forward_kinematics(theta[None])
@@ -177,7 +217,7 @@ class _GraspResiduals:
         r_nrm = self.weight * (pads[0] @ rotation.T + self.contact_normals)
         return np.concatenate([r_pos.ravel(), r_nrm.ravel()])
 
-    def jacobian(self, x):
+    def jacobian(self, x: np.ndarray) -> np.ndarray:
         theta, rotation, translation = self.unpack(x)
         tips, pads = forward_kinematics(theta[None] + self._steps)  # (14, 3, 3) each
         d_tips = (tips[:N_JOINTS] - tips[N_JOINTS:]) / (2 * _JOINT_STEP)  # (7, 3, 3)
@@ -198,7 +238,7 @@ class _GraspResiduals:
 
 
 # ------------------------------------------------------------------ public API
-def initial_pose(theta, positions):
+def initial_pose(theta: ArrayLike, positions: ArrayLike) -> tuple[np.ndarray, float]:
     """The hand pose H0 that fits the fingertips F(theta) onto the contacts.
 
     Parameters
@@ -222,7 +262,7 @@ def initial_pose(theta, positions):
     return pose, _placed_error(tips[0], pose, positions)
 
 
-def initial_poses(thetas, positions):
+def initial_poses(thetas: ArrayLike, positions: ArrayLike) -> np.ndarray:
     """H0 of each of several configurations (B, 7) for one set of contacts (3, 3): (B, 4, 4)."""
     tips, _ = forward_kinematics(np.asarray(thetas, dtype=float))
     target = np.broadcast_to(np.asarray(positions, dtype=float), tips.shape)
@@ -230,7 +270,7 @@ def initial_poses(thetas, positions):
     return pose_matrix(rotation, translation)
 
 
-def fingertip_error(theta, pose, positions):
+def fingertip_error(theta: ArrayLike, pose: np.ndarray, positions: np.ndarray) -> float:
     """Mean distance (m) between the fingertips of ``theta`` placed by ``pose`` and the contacts.
 
     Parameters
@@ -245,13 +285,13 @@ def fingertip_error(theta, pose, positions):
     return _placed_error(tips[0], pose, positions)
 
 
-def _placed_error(tips, pose, positions):
+def _placed_error(tips: np.ndarray, pose: np.ndarray, positions: np.ndarray) -> float:
     """Mean distance (m) between fingertips (3, 3) in the palm frame placed by ``pose`` and the contacts."""
     placed = tips @ pose[:3, :3].T + pose[:3, 3]
     return float(np.mean(np.linalg.norm(placed - positions, axis=1)))
 
 
-def normal_misalignment(theta, pose, normals):
+def normal_misalignment(theta: ArrayLike, pose: np.ndarray, normals: np.ndarray) -> float:
     """Mean angle (rad) between the turned fingertip pad normals and the inward normals -n_i.
 
     Parameters
@@ -267,8 +307,9 @@ def normal_misalignment(theta, pose, normals):
     return float(np.mean(np.arccos(cosines)))
 
 
-def post_optimise(positions, normals, theta0, pose0, *, normal_weight=DEFAULT_NORMAL_WEIGHT,
-                  max_nfev=DEFAULT_MAX_NFEV):
+def post_optimise(positions: ArrayLike, normals: ArrayLike, theta0: ArrayLike, pose0: np.ndarray, *,
+                  normal_weight: float = DEFAULT_NORMAL_WEIGHT,
+                  max_nfev: int = DEFAULT_MAX_NFEV) -> tuple[np.ndarray, np.ndarray, int]:
     """Bounded least-squares refinement of the joints and the hand pose (one start).
 
     Parameters
@@ -300,7 +341,7 @@ def post_optimise(positions, normals, theta0, pose0, *, normal_weight=DEFAULT_NO
     return theta[0], pose_matrix(_orthonormalise(rotation[0]), translation[0])[0], nfev
 
 
-def _check_contacts(positions, normals):
+def _check_contacts(positions: ArrayLike, normals: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     positions = np.asarray(positions, dtype=float)
     normals = np.asarray(normals, dtype=float)
     if positions.shape != (3, 3) or normals.shape != (3, 3):
@@ -315,7 +356,7 @@ def _check_contacts(positions, normals):
     return positions, normals / lengths[:, None]
 
 
-def _check_theta(theta0):
+def _check_theta(theta0: ArrayLike) -> np.ndarray:
     theta0 = np.asarray(theta0, dtype=float).reshape(-1)
     if theta0.shape != (N_JOINTS,) or not np.all(np.isfinite(theta0)):
         raise InputError(f"theta0 must be {N_JOINTS} finite joint angles, got shape {theta0.shape}")
@@ -323,10 +364,10 @@ def _check_theta(theta0):
     return np.clip(theta0, LOWER, UPPER)
 
 
-def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=None, rng=None,
-                  tolerance=tolerances.REALISED_TOL, normal_weight=DEFAULT_NORMAL_WEIGHT,
-                  max_nfev=DEFAULT_MAX_NFEV, restarts=DEFAULT_RESTARTS,
-                  clearance=0.0, restart_reasons=REASONS) -> Realisation:
+def realise_grasp(positions: np.ndarray, normals: np.ndarray, theta0: np.ndarray, obj: GraspObject | None = None,
+                  *, scene: HandObjectScene | None = None, checker: SelfCollisionChecker | None = None,
+                  rng: np.random.Generator | None = None,
+                  settings: RealiseSettings = RealiseSettings()) -> Realisation:
     """Realise a fingertip grasp: H0, epsilon, post-optimisation, validity.
 
     Never raises for an unreachable grasp: it comes back with ``valid=False`` and a reason.
@@ -347,22 +388,8 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
         Default: one created (and cached) for this process.
     rng : numpy.random.Generator, optional
         Draws the restart perturbations; default ``default_rng(0)`` (deterministic).
-    tolerance : float
-        Largest accepted mean fingertip error after post-optimisation (m).
-    normal_weight : float
-        Weight (m) of the normal residuals; 0 ignores normals.
-    max_nfev : int
-        Residual evaluations per post-optimisation run.
-    restarts : int
-        Extra runs from perturbed starts (standard deviation ``k * RESTART_SIGMA`` for run k)
-        while the result is not valid; the first valid one is kept, else the best (collisions
-        rank before misses, ties by the error).
-    clearance : float
-        Non-fingertip links closer than this to the object (m) count as touching it.
-    restart_reasons : tuple of str
-        The failures of the first run that the restarts are tried for (default: all). The
-        planner leaves out ``"object_collision"``: restarts freed 1 of 37 such grasps on rivella
-        and box, so it re-plans at once instead.
+    settings : RealiseSettings
+        Tolerance, normal weight, evaluations, restarts, clearance and the failures restarted for.
 
     Returns
     -------
@@ -376,6 +403,7 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
     positions, normals = _check_contacts(positions, normals)
     theta0 = _check_theta(theta0)
     rng = np.random.default_rng(0) if rng is None else rng
+    tolerance, clearance = settings.tolerance, settings.clearance
 
     pose0, error_before = initial_pose(theta0, positions)
     if checker is None:
@@ -384,7 +412,7 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
     if obj is not None and scene is None:
         scene = get_scene(obj)
 
-    def judge(joints, pose):
+    def judge(joints: np.ndarray, pose: np.ndarray) -> tuple[bool, tuple]:
         self_collision = bool(np.asarray(checker.in_collision(joints[None])).reshape(-1)[0])
         touching = (object_collisions(scene, joints, pose, clearance=clearance)
                     if scene is not None else ())
@@ -394,12 +422,12 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
     # solved together in one batch, only when run 0 is not valid. Collisions are checked in run
     # order and only for runs within the tolerance (a miss ranks last whatever it touches); the
     # first valid run is kept, else the best: collisions rank before misses, ties by the error.
-    settings = LmSettings(max_iterations=max(int(max_nfev) - 1, 0))
+    lm_settings = LmSettings(max_iterations=max(int(settings.max_nfev) - 1, 0))
     best: tuple | None = None
     nfev = 0
     reason: str | None
     batches = [(theta0[None], pose0[None])]
-    n_restarts = max(int(restarts), 0)
+    n_restarts = max(int(settings.restarts), 0)
     for batch_index in range(2 if n_restarts else 1):
         if batch_index == 1:
             sigma = RESTART_SIGMA * np.arange(1, n_restarts + 1)[:, None]
@@ -408,7 +436,7 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
         starts, start_poses = batches[batch_index]
         thetas, rotations, translations, used = solve_batch(
             positions, normals, starts, start_poses[:, :3, :3], start_poses[:, :3, 3],
-            normal_weight=normal_weight, settings=settings)
+            normal_weight=settings.normal_weight, settings=lm_settings)
         nfev += used * starts.shape[0]
         tips, _ = forward_kinematics(thetas)
         for joints, rotation, translation, run_tips in zip(thetas, rotations, translations, tips, strict=True):
@@ -426,7 +454,7 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
             if reason is None:
                 break
         assert best is not None   # every batch holds at least one start
-        if best[4] is None or best[4] not in restart_reasons:
+        if best[4] is None or best[4] not in settings.restart_reasons:
             break
 
     assert best is not None
@@ -440,7 +468,8 @@ def realise_grasp(positions, normals, theta0, obj=None, *, scene=None, checker=N
         object_checked=object_checked, theta0=theta0, pose0=pose0, nfev=int(nfev))
 
 
-def object_collisions(scene, joints, pose, *, clearance=0.0):
+def object_collisions(scene: HandObjectScene, joints: np.ndarray, pose: np.ndarray, *,
+                      clearance: float = 0.0) -> tuple:
     """Names of the links that touch the object against the rule of this module.
 
     Parameters

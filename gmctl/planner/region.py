@@ -41,9 +41,10 @@ import dataclasses
 import json
 import math
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gmctl.errors import InputError, UsageError
 from gmctl.grasp.reasons import FailureReason
@@ -304,12 +305,12 @@ class RegionSearchSpace(SearchSpace):
     """
 
     def __init__(self, hierarchy: Hierarchy, center: np.ndarray, torque_scale: float, heuristic: object,
-                 kind: str, region: ContactRegion, alpha: float | None = None, **kwargs: object) -> None:
+                 kind: str, region: ContactRegion, alpha: float | None = None, **kwargs: Any) -> None:
         self.region = region
         self.reaches = _nodes_reaching(hierarchy, region)
         super().__init__(hierarchy, center, torque_scale, heuristic, kind, alpha=alpha, **kwargs)
 
-    def table(self, lists: Sequence[np.ndarray], bound_iterations: int | None = None) -> LevelTable:
+    def table(self, lists: Sequence[ArrayLike], bound_iterations: int | None = None) -> LevelTable:
         table = super().table(lists, bound_iterations)
         table.valid &= self.region.satisfied(self.reaches[table.nodes])
         return table
@@ -340,17 +341,12 @@ def region_search_space(tree: Hierarchy, obj: GraspObject, heuristic: object, ki
     return RegionSearchSpace(tree, obj.center_mass, obj.torque_scale, heuristic, kind, region, alpha=alpha)
 
 
-def requiring_region(realise: Callable[..., Realisation], region: ContactRegion) -> Callable[..., Realisation]:
-    """``realise`` whose realisations are invalid (``outside_region``) when the contacts miss the region."""
-    def realise_in_region(positions: np.ndarray, normals: np.ndarray, theta0: np.ndarray, obj: GraspObject,
-                          rng: np.random.Generator | None = None) -> Realisation:
-        realisation = realise(positions, normals, theta0, obj, rng=rng)
-        if region.satisfied(region.contains(positions)[None])[0]:
-            return realisation
-        return dataclasses.replace(realisation, valid=False, reason=FailureReason.OUTSIDE_REGION)
-
-    return realise_in_region
+def judged_in_region(realisation: Realisation, positions: np.ndarray, region: ContactRegion) -> Realisation:
+    """``realisation``, made invalid (``outside_region``) when its contacts (3, 3) miss the region."""
+    if region.satisfied(region.contains(positions)[None])[0]:
+        return realisation
+    return dataclasses.replace(realisation, valid=False, reason=FailureReason.OUTSIDE_REGION)
 
 
 __all__ = ["FINGER_CHOICES", "MIN_REGION_POINTS", "ContactRegion", "RegionSearchSpace", "parse_numbers",
-           "region_points", "region_search_space", "requiring_region", "restrict_hierarchy"]
+           "region_points", "region_search_space", "judged_in_region", "restrict_hierarchy"]

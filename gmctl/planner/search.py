@@ -36,8 +36,10 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import Any, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gmctl.errors import InputError, PlanningError
 from gmctl.grasp.code import contact_radius, grasp_code
@@ -45,8 +47,17 @@ from gmctl.grasp.polygon_q1 import exact_q1_rows
 
 # Q1 of one wrench set, the last step of ferrari_canny: the search reuses the table's wrenches
 # instead of rebuilding them (and re-running the necessary condition) per call.
-from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, contact_wrenches, hull_q1, possible_from_wrenches
+from gmctl.grasp.quality import (
+    DEFAULT_EDGES,
+    DEFAULT_MU,
+    contact_wrenches,
+    hull_q1,
+    possible_from_wrenches,
+    q1_upper_bound,
+)
 from gmctl.heuristic.base import KINDS  # the kinds the search accepts
+from gmctl.objects import GraspObject
+from gmctl.planner.hfts import Hierarchy
 
 #: HFTS iterations per level (the paper's value).
 DEFAULT_ITERATIONS = 40
@@ -64,15 +75,6 @@ DEFAULT_ALPHA = {"forest": 0.15, "kdtree": 0.06, "rstar": None}
 BOUND_ITERATIONS = 50
 TOP_BOUND_ITERATIONS = 40
 
-# Start directions of the bound: the signed torque axes of wrench space. The nearest facet of a
-# three-contact hull is nearly always a torque limit; starting from the force axes as well found
-# the same bounds on rivella and box at twice the cost.
-_STARTS = np.concatenate([np.eye(6)[3:], -np.eye(6)[3:]])
-# step size (relative to the largest wrench component) and its geometric decay
-_BOUND_STEP = 1.0
-_BOUND_DECAY = 0.9
-
-
 def default_alpha(kind: str) -> float | None:
     """The default alpha of a heuristic kind (None for ``rstar``)."""
     check_kind(kind)
@@ -83,70 +85,6 @@ def check_kind(kind: str) -> str:
     if kind not in KINDS:
         raise InputError(f"unknown heuristic {kind!r}; use one of {', '.join(KINDS)}")
     return kind
-
-
-# ------------------------------------------------------------------ Q1 bound
-def q1_upper_bound(wrenches: np.ndarray, iterations: int = BOUND_ITERATIONS,
-                   starts: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """An upper bound on Q1 for each wrench set, vectorised.
-
-    For a hull that contains the origin, Q1 (the distance to its nearest facet) equals
-    ``min over unit d of h(d)``, ``h(d) = max_i d . w_i``; any direction gives an upper bound. We
-    start from the 6 signed torque axes of wrench space (and any ``starts``) and take projected
-    subgradient steps on the sphere (the subgradient of h at d is the maximising wrench), keeping
-    the smallest h seen.
-
-    Parameters
-    ----------
-    wrenches : np.ndarray, shape (K, M, 6)
-    iterations : int
-    starts : np.ndarray, shape (K, s, 6) or (s, 6), optional
-        Extra start directions (e.g. the best direction of the parent grasp, whose children's
-        hulls are close to its own).
-
-    Returns
-    -------
-    bound : np.ndarray, shape (K,)
-        ``>= Q1`` of each set (when the origin is inside; otherwise Q1 is 0 and so is its bound
-        after ``force_closure_possible``).
-    direction : np.ndarray, shape (K, 6)
-        The unit direction that gave each bound.
-    """
-    k = wrenches.shape[0]
-    if k == 0:
-        return np.zeros(0), np.zeros((0, 6))
-    directions = np.broadcast_to(_STARTS, (k,) + _STARTS.shape)
-    if starts is not None:
-        starts = np.asarray(starts, float)
-        starts = np.broadcast_to(starts[None] if starts.ndim == 2 else starts, (k,) + starts.shape[-2:])
-        starts = starts / np.maximum(np.linalg.norm(starts, axis=-1, keepdims=True), 1e-12)
-        directions = np.concatenate([directions, starts], axis=1)
-    directions = np.array(directions, dtype=float)                     # (K, S, 6)
-    s = directions.shape[1]
-    transposed = wrenches.transpose(0, 2, 1)                           # (K, 6, M)
-    flat_wrenches = wrenches.reshape(-1, 6)
-    offsets = (np.arange(k) * wrenches.shape[1])[:, None]              # row starts in flat_wrenches
-    scale = np.abs(wrenches).max(axis=(1, 2))[:, None, None]
-    best = np.full((k, s), np.inf)
-    best_direction = directions.copy()
-    step_size = _BOUND_STEP
-    for step in range(int(iterations) + 1):
-        support = directions @ transposed                              # (K, S, M)
-        arg = support.argmax(axis=-1)                                  # (K, S)
-        h = support.max(axis=-1)
-        better = h < best
-        best = np.where(better, h, best)
-        best_direction[better] = directions[better]
-        if step == iterations:
-            break
-        grad = flat_wrenches[arg + offsets]                            # (K, S, 6)
-        grad -= np.einsum("ksd,ksd->ks", grad, directions)[..., None] * directions
-        directions -= (step_size / scale) * grad
-        directions /= np.sqrt(np.einsum("ksd,ksd->ks", directions, directions))[..., None]
-        step_size *= _BOUND_DECAY
-    which = best.argmin(axis=-1)
-    rows = np.arange(k)
-    return np.maximum(best[rows, which], 0.0), best_direction[rows, which]
 
 
 # ------------------------------------------------------------------ the search space
@@ -283,34 +221,39 @@ class SearchSpace:
         qhull on every proposal: slower, and the same grasps (the tests check that).
     """
 
-    def __init__(self, hierarchy, center, torque_scale, heuristic, kind, alpha=None, mu=DEFAULT_MU,
-                 edges=DEFAULT_EDGES, bound_iterations=BOUND_ITERATIONS,
-                 top_bound_iterations=TOP_BOUND_ITERATIONS, prune=True):
+    def __init__(self, hierarchy: Hierarchy, center: ArrayLike, torque_scale: float, heuristic: Any, kind: str,
+                 alpha: float | None = None, mu: float = DEFAULT_MU, edges: int = DEFAULT_EDGES,
+                 bound_iterations: int = BOUND_ITERATIONS, top_bound_iterations: int = TOP_BOUND_ITERATIONS,
+                 prune: bool = True) -> None:
         self.kind = check_kind(kind)
         self.tree = hierarchy
         self.center = np.asarray(center, float)
         self.torque_scale = float(torque_scale)
         self.heuristic = heuristic
         self.uses_quality = kind != "rstar"
-        self.alpha = float(DEFAULT_ALPHA[kind] if alpha is None else alpha) if self.uses_quality else None
-        if self.uses_quality and not np.isfinite(self.alpha):
+        chosen = DEFAULT_ALPHA[kind] if alpha is None else alpha
+        #: weight of R in Gamma (None for ``rstar``, whose objective is R* alone)
+        self.alpha: float | None = float(chosen) if self.uses_quality and chosen is not None else None
+        if self.uses_quality and (self.alpha is None or not np.isfinite(self.alpha)):
             raise InputError(f"alpha must be a finite number, got {alpha}")
+        self._weight = self.alpha if self.alpha is not None else 0.0   # alpha as a float, for the arithmetic
         self.mu = float(mu)
         self.edges = int(edges)
         self.bound_iterations = int(bound_iterations)
         self.top_bound_iterations = int(top_bound_iterations)
         self.prune = bool(prune)
         self.stats = SearchStats()
-        self._q1 = {}
-        self._tables = {}
+        self._q1: dict[tuple[int, int, int], float] = {}
+        self._tables: dict[tuple, LevelTable] = {}
         self.start_level, self.start_nodes = self._find_start_level()
 
     @classmethod
-    def for_object(cls, hierarchy, obj, heuristic, kind, alpha=None, **kwargs) -> "SearchSpace":
+    def for_object(cls, hierarchy: Hierarchy, obj: GraspObject, heuristic: Any, kind: str,
+                   alpha: float | None = None, **kwargs: Any) -> "SearchSpace":
         """The search space of a ``GraspObject`` (its centre of mass and torque scale)."""
         return cls(hierarchy, obj.center_mass, obj.torque_scale, heuristic, kind, alpha=alpha, **kwargs)
 
-    def _find_start_level(self):
+    def _find_start_level(self) -> tuple[int, np.ndarray]:
         tree = self.tree
         for level in range(1, tree.depth + 1):
             nodes = tree.nodes_at(level)
@@ -350,7 +293,7 @@ class SearchSpace:
         if not self.uses_quality:
             return float(table.reach[row]), None
         q = self.exact_quality(table, row)
-        return q + self.alpha * float(table.reach[row]), q
+        return q + self._weight * float(table.reach[row]), q
 
     def gamma_upper(self, table: LevelTable) -> np.ndarray:
         """Upper bound on Gamma of every row, shape (K,) (exact for ``rstar``)."""
@@ -359,7 +302,7 @@ class SearchSpace:
         if not self.prune:
             return np.where(table.valid, np.inf, -np.inf)
         with np.errstate(invalid="ignore"):  # alpha = 0 times the -inf of invalid rows
-            upper = table.q_upper + self.alpha * table.reach
+            upper = table.q_upper + self._weight * table.reach
         return np.where(table.valid, upper, -np.inf)
 
     # -------------------------------------------------------------- tables
@@ -370,7 +313,7 @@ class SearchSpace:
             return np.hstack([code, contact_radius(positions, self.center)[:, None]])
         return code
 
-    def table(self, lists, bound_iterations: int | None = None) -> LevelTable:
+    def table(self, lists: Sequence[ArrayLike], bound_iterations: int | None = None) -> LevelTable:
         """The (cached) table of the product of three candidate lists.
 
         Parameters
@@ -380,13 +323,13 @@ class SearchSpace:
         bound_iterations : int, optional
             Refinement steps of the Q1 bound (default ``self.bound_iterations``).
         """
-        lists = tuple(np.asarray(values, dtype=np.int64) for values in lists)
-        key = tuple(tuple(values.tolist()) for values in lists)
+        arrays = tuple(np.asarray(values, dtype=np.int64) for values in lists)
+        key = tuple(tuple(values.tolist()) for values in arrays)
         found = self._tables.get(key)
         if found is not None:
             self.stats.table_hits += 1
             return found
-        grid = np.stack(np.meshgrid(*lists, indexing="ij"), axis=-1).reshape(-1, 3)
+        grid = np.stack(np.meshgrid(*arrays, indexing="ij"), axis=-1).reshape(-1, 3)
         valid = (grid[:, 0] != grid[:, 1]) & (grid[:, 1] != grid[:, 2]) & (grid[:, 0] != grid[:, 2])
         k = grid.shape[0]
         reach = np.full(k, -np.inf)
@@ -420,12 +363,13 @@ class SearchSpace:
                     iterations = self.bound_iterations if bound_iterations is None else bound_iterations
                     self._fill_quality(hopeful, wrenches, q_upper, known, directions, iterations)
                 self.stats.time_bound += time.perf_counter() - start
-        table = LevelTable(lists=lists, nodes=grid, valid=valid, reach=reach, theta=theta, possible=possible,
+        table = LevelTable(lists=arrays, nodes=grid, valid=valid, reach=reach, theta=theta, possible=possible,
                            q_upper=q_upper, wrenches=wrenches, directions=directions, known=known)
         self._tables[key] = table
         return table
 
-    def _fill_quality(self, hopeful, wrenches, q_upper, known, directions, iterations):
+    def _fill_quality(self, hopeful: np.ndarray, wrenches: np.ndarray, q_upper: np.ndarray, known: np.ndarray,
+                      directions: np.ndarray, iterations: int) -> None:
         """Q1 of a table's hopeful rows: exact (``known``) where the polygon method decides it.
 
         Every row at once (:func:`gmctl.grasp.polygon_q1.exact_q1_rows`, about 0.1 ms a row):
@@ -453,7 +397,7 @@ class SearchSpace:
             score = table.reach
         else:
             with np.errstate(invalid="ignore"):
-                score = table.q_upper + self.alpha * table.reach
+                score = table.q_upper + self._weight * table.reach
         return int(np.argmax(np.where(table.valid, score, -np.inf)))
 
     def candidates(self, node: int) -> np.ndarray:
@@ -463,13 +407,13 @@ class SearchSpace:
 
 
 # ------------------------------------------------------------------ the search
-def _hill_climb(space: SearchSpace, table: LevelTable, start: int, iterations: int, rng, swaps: bool):
+def _hill_climb(space: SearchSpace, table: LevelTable, start: int, iterations: int, rng: np.random.Generator,
+                swaps: bool) -> tuple[int, float, float | None, int, int]:
     """40-iteration (``iterations``) stochastic hill climbing on one level's table.
 
     Returns (row, gamma, q, proposals, exact_evaluations).
     """
     shape = np.array(table.shape)
-    strides = np.array([shape[1] * shape[2], shape[2], 1])
     upper = space.gamma_upper(table)
     row = int(start)
     gamma, q = space.exact_gamma(table, row)
@@ -480,19 +424,27 @@ def _hill_climb(space: SearchSpace, table: LevelTable, start: int, iterations: i
         return row, gamma, q, proposals, exact
     fingers = movable[rng.integers(0, movable.size, size=iterations)]
     fractions = rng.random(iterations)
-    for finger, fraction in zip(fingers, fractions, strict=True):
-        index = np.array(np.unravel_index(row, shape))
-        size = shape[finger]
+    if upper[table.valid].max() <= gamma:
+        # no row can beat the start (a lower level starts at its table's best exact Gamma when the
+        # polygon method decided every row): every proposal would be refused. The draws above are
+        # still made, so the generator's later draws do not depend on this shortcut.
+        return row, gamma, q, iterations, exact
+    # plain Python ints and floats in the loop: numpy's per-call cost on scalars was most of its time
+    sizes = [int(v) for v in shape]
+    stride0, stride1 = sizes[1] * sizes[2], sizes[2]
+    valid, upper_values = table.valid.tolist(), upper.tolist()
+    for finger, fraction in zip(fingers.tolist(), fractions.tolist(), strict=True):
+        first, rest = divmod(row, stride0)
+        index = [first, *divmod(rest, stride1)]
+        size = sizes[finger]
         new_value = (index[finger] + 1 + int(fraction * (size - 1))) % size
-        if swaps:
+        if swaps and new_value in index:
             # top level: taking another finger's node swaps the two (keeps the contacts distinct)
-            other = np.flatnonzero(index == new_value)
-            if other.size:
-                index[other[0]] = index[finger]
+            index[index.index(new_value)] = index[finger]
         index[finger] = new_value
-        new_row = int(index @ strides)
+        new_row = index[0] * stride0 + index[1] * stride1 + index[2]
         proposals += 1
-        if new_row == row or not table.valid[new_row] or upper[new_row] <= gamma:
+        if new_row == row or not valid[new_row] or upper_values[new_row] <= gamma:
             continue
         new_gamma, new_q = space.exact_gamma(table, new_row)
         exact += 1
