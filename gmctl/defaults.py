@@ -1,12 +1,24 @@
 """Defaults of the protocols that command-line help shows, in a module that imports nothing.
 
-``gmctl report --help`` and ``gmctl evolve --help`` show these numbers; keeping them here (the
+``gmctl plan --help``, ``gmctl report --help`` and ``gmctl evolve --help`` show these numbers; keeping them here (the
 bottom layer) lets the CLI show them without loading the modules that use them (scikit-learn,
 pybullet, trimesh). Each module that uses a default binds it under its own name
 (``report.evaluate.DEFAULT_GRASPS``, ``workflow.evolve.DEFAULT_GRASPS``, ``workflow.rstar.P5_GRASPS``).
 """
 
 from __future__ import annotations
+
+# ------------------------------------------------------------------ planner: the HFTS search
+#: HFTS iterations per level (the paper's value).
+PLANNER_ITERATIONS = 40
+#: Re-planning attempts per grasp (the reference implementation used up to 10; planner.search.DEFAULT_ATTEMPTS).
+PLANNER_ATTEMPTS = 10
+#: Default alpha per heuristic: alpha R should span what Q spans. R is the standardised reach of
+#: gmctl.heuristic.scaling (stable across generations). Over the top-level tables of rivella and
+#: box, Q1's p10-p90 span is 0.07-0.12; R's is 0.44-0.67 (forest, generation 0 and evolved) and
+#: 1.3-1.8 (kd-tree); alpha = Q span / R span: forest 0.10-0.20, kd-tree 0.05-0.07
+#: (docs/manifold-defaults.md). R* has no Q to balance: its alpha is unused (None).
+PLANNER_ALPHA = {"forest": 0.15, "kdtree": 0.06, "rstar": None}
 
 # ------------------------------------------------------------------ hand: C_free samples
 #: Most configurations one ``hand sample`` draws: 10^7 x 7 float64 is 560 MB in memory and on disk.
@@ -40,5 +52,6 @@ P5_OBJECTS = ("rivella", "box", "pen", "jug", "ball")
 P5_GRASPS = 6
 
 __all__ = ["EVALUATION_GRASPS", "EVALUATION_OBJECTS", "EVOLVE_EVALUATE_ATTEMPTS", "EVOLVE_EVALUATE_GRASPS",
-           "EVOLVE_GRASPS", "EVOLVE_MAX_GENERATIONS", "MAX_SAMPLES", "P5_GRASPS", "P5_OBJECTS", "RANDOM_PRESET",
+           "EVOLVE_GRASPS", "EVOLVE_MAX_GENERATIONS", "MAX_SAMPLES", "P5_GRASPS", "P5_OBJECTS", "PLANNER_ALPHA",
+           "PLANNER_ATTEMPTS", "PLANNER_ITERATIONS", "RANDOM_PRESET",
            "TRAINING_OBJECTS"]

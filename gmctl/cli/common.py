@@ -93,7 +93,8 @@ def seed_option(f: Callable) -> Callable:
 
 def planner_options(f: Callable) -> Callable:
     """``--iterations`` and ``--attempts``: the planner's settings (``gmctl plan``, ``report``, ``evolve``)."""
-    from gmctl.planner.search import DEFAULT_ATTEMPTS, DEFAULT_ITERATIONS  # only where a command uses them
+    from gmctl.defaults import PLANNER_ATTEMPTS as DEFAULT_ATTEMPTS
+    from gmctl.defaults import PLANNER_ITERATIONS as DEFAULT_ITERATIONS
 
     f = click.option("--attempts", type=click.IntRange(1, 10**4), default=DEFAULT_ATTEMPTS, show_default=True,
                      help="Searches per grasp until one is realised validly.")(f)

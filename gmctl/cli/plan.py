@@ -17,10 +17,10 @@ from gmctl.cli.common import (
     seed_option,
     store_option,
 )
+from gmctl.defaults import PLANNER_ALPHA as DEFAULT_ALPHA
 from gmctl.errors import EXIT_FAILURE, InputError
 from gmctl.hand.model import FINGERTIP_NAMES
 from gmctl.heuristic.base import KINDS
-from gmctl.planner.search import DEFAULT_ALPHA
 
 if TYPE_CHECKING:
     from gmctl.objects import GraspObject

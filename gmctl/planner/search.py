@@ -41,6 +41,7 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
+from gmctl import defaults
 from gmctl.errors import InputError, PlanningError
 from gmctl.grasp.code import contact_radius, grasp_code
 from gmctl.grasp.polygon_q1 import exact_q1_rows
@@ -59,16 +60,10 @@ from gmctl.heuristic.base import KINDS  # the kinds the search accepts
 from gmctl.objects import GraspObject
 from gmctl.planner.hfts import Hierarchy
 
-#: HFTS iterations per level (the paper's value).
-DEFAULT_ITERATIONS = 40
-#: Re-planning attempts per grasp (the reference implementation used up to 10; used by planner.plan).
-DEFAULT_ATTEMPTS = 10
-#: Default alpha per heuristic: alpha R should span what Q spans. R is the standardised reach of
-#: gmctl.heuristic.scaling (stable across generations). Over the top-level tables of rivella and
-#: box, Q1's p10-p90 span is 0.07-0.12; R's is 0.44-0.67 (forest, generation 0 and evolved) and
-#: 1.3-1.8 (kd-tree); alpha = Q span / R span: forest 0.10-0.20, kd-tree 0.05-0.07
-#: (docs/manifold-defaults.md). R* has no Q to balance: its alpha is unused (None).
-DEFAULT_ALPHA = {"forest": 0.15, "kdtree": 0.06, "rstar": None}
+# the planner's defaults live in gmctl.defaults (command-line help shows them without loading this)
+DEFAULT_ITERATIONS = defaults.PLANNER_ITERATIONS
+DEFAULT_ATTEMPTS = defaults.PLANNER_ATTEMPTS
+DEFAULT_ALPHA = dict(defaults.PLANNER_ALPHA)
 #: Subgradient steps of the Q1 upper bound on the lower levels' small tables (more: a tighter bound
 #: and fewer qhull calls, but more numpy per table), and on the top-level table (built once per
 #: object and search space, so it can afford a tight bound).
