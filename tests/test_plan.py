@@ -13,8 +13,9 @@ from gmctl.grasp.code import contact_radius, grasp_code
 from gmctl.grasp.quality import ferrari_canny
 from gmctl.hand.model import LOWER, UPPER
 from gmctl.objects import load_object
-from gmctl.planner.plan import GraspPlanner, PlannerSettings, plan_grasps, quaternion_xyzw
+from gmctl.planner.plan import GraspPlanner, PlannerSettings, plan_grasps
 from gmctl.planner.realise import PLANNER_REALISATION
+from gmctl.rotations import quaternion_xyzw
 from gmctl.schemas import validate
 from gmctl.tolerances import REALISED_TOL, SURFACE_TOL
 

@@ -51,9 +51,7 @@ from gmctl.grasp.quality import ferrari_canny
 from gmctl.grasp.reasons import FailureReason, reason_text
 from gmctl.hand.collision import SelfCollisionChecker
 from gmctl.hand.kinematics import LINK_RADIUS
-from gmctl.hand.model import JOINT_NAMES
 from gmctl.objects import GraspObject
-from gmctl.objects.reference import object_reference
 from gmctl.planner.hfts import HftsParams, Hierarchy, load_or_build_hierarchy
 from gmctl.planner.realise import PLANNER_REALISATION, Realisation, RealiseSettings, realise_grasp
 from gmctl.planner.region import ContactRegion, judged_in_region, region_search_space, restrict_hierarchy
@@ -65,11 +63,10 @@ from gmctl.planner.search import (
     check_kind,
     search_grasp,
 )
-from gmctl.rotations import quaternion_xyzw
+from gmctl.records.grasp import grasp_record
 from gmctl.sim.scene import HandObjectScene, default_checker, get_scene
 from gmctl.sim.support import DEFAULT_CLEARANCE, Support, hand_table_collisions
 
-GRASP_SCHEMA = "gmctl.grasp/1"
 #: A heuristic: ``predict(X (K, p)) -> theta (K, 7), reach (K,)`` (forest, kd-tree or R*).
 Heuristic = Any
 #: ``realise(positions, normals, theta0, obj, rng=...) -> Realisation``, standing in for the planner's.
@@ -474,43 +471,32 @@ class GraspPlanner:
         found, realisation, quality, valid, reason = best
         stats = space.stats.as_dict()
         quality_time += stats["time_q1"] - stats_before["time_q1"]
-        pose = np.asarray(realisation.pose, float)
-        record = {
-            "schema": GRASP_SCHEMA,
-            "object": object_reference(obj),
-            "index": int(index),
-            "positions": found.positions.tolist(),
-            "normals": found.normals.tolist(),
-            "code": found.code.tolist(),
-            "r": float(found.r),
-            "joints": np.asarray(realisation.joints, float).tolist(),
-            "joint_names": list(JOINT_NAMES),
-            "pose": pose.tolist(),
-            "position": pose[:3, 3].tolist(),
-            "quaternion": quaternion_xyzw(pose[:3, :3]).tolist(),
-            "quality": float(quality),
-            "reachability": _finite(found.reach),
-            "error_before_m": float(realisation.error_before_m),
-            "error_after_m": float(realisation.error_after_m),
-            "valid": valid,
-            "reason": reason_text(reason),
-            "attempts": int(used),
-            "time_s": time.perf_counter() - started,
-            "timings": {
+        record = grasp_record(
+            obj, index, positions=found.positions, normals=found.normals, code=found.code, r=found.r,
+            joints=realisation.joints, pose=realisation.pose,
+            quality=float(quality),
+            reachability=_finite(found.reach),
+            error_before_m=float(realisation.error_before_m),
+            error_after_m=float(realisation.error_after_m),
+            valid=valid,
+            reason=reason_text(reason),
+            attempts=int(used),
+            time_s=time.perf_counter() - started,
+            timings={
                 "search_s": stats["time_search"] - stats_before["time_search"],
                 "q1_s": quality_time,
                 "heuristic_s": stats["time_heuristic"] - stats_before["time_heuristic"],
                 "bound_s": stats["time_bound"] - stats_before["time_bound"],
                 "realise_s": realise_time,
             },
-            "heuristic": space.kind,
-            "generation": int(generation),
-            "seed": int(seed),
-            "alpha": space.alpha,
-            "iterations": int(iterations),
-            "support": None if support is None else support.to_record(),
-            "region": None if self.region is None else self.region.to_record(),
-        }
+            heuristic=space.kind,
+            generation=int(generation),
+            seed=int(seed),
+            alpha=space.alpha,
+            iterations=int(iterations),
+            support=None if support is None else support.to_record(),
+            region=None if self.region is None else self.region.to_record(),
+        )
         if exclude is not None:
             record["_nodes"] = found.nodes
         return record

@@ -4,21 +4,27 @@ What execution, rendering and export read of a record: the schema, the joints, t
 (:func:`joints_and_pose`) and, for execution, the planner's verdict, quality, generation, seed,
 object reference and support (:func:`planned_grasp` -> :class:`PlannedGrasp`). A record that
 names its schema is validated against the shipped schema as well. The planner writes these
-records (``gmctl.planner.plan``); this module reads them.
+records through :func:`grasp_record` (the record's shape: field order, the derived palm
+position and quaternion, plain JSON values); this module also reads them.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from gmctl.errors import InputError
-from gmctl.hand.model import validate_joints
-from gmctl.objects.reference import parse_reference
-from gmctl.rotations import check_pose
+from gmctl.hand.model import JOINT_NAMES, validate_joints
+from gmctl.objects import GraspObject
+from gmctl.objects.reference import object_reference, parse_reference
+from gmctl.rotations import check_pose, quaternion_xyzw
 from gmctl.schemas import check_record
 
+#: The planner's record (``schemas/gmctl.grasp.v1.json``).
+GRASP_SCHEMA = "gmctl.grasp/1"
 #: Records that can be executed: planned grasps, and outcomes (their joints and pose tried again).
 EXECUTABLE_SCHEMAS = ("gmctl.grasp/1", "gmctl.outcome/1")
 
@@ -171,3 +177,50 @@ def as_planned(record_or_arrays: dict | PlannedGrasp | tuple | list) -> PlannedG
 
 
 __all__ = ["EXECUTABLE_SCHEMAS", "PlannedGrasp", "as_planned", "joints_and_pose", "planned_grasp"]
+
+
+def grasp_record(obj: GraspObject, index: int, *, positions: ArrayLike, normals: ArrayLike, code: ArrayLike,
+                 r: float, joints: ArrayLike, pose: ArrayLike, **fields: Any) -> dict:
+    """A ``gmctl.grasp/1`` record: the contacts and the hand first, then ``fields`` in their order.
+
+    Parameters
+    ----------
+    obj : gmctl.objects.GraspObject
+        Recorded by reference (name, mesh hash, source, scale) so the next command can load it.
+    index : int
+        The grasp's index k in its planning call.
+    positions, normals : array_like, shape (3, 3)
+        The contacts (object frame, finger1, thumb, finger2) and their inward normals.
+    code : array_like, shape (6,)
+        The grasp code of Eq. 1.
+    r : float
+        The contacts' radius (the code's scale).
+    joints : array_like, shape (7,)
+        The hand configuration, in ``JOINT_NAMES`` order (recorded with the names).
+    pose : array_like, shape (4, 4)
+        The palm pose in the object frame (recorded also as position and quaternion x, y, z, w).
+    **fields
+        The rest of the record (quality, errors, validity, provenance ...), as plain values.
+
+    Returns
+    -------
+    dict
+        The record, ready for ``json.dumps``.
+    """
+    pose = np.asarray(pose, dtype=float)
+    record = {
+        "schema": GRASP_SCHEMA,
+        "object": object_reference(obj),
+        "index": int(index),
+        "positions": np.asarray(positions, dtype=float).tolist(),
+        "normals": np.asarray(normals, dtype=float).tolist(),
+        "code": np.asarray(code, dtype=float).tolist(),
+        "r": float(r),
+        "joints": np.asarray(joints, dtype=float).tolist(),
+        "joint_names": list(JOINT_NAMES),
+        "pose": pose.tolist(),
+        "position": pose[:3, 3].tolist(),
+        "quaternion": quaternion_xyzw(pose[:3, :3]).tolist(),
+    }
+    record.update(fields)
+    return record
