@@ -24,7 +24,7 @@ from gmctl.errors import InputError, PlanningError
 from gmctl.manifold.heuristics import LoadedHeuristic, load_heuristic, planner_heuristic
 from gmctl.objects import load_object
 from gmctl.objects.load import GraspObject
-from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
+from gmctl.planner.plan import DEFAULT_ATTEMPTS, GraspPlanner, PlannerSettings
 from gmctl.planner.region import ContactRegion, region_points
 from gmctl.planner.search import DEFAULT_ITERATIONS
 from gmctl.sim.scene import clear_scene_cache
@@ -131,13 +131,15 @@ def plan_object(obj: GraspObject, store: Store, settings: PlanSettings,
     """
     heuristic, note = planner_heuristic(store, settings.kind, obj, seed=settings.seed, loaded=loaded)
     support = None if settings.support is None else support_for(obj, settings.support)
-    for record in plan_grasps(obj, heuristic.model, heuristic.kind, settings.count, settings.seed,
-                              alpha=settings.alpha, iterations=settings.iterations, attempts=settings.attempts,
-                              generation=heuristic.generation, cache=store, distinct=settings.distinct,
-                              support=support, region=settings.region):
-        if note:
-            record["note"] = note
-        yield record
+    planner_settings = PlannerSettings(alpha=settings.alpha, iterations=settings.iterations,
+                                       attempts=settings.attempts, distinct=settings.distinct)
+    # the planner owns its pybullet scene and checker for this object, released when the object is done
+    with GraspPlanner(obj, heuristic.model, heuristic.kind, planner_settings, generation=heuristic.generation,
+                      cache=store, support=support, region=settings.region) as planner:
+        for record in planner.plan(settings.count, settings.seed):
+            if note:
+                record["note"] = note
+            yield record
 
 
 # ------------------------------------------------------------------ worker processes
