@@ -4,6 +4,12 @@ Bootstraps a temporary store (generation 0), imports 40 experiences in two clust
 (like 20 grasps on each of two objects) and times ``gmctl.manifold.dream.dream``,
 split into GMM/BIC, sampling S_n, resampling, forest training and the held-out
 errors. The paper took 5-10 min per generation; our target is under 30 s.
+
+Two dreams: the first, from the uniform generation 0, has no parent mixture, so BIC
+scans every m cold (as every generation does at a full scan, every 10th); the second
+is a typical generation: EM warm-started from the parent's mixture at m - 1 .. m + 1.
+The figure "evolution step ... total" is the typical (second) one: a8b8c91 scanned
+every m cold in every generation, so its figure stands for any of its steps.
 """
 
 import tempfile
@@ -47,8 +53,15 @@ def run():
             figure("  of which forest training", boot.timings_s["forest"], "s")
             store.add_experiences(_experiences(), source="import")
             start = time.perf_counter()
+            first = dream(store, params, seed=0)
+            first_total = time.perf_counter() - start
+            store.add_experiences(_experiences(seed=1), source="import")
+            start = time.perf_counter()
             summary = dream(store, params, seed=0)
             total = time.perf_counter() - start
+    figure("first step (full BIC scan, no parent): total", first_total, "s")
+    figure("  its GMM/BIC (Alg. 2) and Eq. 6", first.timings_s.get("gmm", float("nan")), "s")
+    figure("  its forest R training", first.timings_s.get("forest", float("nan")), "s")
     t = summary.timings_s
     figure("evolution step, N_i = 10^5, |M_E| = 40: total", total, "s", "< 30 s")
     figure("  GMM/BIC (Alg. 2) and Eq. 6", t.get("gmm", float("nan")), "s")

@@ -13,10 +13,10 @@ from gmctl.report.evaluate import (
     Evaluator,
     GraspOutcomes,
     evaluate_generation,
-    evaluation_properties,
     parse_generations,
     summarise,
 )
+from gmctl.report.properties import evaluation_properties
 from gmctl.schemas import validate
 from gmctl.store import Store
 

@@ -449,6 +449,42 @@ def test_switching_margin_and_warm_start_shapes():
         fit_gmm_bic(X, settings=BicSettings(restarts=0))
 
 
+def test_local_scan_fits_only_the_parents_neighbours_from_warm_starts():
+    """Between full scans BIC tries the parent's m - 1, m, m + 1, each from its warm start alone;
+    m moves by one when BIC is clearly better there, and then stays on the same manifold."""
+    from gmctl.manifold.gmm import BicSettings
+
+    X = evolved_like_manifold()
+    parent, _ = fit_gmm_bic(X, m_max=6, seed=3, max_fit_samples=None)
+    p = parent.n_components
+    mix, bic, choice = fit_gmm_bic(X, m_max=6, seed=4, max_fit_samples=None, warm_start=parent,
+                                   return_choice=True, full_scan=False)
+    tried = {m for m in range(1, 7) if np.isfinite(bic[m - 1])}
+    assert tried == {m for m in (p - 1, p, p + 1) if 1 <= m <= 6}
+    assert not choice.full_scan and set(choice.warm_started) == tried  # no k-means++ run competed
+    assert mix.n_components == choice.chosen_m
+    margin = BicSettings().switch_margin * len(X)
+    assert choice.chosen_m == p or bic[p - 1] - bic[choice.chosen_m - 1] > margin
+    # generation after generation m walks to where BIC stops improving by the margin, then stays
+    path = [p, mix.n_components]
+    for seed in range(5, 13):
+        mix, _, kept = fit_gmm_bic(X, m_max=6, seed=seed, max_fit_samples=None, warm_start=mix,
+                                   return_choice=True, full_scan=False)
+        assert abs(kept.chosen_m - path[-1]) <= 1
+        path.append(kept.chosen_m)
+    assert len(set(path[-4:])) == 1, path
+    # without a parent there is nothing to start from: a full scan whatever is asked
+    _, bic_cold, choice_cold = fit_gmm_bic(X, m_max=6, seed=4, max_fit_samples=None, return_choice=True,
+                                           full_scan=False)
+    assert choice_cold.full_scan and np.isfinite(bic_cold).all()
+    # which generations scan every m
+    settings = BicSettings(full_scan_every=10)
+    assert [g for g in range(1, 31) if settings.full_scan(g, has_parent=True)] == [10, 20, 30]
+    assert settings.full_scan(3, has_parent=False)
+    with pytest.raises(InputError, match="full_scan_every"):
+        BicSettings(full_scan_every=0).validate()
+
+
 # ---------------------------------------------------------------- schedule.py
 def test_balanced_random_schedule_draws_n_r_and_n_b_per_generation():
     from gmctl.manifold.schedule import SCHEDULES, DreamSchedule, experiences_to_wait_for

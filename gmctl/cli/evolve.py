@@ -69,6 +69,9 @@ def _progress_bar(total: int | None):
               help="Evolution preset passed to dream (balanced-random: |M_E| random, Fig. 4b).")
 @click.option("--samples", "n_samples", type=click.IntRange(min=100), default=None,
               help="N_i, manifold samples per generation (default 100000).")
+@click.option("--beta", type=float, default=None, help="Override the preset's beta (rad^7; Eq. 6).")
+@click.option("--rho", type=float, default=None, help="Override the preset's rho (rad^7; Eq. 6, rho >= beta).")
+@click.option("--sigma", type=float, default=None, help="Override the preset's sigma (rad^2; the neighbourhood variance).")
 @click.option("--trees", type=click.IntRange(min=1), default=10, show_default=True, help="Forest size T.")
 @click.option("--depth", type=click.IntRange(min=1), default=10, show_default=True, help="Tree depth.")
 @click.option("--physics", is_flag=True, help="Add the dynamics check to each execution.")
@@ -100,7 +103,7 @@ def _progress_bar(total: int | None):
               help="With --rstar: grasps per object tried in physics.")
 @planner_options
 def command(store_dir, seed, objects, grasps, grasps_range, generations, until_stable, max_generations, introductions, preset,
-            n_samples, trees, depth, physics, support_plane, pose_index, evaluate_every, evaluate_grasps, evaluate_attempts, evaluate_objects, stable_window,
+            n_samples, beta, rho, sigma, trees, depth, physics, support_plane, pose_index, evaluate_every, evaluate_grasps, evaluate_attempts, evaluate_objects, stable_window,
             stable_fraction, rstar, rstar_grasps, p5_objects, p5_grasps, iterations, attempts):
     """Run the paper's protocol: plan, execute and dream, generation after generation.
 
@@ -137,7 +140,7 @@ def command(store_dir, seed, objects, grasps, grasps_range, generations, until_s
     if pose_index and not support_plane:
         raise click.UsageError("--pose-index needs --support-plane")
     intros = tuple(Introduction.parse(text) for text in introductions)
-    changes = {"n_samples": n_samples} if n_samples is not None else {}
+    changes = {"n_samples": n_samples, "beta": beta, "rho": rho, "sigma": sigma}
     if grasps_range is not None:
         low, _, high = grasps_range.partition("-")
         if not (low.strip().isdigit() and high.strip().isdigit()):

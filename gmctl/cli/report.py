@@ -136,10 +136,9 @@ def _evaluate(store, rows, evidence, objects, grasps, generations, rstar, iterat
         DEFAULT_OBJECTS,
         Evaluator,
         evaluate_generation,
-        evaluation_properties,
-        experienced_objects,
         parse_generations,
     )
+    from gmctl.report.properties import evaluation_properties, experienced_objects
 
     chosen = parse_generations(generations, [r["generation"] for r in rows])
     experienced = experienced_objects(store) if rows else {}

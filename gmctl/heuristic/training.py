@@ -18,8 +18,10 @@ from gmctl.hand.kinematics import forward_kinematics
 from gmctl.heuristic.forest import ProbabilisticForest
 from gmctl.heuristic.kdtree import KdTreeHeuristic
 
-#: The paper's forest settings (Sec. IV): T = 10 trees, depth 10, 20 samples to split.
-FOREST_SETTINGS = {"n_trees": 10, "max_depth": 10, "min_samples_split": 20}
+#: The paper's forest settings (Sec. IV): T = 10 trees, depth 10, 20 samples to split. Each
+#: tree draws 0.5 N bootstrap samples (39 % distinct instead of 63 %): 1.6x faster to grow,
+#: held-out error on 10^5 uniform samples 10.73 mm against 10.76 mm with N draws (issue 9).
+FOREST_SETTINGS = {"n_trees": 10, "max_depth": 10, "min_samples_split": 20, "max_samples": 0.5}
 #: Training sets at least this large grow their trees in parallel processes (joblib), one per
 #: CPU up to the number of trees; smaller ones in this process, where starting the workers
 #: would cost more than it saves. The forest does not depend on it.

@@ -28,7 +28,7 @@ from gmctl.heuristic.training import (
     train_kdtree,
 )
 from gmctl.manifold.evolve import EvolutionParams, em_seed, evolve
-from gmctl.manifold.gmm import Mixture
+from gmctl.manifold.gmm import BicSettings, Mixture
 from gmctl.manifold.schedule import DreamSchedule, experiences_to_wait_for
 from gmctl.store.generations import GenerationData
 
@@ -155,9 +155,11 @@ def dream(store, params: EvolutionParams, seed: int, forest_settings: dict | Non
     # components carry over unless BIC clearly prefers others (gmctl.manifold.gmm).
     parent_gmm = latest.gmm
     warm_start = Mixture.from_arrays(parent_gmm) if parent_gmm is not None else None
+    bic_settings = BicSettings()
     with SelfCollisionChecker() as checker:
         result = evolve(latest.samples, experiences.joints, params, rng, checker, LOWER, UPPER,
-                        warm_start=warm_start, gmm_seed=em_seed(seed, index))
+                        warm_start=warm_start, gmm_seed=em_seed(seed, index), bic_settings=bic_settings,
+                        full_scan=bic_settings.full_scan(index, warm_start is not None))
     generation0 = store.load_generation(0)
     baseline = generation0.baseline
     return _train_and_write(store, result.samples, params, seed, forest_settings, rng,

@@ -278,7 +278,7 @@ def em_seed(seed: int, generation: int) -> int:
 
 def evolve(samples, experiences, params: EvolutionParams, rng, checker, lower=None, upper=None, *,
            warm_start: Mixture | None = None, gmm_seed: int | None = None,
-           bic_settings: BicSettings | None = None) -> EvolutionResult:
+           bic_settings: BicSettings | None = None, full_scan: bool = True) -> EvolutionResult:
     """One dreaming step of Alg. 1 (lines 6-12).
 
     Parameters
@@ -299,6 +299,9 @@ def evolve(samples, experiences, params: EvolutionParams, rng, checker, lower=No
     gmm_seed : int, optional
         EM's seed (:func:`em_seed`); default: drawn from ``rng``.
     bic_settings : BicSettings, optional
+    full_scan : bool
+        BIC over every m (default); False with a warm start: only the parent's m - 1 .. m + 1,
+        warm-started (``gmctl.manifold.gmm``; the dream decides by ``BicSettings.full_scan``).
 
     Returns
     -------
@@ -338,7 +341,7 @@ def evolve(samples, experiences, params: EvolutionParams, rng, checker, lower=No
         gmm_seed = int(rng.integers(0, 2**32))
     mixture, bic, choice = fit_gmm_bic(
         samples, m_max=params.m_max, seed=int(gmm_seed), max_fit_samples=params.max_fit_samples,
-        warm_start=warm_start, settings=bic_settings, return_choice=True,
+        warm_start=warm_start, settings=bic_settings, return_choice=True, full_scan=full_scan,
     )
     integral = neighbourhood_integral(experiences, mixture, params.sigma)
     n_r = new_sample_counts(integral, len(samples), len(experiences), params.beta, params.rho, mixture.n_components)

@@ -32,6 +32,16 @@ same manifold (5 to 8 over 8 seeds), and m enters Eq. 6 twice. So:
   restarts and the subsample scatter.
 - The caller fixes EM's random stream per generation (``em_seed`` in
   ``gmctl.manifold.evolve``, from SeedSequence([seed, generation])).
+
+Fast from generation to generation (issue 7, item 1; issue 9). A full scan
+(m = 1 .. m_max, each m from ``restarts`` k-means++ starts and, next to the
+parent's m, the warm start) costs about 4 s per restart on 2*10^4 points (8 s with the
+default 2 restarts), most of it cold EM at large m (57 iterations at m = 8). Between full scans
+(``BicSettings.full_scan_every`` generations) only the parent's m - 1, m and
+m + 1 are fitted, each from its warm start alone: a dream changes under a few
+per cent of the manifold, so warm EM converges in 2-5 iterations (0.05 s at
+m = 8). The periodic full scan is what lets m move further, and what re-checks
+the warm starts against fresh k-means++ ones.
 """
 
 from __future__ import annotations
@@ -57,8 +67,10 @@ EM_TOL = 1e-3
 #: ... or after this many iterations.
 EM_MAX_ITER = 100
 
-#: Seeded k-means++ starts of EM per m (besides the warm start).
+#: Seeded k-means++ starts of EM per m in a full scan (besides the warm start).
 DEFAULT_RESTARTS = 2
+#: A full BIC scan over m = 1 .. m_max every this many generations; between them m - 1 .. m + 1.
+DEFAULT_FULL_SCAN_EVERY = 10
 #: m leaves the parent's m only if BIC improves by more than this per fitted point (nats).
 DEFAULT_SWITCH_MARGIN = 0.01
 
@@ -75,10 +87,17 @@ class BicSettings:
         Seeded k-means++ initialisations of EM for every m (>= 1).
     switch_margin : float
         BIC per fitted point (nats, >= 0) by which another m must beat the parent's m.
+    full_scan_every : int
+        Generations between full scans (>= 1; 1: every generation scans m = 1 .. m_max).
     """
 
     restarts: int = DEFAULT_RESTARTS
     switch_margin: float = DEFAULT_SWITCH_MARGIN
+    full_scan_every: int = DEFAULT_FULL_SCAN_EVERY
+
+    def full_scan(self, generation: int, has_parent: bool) -> bool:
+        """Whether the dream making ``generation`` scans every m (no parent mixture: always)."""
+        return (not has_parent) or int(generation) % int(self.full_scan_every) == 0
 
     def validate(self) -> "BicSettings":
         """Check the settings; return self. Raises InputError naming the bad one."""
@@ -86,6 +105,9 @@ class BicSettings:
             raise InputError(f"restarts must be a whole number >= 1; got {self.restarts!r}")
         if not np.isfinite(self.switch_margin) or self.switch_margin < 0:
             raise InputError(f"switch_margin must be a number >= 0; got {self.switch_margin!r}")
+        every = self.full_scan_every
+        if isinstance(every, bool) or int(every) != every or every < 1:
+            raise InputError(f"full_scan_every must be a whole number >= 1; got {every!r}")
         return self
 
 
@@ -103,17 +125,20 @@ class BicChoice:
         Components of the warm start (None: no warm start).
     warm_started : list of int
         The m whose winning EM run started from the parent's mixture.
+    full_scan : bool
+        Whether every m = 1 .. m_max was fitted (else only the parent's m - 1 .. m + 1).
     """
 
     best_m: int
     chosen_m: int
     parent_m: int | None
     warm_started: list
+    full_scan: bool = True
 
     def to_dict(self) -> dict:
         """JSON-ready."""
         return {"best_m": self.best_m, "chosen_m": self.chosen_m, "parent_m": self.parent_m,
-                "warm_started": list(self.warm_started)}
+                "warm_started": list(self.warm_started), "full_scan": bool(self.full_scan)}
 
 
 @dataclass
@@ -285,11 +310,17 @@ def warm_start_for(parent: Mixture, m: int) -> Mixture | None:
     return None
 
 
-def _em(X, m, seed, restarts, init: Mixture | None):
-    """Best of ``restarts`` seeded k-means++ EM runs (and one from ``init``): (model, warm won)."""
+def _em(X: np.ndarray, m: int, seed: int, restarts: int,
+        init: Mixture | None) -> tuple[GaussianMixture, bool]:
+    """Best of ``restarts`` seeded k-means++ EM runs (and one from ``init``): (model, warm won).
+
+    ``restarts`` = 0 runs EM from ``init`` alone (which must then be given).
+    """
     common = dict(n_components=m, covariance_type="full", reg_covar=REG_COVAR, tol=EM_TOL, max_iter=EM_MAX_ITER)
-    candidates = [(GaussianMixture(init_params="k-means++", n_init=int(restarts),
-                                   random_state=_component_seed(seed, m), **common), False)]
+    candidates = []
+    if restarts > 0 or init is None:
+        candidates.append((GaussianMixture(init_params="k-means++", n_init=max(int(restarts), 1),
+                                           random_state=_component_seed(seed, m), **common), False))
     if init is not None:
         covariances = init.covariances + REG_COVAR * np.eye(init.dim)[None]
         candidates.append((GaussianMixture(weights_init=init.weights, means_init=init.means,
@@ -307,7 +338,7 @@ def _em(X, m, seed, restarts, init: Mixture | None):
 
 
 def fit_gmm_bic(
-    samples,
+    samples: np.ndarray,
     m_max: int = DEFAULT_M_MAX,
     seed: int = 0,
     max_fit_samples: int | None = DEFAULT_MAX_FIT_SAMPLES,
@@ -315,7 +346,8 @@ def fit_gmm_bic(
     warm_start: Mixture | None = None,
     settings: BicSettings | None = None,
     return_choice: bool = False,
-):
+    full_scan: bool = True,
+) -> tuple:
     """Fit the manifold's GMM by EM for m = 1 .. m_max, keeping the lowest BIC (Alg. 2).
 
     Parameters
@@ -337,6 +369,9 @@ def fit_gmm_bic(
         Restarts and switching margin (default :class:`BicSettings`).
     return_choice : bool
         Also return the :class:`BicChoice`.
+    full_scan : bool
+        Fit every m = 1 .. m_max (Alg. 2). False (only with ``warm_start``): fit the
+        parent's m - 1, m, m + 1, each from its warm start alone (see the module notes).
 
     Returns
     -------
@@ -381,14 +416,20 @@ def fit_gmm_bic(
         X = X[np.sort(pick)]
         n = X.shape[0]
 
+    full_scan = bool(full_scan) or warm_start is None or warm_start.n_components - 1 > m_max
+    if full_scan or warm_start is None:
+        tried = range(1, m_max + 1)
+    else:
+        parent = warm_start.n_components
+        tried = range(max(1, parent - 1), min(m_max, parent + 1) + 1)
     bic = np.full(m_max, np.nan)
     fits, warm_won = {}, []
     rises, previous = 0, np.inf
-    for m in range(1, m_max + 1):
+    for m in tried:
         if m * params_per_component - 1 > n:  # more parameters than points: BIC meaningless
             break
         init = None if warm_start is None else warm_start_for(warm_start, m)
-        gm, warm = _em(X, m, seed, settings.restarts, init)
+        gm, warm = _em(X, m, seed, settings.restarts if full_scan else 0, init)
         fits[m] = gm
         bic[m - 1] = gm.bic(X)
         if warm:
@@ -405,5 +446,5 @@ def fit_gmm_bic(
     chosen = fits[chosen_m]
     mixture = Mixture(chosen.weights_ / chosen.weights_.sum(), chosen.means_, chosen.covariances_)
     if return_choice:
-        return mixture, bic, BicChoice(best_m, chosen_m, parent_m, warm_won)
+        return mixture, bic, BicChoice(best_m, chosen_m, parent_m, warm_won, full_scan)
     return mixture, bic

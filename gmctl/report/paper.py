@@ -35,9 +35,9 @@ from sklearn.decomposition import PCA
 
 from gmctl.errors import InputError
 from gmctl.manifold.stability import StabilityCriterion
-from gmctl.report.evaluate import experienced_objects
 from gmctl.report.metrics import generation_rows
 from gmctl.report.paper_verdicts import p1_verdict, p2_p3_verdicts, p4_verdict, p5_verdict
+from gmctl.report.properties import experienced_objects
 from gmctl.store import Store
 from gmctl.store.atomic import TEMP_PREFIX
 

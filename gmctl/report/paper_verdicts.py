@@ -4,7 +4,7 @@ Each function takes the plotted data and returns ``{"holds", "test", "ours", "pa
 verdict (True shown, False not shown, None not enough data), the test in words, our figure and
 the paper's own. The tests are those of :mod:`gmctl.report.verdicts` (Mann-Kendall trends with
 window-ratio effect sizes, Mann-Whitney no-rise, TOST equivalence, bootstrap time ratios), through
-:func:`gmctl.report.evaluate.evaluation_properties` for P.2-P.4; P.5 is a binomial confidence
+:func:`gmctl.report.properties.evaluation_properties` for P.2-P.4; P.5 is a binomial confidence
 interval of the success share.
 """
 
@@ -13,7 +13,7 @@ from __future__ import annotations
 from scipy import stats
 
 from gmctl.manifold.stability import StabilityCriterion, first_stable
-from gmctl.report.evaluate import evaluation_properties
+from gmctl.report.properties import evaluation_properties
 from gmctl.report.verdicts import ALPHA, combine, decision_holds, trend_falls
 
 #: P.5 is shown when the lower end of the 95% Clopper-Pearson interval of the share of R*'s

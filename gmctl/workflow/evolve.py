@@ -236,10 +236,16 @@ class EvolveSettings:
 
 
 def settings_for_preset(preset: str, **changes) -> EvolveSettings:
-    """Settings of a named preset (``balanced-random`` gets its random |M_E|), with ``changes``."""
+    """Settings of a named preset (``balanced-random`` gets its random |M_E|), with ``changes``.
+
+    ``n_samples``, ``beta``, ``rho`` and ``sigma`` among the changes replace the preset's
+    dreaming constants (None: keep the preset's).
+    """
     params = preset_params(preset)
-    if "n_samples" in changes:
-        params = params.with_(n_samples=changes.pop("n_samples"))
+    constants = {name: changes.pop(name) for name in ("n_samples", "beta", "rho", "sigma") if name in changes}
+    constants = {name: value for name, value in constants.items() if value is not None}
+    if constants:
+        params = params.with_(**constants)
     base = EvolveSettings(preset=preset, params=params,
                           grasps_range=RANDOM_GRASPS if preset == RANDOM_PRESET else None)
     return replace(base, **changes)
