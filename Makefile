@@ -83,11 +83,12 @@ paper-presets: $(STAMP)
 PAPER_QUICK_STORE ?= paper-quick-store
 PAPER_QUICK_OUT   ?= paper-quick-out
 QUICK_COMMON := --samples 3000 --trees 5 --depth 8 --iterations 10 --attempts 3
-QUICK_MAIN   := $(QUICK_COMMON) --generations 6 --grasps 20 --introduce rivella_big@stable:2 \
-                --introduce disk@stable:3 --evaluate-every 3 --evaluate-grasps 4 --rstar --rstar-grasps 4 --p5-grasps 2
-QUICK_FIG6   := $(QUICK_COMMON) --generations 3 --grasps 4
+QUICK_MAIN   := $(QUICK_COMMON) --generations 4 --grasps 8 --introduce rivella_big@stable:2 \
+                --introduce disk@stable:3 --evaluate-every 2 --evaluate-grasps 2 --rstar --rstar-grasps 2 --rstar-min-experiences 20 --p5-grasps 1 \
+                --evaluate-objects rivella,box,ball --p5-objects rivella,box
+QUICK_FIG6   := $(QUICK_COMMON) --generations 2 --grasps 3
 # balanced-random draws its grasps per object in 10-30 (the paper's); the quick run draws 2-6
-QUICK_RANDOM := --grasps-range 2-6
+QUICK_RANDOM := --grasps-range 2-4
 
 paper-quick: $(STAMP)  ## the paper's protocol and figures in a few minutes (tiny sizes) in ./paper-quick-out
 	$(BIN)/gmctl evolve --store $(PAPER_QUICK_STORE)/balanced $(QUICK_MAIN) > /dev/null

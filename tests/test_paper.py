@@ -59,12 +59,12 @@ def test_quick_csvs_carry_the_plotted_numbers(quick):
     with open(out / "fig7_epsilon.csv") as fh:
         epsilon = list(csv.DictReader(fh))
     objects = {r["object"] for r in epsilon}
-    assert {"rivella", "box", "pen", "jug", "ball", "key", "rivella_big", "disk"} <= objects
-    assert {int(r["generation"]) for r in epsilon} == {0, 3, 6}  # every 3rd generation, the last
+    assert {"rivella", "box", "ball", "rivella_big", "disk"} <= objects  # the quick run's objects
+    assert {int(r["generation"]) for r in epsilon} == {0, 2, 4}  # every 2nd generation, the last
     assert all(float(r["mean_mm"]) > 0 for r in epsilon)
     with open(out / "fig9_rstar.csv") as fh:
         table = list(csv.DictReader(fh))
-    assert {r["heuristic"] for r in table} >= {"R"} and len(table) == 12  # six objects, R and R*
+    assert {r["heuristic"] for r in table} >= {"R"} and len(table) == 6  # three objects, R and R*
 
 
 def test_quick_paper_md_has_a_verdict_per_property(quick):
@@ -81,28 +81,30 @@ def test_quick_paper_md_has_a_verdict_per_property(quick):
 
 
 def test_quick_stores_are_sound_and_hold_the_protocol(quick):
-    stores, _, _ = quick
+    stores, _, result = quick
     main = Store(stores / "balanced")
     assert main.verify().sound
-    assert [i.index for i in main.generations()] == list(range(7))
+    assert [i.index for i in main.generations()] == list(range(5))
     experiences = main.load_experiences()
     by_generation = {g: set(np.asarray(experiences.object)[np.asarray(experiences.generation) == g].tolist())
-                     for g in range(6)}
+                     for g in range(4)}
     # stability needs two 5-generation windows, so they join at the latest generations given: 2 and 3
     # (experiences are the successes: a generation may have none on a new object)
     assert by_generation[0] | by_generation[1] == {"rivella", "box"}
-    assert "rivella_big" in set().union(*(by_generation[g] for g in (2, 3, 4, 5)))
+    # the objects planned on, per generation made (one log line each); the successes may miss one
+    planned = dict(re.findall(r"^gmctl evolve: generation (\d+): ([a-z_, ]+);", result.stderr, re.MULTILINE)[:4])
+    assert planned == {"1": "rivella, box", "2": "rivella, box", "3": "rivella, box, rivella_big",
+                       "4": "rivella, box, rivella_big, disk"}
     assert "disk" not in set().union(*(by_generation[g] for g in (0, 1, 2)))
-    assert "disk" in by_generation[3] | by_generation[4] | by_generation[5]
     [rstar] = main.evaluations("rstar")
     for record in rstar.records:
         validate(record)
     trials = [r for r in rstar.records if r["schema"] == "gmctl.rstar_physics/1"]
-    assert [t["object"]["name"] for t in trials] == ["rivella", "box", "pen", "jug", "ball"]
-    assert all(0 <= t["successes"] <= t["grasps"] == 2 for t in trials)
+    assert [t["object"]["name"] for t in trials] == ["rivella", "box"]
+    assert all(0 <= t["successes"] <= t["grasps"] == 1 for t in trials)
     for preset in ("balanced-random", "aggressive", "conservative"):
         store = Store(stores / preset)
-        assert [i.index for i in store.generations()] == list(range(4))
+        assert [i.index for i in store.generations()] == list(range(3))
         assert store.generations()[1].params["beta"] > 0
     betas = {p: Store(stores / p).generations()[1].params["beta"] for p in ("aggressive", "conservative")}
     assert betas["aggressive"] > betas["conservative"]

@@ -101,10 +101,12 @@ def _progress_bar(total: int | None):
               help="With --rstar: objects of the physics check.")
 @click.option("--p5-grasps", type=click.IntRange(min=1), default=P5_GRASPS, show_default=True,
               help="With --rstar: grasps per object tried in physics.")
+@click.option("--rstar-min-experiences", type=click.IntRange(min=10), default=None, metavar="N",
+              help="With --rstar: fewest experiences to train R* on (default 100).")
 @planner_options
 def command(store_dir, seed, objects, grasps, grasps_range, generations, until_stable, max_generations, introductions, preset,
             n_samples, beta, rho, sigma, trees, depth, physics, support_plane, pose_index, evaluate_every, evaluate_grasps, evaluate_attempts, evaluate_objects, stable_window,
-            stable_fraction, rstar, rstar_grasps, p5_objects, p5_grasps, iterations, attempts):
+            stable_fraction, rstar, rstar_grasps, p5_objects, p5_grasps, rstar_min_experiences, iterations, attempts):
     """Run the paper's protocol: plan, execute and dream, generation after generation.
 
     Per generation: plan --grasps grasps on each training object with the newest R,
@@ -168,7 +170,8 @@ def command(store_dir, seed, objects, grasps, grasps_range, generations, until_s
             rstar_settings = RStarSettings(objects=settings.evaluate_objects, grasps=rstar_grasps,
                                            p5_objects=_names(p5_objects), p5_grasps=p5_grasps, seed=seed,
                                            iterations=iterations, attempts=evaluate_attempts,
-                                           p5_attempts=attempts)
+                                           p5_attempts=attempts,
+                                           **({"min_experiences": rstar_min_experiences} if rstar_min_experiences else {}))
             records, path = evaluate_rstar(store, rstar_settings, log=log)
             for record in records:
                 emit(record)

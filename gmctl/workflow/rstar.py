@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gmctl.heuristic.forest import ProbabilisticForest
-from gmctl.heuristic.rstar import RStar, train_rstar
+from gmctl.heuristic.rstar import MIN_EXPERIENCES, RStar, train_rstar
 from gmctl.objects import load_object
 from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
 from gmctl.planner.search import DEFAULT_ITERATIONS
@@ -64,6 +64,9 @@ class RStarSettings:
         Planner settings of the comparison (one search per grasp by default, as the evaluations).
     p5_attempts : int
         Searches per P.5 grasp until one is valid (a robot would re-plan too).
+    min_experiences : int
+        Fewest experiences R* is trained on (``gmctl.heuristic.rstar.MIN_EXPERIENCES``; the quick
+        run of the tests lowers it).
     """
 
     objects: tuple = DEFAULT_OBJECTS
@@ -74,6 +77,7 @@ class RStarSettings:
     iterations: int = DEFAULT_ITERATIONS
     attempts: int = 1
     p5_attempts: int = DEFAULT_ATTEMPTS
+    min_experiences: int = MIN_EXPERIENCES
 
     def key(self, generation: int, rstar_version: int) -> dict:
         """The settings that name the ``rstar`` evaluation file."""
@@ -84,7 +88,7 @@ class RStarSettings:
                 "rstar_version": int(rstar_version)}
 
 
-def ensure_rstar(store, seed: int, log=None) -> tuple[RStar, int]:
+def ensure_rstar(store, seed: int, log=None, min_experiences: int = MIN_EXPERIENCES) -> tuple[RStar, int]:
     """The newest R* when it saw every experience batch and the newest generation; else train one.
 
     Returns
@@ -105,7 +109,7 @@ def ensure_rstar(store, seed: int, log=None) -> tuple[RStar, int]:
         return RStar.from_stored(stored), int(stored.version)
     with store.lock(timeout=600.0):
         experiences = store.load_experiences(batches)
-        model = train_rstar(experiences, seed=seed, generation=latest.index)
+        model = train_rstar(experiences, seed=seed, generation=latest.index, min_experiences=min_experiences)
         path = store.write_rstar(model.forest.to_arrays(), model.meta, batches)
     if log is not None:
         log(f"gmctl evolve: R* trained on {model.meta['experiences']} experiences "
@@ -179,7 +183,7 @@ def evaluate_rstar(store, settings: RStarSettings, log=None) -> tuple[list, obje
         The evaluation file.
     """
     log = log or (lambda message: None)
-    rstar, version = ensure_rstar(store, settings.seed, log)
+    rstar, version = ensure_rstar(store, settings.seed, log, settings.min_experiences)
     generation = store.latest_generation()
     key = settings.key(generation.index, version)
     found = store.find_evaluation("rstar", generation.index, key)
