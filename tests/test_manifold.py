@@ -461,7 +461,8 @@ def test_local_scan_fits_only_the_parents_neighbours_from_warm_starts():
                                    return_choice=True, full_scan=False)
     tried = {m for m in range(1, 7) if np.isfinite(bic[m - 1])}
     assert tried == {m for m in (p - 1, p, p + 1) if 1 <= m <= 6}
-    assert not choice.full_scan and set(choice.warm_started) == tried  # no k-means++ run competed
+    assert not choice.full_scan and set(choice.warm_started) <= tried  # k-means++ competes at p only
+    assert {p - 1, p + 1} & tried <= set(choice.warm_started)
     assert mix.n_components == choice.chosen_m
     margin = BicSettings().switch_margin * len(X)
     assert choice.chosen_m == p or bic[p - 1] - bic[choice.chosen_m - 1] > margin

@@ -38,10 +38,15 @@ Fast from generation to generation (issue 7, item 1; issue 9). A full scan
 parent's m, the warm start) costs about 4 s per restart on 2*10^4 points (8 s with the
 default 2 restarts), most of it cold EM at large m (57 iterations at m = 8). Between full scans
 (``BicSettings.full_scan_every`` generations) only the parent's m - 1, m and
-m + 1 are fitted, each from its warm start alone: a dream changes under a few
-per cent of the manifold, so warm EM converges in 2-5 iterations (0.05 s at
-m = 8). The periodic full scan is what lets m move further, and what re-checks
-the warm starts against fresh k-means++ ones.
+m + 1 are fitted from their warm starts, and the parent's m also from
+``BicSettings.local_restarts`` k-means++ starts (the higher likelihood wins).
+That k-means++ run is needed: warm EM alone stops after 2-5 iterations near the
+parent's components (EM's tolerance is met before the components move), so the
+mixture ignores where the new samples gather. Measured on a real evolution
+(N_i = 2*10^4, 9 generations of about 240 new samples each): warm EM alone
+scored -7.235 nats per point and put a median density of 0.013 rad^-7 at the
+experiences; one k-means++ run -7.140 and 0.38 (the threshold 1/(rho m) was
+1.25). The periodic full scan is what lets m move further.
 """
 
 from __future__ import annotations
@@ -71,6 +76,8 @@ EM_MAX_ITER = 100
 DEFAULT_RESTARTS = 2
 #: A full BIC scan over m = 1 .. m_max every this many generations; between them m - 1 .. m + 1.
 DEFAULT_FULL_SCAN_EVERY = 10
+#: Between full scans, k-means++ starts at the parent's m beside its warm start.
+DEFAULT_LOCAL_RESTARTS = 1
 #: m leaves the parent's m only if BIC improves by more than this per fitted point (nats).
 DEFAULT_SWITCH_MARGIN = 0.01
 
@@ -89,11 +96,14 @@ class BicSettings:
         BIC per fitted point (nats, >= 0) by which another m must beat the parent's m.
     full_scan_every : int
         Generations between full scans (>= 1; 1: every generation scans m = 1 .. m_max).
+    local_restarts : int
+        Between full scans: k-means++ starts at the parent's m beside its warm start (>= 0).
     """
 
     restarts: int = DEFAULT_RESTARTS
     switch_margin: float = DEFAULT_SWITCH_MARGIN
     full_scan_every: int = DEFAULT_FULL_SCAN_EVERY
+    local_restarts: int = DEFAULT_LOCAL_RESTARTS
 
     def full_scan(self, generation: int, has_parent: bool) -> bool:
         """Whether the dream making ``generation`` scans every m (no parent mixture: always)."""
@@ -108,6 +118,9 @@ class BicSettings:
         every = self.full_scan_every
         if isinstance(every, bool) or int(every) != every or every < 1:
             raise InputError(f"full_scan_every must be a whole number >= 1; got {every!r}")
+        local = self.local_restarts
+        if isinstance(local, bool) or int(local) != local or local < 0:
+            raise InputError(f"local_restarts must be a whole number >= 0; got {local!r}")
         return self
 
 
@@ -371,7 +384,8 @@ def fit_gmm_bic(
         Also return the :class:`BicChoice`.
     full_scan : bool
         Fit every m = 1 .. m_max (Alg. 2). False (only with ``warm_start``): fit the
-        parent's m - 1, m, m + 1, each from its warm start alone (see the module notes).
+        parent's m - 1, m, m + 1 from their warm starts, m also from
+        ``settings.local_restarts`` k-means++ starts (see the module notes).
 
     Returns
     -------
@@ -429,7 +443,11 @@ def fit_gmm_bic(
         if m * params_per_component - 1 > n:  # more parameters than points: BIC meaningless
             break
         init = None if warm_start is None else warm_start_for(warm_start, m)
-        gm, warm = _em(X, m, seed, settings.restarts if full_scan else 0, init)
+        if full_scan or warm_start is None:
+            restarts = settings.restarts
+        else:  # the parent's m also from k-means++: warm EM alone stays near the parent's components
+            restarts = settings.local_restarts if m == warm_start.n_components else 0
+        gm, warm = _em(X, m, seed, restarts, init)
         fits[m] = gm
         bic[m - 1] = gm.bic(X)
         if warm:
