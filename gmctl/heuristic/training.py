@@ -18,10 +18,14 @@ from gmctl.hand.kinematics import forward_kinematics
 from gmctl.heuristic.forest import ProbabilisticForest
 from gmctl.heuristic.kdtree import KdTreeHeuristic
 
-#: The paper's forest settings (Sec. IV): T = 10 trees, depth 10, 20 samples to split. Each
-#: tree draws 0.5 N bootstrap samples (39 % distinct instead of 63 %): 1.6x faster to grow,
-#: held-out error on 10^5 uniform samples 10.73 mm against 10.76 mm with N draws (issue 9).
-FOREST_SETTINGS = {"n_trees": 10, "max_depth": 10, "min_samples_split": 20, "max_samples": 0.5}
+#: The paper's forest settings (Sec. IV): T = 10 trees, depth 10, 20 samples to split.
+FOREST_SETTINGS = {"n_trees": 10, "max_depth": 10, "min_samples_split": 20}
+#: Bootstrap draws per tree (issue 9): 0.5 N, at most 25 000. On 10^5 uniform samples the draws
+#: cut the CPU to grow the forest 2.1x (0.25 N: 3.45 s against 7.27 s with N draws; 0.5 N: 4.95 s)
+#: at the same held-out error (10.70 and 10.73 mm against 10.76 mm). On the 4000-sample stores of
+#: tests/test_reach_scale.py 0.25 N widened the standardised R's spread over an object's table 2-3x
+#: relative to Q's (alpha would mean another balance); 0.5 N kept it within the test's factor 2.
+TREE_FRACTION, TREE_DRAWS = 0.5, 25_000
 #: Training sets at least this large grow their trees in parallel processes (joblib), one per
 #: CPU up to the number of trees; smaller ones in this process, where starting the workers
 #: would cost more than it saves. The forest does not depend on it.
@@ -84,6 +88,8 @@ def train_forest(samples, seed: int, settings: dict | None = None):
         Fitted, mapping codes (6,) to configurations (7,).
     """
     settings = dict(FOREST_SETTINGS, **(settings or {}))
+    if "max_samples" not in settings:
+        settings["max_samples"] = min(TREE_FRACTION, TREE_DRAWS / max(len(samples), 1))
     if "n_jobs" not in settings:
         settings["n_jobs"] = fit_jobs(len(samples), settings["n_trees"])
     forest = ProbabilisticForest(random_state=seed, **settings)
