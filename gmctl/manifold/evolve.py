@@ -35,19 +35,19 @@ class EvolutionParams:
     """Constants of Alg. 1.
 
     The paper gives no numbers for beta, rho, sigma. The defaults ("balanced")
-    were chosen by simulation (``bench/bench_manifold.py``, written up in
-    ``docs/manifold-defaults.md``). I(Theta_E) is a density (rad^-7), so:
+    were chosen with real ``gmctl evolve`` runs (real planning and execution;
+    written up in ``docs/manifold-defaults.md``). I(Theta_E) is a density (rad^-7), so:
 
     - 1/(rho m) is the density at which an experience counts as familiar
-      (rho = 0.05, m = 8: 2.5 rad^-7, ~1500x the bootstrap density of C_free);
-    - a wholly novel experience gets about (beta/rho) |M_M| / (|M_E| m) samples,
-      at most 312 for N_i = 10^5, |M_E| = 40, m = 8 (rho >= beta): balanced 199;
-    - beta sets how fast N_r falls as the density grows (P.1).
+      (rho = 0.05, m = 8: 2.5 rad^-7, ~1500x the bootstrap density of C_free).
+      The real protocol's grasps are spread: after 10 % of the manifold was
+      drawn round them the density there was 0.4-0.7, so rho = 0.01 (12.5)
+      left every experience novel for 87 generations;
+    - a wholly novel experience gets beta |M_M| / (|M_E| rho m) samples: the
+      generation replaces a share beta / (rho m) of the manifold (0.375 % for
+      balanced), and the number of generations to stability goes as 1 / beta.
 
-    With 40 experiences per generation from two clusters, |S_n| falls to about
-    a quarter of its first value within 12 generations; familiar experiences
-    then get 0 (median) and a new kind of grasp ~225 (at 10^5). The presets share
-    rho (the same target manifold) and differ in beta only.
+    The presets share rho and sigma (the same target manifold) and differ in beta.
 
     Attributes
     ----------
@@ -65,8 +65,8 @@ class EvolutionParams:
         EM runs on a seeded subsample of this many manifold samples (None: all).
     """
 
-    beta: float = 0.00025
-    rho: float = 0.01
+    beta: float = 0.0015
+    rho: float = 0.05
     sigma: float = 0.01
     n_samples: int = 100_000
     m_max: int = DEFAULT_M_MAX
@@ -105,8 +105,8 @@ PRESETS: dict[str, EvolutionParams] = {
     "balanced": EvolutionParams(),
     # Fig. 4b: the balanced constants; only the dream schedule differs (gmctl.manifold.schedule)
     "balanced-random": EvolutionParams(),
-    "aggressive": EvolutionParams(beta=0.0005),
-    "conservative": EvolutionParams(beta=0.0002),
+    "aggressive": EvolutionParams(beta=0.003),
+    "conservative": EvolutionParams(beta=0.0011),
 }
 
 
