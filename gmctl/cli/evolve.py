@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 import click
@@ -27,7 +28,7 @@ def _names(text: str) -> tuple:
 
 
 @contextmanager
-def _progress_bar(total: int | None):
+def _progress_bar(total: int | None) -> Iterator[tuple[Callable, Callable]]:
     """A rich bar on stderr when it is a terminal (stdout stays ours: NDJSON); else log lines only.
 
     Yields ``(advance(generation), log(message))``.
@@ -104,9 +105,9 @@ def _progress_bar(total: int | None):
 @click.option("--rstar-min-experiences", type=click.IntRange(min=10), default=None, metavar="N",
               help="With --rstar: fewest experiences to train R* on (default 100).")
 @planner_options
-def command(store_dir, seed, objects, grasps, grasps_range, generations, until_stable, max_generations, introductions, preset,
-            n_samples, beta, rho, sigma, trees, depth, physics, support_plane, pose_index, evaluate_every, evaluate_grasps, evaluate_attempts, evaluate_objects, stable_window,
-            stable_fraction, rstar, rstar_grasps, p5_objects, p5_grasps, rstar_min_experiences, iterations, attempts):
+def command(store_dir: str, seed: int, objects: str, grasps: int, grasps_range: str | None, generations: int | None, until_stable: bool, max_generations: int, introductions: tuple, preset: str,
+            n_samples: int | None, beta: float | None, rho: float | None, sigma: float | None, trees: int, depth: int, physics: bool, support_plane: bool, pose_index: int, evaluate_every: int, evaluate_grasps: int, evaluate_attempts: int, evaluate_objects: str, stable_window: int,
+            stable_fraction: float, rstar: bool, rstar_grasps: int, p5_objects: str, p5_grasps: int, rstar_min_experiences: int | None, iterations: int, attempts: int) -> None:
     """Run the paper's protocol: plan, execute and dream, generation after generation.
 
     Per generation: plan --grasps grasps on each training object with the newest R,

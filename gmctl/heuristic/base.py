@@ -15,9 +15,10 @@ arrays (never pickled)::
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Mapping
+from typing import Any, Mapping
 
 import numpy as np
+import numpy.typing as npt
 
 from gmctl.errors import InputError, InsufficientDataError, NotFittedError, StoreError
 
@@ -33,11 +34,11 @@ class Heuristic(ABC):
     FORMAT_VERSION = 1
 
     @abstractmethod
-    def fit(self, X, Y) -> "Heuristic":
+    def fit(self, X: npt.ArrayLike, Y: npt.ArrayLike) -> "Heuristic":
         """Learn the map from inputs ``X (N, p)`` to hand configurations ``Y (N, d)``."""
 
     @abstractmethod
-    def predict(self, X) -> tuple[np.ndarray, np.ndarray]:
+    def predict(self, X: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Return ``theta (M, d)`` and ``reach (M,)`` (larger: more reachable) for ``X (M, p)``."""
 
     @abstractmethod
@@ -61,7 +62,7 @@ class Heuristic(ABC):
             )
 
 
-def check_inputs(X, n_features: int | None = None, name: str = "X") -> np.ndarray:
+def check_inputs(X: npt.ArrayLike, n_features: int | None = None, name: str = "X") -> np.ndarray:
     """Check a batch of heuristic inputs and return it as a C-contiguous float64 array.
 
     Parameters
@@ -101,7 +102,7 @@ def check_inputs(X, n_features: int | None = None, name: str = "X") -> np.ndarra
     return np.ascontiguousarray(array)
 
 
-def check_training_data(X, Y, min_samples: int = 2) -> tuple[np.ndarray, np.ndarray]:
+def check_training_data(X: npt.ArrayLike, Y: npt.ArrayLike, min_samples: int = 2) -> tuple[np.ndarray, np.ndarray]:
     """Check a training set and return it as float64 arrays.
 
     Parameters
@@ -145,7 +146,7 @@ def check_training_data(X, Y, min_samples: int = 2) -> tuple[np.ndarray, np.ndar
     return X, Y
 
 
-def require_arrays(arrays: Mapping[str, np.ndarray], keys, owner: str, version: int) -> None:
+def require_arrays(arrays: Mapping[str, np.ndarray], keys: Any, owner: str, version: int) -> None:
     """Refuse stored arrays with missing keys or another format version.
 
     Raises

@@ -38,9 +38,10 @@ walks all trees for all queries at once, one vectorised step per tree level.
 from __future__ import annotations
 
 import numbers
-from typing import Mapping
+from typing import Any, Mapping
 
 import numpy as np
+import numpy.typing as npt
 from joblib import Parallel, delayed  # scikit-learn's dependency
 
 from gmctl.errors import InputError, InsufficientDataError
@@ -124,17 +125,17 @@ class ProbabilisticForest(Heuristic):
 
     def __init__(
         self,
-        n_trees=10,
-        max_depth=10,
-        min_samples_split=20,
-        min_samples_leaf=None,
-        n_thresholds=16,
-        bootstrap=True,
-        max_samples=1.0,
-        ridge=1e-3,
-        noise_floor=1e-6,
-        n_jobs=1,
-        random_state=None,
+        n_trees: int = 10,
+        max_depth: int = 10,
+        min_samples_split: int = 20,
+        min_samples_leaf: int | None = None,
+        n_thresholds: int = 16,
+        bootstrap: bool = True,
+        max_samples: float = 1.0,
+        ridge: float = 1e-3,
+        noise_floor: float = 1e-6,
+        n_jobs: int = 1,
+        random_state: Any = None,
     ):
         self.n_trees = n_trees
         self.max_depth = max_depth
@@ -149,7 +150,7 @@ class ProbabilisticForest(Heuristic):
         self.random_state = random_state
 
     # ------------------------------------------------------------------ fitting
-    def fit(self, X, Y) -> "ProbabilisticForest":
+    def fit(self, X: npt.ArrayLike, Y: npt.ArrayLike) -> "ProbabilisticForest":
         """Grow the forest on inputs ``X`` and outputs ``Y``.
 
         Parameters
@@ -218,7 +219,7 @@ class ProbabilisticForest(Heuristic):
         return self
 
     def _check_settings(self) -> None:
-        def positive_int(name, value, smallest):
+        def positive_int(name: str, value: Any, smallest: int) -> None:
             integral = isinstance(value, numbers.Integral) and not isinstance(value, bool)
             if not integral or value < smallest:
                 raise InputError(f"{name} must be an integer >= {smallest}, got {value!r}")
@@ -238,8 +239,8 @@ class ProbabilisticForest(Heuristic):
         if not isinstance(fraction, numbers.Real) or isinstance(fraction, bool) or not 0 < float(fraction) <= 1:
             raise InputError(f"max_samples must be a fraction in (0, 1], got {fraction!r}")
 
-    def _set_fitted(self, tree_arrays, x_mean, x_scale, y_mean, y_to_white, white_to_y,
-                    n_outputs, min_leaf):
+    def _set_fitted(self, tree_arrays: tuple, x_mean: np.ndarray, x_scale: np.ndarray, y_mean: np.ndarray, y_to_white: np.ndarray, white_to_y: np.ndarray,
+                    n_outputs: int, min_leaf: int) -> None:
         """Map the whitened leaf models to joint space and store the flat arrays."""
         (roots, feature, threshold, left, right, leaf, depth,
          w_white, a_inv, sigma_white, leaf_count) = tree_arrays
@@ -250,7 +251,7 @@ class ProbabilisticForest(Heuristic):
         # Factorising S (well conditioned) and triangularising F by QR stays accurate even
         # when joint space has nearly constant directions.
         factor = np.linalg.inv(np.linalg.cholesky(sigma_white)) @ y_to_white
-        upper = np.linalg.qr(factor, mode="r")
+        upper = np.asarray(np.linalg.qr(factor, mode="r"))
         signs = np.sign(np.diagonal(upper, axis1=1, axis2=2))
         upper = upper * np.where(signs == 0, 1.0, signs)[:, :, None]
         self.leaf_precision_factor_ = upper
@@ -272,7 +273,7 @@ class ProbabilisticForest(Heuristic):
         self.n_features_in_ = int(p)
 
     # ------------------------------------------------------------------ prediction
-    def apply(self, X) -> np.ndarray:
+    def apply(self, X: npt.ArrayLike) -> np.ndarray:
         """Leaf index reached in every tree.
 
         Parameters
@@ -299,7 +300,7 @@ class ProbabilisticForest(Heuristic):
                             self.node_right_[node])
         return self.node_leaf_[node]
 
-    def predict_components(self, X) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def predict_components(self, X: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The per-tree predictive Gaussians N(mean_t, Sigma_t * scale_t) of Eq. 8.
 
         Parameters
@@ -319,7 +320,7 @@ class ProbabilisticForest(Heuristic):
         X = check_inputs(X, self.n_features_in_)
         return self._components(X)
 
-    def _components(self, X):
+    def _components(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         leaves = self._apply(X)
         phi = np.empty((X.shape[0], X.shape[1] + 1))
         np.divide(X - self.x_mean_, self.x_scale_, out=phi[:, :-1])
@@ -330,7 +331,7 @@ class ProbabilisticForest(Heuristic):
         scales = 1.0 + (row @ self.leaf_a_inv_[leaves] @ row.swapaxes(2, 3))[:, :, 0, 0]
         return means, scales, leaves
 
-    def _log_density_given(self, Y, means, scales, leaves):
+    def _log_density_given(self, Y: np.ndarray, means: np.ndarray, scales: np.ndarray, leaves: np.ndarray) -> np.ndarray:
         """log (1/T) sum_t N(Y; mean_t, Sigma_t scale_t), shape (N,)."""
         d = means.shape[2]
         residual = Y[:, None, :] - means
@@ -341,7 +342,7 @@ class ProbabilisticForest(Heuristic):
         top = log_tree.max(axis=1)
         return top + np.log(np.exp(log_tree - top[:, None]).mean(axis=1))
 
-    def predict(self, X) -> tuple[np.ndarray, np.ndarray]:
+    def predict(self, X: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Expected configuration (Eq. 9) and its log density (Eq. 10, log form).
 
         Parameters
@@ -367,7 +368,7 @@ class ProbabilisticForest(Heuristic):
             reach[part] = self._log_density_given(theta[part], means, scales, leaves)
         return theta, reach
 
-    def log_density(self, X, Y) -> np.ndarray:
+    def log_density(self, X: npt.ArrayLike, Y: npt.ArrayLike) -> np.ndarray:
         """log p(Y | X) under the forest (Eq. 8).
 
         Parameters
@@ -434,7 +435,7 @@ class ProbabilisticForest(Heuristic):
             "min_samples_leaf", "random_state", "depth", "n_outputs", "format_version"]
         require_arrays(arrays, keys, "regression forest", cls.FORMAT_VERSION)
 
-        def scalar(name, kind):
+        def scalar(name: str, kind: type) -> Any:
             return kind(np.asarray(arrays[name]))
 
         seed = scalar("random_state", int)

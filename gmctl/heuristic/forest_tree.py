@@ -16,6 +16,7 @@ trees it averages:
 from __future__ import annotations
 
 import numbers
+from typing import Any
 
 import numpy as np
 import scipy.sparse
@@ -48,7 +49,7 @@ def whitening(Y_centred: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return (vectors / root).T, vectors * root
 
 
-def tree_seeds(random_state, n_trees: int) -> list[np.random.SeedSequence]:
+def tree_seeds(random_state: Any, n_trees: int) -> list[np.random.SeedSequence]:
     """One independent seed per tree from ``random_state`` (int, Generator or None)."""
     if isinstance(random_state, np.random.Generator):
         entropy: int | None = int(random_state.integers(0, 2**63 - 1))
@@ -92,7 +93,7 @@ def fit_tree(X: np.ndarray, X_std: np.ndarray, Y_white: np.ndarray, seed: np.ran
     return nodes + leaves
 
 
-def grow(X, Yw, weight, settings):
+def grow(X: np.ndarray, Yw: np.ndarray, weight: np.ndarray, settings: dict) -> tuple[tuple, np.ndarray]:
     """Grow one tree level by level on (distinct, weighted) samples.
 
     Parameters
@@ -177,8 +178,8 @@ def grow(X, Yw, weight, settings):
     return nodes, sample_leaf
 
 
-def best_splits(X_by_feature, stats, node_of, cand, cand_count, order_by_feature, has_ties,
-                 n_thr, min_leaf, d):
+def best_splits(X_by_feature: np.ndarray, stats: np.ndarray, node_of: np.ndarray, cand: np.ndarray, cand_count: np.ndarray, order_by_feature: list, has_ties: list,
+                 n_thr: int, min_leaf: int, d: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The best (feature, threshold) of each candidate node, all features in one pass.
 
     For every feature the node's samples are taken in feature order; the ``n_thr`` quantile
@@ -274,7 +275,7 @@ def best_splits(X_by_feature, stats, node_of, cand, cand_count, order_by_feature
     return flat[rows, best], best_feature, thresholds[best_feature, rows, best_q]
 
 
-def _log_det(summed, d):
+def _log_det(summed: np.ndarray, d: int) -> np.ndarray:
     """log |Lambda + ridge I| of the weighted outputs summarised in ``summed``.
 
     Parameters
@@ -298,7 +299,7 @@ def _log_det(summed, d):
     return np.where(sign > 0, log_det, np.nan)
 
 
-def _packed_index(d):
+def _packed_index(d: int) -> np.ndarray:
     """(d, d) positions of each matrix entry in the packed upper triangle of ``np.triu_indices``."""
     packed = np.empty((d, d), dtype=np.intp)
     upper_i, upper_j = np.triu_indices(d)
@@ -307,7 +308,7 @@ def _packed_index(d):
     return packed
 
 
-def fit_leaves(X_std, Yw, weight, sample_leaf, n_leaves, settings):
+def fit_leaves(X_std: np.ndarray, Yw: np.ndarray, weight: np.ndarray, sample_leaf: np.ndarray, n_leaves: int, settings: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Bayesian linear regression in every leaf at once (whitened outputs).
 
     Returns
@@ -339,7 +340,7 @@ def fit_leaves(X_std, Yw, weight, sample_leaf, n_leaves, settings):
     return w_leaf, a_inv, sigma, leaf_count
 
 
-def concatenate_trees(trees):
+def concatenate_trees(trees: list) -> tuple:
     """Stack per-tree arrays into flat forest arrays with global node and leaf indices."""
     roots, features, thresholds, lefts, rights, leaves = [], [], [], [], [], []
     weights, a_invs, sigmas, counts = [], [], [], []

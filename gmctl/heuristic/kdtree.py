@@ -14,6 +14,7 @@ import numbers
 from typing import Mapping
 
 import numpy as np
+import numpy.typing as npt
 from scipy.spatial import cKDTree
 
 from gmctl.errors import InputError
@@ -50,10 +51,10 @@ class KdTreeHeuristic(Heuristic):
     >>> theta, reach = baseline.predict(query_codes)      # reach = -distance
     """
 
-    def __init__(self, distance_weight=5.0):
+    def __init__(self, distance_weight: float = 5.0):
         self.distance_weight = distance_weight
 
-    def fit(self, X, Y) -> "KdTreeHeuristic":
+    def fit(self, X: npt.ArrayLike, Y: npt.ArrayLike) -> "KdTreeHeuristic":
         """Store the codes ``X (N, p)`` and configurations ``Y (N, d)`` and build the tree.
 
         Returns
@@ -76,7 +77,7 @@ class KdTreeHeuristic(Heuristic):
         self._build(X, Y, code_min, code_range)
         return self
 
-    def _build(self, codes, joints, code_min, code_range):
+    def _build(self, codes: np.ndarray, joints: np.ndarray, code_min: np.ndarray, code_range: np.ndarray) -> None:
         code_range = np.where(code_range > 0, code_range, 1.0)
         weights = np.ones(codes.shape[1])
         weights[:N_DISTANCE_DIMS] = float(self.distance_weight)
@@ -90,7 +91,7 @@ class KdTreeHeuristic(Heuristic):
         self.n_features_in_ = int(codes.shape[1])
         self.n_outputs_ = int(joints.shape[1])
 
-    def predict(self, X) -> tuple[np.ndarray, np.ndarray]:
+    def predict(self, X: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Configuration of the nearest stored code, and minus the distance to it.
 
         Parameters

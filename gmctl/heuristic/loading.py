@@ -7,6 +7,8 @@ writes. Loading from the newest generation of a store, bootstrapping an empty on
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from gmctl.errors import InsufficientDataError
 from gmctl.heuristic.base import KINDS  # noqa: F401 - re-exported: the kinds a store holds
 from gmctl.heuristic.forest import ProbabilisticForest
@@ -14,8 +16,12 @@ from gmctl.heuristic.rstar import RStar
 from gmctl.heuristic.scaling import ReachScale, StandardisedReach, measure_reach_scale
 from gmctl.heuristic.training import train_kdtree
 
+if TYPE_CHECKING:  # annotations only
+    from gmctl.store import Store
+    from gmctl.store.generations import Generation
 
-def generation_forest(generation):
+
+def generation_forest(generation: Generation) -> StandardisedReach:
     """The forest R of a generation, its reach standardised (``gmctl.heuristic.scaling``).
 
     Generations written before the scale was stored get it measured now, on their samples.
@@ -32,7 +38,7 @@ def generation_forest(generation):
     return StandardisedReach(forest, scale)
 
 
-def baseline_kdtree(generation0):
+def baseline_kdtree(generation0: Generation) -> StandardisedReach:
     """The kd-tree baseline on generation 0's uniform samples, its reach standardised.
 
     Returns
@@ -47,7 +53,7 @@ def baseline_kdtree(generation0):
     return StandardisedReach(kdtree, scale)
 
 
-def load_rstar(store):
+def load_rstar(store: Store) -> tuple[RStar, int]:
     """The newest R* model and the generation it was trained at.
 
     Returns

@@ -11,14 +11,19 @@ or mesh (see :class:`CoverageTest`).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from gmctl.errors import InsufficientDataError
 from gmctl.grasp.code import contact_radius, grasp_code
 from gmctl.heuristic.forest import ProbabilisticForest
 from gmctl.heuristic.training import FOREST_SETTINGS, fingertip_codes
 from gmctl.objects import surface_points
+
+if TYPE_CHECKING:  # annotations only
+    from gmctl.objects.load import GraspObject
 
 #: Fewest usable experiences (finite r) to train R*: a forest with 20 samples to
 #: split needs a few hundred to grow past its root in a useful way.
@@ -60,13 +65,13 @@ class CoverageTest:
     seed: int = 0
 
 
-def trained_bounds(X) -> tuple[np.ndarray, np.ndarray]:
+def trained_bounds(X: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """The (low, high) quantiles of R*'s training inputs X (k, 7), per column (:data:`TRAINED_QUANTILES`)."""
     X = np.asarray(X, dtype=float)
     return np.quantile(X, TRAINED_QUANTILES[0], axis=0), np.quantile(X, TRAINED_QUANTILES[1], axis=0)
 
 
-def object_queries(obj, test: CoverageTest = CoverageTest()) -> np.ndarray:
+def object_queries(obj: GraspObject, test: CoverageTest = CoverageTest()) -> np.ndarray:
     """(code (6), r) of ``test.triples`` random contact triples on ``obj``'s surface, shape (triples, 7)."""
     rng = np.random.default_rng(test.seed)
     positions, normals = surface_points(obj, test.points, seed=rng)
@@ -75,7 +80,7 @@ def object_queries(obj, test: CoverageTest = CoverageTest()) -> np.ndarray:
     return np.column_stack([grasp_code(p, n), contact_radius(p, obj.center_mass)])
 
 
-def coverage(queries, low, high, test: CoverageTest = CoverageTest()) -> dict:
+def coverage(queries: np.ndarray, low: np.ndarray, high: np.ndarray, test: CoverageTest = CoverageTest()) -> dict:
     """The coverage figures of queries (k, 7) against trained bounds (7,) each (see :class:`CoverageTest`).
 
     Returns
@@ -110,7 +115,7 @@ class RStar:
         Newest generation of the store when it was trained.
     """
 
-    def __init__(self, forest, mesh_hashes, generation: int, meta: dict | None = None):
+    def __init__(self, forest: Any, mesh_hashes: Any, generation: int, meta: dict | None = None):
         self.forest = forest
         self.mesh_hashes = list(mesh_hashes)
         self.generation = int(generation)
@@ -120,7 +125,7 @@ class RStar:
         """Whether R* was trained on experiences on this object (a record; planning uses :meth:`covers`)."""
         return mesh_hash in self.mesh_hashes
 
-    def coverage(self, obj, test: CoverageTest = CoverageTest()) -> dict:
+    def coverage(self, obj: GraspObject, test: CoverageTest = CoverageTest()) -> dict:
         """How well the object's queries lie inside R*'s training data (:func:`coverage`).
 
         A model stored without its trained bounds (before they were recorded) covers exactly the
@@ -132,11 +137,11 @@ class RStar:
                     "by": "mesh"}
         return {**coverage(object_queries(obj, test), low, high, test), "by": "data"}
 
-    def covers(self, obj, test: CoverageTest = CoverageTest()) -> bool:
+    def covers(self, obj: GraspObject, test: CoverageTest = CoverageTest()) -> bool:
         """Whether R* can plan on ``obj`` (else the planner falls back to R); see :class:`CoverageTest`."""
         return bool(self.coverage(obj, test)["covers"])
 
-    def predict(self, X):
+    def predict(self, X: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Theta and log R*(gamma) for inputs ``X`` (N, 7) = (code (6), r).
 
         Returns
@@ -148,14 +153,14 @@ class RStar:
         return self.forest.predict(X)
 
     @classmethod
-    def from_stored(cls, stored) -> "RStar":
+    def from_stored(cls, stored: Any) -> "RStar":
         """From a ``gmctl.store.rstar.RStarModel``."""
         meta = stored.meta
         return cls(ProbabilisticForest.from_arrays(stored.arrays), meta.get("mesh_hashes", []),
                    meta.get("generation", -1), meta)
 
 
-def rstar_fallback_reason(rstar: RStar, obj) -> str:
+def rstar_fallback_reason(rstar: RStar, obj: GraspObject) -> str:
     """Why R* does not cover ``obj``, in words (for the planner's note)."""
     figures = rstar.coverage(obj)
     if figures["by"] == "mesh":
@@ -167,7 +172,7 @@ def rstar_fallback_reason(rstar: RStar, obj) -> str:
             f"trained {100 * max(low, 0.0):.1f}-{100 * high:.1f} cm")
 
 
-def rstar_training_set(experiences):
+def rstar_training_set(experiences: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """T* = {(Theta, (C(F(Theta)), r))} over the experiences with a known r (Eq. 12).
 
     Parameters
@@ -189,7 +194,7 @@ def rstar_training_set(experiences):
     return X, joints[used], used
 
 
-def train_rstar(experiences, seed: int, generation: int, settings: dict | None = None,
+def train_rstar(experiences: Any, seed: int, generation: int, settings: dict | None = None,
                 min_experiences: int = MIN_EXPERIENCES) -> RStar:
     """Train R* on all experiences.
 

@@ -19,11 +19,16 @@ per heuristic keeps alpha R spreading like Q as the manifold evolves.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from gmctl.errors import InputError
 from gmctl.heuristic.training import fingertip_codes
+
+if TYPE_CHECKING:  # annotations only
+    from gmctl.heuristic.base import Heuristic
 
 #: Configurations the scale is measured on (a seeded subsample of the training set).
 SCALE_SAMPLES = 2000
@@ -49,7 +54,7 @@ class ReachScale:
     spread: float
     n: int
 
-    def apply(self, reach) -> np.ndarray:
+    def apply(self, reach: npt.ArrayLike) -> np.ndarray:
         """Standardised reach (reach - center) / spread; -inf stays -inf.
 
         Parameters
@@ -78,7 +83,7 @@ class ReachScale:
         return scale
 
 
-def measure_reach_scale(heuristic, joints, seed: int = 0, max_samples: int = SCALE_SAMPLES) -> ReachScale:
+def measure_reach_scale(heuristic: Heuristic, joints: npt.ArrayLike, seed: int = 0, max_samples: int = SCALE_SAMPLES) -> ReachScale:
     """The reach scale of ``heuristic`` on configurations ``joints`` (their fingertip codes).
 
     Parameters
@@ -130,21 +135,21 @@ class StandardisedReach:
     ``wrapper.raw`` is the heuristic itself.
     """
 
-    def __init__(self, heuristic, scale: ReachScale):
+    def __init__(self, heuristic: Heuristic, scale: ReachScale):
         self.raw = heuristic
         self.scale = scale
 
-    def predict(self, X) -> tuple[np.ndarray, np.ndarray]:
+    def predict(self, X: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """``theta (M, 7)`` and the standardised reach ``(M,)`` for codes ``X (M, p)``."""
         theta, reach = self.raw.predict(X)
         return theta, self.scale.apply(reach)
 
-    def __getattr__(self, name):
+    def __getattr__(self, name: str):
         # only called for names the wrapper lacks: delegate to the heuristic
         return getattr(self.__dict__["raw"], name)
 
 
-def standardised(heuristic, joints, seed: int = 0) -> StandardisedReach:
+def standardised(heuristic: Heuristic, joints: npt.ArrayLike, seed: int = 0) -> StandardisedReach:
     """``heuristic`` with its reach standardised on configurations ``joints`` (as a generation's).
 
     For the forest: its training samples; for the kd-tree: configurations it does not store.

@@ -9,14 +9,19 @@ positioning error epsilon of the predicted configuration after the best rigid fi
 from __future__ import annotations
 
 import os
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from gmctl.grasp.code import grasp_code
 from gmctl.grasp.pose import positioning_error
 from gmctl.hand.kinematics import forward_kinematics
 from gmctl.heuristic.forest import ProbabilisticForest
 from gmctl.heuristic.kdtree import KdTreeHeuristic
+
+if TYPE_CHECKING:  # annotations only
+    from gmctl.heuristic.base import Heuristic
 
 #: The paper's forest settings (Sec. IV): T = 10 trees, depth 10, 20 samples to split.
 FOREST_SETTINGS = {"n_trees": 10, "max_depth": 10, "min_samples_split": 20}
@@ -34,7 +39,7 @@ PARALLEL_MIN_SAMPLES = 20_000
 HOLDOUT_SIZE = 1000
 
 
-def fingertip_codes(joints) -> np.ndarray:
+def fingertip_codes(joints: npt.ArrayLike) -> np.ndarray:
     """Grasp codes of hand configurations.
 
     Parameters
@@ -50,7 +55,7 @@ def fingertip_codes(joints) -> np.ndarray:
     return grasp_code(positions, normals)
 
 
-def split_holdout(samples, size: int, rng: np.random.Generator):
+def split_holdout(samples: npt.ArrayLike, size: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Split manifold samples into a training set and a held-out set.
 
     Parameters
@@ -71,7 +76,7 @@ def split_holdout(samples, size: int, rng: np.random.Generator):
     return samples[np.sort(order[size:])], samples[np.sort(order[:size])]
 
 
-def train_forest(samples, seed: int, settings: dict | None = None):
+def train_forest(samples: np.ndarray, seed: int, settings: dict | None = None) -> ProbabilisticForest:
     """Train the forest R on manifold samples (Eq. 7).
 
     Parameters
@@ -103,7 +108,7 @@ def fit_jobs(n_samples: int, n_trees: int) -> int:
     return max(1, min(int(n_trees), os.cpu_count() or 1))
 
 
-def train_kdtree(samples):
+def train_kdtree(samples: npt.ArrayLike) -> KdTreeHeuristic:
     """The kd-tree baseline of ref. [14] on (uniform) configurations.
 
     Parameters
@@ -117,7 +122,7 @@ def train_kdtree(samples):
     return KdTreeHeuristic().fit(fingertip_codes(samples), np.asarray(samples, dtype=float))
 
 
-def holdout_error(heuristic, holdout) -> float:
+def holdout_error(heuristic: Heuristic, holdout: np.ndarray) -> float:
     """Mean fingertip positioning error of a heuristic on held-out configurations.
 
     For each held-out Theta, the heuristic predicts Theta_gamma from C(F(Theta));

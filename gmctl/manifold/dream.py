@@ -12,7 +12,9 @@ records them.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -31,6 +33,9 @@ from gmctl.manifold.evolve import EvolutionParams, em_seed, evolve
 from gmctl.manifold.gmm import BicSettings, Mixture
 from gmctl.manifold.schedule import DreamSchedule, experiences_to_wait_for
 from gmctl.store.generations import GenerationData
+
+if TYPE_CHECKING:  # annotations only
+    from gmctl.store import Store
 
 #: Third word of the baseline's seed sequence, apart from every generation's stream.
 BASELINE_STREAM = 7919
@@ -71,8 +76,8 @@ def generation_rng(seed: int, index: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(index)]))
 
 
-def bootstrap(store, params: EvolutionParams, seed: int, forest_settings: dict | None = None,
-              progress=None) -> DreamSummary:
+def bootstrap(store: Store, params: EvolutionParams, seed: int, forest_settings: dict | None = None,
+              progress: Callable | None = None) -> DreamSummary:
     """Write generation 0: N_i uniform C_free samples and R trained on them (Alg. 1, line 3).
 
     The caller holds the store's writer lock.
@@ -103,7 +108,7 @@ def bootstrap(store, params: EvolutionParams, seed: int, forest_settings: dict |
                             components=0, kdtree_samples=baseline, bootstrapped=True)
 
 
-def experiences_needed(store, seed: int, schedule: DreamSchedule | str) -> tuple[int, int]:
+def experiences_needed(store: Store, seed: int, schedule: DreamSchedule | str) -> tuple[int, int]:
     """How many experiences the next dream waits for under ``schedule``, and how many are pending.
 
     Returns
@@ -119,8 +124,8 @@ def experiences_needed(store, seed: int, schedule: DreamSchedule | str) -> tuple
     return int(experiences_to_wait_for(seed, latest.index + 1, schedule).sum()), pending
 
 
-def dream(store, params: EvolutionParams, seed: int, forest_settings: dict | None = None,
-          progress=None, schedule: DreamSchedule | str | None = None) -> DreamSummary | None:
+def dream(store: Store, params: EvolutionParams, seed: int, forest_settings: dict | None = None,
+          progress: Callable | None = None, schedule: DreamSchedule | str | None = None) -> DreamSummary | None:
     """One dreaming phase: bootstrap an empty store, else evolve from the pending experiences.
 
     The caller holds the store's writer lock.
@@ -174,10 +179,10 @@ def dream(store, params: EvolutionParams, seed: int, forest_settings: dict | Non
                                          "bic": [None if not np.isfinite(b) else float(b) for b in result.bic]})
 
 
-def _train_and_write(store, samples, params, seed, forest_settings, rng, timings, *, parent,
-                     parent_sha256, gmm, n_r, experience_joints, batches, new_samples, components,
-                     kdtree_samples, bootstrapped, fixed_holdout=None, kdtree_scale=None,
-                     extra_stats=None) -> DreamSummary:
+def _train_and_write(store: Store, samples: np.ndarray, params: EvolutionParams, seed: int, forest_settings: dict | None, rng: np.random.Generator, timings: dict, *, parent: int,
+                     parent_sha256: str | None, gmm: dict | None, n_r: np.ndarray, experience_joints: np.ndarray, batches: list, new_samples: int, components: int,
+                     kdtree_samples: np.ndarray, bootstrapped: bool, fixed_holdout: np.ndarray | None = None, kdtree_scale: dict | None = None,
+                     extra_stats: dict | None = None) -> DreamSummary:
     settings = dict(FOREST_SETTINGS, **(forest_settings or {}))
     train, holdout = split_holdout(samples, HOLDOUT_SIZE, rng)
     start = time.perf_counter()

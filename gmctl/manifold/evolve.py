@@ -11,8 +11,10 @@ import logging
 import math
 import time
 from dataclasses import asdict, dataclass, field, replace
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from scipy.special import ndtr, ndtri
 
 from gmctl.errors import InputError, InsufficientDataError
@@ -150,7 +152,7 @@ class EvolutionResult:
     bic_choice: BicChoice | None = None
 
 
-def _default_limits(lower, upper, d):
+def _default_limits(lower: npt.ArrayLike | None, upper: npt.ArrayLike | None, d: int) -> tuple[np.ndarray, np.ndarray]:
     if lower is None or upper is None:
         lower = LOWER if lower is None else lower
         upper = UPPER if upper is None else upper
@@ -161,7 +163,7 @@ def _default_limits(lower, upper, d):
     return lower, upper
 
 
-def _truncated_gaussian(centers, std, lower, upper, rng) -> np.ndarray:
+def _truncated_gaussian(centers: np.ndarray, std: float, lower: np.ndarray, upper: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """Draw one point per row of N(center, std^2 I) truncated to the box [lower, upper].
 
     The isotropic Gaussian factorises, so rejecting points outside the box is the
@@ -183,7 +185,7 @@ def _truncated_gaussian(centers, std, lower, upper, rng) -> np.ndarray:
     return np.clip(centers + std * ndtri(u), lower, upper)
 
 
-def _sample_gaussian_free_many(centers, counts, sigma, rng, checker, lower, upper):
+def _sample_gaussian_free_many(centers: np.ndarray, counts: npt.ArrayLike, sigma: float, rng: np.random.Generator, checker: Any, lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Draw counts[i] points from N(centers[i], sigma I) inside the limits and C_free.
 
     Rejected points are redrawn in vectorised rounds (oversampled by each centre's
@@ -226,7 +228,7 @@ def _sample_gaussian_free_many(centers, counts, sigma, rng, checker, lower, uppe
     return points[order], owners[order]
 
 
-def sample_gaussian_free(center, sigma, n, rng, checker, lower=None, upper=None) -> np.ndarray:
+def sample_gaussian_free(center: npt.ArrayLike, sigma: float, n: int, rng: np.random.Generator, checker: Any, lower: npt.ArrayLike | None = None, upper: npt.ArrayLike | None = None) -> np.ndarray:
     """SAMPLEGAUSSIAN of Alg. 1: n points of N(center, sigma I) inside the limits and C_free.
 
     Points outside the joint limits or in self-collision are redrawn (vectorised, in
@@ -276,7 +278,7 @@ def em_seed(seed: int, generation: int) -> int:
     return int(np.random.SeedSequence([int(seed), int(generation), EM_STREAM]).generate_state(1)[0])
 
 
-def evolve(samples, experiences, params: EvolutionParams, rng, checker, lower=None, upper=None, *,
+def evolve(samples: npt.ArrayLike, experiences: Any, params: EvolutionParams, rng: np.random.Generator, checker: Any, lower: npt.ArrayLike | None = None, upper: npt.ArrayLike | None = None, *,
            warm_start: Mixture | None = None, gmm_seed: int | None = None,
            bic_settings: BicSettings | None = None, full_scan: bool = True) -> EvolutionResult:
     """One dreaming step of Alg. 1 (lines 6-12).

@@ -51,9 +51,11 @@ experiences; one k-means++ run -7.140 and 0.38 (the threshold 1/(rho m) was
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 from sklearn.mixture import GaussianMixture
 from threadpoolctl import threadpool_limits
 
@@ -208,7 +210,7 @@ class Mixture:
                 "mixture covariance is not positive definite; refit the mixture"
             ) from None
 
-    def component_log_pdf(self, X) -> np.ndarray:
+    def component_log_pdf(self, X: npt.ArrayLike) -> np.ndarray:
         """log(w_k N(x; mu_k, Sigma_k)) for every point and component.
 
         Parameters
@@ -235,7 +237,7 @@ class Mixture:
             out += np.log(self.weights)[None, :]
         return out
 
-    def log_pdf(self, X) -> np.ndarray:
+    def log_pdf(self, X: npt.ArrayLike) -> np.ndarray:
         """Log density log p(x | Omega) of each point.
 
         Parameters
@@ -268,7 +270,7 @@ class Mixture:
         }
 
     @classmethod
-    def from_arrays(cls, arrays) -> "Mixture":
+    def from_arrays(cls, arrays: Mapping[str, np.ndarray]) -> "Mixture":
         """Rebuild from the arrays of :meth:`to_arrays` (checks shapes and weights)."""
         missing = {"weights", "means", "covariances"} - set(arrays)
         if missing:

@@ -7,18 +7,26 @@ themselves are :mod:`gmctl.heuristic.loading`. Readers take no lock; only the bo
 
 from __future__ import annotations
 
-from gmctl.errors import InputError
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+from gmctl.errors import InputError, InsufficientDataError, StoreError
 from gmctl.heuristic.base import KINDS
 from gmctl.heuristic.loading import baseline_kdtree, generation_forest, load_rstar
 from gmctl.heuristic.rstar import rstar_fallback_reason
 from gmctl.manifold.dream import bootstrap
 from gmctl.manifold.evolve import EvolutionParams
 
+if TYPE_CHECKING:  # annotations only
+    from gmctl.objects.load import GraspObject
+    from gmctl.store import Store
+    from gmctl.store.generations import Generation
+
 #: How long a planner waits for another process's bootstrap or dream (s).
 BOOTSTRAP_WAIT_S = 900.0
 
 
-def ensure_generation(store, params=None, seed: int = 0, on_bootstrap=None, progress=None):
+def ensure_generation(store: Store, params: EvolutionParams | None = None, seed: int = 0, on_bootstrap: Callable | None = None, progress: Callable | None = None) -> Generation:
     """The newest generation, bootstrapping generation 0 on an empty store.
 
     Parameters
@@ -48,10 +56,20 @@ def ensure_generation(store, params=None, seed: int = 0, on_bootstrap=None, prog
                              f"{params.n_samples} uniform C_free samples (once)")
             bootstrap(store, params, seed, progress=progress)
             latest = store.latest_generation()
+    if latest is None:  # the bootstrap wrote generation 0, so only a vanished file gets here
+        raise StoreError(f"{store.root} has no generation after the bootstrap; check the store's folder")
     return latest
 
 
-def load_heuristic(store, kind: str, *, params=None, seed: int = 0, on_bootstrap=None, progress=None):
+def require_generation(store: Store) -> Generation:
+    """The newest generation of ``store``; InsufficientDataError on an empty store."""
+    latest = store.latest_generation()
+    if latest is None:
+        raise InsufficientDataError(f"{store.root} has no generation yet; run 'gmctl dream' or 'gmctl evolve' first")
+    return latest
+
+
+def load_heuristic(store: Store, kind: str, *, params: EvolutionParams | None = None, seed: int = 0, on_bootstrap: Callable | None = None, progress: Callable | None = None) -> tuple[Any, int]:
     """The heuristic of the given kind from the newest generation of ``store``.
 
     Parameters
@@ -79,7 +97,7 @@ def load_heuristic(store, kind: str, *, params=None, seed: int = 0, on_bootstrap
     return load_rstar(store)
 
 
-def planner_heuristic(store, kind: str, obj, *, seed: int = 0, on_bootstrap=None, progress=None):
+def planner_heuristic(store: Store, kind: str, obj: GraspObject, *, seed: int = 0, on_bootstrap: Callable | None = None, progress: Callable | None = None) -> tuple[Any, str, int, str | None]:
     """The heuristic to plan on ``obj`` with: ``kind``, or R where R* has no data for ``obj``.
 
     Whether R* can plan ``obj`` is decided by the data (``RStar.covers``: the object's contact

@@ -14,20 +14,23 @@ of samples and flooring never exceeds the budget the formula sets.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+import numpy.typing as npt
 
 from gmctl.errors import InputError
 from gmctl.manifold.gmm import Mixture
 
 
-def _check_positive(name: str, value) -> float:
+def _check_positive(name: str, value: Any) -> float:
     value = float(value)
     if not np.isfinite(value) or value <= 0:
         raise InputError(f"{name} must be a positive number; got {value}")
     return value
 
 
-def log_neighbourhood_integral(theta_e, mixture: Mixture, sigma: float) -> np.ndarray:
+def log_neighbourhood_integral(theta_e: npt.ArrayLike, mixture: Mixture, sigma: float) -> np.ndarray:
     """log I(Theta_E) for each experience (see :func:`neighbourhood_integral`).
 
     Parameters
@@ -47,7 +50,7 @@ def log_neighbourhood_integral(theta_e, mixture: Mixture, sigma: float) -> np.nd
     return mixture.convolved(sigma).log_pdf(theta_e)
 
 
-def neighbourhood_integral(theta_e, mixture: Mixture, sigma: float) -> np.ndarray:
+def neighbourhood_integral(theta_e: npt.ArrayLike, mixture: Mixture, sigma: float) -> np.ndarray:
     """The integral of Eq. 6 in closed form: sum_k w_k N(Theta_E; mu_k, Sigma_k + sigma I).
 
     Computed in log space (log-sum-exp over components), then exponentiated.
@@ -69,7 +72,7 @@ def neighbourhood_integral(theta_e, mixture: Mixture, sigma: float) -> np.ndarra
     return np.exp(log_neighbourhood_integral(theta_e, mixture, sigma))
 
 
-def new_sample_counts(integral, n_manifold: int, n_experiences: int, beta: float, rho: float, m: int) -> np.ndarray:
+def new_sample_counts(integral: npt.ArrayLike, n_manifold: int, n_experiences: int, beta: float, rho: float, m: int) -> np.ndarray:
     """N_r of Alg. 1 line 9 for each experience, floored and clipped at 0.
 
     Parameters

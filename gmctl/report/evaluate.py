@@ -30,12 +30,15 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from gmctl import __version__
-from gmctl.errors import InputError
+from gmctl.errors import InputError, InsufficientDataError
 from gmctl.heuristic.base import KINDS
 from gmctl.heuristic.loading import baseline_kdtree, generation_forest, load_rstar
 from gmctl.heuristic.rstar import RStar
@@ -44,6 +47,12 @@ from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
 from gmctl.planner.search import DEFAULT_ITERATIONS
 from gmctl.store.h5io import attr_str, open_checked
 from gmctl.store.layout import CHECKSUM_ATTRIBUTE
+
+if TYPE_CHECKING:  # annotations only
+    from gmctl.heuristic.base import Heuristic
+    from gmctl.objects.load import GraspObject
+    from gmctl.store import Store
+    from gmctl.store.generations import Generation
 
 EVALUATION_SCHEMA = "gmctl.evaluation/1"
 #: The six objects of the paper's Fig. 7 and 9.
@@ -86,7 +95,7 @@ class GraspOutcomes:
     @classmethod
     def from_records(cls, records: list[dict]) -> "GraspOutcomes":
         """From ``gmctl.grasp/1`` records."""
-        def column(name, dtype):
+        def column(name: str, dtype: Any) -> np.ndarray:
             return np.array([record[name] for record in records], dtype=dtype).reshape(len(records))
 
         return cls(error_before_m=column("error_before_m", float), error_after_m=column("error_after_m", float),
@@ -114,7 +123,7 @@ class GraspOutcomes:
         return cls(valid=columns["valid"].astype(bool), attempts=columns["attempts"].astype(np.int64), **floats)
 
 
-def _stat(values) -> dict:
+def _stat(values: Any) -> dict:
     """``{"mean", "std", "n"}`` of a 1-D sample (population std; None for an empty one)."""
     values = np.asarray(values, dtype=float)
     if values.size == 0:
@@ -161,7 +170,7 @@ def cache_key(parts: dict) -> str:
 
 
 # ---------------------------------------------------------------------------- the evaluator
-def _file_checksum(path) -> str:
+def _file_checksum(path: Path | str) -> str:
     with open_checked(path) as h5:
         return attr_str(h5, CHECKSUM_ATTRIBUTE, path)
 
@@ -182,7 +191,7 @@ class Evaluator:
         Read and write the store cache (False: always plan, write nothing).
     """
 
-    def __init__(self, store, grasps: int = DEFAULT_GRASPS, seed: int = 0, iterations: int = DEFAULT_ITERATIONS,
+    def __init__(self, store: Store, grasps: int = DEFAULT_GRASPS, seed: int = 0, iterations: int = DEFAULT_ITERATIONS,
                  attempts: int = DEFAULT_ATTEMPTS, use_cache: bool = True):
         for name, value, smallest in (("grasps", grasps, 1), ("seed", seed, 0), ("iterations", iterations, 0),
                                       ("attempts", attempts, 1)):
@@ -197,11 +206,11 @@ class Evaluator:
         self._objects: dict = {}
         self._generations: dict = {}
         self._forests: dict = {}
-        self._kdtree = None
-        self._rstar = None
+        self._kdtree: Any = None
+        self._rstar: tuple[RStar, int, str] | None = None
 
     # ---- lazily loaded pieces
-    def grasp_object(self, obj):
+    def grasp_object(self, obj: GraspObject | str) -> GraspObject:
         """A ``GraspObject`` from a built-in name (loaded once) or the object itself."""
         if not isinstance(obj, str):
             return obj
@@ -209,22 +218,22 @@ class Evaluator:
             self._objects[obj] = load_object(obj)
         return self._objects[obj]
 
-    def generation(self, index: int):
+    def generation(self, index: int) -> Generation:
         if index not in self._generations:
             self._generations[index] = self.store.load_generation(index)
         return self._generations[index]
 
-    def _forest(self, index: int):
+    def _forest(self, index: int) -> Heuristic:
         if index not in self._forests:
             self._forests[index] = generation_forest(self.generation(index))
         return self._forests[index]
 
-    def _kd(self):
+    def _kd(self) -> Any:
         if self._kdtree is None:
             self._kdtree = baseline_kdtree(self.generation(0))
         return self._kdtree
 
-    def rstar(self):
+    def rstar(self) -> tuple[RStar, int, str]:
         """``(RStar, version, checksum)`` of the newest R*.
 
         Raises
@@ -236,11 +245,12 @@ class Evaluator:
             stored = self.store.latest_rstar()
             if stored is None:
                 load_rstar(self.store)  # raises InsufficientDataError with the usual message
+                raise InsufficientDataError(f"no R* in {self.store.root}")
             self._rstar = (RStar.from_stored(stored), int(stored.version), _file_checksum(stored.path))
         return self._rstar
 
     # ---- planning, through the cache
-    def _outcomes(self, source_sha: str, obj, kind: str, heuristic_loader, generation: int) -> GraspOutcomes:
+    def _outcomes(self, source_sha: str, obj: GraspObject, kind: str, heuristic_loader: Callable, generation: int) -> GraspOutcomes:
         parts = {"source": source_sha, "mesh": obj.mesh_hash, "heuristic": kind, "grasps": self.grasps,
                  "objective": OBJECTIVE,
                  "seed": self.seed, "iterations": self.iterations, "attempts": self.attempts,
@@ -262,7 +272,7 @@ class Evaluator:
             self.store.cache_put(key, outcomes.to_arrays(), {"parts": parts, "object": obj.name})
         return outcomes
 
-    def evaluate(self, index: int, obj, kind: str) -> dict:
+    def evaluate(self, index: int, obj: GraspObject | str, kind: str) -> dict:
         """The ``gmctl.evaluation/1`` record of heuristic ``kind`` at generation ``index`` on ``obj``."""
         if kind not in KINDS:
             raise InputError(f"unknown heuristic {kind!r}; choose from {', '.join(KINDS)}")
@@ -299,10 +309,10 @@ class Evaluator:
         }
 
 
-def evaluate_generation(store, index: int, objects, grasps: int = DEFAULT_GRASPS, seed: int = 0,
-                        heuristics=("forest", "kdtree"), *, iterations: int = DEFAULT_ITERATIONS,
+def evaluate_generation(store: Store, index: int, objects: Sequence[str], grasps: int = DEFAULT_GRASPS, seed: int = 0,
+                        heuristics: Any = ("forest", "kdtree"), *, iterations: int = DEFAULT_ITERATIONS,
                         attempts: int = DEFAULT_ATTEMPTS, evaluator: Evaluator | None = None,
-                        progress=None) -> list[dict]:
+                        progress: Callable | None = None) -> list[dict]:
     """Plan ``grasps`` grasps per object with each heuristic of generation ``index``; summarise them.
 
     Parameters

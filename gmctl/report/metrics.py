@@ -10,13 +10,18 @@ least-squares slopes are still reported, as figures, not as verdicts.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from gmctl.report.verdicts import trend_falls
 
+if TYPE_CHECKING:  # annotations only
+    from gmctl.store import Store
 
-def generation_rows(store) -> list[dict]:
+
+def generation_rows(store: Store) -> list[dict]:
     """One record per generation (``gmctl.report/1``), oldest first.
 
     Each has ``generation``, ``samples`` (|M_M|), ``experiences`` (pending experiences
@@ -50,14 +55,14 @@ def generation_rows(store) -> list[dict]:
     return rows
 
 
-def _finite_or_none(value):
+def _finite_or_none(value: Any) -> float | None:
     if value is None:
         return None
     value = float(value)
     return value if math.isfinite(value) else None
 
 
-def slope(xs, ys) -> float | None:
+def slope(xs: Sequence[float], ys: Sequence[float | None]) -> float | None:
     """Least-squares slope of ``ys`` against ``xs``, None and non-finite ``ys`` dropped.
 
     None for fewer than 2 points left, or fewer than 2 distinct ``xs`` among them.
@@ -69,7 +74,7 @@ def slope(xs, ys) -> float | None:
     return float(np.polyfit(x, y, 1)[0])
 
 
-def trend(values) -> float | None:
+def trend(values: Any) -> float | None:
     """Least-squares slope of ``values`` against their index (None for fewer than 2 finite)."""
     values = list(values)
     return slope(range(len(values)), values)

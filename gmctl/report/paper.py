@@ -26,6 +26,7 @@ from __future__ import annotations
 import csv
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -95,7 +96,7 @@ class PaperData:
         return dict(sorted(found.items()))
 
 
-def find_stores(root) -> dict[str, Store]:
+def find_stores(root: Path | str) -> dict[str, Store]:
     """The stores under ``root`` (one folder per preset), or ``root`` itself as ``balanced``.
 
     Raises
@@ -117,7 +118,7 @@ def find_stores(root) -> dict[str, Store]:
     return {name: found[name] for name in sorted(found, key=_preset_rank)}
 
 
-def _preset_rank(name: str):
+def _preset_rank(name: str) -> tuple[int, str]:
     return (PRESET_ORDER.index(name) if name in PRESET_ORDER else len(PRESET_ORDER), name)
 
 
@@ -168,7 +169,7 @@ def _se(stat: dict) -> float:
     return float(stat["std"] * np.sqrt(n / (n - 1)) / np.sqrt(n))
 
 
-def integer_generations(ax) -> None:
+def integer_generations(ax: Any) -> None:
     """Generation ticks on whole numbers, with at least one generation of room (one point too)."""
     low, high = ax.get_xlim()
     if high - low < 2:
@@ -259,7 +260,7 @@ def figure6(data: PaperData, folder: Path) -> list[Path]:
                  ["store", "n_i", "generation", "new_samples", "experiences", "new_samples_per_1e5"], csv_rows)
 
 
-def _epsilon_series(records, kind, name):
+def _epsilon_series(records: list[dict], kind: str, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, list]:
     rows = sorted((r for r in records if r["heuristic"] == kind and r["object"]["name"] == name),
                   key=lambda r: r["generation"])
     x = np.array([r["generation"] for r in rows])
@@ -353,7 +354,7 @@ def _pm(mean: str, sd: str) -> str:
     return "-" if mean == "" else f"{mean} ± {sd}"
 
 
-def _num(value, scale: float = 1.0) -> str:
+def _num(value: Any, scale: float = 1.0) -> str:
     return "" if value is None else f"{scale * value:.3f}"
 
 
@@ -420,7 +421,7 @@ def verdicts(data: PaperData, criterion: StabilityCriterion = StabilityCriterion
             "p5": p5_verdict([r for r in data.rstar if r.get("schema") == "gmctl.rstar_physics/1"])}
 
 
-def _word(holds) -> str:
+def _word(holds: bool | None) -> str:
     return "not enough data" if holds is None else ("holds" if holds else "does not hold")
 
 
@@ -448,7 +449,7 @@ def paper_markdown(data: PaperData, found: dict, figures: list[Path]) -> str:
     return "\n".join(lines)
 
 
-def write_paper(root, folder) -> dict:
+def write_paper(root: Path | str, folder: Path | str) -> dict:
     """Write every figure and ``paper.md`` into ``folder`` from the stores under ``root``.
 
     Returns

@@ -10,6 +10,8 @@ interval of the success share.
 
 from __future__ import annotations
 
+from typing import Any
+
 from scipy import stats
 
 from gmctl.manifold.stability import StabilityCriterion, first_stable
@@ -33,7 +35,7 @@ PAPER = {
 }
 
 
-def _fmt(value, spec: str, scale: float = 1.0) -> str:
+def _fmt(value: Any, spec: str, scale: float = 1.0) -> str:
     """``value * scale`` formatted by ``spec``, or '-' for None."""
     return "-" if value is None else format(scale * value, spec)
 

@@ -13,6 +13,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -20,21 +21,24 @@ from sklearn.decomposition import PCA
 
 from gmctl.store.atomic import TEMP_PREFIX
 
+if TYPE_CHECKING:  # annotations only
+    from gmctl.store import Store
 
-def _subplots(*grid, figsize, **options):
+
+def _subplots(*grid, figsize: tuple, **options) -> tuple:
     """A figure and its axes; matplotlib's object interface: files only, no pyplot state, no window."""
     fig = Figure(figsize=figsize)
     return fig, fig.subplots(*grid, **options)
 
 
-def _save(fig, path: Path) -> Path:
+def _save(fig: Any, path: Path) -> Path:
     temp = path.parent / f"{TEMP_PREFIX}{path.name}"
     fig.savefig(temp, dpi=110, bbox_inches="tight", format="png")
     temp.replace(path)
     return path
 
 
-def plot_report(store, rows: list[dict], folder, max_panels: int = 6) -> list[Path]:
+def plot_report(store: Store, rows: list[dict], folder: Path | str, max_panels: int = 6) -> list[Path]:
     """Write the report's PNG files into ``folder``; return their paths."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -87,7 +91,7 @@ def plot_report(store, rows: list[dict], folder, max_panels: int = 6) -> list[Pa
     return written
 
 
-def plot_evaluation(records: list[dict], p3: dict, folder) -> list[Path]:
+def plot_evaluation(records: list[dict], p3: dict, folder: Path | str) -> list[Path]:
     """Write the evaluation's PNG files into ``folder``; return their paths.
 
     Parameters
@@ -103,7 +107,7 @@ def plot_evaluation(records: list[dict], p3: dict, folder) -> list[Path]:
     written = []
     names = list(dict.fromkeys(r["object"]["name"] for r in records))
 
-    def series(kind, name):
+    def series(kind: str, name: str) -> tuple[np.ndarray, np.ndarray]:
         rows = sorted((r for r in records if r["heuristic"] == kind and r["object"]["name"] == name),
                       key=lambda r: r["generation"])
         mean = [np.nan if r["error_before_m"]["mean"] is None else 1000 * r["error_before_m"]["mean"] for r in rows]
@@ -142,10 +146,10 @@ def plot_evaluation(records: list[dict], p3: dict, folder) -> list[Path]:
         by_name = {r["object"]["name"]: r for r in stars}
         for ax, (field, scale, label) in zip(axes, panels, strict=True):
             for offset, source, name, colour in ((-0.2, plain, "R", "tab:blue"), (0.2, by_name, "R*", "tab:orange")):
-                mean = [np.nan if source[o][field]["mean"] is None else scale * source[o][field]["mean"]
-                        for o in shown]
+                heights = [np.nan if source[o][field]["mean"] is None else scale * source[o][field]["mean"]
+                           for o in shown]
                 std = [np.nan if source[o][field]["std"] is None else scale * source[o][field]["std"] for o in shown]
-                bars = ax.bar(x + offset, mean, 0.4, yerr=std, label=name, color=colour, capsize=2)
+                bars = ax.bar(x + offset, heights, 0.4, yerr=std, label=name, color=colour, capsize=2)
                 if source is by_name:  # R* bars that are really R's (fallback) are hatched
                     for bar, o in zip(bars, shown, strict=True):
                         if by_name[o]["fallback"]:

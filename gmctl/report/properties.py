@@ -12,6 +12,8 @@ generation, object and heuristic; this module reads such records (with their per
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 
 from gmctl.report.metrics import slope as _slope
@@ -27,6 +29,9 @@ from gmctl.report.verdicts import (
     trend_falls,
 )
 
+if TYPE_CHECKING:  # annotations only
+    from gmctl.store import Store
+
 #: P.3: an earlier object's epsilon "does not rise" when no significant rise is found (one-sided
 #: Mann-Whitney, per-grasp epsilon after vs before an introduction) and the rise's bootstrap CI
 #: stays below this (m).
@@ -38,27 +43,27 @@ P4_QUALITY_TOLERANCE = 0.1
 P4_ERROR_MARGIN_M = 2e-3
 
 
-def experienced_objects(store) -> dict[int, list[str]]:
+def experienced_objects(store: Store) -> dict[int, list[str]]:
     """The objects each generation's dream experienced (from its consumed batches), per generation."""
-    found = {}
+    found: dict[int, list[str]] = {}
     for info in store.generations():
-        names = store.load_experiences(list(info.consumed)).object if info.consumed else []
+        names: Any = store.load_experiences(list(info.consumed)).object if info.consumed else []
         found[info.index] = sorted({str(n) for n in np.asarray(names)})
     return found
 
 
-def _all_or_none(verdicts):
+def _all_or_none(verdicts: list) -> bool | None:
     known = [v for v in verdicts if v is not None]
     return None if not known else all(known)
 
 
-def _series(records, kind, name):
+def _series(records: list[dict], kind: str, name: str) -> dict:
     """{generation: mean epsilon before} of heuristic ``kind`` on object ``name``."""
     return {r["generation"]: r["error_before_m"]["mean"] for r in records
             if r["heuristic"] == kind and r["object"]["name"] == name}
 
 
-def _values(records, kind, name, generations, field="error_before_m"):
+def _values(records: list[dict], kind: str, name: str, generations: Any, field: str = "error_before_m") -> list:
     """Per-grasp values of ``field`` of heuristic ``kind`` on ``name`` at the given generations."""
     out = []
     for r in records:

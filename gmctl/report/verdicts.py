@@ -28,7 +28,9 @@ The tests:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 from scipy import stats
@@ -96,19 +98,19 @@ class Verdict:
         return out
 
 
-def _finite(value):
+def _finite(value: Any) -> float | None:
     if value is None:
         return None
     value = float(value)
     return value if math.isfinite(value) else None
 
 
-def _clean(values) -> np.ndarray:
+def _clean(values: Any) -> np.ndarray:
     values = np.asarray([np.nan if v is None else v for v in values], dtype=float)
     return values[np.isfinite(values)]
 
 
-def _bootstrap_ci(first: np.ndarray, second: np.ndarray, effect, alpha: float) -> tuple[float, float]:
+def _bootstrap_ci(first: np.ndarray, second: np.ndarray, effect: Callable, alpha: float) -> tuple[float, float]:
     """Percentile CI of ``effect(first, second)``, both samples resampled independently."""
     rng = np.random.default_rng(BOOTSTRAP_SEED)
     a = first[rng.integers(0, first.size, (BOOTSTRAP_RESAMPLES, first.size))]
@@ -122,16 +124,16 @@ def _bootstrap_ci(first: np.ndarray, second: np.ndarray, effect, alpha: float) -
     return float(low), float(high)
 
 
-def _ratio_of_means(a, b):
+def _ratio_of_means(a: Any, b: Any) -> float:
     """mean(b) / mean(a) along the last axis (a: first window, b: last window)."""
     return np.mean(b, axis=-1) / np.mean(a, axis=-1)
 
 
-def _difference_of_means(a, b):
+def _difference_of_means(a: Any, b: Any) -> float:
     return np.mean(b, axis=-1) - np.mean(a, axis=-1)
 
 
-def trend_falls(values, what: str = "the series", alpha: float = ALPHA,
+def trend_falls(values: Any, what: str = "the series", alpha: float = ALPHA,
                 min_points: int = MIN_TREND_POINTS) -> Verdict:
     """Whether a series over generations falls: Mann-Kendall plus the last/first window ratio.
 
@@ -173,7 +175,7 @@ def trend_falls(values, what: str = "the series", alpha: float = ALPHA,
     return Verdict(name, tau, p, ratio, "last/first window mean ratio", ci, n, alpha, decision, sentence)
 
 
-def no_rise(before, after, tolerance: float, what: str = "the error", alpha: float = ALPHA,
+def no_rise(before: Any, after: Any, tolerance: float, what: str = "the error", alpha: float = ALPHA,
             min_group: int = MIN_GROUP) -> Verdict:
     """Whether values stay put after an event: no significant rise, and the rise's CI within tolerance.
 
@@ -213,7 +215,7 @@ def no_rise(before, after, tolerance: float, what: str = "the error", alpha: flo
     return Verdict(name, u, p, rise, "rise of the mean", ci, n, alpha, decision, sentence)
 
 
-def equivalent(reference, candidate, margin: float, what: str = "the value", alpha: float = ALPHA,
+def equivalent(reference: Any, candidate: Any, margin: float, what: str = "the value", alpha: float = ALPHA,
                min_group: int = MIN_GROUP) -> Verdict:
     """Whether two samples' means are equal within +- ``margin``: TOST with Welch t-tests.
 
@@ -254,7 +256,7 @@ def equivalent(reference, candidate, margin: float, what: str = "the value", alp
     return Verdict(name, t_stat, p, diff, "difference of means", ci, n, alpha, decision, sentence)
 
 
-def faster(reference_times, candidate_times, what: str = "the time", alpha: float = ALPHA,
+def faster(reference_times: Any, candidate_times: Any, what: str = "the time", alpha: float = ALPHA,
            min_group: int = MIN_GROUP) -> Verdict:
     """Whether ``candidate`` takes less time than ``reference``: mean-time ratio with a bootstrap CI.
 
@@ -284,7 +286,7 @@ def faster(reference_times, candidate_times, what: str = "the time", alpha: floa
     return Verdict(name, u, p, ratio, "mean time ratio", ci, n, alpha, decision, sentence)
 
 
-def combine(verdicts) -> str:
+def combine(verdicts: list) -> str:
     """The decision of several verdicts together: shown if all known are, not enough data if none is known."""
     decisions = [v.decision if isinstance(v, Verdict) else v for v in verdicts]
     known = [d for d in decisions if d != NOT_ENOUGH and d is not None]

@@ -33,7 +33,8 @@ from __future__ import annotations
 import time
 import zlib
 from dataclasses import dataclass, field, replace
-from typing import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -41,7 +42,7 @@ from gmctl.errors import InputError, InsufficientDataError
 from gmctl.heuristic.forest import ProbabilisticForest
 from gmctl.manifold.dream import dream
 from gmctl.manifold.evolve import PRESETS, EvolutionParams
-from gmctl.manifold.heuristics import ensure_generation
+from gmctl.manifold.heuristics import ensure_generation, require_generation
 from gmctl.manifold.stability import StabilityCriterion, is_stable
 from gmctl.objects import builtin_names, load_object
 from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
@@ -49,6 +50,11 @@ from gmctl.planner.search import DEFAULT_ITERATIONS
 from gmctl.report.evaluate import DEFAULT_OBJECTS, Evaluator, evaluate_generation
 from gmctl.sim.execute import execute_grasp, experience_arrays
 from gmctl.sim.support import SupportSettings, support_for
+
+if TYPE_CHECKING:  # annotations only
+    from gmctl.objects.load import GraspObject
+    from gmctl.store import Store
+    from gmctl.store.generations import Generation
 
 EVOLVE_SCHEMA = "gmctl.evolve/1"
 #: Training objects of the paper's evolutions (Sec. IV-A).
@@ -298,7 +304,7 @@ class Schedule:
     phase_start: int
 
 
-def new_samples_series(store) -> dict[int, float]:
+def new_samples_series(store: Store) -> dict[int, float]:
     """|S_n| of every generation after 0 (what the stability criterion judges)."""
     return {info.index: float(info.stats.get("new_samples", 0)) for info in store.generations() if info.index > 0}
 
@@ -340,7 +346,7 @@ def training_schedule(series: dict[int, float], newest: int, settings: EvolveSet
 
 
 # ---------------------------------------------------------------------------- one generation
-def recorded_batch(store, generation: int, seeds: set) -> str | None:
+def recorded_batch(store: Store, generation: int, seeds: set) -> str | None:
     """A pending batch holding the grasps planned at ``generation`` with one of ``seeds``, or None."""
     pending = store.pending_batches()
     if not pending:
@@ -367,7 +373,7 @@ class Evolution:
         ``progress(generation)`` after each generation.
     """
 
-    def __init__(self, store, settings: EvolveSettings, on_event: Callable | None = None,
+    def __init__(self, store: Store, settings: EvolveSettings, on_event: Callable | None = None,
                  log: Callable | None = None, progress: Callable | None = None):
         self.store = store
         self.settings = settings.checked()
@@ -378,7 +384,7 @@ class Evolution:
         self._evaluator = Evaluator(store, settings.evaluate_grasps, settings.seed, settings.iterations,
                                     settings.evaluate_attempts)
 
-    def grasp_object(self, name: str):
+    def grasp_object(self, name: str) -> GraspObject:
         if name not in self._objects:
             self._objects[name] = load_object(name)
         return self._objects[name]
@@ -423,9 +429,9 @@ class Evolution:
             made.append(record)
             emit(record)
             self.progress(record["generation"])
-            latest = self.store.latest_generation()
+            latest = ensure_generation(self.store, s.params, s.seed)  # the generation just written
 
-    def step(self, latest, schedule: Schedule) -> dict:
+    def step(self, latest: Generation, schedule: Schedule) -> dict:
         """Plan, execute and record at generation ``latest`` (unless recorded), then dream the next."""
         s = self.settings
         g = latest.index
@@ -468,7 +474,7 @@ class Evolution:
         else:
             summary_record = summary.record()
         self.on_event("dreamed", g)
-        newest = self.store.latest_generation()
+        newest = require_generation(self.store)
         series = new_samples_series(self.store)
         after = training_schedule(series, newest.index, s)
         stats = newest.info.stats
@@ -526,7 +532,7 @@ class Evolution:
                 written.append(path)
         return written
 
-    def evaluate(self, generation: int):
+    def evaluate(self, generation: int) -> Path | None:
         """Write the epsilon evaluation of ``generation`` unless it exists; its path or None."""
         settings = self.settings.evaluation_settings()
         if self.store.find_evaluation("epsilon", generation, settings) is not None:

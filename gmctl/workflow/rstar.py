@@ -20,17 +20,24 @@ from __future__ import annotations
 
 import time
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from gmctl.errors import StoreError
 from gmctl.heuristic.forest import ProbabilisticForest
 from gmctl.heuristic.rstar import MIN_EXPERIENCES, RStar, train_rstar
+from gmctl.manifold.heuristics import require_generation
 from gmctl.objects import load_object
 from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
 from gmctl.planner.search import DEFAULT_ITERATIONS
 from gmctl.report.evaluate import DEFAULT_OBJECTS, Evaluator
 from gmctl.sim.execute import execute_grasp
+
+if TYPE_CHECKING:  # annotations only
+    from gmctl.store import Store
 
 PHYSICS_SCHEMA = "gmctl.rstar_physics/1"
 #: The objects of the P.5 check and the trials per object (the paper: six per object, 30 in all).
@@ -88,7 +95,7 @@ class RStarSettings:
                 "rstar_version": int(rstar_version)}
 
 
-def ensure_rstar(store, seed: int, log=None, min_experiences: int = MIN_EXPERIENCES) -> tuple[RStar, int]:
+def ensure_rstar(store: Store, seed: int, log: Callable | None = None, min_experiences: int = MIN_EXPERIENCES) -> tuple[RStar, int]:
     """The newest R* when it saw every experience batch and the newest generation; else train one.
 
     Returns
@@ -101,7 +108,7 @@ def ensure_rstar(store, seed: int, log=None, min_experiences: int = MIN_EXPERIEN
     InsufficientDataError
         Fewer experiences than R* needs.
     """
-    latest = store.latest_generation()
+    latest = require_generation(store)
     batches = store.experience_batches()
     stored = store.latest_rstar()
     if (stored is not None and sorted(stored.batches) == sorted(batches)
@@ -114,11 +121,13 @@ def ensure_rstar(store, seed: int, log=None, min_experiences: int = MIN_EXPERIEN
     if log is not None:
         log(f"gmctl evolve: R* trained on {model.meta['experiences']} experiences "
             f"({', '.join(model.meta['objects'])}) at generation {latest.index} -> {path}")
-    stored = store.latest_rstar()
-    return RStar.from_stored(stored), int(stored.version)
+    model_file = store.latest_rstar()
+    if model_file is None:  # written just above; gone only if the store's folder was changed meanwhile
+        raise StoreError(f"the R* just written to {path} is not in the store; check {store.root}")
+    return RStar.from_stored(model_file), int(model_file.version)
 
 
-def physics_trials(store, rstar: RStar, forest, generation: int, name: str, grasps: int, seed: int,
+def physics_trials(store: Store, rstar: RStar, forest: Any, generation: int, name: str, grasps: int, seed: int,
                    iterations: int = DEFAULT_ITERATIONS, attempts: int = DEFAULT_ATTEMPTS,
                    max_plans: int = P5_MAX_PLANS) -> dict:
     """``grasps`` trials on ``name``: plan with R* (R where R* has no data) until a grasp is valid, try it in physics.
@@ -168,7 +177,7 @@ def physics_trials(store, rstar: RStar, forest, generation: int, name: str, gras
             "generation": int(generation), "time_s": round(time.perf_counter() - started, 3)}
 
 
-def evaluate_rstar(store, settings: RStarSettings, log=None) -> tuple[list, object]:
+def evaluate_rstar(store: Store, settings: RStarSettings, log: Callable | None = None) -> tuple[list, object]:
     """Train (or reuse) R*, compare it with R (Fig. 9) and try its grasps in physics (P.5).
 
     The result is written once as the ``rstar`` evaluation of the newest generation; a second
@@ -184,7 +193,7 @@ def evaluate_rstar(store, settings: RStarSettings, log=None) -> tuple[list, obje
     """
     log = log or (lambda message: None)
     rstar, version = ensure_rstar(store, settings.seed, log, settings.min_experiences)
-    generation = store.latest_generation()
+    generation = require_generation(store)
     key = settings.key(generation.index, version)
     found = store.find_evaluation("rstar", generation.index, key)
     if found is not None:
