@@ -41,10 +41,11 @@ class EvolutionParams:
     written up in ``docs/manifold-defaults.md``). I(Theta_E) is a density (rad^-7), so:
 
     - 1/(rho m) is the density at which an experience counts as familiar
-      (rho = 0.05, m = 8: 2.5 rad^-7, ~1500x the bootstrap density of C_free).
-      The real protocol's grasps are spread: after 10 % of the manifold was
-      drawn round them the density there was 0.4-0.7, so rho = 0.01 (12.5)
-      left every experience novel for 87 generations;
+      (rho = 0.1, m = 8: 1.25 rad^-7, ~800x the bootstrap density of C_free).
+      The real protocol's grasps are spread: rho = 0.01 (12.5) left every
+      experience novel for 87 generations, rho = 0.05 (2.5) let |S_n| fall to
+      0.65 of its start and no further in 100 generations; with rho = 0.1 it
+      fell below half after 65 generations;
     - a wholly novel experience gets beta |M_M| / (|M_E| rho m) samples: the
       generation replaces a share beta / (rho m) of the manifold (0.375 % for
       balanced), and the number of generations to stability goes as 1 / beta.
@@ -67,8 +68,8 @@ class EvolutionParams:
         EM runs on a seeded subsample of this many manifold samples (None: all).
     """
 
-    beta: float = 0.0015
-    rho: float = 0.05
+    beta: float = 0.003
+    rho: float = 0.1
     sigma: float = 0.01
     n_samples: int = 100_000
     m_max: int = DEFAULT_M_MAX
@@ -107,8 +108,8 @@ PRESETS: dict[str, EvolutionParams] = {
     "balanced": EvolutionParams(),
     # Fig. 4b: the balanced constants; only the dream schedule differs (gmctl.manifold.schedule)
     "balanced-random": EvolutionParams(),
-    "aggressive": EvolutionParams(beta=0.003),
-    "conservative": EvolutionParams(beta=0.0011),
+    "aggressive": EvolutionParams(beta=0.006),
+    "conservative": EvolutionParams(beta=0.0022),
 }
 
 
