@@ -254,7 +254,7 @@ def figure6(data: PaperData, folder: Path) -> list[Path]:
     ax.set_ylabel("|S_n| (new samples, per 10^5 manifold samples)")
     ax.set_ylim(bottom=0)
     ax.set_title("Fig. 6: new samples per generation")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="center right")  # the introductions' labels stand at the top
     ax.grid(alpha=0.3)
     return _save(fig, folder, "fig6_new_samples",
                  ["store", "n_i", "generation", "new_samples", "experiences", "new_samples_per_1e5"], csv_rows)
@@ -326,7 +326,7 @@ def figure8(data: PaperData, folder: Path) -> list[Path]:
     ax.set_xlabel("generation")
     ax.set_ylabel("epsilon before post-optimisation (mm)")
     ax.set_ylim(bottom=0)
-    ax.set_title("Fig. 8: R's positioning error on the training objects, new objects introduced when stable")
+    ax.set_title("Fig. 8: R's positioning error on the training objects, new objects introduced (--introduce)")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     return _save(fig, folder, "fig8_epsilon", ["object", "heuristic", "generation", "mean_mm", "se_mm"], csv_rows)
