@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 import click
@@ -31,7 +32,7 @@ def _names(text: str) -> tuple:
 
 
 @contextmanager
-def _progress_bar(total: int | None):
+def _progress_bar(total: int | None) -> Iterator[tuple[Callable, Callable]]:
     """A rich bar on stderr when it is a terminal (stdout stays ours: NDJSON); else log lines only.
 
     Yields ``(advance(generation), log(message))``.
@@ -73,6 +74,9 @@ def _progress_bar(total: int | None):
               help="Evolution preset passed to dream (balanced-random: |M_E| random, Fig. 4b).")
 @click.option("--samples", "n_samples", type=click.IntRange(min=100), default=None,
               help="N_i, manifold samples per generation (default 100000).")
+@click.option("--beta", type=float, default=None, help="Override the preset's beta (rad^7; Eq. 6).")
+@click.option("--rho", type=float, default=None, help="Override the preset's rho (rad^7; Eq. 6, rho >= beta).")
+@click.option("--sigma", type=float, default=None, help="Override the preset's sigma (rad^2; the neighbourhood variance).")
 @click.option("--trees", type=click.IntRange(min=1), default=10, show_default=True, help="Forest size T.")
 @click.option("--depth", type=click.IntRange(min=1), default=10, show_default=True, help="Tree depth.")
 @click.option("--physics", is_flag=True, help="Add the dynamics check to each execution.")
@@ -102,10 +106,12 @@ def _progress_bar(total: int | None):
               help="With --rstar: objects of the physics check.")
 @click.option("--p5-grasps", type=click.IntRange(min=1), default=P5_GRASPS, show_default=True,
               help="With --rstar: grasps per object tried in physics.")
+@click.option("--rstar-min-experiences", type=click.IntRange(min=10), default=None, metavar="N",
+              help="With --rstar: fewest experiences to train R* on (default 100).")
 @planner_options
-def command(store_dir, seed, objects, grasps, grasps_range, generations, until_stable, max_generations, introductions, preset,
-            n_samples, trees, depth, physics, support_plane, pose_index, evaluate_every, evaluate_grasps, evaluate_attempts, evaluate_objects, stable_window,
-            stable_fraction, rstar, rstar_grasps, p5_objects, p5_grasps, iterations, attempts):
+def command(store_dir: str, seed: int, objects: str, grasps: int, grasps_range: str | None, generations: int | None, until_stable: bool, max_generations: int, introductions: tuple, preset: str,
+            n_samples: int | None, beta: float | None, rho: float | None, sigma: float | None, trees: int, depth: int, physics: bool, support_plane: bool, pose_index: int, evaluate_every: int, evaluate_grasps: int, evaluate_attempts: int, evaluate_objects: str, stable_window: int,
+            stable_fraction: float, rstar: bool, rstar_grasps: int, p5_objects: str, p5_grasps: int, rstar_min_experiences: int | None, iterations: int, attempts: int) -> None:
     """Run the paper's protocol: plan, execute and dream, generation after generation.
 
     Per generation: plan --grasps grasps on each training object with the newest R,
@@ -141,7 +147,7 @@ def command(store_dir, seed, objects, grasps, grasps_range, generations, until_s
     if pose_index and not support_plane:
         raise click.UsageError("--pose-index needs --support-plane")
     intros = tuple(Introduction.parse(text) for text in introductions)
-    changes = {"n_samples": n_samples} if n_samples is not None else {}
+    changes = {"n_samples": n_samples, "beta": beta, "rho": rho, "sigma": sigma}
     if grasps_range is not None:
         low, _, high = grasps_range.partition("-")
         if not (low.strip().isdigit() and high.strip().isdigit()):
@@ -169,7 +175,8 @@ def command(store_dir, seed, objects, grasps, grasps_range, generations, until_s
             rstar_settings = RStarSettings(objects=settings.evaluate_objects, grasps=rstar_grasps,
                                            p5_objects=_names(p5_objects), p5_grasps=p5_grasps, seed=seed,
                                            iterations=iterations, attempts=evaluate_attempts,
-                                           p5_attempts=attempts)
+                                           p5_attempts=attempts,
+                                           **({"min_experiences": rstar_min_experiences} if rstar_min_experiences else {}))
             records, path = evaluate_rstar(store, rstar_settings, log=log)
             for record in records:
                 emit(record)

@@ -11,8 +11,10 @@ import logging
 import math
 import time
 from dataclasses import asdict, dataclass, field, replace
+from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from scipy.special import ndtr, ndtri
 
 from gmctl.errors import InputError, InsufficientDataError
@@ -35,19 +37,20 @@ class EvolutionParams:
     """Constants of Alg. 1.
 
     The paper gives no numbers for beta, rho, sigma. The defaults ("balanced")
-    were chosen by simulation (``bench/bench_manifold.py``, written up in
-    ``docs/manifold-defaults.md``). I(Theta_E) is a density (rad^-7), so:
+    were chosen with real ``gmctl evolve`` runs (real planning and execution;
+    written up in ``docs/manifold-defaults.md``). I(Theta_E) is a density (rad^-7), so:
 
     - 1/(rho m) is the density at which an experience counts as familiar
-      (rho = 0.05, m = 8: 2.5 rad^-7, ~1500x the bootstrap density of C_free);
-    - a wholly novel experience gets about (beta/rho) |M_M| / (|M_E| m) samples,
-      at most 312 for N_i = 10^5, |M_E| = 40, m = 8 (rho >= beta): balanced 199;
-    - beta sets how fast N_r falls as the density grows (P.1).
+      (rho = 0.1, m = 8: 1.25 rad^-7, ~800x the bootstrap density of C_free).
+      The real protocol's grasps are spread: rho = 0.01 (12.5) left every
+      experience novel for 87 generations, rho = 0.05 (2.5) let |S_n| fall to
+      0.65 of its start and no further in 100 generations; with rho = 0.1 it
+      fell below half after 65 generations;
+    - a wholly novel experience gets beta |M_M| / (|M_E| rho m) samples: the
+      generation replaces a share beta / (rho m) of the manifold (0.375 % for
+      balanced), and the number of generations to stability goes as 1 / beta.
 
-    With 40 experiences per generation from two clusters, |S_n| falls to about
-    a quarter of its first value within 12 generations; familiar experiences
-    then get 0 (median) and a new kind of grasp ~225 (at 10^5). The presets share
-    rho (the same target manifold) and differ in beta only.
+    The presets share rho and sigma (the same target manifold) and differ in beta.
 
     Attributes
     ----------
@@ -65,8 +68,8 @@ class EvolutionParams:
         EM runs on a seeded subsample of this many manifold samples (None: all).
     """
 
-    beta: float = 0.00025
-    rho: float = 0.01
+    beta: float = 0.003
+    rho: float = 0.1
     sigma: float = 0.01
     n_samples: int = 100_000
     m_max: int = DEFAULT_M_MAX
@@ -105,8 +108,8 @@ PRESETS: dict[str, EvolutionParams] = {
     "balanced": EvolutionParams(),
     # Fig. 4b: the balanced constants; only the dream schedule differs (gmctl.manifold.schedule)
     "balanced-random": EvolutionParams(),
-    "aggressive": EvolutionParams(beta=0.0005),
-    "conservative": EvolutionParams(beta=0.0002),
+    "aggressive": EvolutionParams(beta=0.006),
+    "conservative": EvolutionParams(beta=0.0022),
 }
 
 
@@ -150,7 +153,7 @@ class EvolutionResult:
     bic_choice: BicChoice | None = None
 
 
-def _default_limits(lower, upper, d):
+def _default_limits(lower: npt.ArrayLike | None, upper: npt.ArrayLike | None, d: int) -> tuple[np.ndarray, np.ndarray]:
     if lower is None or upper is None:
         lower = LOWER if lower is None else lower
         upper = UPPER if upper is None else upper
@@ -161,7 +164,7 @@ def _default_limits(lower, upper, d):
     return lower, upper
 
 
-def _truncated_gaussian(centers, std, lower, upper, rng) -> np.ndarray:
+def _truncated_gaussian(centers: np.ndarray, std: float, lower: np.ndarray, upper: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """Draw one point per row of N(center, std^2 I) truncated to the box [lower, upper].
 
     The isotropic Gaussian factorises, so rejecting points outside the box is the
@@ -183,7 +186,7 @@ def _truncated_gaussian(centers, std, lower, upper, rng) -> np.ndarray:
     return np.clip(centers + std * ndtri(u), lower, upper)
 
 
-def _sample_gaussian_free_many(centers, counts, sigma, rng, checker, lower, upper):
+def _sample_gaussian_free_many(centers: np.ndarray, counts: npt.ArrayLike, sigma: float, rng: np.random.Generator, checker: Any, lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Draw counts[i] points from N(centers[i], sigma I) inside the limits and C_free.
 
     Rejected points are redrawn in vectorised rounds (oversampled by each centre's
@@ -226,7 +229,7 @@ def _sample_gaussian_free_many(centers, counts, sigma, rng, checker, lower, uppe
     return points[order], owners[order]
 
 
-def sample_gaussian_free(center, sigma, n, rng, checker, lower=None, upper=None) -> np.ndarray:
+def sample_gaussian_free(center: npt.ArrayLike, sigma: float, n: int, rng: np.random.Generator, checker: Any, lower: npt.ArrayLike | None = None, upper: npt.ArrayLike | None = None) -> np.ndarray:
     """SAMPLEGAUSSIAN of Alg. 1: n points of N(center, sigma I) inside the limits and C_free.
 
     Points outside the joint limits or in self-collision are redrawn (vectorised, in
@@ -276,9 +279,9 @@ def em_seed(seed: int, generation: int) -> int:
     return int(np.random.SeedSequence([int(seed), int(generation), EM_STREAM]).generate_state(1)[0])
 
 
-def evolve(samples, experiences, params: EvolutionParams, rng, checker, lower=None, upper=None, *,
+def evolve(samples: npt.ArrayLike, experiences: Any, params: EvolutionParams, rng: np.random.Generator, checker: Any, lower: npt.ArrayLike | None = None, upper: npt.ArrayLike | None = None, *,
            warm_start: Mixture | None = None, gmm_seed: int | None = None,
-           bic_settings: BicSettings | None = None) -> EvolutionResult:
+           bic_settings: BicSettings | None = None, full_scan: bool = True) -> EvolutionResult:
     """One dreaming step of Alg. 1 (lines 6-12).
 
     Parameters
@@ -299,6 +302,9 @@ def evolve(samples, experiences, params: EvolutionParams, rng, checker, lower=No
     gmm_seed : int, optional
         EM's seed (:func:`em_seed`); default: drawn from ``rng``.
     bic_settings : BicSettings, optional
+    full_scan : bool
+        BIC over every m (default); False with a warm start: only the parent's m - 1 .. m + 1,
+        warm-started (``gmctl.manifold.gmm``; the dream decides by ``BicSettings.full_scan``).
 
     Returns
     -------
@@ -338,7 +344,7 @@ def evolve(samples, experiences, params: EvolutionParams, rng, checker, lower=No
         gmm_seed = int(rng.integers(0, 2**32))
     mixture, bic, choice = fit_gmm_bic(
         samples, m_max=params.m_max, seed=int(gmm_seed), max_fit_samples=params.max_fit_samples,
-        warm_start=warm_start, settings=bic_settings, return_choice=True,
+        warm_start=warm_start, settings=bic_settings, return_choice=True, full_scan=full_scan,
     )
     integral = neighbourhood_integral(experiences, mixture, params.sigma)
     n_r = new_sample_counts(integral, len(samples), len(experiences), params.beta, params.rho, mixture.n_components)

@@ -32,13 +32,30 @@ same manifold (5 to 8 over 8 seeds), and m enters Eq. 6 twice. So:
   restarts and the subsample scatter.
 - The caller fixes EM's random stream per generation (``em_seed`` in
   ``gmctl.manifold.evolve``, from SeedSequence([seed, generation])).
+
+Fast from generation to generation (issue 7, item 1; issue 9). A full scan
+(m = 1 .. m_max, each m from ``restarts`` k-means++ starts and, next to the
+parent's m, the warm start) costs about 4 s per restart on 2*10^4 points (8 s with the
+default 2 restarts), most of it cold EM at large m (57 iterations at m = 8). Between full scans
+(``BicSettings.full_scan_every`` generations) only the parent's m - 1, m and
+m + 1 are fitted from their warm starts, and the parent's m also from
+``BicSettings.local_restarts`` k-means++ starts (the higher likelihood wins).
+That k-means++ run is needed: warm EM alone stops after 2-5 iterations near the
+parent's components (EM's tolerance is met before the components move), so the
+mixture ignores where the new samples gather. Measured on a real evolution
+(N_i = 2*10^4, 9 generations of about 240 new samples each): warm EM alone
+scored -7.235 nats per point and put a median density of 0.013 rad^-7 at the
+experiences; one k-means++ run -7.140 and 0.38 (the threshold 1/(rho m) was
+1.25). The periodic full scan is what lets m move further.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 from sklearn.mixture import GaussianMixture
 from threadpoolctl import threadpool_limits
 
@@ -57,8 +74,12 @@ EM_TOL = 1e-3
 #: ... or after this many iterations.
 EM_MAX_ITER = 100
 
-#: Seeded k-means++ starts of EM per m (besides the warm start).
+#: Seeded k-means++ starts of EM per m in a full scan (besides the warm start).
 DEFAULT_RESTARTS = 2
+#: A full BIC scan over m = 1 .. m_max every this many generations; between them m - 1 .. m + 1.
+DEFAULT_FULL_SCAN_EVERY = 10
+#: Between full scans, k-means++ starts at the parent's m beside its warm start.
+DEFAULT_LOCAL_RESTARTS = 1
 #: m leaves the parent's m only if BIC improves by more than this per fitted point (nats).
 DEFAULT_SWITCH_MARGIN = 0.01
 
@@ -75,10 +96,20 @@ class BicSettings:
         Seeded k-means++ initialisations of EM for every m (>= 1).
     switch_margin : float
         BIC per fitted point (nats, >= 0) by which another m must beat the parent's m.
+    full_scan_every : int
+        Generations between full scans (>= 1; 1: every generation scans m = 1 .. m_max).
+    local_restarts : int
+        Between full scans: k-means++ starts at the parent's m beside its warm start (>= 0).
     """
 
     restarts: int = DEFAULT_RESTARTS
     switch_margin: float = DEFAULT_SWITCH_MARGIN
+    full_scan_every: int = DEFAULT_FULL_SCAN_EVERY
+    local_restarts: int = DEFAULT_LOCAL_RESTARTS
+
+    def full_scan(self, generation: int, has_parent: bool) -> bool:
+        """Whether the dream making ``generation`` scans every m (no parent mixture: always)."""
+        return (not has_parent) or int(generation) % int(self.full_scan_every) == 0
 
     def validate(self) -> "BicSettings":
         """Check the settings; return self. Raises InputError naming the bad one."""
@@ -86,6 +117,12 @@ class BicSettings:
             raise InputError(f"restarts must be a whole number >= 1; got {self.restarts!r}")
         if not np.isfinite(self.switch_margin) or self.switch_margin < 0:
             raise InputError(f"switch_margin must be a number >= 0; got {self.switch_margin!r}")
+        every = self.full_scan_every
+        if isinstance(every, bool) or int(every) != every or every < 1:
+            raise InputError(f"full_scan_every must be a whole number >= 1; got {every!r}")
+        local = self.local_restarts
+        if isinstance(local, bool) or int(local) != local or local < 0:
+            raise InputError(f"local_restarts must be a whole number >= 0; got {local!r}")
         return self
 
 
@@ -103,17 +140,20 @@ class BicChoice:
         Components of the warm start (None: no warm start).
     warm_started : list of int
         The m whose winning EM run started from the parent's mixture.
+    full_scan : bool
+        Whether every m = 1 .. m_max was fitted (else only the parent's m - 1 .. m + 1).
     """
 
     best_m: int
     chosen_m: int
     parent_m: int | None
     warm_started: list
+    full_scan: bool = True
 
     def to_dict(self) -> dict:
         """JSON-ready."""
         return {"best_m": self.best_m, "chosen_m": self.chosen_m, "parent_m": self.parent_m,
-                "warm_started": list(self.warm_started)}
+                "warm_started": list(self.warm_started), "full_scan": bool(self.full_scan)}
 
 
 @dataclass
@@ -170,7 +210,7 @@ class Mixture:
                 "mixture covariance is not positive definite; refit the mixture"
             ) from None
 
-    def component_log_pdf(self, X) -> np.ndarray:
+    def component_log_pdf(self, X: npt.ArrayLike) -> np.ndarray:
         """log(w_k N(x; mu_k, Sigma_k)) for every point and component.
 
         Parameters
@@ -197,7 +237,7 @@ class Mixture:
             out += np.log(self.weights)[None, :]
         return out
 
-    def log_pdf(self, X) -> np.ndarray:
+    def log_pdf(self, X: npt.ArrayLike) -> np.ndarray:
         """Log density log p(x | Omega) of each point.
 
         Parameters
@@ -230,7 +270,7 @@ class Mixture:
         }
 
     @classmethod
-    def from_arrays(cls, arrays) -> "Mixture":
+    def from_arrays(cls, arrays: Mapping[str, np.ndarray]) -> "Mixture":
         """Rebuild from the arrays of :meth:`to_arrays` (checks shapes and weights)."""
         missing = {"weights", "means", "covariances"} - set(arrays)
         if missing:
@@ -285,11 +325,17 @@ def warm_start_for(parent: Mixture, m: int) -> Mixture | None:
     return None
 
 
-def _em(X, m, seed, restarts, init: Mixture | None):
-    """Best of ``restarts`` seeded k-means++ EM runs (and one from ``init``): (model, warm won)."""
+def _em(X: np.ndarray, m: int, seed: int, restarts: int,
+        init: Mixture | None) -> tuple[GaussianMixture, bool]:
+    """Best of ``restarts`` seeded k-means++ EM runs (and one from ``init``): (model, warm won).
+
+    ``restarts`` = 0 runs EM from ``init`` alone (which must then be given).
+    """
     common = dict(n_components=m, covariance_type="full", reg_covar=REG_COVAR, tol=EM_TOL, max_iter=EM_MAX_ITER)
-    candidates = [(GaussianMixture(init_params="k-means++", n_init=int(restarts),
-                                   random_state=_component_seed(seed, m), **common), False)]
+    candidates = []
+    if restarts > 0 or init is None:
+        candidates.append((GaussianMixture(init_params="k-means++", n_init=max(int(restarts), 1),
+                                           random_state=_component_seed(seed, m), **common), False))
     if init is not None:
         covariances = init.covariances + REG_COVAR * np.eye(init.dim)[None]
         candidates.append((GaussianMixture(weights_init=init.weights, means_init=init.means,
@@ -307,7 +353,7 @@ def _em(X, m, seed, restarts, init: Mixture | None):
 
 
 def fit_gmm_bic(
-    samples,
+    samples: np.ndarray,
     m_max: int = DEFAULT_M_MAX,
     seed: int = 0,
     max_fit_samples: int | None = DEFAULT_MAX_FIT_SAMPLES,
@@ -315,7 +361,8 @@ def fit_gmm_bic(
     warm_start: Mixture | None = None,
     settings: BicSettings | None = None,
     return_choice: bool = False,
-):
+    full_scan: bool = True,
+) -> tuple:
     """Fit the manifold's GMM by EM for m = 1 .. m_max, keeping the lowest BIC (Alg. 2).
 
     Parameters
@@ -337,6 +384,10 @@ def fit_gmm_bic(
         Restarts and switching margin (default :class:`BicSettings`).
     return_choice : bool
         Also return the :class:`BicChoice`.
+    full_scan : bool
+        Fit every m = 1 .. m_max (Alg. 2). False (only with ``warm_start``): fit the
+        parent's m - 1, m, m + 1 from their warm starts, m also from
+        ``settings.local_restarts`` k-means++ starts (see the module notes).
 
     Returns
     -------
@@ -381,14 +432,24 @@ def fit_gmm_bic(
         X = X[np.sort(pick)]
         n = X.shape[0]
 
+    full_scan = bool(full_scan) or warm_start is None or warm_start.n_components - 1 > m_max
+    if full_scan or warm_start is None:
+        tried = range(1, m_max + 1)
+    else:
+        parent = warm_start.n_components
+        tried = range(max(1, parent - 1), min(m_max, parent + 1) + 1)
     bic = np.full(m_max, np.nan)
     fits, warm_won = {}, []
     rises, previous = 0, np.inf
-    for m in range(1, m_max + 1):
+    for m in tried:
         if m * params_per_component - 1 > n:  # more parameters than points: BIC meaningless
             break
         init = None if warm_start is None else warm_start_for(warm_start, m)
-        gm, warm = _em(X, m, seed, settings.restarts, init)
+        if full_scan or warm_start is None:
+            restarts = settings.restarts
+        else:  # the parent's m also from k-means++: warm EM alone stays near the parent's components
+            restarts = settings.local_restarts if m == warm_start.n_components else 0
+        gm, warm = _em(X, m, seed, restarts, init)
         fits[m] = gm
         bic[m - 1] = gm.bic(X)
         if warm:
@@ -405,5 +466,5 @@ def fit_gmm_bic(
     chosen = fits[chosen_m]
     mixture = Mixture(chosen.weights_ / chosen.weights_.sum(), chosen.means_, chosen.covariances_)
     if return_choice:
-        return mixture, bic, BicChoice(best_m, chosen_m, parent_m, warm_won)
+        return mixture, bic, BicChoice(best_m, chosen_m, parent_m, warm_won, full_scan)
     return mixture, bic

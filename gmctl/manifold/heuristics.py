@@ -9,15 +9,21 @@ checksum of the file it came from); the R* -> R fall-back of the planner is :fun
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any
 
-from gmctl.errors import InputError
+from gmctl.errors import InputError, InsufficientDataError, StoreError
 from gmctl.heuristic.base import KINDS
 from gmctl.heuristic.loading import baseline_kdtree, generation_forest, latest_rstar
 from gmctl.heuristic.rstar import rstar_fallback_reason
 from gmctl.manifold.dream import bootstrap
 from gmctl.manifold.evolve import EvolutionParams
+
+if TYPE_CHECKING:  # annotations only
+    from gmctl.objects.load import GraspObject
+    from gmctl.store import Store
+    from gmctl.store.generations import Generation
 
 #: How long a planner waits for another process's bootstrap or dream (s).
 BOOTSTRAP_WAIT_S = 900.0
@@ -49,7 +55,7 @@ class LoadedHeuristic:
     source: str
 
 
-def ensure_generation(store, params=None, seed: int = 0, on_bootstrap=None, progress=None):
+def ensure_generation(store: Store, params: EvolutionParams | None = None, seed: int = 0, on_bootstrap: Callable | None = None, progress: Callable | None = None) -> Generation:
     """The newest generation, bootstrapping generation 0 on an empty store.
 
     Parameters
@@ -79,10 +85,20 @@ def ensure_generation(store, params=None, seed: int = 0, on_bootstrap=None, prog
                              f"{params.n_samples} uniform C_free samples (once)")
             bootstrap(store, params, seed, progress=progress)
             latest = store.latest_generation()
+    if latest is None:  # the bootstrap wrote generation 0, so only a vanished file gets here
+        raise StoreError(f"{store.root} has no generation after the bootstrap; check the store's folder")
     return latest
 
 
-def load_heuristic(store: Any, kind: str, *, params: EvolutionParams | None = None, seed: int = 0,
+def require_generation(store: Store) -> Generation:
+    """The newest generation of ``store``; InsufficientDataError on an empty store."""
+    latest = store.latest_generation()
+    if latest is None:
+        raise InsufficientDataError(f"{store.root} has no generation yet; run 'gmctl dream' or 'gmctl evolve' first")
+    return latest
+
+
+def load_heuristic(store: Store, kind: str, *, params: EvolutionParams | None = None, seed: int = 0,
                    on_bootstrap: Callable | None = None, progress: Callable | None = None) -> LoadedHeuristic:
     """The heuristic of the given kind from the newest generation of ``store``.
 
@@ -111,8 +127,9 @@ def load_heuristic(store: Any, kind: str, *, params: EvolutionParams | None = No
     return LoadedHeuristic(model, kind, model.generation, found.sha256, str(found.path))
 
 
-def planner_heuristic(store: Any, kind: str, obj: Any, *, seed: int = 0, on_bootstrap: Callable | None = None,
-                      progress: Callable | None = None, loaded: dict[str, LoadedHeuristic] | None = None
+def planner_heuristic(store: Store, kind: str, obj: GraspObject, *, seed: int = 0,
+                      on_bootstrap: Callable | None = None, progress: Callable | None = None,
+                      loaded: dict[str, LoadedHeuristic] | None = None
                       ) -> tuple[LoadedHeuristic, str | None]:
     """The heuristic to plan on ``obj`` with: ``kind``, or R where R* has no data for ``obj``.
 

@@ -33,7 +33,8 @@ from __future__ import annotations
 import time
 import zlib
 from dataclasses import dataclass, field, replace
-from typing import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -49,7 +50,7 @@ from gmctl.errors import InputError, InsufficientDataError
 from gmctl.heuristic.forest import ProbabilisticForest
 from gmctl.manifold.dream import dream
 from gmctl.manifold.evolve import PRESETS, EvolutionParams
-from gmctl.manifold.heuristics import ensure_generation
+from gmctl.manifold.heuristics import ensure_generation, require_generation
 from gmctl.manifold.stability import StabilityCriterion, is_stable
 from gmctl.objects import builtin_names, load_object
 from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
@@ -58,6 +59,11 @@ from gmctl.report.evaluate import DEFAULT_OBJECTS, Evaluator, evaluate_generatio
 from gmctl.sim.execute import execute_grasp, experience_arrays
 from gmctl.sim.settings import ExecutionSettings
 from gmctl.sim.support import SupportSettings, support_for
+
+if TYPE_CHECKING:  # annotations only
+    from gmctl.objects.load import GraspObject
+    from gmctl.store import Store
+    from gmctl.store.generations import Generation
 
 EVOLVE_SCHEMA = "gmctl.evolve/1"
 # the defaults --help shows live in gmctl.defaults (light: evolve --help loads no core)
@@ -238,10 +244,16 @@ class EvolveSettings:
 
 
 def settings_for_preset(preset: str, **changes) -> EvolveSettings:
-    """Settings of a named preset (``balanced-random`` gets its random |M_E|), with ``changes``."""
+    """Settings of a named preset (``balanced-random`` gets its random |M_E|), with ``changes``.
+
+    ``n_samples``, ``beta``, ``rho`` and ``sigma`` among the changes replace the preset's
+    dreaming constants (None: keep the preset's).
+    """
     params = preset_params(preset)
-    if "n_samples" in changes:
-        params = params.with_(n_samples=changes.pop("n_samples"))
+    constants = {name: changes.pop(name) for name in ("n_samples", "beta", "rho", "sigma") if name in changes}
+    constants = {name: value for name, value in constants.items() if value is not None}
+    if constants:
+        params = params.with_(**constants)
     base = EvolveSettings(preset=preset, params=params,
                           grasps_range=RANDOM_GRASPS if preset == RANDOM_PRESET else None)
     return replace(base, **changes)
@@ -294,7 +306,7 @@ class Schedule:
     phase_start: int
 
 
-def new_samples_series(store) -> dict[int, float]:
+def new_samples_series(store: Store) -> dict[int, float]:
     """|S_n| of every generation after 0 (what the stability criterion judges)."""
     return {info.index: float(info.stats.get("new_samples", 0)) for info in store.generations() if info.index > 0}
 
@@ -336,7 +348,7 @@ def training_schedule(series: dict[int, float], newest: int, settings: EvolveSet
 
 
 # ---------------------------------------------------------------------------- one generation
-def recorded_batch(store, generation: int, seeds: set) -> str | None:
+def recorded_batch(store: Store, generation: int, seeds: set) -> str | None:
     """A pending batch holding the grasps planned at ``generation`` with one of ``seeds``, or None."""
     pending = store.pending_batches()
     if not pending:
@@ -363,7 +375,7 @@ class Evolution:
         ``progress(generation)`` after each generation.
     """
 
-    def __init__(self, store, settings: EvolveSettings, on_event: Callable | None = None,
+    def __init__(self, store: Store, settings: EvolveSettings, on_event: Callable | None = None,
                  log: Callable | None = None, progress: Callable | None = None):
         self.store = store
         self.settings = settings.checked()
@@ -374,7 +386,7 @@ class Evolution:
         self._evaluator = Evaluator(store, settings.evaluate_grasps, settings.seed, settings.iterations,
                                     settings.evaluate_attempts)
 
-    def grasp_object(self, name: str):
+    def grasp_object(self, name: str) -> GraspObject:
         if name not in self._objects:
             self._objects[name] = load_object(name)
         return self._objects[name]
@@ -419,9 +431,9 @@ class Evolution:
             made.append(record)
             emit(record)
             self.progress(record["generation"])
-            latest = self.store.latest_generation()
+            latest = ensure_generation(self.store, s.params, s.seed)  # the generation just written
 
-    def step(self, latest, schedule: Schedule) -> dict:
+    def step(self, latest: Generation, schedule: Schedule) -> dict:
         """Plan, execute and record at generation ``latest`` (unless recorded), then dream the next."""
         s = self.settings
         g = latest.index
@@ -465,7 +477,7 @@ class Evolution:
         else:
             summary_record = summary.record()
         self.on_event("dreamed", g)
-        newest = self.store.latest_generation()
+        newest = require_generation(self.store)
         series = new_samples_series(self.store)
         after = training_schedule(series, newest.index, s)
         stats = newest.info.stats
@@ -523,7 +535,7 @@ class Evolution:
                 written.append(path)
         return written
 
-    def evaluate(self, generation: int):
+    def evaluate(self, generation: int) -> Path | None:
         """Write the epsilon evaluation of ``generation`` unless it exists; its path or None."""
         settings = self.settings.evaluation_settings()
         if self.store.find_evaluation("epsilon", generation, settings) is not None:

@@ -21,12 +21,11 @@ from gmctl.report.evaluate import (
     DEFAULT_OBJECTS,
     Evaluator,
     evaluate_generation,
-    evaluation_properties,
-    experienced_objects,
     parse_generations,
 )
 from gmctl.report.metrics import generation_rows, properties
 from gmctl.report.plots import plot_evaluation, plot_report
+from gmctl.report.properties import evaluation_properties, experienced_objects
 from gmctl.store import Store
 from gmctl.workflow.hooks import SILENT, Hooks
 

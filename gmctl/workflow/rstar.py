@@ -20,19 +20,26 @@ from __future__ import annotations
 
 import time
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from gmctl import defaults
+from gmctl.errors import StoreError
 from gmctl.heuristic.forest import ProbabilisticForest
-from gmctl.heuristic.rstar import RStar, train_rstar
+from gmctl.heuristic.rstar import MIN_EXPERIENCES, RStar, train_rstar
+from gmctl.manifold.heuristics import require_generation
 from gmctl.objects import load_object
 from gmctl.planner.plan import DEFAULT_ATTEMPTS, plan_grasps
 from gmctl.planner.search import DEFAULT_ITERATIONS
 from gmctl.report.evaluate import DEFAULT_OBJECTS, Evaluator
 from gmctl.sim.execute import execute_grasp
 from gmctl.sim.settings import ExecutionSettings
+
+if TYPE_CHECKING:  # annotations only
+    from gmctl.store import Store
 
 PHYSICS_SCHEMA = "gmctl.rstar_physics/1"
 #: The objects of the P.5 check and the trials per object (the paper: six per object, 30 in all).
@@ -66,6 +73,9 @@ class RStarSettings:
         Planner settings of the comparison (one search per grasp by default, as the evaluations).
     p5_attempts : int
         Searches per P.5 grasp until one is valid (a robot would re-plan too).
+    min_experiences : int
+        Fewest experiences R* is trained on (``gmctl.heuristic.rstar.MIN_EXPERIENCES``; the quick
+        run of the tests lowers it).
     """
 
     objects: tuple = DEFAULT_OBJECTS
@@ -76,6 +86,7 @@ class RStarSettings:
     iterations: int = DEFAULT_ITERATIONS
     attempts: int = 1
     p5_attempts: int = DEFAULT_ATTEMPTS
+    min_experiences: int = MIN_EXPERIENCES
 
     def key(self, generation: int, rstar_version: int) -> dict:
         """The settings that name the ``rstar`` evaluation file."""
@@ -86,7 +97,7 @@ class RStarSettings:
                 "rstar_version": int(rstar_version)}
 
 
-def ensure_rstar(store, seed: int, log=None) -> tuple[RStar, int]:
+def ensure_rstar(store: Store, seed: int, log: Callable | None = None, min_experiences: int = MIN_EXPERIENCES) -> tuple[RStar, int]:
     """The newest R* when it saw every experience batch and the newest generation; else train one.
 
     Returns
@@ -99,7 +110,7 @@ def ensure_rstar(store, seed: int, log=None) -> tuple[RStar, int]:
     InsufficientDataError
         Fewer experiences than R* needs.
     """
-    latest = store.latest_generation()
+    latest = require_generation(store)
     batches = store.experience_batches()
     stored = store.latest_rstar()
     if (stored is not None and sorted(stored.batches) == sorted(batches)
@@ -107,16 +118,18 @@ def ensure_rstar(store, seed: int, log=None) -> tuple[RStar, int]:
         return RStar.from_stored(stored), int(stored.version)
     with store.lock(timeout=600.0):
         experiences = store.load_experiences(batches)
-        model = train_rstar(experiences, seed=seed, generation=latest.index)
+        model = train_rstar(experiences, seed=seed, generation=latest.index, min_experiences=min_experiences)
         path = store.write_rstar(model.forest.to_arrays(), model.meta, batches)
     if log is not None:
         log(f"gmctl evolve: R* trained on {model.meta['experiences']} experiences "
             f"({', '.join(model.meta['objects'])}) at generation {latest.index} -> {path}")
-    stored = store.latest_rstar()
-    return RStar.from_stored(stored), int(stored.version)
+    model_file = store.latest_rstar()
+    if model_file is None:  # written just above; gone only if the store's folder was changed meanwhile
+        raise StoreError(f"the R* just written to {path} is not in the store; check {store.root}")
+    return RStar.from_stored(model_file), int(model_file.version)
 
 
-def physics_trials(store, rstar: RStar, forest, generation: int, name: str, grasps: int, seed: int,
+def physics_trials(store: Store, rstar: RStar, forest: Any, generation: int, name: str, grasps: int, seed: int,
                    iterations: int = DEFAULT_ITERATIONS, attempts: int = DEFAULT_ATTEMPTS,
                    max_plans: int = P5_MAX_PLANS) -> dict:
     """``grasps`` trials on ``name``: plan with R* (R where R* has no data) until a grasp is valid, try it in physics.
@@ -166,7 +179,7 @@ def physics_trials(store, rstar: RStar, forest, generation: int, name: str, gras
             "generation": int(generation), "time_s": round(time.perf_counter() - started, 3)}
 
 
-def evaluate_rstar(store, settings: RStarSettings, log=None) -> tuple[list, object]:
+def evaluate_rstar(store: Store, settings: RStarSettings, log: Callable | None = None) -> tuple[list, object]:
     """Train (or reuse) R*, compare it with R (Fig. 9) and try its grasps in physics (P.5).
 
     The result is written once as the ``rstar`` evaluation of the newest generation; a second
@@ -181,8 +194,8 @@ def evaluate_rstar(store, settings: RStarSettings, log=None) -> tuple[list, obje
         The evaluation file.
     """
     log = log or (lambda message: None)
-    rstar, version = ensure_rstar(store, settings.seed, log)
-    generation = store.latest_generation()
+    rstar, version = ensure_rstar(store, settings.seed, log, settings.min_experiences)
+    generation = require_generation(store)
     key = settings.key(generation.index, version)
     found = store.find_evaluation("rstar", generation.index, key)
     if found is not None:
