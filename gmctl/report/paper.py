@@ -175,7 +175,8 @@ def integer_generations(ax: Any) -> None:
     if high - low < 2:
         middle = round((low + high) / 2)
         ax.set_xlim(middle - 1, middle + 1)
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    # steps of 1, 2, 5 or 10 (x a power of ten): 0, 20, 40 ... rather than 0, 15, 30 ...
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True, steps=[1, 2, 5, 10]))
 
 
 # ---------------------------------------------------------------------------- the figures
