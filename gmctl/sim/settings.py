@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
@@ -79,6 +79,20 @@ def positive(name: str, value: float, allow_zero: bool = False) -> float:
     return value
 
 
+_Settings = TypeVar("_Settings")
+
+
+def _with_changes(settings: _Settings, what: str, changes: dict[str, Any]) -> _Settings:
+    """``dataclasses.replace(settings, **changes)``, refusing names the settings do not have."""
+    if not changes:   # the common call, once per executed grasp
+        return settings
+    known = {f.name for f in dataclasses.fields(settings)}  # type: ignore[arg-type]
+    unknown = sorted(set(changes) - known)
+    if unknown:
+        raise InputError(f"unknown {what} option(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
+    return dataclasses.replace(settings, **changes)  # type: ignore[type-var]
+
+
 @dataclass(frozen=True)
 class PhysicsSettings:
     """The dynamic check of :func:`gmctl.sim.physics.physics_check`.
@@ -119,13 +133,7 @@ class PhysicsSettings:
 
     def with_(self, **changes: Any) -> PhysicsSettings:
         """A copy with some fields changed; an unknown name is an ``InputError`` listing the known ones."""
-        if not changes:   # the common call, once per executed grasp
-            return self
-        known = {f.name for f in dataclasses.fields(self)}
-        unknown = sorted(set(changes) - known)
-        if unknown:
-            raise InputError(f"unknown physics option(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
-        return dataclasses.replace(self, **changes)
+        return _with_changes(self, "physics", changes)
 
     def validated(self) -> PhysicsSettings:
         """The settings with numbers as floats; ``InputError`` naming the first bad one."""
@@ -179,13 +187,7 @@ class ExecutionSettings:
 
     def with_(self, **changes: Any) -> ExecutionSettings:
         """A copy with some fields changed; an unknown name is an ``InputError`` listing the known ones."""
-        if not changes:   # the common call, once per executed grasp
-            return self
-        known = {f.name for f in dataclasses.fields(self)}
-        unknown = sorted(set(changes) - known)
-        if unknown:
-            raise InputError(f"unknown execution option(s) {', '.join(unknown)}; known: {', '.join(sorted(known))}")
-        return dataclasses.replace(self, **changes)
+        return _with_changes(self, "execution", changes)
 
     def validated(self) -> ExecutionSettings:
         """The settings unchanged; ``InputError`` naming the first bad number."""
