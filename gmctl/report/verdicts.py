@@ -170,8 +170,9 @@ def trend_falls(values: Any, what: str = "the series", alpha: float = ALPHA,
     shown = p < alpha and math.isfinite(ci[1]) and ci[1] < 1.0
     decision = SHOWN if shown else NOT_SHOWN
     why = "" if shown else (" (no significant fall)" if p >= alpha else " (last window not clearly lower)")
+    interval = f"[{ci[0]:.2f}, {ci[1]:.2f}]" if math.isfinite(ci[0]) else "(no CI: one-point windows)"
     sentence = (f"{what} falls: {decision}{why}; tau = {tau:+.2f}, p = {p:.3g} (alpha {alpha:g}), "
-                f"last/first {window}-point mean {ratio:.2f} [{ci[0]:.2f}, {ci[1]:.2f}], n = {n}")
+                f"last/first {window}-point mean {ratio:.2f} {interval}, n = {n}")
     return Verdict(name, tau, p, ratio, "last/first window mean ratio", ci, n, alpha, decision, sentence)
 
 
