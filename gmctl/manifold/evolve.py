@@ -68,7 +68,7 @@ class EvolutionParams:
         EM runs on a seeded subsample of this many manifold samples (None: all).
     """
 
-    beta: float = 0.003
+    beta: float = 0.0022
     rho: float = 0.1
     sigma: float = 0.01
     n_samples: int = 100_000
@@ -108,8 +108,8 @@ PRESETS: dict[str, EvolutionParams] = {
     "balanced": EvolutionParams(),
     # Fig. 4b: the balanced constants; only the dream schedule differs (gmctl.manifold.schedule)
     "balanced-random": EvolutionParams(),
-    "aggressive": EvolutionParams(beta=0.006),
-    "conservative": EvolutionParams(beta=0.0022),
+    "aggressive": EvolutionParams(beta=0.0036),
+    "conservative": EvolutionParams(beta=0.0018),
 }
 
 
