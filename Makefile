@@ -62,8 +62,8 @@ PAPER_SEED  ?= 0
 # N_i = 10^5, evaluated every 20 generations over 30 grasps per object (R* against R over 50);
 # the three other presets at N_i = 5*10^4 until stable (100 generations at most), |S_n| drawn
 # scaled to 10^5 (N_r is proportional to N_i).
-PAPER_MAIN  := --samples 100000 --generations 130 --grasps 20 --attempts 3 \
-               --introduce rivella_big@stable:80 --introduce disk@stable:105 \
+PAPER_MAIN  := --samples 100000 --generations 150 --grasps 20 --attempts 3 \
+               --introduce rivella_big@stable:100 --introduce disk@stable:125 \
                --evaluate-every 20 --evaluate-grasps 30 --rstar --rstar-grasps 50 --p5-grasps 6
 PAPER_FIG6  := --samples 50000 --until-stable --max-generations 120 --grasps 20 --attempts 3
 
