@@ -27,6 +27,7 @@ from __future__ import annotations
 import functools
 
 import numpy as np
+from scipy.linalg import lapack
 
 from gmctl.tolerances import Q1_MIN
 
@@ -244,3 +245,145 @@ def exact_q1_rows(wrenches: np.ndarray, edges: int, chunk: int = 64) -> tuple[np
         q1[part], needs_hull[part] = polygon_q1(origins, spans, edges)
     q1[q1 < Q1_MIN] = 0.0
     return q1, needs_hull
+
+
+# LAPACK's gesv without np.linalg.inv's wrapping (which costs more than the solve of one 6 x 6)
+_solve = lapack.dgesv
+
+
+@functools.lru_cache(maxsize=8)
+def _single_constants(edges: int) -> dict[str, np.ndarray]:
+    """Per-``edges`` constants of :func:`polygon_q1_one` (built once, reused by every call)."""
+    u, v, u_prev, u_next = _polygon(edges)
+    a, b, c = _ORDERS.T
+    pa, pb, pc = _PAIRS.T
+    return {
+        "vT": np.ascontiguousarray(v.T),                                  # (2, E)
+        "u": u, "u0": u[:, 0], "u1": u[:, 1],
+        "rise0": u[:, 0] - u_prev[:, 0], "rise1": u[:, 1] - u_prev[:, 1],
+        "fall0": u[:, 0] - u_next[:, 0], "fall1": u[:, 1] - u_next[:, 1],
+        "eye3": np.eye(3)[:, :, None],                                    # (3, 3, 1): e_k, broadcast over j
+        "ones3": np.ones(3),
+        "order_b": b[:, None], "order_abc": _ORDERS,                      # index Pt[b, (a, b, c)]
+        "order_c": c[:, None], "order_b_plus": np.array([0.0, 1.0, 0.0])[None, :, None],
+        "order_b_flat": b, "order_c_flat": c,
+        "pair_c": pc[:, None], "pair_abc": _PAIRS,
+        "pair_c_flat": pc,
+        "eye6": np.eye(6),
+    }
+
+
+def polygon_q1_one(origins: np.ndarray, tangent_wrenches: np.ndarray, edges: int) -> tuple[float, bool]:
+    """:func:`polygon_q1` of ONE three-contact set, with arrays of one dimension fewer.
+
+    The same candidates and tests as :func:`polygon_q1` (see there and the module docstring);
+    written for a single set because the numpy calls, not the arithmetic, take the time there:
+    no per-row bookkeeping, the facet normals formed directly rather than through Gram products,
+    and the per-``edges`` constants cached.
+
+    Parameters
+    ----------
+    origins : ndarray, shape (3, 6)
+        Wrench of each contact's unit normal force (the polygon's centre).
+    tangent_wrenches : ndarray, shape (6, 6)
+        ``G``: rows ``A_1^T, A_2^T, A_3^T``, i.e. the wrenches of ``mu t1`` and ``mu t2`` of
+        contact 1, then of contact 2, then 3.
+    edges : int
+        Vertices E of each polygon.
+
+    Returns
+    -------
+    q1 : float
+        Distance from the origin to the nearest facet (0.0 when the origin is outside or on
+        the hull; ``Q1_MIN`` not applied); meaningless where ``needs_hull``.
+    needs_hull : bool
+        The method cannot decide this set (ill-conditioned G, no facet found).
+    """
+    e = int(edges)
+    const = _single_constants(e)
+    tol = FEASIBILITY_TOL
+    G = tangent_wrenches
+    H, info = _solve(G, const["eye6"])[2:]                    # LAPACK gesv, as np.linalg.inv
+    if info != 0:
+        return 0.0, True
+    if not np.abs(G @ H - const["eye6"]).max() < INVERSE_TOL:
+        return 0.0, True
+    Hk = H.reshape(6, 3, 2).transpose(1, 0, 2)                 # (3, 6, 2): y = sum_k H_k g_k
+    h = Hk @ const["vT"]                                       # (3, 6, E): H_k v_j
+    hv = h.transpose(0, 2, 1)                                  # (3, E, 6)
+    Pt = origins @ h                                           # (3, 3, E): [k, m, j] = o_m . H_k v_j
+    Qt = origins @ Hk                                          # (3, 3, 2): [k, m] = H_k^T o_m
+    nearest = np.inf
+
+    def fold(det: np.ndarray, low: np.ndarray, high: np.ndarray, norm2: np.ndarray,
+             floor2: np.ndarray | float) -> float:
+        """Smallest signed distance of the candidates ``n . w = det`` on their supporting side."""
+        posed = norm2 > floor2
+        signed = det / np.sqrt(np.where(posed, norm2, 1.0))
+        best_low = np.where(posed & low, signed, np.inf).min()
+        best_high = np.where(posed & high, -signed, np.inf).min()
+        return min(best_low, best_high)
+
+    with np.errstate(all="ignore"):
+        # ---- an edge of every polygon (as in polygon_q1): columns c_k(j) = e_k + P[:, k, j]
+        cols = (Pt + const["eye3"]).transpose(0, 2, 1)         # (3, E, 3): [k, j] = c_k(j)
+        c0, c1, c2 = cols
+        x12 = cross_product(c1[:, None, :], c2[None, :, :])   # (E1, E2, 3)
+        det = c0 @ x12.reshape(e * e, 3).T                     # (E0, E1 * E2)
+        det = det.reshape(e, e, e)
+        num0 = x12.sum(axis=-1)[None, :, :]                    # (1, E1, E2)
+        ones = const["ones3"]
+        num1 = (c0 @ cross_product(ones, c2).T)[:, None, :]    # (E0, 1, E2)
+        num2 = (c0 @ cross_product(c1, ones).T)[:, :, None]    # (E0, E1, 1)
+        normal = (num0[..., None] * hv[0][:, None, None, :] + num1[..., None] * hv[1][None, :, None, :]
+                  + num2[..., None] * hv[2][None, None, :, :])  # (E0, E1, E2, 6)
+        norm2 = np.einsum("ijkd,ijkd->ijk", normal, normal)
+        lowest = np.minimum(np.minimum(num0, num1), num2)
+        highest = np.maximum(np.maximum(num0, num1), num2)
+        slack = tol * np.maximum(highest, -lowest)
+        floor2 = NORM_RTOL**2 * max(norm2.max(), 1e-300)
+        nearest = min(nearest, fold(det, lowest >= -slack, highest <= slack, norm2, floor2))
+
+        # ---- polygon a whole, an edge j of b, a vertex l of c; the six orders, arrays (6, E_j, E_l)
+        m = Pt[const["order_b"], const["order_abc"]] + const["order_b_plus"]   # (6, 3, E): P[a|b|c, b]
+        m00, m10, m20 = m[:, 0, :, None], m[:, 1, :, None], m[:, 2, :, None]   # (6, E, 1)
+        q = Qt[const["order_c"], const["order_abc"]]                           # (6, 3, 2): Q[a|b|c, c]
+        m01, m02 = q[:, 0, 0, None, None], q[:, 0, 1, None, None]              # (6, 1, 1)
+        m11, m12 = q[:, 1, 0, None, None], q[:, 1, 1, None, None]
+        m21 = q[:, 2, 0, None, None] + const["u0"]                             # (6, 1, E)
+        m22 = q[:, 2, 1, None, None] + const["u1"]
+        minor0 = m11 * m22 - m12 * m21
+        minor1 = m01 * m22 - m02 * m21
+        minor2 = m01 * m12 - m02 * m11
+        det = m00 * minor0 - m10 * minor1 + m20 * minor2                       # (6, E, E)
+        num_beta = minor0 - minor1 + minor2                                    # (6, 1, E)
+        z0 = m00 * (m22 - m12) - m10 * (m22 - m02) + m20 * (m12 - m02)
+        z1 = m00 * (m11 - m21) - m10 * (m01 - m21) + m20 * (m01 - m11)
+        rise = z0 * const["rise0"] + z1 * const["rise1"]
+        fall = z0 * const["fall0"] + z1 * const["fall1"]
+        zslack = tol * (np.abs(z0) + np.abs(z1))
+        Hc = Hk[const["order_c_flat"]]                                         # (6, 6, 2)
+        normal = (num_beta[..., None] * hv[const["order_b_flat"]][:, :, None, :]
+                  + z0[..., None] * Hc[:, None, None, :, 0] + z1[..., None] * Hc[:, None, None, :, 1])
+        norm2 = np.einsum("ojld,ojld->ojl", normal, normal)                    # (6, E, E)
+        bslack = tol * np.abs(num_beta)
+        floor2 = NORM_RTOL**2 * np.maximum(norm2.max(axis=(1, 2)), 1e-300)[:, None, None]
+        low = (num_beta >= -bslack) & (rise >= -zslack) & (fall >= -zslack)
+        high = (num_beta <= bslack) & (rise <= zslack) & (fall <= zslack)
+        nearest = min(nearest, fold(det, low, high, norm2, floor2))
+
+        # ---- polygons a and b whole (the three pairs): q_ac . z = q_bc . z = 1 for z = g_c
+        q = Qt[const["pair_c"], const["pair_abc"]]                             # (3, 3, 2)
+        qa, qb, qc = q[:, 0], q[:, 1], q[:, 2]
+        det = qa[:, 0] * qb[:, 1] - qa[:, 1] * qb[:, 0]                        # (3,)
+        z = np.stack([qb[:, 1] - qa[:, 1], qa[:, 0] - qb[:, 0]], axis=-1)      # (3, 2)
+        offset = (qc * z).sum(axis=-1) - det
+        along = z @ const["u"].T + offset[:, None]                             # (3, E): n . w - det
+        slack = tol * (np.abs(z).sum(axis=-1) + np.abs(offset))
+        along_h = (Hk[const["pair_c_flat"]] @ z[:, :, None])[..., 0]           # (3, 6): H_c num_z
+        norm2 = (along_h * along_h).sum(axis=-1)
+        nearest = min(nearest, fold(det, along.max(axis=-1) <= slack, along.min(axis=-1) >= -slack,
+                                    norm2, NORM_RTOL**2 * np.maximum(norm2, 1e-300)))
+    if not np.isfinite(nearest):
+        return 0.0, True
+    return max(float(nearest), 0.0), False

@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike
 from scipy.spatial import ConvexHull, QhullError
 
 from gmctl.errors import InputError
-from gmctl.grasp.polygon_q1 import cross_product, exact_q1_rows
+from gmctl.grasp.polygon_q1 import cross_product, exact_q1_rows, polygon_q1_one
 from gmctl.tolerances import NORMAL_MIN_NORM, Q1_MIN, WRENCH_RANK_RTOL
 
 #: Coulomb friction coefficient used by search, validation and reports alike.
@@ -54,10 +54,15 @@ def _check_inputs(positions: ArrayLike, normals: ArrayLike, center: ArrayLike, t
                   edges: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, float, int]:
     positions = np.asarray(positions, dtype=float)
     normals = np.asarray(normals, dtype=float)
-    center = np.asarray(center, dtype=float)
     if positions.ndim != 3 or positions.shape[-1] != 3 or positions.shape != normals.shape:
         raise InputError(f"positions and normals must both have shape (N, k, 3), got "
                          f"{positions.shape} and {normals.shape}")
+    return (positions, normals) + _check_parameters(center, torque_scale, mu, edges)
+
+
+def _check_parameters(center: ArrayLike, torque_scale: float, mu: float,
+                      edges: int) -> tuple[np.ndarray, float, float, int]:
+    center = np.asarray(center, dtype=float)
     if center.shape != (3,) or not np.all(np.isfinite(center)):
         raise InputError(f"center must be 3 finite numbers, got {center.tolist()}")
     if not (np.isfinite(torque_scale) and torque_scale > 0):
@@ -66,7 +71,7 @@ def _check_inputs(positions: ArrayLike, normals: ArrayLike, center: ArrayLike, t
         raise InputError(f"mu must be a positive number, got {mu}")
     if int(edges) != edges or edges < 3:
         raise InputError(f"edges must be an integer of at least 3, got {edges}")
-    return positions, normals, center, float(torque_scale), float(mu), int(edges)
+    return center, float(torque_scale), float(mu), int(edges)
 
 
 def _project_on_tangent(vectors: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -349,8 +354,79 @@ def ferrari_canny(positions: ArrayLike, normals: ArrayLike, center: ArrayLike, t
     if positions.ndim != 2 or normals.ndim != 2:
         raise InputError(f"positions and normals must have shape (k, 3), got {positions.shape} "
                          f"and {normals.shape}; use ferrari_canny_batch for (N, k, 3)")
+    if positions.shape == normals.shape == (3, 3):
+        q1 = _three_contact_q1(positions, normals, *_check_parameters(center, torque_scale, mu, edges))
+        if q1 is not None:
+            return q1
     return float(ferrari_canny_batch(positions[None], normals[None], center, torque_scale,
                                      mu, edges)[0])
+
+
+# For each contact k of three: its next and previous contact and the centre of mass (row 3 of
+# the stacked points), the first three tangent candidates of ``tangent_basis`` in its order.
+_CANDIDATE_POINTS = np.array([[1, 2, 0], [2, 0, 1], [3, 3, 3]])
+_CONTACTS = np.arange(3)
+# Margin on the bound below which the single-set path leaves a Q1 to the pre-check (round-off).
+_PRECHECK_MARGIN = 10.0
+
+
+def _three_contact_q1(positions: np.ndarray, normals: np.ndarray, center: np.ndarray, torque_scale: float,
+                      mu: float, edges: int) -> float | None:
+    """``ferrari_canny`` of one set of three contacts without its E edge wrenches, or None.
+
+    Builds the polygon origins and the tangent wrenches (``o_k``, ``G``) of
+    :func:`gmctl.grasp.polygon_q1.polygon_q1_one` straight from the contacts, with the tangent
+    basis of :func:`tangent_basis`, and skips the necessary-condition pre-check where it cannot
+    change the answer: the polygon method returns 0 for an origin outside or on the hull, and an
+    exact Q1 ``q > 0`` makes every unit probe's support at least ``q`` and the smallest singular
+    value of the wrench matrix (M x 6) at least ``q`` while the largest is at most
+    ``sqrt(6 M)`` times the largest wrench component, so for ``q`` above that bound (times a
+    margin) the pre-check passes. None (the caller takes the batch path, qhull included) where
+    the polygon method leaves the set open or Q1 falls between ``Q1_MIN`` and that bound.
+
+    Parameters
+    ----------
+    positions, normals : ndarray, shape (3, 3)
+        Contacts and their outward normals (normalised here).
+    center : ndarray, shape (3,)
+    torque_scale, mu : float
+    edges : int
+        As for ``ferrari_canny``, already checked.
+
+    Returns
+    -------
+    q1 : float or None
+    """
+    if not (np.isfinite(positions).all() and np.isfinite(normals).all()):
+        return 0.0
+    length = np.sqrt((normals * normals).sum(axis=-1))
+    if not (length > NORMAL_MIN_NORM).all():
+        return 0.0
+    unit = normals / length[:, None]
+    # tangent_basis for one set: the first usable of next, previous, centre, least aligned axis
+    candidates = np.empty((4, 3, 3))
+    candidates[:3] = np.concatenate([positions, center[None]])[_CANDIDATE_POINTS] - positions
+    candidates[3] = np.eye(3)[np.argmin(np.abs(unit), axis=-1)]
+    tangent = candidates - (candidates * unit).sum(axis=-1)[..., None] * unit
+    tangent_length = np.sqrt((tangent * tangent).sum(axis=-1))
+    usable = ((tangent_length > _TANGENT_RTOL * np.sqrt((candidates * candidates).sum(axis=-1)))
+              & (tangent_length > _TANGENT_ATOL))
+    first = usable.argmax(axis=0)               # the axis candidate is always usable for a unit normal
+    t1 = tangent[first, _CONTACTS] / tangent_length[first, _CONTACTS][:, None]
+    # forces of the unit normal and of mu t1, mu t2 at each contact, and their wrenches
+    forces = np.stack([-unit, mu * t1, mu * cross_product(unit, t1)], axis=1)         # (3, 3, 3)
+    torques = cross_product((positions - center)[:, None, :], forces) / torque_scale
+    wrenches = np.concatenate([forces, torques], axis=-1)                            # (3, 3, 6)
+    q1, needs_hull = polygon_q1_one(wrenches[:, 0], wrenches[:, 1:].reshape(6, 6), edges)
+    if needs_hull:
+        return None
+    if q1 < Q1_MIN:
+        return 0.0
+    # bound on the largest edge-wrench component: |o_k| + |A_k u| <= |o_k| + |A_k0| + |A_k1|
+    scale = np.abs(wrenches).sum(axis=1).max()
+    if q1 <= _PRECHECK_MARGIN * WRENCH_RANK_RTOL * np.sqrt(18.0 * edges) * scale:
+        return None
+    return q1
 
 
 # Start directions of the Q1 upper bound: the signed torque axes of wrench space. The nearest facet of a
