@@ -20,6 +20,9 @@ a candidate supports the hull (every wrench on one side) reduces to signs and ne
 comparisons on each polygon. Rows where ``G`` is ill conditioned (dependent tangent wrenches, as
 for two contacts on one plane) or no candidate supports the hull are left to qhull by the caller
 (``needs_hull``).
+
+:func:`polygon_q1` works on many sets at once; :func:`polygon_q1_one` is the same method for one
+set (``ferrari_canny``), where numpy's per-call cost, not the arithmetic, sets the time.
 """
 
 from __future__ import annotations
@@ -247,6 +250,45 @@ def exact_q1_rows(wrenches: np.ndarray, edges: int, chunk: int = 64) -> tuple[np
     return q1, needs_hull
 
 
+#: The Levi-Civita symbol eps[a, b, c]: (x cross y)_c = sum_ab eps_abc x_a y_b.
+LEVI_CIVITA = np.zeros((3, 3, 3))
+LEVI_CIVITA[0, 1, 2] = LEVI_CIVITA[1, 2, 0] = LEVI_CIVITA[2, 0, 1] = 1.0
+LEVI_CIVITA[0, 2, 1] = LEVI_CIVITA[2, 1, 0] = LEVI_CIVITA[1, 0, 2] = -1.0
+
+# The minors of the "whole, edge, vertex" system (polygon_q1, rows r = a, b, c) as coefficients of
+# (1, u0, u1) per block (det, z0, z1), linear in the features f = (q_a, q_b, q_c, q_i x q_j for
+# i, j = a, b, c): coefficients = f @ _MINOR_MAP + _MINOR_BIAS, column r * 9 + block * 3 + t.
+_MINOR_MAP = np.zeros((15, 27))
+_MINOR_BIAS = np.zeros(27)
+_QA0, _QA1, _QB0, _QB1, _QC0, _QC1 = range(6)
+_XBC, _XAC, _XAB = 6 + 3 * 1 + 2, 6 + 3 * 0 + 2, 6 + 3 * 0 + 1
+for _r, _block, _t, _feature, _sign in [
+        (0, 0, 0, _XBC, 1), (0, 0, 1, _QB1, -1), (0, 0, 2, _QB0, 1),                 # minor0
+        (1, 0, 0, _XAC, -1), (1, 0, 1, _QA1, 1), (1, 0, 2, _QA0, -1),                # -minor1
+        (2, 0, 0, _XAB, 1),                                                          # minor2
+        (0, 1, 0, _QC1, 1), (0, 1, 0, _QB1, -1), (1, 1, 0, _QA1, 1), (1, 1, 0, _QC1, -1),
+        (2, 1, 0, _QB1, 1), (2, 1, 0, _QA1, -1),                                     # z0
+        (0, 2, 0, _QB0, 1), (0, 2, 0, _QC0, -1), (1, 2, 0, _QC0, 1), (1, 2, 0, _QA0, -1),
+        (2, 2, 0, _QA0, 1), (2, 2, 0, _QB0, -1)]:                                    # z1
+    _MINOR_MAP[_feature, _r * 9 + _block * 3 + _t] += _sign
+for _r, _block, _t, _sign in [(0, 1, 2, 1), (1, 1, 2, -1), (0, 2, 1, -1), (1, 2, 1, 1)]:
+    _MINOR_BIAS[_r * 9 + _block * 3 + _t] = _sign
+
+
+def _minor_basis(u: np.ndarray, u_prev: np.ndarray, u_next: np.ndarray) -> np.ndarray:
+    """(9, 5 E): coefficients (block, t) of (1, u0, u1) to det, z0, z1, rise, fall at each vertex l."""
+    e = u.shape[0]
+    ones_u = np.concatenate([np.ones((1, e)), u.T])                    # (3, E): (1, u0_l, u1_l)
+    rise, fall = (u - u_prev).T, (u - u_next).T                         # (2, E)
+    basis = np.zeros((3, 3, 5, e))
+    for block in range(3):
+        basis[block, :, block] = ones_u
+    for axis in range(2):
+        basis[1 + axis, :, 3] = ones_u * rise[axis]
+        basis[1 + axis, :, 4] = ones_u * fall[axis]
+    return basis.reshape(9, 5 * e)
+
+
 # LAPACK's gesv without np.linalg.inv's wrapping (which costs more than the solve of one 6 x 6)
 _solve = lapack.dgesv
 
@@ -255,21 +297,23 @@ _solve = lapack.dgesv
 def _single_constants(edges: int) -> dict[str, np.ndarray]:
     """Per-``edges`` constants of :func:`polygon_q1_one` (built once, reused by every call)."""
     u, v, u_prev, u_next = _polygon(edges)
-    a, b, c = _ORDERS.T
-    pa, pb, pc = _PAIRS.T
+    b, c = _ORDERS[:, 1], _ORDERS[:, 2]
+    pc = _PAIRS[:, 2]
     return {
-        "vT": np.ascontiguousarray(v.T),                                  # (2, E)
-        "u": u, "u0": u[:, 0], "u1": u[:, 1],
-        "rise0": u[:, 0] - u_prev[:, 0], "rise1": u[:, 1] - u_prev[:, 1],
-        "fall0": u[:, 0] - u_next[:, 0], "fall1": u[:, 1] - u_next[:, 1],
-        "eye3": np.eye(3)[:, :, None],                                    # (3, 3, 1): e_k, broadcast over j
-        "ones3": np.ones(3),
+        "vT_ext": np.concatenate([v.T, np.zeros((2, 1))], axis=1),        # (2, E + 1): v_j, then 0
+        "eye3_ext": np.concatenate([np.eye(3)[:, :, None].repeat(edges, axis=2), np.ones((3, 3, 1))],
+                                   axis=2),                               # (3, 3, E + 1): e_k, then 1
+        "levi_civita": LEVI_CIVITA.reshape(3, 9),                         # x . eps[a, b, c] -> [b, c]
+        "u": u,
         "order_b": b[:, None], "order_abc": _ORDERS,                      # index Pt[b, (a, b, c)]
         "order_c": c[:, None], "order_b_plus": np.array([0.0, 1.0, 0.0])[None, :, None],
         "order_b_flat": b, "order_c_flat": c,
         "pair_c": pc[:, None], "pair_abc": _PAIRS,
         "pair_c_flat": pc,
         "eye6": np.eye(6),
+        "minor_map": _MINOR_MAP, "minor_bias": _MINOR_BIAS,
+        "minor_basis": _minor_basis(u, u_prev, u_next),
+        "perp": np.array([[0.0, -1.0], [1.0, 0.0]]),
     }
 
 
@@ -309,32 +353,37 @@ def polygon_q1_one(origins: np.ndarray, tangent_wrenches: np.ndarray, edges: int
     if not np.abs(G @ H - const["eye6"]).max() < INVERSE_TOL:
         return 0.0, True
     Hk = H.reshape(6, 3, 2).transpose(1, 0, 2)                 # (3, 6, 2): y = sum_k H_k g_k
-    h = Hk @ const["vT"]                                       # (3, 6, E): H_k v_j
-    hv = h.transpose(0, 2, 1)                                  # (3, E, 6)
-    Pt = origins @ h                                           # (3, 3, E): [k, m, j] = o_m . H_k v_j
+    h_ext = Hk @ const["vT_ext"]                               # (3, 6, E + 1): H_k v_j, then 0
+    hv = h_ext[:, :, :e].transpose(0, 2, 1)                    # (3, E, 6)
+    Pt = origins @ h_ext[:, :, :e]                             # (3, 3, E): [k, m, j] = o_m . H_k v_j
     Qt = origins @ Hk                                          # (3, 3, 2): [k, m] = H_k^T o_m
     nearest = np.inf
 
     def fold(det: np.ndarray, low: np.ndarray, high: np.ndarray, norm2: np.ndarray,
              floor2: np.ndarray | float) -> float:
-        """Smallest signed distance of the candidates ``n . w = det`` on their supporting side."""
+        """Smallest signed distance of the candidates ``n . w = det`` on their supporting side.
+
+        ``low``: every wrench has n . w <= det (distance det / |n|); ``high``: n . w >= det
+        (distance -det / |n|). Candidates with ``|n|^2 <= floor2`` are undefined and skipped.
+        """
         posed = norm2 > floor2
-        signed = det / np.sqrt(np.where(posed, norm2, 1.0))
+        signed = det / np.sqrt(norm2)                          # inf or nan only where not posed
         best_low = np.where(posed & low, signed, np.inf).min()
-        best_high = np.where(posed & high, -signed, np.inf).min()
-        return min(best_low, best_high)
+        best_high = np.where(posed & high, signed, -np.inf).max()
+        return min(best_low, -best_high)
 
     with np.errstate(all="ignore"):
-        # ---- an edge of every polygon (as in polygon_q1): columns c_k(j) = e_k + P[:, k, j]
-        cols = (Pt + const["eye3"]).transpose(0, 2, 1)         # (3, E, 3): [k, j] = c_k(j)
+        # ---- an edge of every polygon (as in polygon_q1): columns c_k(j) = e_k + P[:, k, j], and
+        # c_k(E) = (1, 1, 1), so that one tensor of triple products holds det (j_k < E) and the
+        # Cramer numerators (one index E: the right-hand side in place of that column)
+        cols = (origins @ h_ext + const["eye3_ext"]).transpose(0, 2, 1)   # (3, E + 1, 3): [k, j] = c_k(j)
         c0, c1, c2 = cols
-        x12 = cross_product(c1[:, None, :], c2[None, :, :])   # (E1, E2, 3)
-        det = c0 @ x12.reshape(e * e, 3).T                     # (E0, E1 * E2)
-        det = det.reshape(e, e, e)
-        num0 = x12.sum(axis=-1)[None, :, :]                    # (1, E1, E2)
-        ones = const["ones3"]
-        num1 = (c0 @ cross_product(ones, c2).T)[:, None, :]    # (E0, 1, E2)
-        num2 = (c0 @ cross_product(c1, ones).T)[:, :, None]    # (E0, E1, 1)
+        x12 = c2 @ (c1 @ const["levi_civita"]).reshape(e + 1, 3, 3)       # (E1 + 1, E2 + 1, 3): c1 x c2
+        triple = (c0 @ x12.reshape(-1, 3).T).reshape(e + 1, e + 1, e + 1)  # c0 . (c1 x c2)
+        det = triple[:e, :e, :e]
+        num0 = triple[e:, :e, :e]                                          # (1, E1, E2)
+        num1 = triple[:e, e:, :e]                                          # (E0, 1, E2)
+        num2 = triple[:e, :e, e:]                                          # (E0, E1, 1)
         normal = (num0[..., None] * hv[0][:, None, None, :] + num1[..., None] * hv[1][None, :, None, :]
                   + num2[..., None] * hv[2][None, None, :, :])  # (E0, E1, E2, 6)
         norm2 = np.einsum("ijkd,ijkd->ijk", normal, normal)
@@ -345,22 +394,19 @@ def polygon_q1_one(origins: np.ndarray, tangent_wrenches: np.ndarray, edges: int
         nearest = min(nearest, fold(det, lowest >= -slack, highest <= slack, norm2, floor2))
 
         # ---- polygon a whole, an edge j of b, a vertex l of c; the six orders, arrays (6, E_j, E_l)
-        m = Pt[const["order_b"], const["order_abc"]] + const["order_b_plus"]   # (6, 3, E): P[a|b|c, b]
-        m00, m10, m20 = m[:, 0, :, None], m[:, 1, :, None], m[:, 2, :, None]   # (6, E, 1)
+        # The 3 x 3 system of polygon_q1, column 0 (m_r0, r = a, b, c) varying with j, and every
+        # minor affine in u_l: det, the numerators z0, z1 and their rise and fall (num_z . (u_l -
+        # u_l-1), num_z . (u_l - u_l+1)) are each sum_r m_r0(j) R_r(l) with R linear in the
+        # features (q_a, q_b, q_c and their 2-D cross products) times (1, u_l): two matmuls.
+        column = (Pt[const["order_b"], const["order_abc"]] + const["order_b_plus"]).transpose(0, 2, 1)  # (6, E, 3)
         q = Qt[const["order_c"], const["order_abc"]]                           # (6, 3, 2): Q[a|b|c, c]
-        m01, m02 = q[:, 0, 0, None, None], q[:, 0, 1, None, None]              # (6, 1, 1)
-        m11, m12 = q[:, 1, 0, None, None], q[:, 1, 1, None, None]
-        m21 = q[:, 2, 0, None, None] + const["u0"]                             # (6, 1, E)
-        m22 = q[:, 2, 1, None, None] + const["u1"]
-        minor0 = m11 * m22 - m12 * m21
-        minor1 = m01 * m22 - m02 * m21
-        minor2 = m01 * m12 - m02 * m11
-        det = m00 * minor0 - m10 * minor1 + m20 * minor2                       # (6, E, E)
-        num_beta = minor0 - minor1 + minor2                                    # (6, 1, E)
-        z0 = m00 * (m22 - m12) - m10 * (m22 - m02) + m20 * (m12 - m02)
-        z1 = m00 * (m11 - m21) - m10 * (m01 - m21) + m20 * (m01 - m11)
-        rise = z0 * const["rise0"] + z1 * const["rise1"]
-        fall = z0 * const["fall0"] + z1 * const["fall1"]
+        cross2 = q @ (q @ const["perp"]).transpose(0, 2, 1)                    # (6, 3, 3): q_i x q_j
+        features = np.concatenate([q.reshape(6, 6), cross2.reshape(6, 9)], axis=1)
+        rows = ((features @ const["minor_map"] + const["minor_bias"]).reshape(6, 3, 9)
+                @ const["minor_basis"])                                         # (6, 3, 5 E): R_r(l)
+        blocks = (column @ rows).reshape(6, e, 5, e)                           # (6, E_j, 5, E_l)
+        det, z0, z1, rise, fall = blocks.transpose(2, 0, 1, 3)
+        num_beta = rows[:, :, :e].sum(axis=1)[:, None, :]                      # (6, 1, E)
         zslack = tol * (np.abs(z0) + np.abs(z1))
         Hc = Hk[const["order_c_flat"]]                                         # (6, 6, 2)
         normal = (num_beta[..., None] * hv[const["order_b_flat"]][:, :, None, :]
@@ -376,7 +422,7 @@ def polygon_q1_one(origins: np.ndarray, tangent_wrenches: np.ndarray, edges: int
         q = Qt[const["pair_c"], const["pair_abc"]]                             # (3, 3, 2)
         qa, qb, qc = q[:, 0], q[:, 1], q[:, 2]
         det = qa[:, 0] * qb[:, 1] - qa[:, 1] * qb[:, 0]                        # (3,)
-        z = np.stack([qb[:, 1] - qa[:, 1], qa[:, 0] - qb[:, 0]], axis=-1)      # (3, 2)
+        z = (qb - qa) @ const["perp"]                                          # (3, 2): (qb1 - qa1, qa0 - qb0)
         offset = (qc * z).sum(axis=-1) - det
         along = z @ const["u"].T + offset[:, None]                             # (3, E): n . w - det
         slack = tol * (np.abs(z).sum(axis=-1) + np.abs(offset))
@@ -386,4 +432,4 @@ def polygon_q1_one(origins: np.ndarray, tangent_wrenches: np.ndarray, edges: int
                                     norm2, NORM_RTOL**2 * np.maximum(norm2, 1e-300)))
     if not np.isfinite(nearest):
         return 0.0, True
-    return max(float(nearest), 0.0), False
+    return (float(nearest) if nearest > 0.0 else 0.0), False

@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike
 from scipy.spatial import ConvexHull, QhullError
 
 from gmctl.errors import InputError
-from gmctl.grasp.polygon_q1 import cross_product, exact_q1_rows, polygon_q1_one
+from gmctl.grasp.polygon_q1 import LEVI_CIVITA, cross_product, exact_q1_rows, polygon_q1_one
 from gmctl.tolerances import NORMAL_MIN_NORM, Q1_MIN, WRENCH_RANK_RTOL
 
 #: Coulomb friction coefficient used by search, validation and reports alike.
@@ -63,7 +63,7 @@ def _check_inputs(positions: ArrayLike, normals: ArrayLike, center: ArrayLike, t
 def _check_parameters(center: ArrayLike, torque_scale: float, mu: float,
                       edges: int) -> tuple[np.ndarray, float, float, int]:
     center = np.asarray(center, dtype=float)
-    if center.shape != (3,) or not np.all(np.isfinite(center)):
+    if center.shape != (3,) or not np.isfinite(center).all():
         raise InputError(f"center must be 3 finite numbers, got {center.tolist()}")
     if not (np.isfinite(torque_scale) and torque_scale > 0):
         raise InputError(f"torque_scale must be a positive number, got {torque_scale}")
@@ -366,6 +366,12 @@ def ferrari_canny(positions: ArrayLike, normals: ArrayLike, center: ArrayLike, t
 # the stacked points), the first three tangent candidates of ``tangent_basis`` in its order.
 _CANDIDATE_POINTS = np.array([[1, 2, 0], [2, 0, 1], [3, 3, 3]])
 _CONTACTS = np.arange(3)
+_AXES = np.eye(3)
+# x @ _CROSS, reshaped (3, 3): the matrix M with y @ M = x cross y
+_CROSS = LEVI_CIVITA.reshape(3, 9)
+# lever @ _CROSS_TO_WRENCH, reshaped (3, 6), + _FORCE_TO_WRENCH: f @ it = (f, lever x f)
+_CROSS_TO_WRENCH = np.concatenate([np.zeros((3, 3, 3)), LEVI_CIVITA], axis=-1).reshape(3, 18)
+_FORCE_TO_WRENCH = np.concatenate([np.eye(3), np.zeros((3, 3))], axis=-1)
 # Margin on the bound below which the single-set path leaves a Q1 to the pre-check (round-off).
 _PRECHECK_MARGIN = 10.0
 
@@ -406,17 +412,19 @@ def _three_contact_q1(positions: np.ndarray, normals: np.ndarray, center: np.nda
     # tangent_basis for one set: the first usable of next, previous, centre, least aligned axis
     candidates = np.empty((4, 3, 3))
     candidates[:3] = np.concatenate([positions, center[None]])[_CANDIDATE_POINTS] - positions
-    candidates[3] = np.eye(3)[np.argmin(np.abs(unit), axis=-1)]
+    candidates[3] = _AXES[np.argmin(np.abs(unit), axis=-1)]
     tangent = candidates - (candidates * unit).sum(axis=-1)[..., None] * unit
     tangent_length = np.sqrt((tangent * tangent).sum(axis=-1))
     usable = ((tangent_length > _TANGENT_RTOL * np.sqrt((candidates * candidates).sum(axis=-1)))
               & (tangent_length > _TANGENT_ATOL))
     first = usable.argmax(axis=0)               # the axis candidate is always usable for a unit normal
     t1 = tangent[first, _CONTACTS] / tangent_length[first, _CONTACTS][:, None]
-    # forces of the unit normal and of mu t1, mu t2 at each contact, and their wrenches
-    forces = np.stack([-unit, mu * t1, mu * cross_product(unit, t1)], axis=1)         # (3, 3, 3)
-    torques = cross_product((positions - center)[:, None, :], forces) / torque_scale
-    wrenches = np.concatenate([forces, torques], axis=-1)                            # (3, 3, 6)
+    t2 = (t1[:, None, :] @ (unit @ _CROSS).reshape(3, 3, 3))[:, 0]                  # n x t1
+    # forces of the unit normal and of mu t1, mu t2 at each contact (3, 3, 3), and their wrenches
+    # f @ [I | [lever]_x^T / L] = (f, lever x f / L), (3, 3, 6)
+    forces = np.concatenate([unit, t1, t2], axis=-1).reshape(3, 3, 3) * np.array([-1.0, mu, mu])[:, None]
+    to_wrench = ((positions - center) / torque_scale) @ _CROSS_TO_WRENCH
+    wrenches = forces @ (to_wrench.reshape(3, 3, 6) + _FORCE_TO_WRENCH)
     q1, needs_hull = polygon_q1_one(wrenches[:, 0], wrenches[:, 1:].reshape(6, 6), edges)
     if needs_hull:
         return None
