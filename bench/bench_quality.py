@@ -1,4 +1,9 @@
-"""Ferrari-Canny Q1 per evaluation; grasp code and rigid fit throughput."""
+"""Ferrari-Canny Q1 per evaluation; grasp code and rigid fit throughput.
+
+Targets are ratios to the baseline a8b8c91 measured back to back on the same machine
+(``python -m bench --baseline /work/wt-base --repeat 3 quality``): one Q1 call at most a third of
+the baseline's (issue 9), the batch no slower than it was.
+"""
 
 import time
 from typing import Any
@@ -35,14 +40,15 @@ def run() -> None:
         ferrari_canny(p, n, center, RADIUS)
         per_call.append(time.perf_counter() - start)
     per_call = np.array(per_call) * 1e3
-    figure("Q1 single call, median (3 contacts x 8 edges)", np.median(per_call), "ms", "<= 2 ms")
+    figure("Q1 single call, median (3 contacts x 8 edges)", np.median(per_call), "ms",
+           "<= 0.33 x a8b8c91")
     figure("Q1 single call, 90th percentile", np.percentile(per_call, 90), "ms")
 
     batch_positions, batch_normals = _sphere_triples(2000, seed=1)
     start = time.perf_counter()
     q1 = ferrari_canny_batch(batch_positions, batch_normals, center, RADIUS)
     elapsed = time.perf_counter() - start
-    figure("Q1 batch of 2000, per grasp", 1e3 * elapsed / len(q1), "ms")
+    figure("Q1 batch of 2000, per grasp", 1e3 * elapsed / len(q1), "ms", "<= 0.11 x a8b8c91")
     figure("  share of force closure in that batch", 100 * np.mean(q1 > 0), "%")
     possible = force_closure_possible(batch_positions, batch_normals, center, RADIUS)
     figure("  share passing the necessary pre-check", 100 * np.mean(possible), "%")
