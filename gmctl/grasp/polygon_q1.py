@@ -141,10 +141,11 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
         The origin's signed distance is det / |n| on the low side, -det / |n| on the high side.
         """
         posed = norm2 > (NORM_RTOL * scale) ** 2
-        length = np.sqrt(np.where(posed, norm2, 1.0))
-        low = np.where(posed & side_low, det / length, np.inf)
-        high = np.where(posed & side_high, -det / length, np.inf)
-        np.minimum(nearest, np.minimum(low, high).reshape(n, -1).min(axis=1), out=nearest)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            signed = det / np.sqrt(norm2)              # inf or nan only where not posed
+        low = np.where(posed & side_low, signed, np.inf).reshape(n, -1).min(axis=1)
+        high = np.where(posed & side_high, signed, -np.inf).reshape(n, -1).max(axis=1)
+        np.minimum(nearest, np.minimum(low, -high), out=nearest)
 
     # ---- an edge of every polygon. In the polar form g_k = beta_k v_jk, beta = 1 - s and
     # (I + C) s = C 1 with C_mk = P[m, k, j_k]; column k of I + C is c_k(j_k) = e_k + P[:, k, j_k].
@@ -164,11 +165,12 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
              + 2 * num0 * num1 * (ht[:, 0] @ h[:, 1])[:, :, :, None]
              + 2 * num0 * num2 * (ht[:, 0] @ h[:, 2])[:, :, None, :]
              + 2 * num1 * num2 * (ht[:, 1] @ h[:, 2])[:, None, :, :])
-    num0 = np.broadcast_to(num0, det.shape)
-    slack = tol * np.maximum(np.maximum(np.abs(num0), np.abs(num1)), np.abs(num2))
+    # all three numerators >= -slack (<= slack) iff the smallest (largest) is
+    lowest = np.minimum(np.minimum(num0, num1), num2)
+    highest = np.maximum(np.maximum(num0, num1), num2)
+    slack = tol * np.maximum(highest, -lowest)                             # tol * max |num_k|
     scale = np.sqrt(np.maximum(norm2.reshape(n, -1).max(axis=1), 1e-300))[:, None, None, None]
-    record(det, (num0 >= -slack) & (num1 >= -slack) & (num2 >= -slack),
-           (num0 <= slack) & (num1 <= slack) & (num2 <= slack), norm2, scale)
+    record(det, lowest >= -slack, highest <= slack, norm2, scale)
 
     # ---- polygon a whole (g_a = 0, s_a = 1), an edge j of b (g_b = beta v_j), a vertex l of c
     # (s_c + z . u_l = 1, z = g_c): a 3 x 3 system in (beta, z) per (j, l), by Cramer's rule,
@@ -176,23 +178,20 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
     # maximises num_z . u over polygon c; high side: num_beta <= 0 and l minimises it.
     # All six (a, b, c) orders at once: arrays (N, 6, E_j, E_l).
     a, b, c = _ORDERS.T
-    m00, m10, m20 = (x[:, :, :, None] for x in (P[:, a, b], 1.0 + P[:, b, b], P[:, c, b]))  # (N, 6, E, 1)
-    qa, qb, qc = Q[:, a, c], Q[:, b, c], Q[:, c, c]                                       # (N, 6, 2)
-    m01, m02 = qa[:, :, 0, None, None], qa[:, :, 1, None, None]                           # (N, 6, 1, 1)
-    m11, m12 = qb[:, :, 0, None, None], qb[:, :, 1, None, None]
-    m21 = qc[:, :, 0, None, None] + u[:, 0]                                               # (N, 6, 1, E)
-    m22 = qc[:, :, 1, None, None] + u[:, 1]
-    minor0 = m11 * m22 - m12 * m21
-    minor1 = m01 * m22 - m02 * m21
-    minor2 = m01 * m12 - m02 * m11
-    det = m00 * minor0 - m10 * minor1 + m20 * minor2                                      # (N, 6, E, E)
-    # right-hand side (1, 1, 1) in place of one column at a time
-    num_beta = (minor0 - minor1 + minor2) + np.zeros_like(det)
-    z0 = m00 * (m22 - m12) - m10 * (m22 - m02) + m20 * (m12 - m02)
-    z1 = m00 * (m11 - m21) - m10 * (m01 - m21) + m20 * (m01 - m11)
-    # num_z . (u_l - u_l-1) and num_z . (u_l - u_l+1): vertex l maximises num_z . u where both >= 0
-    rise = z0 * (u[:, 0] - u_prev[:, 0]) + z1 * (u[:, 1] - u_prev[:, 1])
-    fall = z0 * (u[:, 0] - u_next[:, 0]) + z1 * (u[:, 1] - u_next[:, 1])
+    # The system's column 0 (m_r0 = P[r, b] + [r = b], r = a, b, c) varies with j; every minor is
+    # affine in u_l and linear in the features (q_a, q_b, q_c = Q[r, c] and their 2-D cross
+    # products): det, the numerators (num_beta, z0, z1) and num_z . (u_l - u_l-1), num_z . (u_l -
+    # u_l+1) (rise, fall: vertex l maximises num_z . u where both >= 0) are each
+    # sum_r m_r0(j) R_r(l), two matmuls for all of them (as in polygon_q1_one).
+    const = _constants(e)
+    column = (P[:, const["order_abc"], const["order_b"]] + const["order_b_plus"]).transpose(0, 1, 3, 2)  # (N, 6, E, 3)
+    q = Q[:, const["order_abc"], const["order_c"]]                                      # (N, 6, 3, 2): Q[r, c]
+    cross2 = q @ (q @ const["perp"]).transpose(0, 1, 3, 2)                              # (N, 6, 3, 3)
+    features = np.concatenate([q.reshape(n, 6, 6), cross2.reshape(n, 6, 9)], axis=2)
+    rows = ((features @ const["minor_map"] + const["minor_bias"]).reshape(n, 6, 3, 9)
+            @ const["minor_basis"])                                                     # (N, 6, 3, 5 E)
+    det, z0, z1, rise, fall = (column @ rows).reshape(n, 6, e, 5, e).transpose(3, 0, 1, 2, 4)  # (N, 6, E, E)
+    num_beta = rows[..., :e].sum(axis=2)[:, :, None, :]                                 # (N, 6, 1, E)
     zslack = tol * (np.abs(z0) + np.abs(z1))
     is_max = (rise >= -zslack) & (fall >= -zslack)
     is_min = (rise <= zslack) & (fall <= zslack)
@@ -294,8 +293,8 @@ _solve = lapack.dgesv
 
 
 @functools.lru_cache(maxsize=8)
-def _single_constants(edges: int) -> dict[str, np.ndarray]:
-    """Per-``edges`` constants of :func:`polygon_q1_one` (built once, reused by every call)."""
+def _constants(edges: int) -> dict[str, np.ndarray]:
+    """Per-``edges`` constants of :func:`polygon_q1` and :func:`polygon_q1_one` (built once)."""
     u, v, u_prev, u_next = _polygon(edges)
     b, c = _ORDERS[:, 1], _ORDERS[:, 2]
     pc = _PAIRS[:, 2]
@@ -344,7 +343,7 @@ def polygon_q1_one(origins: np.ndarray, tangent_wrenches: np.ndarray, edges: int
         The method cannot decide this set (ill-conditioned G, no facet found).
     """
     e = int(edges)
-    const = _single_constants(e)
+    const = _constants(e)
     tol = FEASIBILITY_TOL
     G = tangent_wrenches
     H, info = _solve(G, const["eye6"])[2:]                    # LAPACK gesv, as np.linalg.inv

@@ -256,7 +256,8 @@ def possible_from_wrenches(wrenches: np.ndarray, valid: np.ndarray, normals: np.
     """
     if normals.shape[1] < 3:
         return np.zeros(normals.shape[0], dtype=bool)
-    unit = normals / np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), NORMAL_MIN_NORM)
+    with np.errstate(invalid="ignore"):   # infinite normals give NaN here; ``valid`` is False there
+        unit = normals / np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), NORMAL_MIN_NORM)
     probes = _probe_directions(unit)                                   # (N, P, 6)
     support = (probes @ wrenches.transpose(0, 2, 1)).max(axis=-1)      # (N, P)
     scale = np.abs(wrenches).max(axis=(1, 2))
