@@ -127,3 +127,26 @@ def test_polygon_q1_one_equals_the_vectorised_method(edges):
     decided = ~needs_hull
     np.testing.assert_allclose(np.array([s[0] for s in single])[decided], q1[decided], rtol=1e-9, atol=1e-15)
     assert np.sum(q1[decided] > 0) >= 50
+
+
+def test_polygon_method_alone_decides_what_the_skipped_precheck_would():
+    """The single-set path skips the pre-check; check the two claims that make it safe."""
+    positions, normals = _mixed_sets(seed=31)
+    keep = np.all(np.isfinite(positions), axis=(1, 2)) & np.all(np.isfinite(normals), axis=(1, 2))
+    positions, normals = positions[keep], normals[keep]
+    wrenches, valid = contact_wrenches(positions, normals, CENTER, SCALE)
+    possible = force_closure_possible(positions, normals, CENTER, SCALE)
+    origins, spans = polygon_parts(wrenches, 8)
+    tangent_wrenches = spans.transpose(0, 1, 3, 2).reshape(-1, 6, 6)
+    single = [polygon_q1_one(o, g, 8) for o, g in zip(origins, tangent_wrenches, strict=True)]
+    q1 = np.array([s[0] for s in single])
+    needs_hull = np.array([s[1] for s in single])
+    singular = np.linalg.svd(wrenches, compute_uv=False)
+    flat = valid & (singular[:, -1] <= 1e-9 * singular[:, 0])
+    assert flat.sum() >= 50
+    # rank below 6: G (the tangent wrenches, a subset of their span) is singular, left to qhull
+    assert np.all(needs_hull[flat])
+    # the probes separate the origin: the polygon method says 0 (or leaves the set to qhull)
+    separated = valid & ~flat & ~possible
+    assert separated.sum() >= 50
+    assert np.all((q1[separated] < Q1_MIN) | needs_hull[separated])
