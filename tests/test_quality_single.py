@@ -109,8 +109,10 @@ def test_single_call_equals_batch_on_arbitrary_triples(values, mu, edges):
     positions, normals = 0.05 * data[0], data[1]
     single = ferrari_canny(positions, normals, CENTER, SCALE, mu, edges)
     batch = ferrari_canny_batch(positions[None], normals[None], CENTER, SCALE, mu, edges)[0]
-    assert (single == 0.0) == (batch == 0.0)
-    assert single == pytest.approx(batch, rel=1e-9, abs=0)
+    reference = _qhull_reference(positions[None], normals[None], mu, edges)[0]
+    for other in (batch, reference):
+        assert (single == 0.0) == (other == 0.0)
+        assert single == pytest.approx(other, rel=1e-9, abs=0)
 
 
 @pytest.mark.parametrize("edges", [4, 8, 11])

@@ -38,8 +38,11 @@ from gmctl.tolerances import Q1_MIN
 FEASIBILITY_TOL = 1e-9
 #: A candidate normal shorter than this (relative to the longest of its pattern) is undefined.
 NORM_RTOL = 1e-12
-#: G with a relative inversion residual above this is ill conditioned: the row goes to qhull.
+#: G with a relative inversion residual above this is ill conditioned: the row goes to qhull. So
+#: does a G whose expected residual (machine precision x its condition number, estimated in the
+#: 1-norm) is above it: an exactly singular G can come out of the inversion with a small residual.
 INVERSE_TOL = 1e-8
+_EPS = float(np.finfo(float).eps)
 
 
 #: (a, b, c) orders of the pattern "a whole, an edge of b, a vertex of c", and the pairs (a, b)
@@ -121,7 +124,8 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
                 except np.linalg.LinAlgError:
                     pass
         residual = np.abs(G @ H - np.eye(6)).max(axis=(1, 2))
-    bad |= ~(residual < INVERSE_TOL)
+        condition = np.abs(G).sum(axis=1).max(axis=1) * np.abs(H).sum(axis=1).max(axis=1)
+    bad |= ~(residual < INVERSE_TOL) | ~(_EPS * condition < INVERSE_TOL)
     H = np.where(bad[:, None, None], 0.0, H)
     Hk = H.reshape(n, 6, 3, 2).transpose(0, 2, 1, 3)                        # (N, 3, 6, 2): y = sum H_k g_k
     h = Hk @ v.T                                                            # (N, 3, 6, E): H_k v_j
@@ -132,20 +136,28 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
     d = (h * h).sum(axis=2)                                                 # |H_k v_j|^2  (N, 3, E)
     ht = h.transpose(0, 1, 3, 2)                                            # (N, 3, E, 6)
     nearest = np.full(n, np.inf)        # smallest signed distance over the supporting candidates
+    winner = np.zeros(n, dtype=np.intp)  # and its candidate (numbered as in _facet_table)
+    row_index = np.arange(n)
 
     def record(det: np.ndarray, side_low: np.ndarray, side_high: np.ndarray, norm2: np.ndarray,
-               scale: np.ndarray) -> None:
+               scale: np.ndarray, first: int) -> None:
         """Fold candidates (hyperplane n . w = det, |n|^2 = norm2) into ``nearest``.
 
         ``side_low``: every wrench has n . w <= det; ``side_high``: every one has n . w >= det.
         The origin's signed distance is det / |n| on the low side, -det / |n| on the high side.
+        ``first``: the number of this pattern's first candidate.
         """
         posed = norm2 > (NORM_RTOL * scale) ** 2
         with np.errstate(divide="ignore", invalid="ignore"):
             signed = det / np.sqrt(norm2)              # inf or nan only where not posed
-        low = np.where(posed & side_low, signed, np.inf).reshape(n, -1).min(axis=1)
-        high = np.where(posed & side_high, signed, -np.inf).reshape(n, -1).max(axis=1)
-        np.minimum(nearest, np.minimum(low, -high), out=nearest)
+        low = np.where(posed & side_low, signed, np.inf).reshape(n, -1)
+        high = np.where(posed & side_high, -signed, np.inf).reshape(n, -1)
+        distance = np.minimum(low, high)
+        best = distance.argmin(axis=1)
+        value = distance[row_index, best]
+        better = value < nearest
+        nearest[better] = value[better]
+        winner[better] = first + best[better]
 
     # ---- an edge of every polygon. In the polar form g_k = beta_k v_jk, beta = 1 - s and
     # (I + C) s = C 1 with C_mk = P[m, k, j_k]; column k of I + C is c_k(j_k) = e_k + P[:, k, j_k].
@@ -170,7 +182,7 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
     highest = np.maximum(np.maximum(num0, num1), num2)
     slack = tol * np.maximum(highest, -lowest)                             # tol * max |num_k|
     scale = np.sqrt(np.maximum(norm2.reshape(n, -1).max(axis=1), 1e-300))[:, None, None, None]
-    record(det, lowest >= -slack, highest <= slack, norm2, scale)
+    record(det, lowest >= -slack, highest <= slack, norm2, scale, 0)
 
     # ---- polygon a whole (g_a = 0, s_a = 1), an edge j of b (g_b = beta v_j), a vertex l of c
     # (s_c + z . u_l = 1, z = g_c): a 3 x 3 system in (beta, z) per (j, l), by Cramer's rule,
@@ -204,7 +216,7 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
              + gram[:, :, 1, 1, None, None] * z1**2)
     bslack = tol * np.abs(num_beta)
     scale = np.sqrt(np.maximum(norm2.reshape(n, 6, -1).max(axis=2), 1e-300))[:, :, None, None]
-    record(det, (num_beta >= -bslack) & is_max, (num_beta <= bslack) & is_min, norm2, scale)
+    record(det, (num_beta >= -bslack) & is_max, (num_beta <= bslack) & is_min, norm2, scale, e**3)
 
     # ---- polygons a and b whole: q_ac . z = q_bc . z = 1 for z = g_c; homogeneous num_z.
     # Wrench l of c has n . w - det = Q_cc . num_z + num_z . u_l - det. The three pairs at once.
@@ -218,10 +230,16 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
     Hc = Hk[:, c]
     along_h = (Hc @ z[..., None])[..., 0]                                  # H_c num_z
     norm2 = (along_h * along_h).sum(axis=-1)
-    record(det, along.max(axis=-1) <= slack, along.min(axis=-1) >= -slack, norm2,
-           np.sqrt(np.maximum(norm2, 1e-300)))
+    # |num_z| <= |q_a| + |q_b|, so |n| <= |H_c| (|q_a| + |q_b|): a normal far below that bound
+    # comes from q_a = q_b (coinciding equations, no facet), its direction is round-off
+    bound = np.sqrt((Hc * Hc).sum(axis=(-2, -1))) * (np.abs(qa).sum(axis=-1) + np.abs(qb).sum(axis=-1))
+    record(det, along.max(axis=-1) <= slack, along.min(axis=-1) >= -slack, norm2, bound, e**3 + 6 * e * e)
 
     needs_hull = bad | ~np.isfinite(nearest)
+    inside = np.flatnonzero(~needs_hull & (nearest > 0.0))
+    if inside.size:
+        parts = np.concatenate([origins[inside, :, None, :], spans[inside].transpose(0, 1, 3, 2)], axis=2)
+        nearest[inside] = polish_distance(parts.reshape(-1, 9, 6), winner[inside], nearest[inside], e)
     q1 = np.where(needs_hull, 0.0, np.maximum(nearest, 0.0))
     return q1, needs_hull
 
@@ -288,6 +306,96 @@ def _minor_basis(u: np.ndarray, u_prev: np.ndarray, u_next: np.ndarray) -> np.nd
     return basis.reshape(9, 5 * e)
 
 
+#: A polished distance further than this (relative) from the polygon method's is not used.
+POLISH_RTOL = 1e-6
+
+
+@functools.lru_cache(maxsize=8)
+def _facet_table(edges: int) -> tuple[np.ndarray, np.ndarray]:
+    """The six equations of every candidate facet ``y . w = 1`` of polygon_q1, as row selections.
+
+    Candidates are numbered as the methods fold them: edge/edge/edge (E^3, j0 j1 j2 in C
+    order), whole/edge/vertex (6 E^2: order, j, l) and whole/whole (3 pairs). With the parts
+    ``X`` (9, 6) of a set, rows (o_k, A_k^T) of each contact k, a candidate's system is
+    ``(S @ X) y = r``: a vertex u_i of polygon k gives the row o_k + A_k u_i (r = 1), a whole
+    polygon gives o_k (r = 1) and A_k^T (r = 0).
+
+    Returns
+    -------
+    selection : ndarray, shape (C, 6, 9)
+    rhs : ndarray, shape (C, 6)
+    """
+    u = _polygon(edges)[0]
+
+    def vertex(k: int, i: int) -> tuple[list[float], float]:
+        row = [0.0] * 9
+        row[3 * k], row[3 * k + 1], row[3 * k + 2] = 1.0, u[i % edges, 0], u[i % edges, 1]
+        return row, 1.0
+
+    def whole(k: int) -> list[tuple[list[float], float]]:
+        rows = [([0.0] * 9, 1.0), ([0.0] * 9, 0.0), ([0.0] * 9, 0.0)]
+        for t in range(3):
+            rows[t][0][3 * k + t] = 1.0
+        return rows
+
+    systems = []
+    for j0 in range(edges):
+        for j1 in range(edges):
+            for j2 in range(edges):
+                systems.append([vertex(0, j0), vertex(0, j0 + 1), vertex(1, j1), vertex(1, j1 + 1),
+                                vertex(2, j2), vertex(2, j2 + 1)])
+    for a, b, c in _ORDERS:
+        for j in range(edges):
+            for l in range(edges):
+                systems.append(whole(a) + [vertex(b, j), vertex(b, j + 1), vertex(c, l)])
+    for a, b, _ in _PAIRS:
+        systems.append(whole(a) + whole(b))
+    selection = np.array([[row for row, _ in system] for system in systems])
+    rhs = np.array([[r for _, r in system] for system in systems])
+    return selection, rhs
+
+
+def polish_distance(parts: np.ndarray, winner: np.ndarray, nearest: np.ndarray, edges: int) -> np.ndarray:
+    """The distance of each set's nearest facet recomputed from its own six equations.
+
+    The polygon method's distances go through ``G^-1`` and lose about ``cond(G)^2`` times the
+    machine precision (1e-9 relative for cond 3000); solving the facet's equations in the
+    wrenches themselves is as accurate as the facet's geometry allows (as qhull's).
+
+    Parameters
+    ----------
+    parts : ndarray, shape (N, 9, 6)
+        Rows o_k, A_k^T (2 rows) of each contact k.
+    winner : ndarray of int, shape (N,)
+        The nearest candidate of each set (numbered as in :func:`_facet_table`).
+    nearest : ndarray, shape (N,)
+        Its distance by the polygon method (positive).
+    edges : int
+
+    Returns
+    -------
+    distance : ndarray, shape (N,)
+        The recomputed distance where it is finite and within ``POLISH_RTOL`` of ``nearest``,
+        else ``nearest``.
+    """
+    selection, rhs = _facet_table(edges)
+    system = selection[winner] @ parts                                  # (N, 6, 6)
+    right = rhs[winner][..., None]                                      # (N, 6, 1)
+    with np.errstate(all="ignore"):
+        try:
+            y = np.linalg.solve(system, right)[..., 0]
+        except np.linalg.LinAlgError:
+            y = np.full(right.shape[:2], np.nan)
+            for row in range(len(y)):
+                try:
+                    y[row] = np.linalg.solve(system[row], right[row])[:, 0]
+                except np.linalg.LinAlgError:
+                    pass
+        distance = 1.0 / np.sqrt((y * y).sum(axis=-1))
+    good = np.isfinite(distance) & (np.abs(distance - nearest) <= POLISH_RTOL * nearest)
+    return np.where(good, distance, nearest)
+
+
 # LAPACK's gesv without np.linalg.inv's wrapping (which costs more than the solve of one 6 x 6)
 _solve = lapack.dgesv
 
@@ -351,25 +459,27 @@ def polygon_q1_one(origins: np.ndarray, tangent_wrenches: np.ndarray, edges: int
         return 0.0, True
     if not np.abs(G @ H - const["eye6"]).max() < INVERSE_TOL:
         return 0.0, True
+    if not _EPS * np.abs(G).sum(axis=0).max() * np.abs(H).sum(axis=0).max() < INVERSE_TOL:
+        return 0.0, True
     Hk = H.reshape(6, 3, 2).transpose(1, 0, 2)                 # (3, 6, 2): y = sum_k H_k g_k
     h_ext = Hk @ const["vT_ext"]                               # (3, 6, E + 1): H_k v_j, then 0
     hv = h_ext[:, :, :e].transpose(0, 2, 1)                    # (3, E, 6)
     Pt = origins @ h_ext[:, :, :e]                             # (3, 3, E): [k, m, j] = o_m . H_k v_j
     Qt = origins @ Hk                                          # (3, 3, 2): [k, m] = H_k^T o_m
-    nearest = np.inf
 
     def fold(det: np.ndarray, low: np.ndarray, high: np.ndarray, norm2: np.ndarray,
-             floor2: np.ndarray | float) -> float:
+             floor2: np.ndarray | float) -> tuple[float, int]:
         """Smallest signed distance of the candidates ``n . w = det`` on their supporting side.
 
         ``low``: every wrench has n . w <= det (distance det / |n|); ``high``: n . w >= det
         (distance -det / |n|). Candidates with ``|n|^2 <= floor2`` are undefined and skipped.
+        Returns the distance and the candidate's flat index.
         """
         posed = norm2 > floor2
         signed = det / np.sqrt(norm2)                          # inf or nan only where not posed
-        best_low = np.where(posed & low, signed, np.inf).min()
-        best_high = np.where(posed & high, signed, -np.inf).max()
-        return min(best_low, -best_high)
+        distance = np.minimum(np.where(posed & low, signed, np.inf), np.where(posed & high, -signed, np.inf))
+        best = int(distance.argmin())
+        return float(distance.flat[best]), best
 
     with np.errstate(all="ignore"):
         # ---- an edge of every polygon (as in polygon_q1): columns c_k(j) = e_k + P[:, k, j], and
@@ -390,7 +500,7 @@ def polygon_q1_one(origins: np.ndarray, tangent_wrenches: np.ndarray, edges: int
         highest = np.maximum(np.maximum(num0, num1), num2)
         slack = tol * np.maximum(highest, -lowest)
         floor2 = NORM_RTOL**2 * max(norm2.max(), 1e-300)
-        nearest = min(nearest, fold(det, lowest >= -slack, highest <= slack, norm2, floor2))
+        nearest, winner = fold(det, lowest >= -slack, highest <= slack, norm2, floor2)
 
         # ---- polygon a whole, an edge j of b, a vertex l of c; the six orders, arrays (6, E_j, E_l)
         # The 3 x 3 system of polygon_q1, column 0 (m_r0, r = a, b, c) varying with j, and every
@@ -415,7 +525,9 @@ def polygon_q1_one(origins: np.ndarray, tangent_wrenches: np.ndarray, edges: int
         floor2 = NORM_RTOL**2 * np.maximum(norm2.max(axis=(1, 2)), 1e-300)[:, None, None]
         low = (num_beta >= -bslack) & (rise >= -zslack) & (fall >= -zslack)
         high = (num_beta <= bslack) & (rise <= zslack) & (fall <= zslack)
-        nearest = min(nearest, fold(det, low, high, norm2, floor2))
+        distance, best = fold(det, low, high, norm2, floor2)
+        if distance < nearest:
+            nearest, winner = distance, e**3 + best
 
         # ---- polygons a and b whole (the three pairs): q_ac . z = q_bc . z = 1 for z = g_c
         q = Qt[const["pair_c"], const["pair_abc"]]                             # (3, 3, 2)
@@ -425,10 +537,18 @@ def polygon_q1_one(origins: np.ndarray, tangent_wrenches: np.ndarray, edges: int
         offset = (qc * z).sum(axis=-1) - det
         along = z @ const["u"].T + offset[:, None]                             # (3, E): n . w - det
         slack = tol * (np.abs(z).sum(axis=-1) + np.abs(offset))
-        along_h = (Hk[const["pair_c_flat"]] @ z[:, :, None])[..., 0]           # (3, 6): H_c num_z
+        Hc = Hk[const["pair_c_flat"]]                                          # (3, 6, 2)
+        along_h = (Hc @ z[:, :, None])[..., 0]                                 # (3, 6): H_c num_z
         norm2 = (along_h * along_h).sum(axis=-1)
-        nearest = min(nearest, fold(det, along.max(axis=-1) <= slack, along.min(axis=-1) >= -slack,
-                                    norm2, NORM_RTOL**2 * np.maximum(norm2, 1e-300)))
+        # as in polygon_q1: undefined (q_a = q_b) far below |n| <= |H_c| (|q_a| + |q_b|)
+        bound = np.sqrt((Hc * Hc).sum(axis=(1, 2))) * (np.abs(qa).sum(axis=-1) + np.abs(qb).sum(axis=-1))
+        distance, best = fold(det, along.max(axis=-1) <= slack, along.min(axis=-1) >= -slack,
+                              norm2, NORM_RTOL**2 * bound * bound)
+        if distance < nearest:
+            nearest, winner = distance, e**3 + 6 * e * e + best
     if not np.isfinite(nearest):
         return 0.0, True
-    return (float(nearest) if nearest > 0.0 else 0.0), False
+    if nearest <= 0.0:
+        return 0.0, False
+    parts = np.concatenate([origins[:, None, :], G.reshape(3, 2, 6)], axis=1).reshape(1, 9, 6)
+    return float(polish_distance(parts, np.array([winner]), np.array([nearest]), e)[0]), False
