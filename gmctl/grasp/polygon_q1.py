@@ -28,6 +28,7 @@ set (``ferrari_canny``), where numpy's per-call cost, not the arithmetic, sets t
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 from scipy.linalg import lapack
@@ -326,32 +327,36 @@ def _facet_table(edges: int) -> tuple[np.ndarray, np.ndarray]:
     rhs : ndarray, shape (C, 6)
     """
     u = _polygon(edges)[0]
+    e = edges
 
-    def vertex(k: int, i: int) -> tuple[list[float], float]:
-        row = [0.0] * 9
-        row[3 * k], row[3 * k + 1], row[3 * k + 2] = 1.0, u[i % edges, 0], u[i % edges, 1]
-        return row, 1.0
+    def vertices(system: np.ndarray, row: int, k: int, index: np.ndarray) -> None:
+        system[:, row, 3 * k] = 1.0
+        system[:, row, 3 * k + 1:3 * k + 3] = u[index % e]
 
-    def whole(k: int) -> list[tuple[list[float], float]]:
-        rows = [([0.0] * 9, 1.0), ([0.0] * 9, 0.0), ([0.0] * 9, 0.0)]
+    def whole(system: np.ndarray, row: int, k: int) -> None:
         for t in range(3):
-            rows[t][0][3 * k + t] = 1.0
-        return rows
+            system[:, row + t, 3 * k + t] = 1.0
 
-    systems = []
-    for j0 in range(edges):
-        for j1 in range(edges):
-            for j2 in range(edges):
-                systems.append([vertex(0, j0), vertex(0, j0 + 1), vertex(1, j1), vertex(1, j1 + 1),
-                                vertex(2, j2), vertex(2, j2 + 1)])
-    for a, b, c in _ORDERS:
-        for j in range(edges):
-            for l in range(edges):
-                systems.append(whole(a) + [vertex(b, j), vertex(b, j + 1), vertex(c, l)])
-    for a, b, _ in _PAIRS:
-        systems.append(whole(a) + whole(b))
-    selection = np.array([[row for row, _ in system] for system in systems])
-    rhs = np.array([[r for _, r in system] for system in systems])
+    edge_edge_edge = np.zeros((e**3, 6, 9))
+    j = np.indices((e, e, e)).reshape(3, -1)                           # j0, j1, j2 in C order
+    for k in range(3):
+        vertices(edge_edge_edge, 2 * k, k, j[k])
+        vertices(edge_edge_edge, 2 * k + 1, k, j[k] + 1)
+    whole_edge_vertex = np.zeros((6, e * e, 6, 9))
+    j, l = np.indices((e, e)).reshape(2, -1)
+    for order, (a, b, c) in enumerate(_ORDERS):
+        whole(whole_edge_vertex[order], 0, a)
+        vertices(whole_edge_vertex[order], 3, b, j)
+        vertices(whole_edge_vertex[order], 4, b, j + 1)
+        vertices(whole_edge_vertex[order], 5, c, l)
+    whole_whole = np.zeros((3, 6, 9))
+    for pair, (a, b, _) in enumerate(_PAIRS):
+        whole(whole_whole[pair:pair + 1], 0, a)
+        whole(whole_whole[pair:pair + 1], 3, b)
+    selection = np.concatenate([edge_edge_edge, whole_edge_vertex.reshape(-1, 6, 9), whole_whole])
+    rhs = np.ones((len(selection), 6))
+    rhs[e**3:, 1:3] = 0.0                                              # A_a^T y = 0
+    rhs[-3:, 4:6] = 0.0                                                # A_b^T y = 0
     return selection, rhs
 
 
@@ -550,5 +555,13 @@ def polygon_q1_one(origins: np.ndarray, tangent_wrenches: np.ndarray, edges: int
         return 0.0, True
     if nearest <= 0.0:
         return 0.0, False
-    parts = np.concatenate([origins[:, None, :], G.reshape(3, 2, 6)], axis=1).reshape(1, 9, 6)
-    return float(polish_distance(parts, np.array([winner]), np.array([nearest]), e)[0]), False
+    # polish_distance for one set
+    selection, rhs = _facet_table(e)
+    parts = np.concatenate([origins[:, None, :], G.reshape(3, 2, 6)], axis=1).reshape(9, 6)
+    y, info = _solve(selection[winner] @ parts, rhs[winner])[2:]
+    norm2 = float(y @ y)
+    if info == 0 and norm2 > 0.0:
+        polished = 1.0 / math.sqrt(norm2)
+        if math.isfinite(polished) and abs(polished - nearest) <= POLISH_RTOL * nearest:
+            return polished, False
+    return nearest, False
