@@ -165,25 +165,27 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
     # Cramer's rule: beta_0 = det[1, c_1, c_2] / det[c_0, c_1, c_2], ... Kept homogeneous: the
     # hyperplane is n . w = det with n = sum_k num_k H_k v_jk, num_k = det beta_k, and wrench l of
     # polygon m has n . w - det = num_m (v_jm . u_l - 1): all on the low side iff every num_k >= 0.
-    cols = np.eye(3)[None, :, :, None] + P.transpose(0, 2, 1, 3)           # (N, k, 3, E): c_k(j)
-    c0, c1, c2 = (cols[:, k].transpose(0, 2, 1) for k in range(3))         # (N, E, 3) each
-    x12 = cross_product(c1[:, :, None, :], c2[:, None, :, :])                     # (N, E1, E2, 3)
-    det = (c0 @ x12.reshape(n, e * e, 3).transpose(0, 2, 1)).reshape(n, e, e, e)   # (N, E0, E1, E2)
-    ones = np.ones(3)
-    num0 = x12.sum(axis=-1)[:, None, :, :]                                 # (N, 1, E1, E2)
-    num1 = (c0 @ cross_product(ones, c2).transpose(0, 2, 1))[:, :, None, :]       # (N, E0, 1, E2)
-    num2 = (c0 @ cross_product(c1, ones).transpose(0, 2, 1))[:, :, :, None]       # (N, E0, E1, 1)
-    norm2 = (num0**2 * d[:, 0, :, None, None] + num1**2 * d[:, 1, None, :, None]
-             + num2**2 * d[:, 2, None, None, :]
-             + 2 * num0 * num1 * (ht[:, 0] @ h[:, 1])[:, :, :, None]
-             + 2 * num0 * num2 * (ht[:, 0] @ h[:, 2])[:, :, None, :]
-             + 2 * num1 * num2 * (ht[:, 1] @ h[:, 2])[:, None, :, :])
-    # all three numerators >= -slack (<= slack) iff the smallest (largest) is
+    # With c_k(E) = (1, 1, 1) appended, one tensor of triple products c0 . (c1 x c2) holds det
+    # (every j_k < E) and the numerators (one j_k = E), as in polygon_q1_one.
+    const = _constants(e)
+    cols = np.concatenate([const["eye3"] + P.transpose(0, 2, 1, 3), np.ones((n, 3, 3, 1))], axis=3)
+    c0, c1, c2 = cols.transpose(1, 0, 3, 2)                                # (N, E + 1, 3) each
+    x12 = c2[:, None] @ (c1 @ const["levi_civita"]).reshape(n, e + 1, 3, 3)   # (N, E1 + 1, E2 + 1, 3)
+    triple = (c0 @ x12.reshape(n, -1, 3).transpose(0, 2, 1)).reshape(n, e + 1, e + 1, e + 1)
+    det = triple[:, :e, :e, :e]                                            # (N, E0, E1, E2)
+    num0 = triple[:, e:, :e, :e]                                           # (N, 1, E1, E2)
+    num1 = triple[:, :e, e:, :e]                                           # (N, E0, 1, E2)
+    num2 = triple[:, :e, :e, e:]                                           # (N, E0, E1, 1)
+    g01, g02, g12 = (2.0 * (ht[:, k] @ h[:, m]) for k, m in ((0, 1), (0, 2), (1, 2)))   # (N, E, E)
+    norm2 = (num0 * num0 * d[:, 0, :, None, None] + num1 * num1 * d[:, 1, None, :, None]
+             + num2 * num2 * d[:, 2, None, None, :]
+             + num0 * (num1 * g01[:, :, :, None] + num2 * g02[:, :, None, :]) + num1 * num2 * g12[:, None, :, :])
+    # every numerator >= -tol max_k |num_k| iff the smallest is >= -tol times the largest (and the
+    # mirror image): the largest |num_k| is either the largest or minus the smallest numerator
     lowest = np.minimum(np.minimum(num0, num1), num2)
     highest = np.maximum(np.maximum(num0, num1), num2)
-    slack = tol * np.maximum(highest, -lowest)                             # tol * max |num_k|
     scale = np.sqrt(np.maximum(norm2.reshape(n, -1).max(axis=1), 1e-300))[:, None, None, None]
-    record(det, lowest >= -slack, highest <= slack, norm2, scale, 0)
+    record(det, lowest >= -tol * highest, highest <= -tol * lowest, norm2, scale, 0)
 
     # ---- polygon a whole (g_a = 0, s_a = 1), an edge j of b (g_b = beta v_j), a vertex l of c
     # (s_c + z . u_l = 1, z = g_c): a 3 x 3 system in (beta, z) per (j, l), by Cramer's rule,
@@ -416,6 +418,7 @@ def _constants(edges: int) -> dict[str, np.ndarray]:
         "eye3_ext": np.concatenate([np.eye(3)[:, :, None].repeat(edges, axis=2), np.ones((3, 3, 1))],
                                    axis=2),                               # (3, 3, E + 1): e_k, then 1
         "levi_civita": LEVI_CIVITA.reshape(3, 9),                         # x . eps[a, b, c] -> [b, c]
+        "eye3": np.eye(3)[:, :, None],                                    # (3, 3, 1): e_k for every j
         "u": u,
         "order_b": b[:, None], "order_abc": _ORDERS,                      # index Pt[b, (a, b, c)]
         "order_c": c[:, None], "order_b_plus": np.array([0.0, 1.0, 0.0])[None, :, None],
