@@ -506,9 +506,8 @@ def polygon_q1_one(origins: np.ndarray, tangent_wrenches: np.ndarray, edges: int
         norm2 = np.einsum("ijkd,ijkd->ijk", normal, normal)
         lowest = np.minimum(np.minimum(num0, num1), num2)
         highest = np.maximum(np.maximum(num0, num1), num2)
-        slack = tol * np.maximum(highest, -lowest)
         floor2 = NORM_RTOL**2 * max(norm2.max(), 1e-300)
-        nearest, winner = fold(det, lowest >= -slack, highest <= slack, norm2, floor2)
+        nearest, winner = fold(det, lowest >= -tol * highest, highest <= -tol * lowest, norm2, floor2)
 
         # ---- polygon a whole, an edge j of b, a vertex l of c; the six orders, arrays (6, E_j, E_l)
         # The 3 x 3 system of polygon_q1, column 0 (m_r0, r = a, b, c) varying with j, and every
