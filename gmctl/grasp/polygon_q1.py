@@ -19,7 +19,11 @@ signed distance of the origin over the supporting candidates, 0 when it is not p
 a candidate supports the hull (every wrench on one side) reduces to signs and neighbouring-vertex
 comparisons on each polygon. Rows where ``G`` is ill conditioned (dependent tangent wrenches, as
 for two contacts on one plane) or no candidate supports the hull are left to qhull by the caller
-(``needs_hull``).
+(``needs_hull``), and so are rows whose ``G`` has a large condition estimate.
+
+The candidates' distances go through ``G^-1`` and carry an error of about ``cond(G)^2`` times
+the machine precision; the nearest facet's distance is therefore recomputed from its own six
+equations in the wrenches (:func:`polish_distance`), which is as accurate as qhull's facets.
 
 :func:`polygon_q1` works on many sets at once; :func:`polygon_q1_one` is the same method for one
 set (``ferrari_canny``), where numpy's per-call cost, not the arithmetic, sets the time.
@@ -108,7 +112,7 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
     n = origins.shape[0]
     e = int(edges)
     tol = FEASIBILITY_TOL
-    u, v, u_prev, u_next = _polygon(e)
+    u, v = _polygon(e)[:2]
 
     G = spans.transpose(0, 1, 3, 2).reshape(n, 6, 6)                        # rows: A_1^T, A_2^T, A_3^T
     with np.errstate(all="ignore"):
