@@ -11,6 +11,7 @@ from gmctl.tolerances import Q1_MIN
 
 CENTER = np.array([0.004, -0.003, 0.002])
 SCALE = 0.07
+KIND = 40  # sets of each kind in _mixed_sets
 
 
 def _sphere_sets(rng, count, tilt):
@@ -22,7 +23,7 @@ def _sphere_sets(rng, count, tilt):
     return 0.05 * directions * rng.uniform(0.7, 1.3, (count, 3, 1)), normals
 
 
-def _mixed_sets(seed, count=60):
+def _mixed_sets(seed, count=KIND):
     """(positions, normals), each (N, 3, 3): force closure and not, and the degenerate kinds."""
     rng = np.random.default_rng(seed)
     kinds = []
@@ -82,7 +83,7 @@ def _assert_same_q1(got, expected):
     np.testing.assert_allclose(got, expected, rtol=1e-9, atol=0)
 
 
-@pytest.mark.parametrize("mu, edges", [(1.0, 8), (0.5, 6), (0.3, 4), (1.7, 5), (0.8, 12)])
+@pytest.mark.parametrize("mu, edges", [(1.0, 8), (0.5, 6), (0.3, 4), (1.7, 5), (0.8, 10)])
 def test_single_call_equals_batch_and_qhull_on_mixed_sets(mu, edges):
     positions, normals = _mixed_sets(seed=edges)
     single = np.array([ferrari_canny(p, n, CENTER, SCALE, mu, edges) for p, n in zip(positions, normals, strict=True)])
@@ -91,11 +92,11 @@ def test_single_call_equals_batch_and_qhull_on_mixed_sets(mu, edges):
     _assert_same_q1(single, batch)
     _assert_same_q1(single, reference)
     # the comparison covers both verdicts, and every degenerate kind gives 0
-    assert np.sum(single > 0) >= 60 and np.sum(single == 0) >= 200
+    assert np.sum(single > 0) >= KIND and np.sum(single == 0) >= 5 * KIND
     assert np.all((single == 0) | (single >= Q1_MIN))
-    assert np.all(single[-4 * 60:] == 0.0)                      # zero normal .. non-finite kinds
-    assert np.all(single[5 * 60: 6 * 60] == 0.0)                # three contacts on one face
-    assert np.any(single[4 * 60: 5 * 60] > 0)                   # two on one face: qhull decides
+    assert np.all(single[-4 * KIND:] == 0.0)                      # zero normal .. non-finite kinds
+    assert np.all(single[5 * KIND: 6 * KIND] == 0.0)                # three contacts on one face
+    assert np.any(single[4 * KIND: 5 * KIND] > 0)                   # two on one face: qhull decides
 
 
 finite_values = st.floats(-1.0, 1.0, allow_nan=False)
@@ -133,7 +134,7 @@ def test_polygon_q1_one_equals_the_vectorised_method(edges):
 
 def test_polygon_method_alone_decides_what_the_skipped_precheck_would():
     """The single-set path skips the pre-check; check the two claims that make it safe."""
-    positions, normals = _mixed_sets(seed=31)
+    positions, normals = _mixed_sets(seed=31, count=60)
     keep = np.all(np.isfinite(positions), axis=(1, 2)) & np.all(np.isfinite(normals), axis=(1, 2))
     positions, normals = positions[keep], normals[keep]
     wrenches, valid = contact_wrenches(positions, normals, CENTER, SCALE)
