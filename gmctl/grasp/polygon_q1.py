@@ -22,8 +22,9 @@ for two contacts on one plane) or no candidate supports the hull are left to qhu
 (``needs_hull``), and so are rows whose ``G`` has a large condition estimate.
 
 The candidates' distances go through ``G^-1`` and carry an error of about ``cond(G)^2`` times
-the machine precision; the nearest facet's distance is therefore recomputed from its own six
-equations in the wrenches (:func:`polish_distance`), which is as accurate as qhull's facets.
+the machine precision; where that exceeds ``POLISH_ERROR`` the nearest facet's distance is
+recomputed from its own six equations in the wrenches (:func:`polish_distance`), which is as
+accurate as qhull's facets.
 
 :func:`polygon_q1` works on many sets at once; :func:`polygon_q1_one` is the same method for one
 set (``ferrari_canny``), where numpy's per-call cost, not the arithmetic, sets the time.
@@ -243,7 +244,7 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
     record(det, along.max(axis=-1) <= slack, along.min(axis=-1) >= -slack, norm2, bound, e**3 + 6 * e * e)
 
     needs_hull = bad | ~np.isfinite(nearest)
-    inside = np.flatnonzero(~needs_hull & (nearest > 0.0))
+    inside = np.flatnonzero(~needs_hull & (nearest > 0.0) & (_EPS * condition * condition > POLISH_ERROR))
     if inside.size:
         parts = np.concatenate([origins[inside, :, None, :], spans[inside].transpose(0, 1, 3, 2)], axis=2)
         nearest[inside] = polish_distance(parts.reshape(-1, 9, 6), winner[inside], nearest[inside], e)
@@ -315,6 +316,9 @@ def _minor_basis(u: np.ndarray, u_prev: np.ndarray, u_next: np.ndarray) -> np.nd
 
 #: A polished distance further than this (relative) from the polygon method's is not used.
 POLISH_RTOL = 1e-6
+#: Polish where the expected relative error of the polygon method, machine precision x cond(G)^2
+#: (cond estimated in the 1-norm), is above this (cond(G) above about 70).
+POLISH_ERROR = 1e-12
 
 
 @functools.lru_cache(maxsize=8)
@@ -471,7 +475,8 @@ def polygon_q1_one(origins: np.ndarray, tangent_wrenches: np.ndarray, edges: int
         return 0.0, True
     if not np.abs(G @ H - const["eye6"]).max() < INVERSE_TOL:
         return 0.0, True
-    if not _EPS * np.abs(G).sum(axis=0).max() * np.abs(H).sum(axis=0).max() < INVERSE_TOL:
+    condition = float(np.abs(G).sum(axis=0).max() * np.abs(H).sum(axis=0).max())
+    if not _EPS * condition < INVERSE_TOL:
         return 0.0, True
     Hk = H.reshape(6, 3, 2).transpose(1, 0, 2)                 # (3, 6, 2): y = sum_k H_k g_k
     h_ext = Hk @ const["vT_ext"]                               # (3, 6, E + 1): H_k v_j, then 0
@@ -561,6 +566,8 @@ def polygon_q1_one(origins: np.ndarray, tangent_wrenches: np.ndarray, edges: int
         return 0.0, True
     if nearest <= 0.0:
         return 0.0, False
+    if not _EPS * condition * condition > POLISH_ERROR:
+        return nearest, False
     # polish_distance for one set
     selection, rhs = _facet_table(e)
     parts = np.concatenate([origins[:, None, :], G.reshape(3, 2, 6)], axis=1).reshape(9, 6)
