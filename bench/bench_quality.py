@@ -2,7 +2,7 @@
 
 Targets are ratios to the baseline a8b8c91 measured back to back on the same machine
 (``python -m bench --baseline /work/wt-base --repeat 3 quality``): one Q1 call at most a third of
-the baseline's (issue 9), the batch no slower than it was.
+the baseline's (issue 9), the batch no slower than at 88ec65e (0.09-0.13 x a8b8c91 with the load).
 """
 
 import time
@@ -48,7 +48,7 @@ def run() -> None:
     start = time.perf_counter()
     q1 = ferrari_canny_batch(batch_positions, batch_normals, center, RADIUS)
     elapsed = time.perf_counter() - start
-    figure("Q1 batch of 2000, per grasp", 1e3 * elapsed / len(q1), "ms", "<= 0.11 x a8b8c91")
+    figure("Q1 batch of 2000, per grasp", 1e3 * elapsed / len(q1), "ms", "no slower than at 88ec65e")
     figure("  share of force closure in that batch", 100 * np.mean(q1 > 0), "%")
     possible = force_closure_possible(batch_positions, batch_normals, center, RADIUS)
     figure("  share passing the necessary pre-check", 100 * np.mean(possible), "%")
