@@ -19,14 +19,24 @@ signed distance of the origin over the supporting candidates, 0 when it is not p
 a candidate supports the hull (every wrench on one side) reduces to signs and neighbouring-vertex
 comparisons on each polygon. Rows where ``G`` is ill conditioned (dependent tangent wrenches, as
 for two contacts on one plane) or no candidate supports the hull are left to qhull by the caller
-(``needs_hull``).
+(``needs_hull``), and so are rows whose ``G`` has a large condition estimate.
+
+The candidates' distances go through ``G^-1`` and carry an error of about ``cond(G)^2`` times
+the machine precision; where that exceeds ``POLISH_ERROR`` the nearest facet's distance is
+recomputed from its own six equations in the wrenches (:func:`polish_distance`), which is as
+accurate as qhull's facets.
+
+:func:`polygon_q1` works on many sets at once; :func:`polygon_q1_one` is the same method for one
+set (``ferrari_canny``), where numpy's per-call cost, not the arithmetic, sets the time.
 """
 
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
+from scipy.linalg import lapack
 
 from gmctl.tolerances import Q1_MIN
 
@@ -34,8 +44,11 @@ from gmctl.tolerances import Q1_MIN
 FEASIBILITY_TOL = 1e-9
 #: A candidate normal shorter than this (relative to the longest of its pattern) is undefined.
 NORM_RTOL = 1e-12
-#: G with a relative inversion residual above this is ill conditioned: the row goes to qhull.
+#: G with a relative inversion residual above this is ill conditioned: the row goes to qhull. So
+#: does a G whose expected residual (machine precision x its condition number, estimated in the
+#: 1-norm) is above it: an exactly singular G can come out of the inversion with a small residual.
 INVERSE_TOL = 1e-8
+_EPS = float(np.finfo(float).eps)
 
 
 #: (a, b, c) orders of the pattern "a whole, an edge of b, a vertex of c", and the pairs (a, b)
@@ -100,7 +113,7 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
     n = origins.shape[0]
     e = int(edges)
     tol = FEASIBILITY_TOL
-    u, v, u_prev, u_next = _polygon(e)
+    u, v = _polygon(e)[:2]
 
     G = spans.transpose(0, 1, 3, 2).reshape(n, 6, 6)                        # rows: A_1^T, A_2^T, A_3^T
     with np.errstate(all="ignore"):
@@ -117,7 +130,8 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
                 except np.linalg.LinAlgError:
                     pass
         residual = np.abs(G @ H - np.eye(6)).max(axis=(1, 2))
-    bad |= ~(residual < INVERSE_TOL)
+        condition = np.abs(G).sum(axis=1).max(axis=1) * np.abs(H).sum(axis=1).max(axis=1)
+    bad |= ~(residual < INVERSE_TOL) | ~(_EPS * condition < INVERSE_TOL)
     H = np.where(bad[:, None, None], 0.0, H)
     Hk = H.reshape(n, 6, 3, 2).transpose(0, 2, 1, 3)                        # (N, 3, 6, 2): y = sum H_k g_k
     h = Hk @ v.T                                                            # (N, 3, 6, E): H_k v_j
@@ -128,43 +142,55 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
     d = (h * h).sum(axis=2)                                                 # |H_k v_j|^2  (N, 3, E)
     ht = h.transpose(0, 1, 3, 2)                                            # (N, 3, E, 6)
     nearest = np.full(n, np.inf)        # smallest signed distance over the supporting candidates
+    winner = np.zeros(n, dtype=np.intp)  # and its candidate (numbered as in _facet_table)
+    row_index = np.arange(n)
 
     def record(det: np.ndarray, side_low: np.ndarray, side_high: np.ndarray, norm2: np.ndarray,
-               scale: np.ndarray) -> None:
+               scale: np.ndarray, first: int) -> None:
         """Fold candidates (hyperplane n . w = det, |n|^2 = norm2) into ``nearest``.
 
         ``side_low``: every wrench has n . w <= det; ``side_high``: every one has n . w >= det.
         The origin's signed distance is det / |n| on the low side, -det / |n| on the high side.
+        ``first``: the number of this pattern's first candidate.
         """
         posed = norm2 > (NORM_RTOL * scale) ** 2
-        length = np.sqrt(np.where(posed, norm2, 1.0))
-        low = np.where(posed & side_low, det / length, np.inf)
-        high = np.where(posed & side_high, -det / length, np.inf)
-        np.minimum(nearest, np.minimum(low, high).reshape(n, -1).min(axis=1), out=nearest)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            signed = det / np.sqrt(norm2)              # inf or nan only where not posed
+        low = np.where(posed & side_low, signed, np.inf).reshape(n, -1)
+        high = np.where(posed & side_high, -signed, np.inf).reshape(n, -1)
+        distance = np.minimum(low, high)
+        best = distance.argmin(axis=1)
+        value = distance[row_index, best]
+        better = value < nearest
+        nearest[better] = value[better]
+        winner[better] = first + best[better]
 
     # ---- an edge of every polygon. In the polar form g_k = beta_k v_jk, beta = 1 - s and
     # (I + C) s = C 1 with C_mk = P[m, k, j_k]; column k of I + C is c_k(j_k) = e_k + P[:, k, j_k].
     # Cramer's rule: beta_0 = det[1, c_1, c_2] / det[c_0, c_1, c_2], ... Kept homogeneous: the
     # hyperplane is n . w = det with n = sum_k num_k H_k v_jk, num_k = det beta_k, and wrench l of
     # polygon m has n . w - det = num_m (v_jm . u_l - 1): all on the low side iff every num_k >= 0.
-    cols = np.eye(3)[None, :, :, None] + P.transpose(0, 2, 1, 3)           # (N, k, 3, E): c_k(j)
-    c0, c1, c2 = (cols[:, k].transpose(0, 2, 1) for k in range(3))         # (N, E, 3) each
-    x12 = cross_product(c1[:, :, None, :], c2[:, None, :, :])                     # (N, E1, E2, 3)
-    det = (c0 @ x12.reshape(n, e * e, 3).transpose(0, 2, 1)).reshape(n, e, e, e)   # (N, E0, E1, E2)
-    ones = np.ones(3)
-    num0 = x12.sum(axis=-1)[:, None, :, :]                                 # (N, 1, E1, E2)
-    num1 = (c0 @ cross_product(ones, c2).transpose(0, 2, 1))[:, :, None, :]       # (N, E0, 1, E2)
-    num2 = (c0 @ cross_product(c1, ones).transpose(0, 2, 1))[:, :, :, None]       # (N, E0, E1, 1)
-    norm2 = (num0**2 * d[:, 0, :, None, None] + num1**2 * d[:, 1, None, :, None]
-             + num2**2 * d[:, 2, None, None, :]
-             + 2 * num0 * num1 * (ht[:, 0] @ h[:, 1])[:, :, :, None]
-             + 2 * num0 * num2 * (ht[:, 0] @ h[:, 2])[:, :, None, :]
-             + 2 * num1 * num2 * (ht[:, 1] @ h[:, 2])[:, None, :, :])
-    num0 = np.broadcast_to(num0, det.shape)
-    slack = tol * np.maximum(np.maximum(np.abs(num0), np.abs(num1)), np.abs(num2))
+    # With c_k(E) = (1, 1, 1) appended, one tensor of triple products c0 . (c1 x c2) holds det
+    # (every j_k < E) and the numerators (one j_k = E), as in polygon_q1_one.
+    const = _constants(e)
+    cols = np.concatenate([const["eye3"] + P.transpose(0, 2, 1, 3), np.ones((n, 3, 3, 1))], axis=3)
+    c0, c1, c2 = cols.transpose(1, 0, 3, 2)                                # (N, E + 1, 3) each
+    x12 = c2[:, None] @ (c1 @ const["levi_civita"]).reshape(n, e + 1, 3, 3)   # (N, E1 + 1, E2 + 1, 3)
+    triple = (c0 @ x12.reshape(n, -1, 3).transpose(0, 2, 1)).reshape(n, e + 1, e + 1, e + 1)
+    det = triple[:, :e, :e, :e]                                            # (N, E0, E1, E2)
+    num0 = triple[:, e:, :e, :e]                                           # (N, 1, E1, E2)
+    num1 = triple[:, :e, e:, :e]                                           # (N, E0, 1, E2)
+    num2 = triple[:, :e, :e, e:]                                           # (N, E0, E1, 1)
+    g01, g02, g12 = (2.0 * (ht[:, k] @ h[:, m]) for k, m in ((0, 1), (0, 2), (1, 2)))   # (N, E, E)
+    norm2 = (num0 * num0 * d[:, 0, :, None, None] + num1 * num1 * d[:, 1, None, :, None]
+             + num2 * num2 * d[:, 2, None, None, :]
+             + num0 * (num1 * g01[:, :, :, None] + num2 * g02[:, :, None, :]) + num1 * num2 * g12[:, None, :, :])
+    # every numerator >= -tol max_k |num_k| iff the smallest is >= -tol times the largest (and the
+    # mirror image): the largest |num_k| is either the largest or minus the smallest numerator
+    lowest = np.minimum(np.minimum(num0, num1), num2)
+    highest = np.maximum(np.maximum(num0, num1), num2)
     scale = np.sqrt(np.maximum(norm2.reshape(n, -1).max(axis=1), 1e-300))[:, None, None, None]
-    record(det, (num0 >= -slack) & (num1 >= -slack) & (num2 >= -slack),
-           (num0 <= slack) & (num1 <= slack) & (num2 <= slack), norm2, scale)
+    record(det, lowest >= -tol * highest, highest <= -tol * lowest, norm2, scale, 0)
 
     # ---- polygon a whole (g_a = 0, s_a = 1), an edge j of b (g_b = beta v_j), a vertex l of c
     # (s_c + z . u_l = 1, z = g_c): a 3 x 3 system in (beta, z) per (j, l), by Cramer's rule,
@@ -172,23 +198,20 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
     # maximises num_z . u over polygon c; high side: num_beta <= 0 and l minimises it.
     # All six (a, b, c) orders at once: arrays (N, 6, E_j, E_l).
     a, b, c = _ORDERS.T
-    m00, m10, m20 = (x[:, :, :, None] for x in (P[:, a, b], 1.0 + P[:, b, b], P[:, c, b]))  # (N, 6, E, 1)
-    qa, qb, qc = Q[:, a, c], Q[:, b, c], Q[:, c, c]                                       # (N, 6, 2)
-    m01, m02 = qa[:, :, 0, None, None], qa[:, :, 1, None, None]                           # (N, 6, 1, 1)
-    m11, m12 = qb[:, :, 0, None, None], qb[:, :, 1, None, None]
-    m21 = qc[:, :, 0, None, None] + u[:, 0]                                               # (N, 6, 1, E)
-    m22 = qc[:, :, 1, None, None] + u[:, 1]
-    minor0 = m11 * m22 - m12 * m21
-    minor1 = m01 * m22 - m02 * m21
-    minor2 = m01 * m12 - m02 * m11
-    det = m00 * minor0 - m10 * minor1 + m20 * minor2                                      # (N, 6, E, E)
-    # right-hand side (1, 1, 1) in place of one column at a time
-    num_beta = (minor0 - minor1 + minor2) + np.zeros_like(det)
-    z0 = m00 * (m22 - m12) - m10 * (m22 - m02) + m20 * (m12 - m02)
-    z1 = m00 * (m11 - m21) - m10 * (m01 - m21) + m20 * (m01 - m11)
-    # num_z . (u_l - u_l-1) and num_z . (u_l - u_l+1): vertex l maximises num_z . u where both >= 0
-    rise = z0 * (u[:, 0] - u_prev[:, 0]) + z1 * (u[:, 1] - u_prev[:, 1])
-    fall = z0 * (u[:, 0] - u_next[:, 0]) + z1 * (u[:, 1] - u_next[:, 1])
+    # The system's column 0 (m_r0 = P[r, b] + [r = b], r = a, b, c) varies with j; every minor is
+    # affine in u_l and linear in the features (q_a, q_b, q_c = Q[r, c] and their 2-D cross
+    # products): det, the numerators (num_beta, z0, z1) and num_z . (u_l - u_l-1), num_z . (u_l -
+    # u_l+1) (rise, fall: vertex l maximises num_z . u where both >= 0) are each
+    # sum_r m_r0(j) R_r(l), two matmuls for all of them (as in polygon_q1_one).
+    const = _constants(e)
+    column = (P[:, const["order_abc"], const["order_b"]] + const["order_b_plus"]).transpose(0, 1, 3, 2)  # (N, 6, E, 3)
+    q = Q[:, const["order_abc"], const["order_c"]]                                      # (N, 6, 3, 2): Q[r, c]
+    cross2 = q @ (q @ const["perp"]).transpose(0, 1, 3, 2)                              # (N, 6, 3, 3)
+    features = np.concatenate([q.reshape(n, 6, 6), cross2.reshape(n, 6, 9)], axis=2)
+    rows = ((features @ const["minor_map"] + const["minor_bias"]).reshape(n, 6, 3, 9)
+            @ const["minor_basis"])                                                     # (N, 6, 3, 5 E)
+    det, z0, z1, rise, fall = (column @ rows).reshape(n, 6, e, 5, e).transpose(3, 0, 1, 2, 4)  # (N, 6, E, E)
+    num_beta = rows[..., :e].sum(axis=2)[:, :, None, :]                                 # (N, 6, 1, E)
     zslack = tol * (np.abs(z0) + np.abs(z1))
     is_max = (rise >= -zslack) & (fall >= -zslack)
     is_min = (rise <= zslack) & (fall <= zslack)
@@ -201,7 +224,7 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
              + gram[:, :, 1, 1, None, None] * z1**2)
     bslack = tol * np.abs(num_beta)
     scale = np.sqrt(np.maximum(norm2.reshape(n, 6, -1).max(axis=2), 1e-300))[:, :, None, None]
-    record(det, (num_beta >= -bslack) & is_max, (num_beta <= bslack) & is_min, norm2, scale)
+    record(det, (num_beta >= -bslack) & is_max, (num_beta <= bslack) & is_min, norm2, scale, e**3)
 
     # ---- polygons a and b whole: q_ac . z = q_bc . z = 1 for z = g_c; homogeneous num_z.
     # Wrench l of c has n . w - det = Q_cc . num_z + num_z . u_l - det. The three pairs at once.
@@ -215,10 +238,16 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
     Hc = Hk[:, c]
     along_h = (Hc @ z[..., None])[..., 0]                                  # H_c num_z
     norm2 = (along_h * along_h).sum(axis=-1)
-    record(det, along.max(axis=-1) <= slack, along.min(axis=-1) >= -slack, norm2,
-           np.sqrt(np.maximum(norm2, 1e-300)))
+    # |num_z| <= |q_a| + |q_b|, so |n| <= |H_c| (|q_a| + |q_b|): a normal far below that bound
+    # comes from q_a = q_b (coinciding equations, no facet), its direction is round-off
+    bound = np.sqrt((Hc * Hc).sum(axis=(-2, -1))) * (np.abs(qa).sum(axis=-1) + np.abs(qb).sum(axis=-1))
+    record(det, along.max(axis=-1) <= slack, along.min(axis=-1) >= -slack, norm2, bound, e**3 + 6 * e * e)
 
     needs_hull = bad | ~np.isfinite(nearest)
+    inside = np.flatnonzero(~needs_hull & (nearest > 0.0) & (_EPS * condition * condition > POLISH_ERROR))
+    if inside.size:
+        parts = np.concatenate([origins[inside, :, None, :], spans[inside].transpose(0, 1, 3, 2)], axis=2)
+        nearest[inside] = polish_distance(parts.reshape(-1, 9, 6), winner[inside], nearest[inside], e)
     q1 = np.where(needs_hull, 0.0, np.maximum(nearest, 0.0))
     return q1, needs_hull
 
@@ -244,3 +273,308 @@ def exact_q1_rows(wrenches: np.ndarray, edges: int, chunk: int = 64) -> tuple[np
         q1[part], needs_hull[part] = polygon_q1(origins, spans, edges)
     q1[q1 < Q1_MIN] = 0.0
     return q1, needs_hull
+
+
+#: The Levi-Civita symbol eps[a, b, c]: (x cross y)_c = sum_ab eps_abc x_a y_b.
+LEVI_CIVITA = np.zeros((3, 3, 3))
+LEVI_CIVITA[0, 1, 2] = LEVI_CIVITA[1, 2, 0] = LEVI_CIVITA[2, 0, 1] = 1.0
+LEVI_CIVITA[0, 2, 1] = LEVI_CIVITA[2, 1, 0] = LEVI_CIVITA[1, 0, 2] = -1.0
+
+# The minors of the "whole, edge, vertex" system (polygon_q1, rows r = a, b, c) as coefficients of
+# (1, u0, u1) per block (det, z0, z1), linear in the features f = (q_a, q_b, q_c, q_i x q_j for
+# i, j = a, b, c): coefficients = f @ _MINOR_MAP + _MINOR_BIAS, column r * 9 + block * 3 + t.
+_MINOR_MAP = np.zeros((15, 27))
+_MINOR_BIAS = np.zeros(27)
+_QA0, _QA1, _QB0, _QB1, _QC0, _QC1 = range(6)
+_XBC, _XAC, _XAB = 6 + 3 * 1 + 2, 6 + 3 * 0 + 2, 6 + 3 * 0 + 1
+for _r, _block, _t, _feature, _sign in [
+        (0, 0, 0, _XBC, 1), (0, 0, 1, _QB1, -1), (0, 0, 2, _QB0, 1),                 # minor0
+        (1, 0, 0, _XAC, -1), (1, 0, 1, _QA1, 1), (1, 0, 2, _QA0, -1),                # -minor1
+        (2, 0, 0, _XAB, 1),                                                          # minor2
+        (0, 1, 0, _QC1, 1), (0, 1, 0, _QB1, -1), (1, 1, 0, _QA1, 1), (1, 1, 0, _QC1, -1),
+        (2, 1, 0, _QB1, 1), (2, 1, 0, _QA1, -1),                                     # z0
+        (0, 2, 0, _QB0, 1), (0, 2, 0, _QC0, -1), (1, 2, 0, _QC0, 1), (1, 2, 0, _QA0, -1),
+        (2, 2, 0, _QA0, 1), (2, 2, 0, _QB0, -1)]:                                    # z1
+    _MINOR_MAP[_feature, _r * 9 + _block * 3 + _t] += _sign
+for _r, _block, _t, _sign in [(0, 1, 2, 1), (1, 1, 2, -1), (0, 2, 1, -1), (1, 2, 1, 1)]:
+    _MINOR_BIAS[_r * 9 + _block * 3 + _t] = _sign
+
+
+def _minor_basis(u: np.ndarray, u_prev: np.ndarray, u_next: np.ndarray) -> np.ndarray:
+    """(9, 5 E): coefficients (block, t) of (1, u0, u1) to det, z0, z1, rise, fall at each vertex l."""
+    e = u.shape[0]
+    ones_u = np.concatenate([np.ones((1, e)), u.T])                    # (3, E): (1, u0_l, u1_l)
+    rise, fall = (u - u_prev).T, (u - u_next).T                         # (2, E)
+    basis = np.zeros((3, 3, 5, e))
+    for block in range(3):
+        basis[block, :, block] = ones_u
+    for axis in range(2):
+        basis[1 + axis, :, 3] = ones_u * rise[axis]
+        basis[1 + axis, :, 4] = ones_u * fall[axis]
+    return basis.reshape(9, 5 * e)
+
+
+#: A polished distance further than this (relative) from the polygon method's is not used.
+POLISH_RTOL = 1e-6
+#: Polish where the expected relative error of the polygon method, machine precision x cond(G)^2
+#: (cond estimated in the 1-norm), is above this (cond(G) above about 70).
+POLISH_ERROR = 1e-12
+
+
+@functools.lru_cache(maxsize=8)
+def _facet_table(edges: int) -> tuple[np.ndarray, np.ndarray]:
+    """The six equations of every candidate facet ``y . w = 1`` of polygon_q1, as row selections.
+
+    Candidates are numbered as the methods fold them: edge/edge/edge (E^3, j0 j1 j2 in C
+    order), whole/edge/vertex (6 E^2: order, j, l) and whole/whole (3 pairs). With the parts
+    ``X`` (9, 6) of a set, rows (o_k, A_k^T) of each contact k, a candidate's system is
+    ``(S @ X) y = r``: a vertex u_i of polygon k gives the row o_k + A_k u_i (r = 1), a whole
+    polygon gives o_k (r = 1) and A_k^T (r = 0).
+
+    Returns
+    -------
+    selection : ndarray, shape (C, 6, 9)
+    rhs : ndarray, shape (C, 6)
+    """
+    u = _polygon(edges)[0]
+    e = edges
+
+    def vertices(system: np.ndarray, row: int, k: int, index: np.ndarray) -> None:
+        system[:, row, 3 * k] = 1.0
+        system[:, row, 3 * k + 1:3 * k + 3] = u[index % e]
+
+    def whole(system: np.ndarray, row: int, k: int) -> None:
+        for t in range(3):
+            system[:, row + t, 3 * k + t] = 1.0
+
+    edge_edge_edge = np.zeros((e**3, 6, 9))
+    j = np.indices((e, e, e)).reshape(3, -1)                           # j0, j1, j2 in C order
+    for k in range(3):
+        vertices(edge_edge_edge, 2 * k, k, j[k])
+        vertices(edge_edge_edge, 2 * k + 1, k, j[k] + 1)
+    whole_edge_vertex = np.zeros((6, e * e, 6, 9))
+    j, l = np.indices((e, e)).reshape(2, -1)
+    for order, (a, b, c) in enumerate(_ORDERS):
+        whole(whole_edge_vertex[order], 0, a)
+        vertices(whole_edge_vertex[order], 3, b, j)
+        vertices(whole_edge_vertex[order], 4, b, j + 1)
+        vertices(whole_edge_vertex[order], 5, c, l)
+    whole_whole = np.zeros((3, 6, 9))
+    for pair, (a, b, _) in enumerate(_PAIRS):
+        whole(whole_whole[pair:pair + 1], 0, a)
+        whole(whole_whole[pair:pair + 1], 3, b)
+    selection = np.concatenate([edge_edge_edge, whole_edge_vertex.reshape(-1, 6, 9), whole_whole])
+    rhs = np.ones((len(selection), 6))
+    rhs[e**3:, 1:3] = 0.0                                              # A_a^T y = 0
+    rhs[-3:, 4:6] = 0.0                                                # A_b^T y = 0
+    return selection, rhs
+
+
+def polish_distance(parts: np.ndarray, winner: np.ndarray, nearest: np.ndarray, edges: int) -> np.ndarray:
+    """The distance of each set's nearest facet recomputed from its own six equations.
+
+    The polygon method's distances go through ``G^-1`` and lose about ``cond(G)^2`` times the
+    machine precision (1e-9 relative for cond 3000); solving the facet's equations in the
+    wrenches themselves is as accurate as the facet's geometry allows (as qhull's).
+
+    Parameters
+    ----------
+    parts : ndarray, shape (N, 9, 6)
+        Rows o_k, A_k^T (2 rows) of each contact k.
+    winner : ndarray of int, shape (N,)
+        The nearest candidate of each set (numbered as in :func:`_facet_table`).
+    nearest : ndarray, shape (N,)
+        Its distance by the polygon method (positive).
+    edges : int
+
+    Returns
+    -------
+    distance : ndarray, shape (N,)
+        The recomputed distance where it is finite and within ``POLISH_RTOL`` of ``nearest``,
+        else ``nearest``.
+    """
+    selection, rhs = _facet_table(edges)
+    system = selection[winner] @ parts                                  # (N, 6, 6)
+    right = rhs[winner][..., None]                                      # (N, 6, 1)
+    with np.errstate(all="ignore"):
+        try:
+            y = np.linalg.solve(system, right)[..., 0]
+        except np.linalg.LinAlgError:
+            y = np.full(right.shape[:2], np.nan)
+            for row in range(len(y)):
+                try:
+                    y[row] = np.linalg.solve(system[row], right[row])[:, 0]
+                except np.linalg.LinAlgError:
+                    pass
+        distance = 1.0 / np.sqrt((y * y).sum(axis=-1))
+    good = np.isfinite(distance) & (np.abs(distance - nearest) <= POLISH_RTOL * nearest)
+    return np.where(good, distance, nearest)
+
+
+# LAPACK's gesv without np.linalg.inv's wrapping (which costs more than the solve of one 6 x 6)
+_solve = lapack.dgesv
+
+
+@functools.lru_cache(maxsize=8)
+def _constants(edges: int) -> dict[str, np.ndarray]:
+    """Per-``edges`` constants of :func:`polygon_q1` and :func:`polygon_q1_one` (built once)."""
+    u, v, u_prev, u_next = _polygon(edges)
+    b, c = _ORDERS[:, 1], _ORDERS[:, 2]
+    pc = _PAIRS[:, 2]
+    return {
+        "vT_ext": np.concatenate([v.T, np.zeros((2, 1))], axis=1),        # (2, E + 1): v_j, then 0
+        "eye3_ext": np.concatenate([np.eye(3)[:, :, None].repeat(edges, axis=2), np.ones((3, 3, 1))],
+                                   axis=2),                               # (3, 3, E + 1): e_k, then 1
+        "levi_civita": LEVI_CIVITA.reshape(3, 9),                         # x . eps[a, b, c] -> [b, c]
+        "eye3": np.eye(3)[:, :, None],                                    # (3, 3, 1): e_k for every j
+        "u": u,
+        "order_b": b[:, None], "order_abc": _ORDERS,                      # index Pt[b, (a, b, c)]
+        "order_c": c[:, None], "order_b_plus": np.array([0.0, 1.0, 0.0])[None, :, None],
+        "order_b_flat": b, "order_c_flat": c,
+        "pair_c": pc[:, None], "pair_abc": _PAIRS,
+        "pair_c_flat": pc,
+        "eye6": np.eye(6),
+        "minor_map": _MINOR_MAP, "minor_bias": _MINOR_BIAS,
+        "minor_basis": _minor_basis(u, u_prev, u_next),
+        "perp": np.array([[0.0, -1.0], [1.0, 0.0]]),
+    }
+
+
+def polygon_q1_one(origins: np.ndarray, tangent_wrenches: np.ndarray, edges: int) -> tuple[float, bool]:
+    """:func:`polygon_q1` of ONE three-contact set, with arrays of one dimension fewer.
+
+    The same candidates and tests as :func:`polygon_q1` (see there and the module docstring);
+    written for a single set because the numpy calls, not the arithmetic, take the time there:
+    no per-row bookkeeping, the facet normals formed directly rather than through Gram products,
+    and the per-``edges`` constants cached.
+
+    Parameters
+    ----------
+    origins : ndarray, shape (3, 6)
+        Wrench of each contact's unit normal force (the polygon's centre).
+    tangent_wrenches : ndarray, shape (6, 6)
+        ``G``: rows ``A_1^T, A_2^T, A_3^T``, i.e. the wrenches of ``mu t1`` and ``mu t2`` of
+        contact 1, then of contact 2, then 3.
+    edges : int
+        Vertices E of each polygon.
+
+    Returns
+    -------
+    q1 : float
+        Distance from the origin to the nearest facet (0.0 when the origin is outside or on
+        the hull; ``Q1_MIN`` not applied); meaningless where ``needs_hull``.
+    needs_hull : bool
+        The method cannot decide this set (ill-conditioned G, no facet found).
+    """
+    e = int(edges)
+    const = _constants(e)
+    tol = FEASIBILITY_TOL
+    G = tangent_wrenches
+    H, info = _solve(G, const["eye6"])[2:]                    # LAPACK gesv, as np.linalg.inv
+    if info != 0:
+        return 0.0, True
+    if not np.abs(G @ H - const["eye6"]).max() < INVERSE_TOL:
+        return 0.0, True
+    condition = float(np.abs(G).sum(axis=0).max() * np.abs(H).sum(axis=0).max())
+    if not _EPS * condition < INVERSE_TOL:
+        return 0.0, True
+    Hk = H.reshape(6, 3, 2).transpose(1, 0, 2)                 # (3, 6, 2): y = sum_k H_k g_k
+    h_ext = Hk @ const["vT_ext"]                               # (3, 6, E + 1): H_k v_j, then 0
+    hv = h_ext[:, :, :e].transpose(0, 2, 1)                    # (3, E, 6)
+    Pt = origins @ h_ext[:, :, :e]                             # (3, 3, E): [k, m, j] = o_m . H_k v_j
+    Qt = origins @ Hk                                          # (3, 3, 2): [k, m] = H_k^T o_m
+
+    def fold(det: np.ndarray, low: np.ndarray, high: np.ndarray, norm2: np.ndarray,
+             floor2: np.ndarray | float) -> tuple[float, int]:
+        """Smallest signed distance of the candidates ``n . w = det`` on their supporting side.
+
+        ``low``: every wrench has n . w <= det (distance det / |n|); ``high``: n . w >= det
+        (distance -det / |n|). Candidates with ``|n|^2 <= floor2`` are undefined and skipped.
+        Returns the distance and the candidate's flat index.
+        """
+        posed = norm2 > floor2
+        signed = det / np.sqrt(norm2)                          # inf or nan only where not posed
+        distance = np.minimum(np.where(posed & low, signed, np.inf), np.where(posed & high, -signed, np.inf))
+        best = int(distance.argmin())
+        return float(distance.flat[best]), best
+
+    with np.errstate(all="ignore"):
+        # ---- an edge of every polygon (as in polygon_q1): columns c_k(j) = e_k + P[:, k, j], and
+        # c_k(E) = (1, 1, 1), so that one tensor of triple products holds det (j_k < E) and the
+        # Cramer numerators (one index E: the right-hand side in place of that column)
+        cols = (origins @ h_ext + const["eye3_ext"]).transpose(0, 2, 1)   # (3, E + 1, 3): [k, j] = c_k(j)
+        c0, c1, c2 = cols
+        x12 = c2 @ (c1 @ const["levi_civita"]).reshape(e + 1, 3, 3)       # (E1 + 1, E2 + 1, 3): c1 x c2
+        triple = (c0 @ x12.reshape(-1, 3).T).reshape(e + 1, e + 1, e + 1)  # c0 . (c1 x c2)
+        det = triple[:e, :e, :e]
+        num0 = triple[e:, :e, :e]                                          # (1, E1, E2)
+        num1 = triple[:e, e:, :e]                                          # (E0, 1, E2)
+        num2 = triple[:e, :e, e:]                                          # (E0, E1, 1)
+        normal = (num0[..., None] * hv[0][:, None, None, :] + num1[..., None] * hv[1][None, :, None, :]
+                  + num2[..., None] * hv[2][None, None, :, :])  # (E0, E1, E2, 6)
+        norm2 = np.einsum("ijkd,ijkd->ijk", normal, normal)
+        lowest = np.minimum(np.minimum(num0, num1), num2)
+        highest = np.maximum(np.maximum(num0, num1), num2)
+        floor2 = NORM_RTOL**2 * max(norm2.max(), 1e-300)
+        nearest, winner = fold(det, lowest >= -tol * highest, highest <= -tol * lowest, norm2, floor2)
+
+        # ---- polygon a whole, an edge j of b, a vertex l of c; the six orders, arrays (6, E_j, E_l)
+        # The 3 x 3 system of polygon_q1, column 0 (m_r0, r = a, b, c) varying with j, and every
+        # minor affine in u_l: det, the numerators z0, z1 and their rise and fall (num_z . (u_l -
+        # u_l-1), num_z . (u_l - u_l+1)) are each sum_r m_r0(j) R_r(l) with R linear in the
+        # features (q_a, q_b, q_c and their 2-D cross products) times (1, u_l): two matmuls.
+        column = (Pt[const["order_b"], const["order_abc"]] + const["order_b_plus"]).transpose(0, 2, 1)  # (6, E, 3)
+        q = Qt[const["order_c"], const["order_abc"]]                           # (6, 3, 2): Q[a|b|c, c]
+        cross2 = q @ (q @ const["perp"]).transpose(0, 2, 1)                    # (6, 3, 3): q_i x q_j
+        features = np.concatenate([q.reshape(6, 6), cross2.reshape(6, 9)], axis=1)
+        rows = ((features @ const["minor_map"] + const["minor_bias"]).reshape(6, 3, 9)
+                @ const["minor_basis"])                                         # (6, 3, 5 E): R_r(l)
+        blocks = (column @ rows).reshape(6, e, 5, e)                           # (6, E_j, 5, E_l)
+        det, z0, z1, rise, fall = blocks.transpose(2, 0, 1, 3)
+        num_beta = rows[:, :, :e].sum(axis=1)[:, None, :]                      # (6, 1, E)
+        zslack = tol * (np.abs(z0) + np.abs(z1))
+        Hc = Hk[const["order_c_flat"]]                                         # (6, 6, 2)
+        normal = (num_beta[..., None] * hv[const["order_b_flat"]][:, :, None, :]
+                  + z0[..., None] * Hc[:, None, None, :, 0] + z1[..., None] * Hc[:, None, None, :, 1])
+        norm2 = np.einsum("ojld,ojld->ojl", normal, normal)                    # (6, E, E)
+        bslack = tol * np.abs(num_beta)
+        floor2 = NORM_RTOL**2 * np.maximum(norm2.max(axis=(1, 2)), 1e-300)[:, None, None]
+        low = (num_beta >= -bslack) & (rise >= -zslack) & (fall >= -zslack)
+        high = (num_beta <= bslack) & (rise <= zslack) & (fall <= zslack)
+        distance, best = fold(det, low, high, norm2, floor2)
+        if distance < nearest:
+            nearest, winner = distance, e**3 + best
+
+        # ---- polygons a and b whole (the three pairs): q_ac . z = q_bc . z = 1 for z = g_c
+        q = Qt[const["pair_c"], const["pair_abc"]]                             # (3, 3, 2)
+        qa, qb, qc = q[:, 0], q[:, 1], q[:, 2]
+        det = qa[:, 0] * qb[:, 1] - qa[:, 1] * qb[:, 0]                        # (3,)
+        z = (qb - qa) @ const["perp"]                                          # (3, 2): (qb1 - qa1, qa0 - qb0)
+        offset = (qc * z).sum(axis=-1) - det
+        along = z @ const["u"].T + offset[:, None]                             # (3, E): n . w - det
+        slack = tol * (np.abs(z).sum(axis=-1) + np.abs(offset))
+        Hc = Hk[const["pair_c_flat"]]                                          # (3, 6, 2)
+        along_h = (Hc @ z[:, :, None])[..., 0]                                 # (3, 6): H_c num_z
+        norm2 = (along_h * along_h).sum(axis=-1)
+        # as in polygon_q1: undefined (q_a = q_b) far below |n| <= |H_c| (|q_a| + |q_b|)
+        bound = np.sqrt((Hc * Hc).sum(axis=(1, 2))) * (np.abs(qa).sum(axis=-1) + np.abs(qb).sum(axis=-1))
+        distance, best = fold(det, along.max(axis=-1) <= slack, along.min(axis=-1) >= -slack,
+                              norm2, NORM_RTOL**2 * bound * bound)
+        if distance < nearest:
+            nearest, winner = distance, e**3 + 6 * e * e + best
+    if not np.isfinite(nearest):
+        return 0.0, True
+    if nearest <= 0.0:
+        return 0.0, False
+    if not _EPS * condition * condition > POLISH_ERROR:
+        return nearest, False
+    # polish_distance for one set
+    selection, rhs = _facet_table(e)
+    parts = np.concatenate([origins[:, None, :], G.reshape(3, 2, 6)], axis=1).reshape(9, 6)
+    y, info = _solve(selection[winner] @ parts, rhs[winner])[2:]
+    norm2 = float(y @ y)
+    if info == 0 and norm2 > 0.0:
+        polished = 1.0 / math.sqrt(norm2)
+        if math.isfinite(polished) and abs(polished - nearest) <= POLISH_RTOL * nearest:
+            return polished, False
+    return nearest, False
