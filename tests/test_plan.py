@@ -207,3 +207,17 @@ def test_planner_settings_refuse_bad_values(objects, forest):
         planner.plan(-1, seed=0)
     with pytest.raises(InputError, match="heuristic"):
         GraspPlanner(objects["box"], forest, "svm")
+
+
+@pytest.mark.parametrize("name", ["rivella", "box"])
+def test_remembered_realisations_give_the_same_grasps(objects, forest, name):
+    """Repeated contacts are answered from the planner's memory: the records stay the same."""
+    records = {}
+    hits = {}
+    for remember in (True, False):
+        with GraspPlanner(objects[name], forest, "forest", generation=0) as planner:
+            planner.remember_realisations = remember
+            records[remember] = [untimed(r) for r in planner.plan(10, seed=0)]
+            hits[remember] = planner.realisation_hits
+    assert hits[True] > 0 and hits[False] == 0   # repeats happened, and were answered from memory
+    assert records[True] == records[False]

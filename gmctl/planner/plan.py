@@ -15,6 +15,14 @@ Grasp k draws from its own generator, ``SeedSequence(seed, spawn_key=(k,))``, so
 same whatever n. The search's caches (Q1 per contact triple, evaluated level tables) are shared by
 the n grasps of one call: they change the time, never the grasps.
 
+Realisations are remembered too (:meth:`GraspPlanner.realise`): the searches of one call often
+land on the same contacts with the same theta (5 of 20 grasps on rivella repeated an earlier grasp,
+and a re-plan often met a triple that had already failed), and the planner's
+:func:`~gmctl.planner.realise.realise_grasp` is a deterministic function of its inputs as long
+as it draws nothing from the generator (no perturbed restarts). Only such results are kept, so a
+repeat returns what the call would have returned and leaves the generator where the call would
+have left it: exact, the grasps do not change (the tests compare them with and without).
+
 Two options wrap the search and the realisation without changing them:
 
 - ``distinct=True``: no two records of a call share a contact triple (the three HFTS leaves,
@@ -308,6 +316,12 @@ class GraspPlanner:
         self._checker = checker
         self._owned: list = []
         self._space: SearchSpace | None = None
+        #: realisations that drew nothing from the generator, by their inputs (see the module docstring)
+        self._realised: dict[tuple[bytes, ...], Realisation] = {}
+        #: realisations answered from ``_realised``
+        self.realisation_hits = 0
+        #: remember realisations (False: realise every time; the same grasps, slower)
+        self.remember_realisations = True
 
     # -------------------------------------------------------------- resources
     @property
@@ -379,8 +393,7 @@ class GraspPlanner:
         if self._realise_override is not None:
             realisation = self._realise_override(positions, normals, theta0, self.obj, rng=rng)
         else:
-            realisation = realise_grasp(positions, normals, theta0, self.obj, rng=rng, scene=self.scene,
-                                        checker=self.checker, settings=self.settings.realisation)
+            realisation = self._planner_realisation(positions, normals, theta0, rng)
         if self.region is not None:
             realisation = judged_in_region(realisation, positions, self.region)
         if self.support is None or not realisation.valid:
@@ -388,6 +401,26 @@ class GraspPlanner:
         if not hand_table_collisions(self.scene, realisation.joints, realisation.pose, self.support):
             return realisation
         return dataclasses.replace(realisation, valid=False, reason=FailureReason.TABLE_COLLISION)
+
+    def _planner_realisation(self, positions: np.ndarray, normals: np.ndarray, theta0: np.ndarray,
+                             rng: np.random.Generator) -> Realisation:
+        """``realise_grasp`` of contacts (3, 3), normals (3, 3) and theta0 (7,), remembered when exact.
+
+        A result is kept only when the call left ``rng`` untouched (no perturbed restarts): it is
+        then a function of the inputs alone (the scene, checker and settings are the planner's),
+        so a later call with the same inputs would return the same and draw nothing either.
+        """
+        key = tuple(np.ascontiguousarray(values, dtype=float).tobytes() for values in (positions, normals, theta0))
+        found = self._realised.get(key) if self.remember_realisations else None
+        if found is not None:
+            self.realisation_hits += 1
+            return dataclasses.replace(found)
+        before = rng.bit_generator.state
+        realisation = realise_grasp(positions, normals, theta0, self.obj, rng=rng, scene=self.scene,
+                                    checker=self.checker, settings=self.settings.realisation)
+        if self.remember_realisations and rng.bit_generator.state == before:
+            self._realised[key] = realisation
+        return dataclasses.replace(realisation)
 
     # -------------------------------------------------------------- planning
     def plan(self, n: int, seed: int) -> Iterator[dict]:
