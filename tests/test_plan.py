@@ -161,6 +161,11 @@ def test_hierarchy_is_cached_in_the_store(tmp_path, objects, forest):
     assert hit
     second = next(plan_grasps(objects["box"], forest, "forest", 1, seed=2, cache=store))
     assert untimed(first) == untimed(second)
+    # the top level's quality table is kept beside it, read back bit for bit (the same grasp above)
+    kept = [path.name for path in (tmp_path / "store" / "cache").iterdir() if path.name.startswith("q1table-")]
+    assert len(kept) == 1
+    without = next(plan_grasps(objects["box"], forest, "forest", 1, seed=2))
+    assert untimed(without) == untimed(second)
 
 
 def test_quality_matches_gmctl_quality(cli, planned, tmp_path):

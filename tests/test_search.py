@@ -8,7 +8,8 @@ import pytest
 from gmctl.errors import InputError, PlanningError
 from gmctl.grasp.code import contact_radius, grasp_code
 from gmctl.grasp.quality import contact_wrenches, ferrari_canny, ferrari_canny_batch, q1_upper_bound
-from gmctl.planner.hfts import HftsParams, build_hierarchy_from_points
+from gmctl.objects import load_object
+from gmctl.planner.hfts import HftsParams, build_hierarchy, build_hierarchy_from_points
 from gmctl.planner.search import DEFAULT_ALPHA, SearchSpace, search_grasp
 
 
@@ -152,3 +153,47 @@ def test_tiny_object_can_be_searched(box, forest):
     result = search_grasp(space, np.random.default_rng(0))
     assert len(set(result.nodes.tolist())) == 3
     assert np.all(np.isfinite(result.positions))
+
+
+class _DictCache:
+    """A quality cache in memory that counts its hits."""
+
+    def __init__(self) -> None:
+        self.entries: dict = {}
+        self.hits = 0
+
+    def cache_get(self, key: str) -> tuple | None:
+        found = self.entries.get(key)
+        self.hits += found is not None
+        return found
+
+    def cache_put(self, key: str, arrays: dict, meta: dict | None = None) -> None:
+        self.entries[key] = ({name: np.array(value) for name, value in arrays.items()}, meta or {})
+
+
+@pytest.mark.parametrize("name", ["rivella", "box"])
+def test_a_kept_top_table_is_the_computed_one_and_gives_the_same_grasps(name, box, box_tree, forest):
+    obj = box if name == "box" else load_object(name)
+    tree = box_tree if name == "box" else build_hierarchy(obj)
+    cache = _DictCache()
+    plain = SearchSpace.for_object(tree, obj, forest, "forest")
+    first = SearchSpace.for_object(tree, obj, forest, "forest", quality_cache=cache)
+    second = SearchSpace.for_object(tree, obj, forest, "forest", quality_cache=cache)
+    tables = [space.top_table() for space in (plain, first, second)]
+    assert len(cache.entries) == 1 and cache.hits == 1   # the first space put it there, the second took it
+    for field in ("valid", "possible", "q_upper", "known", "directions", "reach", "theta"):
+        for table in tables[1:]:
+            np.testing.assert_array_equal(getattr(table, field), getattr(tables[0], field))
+    assert tables[0].possible.sum() > 1000
+    # the rows qhull may be asked about have their wrenches, bit for bit
+    open_rows = tables[0].possible & ~tables[0].known
+    np.testing.assert_array_equal(tables[2].wrenches[open_rows], tables[0].wrenches[open_rows])
+    for seed in range(8):
+        found = [search_grasp(space, np.random.default_rng(seed)) for space in (plain, second)]
+        np.testing.assert_array_equal(found[0].nodes, found[1].nodes)
+        assert found[0].objective == found[1].objective and found[0].quality == found[1].quality
+    # what the quality depends on is in the key: another mu or edges is another table
+    top = (plain.start_nodes,) * 3
+    keys = {SearchSpace.for_object(tree, obj, forest, "forest", **change).quality_key(top, 40)
+            for change in ({}, {"mu": 0.3}, {"edges": 6})}
+    assert len(keys) == 3

@@ -361,8 +361,9 @@ class GraspPlanner:
             Fewer than three contact clusters, or with a support no part high enough above the table.
         """
         if self._space is None:
+            # the store that caches the hierarchy also keeps the top level's quality table
             self._space = region_search_space(self._hierarchy(), self.obj, self.heuristic, self.kind, self.region,
-                                              alpha=self.settings.alpha)
+                                              alpha=self.settings.alpha, quality_cache=self.cache)
         return self._space
 
     def _hierarchy(self) -> Hierarchy:

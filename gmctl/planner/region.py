@@ -52,7 +52,7 @@ from gmctl.hand.model import FINGERTIP_NAMES
 from gmctl.objects import GraspObject
 from gmctl.planner.hfts import HftsParams, Hierarchy, object_surface_points, smooth_mask
 from gmctl.planner.realise import Realisation
-from gmctl.planner.search import LevelTable, SearchSpace
+from gmctl.planner.search import LevelTable, QualityCache, SearchSpace
 
 #: ``--region-fingers``: whose contacts must lie in the region.
 FINGER_CHOICES = ("all", "any", *FINGERTIP_NAMES)
@@ -310,8 +310,9 @@ class RegionSearchSpace(SearchSpace):
         self.reaches = _nodes_reaching(hierarchy, region)
         super().__init__(hierarchy, center, torque_scale, heuristic, kind, alpha=alpha, **kwargs)
 
-    def table(self, lists: Sequence[ArrayLike], bound_iterations: int | None = None) -> LevelTable:
-        table = super().table(lists, bound_iterations)
+    def table(self, lists: Sequence[ArrayLike], bound_iterations: int | None = None,
+              keep_quality: bool = False) -> LevelTable:
+        table = super().table(lists, bound_iterations, keep_quality)
         table.valid &= self.region.satisfied(self.reaches[table.nodes])
         return table
 
@@ -334,11 +335,16 @@ def _nodes_reaching(tree: Hierarchy, region: ContactRegion) -> np.ndarray:
 
 
 def region_search_space(tree: Hierarchy, obj: GraspObject, heuristic: object, kind: str,
-                        region: ContactRegion | None, alpha: float | None = None) -> SearchSpace:
-    """The search space of planning on ``tree`` (built by :func:`restrict_hierarchy`) for ``region``."""
+                        region: ContactRegion | None, alpha: float | None = None,
+                        quality_cache: QualityCache | None = None) -> SearchSpace:
+    """The search space of planning on ``tree`` (built by :func:`restrict_hierarchy`) for ``region``.
+
+    ``quality_cache`` keeps the top-level quality table between plans (:class:`SearchSpace`).
+    """
     if region is None or region.fingers == "all":
-        return SearchSpace.for_object(tree, obj, heuristic, kind, alpha=alpha)
-    return RegionSearchSpace(tree, obj.center_mass, obj.torque_scale, heuristic, kind, region, alpha=alpha)
+        return SearchSpace.for_object(tree, obj, heuristic, kind, alpha=alpha, quality_cache=quality_cache)
+    return RegionSearchSpace(tree, obj.center_mass, obj.torque_scale, heuristic, kind, region, alpha=alpha,
+                             quality_cache=quality_cache)
 
 
 def judged_in_region(realisation: Realisation, positions: np.ndarray, region: ContactRegion) -> Realisation:

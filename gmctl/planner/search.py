@@ -30,13 +30,21 @@ current Gamma. Exact Q1 values are cached per contact triple (up to a cyclic rot
 which Q1 is unchanged) and tables per parent triple, so later attempts and grasps on the same
 object reuse them. The Gamma compared is always exact, so the
 search takes the same steps as one that ran qhull on every proposal.
+
+The top-level table's quality part (which triples can close force, their exact Q1 or bound)
+depends on the hierarchy's top nodes, the object's centre of mass and torque scale, ``mu`` and
+``edges`` only: not on the heuristic, alpha or the seed. Given a ``quality_cache`` (the store,
+which also caches the hierarchy), it is kept there under a key hashed from those inputs, so only
+an object's first plan pays for it (about 0.1 s, 1320 triples). The values come back bit for
+bit, so a search on a cached table takes the same steps (the tests compare them).
 """
 
 from __future__ import annotations
 
+import hashlib
 import time
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, Protocol, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -69,6 +77,22 @@ DEFAULT_ALPHA = dict(defaults.PLANNER_ALPHA)
 #: object and search space, so it can afford a tight bound).
 BOUND_ITERATIONS = 50
 TOP_BOUND_ITERATIONS = 40
+#: Part of the top-level quality cache key: raise it when the cached arrays or their meaning change.
+QUALITY_CACHE_VERSION = 1
+#: The arrays of a table's quality part, as the quality cache holds them.
+_QUALITY_ARRAYS = ("possible", "q_upper", "known", "directions")
+
+
+class QualityCache(Protocol):
+    """Where the top-level quality table is kept (a ``gmctl.store.Store``, as for hierarchies).
+
+    ``cache_get`` returns None on a miss, else the arrays (a dict) or a pair ``(arrays, meta)``.
+    """
+
+    def cache_get(self, key: str) -> Any: ...
+
+    def cache_put(self, key: str, arrays: dict, meta: dict | None = None) -> Any: ...
+
 
 def default_alpha(kind: str) -> float | None:
     """The default alpha of a heuristic kind (None for ``rstar``)."""
@@ -214,12 +238,14 @@ class SearchSpace:
     prune : bool
         Skip qhull for proposals whose bound cannot beat the current Gamma (True). False runs
         qhull on every proposal: slower, and the same grasps (the tests check that).
+    quality_cache : QualityCache, optional
+        Where the top-level table's quality part is kept between plans (module docstring).
     """
 
     def __init__(self, hierarchy: Hierarchy, center: ArrayLike, torque_scale: float, heuristic: Any, kind: str,
                  alpha: float | None = None, mu: float = DEFAULT_MU, edges: int = DEFAULT_EDGES,
                  bound_iterations: int = BOUND_ITERATIONS, top_bound_iterations: int = TOP_BOUND_ITERATIONS,
-                 prune: bool = True) -> None:
+                 prune: bool = True, quality_cache: QualityCache | None = None) -> None:
         self.kind = check_kind(kind)
         self.tree = hierarchy
         self.center = np.asarray(center, float)
@@ -237,6 +263,7 @@ class SearchSpace:
         self.bound_iterations = int(bound_iterations)
         self.top_bound_iterations = int(top_bound_iterations)
         self.prune = bool(prune)
+        self.quality_cache = quality_cache
         self.stats = SearchStats()
         self._q1: dict[tuple[int, int, int], float] = {}
         self._tables: dict[tuple, LevelTable] = {}
@@ -308,7 +335,44 @@ class SearchSpace:
             return np.hstack([code, contact_radius(positions, self.center)[:, None]])
         return code
 
-    def table(self, lists: Sequence[ArrayLike], bound_iterations: int | None = None) -> LevelTable:
+    def top_table(self) -> LevelTable:
+        """The top level's table: all ordered triples of distinct start nodes, its quality part kept
+        in ``quality_cache`` when there is one."""
+        top = self.start_nodes
+        return self.table((top, top, top), bound_iterations=self.top_bound_iterations,
+                          keep_quality=self.quality_cache is not None)
+
+    def quality_key(self, lists: tuple[np.ndarray, ...], iterations: int) -> str:
+        """The quality cache key of a table: a hash of everything its quality part depends on."""
+        digest = hashlib.sha256()
+        for values in lists:
+            digest.update(np.ascontiguousarray(self.tree.position[values], dtype=float).tobytes())
+            digest.update(np.ascontiguousarray(self.tree.normal[values], dtype=float).tobytes())
+            digest.update(b"|")
+        digest.update(np.ascontiguousarray(self.center, dtype=float).tobytes())
+        digest.update(repr((self.torque_scale, self.mu, self.edges, int(iterations), QUALITY_CACHE_VERSION,
+                            self.uses_quality)).encode())
+        return "q1table-" + digest.hexdigest()[:32]
+
+    def _cached_quality(self, key: str, k: int) -> dict | None:
+        """The quality arrays of a table of ``k`` rows from the cache, None on a miss or a foreign entry."""
+        assert self.quality_cache is not None
+        found = self.quality_cache.cache_get(key)
+        if found is None:
+            return None
+        arrays = found[0] if isinstance(found, tuple) else found
+        try:
+            values = {name: np.asarray(arrays[name]) for name in _QUALITY_ARRAYS}
+        except (KeyError, TypeError):
+            return None
+        shapes = {"possible": (k,), "q_upper": (k,), "known": (k,), "directions": (k, 6)}
+        if any(values[name].shape != shape for name, shape in shapes.items()):
+            return None
+        return {"possible": values["possible"].astype(bool), "q_upper": values["q_upper"].astype(float),
+                "known": values["known"].astype(bool), "directions": values["directions"].astype(float)}
+
+    def table(self, lists: Sequence[ArrayLike], bound_iterations: int | None = None,
+              keep_quality: bool = False) -> LevelTable:
         """The (cached) table of the product of three candidate lists.
 
         Parameters
@@ -317,6 +381,8 @@ class SearchSpace:
             Each finger's candidate nodes.
         bound_iterations : int, optional
             Refinement steps of the Q1 bound (default ``self.bound_iterations``).
+        keep_quality : bool
+            Take the quality part from ``quality_cache`` (and put it there when missing).
         """
         arrays = tuple(np.asarray(values, dtype=np.int64) for values in lists)
         key = tuple(tuple(values.tolist()) for values in arrays)
@@ -349,14 +415,31 @@ class SearchSpace:
             reach[rows] = np.where(np.isfinite(reach_rows), reach_rows, np.finfo(float).min / 4)
             if self.uses_quality:
                 start = time.perf_counter()
-                row_wrenches, valid_normals = contact_wrenches(positions, normals, self.center,
-                                                               self.torque_scale, mu=self.mu, edges=self.edges)
-                possible[rows] = possible_from_wrenches(row_wrenches, valid_normals, normals)
-                hopeful = rows[possible[rows]]
-                wrenches[hopeful] = row_wrenches[possible[rows]]
-                if hopeful.size:
-                    iterations = self.bound_iterations if bound_iterations is None else bound_iterations
-                    self._fill_quality(hopeful, wrenches, q_upper, known, directions, iterations)
+                iterations = self.bound_iterations if bound_iterations is None else bound_iterations
+                kept_key = self.quality_key(arrays, iterations) if keep_quality and self.quality_cache else None
+                kept = self._cached_quality(kept_key, k) if kept_key is not None else None
+                if kept is not None:
+                    possible, q_upper, known, directions = (kept[name] for name in _QUALITY_ARRAYS)
+                    # only the rows qhull may still be asked about need their wrenches
+                    open_rows = np.flatnonzero(possible & ~known)
+                    if open_rows.size:
+                        open_nodes = grid[open_rows]
+                        wrenches[open_rows] = contact_wrenches(self.tree.position[open_nodes],
+                                                               self.tree.normal[open_nodes], self.center,
+                                                               self.torque_scale, mu=self.mu, edges=self.edges)[0]
+                else:
+                    row_wrenches, valid_normals = contact_wrenches(positions, normals, self.center,
+                                                                   self.torque_scale, mu=self.mu, edges=self.edges)
+                    possible[rows] = possible_from_wrenches(row_wrenches, valid_normals, normals)
+                    hopeful = rows[possible[rows]]
+                    wrenches[hopeful] = row_wrenches[possible[rows]]
+                    if hopeful.size:
+                        self._fill_quality(hopeful, wrenches, q_upper, known, directions, iterations)
+                    if kept_key is not None:
+                        assert self.quality_cache is not None
+                        self.quality_cache.cache_put(kept_key, {"possible": possible, "q_upper": q_upper, "known": known,
+                                                           "directions": directions},
+                                                     {"rows": int(k), "edges": self.edges, "mu": self.mu})
                 self.stats.time_bound += time.perf_counter() - start
         table = LevelTable(lists=arrays, nodes=grid, valid=valid, reach=reach, theta=theta, possible=possible,
                            q_upper=q_upper, wrenches=wrenches, directions=directions, known=known)
@@ -466,9 +549,8 @@ def search_grasp(space: SearchSpace, rng: np.random.Generator, iterations: int =
     if int(iterations) < 0:
         raise InputError(f"iterations must be >= 0, got {iterations}")
     started = time.perf_counter()
-    top = space.start_nodes
-    n_top = top.shape[0]
-    table = space.table((top, top, top), bound_iterations=space.top_bound_iterations)
+    n_top = space.start_nodes.shape[0]
+    table = space.top_table()
     start = rng.choice(n_top, size=3, replace=False)
     row = int((start[0] * n_top + start[1]) * n_top + start[2])
     proposals = exact = 0
