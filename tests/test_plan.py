@@ -226,3 +226,27 @@ def test_remembered_realisations_give_the_same_grasps(objects, forest, name):
             hits[remember] = planner.realisation_hits
     assert hits[True] > 0 and hits[False] == 0   # repeats happened, and were answered from memory
     assert records[True] == records[False]
+
+
+def test_rstar_quality_is_computed_where_it_decides_and_is_exact(objects, samples):
+    """R*'s search has no Q1: the planner computes it for valid realisations and the kept attempt only."""
+    from gmctl.hand.kinematics import forward_kinematics
+    from gmctl.heuristic.forest import ProbabilisticForest
+
+    tips, pads = forward_kinematics(samples)
+    X = np.hstack([grasp_code(tips, pads), contact_radius(tips, np.zeros(3))[:, None] * 0.2])
+    rstar = ProbabilisticForest(n_trees=4, max_depth=6, random_state=0).fit(X, samples)
+    box = objects["box"]
+    with GraspPlanner(box, rstar, "rstar", PlannerSettings(attempts=4), generation=0) as planner:
+        records = list(planner.plan(6, seed=1))
+        computed = len(planner._qualities)
+    attempts = sum(r["attempts"] for r in records)
+    assert attempts > len(records)            # some attempts failed and were re-planned ...
+    assert computed < attempts                # ... without a Q1 of their contacts
+    for record in records:
+        q = ferrari_canny(np.array(record["positions"]), np.array(record["normals"]), box.center_mass,
+                          box.torque_scale)
+        assert record["quality"] == pytest.approx(q, abs=1e-12)
+        assert record["valid"] == (record["reason"] is None)
+        if record["valid"]:
+            assert record["quality"] > 0

@@ -318,6 +318,8 @@ class GraspPlanner:
         self._space: SearchSpace | None = None
         #: realisations that drew nothing from the generator, by their inputs (see the module docstring)
         self._realised: dict[tuple[bytes, ...], Realisation] = {}
+        #: exact Q1 of R*'s search results, by their node triple in the search's order
+        self._qualities: dict[tuple[int, ...], float] = {}
         #: realisations answered from ``_realised``
         self.realisation_hits = 0
         #: remember realisations (False: realise every time; the same grasps, slower)
@@ -423,6 +425,17 @@ class GraspPlanner:
             self._realised[key] = realisation
         return dataclasses.replace(realisation)
 
+    def _quality(self, found: SearchResult) -> float:
+        """Exact Q1 (``ferrari_canny``) of a search result's contacts (R*'s search has none), per node triple."""
+        key = tuple(int(node) for node in found.nodes)
+        value = self._qualities.get(key)
+        if value is None:
+            space, obj = self.space, self.obj
+            value = float(ferrari_canny(found.positions, found.normals, obj.center_mass, obj.torque_scale,
+                                        mu=space.mu, edges=space.edges))
+            self._qualities[key] = value
+        return value
+
     # -------------------------------------------------------------- planning
     def plan(self, n: int, seed: int) -> Iterator[dict]:
         """Plan ``n`` grasps: an iterator of ``gmctl.grasp/1`` records (see :func:`plan_grasps`).
@@ -477,14 +490,7 @@ class GraspPlanner:
             found = search_grasp(space, rng, iterations)
             if exclude is not None and triple_key(found.nodes) in exclude:
                 continue   # the same contacts as an earlier grasp of this call: search again
-            # exact Q1 of the contacts: without force closure no hand configuration makes the grasp
-            # stable, so it is not valid however well it is realised. The search has it, except R*'s
-            quality = found.quality
-            if quality is None:
-                clock = time.perf_counter()
-                quality = ferrari_canny(found.positions, found.normals, obj.center_mass, obj.torque_scale,
-                                        mu=space.mu, edges=space.edges)
-                quality_time += time.perf_counter() - clock
+            searched = found   # the contacts in the search's order (Q1 is computed for them)
             clock = time.perf_counter()
             realisation = realise(found.positions, found.normals, found.theta, rng)
             if support is not None and realisation.reason == FailureReason.TABLE_COLLISION:
@@ -494,15 +500,28 @@ class GraspPlanner:
                 if other.valid or other.error_after_m < realisation.error_after_m:
                     found, realisation = swapped, other
             realise_time += time.perf_counter() - clock
-            valid = bool(realisation.valid) and quality > 0.0
+            # exact Q1 of the contacts: without force closure no hand configuration makes the grasp
+            # stable, so it is not valid however well it is realised. The search has it, except R*'s,
+            # which is computed only where it decides something: for a valid realisation, or for
+            # the record of the attempt kept (below)
+            quality = searched.quality
+            if quality is None and realisation.valid:
+                clock = time.perf_counter()
+                quality = self._quality(searched)
+                quality_time += time.perf_counter() - clock
+            valid = bool(realisation.valid) and quality is not None and quality > 0.0
             reason = realisation.reason if not realisation.valid else (None if valid else FailureReason.NO_FORCE_CLOSURE)
             if best is None or valid or realisation.error_after_m < best[1].error_after_m:
-                best = (found, realisation, quality, valid, reason)
+                best = (found, realisation, quality, valid, reason, searched)
             if valid:
                 break
         if best is None:
             return None
-        found, realisation, quality, valid, reason = best
+        found, realisation, quality, valid, reason, searched = best
+        if quality is None:
+            clock = time.perf_counter()
+            quality = self._quality(searched)
+            quality_time += time.perf_counter() - clock
         stats = space.stats.as_dict()
         quality_time += stats["time_q1"] - stats_before["time_q1"]
         record = grasp_record(
