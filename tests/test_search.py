@@ -197,3 +197,22 @@ def test_a_kept_top_table_is_the_computed_one_and_gives_the_same_grasps(name, bo
     keys = {SearchSpace.for_object(tree, obj, forest, "forest", **change).quality_key(top, 40)
             for change in ({}, {"mu": 0.3}, {"edges": 6})}
     assert len(keys) == 3
+
+
+@pytest.mark.parametrize("name", ["rivella", "box"])
+def test_a_rotated_table_is_the_computed_one_and_gives_the_same_grasps(name, box, box_tree, forest):
+    obj = box if name == "box" else load_object(name)
+    tree = box_tree if name == "box" else build_hierarchy(obj)
+    reused = SearchSpace.for_object(tree, obj, forest, "forest")
+    computed = SearchSpace.for_object(tree, obj, forest, "forest")
+    computed.reuse_rotations = False
+    for seed in range(30):
+        found = [search_grasp(space, np.random.default_rng(seed)) for space in (reused, computed)]
+        np.testing.assert_array_equal(found[0].nodes, found[1].nodes)
+        assert found[0].objective == pytest.approx(found[1].objective, abs=1e-12)
+    assert reused.stats.table_rotations > 0 and computed.stats.table_rotations == 0
+    for key, table in reused._tables.items():
+        other = computed._tables[key]
+        np.testing.assert_array_equal(table.possible, other.possible)
+        np.testing.assert_array_equal(table.known, other.known)
+        np.testing.assert_allclose(table.q_upper, other.q_upper, rtol=0, atol=1e-12)

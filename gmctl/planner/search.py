@@ -31,6 +31,11 @@ which Q1 is unchanged) and tables per parent triple, so later attempts and grasp
 object reuse them. The Gamma compared is always exact, so the
 search takes the same steps as one that ran qhull on every proposal.
 
+A lower table whose lists are a cyclic rotation of an evaluated table's, (B, C, A) after
+(A, B, C), holds the same triples rotated, whose wrench sets, and so Q1, are the same: its
+quality part is that table's, rows permuted (:meth:`SearchSpace._rotated_quality`; 15% of the
+lower tables' rows on box, 6% on rivella; the same values to round-off, as for the Q1 cache).
+
 The top-level table's quality part (which triples can close force, their exact Q1 or bound)
 depends on the hierarchy's top nodes, the object's centre of mass and torque scale, ``mu`` and
 ``edges`` only: not on the heuristic, alpha or the seed. Given a ``quality_cache`` (the store,
@@ -204,6 +209,7 @@ class SearchStats:
     qhull_calls: int = 0
     q_cache_hits: int = 0
     table_hits: int = 0
+    table_rotations: int = 0
     table_exact: int = 0
     time_heuristic: float = 0.0
     time_q1: float = 0.0
@@ -264,9 +270,13 @@ class SearchSpace:
         self.top_bound_iterations = int(top_bound_iterations)
         self.prune = bool(prune)
         self.quality_cache = quality_cache
+        #: take a table's quality part from its lists' cyclic rotation when evaluated (False: compute it)
+        self.reuse_rotations = True
         self.stats = SearchStats()
         self._q1: dict[tuple[int, int, int], float] = {}
         self._tables: dict[tuple, LevelTable] = {}
+        #: bound iterations each table's open rows were bounded with (a rotated table must match)
+        self._table_iterations: dict[tuple, int] = {}
         self.start_level, self.start_nodes = self._find_start_level()
 
     @classmethod
@@ -418,7 +428,11 @@ class SearchSpace:
                 iterations = self.bound_iterations if bound_iterations is None else bound_iterations
                 kept_key = self.quality_key(arrays, iterations) if keep_quality and self.quality_cache else None
                 kept = self._cached_quality(kept_key, k) if kept_key is not None else None
-                if kept is not None:
+                rotated = self._rotated_quality(key, iterations) if kept is None and self.reuse_rotations else None
+                if rotated is not None:
+                    possible, q_upper, known, directions, wrenches = rotated
+                    self.stats.table_rotations += 1
+                elif kept is not None:
                     possible, q_upper, known, directions = (kept[name] for name in _QUALITY_ARRAYS)
                     # only the rows qhull may still be asked about need their wrenches
                     open_rows = np.flatnonzero(possible & ~known)
@@ -444,7 +458,34 @@ class SearchSpace:
         table = LevelTable(lists=arrays, nodes=grid, valid=valid, reach=reach, theta=theta, possible=possible,
                            q_upper=q_upper, wrenches=wrenches, directions=directions, known=known)
         self._tables[key] = table
+        if self.uses_quality:
+            self._table_iterations[key] = self.bound_iterations if bound_iterations is None else bound_iterations
         return table
+
+    def _rotated_quality(self, key: tuple, iterations: int) -> tuple[np.ndarray, ...] | None:
+        """The quality part of a table from an evaluated table of its lists in cyclic rotation, or None.
+
+        Row (i, j, k) of lists (A, B, C) is the triple (A_i, B_j, C_k); row (j, k, i) of the table of
+        (B, C, A) is (B_j, C_k, A_i), a cyclic rotation of it: the same wrench set, so the same
+        necessary condition and Q1 (to round-off, as for the Q1 cache of :meth:`exact_quality`).
+
+        Returns
+        -------
+        (possible (K,), q_upper (K,), known (K,), directions (K, 6), wrenches (K, M, 6)), or None
+        """
+        shape = tuple(len(values) for values in key)
+        for shift in (1, 2):
+            other_key = key[shift:] + key[:shift]
+            other = self._tables.get(other_key) if other_key != key else None
+            if other is None or self._table_iterations.get(other_key) != iterations:
+                continue
+            # our axis m is the other table's axis (m - shift) % 3
+            order = [(m - shift) % 3 for m in range(3)]
+            assert tuple(other.shape[i] for i in order) == shape
+            known = other.known if other.known is not None else np.zeros(other.possible.shape, dtype=bool)
+            return tuple(_rotated_rows(values, other.shape, order) for values in (
+                other.possible, other.q_upper, known, other.directions, other.wrenches))
+        return None
 
     def _fill_quality(self, hopeful: np.ndarray, wrenches: np.ndarray, q_upper: np.ndarray, known: np.ndarray,
                       directions: np.ndarray, iterations: int) -> None:
@@ -482,6 +523,13 @@ class SearchSpace:
         """A finger's candidates one level down: the node's children, or the node if a leaf."""
         children = self.tree.children(node)
         return children if children.size else np.array([node], dtype=np.int64)
+
+
+def _rotated_rows(values: np.ndarray, shape: tuple, order: list[int]) -> np.ndarray:
+    """Rows (K, ...) of a table of ``shape`` (3 list lengths) with its list axes put in ``order``."""
+    tail = values.shape[1:]
+    axes = order + list(range(3, 3 + len(tail)))
+    return np.ascontiguousarray(values.reshape(tuple(shape) + tail).transpose(axes)).reshape((-1,) + tail)
 
 
 # ------------------------------------------------------------------ the search
