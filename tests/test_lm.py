@@ -103,3 +103,16 @@ def test_jacobian_matches_finite_differences():
             out.append(r[0])
         numeric[:, column] = (out[0] - out[1]) / (2 * step)
     np.testing.assert_allclose(jac[0], numeric, atol=1e-6)
+
+
+def test_the_rotation_columns_are_minus_weight_times_skew_bit_for_bit():
+    from gmctl.planner.lm import _minus_skew_into
+    from gmctl.rotations import skew
+
+    vectors = np.random.default_rng(3).standard_normal((5, 3, 3))
+    for weight in (1.0, 0.01):
+        out = np.full((5, 3, 3, 3), np.nan)
+        _minus_skew_into(out, vectors, weight)
+        expected = -skew(vectors) if weight == 1.0 else -weight * skew(vectors)
+        np.testing.assert_array_equal(out, expected)
+        np.testing.assert_array_equal(np.signbit(out), np.signbit(expected))   # the zeros too

@@ -28,7 +28,7 @@ from numpy.typing import ArrayLike
 
 from gmctl.hand.kinematics import forward_kinematics
 from gmctl.hand.model import LOWER, N_JOINTS, UPPER
-from gmctl.rotations import rotations_from_vectors, skew
+from gmctl.rotations import rotations_from_vectors
 
 
 @dataclass(frozen=True)
@@ -63,6 +63,27 @@ class LmSettings:
     joint_step: float = 1e-6
 
 
+#: d(R p_i + t - c_i)/dt for the 3 fingertips: three 3 x 3 identities stacked (9, 3).
+_TRANSLATION_JACOBIAN = np.tile(np.eye(3), (3, 1))
+
+
+def _minus_skew_into(out: np.ndarray, vectors: np.ndarray, weight: float) -> None:
+    """``out[...] = -weight * skew(vectors)`` for vectors (B, 3, 3) into a view ``out`` (B, 3, 3, 3).
+
+    Entry by entry as :func:`gmctl.rotations.skew` builds it, the signs flipped, so the numbers are
+    exactly those of ``-weight * skew(vectors)`` (a change of sign is exact).
+    """
+    x, y, z = vectors[..., 0], vectors[..., 1], vectors[..., 2]
+    if weight == 1.0:
+        wx, wy, wz = x, y, z
+    else:
+        wx, wy, wz = weight * x, weight * y, weight * z
+    out[..., 0, 0] = out[..., 1, 1] = out[..., 2, 2] = -0.0   # as -(0.0) is
+    out[..., 0, 1], out[..., 0, 2] = wz, -wy
+    out[..., 1, 0], out[..., 1, 2] = -wz, wx
+    out[..., 2, 0], out[..., 2, 1] = wy, -wx
+
+
 class _Problem:
     """Residuals and Jacobians of B starts of one grasp."""
 
@@ -92,10 +113,11 @@ class _Problem:
         d_pads = (pads[:, 1:8] - pads[:, 8:15]) * (scale * self.weight)
         jac[:, :9, :7] = d_tips.reshape(b, 7, 9).swapaxes(1, 2)
         jac[:, 9:, :7] = d_pads.reshape(b, 7, 9).swapaxes(1, 2)
-        # d(R u)/d delta = -[R u]x for R <- exp([delta]x) R at delta = 0
-        jac[:, :9, 7:10] = -skew(base_tips).reshape(b, 9, 3)
-        jac[:, 9:, 7:10] = -self.weight * skew(base_pads).reshape(b, 9, 3)
-        jac[:, :9, 10:13] = np.tile(np.eye(3), (3, 1))
+        # d(R u)/d delta = -[R u]x for R <- exp([delta]x) R at delta = 0, written into jac
+        # (sign changes are exact: the same numbers as -skew(u) and -w skew(u), without temporaries)
+        _minus_skew_into(jac[:, :9, 7:10].reshape(b, 3, 3, 3), base_tips, 1.0)
+        _minus_skew_into(jac[:, 9:, 7:10].reshape(b, 3, 3, 3), base_pads, self.weight)
+        jac[:, :9, 10:13] = _TRANSLATION_JACOBIAN
         jac[:, 9:, 10:13] = 0.0
         cost = 0.5 * (residual * residual).sum(axis=1)
         return residual, cost, jac
