@@ -181,17 +181,32 @@ def test_a_kept_top_table_is_the_computed_one_and_gives_the_same_grasps(name, bo
     second = SearchSpace.for_object(tree, obj, forest, "forest", quality_cache=cache)
     tables = [space.top_table() for space in (plain, first, second)]
     assert len(cache.entries) == 1 and cache.hits == 1   # the first space put it there, the second took it
-    for field in ("valid", "possible", "q_upper", "known", "directions", "reach", "theta"):
+    for field in ("valid", "possible", "reach", "theta"):
         for table in tables[1:]:
             np.testing.assert_array_equal(getattr(table, field), getattr(tables[0], field))
     assert tables[0].possible.sum() > 1000
-    # the rows qhull may be asked about have their wrenches, bit for bit
-    open_rows = tables[0].possible & ~tables[0].known
-    np.testing.assert_array_equal(tables[2].wrenches[open_rows], tables[0].wrenches[open_rows])
+    # where the polygon method decided, the same Q1; the rows it left open are settled by qhull
+    # in the kept table: the exact Q1 the search computes for them, under their bound
+    decided = tables[0].known
+    opened = tables[0].possible & ~decided
+    for table in tables[1:]:
+        np.testing.assert_array_equal(table.q_upper[decided], tables[0].q_upper[decided])
+        assert table.known[tables[0].possible].all() and not table.known[~tables[0].possible].any()
+        exact = np.array([plain.exact_quality(tables[0], row) for row in np.flatnonzero(opened)])
+        np.testing.assert_allclose(table.q_upper[opened], exact, rtol=0, atol=1e-12)
+        assert np.all(table.q_upper[opened] <= tables[0].q_upper[opened] + 1e-12)
+    assert opened.any() == (name == "box")   # box's faces leave a third of its top triples to qhull
+    second_qhull = second.stats.qhull_calls
+    fresh = SearchSpace.for_object(tree, obj, forest, "forest")   # computes as a space without a cache does
     for seed in range(8):
-        found = [search_grasp(space, np.random.default_rng(seed)) for space in (plain, second)]
+        found = [search_grasp(space, np.random.default_rng(seed)) for space in (fresh, second)]
         np.testing.assert_array_equal(found[0].nodes, found[1].nodes)
-        assert found[0].objective == found[1].objective and found[0].quality == found[1].quality
+        assert found[0].objective == pytest.approx(found[1].objective, abs=1e-12)
+        assert found[0].quality == pytest.approx(found[1].quality, abs=1e-12)
+    # the kept table spared the searches their top-level qhull calls
+    assert second.stats.qhull_calls - second_qhull <= fresh.stats.qhull_calls
+    if name == "box":
+        assert second.stats.qhull_calls - second_qhull < fresh.stats.qhull_calls
     # what the quality depends on is in the key: another mu or edges is another table
     top = (plain.start_nodes,) * 3
     keys = {SearchSpace.for_object(tree, obj, forest, "forest", **change).quality_key(top, 40)

@@ -40,8 +40,9 @@ The top-level table's quality part (which triples can close force, their exact Q
 depends on the hierarchy's top nodes, the object's centre of mass and torque scale, ``mu`` and
 ``edges`` only: not on the heuristic, alpha or the seed. Given a ``quality_cache`` (the store,
 which also caches the hierarchy), it is kept there under a key hashed from those inputs, so only
-an object's first plan pays for it (about 0.1 s, 1320 triples). The values come back bit for
-bit, so a search on a cached table takes the same steps (the tests compare them).
+an object's first plan pays for it (0.1 to 0.5 s for 1320 triples: the rows the polygon method
+leaves open get their qhull Q1 then, once, instead of lazily in every plan). The values come
+back bit for bit, so a search on a cached table takes the same steps (the tests compare them).
 """
 
 from __future__ import annotations
@@ -83,7 +84,7 @@ DEFAULT_ALPHA = dict(defaults.PLANNER_ALPHA)
 BOUND_ITERATIONS = 50
 TOP_BOUND_ITERATIONS = 40
 #: Part of the top-level quality cache key: raise it when the cached arrays or their meaning change.
-QUALITY_CACHE_VERSION = 1
+QUALITY_CACHE_VERSION = 2
 #: The arrays of a table's quality part, as the quality cache holds them.
 _QUALITY_ARRAYS = ("possible", "q_upper", "known", "directions")
 
@@ -451,6 +452,7 @@ class SearchSpace:
                         self._fill_quality(hopeful, wrenches, q_upper, known, directions, iterations)
                     if kept_key is not None:
                         assert self.quality_cache is not None
+                        self._settle_open_rows(grid, wrenches, possible, q_upper, known, directions)
                         self.quality_cache.cache_put(kept_key, {"possible": possible, "q_upper": q_upper, "known": known,
                                                            "directions": directions},
                                                      {"rows": int(k), "edges": self.edges, "mu": self.mu})
@@ -461,6 +463,27 @@ class SearchSpace:
         if self.uses_quality:
             self._table_iterations[key] = self.bound_iterations if bound_iterations is None else bound_iterations
         return table
+
+    def _settle_open_rows(self, grid: np.ndarray, wrenches: np.ndarray, possible: np.ndarray, q_upper: np.ndarray,
+                          known: np.ndarray, directions: np.ndarray) -> None:
+        """Exact Q1 (qhull) of the rows the polygon method left open, for a table that is kept.
+
+        A kept table is computed once per hierarchy, so the qhull calls the searches would make
+        lazily (about 1 ms each; a third of box's top level) are made once here; each value is
+        the Q1 cache's (:meth:`exact_quality`), so the searches take the same steps.
+        """
+        for row in np.flatnonzero(possible & ~known).tolist():
+            a, b, c = (int(v) for v in grid[row])
+            cycle = min((a, b, c), (b, c, a), (c, a, b))
+            value = self._q1.get(cycle)
+            if value is None:
+                clock = time.perf_counter()
+                value = float(hull_q1(wrenches[row]))
+                self.stats.time_q1 += time.perf_counter() - clock
+                self.stats.qhull_calls += 1
+                self._q1[cycle] = value
+            q_upper[row], known[row] = value, True
+            directions[row] = 0.0
 
     def _rotated_quality(self, key: tuple, iterations: int) -> tuple[np.ndarray, ...] | None:
         """The quality part of a table from an evaluated table of its lists in cyclic rotation, or None.
