@@ -43,6 +43,13 @@ which also caches the hierarchy), it is kept there under a key hashed from those
 an object's first plan pays for it (0.1 to 0.5 s for 1320 triples: the rows the polygon method
 leaves open get their qhull Q1 then, once, instead of lazily in every plan). The values come
 back bit for bit, so a search on a cached table takes the same steps (the tests compare them).
+
+Measured and left out (forest, 20 grasps on rivella and box, generation 0): computing Q1 only for
+the lower-table rows that can still win does not pay, because no cheap bound is tight enough.
+Rows whose bound + alpha R reaches the best exact Gamma: with the 12 signed torque axes 87% (rivella)
+and 99% (box); with the exact facet normal of a sibling row 74% and 90%; with 30 subgradient steps
+43% and 65%, at 0.02 ms a row against the polygon method's 0.05 ms; with 50 steps 11% and 23%, at
+more than the polygon method costs. The lower levels' time is the polygon method's.
 """
 
 from __future__ import annotations
