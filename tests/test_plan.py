@@ -161,6 +161,11 @@ def test_hierarchy_is_cached_in_the_store(tmp_path, objects, forest):
     assert hit
     second = next(plan_grasps(objects["box"], forest, "forest", 1, seed=2, cache=store))
     assert untimed(first) == untimed(second)
+    # the top level's quality table is kept beside it, read back bit for bit (the same grasp above)
+    kept = [path.name for path in (tmp_path / "store" / "cache").iterdir() if path.name.startswith("q1table-")]
+    assert len(kept) == 1
+    without = next(plan_grasps(objects["box"], forest, "forest", 1, seed=2))
+    assert untimed(without) == untimed(second)
 
 
 def test_quality_matches_gmctl_quality(cli, planned, tmp_path):
@@ -207,3 +212,41 @@ def test_planner_settings_refuse_bad_values(objects, forest):
         planner.plan(-1, seed=0)
     with pytest.raises(InputError, match="heuristic"):
         GraspPlanner(objects["box"], forest, "svm")
+
+
+@pytest.mark.parametrize("name", ["rivella", "box"])
+def test_remembered_realisations_give_the_same_grasps(objects, forest, name):
+    """Repeated contacts are answered from the planner's memory: the records stay the same."""
+    records = {}
+    hits = {}
+    for remember in (True, False):
+        with GraspPlanner(objects[name], forest, "forest", generation=0) as planner:
+            planner.remember_realisations = remember
+            records[remember] = [untimed(r) for r in planner.plan(10, seed=0)]
+            hits[remember] = planner.realisation_hits
+    assert hits[True] > 0 and hits[False] == 0   # repeats happened, and were answered from memory
+    assert records[True] == records[False]
+
+
+def test_rstar_quality_is_computed_where_it_decides_and_is_exact(objects, samples):
+    """R*'s search has no Q1: the planner computes it for valid realisations and the kept attempt only."""
+    from gmctl.hand.kinematics import forward_kinematics
+    from gmctl.heuristic.forest import ProbabilisticForest
+
+    tips, pads = forward_kinematics(samples)
+    X = np.hstack([grasp_code(tips, pads), contact_radius(tips, np.zeros(3))[:, None] * 0.2])
+    rstar = ProbabilisticForest(n_trees=4, max_depth=6, random_state=0).fit(X, samples)
+    box = objects["box"]
+    with GraspPlanner(box, rstar, "rstar", PlannerSettings(attempts=4), generation=0) as planner:
+        records = list(planner.plan(6, seed=1))
+        computed = len(planner._qualities)
+    attempts = sum(r["attempts"] for r in records)
+    assert attempts > len(records)            # some attempts failed and were re-planned ...
+    assert computed < attempts                # ... without a Q1 of their contacts
+    for record in records:
+        q = ferrari_canny(np.array(record["positions"]), np.array(record["normals"]), box.center_mass,
+                          box.torque_scale)
+        assert record["quality"] == pytest.approx(q, abs=1e-12)
+        assert record["valid"] == (record["reason"] is None)
+        if record["valid"]:
+            assert record["quality"] > 0

@@ -8,7 +8,8 @@ import pytest
 from gmctl.errors import InputError, PlanningError
 from gmctl.grasp.code import contact_radius, grasp_code
 from gmctl.grasp.quality import contact_wrenches, ferrari_canny, ferrari_canny_batch, q1_upper_bound
-from gmctl.planner.hfts import HftsParams, build_hierarchy_from_points
+from gmctl.objects import load_object
+from gmctl.planner.hfts import HftsParams, build_hierarchy, build_hierarchy_from_points
 from gmctl.planner.search import DEFAULT_ALPHA, SearchSpace, search_grasp
 
 
@@ -152,3 +153,81 @@ def test_tiny_object_can_be_searched(box, forest):
     result = search_grasp(space, np.random.default_rng(0))
     assert len(set(result.nodes.tolist())) == 3
     assert np.all(np.isfinite(result.positions))
+
+
+class _DictCache:
+    """A quality cache in memory that counts its hits."""
+
+    def __init__(self) -> None:
+        self.entries: dict = {}
+        self.hits = 0
+
+    def cache_get(self, key: str) -> tuple | None:
+        found = self.entries.get(key)
+        self.hits += found is not None
+        return found
+
+    def cache_put(self, key: str, arrays: dict, meta: dict | None = None) -> None:
+        self.entries[key] = ({name: np.array(value) for name, value in arrays.items()}, meta or {})
+
+
+@pytest.mark.parametrize("name", ["rivella", "box"])
+def test_a_kept_top_table_is_the_computed_one_and_gives_the_same_grasps(name, box, box_tree, forest):
+    obj = box if name == "box" else load_object(name)
+    tree = box_tree if name == "box" else build_hierarchy(obj)
+    cache = _DictCache()
+    plain = SearchSpace.for_object(tree, obj, forest, "forest")
+    first = SearchSpace.for_object(tree, obj, forest, "forest", quality_cache=cache)
+    second = SearchSpace.for_object(tree, obj, forest, "forest", quality_cache=cache)
+    tables = [space.top_table() for space in (plain, first, second)]
+    assert len(cache.entries) == 1 and cache.hits == 1   # the first space put it there, the second took it
+    for field in ("valid", "possible", "reach", "theta"):
+        for table in tables[1:]:
+            np.testing.assert_array_equal(getattr(table, field), getattr(tables[0], field))
+    assert tables[0].possible.sum() > 1000
+    # where the polygon method decided, the same Q1; the rows it left open are settled by qhull
+    # in the kept table: the exact Q1 the search computes for them, under their bound
+    decided = tables[0].known
+    opened = tables[0].possible & ~decided
+    for table in tables[1:]:
+        np.testing.assert_array_equal(table.q_upper[decided], tables[0].q_upper[decided])
+        assert table.known[tables[0].possible].all() and not table.known[~tables[0].possible].any()
+        exact = np.array([plain.exact_quality(tables[0], row) for row in np.flatnonzero(opened)])
+        np.testing.assert_allclose(table.q_upper[opened], exact, rtol=0, atol=1e-12)
+        assert np.all(table.q_upper[opened] <= tables[0].q_upper[opened] + 1e-12)
+    assert opened.any() == (name == "box")   # box's faces leave a third of its top triples to qhull
+    second_qhull = second.stats.qhull_calls
+    fresh = SearchSpace.for_object(tree, obj, forest, "forest")   # computes as a space without a cache does
+    for seed in range(8):
+        found = [search_grasp(space, np.random.default_rng(seed)) for space in (fresh, second)]
+        np.testing.assert_array_equal(found[0].nodes, found[1].nodes)
+        assert found[0].objective == pytest.approx(found[1].objective, abs=1e-12)
+        assert found[0].quality == pytest.approx(found[1].quality, abs=1e-12)
+    # the kept table spared the searches their top-level qhull calls
+    assert second.stats.qhull_calls - second_qhull <= fresh.stats.qhull_calls
+    if name == "box":
+        assert second.stats.qhull_calls - second_qhull < fresh.stats.qhull_calls
+    # what the quality depends on is in the key: another mu or edges is another table
+    top = (plain.start_nodes,) * 3
+    keys = {SearchSpace.for_object(tree, obj, forest, "forest", **change).quality_key(top, 40)
+            for change in ({}, {"mu": 0.3}, {"edges": 6})}
+    assert len(keys) == 3
+
+
+@pytest.mark.parametrize("name", ["rivella", "box"])
+def test_a_rotated_table_is_the_computed_one_and_gives_the_same_grasps(name, box, box_tree, forest):
+    obj = box if name == "box" else load_object(name)
+    tree = box_tree if name == "box" else build_hierarchy(obj)
+    reused = SearchSpace.for_object(tree, obj, forest, "forest")
+    computed = SearchSpace.for_object(tree, obj, forest, "forest")
+    computed.reuse_rotations = False
+    for seed in range(30):
+        found = [search_grasp(space, np.random.default_rng(seed)) for space in (reused, computed)]
+        np.testing.assert_array_equal(found[0].nodes, found[1].nodes)
+        assert found[0].objective == pytest.approx(found[1].objective, abs=1e-12)
+    assert reused.stats.table_rotations > 0 and computed.stats.table_rotations == 0
+    for key, table in reused._tables.items():
+        other = computed._tables[key]
+        np.testing.assert_array_equal(table.possible, other.possible)
+        np.testing.assert_array_equal(table.known, other.known)
+        np.testing.assert_allclose(table.q_upper, other.q_upper, rtol=0, atol=1e-12)

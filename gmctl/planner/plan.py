@@ -15,6 +15,14 @@ Grasp k draws from its own generator, ``SeedSequence(seed, spawn_key=(k,))``, so
 same whatever n. The search's caches (Q1 per contact triple, evaluated level tables) are shared by
 the n grasps of one call: they change the time, never the grasps.
 
+Realisations are remembered too (:meth:`GraspPlanner.realise`): the searches of one call often
+land on the same contacts with the same theta (5 of 20 grasps on rivella repeated an earlier grasp,
+and a re-plan often met a triple that had already failed), and the planner's
+:func:`~gmctl.planner.realise.realise_grasp` is a deterministic function of its inputs as long
+as it draws nothing from the generator (no perturbed restarts). Only such results are kept, so a
+repeat returns what the call would have returned and leaves the generator where the call would
+have left it: exact, the grasps do not change (the tests compare them with and without).
+
 Two options wrap the search and the realisation without changing them:
 
 - ``distinct=True``: no two records of a call share a contact triple (the three HFTS leaves,
@@ -308,6 +316,14 @@ class GraspPlanner:
         self._checker = checker
         self._owned: list = []
         self._space: SearchSpace | None = None
+        #: realisations that drew nothing from the generator, by their inputs (see the module docstring)
+        self._realised: dict[tuple[bytes, ...], Realisation] = {}
+        #: exact Q1 of R*'s search results, by their node triple in the search's order
+        self._qualities: dict[tuple[int, ...], float] = {}
+        #: realisations answered from ``_realised``
+        self.realisation_hits = 0
+        #: remember realisations (False: realise every time; the same grasps, slower)
+        self.remember_realisations = True
 
     # -------------------------------------------------------------- resources
     @property
@@ -347,8 +363,9 @@ class GraspPlanner:
             Fewer than three contact clusters, or with a support no part high enough above the table.
         """
         if self._space is None:
+            # the store that caches the hierarchy also keeps the top level's quality table
             self._space = region_search_space(self._hierarchy(), self.obj, self.heuristic, self.kind, self.region,
-                                              alpha=self.settings.alpha)
+                                              alpha=self.settings.alpha, quality_cache=self.cache)
         return self._space
 
     def _hierarchy(self) -> Hierarchy:
@@ -379,8 +396,7 @@ class GraspPlanner:
         if self._realise_override is not None:
             realisation = self._realise_override(positions, normals, theta0, self.obj, rng=rng)
         else:
-            realisation = realise_grasp(positions, normals, theta0, self.obj, rng=rng, scene=self.scene,
-                                        checker=self.checker, settings=self.settings.realisation)
+            realisation = self._planner_realisation(positions, normals, theta0, rng)
         if self.region is not None:
             realisation = judged_in_region(realisation, positions, self.region)
         if self.support is None or not realisation.valid:
@@ -388,6 +404,37 @@ class GraspPlanner:
         if not hand_table_collisions(self.scene, realisation.joints, realisation.pose, self.support):
             return realisation
         return dataclasses.replace(realisation, valid=False, reason=FailureReason.TABLE_COLLISION)
+
+    def _planner_realisation(self, positions: np.ndarray, normals: np.ndarray, theta0: np.ndarray,
+                             rng: np.random.Generator) -> Realisation:
+        """``realise_grasp`` of contacts (3, 3), normals (3, 3) and theta0 (7,), remembered when exact.
+
+        A result is kept only when the call left ``rng`` untouched (no perturbed restarts): it is
+        then a function of the inputs alone (the scene, checker and settings are the planner's),
+        so a later call with the same inputs would return the same and draw nothing either.
+        """
+        key = tuple(np.ascontiguousarray(values, dtype=float).tobytes() for values in (positions, normals, theta0))
+        found = self._realised.get(key) if self.remember_realisations else None
+        if found is not None:
+            self.realisation_hits += 1
+            return dataclasses.replace(found)
+        before = rng.bit_generator.state
+        realisation = realise_grasp(positions, normals, theta0, self.obj, rng=rng, scene=self.scene,
+                                    checker=self.checker, settings=self.settings.realisation)
+        if self.remember_realisations and rng.bit_generator.state == before:
+            self._realised[key] = realisation
+        return dataclasses.replace(realisation)
+
+    def _quality(self, found: SearchResult) -> float:
+        """Exact Q1 (``ferrari_canny``) of a search result's contacts (R*'s search has none), per node triple."""
+        key = tuple(int(node) for node in found.nodes)
+        value = self._qualities.get(key)
+        if value is None:
+            space, obj = self.space, self.obj
+            value = float(ferrari_canny(found.positions, found.normals, obj.center_mass, obj.torque_scale,
+                                        mu=space.mu, edges=space.edges))
+            self._qualities[key] = value
+        return value
 
     # -------------------------------------------------------------- planning
     def plan(self, n: int, seed: int) -> Iterator[dict]:
@@ -443,14 +490,7 @@ class GraspPlanner:
             found = search_grasp(space, rng, iterations)
             if exclude is not None and triple_key(found.nodes) in exclude:
                 continue   # the same contacts as an earlier grasp of this call: search again
-            # exact Q1 of the contacts: without force closure no hand configuration makes the grasp
-            # stable, so it is not valid however well it is realised. The search has it, except R*'s
-            quality = found.quality
-            if quality is None:
-                clock = time.perf_counter()
-                quality = ferrari_canny(found.positions, found.normals, obj.center_mass, obj.torque_scale,
-                                        mu=space.mu, edges=space.edges)
-                quality_time += time.perf_counter() - clock
+            searched = found   # the contacts in the search's order (Q1 is computed for them)
             clock = time.perf_counter()
             realisation = realise(found.positions, found.normals, found.theta, rng)
             if support is not None and realisation.reason == FailureReason.TABLE_COLLISION:
@@ -460,15 +500,28 @@ class GraspPlanner:
                 if other.valid or other.error_after_m < realisation.error_after_m:
                     found, realisation = swapped, other
             realise_time += time.perf_counter() - clock
-            valid = bool(realisation.valid) and quality > 0.0
+            # exact Q1 of the contacts: without force closure no hand configuration makes the grasp
+            # stable, so it is not valid however well it is realised. The search has it, except R*'s,
+            # which is computed only where it decides something: for a valid realisation, or for
+            # the record of the attempt kept (below)
+            quality = searched.quality
+            if quality is None and realisation.valid:
+                clock = time.perf_counter()
+                quality = self._quality(searched)
+                quality_time += time.perf_counter() - clock
+            valid = bool(realisation.valid) and quality is not None and quality > 0.0
             reason = realisation.reason if not realisation.valid else (None if valid else FailureReason.NO_FORCE_CLOSURE)
             if best is None or valid or realisation.error_after_m < best[1].error_after_m:
-                best = (found, realisation, quality, valid, reason)
+                best = (found, realisation, quality, valid, reason, searched)
             if valid:
                 break
         if best is None:
             return None
-        found, realisation, quality, valid, reason = best
+        found, realisation, quality, valid, reason, searched = best
+        if quality is None:
+            clock = time.perf_counter()
+            quality = self._quality(searched)
+            quality_time += time.perf_counter() - clock
         stats = space.stats.as_dict()
         quality_time += stats["time_q1"] - stats_before["time_q1"]
         record = grasp_record(

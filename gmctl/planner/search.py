@@ -30,13 +30,34 @@ current Gamma. Exact Q1 values are cached per contact triple (up to a cyclic rot
 which Q1 is unchanged) and tables per parent triple, so later attempts and grasps on the same
 object reuse them. The Gamma compared is always exact, so the
 search takes the same steps as one that ran qhull on every proposal.
+
+A lower table whose lists are a cyclic rotation of an evaluated table's, (B, C, A) after
+(A, B, C), holds the same triples rotated, whose wrench sets, and so Q1, are the same: its
+quality part is that table's, rows permuted (:meth:`SearchSpace._rotated_quality`; 15% of the
+lower tables' rows on box, 6% on rivella; the same values to round-off, as for the Q1 cache).
+
+The top-level table's quality part (which triples can close force, their exact Q1 or bound)
+depends on the hierarchy's top nodes, the object's centre of mass and torque scale, ``mu`` and
+``edges`` only: not on the heuristic, alpha or the seed. Given a ``quality_cache`` (the store,
+which also caches the hierarchy), it is kept there under a key hashed from those inputs, so only
+an object's first plan pays for it (0.1 to 0.5 s for 1320 triples: the rows the polygon method
+leaves open get their qhull Q1 then, once, instead of lazily in every plan). The values come
+back bit for bit, so a search on a cached table takes the same steps (the tests compare them).
+
+Measured and left out (forest, 20 grasps on rivella and box, generation 0): computing Q1 only for
+the lower-table rows that can still win does not pay, because no cheap bound is tight enough.
+Rows whose bound + alpha R reaches the best exact Gamma: with the 12 signed torque axes 87% (rivella)
+and 99% (box); with the exact facet normal of a sibling row 74% and 90%; with 30 subgradient steps
+43% and 65%, at 0.02 ms a row against the polygon method's 0.05 ms; with 50 steps 11% and 23%, at
+more than the polygon method costs. The lower levels' time is the polygon method's.
 """
 
 from __future__ import annotations
 
+import hashlib
 import time
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, Protocol, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -69,6 +90,22 @@ DEFAULT_ALPHA = dict(defaults.PLANNER_ALPHA)
 #: object and search space, so it can afford a tight bound).
 BOUND_ITERATIONS = 50
 TOP_BOUND_ITERATIONS = 40
+#: Part of the top-level quality cache key: raise it when the cached arrays or their meaning change.
+QUALITY_CACHE_VERSION = 2
+#: The arrays of a table's quality part, as the quality cache holds them.
+_QUALITY_ARRAYS = ("possible", "q_upper", "known", "directions")
+
+
+class QualityCache(Protocol):
+    """Where the top-level quality table is kept (a ``gmctl.store.Store``, as for hierarchies).
+
+    ``cache_get`` returns None on a miss, else the arrays (a dict) or a pair ``(arrays, meta)``.
+    """
+
+    def cache_get(self, key: str) -> Any: ...
+
+    def cache_put(self, key: str, arrays: dict, meta: dict | None = None) -> Any: ...
+
 
 def default_alpha(kind: str) -> float | None:
     """The default alpha of a heuristic kind (None for ``rstar``)."""
@@ -180,6 +217,7 @@ class SearchStats:
     qhull_calls: int = 0
     q_cache_hits: int = 0
     table_hits: int = 0
+    table_rotations: int = 0
     table_exact: int = 0
     time_heuristic: float = 0.0
     time_q1: float = 0.0
@@ -214,12 +252,14 @@ class SearchSpace:
     prune : bool
         Skip qhull for proposals whose bound cannot beat the current Gamma (True). False runs
         qhull on every proposal: slower, and the same grasps (the tests check that).
+    quality_cache : QualityCache, optional
+        Where the top-level table's quality part is kept between plans (module docstring).
     """
 
     def __init__(self, hierarchy: Hierarchy, center: ArrayLike, torque_scale: float, heuristic: Any, kind: str,
                  alpha: float | None = None, mu: float = DEFAULT_MU, edges: int = DEFAULT_EDGES,
                  bound_iterations: int = BOUND_ITERATIONS, top_bound_iterations: int = TOP_BOUND_ITERATIONS,
-                 prune: bool = True) -> None:
+                 prune: bool = True, quality_cache: QualityCache | None = None) -> None:
         self.kind = check_kind(kind)
         self.tree = hierarchy
         self.center = np.asarray(center, float)
@@ -237,9 +277,14 @@ class SearchSpace:
         self.bound_iterations = int(bound_iterations)
         self.top_bound_iterations = int(top_bound_iterations)
         self.prune = bool(prune)
+        self.quality_cache = quality_cache
+        #: take a table's quality part from its lists' cyclic rotation when evaluated (False: compute it)
+        self.reuse_rotations = True
         self.stats = SearchStats()
         self._q1: dict[tuple[int, int, int], float] = {}
         self._tables: dict[tuple, LevelTable] = {}
+        #: bound iterations each table's open rows were bounded with (a rotated table must match)
+        self._table_iterations: dict[tuple, int] = {}
         self.start_level, self.start_nodes = self._find_start_level()
 
     @classmethod
@@ -308,7 +353,44 @@ class SearchSpace:
             return np.hstack([code, contact_radius(positions, self.center)[:, None]])
         return code
 
-    def table(self, lists: Sequence[ArrayLike], bound_iterations: int | None = None) -> LevelTable:
+    def top_table(self) -> LevelTable:
+        """The top level's table: all ordered triples of distinct start nodes, its quality part kept
+        in ``quality_cache`` when there is one."""
+        top = self.start_nodes
+        return self.table((top, top, top), bound_iterations=self.top_bound_iterations,
+                          keep_quality=self.quality_cache is not None)
+
+    def quality_key(self, lists: tuple[np.ndarray, ...], iterations: int) -> str:
+        """The quality cache key of a table: a hash of everything its quality part depends on."""
+        digest = hashlib.sha256()
+        for values in lists:
+            digest.update(np.ascontiguousarray(self.tree.position[values], dtype=float).tobytes())
+            digest.update(np.ascontiguousarray(self.tree.normal[values], dtype=float).tobytes())
+            digest.update(b"|")
+        digest.update(np.ascontiguousarray(self.center, dtype=float).tobytes())
+        digest.update(repr((self.torque_scale, self.mu, self.edges, int(iterations), QUALITY_CACHE_VERSION,
+                            self.uses_quality)).encode())
+        return "q1table-" + digest.hexdigest()[:32]
+
+    def _cached_quality(self, key: str, k: int) -> dict | None:
+        """The quality arrays of a table of ``k`` rows from the cache, None on a miss or a foreign entry."""
+        assert self.quality_cache is not None
+        found = self.quality_cache.cache_get(key)
+        if found is None:
+            return None
+        arrays = found[0] if isinstance(found, tuple) else found
+        try:
+            values = {name: np.asarray(arrays[name]) for name in _QUALITY_ARRAYS}
+        except (KeyError, TypeError):
+            return None
+        shapes = {"possible": (k,), "q_upper": (k,), "known": (k,), "directions": (k, 6)}
+        if any(values[name].shape != shape for name, shape in shapes.items()):
+            return None
+        return {"possible": values["possible"].astype(bool), "q_upper": values["q_upper"].astype(float),
+                "known": values["known"].astype(bool), "directions": values["directions"].astype(float)}
+
+    def table(self, lists: Sequence[ArrayLike], bound_iterations: int | None = None,
+              keep_quality: bool = False) -> LevelTable:
         """The (cached) table of the product of three candidate lists.
 
         Parameters
@@ -317,6 +399,8 @@ class SearchSpace:
             Each finger's candidate nodes.
         bound_iterations : int, optional
             Refinement steps of the Q1 bound (default ``self.bound_iterations``).
+        keep_quality : bool
+            Take the quality part from ``quality_cache`` (and put it there when missing).
         """
         arrays = tuple(np.asarray(values, dtype=np.int64) for values in lists)
         key = tuple(tuple(values.tolist()) for values in arrays)
@@ -349,19 +433,89 @@ class SearchSpace:
             reach[rows] = np.where(np.isfinite(reach_rows), reach_rows, np.finfo(float).min / 4)
             if self.uses_quality:
                 start = time.perf_counter()
-                row_wrenches, valid_normals = contact_wrenches(positions, normals, self.center,
-                                                               self.torque_scale, mu=self.mu, edges=self.edges)
-                possible[rows] = possible_from_wrenches(row_wrenches, valid_normals, normals)
-                hopeful = rows[possible[rows]]
-                wrenches[hopeful] = row_wrenches[possible[rows]]
-                if hopeful.size:
-                    iterations = self.bound_iterations if bound_iterations is None else bound_iterations
-                    self._fill_quality(hopeful, wrenches, q_upper, known, directions, iterations)
+                iterations = self.bound_iterations if bound_iterations is None else bound_iterations
+                kept_key = self.quality_key(arrays, iterations) if keep_quality and self.quality_cache else None
+                kept = self._cached_quality(kept_key, k) if kept_key is not None else None
+                rotated = self._rotated_quality(key, iterations) if kept is None and self.reuse_rotations else None
+                if rotated is not None:
+                    possible, q_upper, known, directions, wrenches = rotated
+                    self.stats.table_rotations += 1
+                elif kept is not None:
+                    possible, q_upper, known, directions = (kept[name] for name in _QUALITY_ARRAYS)
+                    # only the rows qhull may still be asked about need their wrenches
+                    open_rows = np.flatnonzero(possible & ~known)
+                    if open_rows.size:
+                        open_nodes = grid[open_rows]
+                        wrenches[open_rows] = contact_wrenches(self.tree.position[open_nodes],
+                                                               self.tree.normal[open_nodes], self.center,
+                                                               self.torque_scale, mu=self.mu, edges=self.edges)[0]
+                else:
+                    row_wrenches, valid_normals = contact_wrenches(positions, normals, self.center,
+                                                                   self.torque_scale, mu=self.mu, edges=self.edges)
+                    possible[rows] = possible_from_wrenches(row_wrenches, valid_normals, normals)
+                    hopeful = rows[possible[rows]]
+                    wrenches[hopeful] = row_wrenches[possible[rows]]
+                    if hopeful.size:
+                        self._fill_quality(hopeful, wrenches, q_upper, known, directions, iterations)
+                    if kept_key is not None:
+                        assert self.quality_cache is not None
+                        self._settle_open_rows(grid, wrenches, possible, q_upper, known, directions)
+                        self.quality_cache.cache_put(kept_key, {"possible": possible, "q_upper": q_upper, "known": known,
+                                                           "directions": directions},
+                                                     {"rows": int(k), "edges": self.edges, "mu": self.mu})
                 self.stats.time_bound += time.perf_counter() - start
         table = LevelTable(lists=arrays, nodes=grid, valid=valid, reach=reach, theta=theta, possible=possible,
                            q_upper=q_upper, wrenches=wrenches, directions=directions, known=known)
         self._tables[key] = table
+        if self.uses_quality:
+            self._table_iterations[key] = self.bound_iterations if bound_iterations is None else bound_iterations
         return table
+
+    def _settle_open_rows(self, grid: np.ndarray, wrenches: np.ndarray, possible: np.ndarray, q_upper: np.ndarray,
+                          known: np.ndarray, directions: np.ndarray) -> None:
+        """Exact Q1 (qhull) of the rows the polygon method left open, for a table that is kept.
+
+        A kept table is computed once per hierarchy, so the qhull calls the searches would make
+        lazily (about 1 ms each; a third of box's top level) are made once here; each value is
+        the Q1 cache's (:meth:`exact_quality`), so the searches take the same steps.
+        """
+        for row in np.flatnonzero(possible & ~known).tolist():
+            a, b, c = (int(v) for v in grid[row])
+            cycle = min((a, b, c), (b, c, a), (c, a, b))
+            value = self._q1.get(cycle)
+            if value is None:
+                clock = time.perf_counter()
+                value = float(hull_q1(wrenches[row]))
+                self.stats.time_q1 += time.perf_counter() - clock
+                self.stats.qhull_calls += 1
+                self._q1[cycle] = value
+            q_upper[row], known[row] = value, True
+            directions[row] = 0.0
+
+    def _rotated_quality(self, key: tuple, iterations: int) -> tuple[np.ndarray, ...] | None:
+        """The quality part of a table from an evaluated table of its lists in cyclic rotation, or None.
+
+        Row (i, j, k) of lists (A, B, C) is the triple (A_i, B_j, C_k); row (j, k, i) of the table of
+        (B, C, A) is (B_j, C_k, A_i), a cyclic rotation of it: the same wrench set, so the same
+        necessary condition and Q1 (to round-off, as for the Q1 cache of :meth:`exact_quality`).
+
+        Returns
+        -------
+        (possible (K,), q_upper (K,), known (K,), directions (K, 6), wrenches (K, M, 6)), or None
+        """
+        shape = tuple(len(values) for values in key)
+        for shift in (1, 2):
+            other_key = key[shift:] + key[:shift]
+            other = self._tables.get(other_key) if other_key != key else None
+            if other is None or self._table_iterations.get(other_key) != iterations:
+                continue
+            # our axis m is the other table's axis (m - shift) % 3
+            order = [(m - shift) % 3 for m in range(3)]
+            assert tuple(other.shape[i] for i in order) == shape
+            known = other.known if other.known is not None else np.zeros(other.possible.shape, dtype=bool)
+            return tuple(_rotated_rows(values, other.shape, order) for values in (
+                other.possible, other.q_upper, known, other.directions, other.wrenches))
+        return None
 
     def _fill_quality(self, hopeful: np.ndarray, wrenches: np.ndarray, q_upper: np.ndarray, known: np.ndarray,
                       directions: np.ndarray, iterations: int) -> None:
@@ -399,6 +553,13 @@ class SearchSpace:
         """A finger's candidates one level down: the node's children, or the node if a leaf."""
         children = self.tree.children(node)
         return children if children.size else np.array([node], dtype=np.int64)
+
+
+def _rotated_rows(values: np.ndarray, shape: tuple, order: list[int]) -> np.ndarray:
+    """Rows (K, ...) of a table of ``shape`` (3 list lengths) with its list axes put in ``order``."""
+    tail = values.shape[1:]
+    axes = order + list(range(3, 3 + len(tail)))
+    return np.ascontiguousarray(values.reshape(tuple(shape) + tail).transpose(axes)).reshape((-1,) + tail)
 
 
 # ------------------------------------------------------------------ the search
@@ -466,9 +627,8 @@ def search_grasp(space: SearchSpace, rng: np.random.Generator, iterations: int =
     if int(iterations) < 0:
         raise InputError(f"iterations must be >= 0, got {iterations}")
     started = time.perf_counter()
-    top = space.start_nodes
-    n_top = top.shape[0]
-    table = space.table((top, top, top), bound_iterations=space.top_bound_iterations)
+    n_top = space.start_nodes.shape[0]
+    table = space.top_table()
     start = rng.choice(n_top, size=3, replace=False)
     row = int((start[0] * n_top + start[1]) * n_top + start[2])
     proposals = exact = 0
