@@ -39,29 +39,23 @@ clean:  ## remove the virtual environment and caches (the store is kept)
 
 # ---------------------------------------------------------------------------------------------
 # The paper's protocol (Sec. IV) into its own stores, then its figures: make paper (resumable:
-# run it again and it goes on where it stopped). Measured on this 2-core machine while shared
-# with other jobs: a balanced generation at N_i = 10^5 with 2 x 20 grasps took 11-17 s at load 4
-# (plan and execute 3-6 s, dream 8-11 s) and 50 s at load 6 (make bench: bench_evolve, with the
-# HFTS builds of a fresh store); planning one grasp on the harder objects (pen, jug, key,
-# rivella_big, disk) takes 0.2-0.6 s a search at load 12, and re-planning invalid ones up to 10
-# times made it 2-5 s a grasp, so the protocol re-plans at most 3 times (--attempts 3) and the
-# evaluations search once per grasp (epsilon counts every planned grasp, valid or not).
-# Budget, for a machine this job has to itself (about 3x faster than at load 6):
-# - balanced (Fig. 4a, 7, 8, 9, P.5): N_i = 10^5, 100 generations, rivella_big and disk introduced
-#   when stable (at generation 40 and 70 at the latest, so that Fig. 8 has them even if |S_n| never
-#   settles), evaluated every 10 generations with 100 grasps on 8 objects (about 1 min each), then
-#   R* against R (100 grasps per object) and P.5 (6 trials per object): about 35-40 min;
-# - balanced-random, aggressive, conservative (Fig. 6): N_i = 2 x 10^4 (|S_n| is drawn scaled to
-#   10^5, since N_r is proportional to N_i), 100 generations each, no evaluations: about 7 min each,
-#   run beside the balanced one (make -j2); the 60 minutes do not allow 10^5 for them.
+# run it again and it goes on where it stopped). The protocol re-plans at most 3 times
+# (--attempts 3) and the evaluations search once per grasp (epsilon counts every planned grasp,
+# valid or not): re-planning the hard objects (pen, jug, key, rivella_big, disk) 10 times cost
+# 2-5 s a grasp on a loaded machine. Sized for 60 minutes on this 2-core machine (issue 7;
+# measured times in docs/paper/README.md):
+# - balanced (Fig. 4a, 6, 7, 8, 9, P.5): the paper's N_i = 10^5, 150 generations (the paper's
+#   Fig. 8 runs to 126), rivella_big introduced when stable (at 100 at the latest), disk when
+#   stable again (at 125 at the latest), epsilon evaluated every 20 generations and at the end
+#   over 30 grasps per object on 8 objects, then R* against R (50 grasps per object) and P.5
+#   (6 physics trials on each of 5 objects);
+# - balanced-random, aggressive, conservative (Fig. 6): N_i = 5*10^4 until stable (120
+#   generations at most), no evaluations, one after the other beside the balanced run
+#   (make -j2); |S_n| is drawn scaled to 10^5 (N_r is proportional to N_i).
 # On a loaded machine it takes longer; it is resumable, so stop it and run make paper again.
 PAPER_STORE ?= paper-store
 PAPER_OUT   ?= paper-out
 PAPER_SEED  ?= 0
-# Sized for 60 minutes on the 2-core machine (issue 7): the balanced evolution at the paper's
-# N_i = 10^5, evaluated every 20 generations over 30 grasps per object (R* against R over 50);
-# the three other presets at N_i = 5*10^4 until stable (100 generations at most), |S_n| drawn
-# scaled to 10^5 (N_r is proportional to N_i).
 PAPER_MAIN  := --samples 100000 --generations 150 --grasps 20 --attempts 3 \
                --introduce rivella_big@stable:100 --introduce disk@stable:125 \
                --evaluate-every 20 --evaluate-grasps 30 --rstar --rstar-grasps 50 --p5-grasps 6
