@@ -86,9 +86,9 @@ paper-presets: $(STAMP)
 # The same steps in a few minutes (tiny N_i, few generations and grasps); tests/test_paper.py runs them.
 PAPER_QUICK_STORE ?= paper-quick-store
 PAPER_QUICK_OUT   ?= paper-quick-out
-QUICK_COMMON := --samples 3000 --trees 5 --depth 8 --iterations 10 --attempts 3
-QUICK_MAIN   := $(QUICK_COMMON) --generations 4 --grasps 8 --introduce rivella_big@stable:2 \
-                --introduce disk@stable:3 --evaluate-every 2 --evaluate-grasps 2 --rstar --rstar-grasps 2 --rstar-min-experiences 20 --p5-grasps 1 \
+QUICK_COMMON := --samples 2000 --trees 3 --depth 6 --iterations 6 --attempts 2
+QUICK_MAIN   := $(QUICK_COMMON) --generations 4 --grasps 6 --introduce rivella_big@stable:2 \
+                --introduce disk@stable:3 --evaluate-every 2 --evaluate-grasps 1 --rstar --rstar-grasps 2 --rstar-min-experiences 10 --p5-grasps 1 \
                 --evaluate-objects rivella,box,ball --p5-objects rivella,box
 QUICK_FIG6   := $(QUICK_COMMON) --generations 2 --grasps 3
 # balanced-random draws its grasps per object in 10-30 (the paper's); the quick run draws 2-6

@@ -54,8 +54,8 @@ def test_quick_csvs_carry_the_plotted_numbers(quick):
     stats = {i.index: i.stats["new_samples"] for i in balanced.generations()}
     for row in (r for r in rows if r["store"] == "balanced"):
         assert int(row["new_samples"]) == stats[int(row["generation"])]
-        # scaled to N_i = 10^5 from the store's 3000
-        assert float(row["new_samples_per_1e5"]) == pytest.approx(int(row["new_samples"]) * 100_000 / 3000, abs=0.1)
+        # scaled to N_i = 10^5 from the store's 2000
+        assert float(row["new_samples_per_1e5"]) == pytest.approx(int(row["new_samples"]) * 100_000 / 2000, abs=0.1)
     with open(out / "fig7_epsilon.csv") as fh:
         epsilon = list(csv.DictReader(fh))
     objects = {r["object"] for r in epsilon}

@@ -103,29 +103,46 @@ def records(path):
 
 
 @pytest.fixture(scope="module")
-def terminal_store(tmp_path_factory):
+def dreamt_at_a_terminal(tmp_path_factory):
+    """``gmctl dream`` bootstrapping a store with its stderr on a terminal, its stdout redirected:
+    (store, codes, terminal, stdout file). The store is the one the other tests plan on."""
     root = tmp_path_factory.mktemp("terminal") / "store"
-    assert plainly([["dream", "--store", root, *SMALL]], root.parent / "boot.json") == [0]
+    codes, terminal = at_terminal([["dream", "--store", root, *SMALL, "--json"]], root.parent / "out.json")
+    return root, codes, terminal, root.parent / "out.json"
+
+
+@pytest.fixture(scope="module")
+def terminal_store(dreamt_at_a_terminal):
+    root, codes, terminal, _ = dreamt_at_a_terminal
+    assert codes == [0], terminal
     return root
 
 
-def test_dream_at_a_terminal_writes_its_record_to_the_redirected_stdout(tmp_path):
-    store = tmp_path / "s"
-    codes, terminal = at_terminal([["dream", "--store", store, *SMALL, "--json"]], tmp_path / "out.json")
+@pytest.fixture(scope="module")
+def planned_at_a_terminal(terminal_store, tmp_path_factory):
+    """``gmctl plan -n 3`` on box at a terminal and plainly: (codes, terminal, tty file, plain codes,
+    plain file)."""
+    folder = tmp_path_factory.mktemp("planned")
+    args = [["plan", "--object", "box", "-n", "3", "--store", terminal_store]]
+    codes, terminal = at_terminal(args, folder / "tty.ndjson")
+    return codes, terminal, folder / "tty.ndjson", plainly(args, folder / "plain.ndjson"), folder / "plain.ndjson"
+
+
+def test_dream_at_a_terminal_writes_its_record_to_the_redirected_stdout(dreamt_at_a_terminal):
+    _, codes, terminal, out = dreamt_at_a_terminal
     assert codes == [0], terminal
     assert "sampling C_free" in terminal  # the progress display was on the terminal ...
-    (record,) = records(tmp_path / "out.json")  # ... and the record went to the file
+    (record,) = records(out)  # ... and the record went to the file
     assert record["schema"] == "gmctl.dream/1" and record["generation"] == 0
 
 
-def test_plan_at_a_terminal_loses_no_record(terminal_store, tmp_path):
-    args = [["plan", "--object", "box", "-n", "3", "--store", terminal_store]]
-    codes, terminal = at_terminal(args, tmp_path / "tty.ndjson")
+def test_plan_at_a_terminal_loses_no_record(planned_at_a_terminal):
+    codes, terminal, tty, plain_codes, plain = planned_at_a_terminal
     assert codes[0] in (0, 1), terminal
-    assert plainly(args, tmp_path / "plain.ndjson") == codes
-    seen = records(tmp_path / "tty.ndjson")
+    assert plain_codes == codes
+    seen = records(tty)
     assert len(seen) == 3 and all(r["schema"] == "gmctl.grasp/1" for r in seen)
-    assert seen == records(tmp_path / "plain.ndjson")
+    assert seen == records(plain)
 
 
 def test_plan_into_execute_at_a_terminal(terminal_store, tmp_path):
@@ -140,14 +157,13 @@ def test_plan_into_execute_at_a_terminal(terminal_store, tmp_path):
     assert "0/0" not in terminal
 
 
-def test_execute_reading_a_file_at_a_terminal(terminal_store, tmp_path):
-    plan = tmp_path / "grasps.ndjson"
-    assert plainly([["plan", "--object", "box", "-n", "2", "--store", terminal_store]], plan)[0] in (0, 1)
+def test_execute_reading_a_file_at_a_terminal(terminal_store, planned_at_a_terminal, tmp_path):
+    *_, plan = planned_at_a_terminal  # the grasps gmctl plan wrote with no terminal
     args = [["execute", "--store", terminal_store, "--no-record", "-"]]
     codes, terminal = at_terminal(args, tmp_path / "tty.ndjson", stdin_path=plan)
     assert codes == [0], terminal
     assert plainly(args, tmp_path / "plain.ndjson", stdin_path=plan) == [0]
-    assert len(records(tmp_path / "tty.ndjson")) == 2
+    assert len(records(tmp_path / "tty.ndjson")) == 3
     assert records(tmp_path / "tty.ndjson") == records(tmp_path / "plain.ndjson")
 
 
