@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
 import pytest
-from helpers import CliResult, run_cli
+from helpers import CliResult, run_cli, shared_folder
 
 if TYPE_CHECKING:   # for the annotations only: the fixtures import gmctl when first used
     import numpy as np
@@ -64,16 +65,21 @@ def box_tree(box: GraspObject) -> Hierarchy:
 
 
 @pytest.fixture(scope="session")
-def jug_parts() -> ConvexParts:
-    """The jug's convex parts (CoACD, default settings), decomposed once per test process.
+def jug_parts(tmp_path_factory: pytest.TempPathFactory) -> ConvexParts:
+    """The jug's convex parts (CoACD, default settings), decomposed once per test session.
 
-    They stay in the process's memory of decompositions, so a test that asks for them (or runs
-    after one that did) reads them from there instead of decomposing again (10-20 s each time).
+    Under ``pytest -n 2`` the first worker to ask decomposes the jug (10-20 s) into a store both
+    workers share; the other reads the parts from its cache. They then stay in the process's
+    memory of decompositions, so a test that asks for them (or runs after one that did) reads them
+    from there instead of decomposing again. Returned as computed (``from_cache`` False).
     """
     from gmctl.objects import load_object
     from gmctl.sim.decompose import convex_parts
+    from gmctl.store import Store
 
-    return convex_parts(load_object("jug"))
+    with shared_folder(tmp_path_factory, "decompositions") as folder:
+        parts = convex_parts(load_object("jug"), cache=Store(folder / "store"))
+    return dataclasses.replace(parts, from_cache=False)
 
 
 #: Dream settings of the small test stores: 3000 samples, a 3-tree forest of depth 6.

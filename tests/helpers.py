@@ -6,12 +6,16 @@ runs with plain ``pytest`` as well as ``python -m pytest``.
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
+import os
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Iterator, Mapping, Sequence
 
+import pytest
 from click.testing import CliRunner
 
 
@@ -63,3 +67,24 @@ def copy_small_store(template: Path, path: Path) -> Path:
     """A fresh copy of the bootstrapped template at ``path`` (what ``gmctl dream`` would write)."""
     shutil.copytree(template, path)
     return path
+
+
+@contextlib.contextmanager
+def shared_folder(tmp_path_factory: pytest.TempPathFactory, name: str) -> Iterator[Path]:
+    """A folder that every pytest-xdist worker of this session sees, held under a lock.
+
+    Under ``pytest -n N`` the workers' temporary folders have one parent per session; the lock
+    makes the first worker build what the folder holds while the others wait, then read it.
+    Without xdist the folder is this process's own.
+    """
+    base = tmp_path_factory.getbasetemp()
+    if "PYTEST_XDIST_WORKER" in os.environ:
+        base = base.parent
+    folder = base / f"shared-{name}"
+    folder.mkdir(exist_ok=True)
+    with open(base / f"shared-{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield folder
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)

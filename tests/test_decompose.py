@@ -191,9 +191,10 @@ def test_a_grasp_inside_the_mug_holds_with_the_parts_and_not_with_the_hull():
     assert realised.valid, realised.reason
     executed = execute_grasp((realised.joints, realised.pose), mug)
     assert executed.success, executed.reason
-    # V-HACD's parts here (9 s; 16 parts): CoACD, the default, takes 80-150 s on this open mesh and
-    # gives the same verdict (measured once: 16-23 parts, stable, 4 mm)
-    parts = convex_parts(mug, DecompositionSettings(method="vhacd"))
+    # V-HACD's parts at 2 x 10^5 voxels here (3 s; 16 parts; its default 4 x 10^5 takes 5-9 s and
+    # gives the same verdict, 1.5 x 10^5 gives 12 parts that slip): CoACD, the default, takes
+    # 80-150 s on this open mesh and gives the same verdict (measured once: 16-23 parts, stable, 4 mm)
+    parts = convex_parts(mug, DecompositionSettings(method="vhacd", resolution=200_000))
     assert parts.shape == SHAPE_PARTS and len(parts.parts) > 4
     hull = ConvexParts([np.asarray(mug.mesh.convex_hull.vertices)], SHAPE_HULL, "hull", float("nan"), float("nan"))
     with_hull = physics_check(mug, executed.joints, executed.pose, parts=hull)
