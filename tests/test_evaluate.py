@@ -22,6 +22,10 @@ from gmctl.store import Store
 
 OBJECTS = ["rivella", "box", "ball"]
 GRASPS = 2
+#: Short searches (the defaults, 40 iterations and 10 attempts, plan 3-5 times longer): what is
+#: tested is the evaluation's bookkeeping, not the planner.
+SEARCH = {"iterations": 10, "attempts": 2}
+SEARCH_CLI = ["--iterations", "10", "--attempts", "2"]
 
 
 def _without_times(records):
@@ -97,7 +101,7 @@ def test_records_validate_and_agree_with_the_planner(store_dir, monkeypatch):
         return records
 
     monkeypatch.setattr(evaluation, "plan_grasps", spy)
-    records = evaluate_generation(Store(store_dir), 1, ["box"], GRASPS, seed=11)
+    records = evaluate_generation(Store(store_dir), 1, ["box"], GRASPS, **SEARCH, seed=11)
     assert [(r["object"]["name"], r["heuristic"]) for r in records] == [("box", "forest"), ("box", "kdtree")]
     for record, planned in zip(records, seen, strict=True):
         validate(record)
@@ -112,41 +116,41 @@ def test_records_validate_and_agree_with_the_planner(store_dir, monkeypatch):
 
 def test_second_evaluation_reads_the_cache_and_never_plans(store_dir, monkeypatch):
     store = Store(store_dir)
-    first = evaluate_generation(store, 0, ["rivella"], GRASPS, seed=21)
+    first = evaluate_generation(store, 0, ["rivella"], GRASPS, **SEARCH, seed=21)
 
     def refuse(*args, **kwargs):
         raise AssertionError("planned although the evaluation is cached")
 
     monkeypatch.setattr(evaluation, "plan_grasps", refuse)
-    assert evaluate_generation(store, 0, ["rivella"], GRASPS, seed=21) == first
+    assert evaluate_generation(store, 0, ["rivella"], GRASPS, **SEARCH, seed=21) == first
     with pytest.raises(AssertionError, match="planned although"):  # another seed is another evaluation
-        evaluate_generation(store, 0, ["rivella"], GRASPS, seed=22)
+        evaluate_generation(store, 0, ["rivella"], GRASPS, **SEARCH, seed=22)
 
 
 def test_damaged_cache_entry_is_planned_again(store_dir, monkeypatch):
     store = Store(store_dir)
-    first = evaluate_generation(store, 0, ["box"], GRASPS, seed=31, heuristics=("forest",))
+    first = evaluate_generation(store, 0, ["box"], GRASPS, **SEARCH, seed=31, heuristics=("forest",))
     entries = sorted((store_dir / "cache").glob("evaluation-*.h5"), key=lambda p: p.stat().st_mtime)
     newest = entries[-1]
     newest.write_bytes(newest.read_bytes()[:200] + b"damaged")
     calls = []
     real = evaluation.plan_grasps
     monkeypatch.setattr(evaluation, "plan_grasps", lambda *a, **k: calls.append(1) or real(*a, **k))
-    again = evaluate_generation(store, 0, ["box"], GRASPS, seed=31, heuristics=("forest",))
+    again = evaluate_generation(store, 0, ["box"], GRASPS, **SEARCH, seed=31, heuristics=("forest",))
     assert calls == [1]
     assert _without_times(again) == _without_times(first)
     calls.clear()
-    assert evaluate_generation(store, 0, ["box"], GRASPS, seed=31, heuristics=("forest",)) == again
+    assert evaluate_generation(store, 0, ["box"], GRASPS, **SEARCH, seed=31, heuristics=("forest",)) == again
     assert calls == []  # rewritten, so read again
 
 
 def test_same_seed_same_records(store_dir):
     store = Store(store_dir)
-    runs = [evaluate_generation(store, 2, ["rivella"], GRASPS, seed=41,
-                                evaluator=Evaluator(store, GRASPS, 41, use_cache=False)) for _ in range(2)]
+    runs = [evaluate_generation(store, 2, ["rivella"], GRASPS, **SEARCH, seed=41,
+                                evaluator=Evaluator(store, GRASPS, 41, **SEARCH, use_cache=False)) for _ in range(2)]
     assert _without_times(runs[0]) == _without_times(runs[1])
-    other = evaluate_generation(store, 2, ["rivella"], GRASPS, seed=42,
-                                evaluator=Evaluator(store, GRASPS, 42, use_cache=False))
+    other = evaluate_generation(store, 2, ["rivella"], GRASPS, **SEARCH, seed=42,
+                                evaluator=Evaluator(store, GRASPS, 42, **SEARCH, use_cache=False))
     assert other[0]["error_before_m"] != runs[0][0]["error_before_m"]
 
 
@@ -156,7 +160,7 @@ def test_kdtree_is_planned_once_for_all_generations(store_dir, monkeypatch):
     real = evaluation.plan_grasps
     monkeypatch.setattr(evaluation, "plan_grasps", lambda obj, h, kind, *a, **k: kinds.append(kind) or
                         real(obj, h, kind, *a, **k))
-    evaluator = Evaluator(store, GRASPS, 51)
+    evaluator = Evaluator(store, GRASPS, 51, **SEARCH)
     records = [evaluate_generation(store, g, ["ball"], evaluator=evaluator)[1] for g in (0, 1, 2)]
     assert sorted(kinds) == ["forest"] * 3 + ["kdtree"]
     assert [r["generation"] for r in records] == [0, 1, 2]
@@ -165,7 +169,7 @@ def test_kdtree_is_planned_once_for_all_generations(store_dir, monkeypatch):
 
 def test_rstar_on_known_and_unknown_objects(store_dir):
     store = Store(store_dir)
-    records = evaluate_generation(store, 2, ["rivella", "rivella_big"], GRASPS, seed=61,
+    records = evaluate_generation(store, 2, ["rivella", "rivella_big"], GRASPS, **SEARCH, seed=61,
                                   heuristics=("forest", "rstar"))
     by = {(r["object"]["name"], r["heuristic"]): r for r in records}
     for record in records:
@@ -309,7 +313,7 @@ def test_p4_equal_quality_needs_enough_grasps_to_show_it():
 # ------------------------------------------------------------------ the command
 def test_report_evaluate_json(store_dir, cli):
     result = cli(["report", "--store", store_dir, "--evaluate", "--objects", ",".join(OBJECTS),
-                  "--grasps", GRASPS, "--json"])
+                  "--grasps", GRASPS, *SEARCH_CLI, "--json"])
     assert result.exit_code == 0, result.stderr
     full = result.json()
     validate(full)
@@ -336,7 +340,7 @@ def test_report_evaluate_json(store_dir, cli):
     assert {e["object"] for e in intro["earlier"]} == {"rivella", "box"}
     assert full["properties"]["p4"] is None
     # the table form reads the same cache: the tables on stdout, the notes on stderr
-    table = cli(["report", "--store", store_dir, "--evaluate", "--objects", ",".join(OBJECTS), "--grasps", GRASPS])
+    table = cli(["report", "--store", store_dir, "--evaluate", "--objects", ",".join(OBJECTS), "--grasps", GRASPS, *SEARCH_CLI])
     assert table.exit_code == 0
     text = " ".join(table.stdout.split())
     assert "epsilon before post-optimisation" in text and "P.3 ball introduced at generation 2" in text
@@ -344,13 +348,13 @@ def test_report_evaluate_json(store_dir, cli):
 
 
 def test_report_rstar_table_and_plots(store_dir, cli, tmp_path):
-    result = cli(["report", "--store", store_dir, "--rstar", "--objects", "rivella,rivella_big", "--grasps", GRASPS,
+    result = cli(["report", "--store", store_dir, "--rstar", "--objects", "rivella,rivella_big", "--grasps", GRASPS, *SEARCH_CLI,
                   "--generations", "1,2", "--plot", tmp_path / "plots"])
     assert result.exit_code == 0, result.stderr
     text = " ".join(result.stdout.split())  # rich wraps long lines
     assert "R vs R* at generation 2" in text and "R* does not cover rivella_big, so R planned" in text
     assert {"epsilon_per_object.png", "rstar_vs_r.png"} <= {p.name for p in (tmp_path / "plots").iterdir()}
-    full = cli(["report", "--store", store_dir, "--rstar", "--objects", "rivella,rivella_big", "--grasps", GRASPS,
+    full = cli(["report", "--store", store_dir, "--rstar", "--objects", "rivella,rivella_big", "--grasps", GRASPS, *SEARCH_CLI,
                 "--generations", "1,2", "--json"]).json()
     validate(full)
     p4 = {o["object"]: o for o in full["properties"]["p4"]["objects"]}
