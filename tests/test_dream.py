@@ -15,7 +15,9 @@ from gmctl.store import Store
 
 #: A test-sized store. The default beta and rho evolve slowly (tens of generations, a few new
 #: samples per experience at 10^5); these faster constants give whole samples at N_i = 3000.
-SMALL = ["--samples", "3000", "--trees", "3", "--depth", "6", "--beta", "0.032", "--rho", "0.05"]
+#: BIC tries up to 4 components (the default 8 takes twice as long; the experiences here are
+#: two clusters).
+SMALL = ["--samples", "3000", "--trees", "3", "--depth", "6", "--beta", "0.032", "--rho", "0.05", "--m-max", "4"]
 #: Two clusters of grasp-like configurations (as experiences on two objects would be).
 #: Both collision-free, fingertips 5-8 cm apart.
 CENTRES = np.array([[0.2, -0.3, 0.8, -0.3, 0.8, -0.3, 0.8],
