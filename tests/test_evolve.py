@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from helpers import assert_clean_error
@@ -12,6 +14,7 @@ from gmctl.schemas import validate
 from gmctl.store import Store
 from gmctl.workflow.evolve import (
     Evolution,
+    EvolveSettings,
     Introduction,
     StabilityCriterion,
     grasps_for,
@@ -24,8 +27,16 @@ from gmctl.workflow.evolve import (
 #: A tiny evolution: small N_i and forest, few grasps, short searches.
 TINY = dict(n_samples=1500, grasps=3, iterations=5, attempts=2, forest_settings={"n_trees": 3, "max_depth": 6},
             evaluate_grasps=1, evaluate_objects=("box",))
+#: BIC over at most 4 components in the tiny dreams (the default 8 takes twice as long).
+TINY_M_MAX = 4
 TINY_CLI = ["--samples", "1500", "--grasps", "3", "--iterations", "5", "--attempts", "2", "--trees", "3",
             "--depth", "6", "--evaluate-grasps", "1", "--evaluate-objects", "box"]
+
+
+def tiny(preset: str = "balanced", **changes: object) -> EvolveSettings:
+    """The preset's settings with ``TINY`` and ``changes``, dreaming with ``TINY_M_MAX``."""
+    settings = settings_for_preset(preset, **{**TINY, **changes})
+    return replace(settings, params=settings.params.with_(m_max=TINY_M_MAX))
 
 
 class Killed(Exception):
@@ -111,8 +122,7 @@ def evolved(tmp_path_factory):
     """Three generations, killed once after recording generation 1's batch and resumed."""
     root = tmp_path_factory.mktemp("evolve") / "s"
     store = Store(root)
-    settings = settings_for_preset("balanced", generations=3, evaluate_every=2,
-                                   introductions=(Introduction("ball", 2),), **TINY)
+    settings = tiny(generations=3, evaluate_every=2, introductions=(Introduction("ball", 2),))
     with pytest.raises(Killed):
         Evolution(store, settings, on_event=_kill_at("recorded", 1)).run()
     interrupted = {"generations": [i.index for i in store.generations()], "batches": _batch_generations(store)}
@@ -169,7 +179,7 @@ def test_evaluations_are_written_once(evolved):
 
 
 def test_a_kill_before_recording_replans_the_same_grasps(tmp_path):
-    settings = settings_for_preset("balanced", generations=1, **TINY)
+    settings = tiny(generations=1)
     killed = Store(tmp_path / "k")
     with pytest.raises(Killed):
         Evolution(killed, settings, on_event=_kill_at("planned", 0)).run()
@@ -220,8 +230,8 @@ def test_evolve_on_a_table_plans_and_executes_with_the_support(tmp_path, monkeyp
 
     monkeypatch.setattr(evolve_module, "plan_grasps", plan_spy)
     monkeypatch.setattr(evolve_module, "execute_grasp", execute_spy)
-    settings = settings_for_preset("balanced", generations=1, support=SupportSettings(pose_index=0),
-                                   **{**TINY, "objects": ("box",), "grasps": 4, "iterations": 40, "attempts": 5})
+    settings = tiny(generations=1, support=SupportSettings(pose_index=0), objects=("box",), grasps=4, iterations=40,
+                    attempts=5)
     records = []
     Evolution(Store(tmp_path / "t"), settings).run(emit=records.append)
     assert seen["plan"] and all(s is not None and s.pose_index == 0 for s in seen["plan"])
