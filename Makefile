@@ -20,8 +20,11 @@ install: $(STAMP)  ## create .venv and install gmctl with its test tools
 run: $(STAMP)  ## the main job: plan, execute and dream on rivella and box in ./store, then report
 	$(BIN)/python examples/run_demo.py
 
+# PYTHONDONTWRITEBYTECODE cleared: pytest keeps its assertion-rewritten test modules (and Python
+# gmctl's modules) as bytecode in __pycache__, so the two workers, the commands the tests start
+# and the next run read them instead of rewriting all 57 test modules in every process (3 s each).
 test: $(STAMP)  ## run the test suite (two workers, pytest-xdist; one module per worker at a time)
-	$(BIN)/python -m pytest -n 2 --dist loadfile
+	PYTHONDONTWRITEBYTECODE= $(BIN)/python -m pytest -n 2 --dist loadfile
 
 bench: $(STAMP)  ## print the speed figures (forward kinematics, Q1, forest, dreaming, planning)
 	$(BIN)/python -m bench
