@@ -23,8 +23,10 @@ run: $(STAMP)  ## the main job: plan, execute and dream on rivella and box in ./
 # PYTHONDONTWRITEBYTECODE cleared: pytest keeps its assertion-rewritten test modules (and Python
 # gmctl's modules) as bytecode in __pycache__, so the two workers, the commands the tests start
 # and the next run read them instead of rewriting all 57 test modules in every process (3 s each).
+# --no-loadscope-reorder: the modules go out in tests/conftest.py's order (the longest first);
+# xdist's own order (most tests first) started test_paper.py last, the other worker idle meanwhile.
 test: $(STAMP)  ## run the test suite (two workers, pytest-xdist; one module per worker at a time)
-	PYTHONDONTWRITEBYTECODE= $(BIN)/python -m pytest -n 2 --dist loadfile
+	PYTHONDONTWRITEBYTECODE= $(BIN)/python -m pytest -n 2 --dist loadfile --no-loadscope-reorder
 
 bench: $(STAMP)  ## print the speed figures (forward kinematics, Q1, forest, dreaming, planning)
 	$(BIN)/python -m bench
