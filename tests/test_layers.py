@@ -64,11 +64,14 @@ def units_on_disk() -> set[str]:
     return {path.relative_to(PACKAGE).parts[0].removesuffix(".py") for path in PACKAGE.rglob("*.py")}
 
 
-def unit_of(module: str) -> str:
+def unit_of(module: str, units: set[str] | None = None) -> str:
     """Top-level unit of a dotted gmctl name: ``gmctl.sim.scene`` -> ``sim``; the root and names
-    defined in it (``gmctl``, ``gmctl.__version__``) -> ``__init__``."""
+    defined in it (``gmctl``, ``gmctl.__version__``) -> ``__init__``. ``units``: those on disk
+    (``units_on_disk()``, listed once by a caller that asks for many names)."""
     parts = module.split(".")
-    return parts[1] if len(parts) > 1 and parts[1] in units_on_disk() else "__init__"
+    if units is None:
+        units = units_on_disk()
+    return parts[1] if len(parts) > 1 and parts[1] in units else "__init__"
 
 
 def _is_type_checking(test: ast.expr) -> bool:
@@ -120,11 +123,11 @@ def all_imports() -> list[Import]:
 
 def upward_imports(imports: list[Import]) -> list[str]:
     """One line per import that runs upward or sideways (``file:line: a (layer i) imports b (layer j)``)."""
-    problems = []
+    problems, units = [], units_on_disk()
     for imp in imports:
         if not (imp.target == "gmctl" or imp.target.startswith("gmctl.")):
             continue
-        source, target = unit_of(imp.source), unit_of(imp.target)
+        source, target = unit_of(imp.source, units), unit_of(imp.target, units)
         where = f"{imp.path.relative_to(PACKAGE.parent)}:{imp.line}"
         for unit in (source, target):
             if unit not in RANK:
@@ -140,9 +143,10 @@ def upward_imports(imports: list[Import]) -> list[str]:
 
 
 def function_level_imports(imports: list[Import]) -> list[str]:
+    units = units_on_disk()
     return [f"{imp.path.relative_to(PACKAGE.parent)}:{imp.line}: {imp.statement} inside a function"
             for imp in imports
-            if imp.in_function and not imp.type_checking and unit_of(imp.source) not in LAZY_ALLOWED]
+            if imp.in_function and not imp.type_checking and unit_of(imp.source, units) not in LAZY_ALLOWED]
 
 
 def module_graph(imports: list[Import]) -> nx.DiGraph:
@@ -178,7 +182,8 @@ def test_modules_import_each_other_without_cycles():
 
 
 def test_every_unit_of_gmctl_is_in_a_layer():
-    units = {unit_of(module_name(path)) for path in PACKAGE.rglob("*.py")}
+    on_disk = units_on_disk()
+    units = {unit_of(module_name(path), on_disk) for path in PACKAGE.rglob("*.py")}
     assert units - set(RANK) == set()
 
 
