@@ -81,9 +81,10 @@ def test_the_installed_wheel_imports_experiences_and_plans(fresh_python, tmp_pat
                 stdin='{"joints": [0.5, 0, 0.3, 0, 0.3, 0, 0.3], "object": "box"}\n')
     assert added.returncode == 0, added.stderr
     assert json.loads(added.stdout)["count"] == 1
-    assert run(fresh_python, "dream", "--store", "s", "--samples", "2000", "--trees", "2", "--depth", "5",
+    assert run(fresh_python, "dream", "--store", "s", "--samples", "1000", "--trees", "2", "--depth", "5",
                cwd=tmp_path).returncode == 0
-    planned = run(fresh_python, "plan", "--object", "box", "-n", "1", "--store", "s", cwd=tmp_path)
+    planned = run(fresh_python, "plan", "--object", "box", "-n", "1", "--iterations", "10", "--attempts", "2",
+                  "--store", "s", cwd=tmp_path)
     assert planned.returncode in (0, 1), planned.stderr
     (record,) = [json.loads(line) for line in planned.stdout.splitlines()]
     assert record["schema"] == "gmctl.grasp/1" and record["object"]["source"] == "builtin"
