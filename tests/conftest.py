@@ -65,21 +65,32 @@ def box_tree(box: GraspObject) -> Hierarchy:
 
 
 @pytest.fixture(scope="session")
-def jug_parts(tmp_path_factory: pytest.TempPathFactory) -> ConvexParts:
-    """The jug's convex parts (CoACD, default settings), decomposed once per test session.
-
-    Under ``pytest -n 2`` the first worker to ask decomposes the jug (10-20 s) into a store both
-    workers share; the other reads the parts from its cache. They then stay in the process's
-    memory of decompositions, so a test that asks for them (or runs after one that did) reads them
-    from there instead of decomposing again. Returned as computed (``from_cache`` False).
-    """
+def jug_parts_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A store whose cache holds the jug's convex parts (CoACD, default settings), decomposed once
+    per test session: under ``pytest -n 2`` the first worker to ask decomposes the jug (10-20 s)
+    into this store, which both workers share; the other reads the parts from its cache."""
     from gmctl.objects import load_object
     from gmctl.sim.decompose import convex_parts
     from gmctl.store import Store
 
     with shared_folder(tmp_path_factory, "decompositions") as folder:
-        parts = convex_parts(load_object("jug"), cache=Store(folder / "store"))
-    return dataclasses.replace(parts, from_cache=False)
+        convex_parts(load_object("jug"), cache=Store(folder / "store"))
+    return folder / "store"
+
+
+@pytest.fixture
+def jug_parts(jug_parts_store: Path) -> ConvexParts:
+    """The jug's convex parts (CoACD, default settings), as computed (``from_cache`` False).
+
+    Read from ``jug_parts_store`` into this process's memory of decompositions for every test that
+    asks (a test may have made the process forget them), so that the test, or one that runs after
+    it, finds them there instead of decomposing again.
+    """
+    from gmctl.objects import load_object
+    from gmctl.sim.decompose import convex_parts
+    from gmctl.store import Store
+
+    return dataclasses.replace(convex_parts(load_object("jug"), cache=Store(jug_parts_store)), from_cache=False)
 
 
 #: Dream settings of the small test stores: 3000 samples, a 3-tree forest of depth 6.
