@@ -36,9 +36,10 @@ def concentrated_experiences(seed, n=40):
 
 @pytest.fixture(scope="module")
 def evolved_store(tmp_path_factory):
-    """Generation 0 and 3 dreams on concentrated experiences (beta = rho: the manifold moves fast)."""
+    """Generation 0 and 3 dreams on concentrated experiences (beta = rho: the manifold moves fast;
+    BIC up to 4 components, half the time of the default 8)."""
     store = Store(tmp_path_factory.mktemp("scale") / "store")
-    params = EvolutionParams(n_samples=4000, beta=0.005, rho=0.005)
+    params = EvolutionParams(n_samples=4000, beta=0.005, rho=0.005, m_max=4)
     with store.lock():
         dream(store, params, 0, FOREST)
     for k in range(3):
@@ -65,10 +66,11 @@ def test_alpha_r_spreads_like_q_at_generation_0_and_after_evolution(evolved_stor
         q_span, r_span = spans(forest, "forest", obj, tree)
         ratios[index] = DEFAULT_ALPHA["forest"] * r_span / q_span
         raw_spans[index] = spans(forest.raw, "forest", obj, tree)[1]
-    # the evolution moved the raw log density's spread (about 3x here) ...
+    # the evolution moved the raw log density's spread (about 4x here) ...
     assert raw_spans[3] > 1.5 * raw_spans[0]
     # ... but alpha R's spread relative to Q's stays within a factor 2 between the generations
-    # (1.7x with these small test forests; 1.1-1.3x with the default ones, docs/manifold-defaults.md)
+    # (1.4x with these small test forests, 1.9x with BIC up to 8 components; 1.1-1.3x with the
+    # default ones, docs/manifold-defaults.md)
     assert 0.5 < ratios[3] / ratios[0] < 2.0
     assert all(0.33 < ratio < 3.0 for ratio in ratios.values())
     assert abs(np.log(ratios[3] / ratios[0])) < abs(np.log(raw_spans[3] / raw_spans[0]))
