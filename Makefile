@@ -20,8 +20,13 @@ install: $(STAMP)  ## create .venv and install gmctl with its test tools
 run: $(STAMP)  ## the main job: plan, execute and dream on rivella and box in ./store, then report
 	$(BIN)/python examples/run_demo.py
 
+# PYTHONDONTWRITEBYTECODE cleared: pytest keeps its assertion-rewritten test modules (and Python
+# gmctl's modules) as bytecode in __pycache__, so the two workers, the commands the tests start
+# and the next run read them instead of rewriting all 57 test modules in every process (3 s each).
+# --no-loadscope-reorder: the modules go out in tests/conftest.py's order (the longest first);
+# xdist's own order (most tests first) started test_paper.py last, the other worker idle meanwhile.
 test: $(STAMP)  ## run the test suite (two workers, pytest-xdist; one module per worker at a time)
-	$(BIN)/python -m pytest -n 2 --dist loadfile
+	PYTHONDONTWRITEBYTECODE= $(BIN)/python -m pytest -n 2 --dist loadfile --no-loadscope-reorder
 
 bench: $(STAMP)  ## print the speed figures (forward kinematics, Q1, forest, dreaming, planning)
 	$(BIN)/python -m bench
@@ -80,9 +85,9 @@ paper-presets: $(STAMP)
 # The same steps in a few minutes (tiny N_i, few generations and grasps); tests/test_paper.py runs them.
 PAPER_QUICK_STORE ?= paper-quick-store
 PAPER_QUICK_OUT   ?= paper-quick-out
-QUICK_COMMON := --samples 3000 --trees 5 --depth 8 --iterations 10 --attempts 3
-QUICK_MAIN   := $(QUICK_COMMON) --generations 4 --grasps 8 --introduce rivella_big@stable:2 \
-                --introduce disk@stable:3 --evaluate-every 2 --evaluate-grasps 2 --rstar --rstar-grasps 2 --rstar-min-experiences 20 --p5-grasps 1 \
+QUICK_COMMON := --samples 2000 --trees 3 --depth 6 --iterations 6 --attempts 2
+QUICK_MAIN   := $(QUICK_COMMON) --generations 4 --grasps 6 --introduce rivella_big@stable:2 \
+                --introduce disk@stable:3 --evaluate-every 2 --evaluate-grasps 1 --rstar --rstar-grasps 2 --rstar-min-experiences 10 --p5-grasps 1 \
                 --evaluate-objects rivella,box,ball --p5-objects rivella,box
 QUICK_FIG6   := $(QUICK_COMMON) --generations 2 --grasps 3
 # balanced-random draws its grasps per object in 10-30 (the paper's); the quick run draws 2-6

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
 import pytest
-from helpers import CliResult, run_cli
+from helpers import CliResult, run_cli, shared_folder
 
 if TYPE_CHECKING:   # for the annotations only: the fixtures import gmctl when first used
     import numpy as np
@@ -16,12 +17,14 @@ if TYPE_CHECKING:   # for the annotations only: the fixtures import gmctl when f
     from gmctl.planner.hfts import Hierarchy
     from gmctl.sim.decompose import ConvexParts
 
-#: Modules whose tests take longest (make paper-quick end to end, the evolution loop, the wheel
-#: in a fresh venv, decompositions, reports), run first: under ``pytest -n 2`` (make test) the
-#: other worker meanwhile takes the many short modules, instead of one long module starting last
-#: while the other worker idles.
-LONGEST_FIRST = ("test_paper.py", "test_evolve.py", "test_packaging.py", "test_decompose.py", "test_evaluate.py",
-                 "test_terminal.py", "test_dream.py", "test_manifold.py", "test_reach_scale.py")
+#: Modules whose tests take longest (make paper-quick end to end, the pty pipelines, the jug's
+#: decomposition, the evolution loop, the wheel in a fresh venv, evaluations, reports), run first:
+#: under ``pytest -n 2`` (make test, whose --no-loadscope-reorder keeps this order) the other
+#: worker meanwhile takes the many short modules, instead of one long module starting last while
+#: the other worker idles. test_decompose.py early: it decomposes the jug for the whole session
+#: (``jug_parts_store``), which test_cli_support.py would otherwise wait for.
+LONGEST_FIRST = ("test_paper.py", "test_terminal.py", "test_decompose.py", "test_evolve.py", "test_packaging.py",
+                 "test_evaluate.py", "test_manifold.py", "test_region.py", "test_dream.py")
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
@@ -64,16 +67,32 @@ def box_tree(box: GraspObject) -> Hierarchy:
 
 
 @pytest.fixture(scope="session")
-def jug_parts() -> ConvexParts:
-    """The jug's convex parts (CoACD, default settings), decomposed once per test process.
+def jug_parts_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A store whose cache holds the jug's convex parts (CoACD, default settings), decomposed once
+    per test session: under ``pytest -n 2`` the first worker to ask decomposes the jug (10-20 s)
+    into this store, which both workers share; the other reads the parts from its cache."""
+    from gmctl.objects import load_object
+    from gmctl.sim.decompose import convex_parts
+    from gmctl.store import Store
 
-    They stay in the process's memory of decompositions, so a test that asks for them (or runs
-    after one that did) reads them from there instead of decomposing again (10-20 s each time).
+    with shared_folder(tmp_path_factory, "decompositions") as folder:
+        convex_parts(load_object("jug"), cache=Store(folder / "store"))
+    return folder / "store"
+
+
+@pytest.fixture
+def jug_parts(jug_parts_store: Path) -> ConvexParts:
+    """The jug's convex parts (CoACD, default settings), as computed (``from_cache`` False).
+
+    Read from ``jug_parts_store`` into this process's memory of decompositions for every test that
+    asks (a test may have made the process forget them), so that the test, or one that runs after
+    it, finds them there instead of decomposing again.
     """
     from gmctl.objects import load_object
     from gmctl.sim.decompose import convex_parts
+    from gmctl.store import Store
 
-    return convex_parts(load_object("jug"))
+    return dataclasses.replace(convex_parts(load_object("jug"), cache=Store(jug_parts_store)), from_cache=False)
 
 
 #: Dream settings of the small test stores: 3000 samples, a 3-tree forest of depth 6.
