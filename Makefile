@@ -54,7 +54,7 @@ clean:  ## remove the virtual environment and caches (the store is kept)
 #   stable again (at 125 at the latest), epsilon evaluated every 20 generations and at the end
 #   over 30 grasps per object on 8 objects, then R* against R (50 grasps per object) and P.5
 #   (6 physics trials on each of 5 objects);
-# - balanced-random, aggressive, conservative (Fig. 6): N_i = 5*10^4 until stable (120
+# - balanced-random, aggressive, conservative (Fig. 6): N_i = 5*10^4 until stable (160
 #   generations at most), no evaluations, one after the other beside the balanced run
 #   (make -j2); |S_n| is drawn scaled to 10^5 (N_r is proportional to N_i).
 # On a loaded machine it takes longer; it is resumable, so stop it and run make paper again.
@@ -64,7 +64,7 @@ PAPER_SEED  ?= 0
 PAPER_MAIN  := --samples 100000 --generations 150 --grasps 20 --attempts 3 \
                --introduce rivella_big@stable:100 --introduce disk@stable:125 \
                --evaluate-every 20 --evaluate-grasps 30 --rstar --rstar-grasps 50 --p5-grasps 6
-PAPER_FIG6  := --samples 50000 --until-stable --max-generations 120 --grasps 20 --attempts 3
+PAPER_FIG6  := --samples 50000 --until-stable --max-generations 160 --grasps 20 --attempts 3
 
 paper: $(STAMP)  ## the paper's protocol into ./paper-store (under 60 min on 2 cores, resumable), figures in ./paper-out
 	$(MAKE) -j2 paper-balanced paper-presets
