@@ -319,10 +319,11 @@ def figure8(data: PaperData, folder: Path) -> list[Path]:
         if x.size:
             ax.errorbar(x, mean, yerr=se, fmt="o-", markersize=3, capsize=2, linewidth=1, label=name)
             csv_rows += [[name, "forest", r["generation"], f"{m:.4f}", f"{s:.4f}"] for r, m, s in zip(rows, mean, se, strict=True)]
+    # marked where Fig. 6 marks them: the first generation dreamt from the object's experiences
     for g, names in introductions.items():
-        ax.axvline(g, color="k", linestyle=":", linewidth=0.8)
-        ax.annotate(f"{', '.join(names)} introduced", (g, 0.98), xycoords=("data", "axes fraction"), rotation=90,
-                    va="top", ha="right", fontsize=8)
+        ax.axvline(g + 1, color="k", linestyle=":", linewidth=0.8)
+        ax.annotate(f"{', '.join(names)} first experienced", (g + 1, 0.98), xycoords=("data", "axes fraction"),
+                    rotation=90, va="top", ha="right", fontsize=8)
     integer_generations(ax)
     ax.set_xlabel("generation")
     ax.set_ylabel("epsilon before post-optimisation (mm)")

@@ -89,6 +89,20 @@ def p2_p3_verdicts(records: list, experienced: dict) -> tuple[dict, dict]:
     return v2, v3
 
 
+def _p4_part(test: dict | None, kind: str) -> str:
+    """One of P.4's three tests in a few words: the time ratio the test judges (mean, with its CI),
+    or whether Err / Q were shown equal."""
+    if test is None:
+        return f"{kind}: no data"
+    if kind == "time":
+        effect, ci = test.get("effect"), test.get("ci") or [None, None]
+        if effect is None or None in ci:
+            return f"time: {test['decision']}"
+        return f"mean time x{effect:.2f} [{ci[0]:.2f}, {ci[1]:.2f}]"
+    label = "Err" if kind == "error" else "Q"
+    return f"{label} equal: {test['decision']}"
+
+
 def p4_verdict(records: list) -> dict:
     """P.4: R* plans with R's quality (mean Q >= 90% of R's) and faster (lower median time)."""
     records = [r for r in records if r.get("schema") == "gmctl.evaluation/1"]
@@ -105,8 +119,7 @@ def p4_verdict(records: list) -> dict:
         if star["fallback"]:
             parts.append(f"{row['object']}: R* -> R (no data)")
             continue
-        ratio = star["time_s"]["median"] / plain["time_s"]["median"] if plain["time_s"]["median"] else None
-        parts.append(f"{row['object']}: time x{ratio:.2f}" if ratio is not None else row["object"])
+        parts.append(f"{row['object']}: " + ", ".join(_p4_part(row["tests"].get(k), k) for k in ("time", "error", "quality")))
     return {"holds": found["holds"],
             "test": f"on every object R* covers: Err and Q equivalent to R's (TOST, +-"
                     f"{1000 * found.get('error_margin_m', 0.002):.0f} mm and +-{100 * found['quality_tolerance']:.0f}%) "
