@@ -16,6 +16,7 @@ from gmctl.report.evaluate import (
     parse_generations,
     summarise,
 )
+from gmctl.report.paper_verdicts import p4_verdict
 from gmctl.report.properties import evaluation_properties
 from gmctl.schemas import validate
 from gmctl.store import Store
@@ -272,6 +273,25 @@ def test_p4_compares_time_and_quality():
     assert p4["key"]["faster"] and p4["key"]["quality_equal"] is False and p4["key"]["holds"] is False
     assert not p4["pen"]["known"] and p4["pen"]["holds"] is None
     assert p4["box"]["tests"]["time"]["effect"] == pytest.approx(0.3)
+
+
+def test_p4_summary_quotes_the_mean_time_ratio_its_test_judges():
+    """A skewed R*: most plans slower than R's median, a few far faster; the mean ratio (the test's
+    effect) is below 1 though the medians' ratio is above it, and the summary quotes the former."""
+    plain = _record(5, "box", "forest", 0.004, quality=0.30, time_s=1.0)
+    plain["values"]["time_s"] = [0.2] * 10 + [2.0] * 10                # median 1.1, mean 1.1
+    star = _record(5, "box", "rstar", 0.004, quality=0.30, time_s=0.3)
+    star["values"]["time_s"] = [0.05] * 8 + [1.3] * 12                 # median 1.3, mean 0.8
+    for record in (plain, star):
+        record["values"]["error_before_m"] = [0.004] * 20
+        record["values"]["quality"] = [0.30] * 20
+        times = np.array(record["values"]["time_s"])
+        record["time_s"] = {"mean": float(times.mean()), "std": float(times.std()), "median": float(np.median(times)),
+                            "p90": float(np.percentile(times, 90))}
+    summary = p4_verdict([dict(r, schema="gmctl.evaluation/1") for r in (plain, star)])["ours"]
+    assert summary.startswith("box: mean time x0.73 [")
+    assert "Err equal: shown" in summary and "Q equal: shown" in summary
+    assert "x1.18" not in summary                                        # 1.3 / 1.1, the medians' ratio
 
 
 def test_p2_trend_verdict_is_a_test_not_a_slope_sign():

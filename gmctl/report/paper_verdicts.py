@@ -104,7 +104,7 @@ def _p4_part(test: dict | None, kind: str) -> str:
 
 
 def p4_verdict(records: list) -> dict:
-    """P.4: R* plans with R's quality (mean Q >= 90% of R's) and faster (lower median time)."""
+    """P.4: R*'s Err and Q equivalent to R's (TOST) and its mean planning time lower (bootstrap CI of the ratio)."""
     records = [r for r in records if r.get("schema") == "gmctl.evaluation/1"]
     found = evaluation_properties(records, {})["p4"]
     if found is None:
