@@ -35,7 +35,7 @@ from matplotlib.transforms import Bbox
 from sklearn.decomposition import PCA
 
 from gmctl.errors import InputError
-from gmctl.manifold.stability import StabilityCriterion
+from gmctl.manifold.stability import StabilityCriterion, first_stable
 from gmctl.report.metrics import generation_rows
 from gmctl.report.paper_verdicts import p1_verdict, p2_p3_verdicts, p4_verdict, p5_verdict
 from gmctl.report.properties import experienced_objects
@@ -161,6 +161,15 @@ def _new_samples(rows: list[dict]) -> dict[int, float]:
     return {r["generation"]: float(r["new_samples"]) for r in rows if r["generation"] > 0}
 
 
+def first_phases(data: "PaperData") -> dict[str, dict[int, float]]:
+    """|S_n| by generation of every store's first phase: the main store's before the first
+    introduced object's experiences, the others' whole (what P.1 and Fig. 6's stable marks judge)."""
+    introductions = data.introductions()
+    first_intro = min(introductions) if introductions else None
+    return {name: {g: v for g, v in _new_samples(rows).items() if name != MAIN or first_intro is None or g <= first_intro}
+            for name, rows in data.rows.items()}
+
+
 def _se(stat: dict) -> float:
     """Standard error of a ``{"mean", "std", "n"}`` (population std, so n - 1 corrects it)."""
     n = stat.get("n") or 0
@@ -228,12 +237,14 @@ def figure4(data: PaperData, folder: Path, panels: int = FIG4_PANELS) -> list[Pa
     return _save(fig, folder, "fig4_manifold", ["generation", "kind", "object", "pc1", "pc2"], csv_rows)
 
 
-def figure6(data: PaperData, folder: Path) -> list[Path]:
-    """Fig. 6: |S_n| per generation of every evolution, scaled to N_i = 10^5."""
-    fig = Figure(figsize=(7, 3.8), layout="constrained")
+def figure6(data: PaperData, folder: Path, criterion: StabilityCriterion = StabilityCriterion()) -> list[Path]:
+    """Fig. 6: |S_n| per generation of every evolution, scaled to N_i = 10^5, each one's stable
+    generation (``criterion``, in hindsight over its first phase) marked by a triangle."""
+    fig = Figure(figsize=(7.5, 4.6), layout="constrained")
     ax = fig.subplots()
     csv_rows = []
     introductions = data.introductions()
+    phases = first_phases(data)
     for name, rows in data.rows.items():
         rows = [r for r in rows if r["generation"] > 0]
         if not rows:
@@ -242,8 +253,14 @@ def figure6(data: PaperData, folder: Path) -> list[Path]:
         scale = REFERENCE_SAMPLES / n_samples
         x = [r["generation"] for r in rows]
         y = [scale * r["new_samples"] for r in rows]
-        label = name + ("" if n_samples == REFERENCE_SAMPLES else f" (N_i = {n_samples}, scaled)")
-        ax.plot(x, y, "-", marker="o", markersize=2, linewidth=1, label=label)
+        generations = sorted(phases[name])
+        position = first_stable([phases[name][g] for g in generations], criterion)
+        stable = None if position is None else generations[position - 1]
+        label = (name + ("" if n_samples == REFERENCE_SAMPLES else f" (N_i = {n_samples}, scaled)")
+                 + (", not stable" if stable is None else f", stable from {stable}"))
+        (line,) = ax.plot(x, y, "-", marker="o", markersize=2, linewidth=1, label=label)
+        if stable is not None:
+            ax.plot([stable], [y[x.index(stable)]], "v", markersize=9, color=line.get_color(), markeredgecolor="k")
         csv_rows += [[name, n_samples, r["generation"], r["new_samples"], r["experiences"], f"{v:.1f}"]
                      for r, v in zip(rows, y, strict=True)]
     for g, names in introductions.items():
@@ -254,8 +271,9 @@ def figure6(data: PaperData, folder: Path) -> list[Path]:
     ax.set_xlabel("generation")
     ax.set_ylabel("|S_n| (new samples, per 10^5 manifold samples)")
     ax.set_ylim(bottom=0)
-    ax.set_title("Fig. 6: new samples per generation")
-    ax.legend(fontsize=8, loc="center right")  # the introductions' labels stand at the top
+    ax.set_title("Fig. 6: new samples per generation (triangles: stable from, criterion in paper.md)")
+    # below the axes: inside, the legend hid the curves and the introductions' labels
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
     ax.grid(alpha=0.3)
     return _save(fig, folder, "fig6_new_samples",
                  ["store", "n_i", "generation", "new_samples", "experiences", "new_samples_per_1e5"], csv_rows)
@@ -411,15 +429,8 @@ def figure_p5(data: PaperData, folder: Path) -> list[Path]:
 # ---------------------------------------------------------------------------- paper.md
 def verdicts(data: PaperData, criterion: StabilityCriterion = StabilityCriterion()) -> dict:
     """The five verdicts (:mod:`gmctl.report.paper_verdicts`) from the gathered data."""
-    introductions = data.introductions()
-    first_intro = min(introductions) if introductions else None
-    series = {}
-    for name, rows in data.rows.items():
-        per = _new_samples(rows)
-        # the first phase of the main store: before the first introduced object's experiences
-        series[name] = {g: v for g, v in per.items() if name != MAIN or first_intro is None or g <= first_intro}
     p2, p3 = p2_p3_verdicts(data.epsilon, data.experienced)
-    return {"p1": p1_verdict(series, criterion), "p2": p2, "p3": p3, "p4": p4_verdict(data.rstar),
+    return {"p1": p1_verdict(first_phases(data), criterion), "p2": p2, "p3": p3, "p4": p4_verdict(data.rstar),
             "p5": p5_verdict([r for r in data.rstar if r.get("schema") == "gmctl.rstar_physics/1"])}
 
 
