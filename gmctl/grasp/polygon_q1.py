@@ -203,7 +203,6 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
     # products): det, the numerators (num_beta, z0, z1) and num_z . (u_l - u_l-1), num_z . (u_l -
     # u_l+1) (rise, fall: vertex l maximises num_z . u where both >= 0) are each
     # sum_r m_r0(j) R_r(l), two matmuls for all of them (as in polygon_q1_one).
-    const = _constants(e)
     column = (P[:, const["order_abc"], const["order_b"]] + const["order_b_plus"]).transpose(0, 1, 3, 2)  # (N, 6, E, 3)
     q = Q[:, const["order_abc"], const["order_c"]]                                      # (N, 6, 3, 2): Q[r, c]
     cross2 = q @ (q @ const["perp"]).transpose(0, 1, 3, 2)                              # (N, 6, 3, 3)

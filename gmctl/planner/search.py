@@ -315,18 +315,25 @@ class SearchSpace:
         if table.known is not None and table.known[row]:
             self.stats.table_exact += 1
             return float(table.q_upper[row])  # computed exactly with the table
-        a, b, c = (int(v) for v in table.nodes[row])
+        value, cached = self._hull_q1(table.nodes[row], table.wrenches[row])
+        if cached:
+            self.stats.q_cache_hits += 1
+        return value
+
+    def _hull_q1(self, nodes: np.ndarray, wrenches: np.ndarray) -> tuple[float, bool]:
+        """qhull's Q1 of a node triple (3,) with its wrenches (M, 6), cached per cyclic rotation
+        of the triple; and whether it came from the cache."""
+        a, b, c = (int(v) for v in nodes)
         key = min((a, b, c), (b, c, a), (c, a, b))
         value = self._q1.get(key)
         if value is not None:
-            self.stats.q_cache_hits += 1
-            return value
+            return value, True
         start = time.perf_counter()
-        value = float(hull_q1(table.wrenches[row]))
+        value = float(hull_q1(wrenches))
         self.stats.time_q1 += time.perf_counter() - start
         self.stats.qhull_calls += 1
         self._q1[key] = value
-        return value
+        return value, False
 
     def exact_gamma(self, table: LevelTable, row: int) -> tuple[float, float | None]:
         """Exact Gamma of a table row and its Q (None for ``rstar``)."""
@@ -480,16 +487,7 @@ class SearchSpace:
         the Q1 cache's (:meth:`exact_quality`), so the searches take the same steps.
         """
         for row in np.flatnonzero(possible & ~known).tolist():
-            a, b, c = (int(v) for v in grid[row])
-            cycle = min((a, b, c), (b, c, a), (c, a, b))
-            value = self._q1.get(cycle)
-            if value is None:
-                clock = time.perf_counter()
-                value = float(hull_q1(wrenches[row]))
-                self.stats.time_q1 += time.perf_counter() - clock
-                self.stats.qhull_calls += 1
-                self._q1[cycle] = value
-            q_upper[row], known[row] = value, True
+            q_upper[row], known[row] = self._hull_q1(grid[row], wrenches[row])[0], True
             directions[row] = 0.0
 
     def _rotated_quality(self, key: tuple, iterations: int) -> tuple[np.ndarray, ...] | None:
