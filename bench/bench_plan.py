@@ -2,11 +2,20 @@
 
 Generation 0 as ``gmctl dream`` bootstraps it: the forest on 10^5 uniform C_free samples, the
 kd-tree on another 10^5. R* is a forest on (code, r) of the experiences the forest and kd-tree
-plans produce here (their valid grasps, 80 at most), marked as trained on both objects. Each heuristic plans ``N_GRASPS`` grasps per
-object in one call (one search space: the caches warm up as in ``gmctl plan -n N``); the times
-are per grasp, all attempts and the realisation included. Beside them: epsilon (the heuristic's
+plans of seed 0 produce here (their valid grasps, 80 at most), marked as trained on both objects.
+Each heuristic plans ``N_GRASPS`` grasps per object in one call (one search space: the caches warm
+up as in ``gmctl plan -n N``), once per seed of ``SEEDS``, each call a new planner as a new
+``gmctl plan`` is (the hierarchy and the top-level quality table come from the cache, as from the
+store after an object's first plan). The times are per grasp over all calls, all attempts and the
+realisation included. Several seeds, because one call's median depends on how many of its grasps
+repeat an earlier one (a cached search and realisation, about 1 ms): seed 0 alone put box's
+median at 7.5 ms where five seeds put it at 19 ms. Beside them: epsilon (the heuristic's
 positioning error before post-optimisation, ``error_before_m``), the valid fraction, the time
 split and the ranges of Q and R that set the default alpha.
+
+The module runs unchanged against an older gmctl (``python -m bench --baseline DIR --same-bench``):
+where that has no standardised R (``gmctl.heuristic.scaling``), the planner got the raw forest
+and kd-tree, and so does the benchmark.
 """
 
 from __future__ import annotations
@@ -20,14 +29,21 @@ from bench.util import figure
 
 N_SAMPLES = 100_000
 N_GRASPS = 20
+#: One planning call per seed and heuristic and object.
+SEEDS = (0, 1, 2, 3, 4)
 OBJECTS = ("rivella", "box")
 TARGET_S = 0.05
 
 
 def _generation_zero() -> Any:
     from gmctl.hand.collision import SelfCollisionChecker, sample_free
-    from gmctl.heuristic.scaling import standardised
     from gmctl.heuristic.training import train_forest, train_kdtree
+
+    try:
+        from gmctl.heuristic.scaling import standardised
+    except ImportError:   # an older gmctl (a baseline): its planner took R unscaled
+        def standardised(heuristic: Any, _samples: Any) -> Any:
+            return heuristic
 
     start = time.perf_counter()
     with SelfCollisionChecker() as checker:
@@ -58,6 +74,7 @@ def _report(label: Any, records: Any, kind: Any, cpu: Any = None) -> None:
     times = np.array([r["time_s"] for r in records])
     figure(f"{label}: time per grasp, median", np.median(times), "s", f"< {TARGET_S} s")
     figure(f"{label}: time per grasp, p90", np.percentile(times, 90), "s")
+    figure(f"{label}: time per grasp, p90 / median", np.percentile(times, 90) / np.median(times), "", "< 3")
     figure(f"{label}: valid fraction ({len(records)} grasps)", np.mean([r["valid"] for r in records]), "")
     figure(f"{label}: attempts per grasp, mean", np.mean([r["attempts"] for r in records]), "")
     figure(f"{label}: Q1, mean", np.mean([r["quality"] for r in records]), "")
@@ -68,6 +85,7 @@ def _report(label: Any, records: Any, kind: Any, cpu: Any = None) -> None:
         # CPU time says less about the other processes on a shared machine than time_s does
         figure(f"{label}: CPU time per grasp, median", np.median(cpu), "s")
         figure(f"{label}: CPU time per grasp, p90", np.percentile(cpu, 90), "s")
+        figure(f"{label}: CPU time per grasp, p90 / median", np.percentile(cpu, 90) / np.median(cpu), "", "< 3")
     for part in ("search_s", "q1_s", "heuristic_s", "bound_s", "realise_s"):
         figure(f"{label}: split {part[:-2]}, mean per grasp", np.mean([r["timings"][part] for r in records]), "s")
 
@@ -115,18 +133,32 @@ def run() -> None:
     _alpha_ranges(objects, trees, forest, kdtree)
 
     cache = _TreeCache(trees)
-    # warm up the process-wide pieces (pybullet scene and checker) outside the figures
-    list(plan_grasps(objects["box"], forest, "forest", 1, seed=999, cache=cache))
+    # warm up the process-wide pieces (pybullet scene and checker) and what the store keeps after
+    # an object's first plan, outside the figures
+    for obj in objects.values():
+        list(plan_grasps(obj, forest, "forest", 1, seed=999, cache=cache))
     experiences = []
     for kind, heuristic in (("forest", forest), ("kdtree", kdtree)):
         for name, obj in objects.items():
-            records, cpu = _timed(plan_grasps(obj, heuristic, kind, N_GRASPS, seed=0, generation=0, cache=cache))
+            records, cpu = _planned(obj, heuristic, kind, cache)
             _report(f"{name} {kind}", records, kind, cpu)
-            experiences += records
+            experiences += [r for r in records if r["seed"] == SEEDS[0]]
     rstar = _rstar(experiences, objects)
     for name, obj in objects.items():
-        records, cpu = _timed(plan_grasps(obj, rstar, "rstar", N_GRASPS, seed=0, generation=0, cache=cache))
+        records, cpu = _planned(obj, rstar, "rstar", cache)
         _report(f"{name} rstar", records, "rstar", cpu)
+
+
+def _planned(obj: Any, heuristic: Any, kind: str, cache: Any) -> tuple[list, np.ndarray]:
+    """The records of one planning call per seed of ``SEEDS`` and the CPU time (s) of each grasp."""
+    from gmctl.planner.plan import plan_grasps
+
+    records, cpu = [], []
+    for seed in SEEDS:
+        some, times = _timed(plan_grasps(obj, heuristic, kind, N_GRASPS, seed=seed, generation=0, cache=cache))
+        records += some
+        cpu.append(times)
+    return records, np.concatenate(cpu)
 
 
 class _TreeCache:

@@ -6,6 +6,11 @@ each, so both see the same machine load, and prints per figure the median of eac
 new / baseline. Run from the baseline's folder, ``import gmctl`` finds the baseline's code
 (the current directory comes first on ``sys.path``). Figures are matched by name; one present on
 one side only is printed without a ratio.
+
+``--same-bench`` runs this checkout's benchmark modules on both sides: the baseline's side from a
+temporary folder whose ``bench`` is this checkout's and everything else (``gmctl`` first) the
+baseline's, so a figure whose protocol changed since the baseline (more seeds, say) is measured
+the same way on both. The modules must then work with the baseline's gmctl.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ from __future__ import annotations
 import re
 import subprocess
 import sys
+import tempfile
 from collections import defaultdict
 from pathlib import Path
 
@@ -46,14 +52,32 @@ def _run(folder: Path, names: list[str]) -> str:
     return done.stdout
 
 
-def compare(baseline: Path, names: list[str], repeat: int = 1) -> None:
-    """Run baseline and this checkout alternately ``repeat`` times; print medians and ratios."""
+def _mixed_folder(baseline: Path, here: Path, into: Path) -> Path:
+    """A folder ``into`` of links: ``bench`` to this checkout's, every other entry to the baseline's."""
+    for entry in baseline.iterdir():
+        if entry.name not in ("bench", ".git", ".venv"):
+            (into / entry.name).symlink_to(entry)
+    (into / "bench").symlink_to(here / "bench")
+    return into
+
+
+def compare(baseline: Path, names: list[str], repeat: int = 1, same_bench: bool = False) -> None:
+    """Run baseline and this checkout alternately ``repeat`` times; print medians and ratios.
+
+    With ``same_bench``, the baseline's side runs this checkout's benchmark modules (module docstring).
+    """
     here = Path(__file__).resolve().parent.parent
     baseline = Path(baseline).resolve()
     if not (baseline / "bench" / "__main__.py").is_file() or not (baseline / "gmctl").is_dir():
         raise SystemExit(f"bench: error: {baseline} is not a gmctl checkout with a bench/ folder; "
                          "give the baseline's top folder")
-    values = {"base": defaultdict(list), "new": defaultdict(list)}
+    with tempfile.TemporaryDirectory(prefix="bench-base-") as scratch:
+        base_folder = _mixed_folder(baseline, here, Path(scratch)) if same_bench else baseline
+        _compare(base_folder, here, names, repeat)
+
+
+def _compare(baseline: Path, here: Path, names: list[str], repeat: int) -> None:
+    values: dict[str, defaultdict] = {"base": defaultdict(list), "new": defaultdict(list)}
     order, units = [], {}
     for turn in range(int(repeat)):
         for side, folder in (("base", baseline), ("new", here)):

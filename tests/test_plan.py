@@ -228,21 +228,38 @@ def test_remembered_realisations_give_the_same_grasps(objects, forest, name):
     assert records[True] == records[False]
 
 
-def test_rstar_quality_is_computed_where_it_decides_and_is_exact(objects, samples):
-    """R*'s search has no Q1: the planner computes it for valid realisations and the kept attempt only."""
+@pytest.fixture(scope="module")
+def weak_rstar(samples):
+    """An R* of a small forest on the uniform samples: it often proposes contacts that fail."""
     from gmctl.hand.kinematics import forward_kinematics
     from gmctl.heuristic.forest import ProbabilisticForest
 
     tips, pads = forward_kinematics(samples)
     X = np.hstack([grasp_code(tips, pads), contact_radius(tips, np.zeros(3))[:, None] * 0.2])
-    rstar = ProbabilisticForest(n_trees=4, max_depth=6, random_state=0).fit(X, samples)
+    return ProbabilisticForest(n_trees=4, max_depth=6, random_state=0).fit(X, samples)
+
+
+def test_contacts_without_force_closure_are_replanned_unrealised(objects, weak_rstar):
+    """R*'s search has no Q1: the planner computes it before the realisation and re-plans at once
+    where it is 0; every record's Q1 is exact."""
+    from gmctl.planner.realise import realise_grasp
+
     box = objects["box"]
-    with GraspPlanner(box, rstar, "rstar", PlannerSettings(attempts=4), generation=0) as planner:
+    realised = []
+
+    def realise(positions, normals, theta0, obj, rng=None):
+        realised.append(ferrari_canny(positions, normals, box.center_mass, box.torque_scale))
+        return realise_grasp(positions, normals, theta0, obj, rng=rng, settings=PLANNER_REALISATION)
+
+    with GraspPlanner(box, weak_rstar, "rstar", PlannerSettings(attempts=4), generation=0,
+                      realise=realise) as planner:
         records = list(planner.plan(6, seed=1))
-        computed = len(planner._qualities)
+        unclosed = [q for q in planner._qualities.values() if q == 0.0]
     attempts = sum(r["attempts"] for r in records)
-    assert attempts > len(records)            # some attempts failed and were re-planned ...
-    assert computed < attempts                # ... without a Q1 of their contacts
+    assert unclosed and len(realised) < attempts   # some attempts could not close force ...
+    # ... and were not realised, but for the record of a grasp none of whose attempts could
+    assert sum(q == 0.0 for q in realised) == sum(r["quality"] == 0.0 for r in records)
+    assert sum(q > 0.0 for q in realised) >= len(records) - sum(r["quality"] == 0.0 for r in records)
     for record in records:
         q = ferrari_canny(np.array(record["positions"]), np.array(record["normals"]), box.center_mass,
                           box.torque_scale)
@@ -250,3 +267,28 @@ def test_rstar_quality_is_computed_where_it_decides_and_is_exact(objects, sample
         assert record["valid"] == (record["reason"] is None)
         if record["valid"]:
             assert record["quality"] > 0
+
+
+def test_when_no_attempt_closes_force_the_first_is_realised_for_the_record(objects, weak_rstar):
+    box = objects["box"]
+    realised = []
+
+    def realise(positions, normals, theta0, obj, rng=None):
+        realised.append(np.array(positions))
+        return SimpleNamespace(joints=np.clip(theta0, LOWER, UPPER), pose=np.eye(4), error_before_m=0.01,
+                               error_after_m=0.001, valid=True, reason=None)
+
+    with GraspPlanner(box, weak_rstar, "rstar", PlannerSettings(attempts=3), generation=0,
+                      realise=realise) as planner:
+        searched = []
+
+        def no_closure(found):
+            searched.append(found.positions.copy())
+            return 0.0
+
+        planner._quality = no_closure
+        record = planner.plan_one(seed=0, index=0)
+    assert record is not None and record["attempts"] == 3 and len(searched) == 3
+    assert len(realised) == 1 and np.array_equal(realised[0], searched[0])   # the first attempt, once
+    assert record["valid"] is False and record["reason"] == "no_force_closure" and record["quality"] == 0.0
+    assert record["positions"] == searched[0].tolist()

@@ -47,6 +47,9 @@ class LmSettings:
         A start whose lambda grows past this has converged (no step lowers its cost).
     cost_rtol : float
         A start has converged when a taken step lowered its cost by less than this fraction.
+        1e-6 rather than 1e-10: on 600 planned grasps (rivella and box, forest, kd-tree, R*) the
+        last steps moved the mean fingertip error by under 0.1 um and cost 10% of the realisation
+        time; the grasps, attempts and Q of the forest and kd-tree plans stayed the same.
     cost_atol : float
         ... or when its cost (half the squared residual norm, m^2) is below this.
     joint_step : float
@@ -58,7 +61,7 @@ class LmSettings:
     decrease: float = 0.3
     increase: float = 4.0
     max_damping: float = 1e8
-    cost_rtol: float = 1e-10
+    cost_rtol: float = 1e-6
     cost_atol: float = 1e-16
     joint_step: float = 1e-6
 

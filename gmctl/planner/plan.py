@@ -8,8 +8,10 @@ self-collision checker (released by ``close``). :func:`plan_grasps` is the one-c
 for grasp k it searches the object's HFTS (``search.py``) from a random start, realises the
 contacts with the heuristic's hand configuration (``realise.py``: hand pose, post-optimisation,
 validity) and, while the realisation is invalid, re-plans from a new random start, up to
-``attempts`` times. The record says how many attempts were needed; when none was valid it is the
-attempt whose fingertips came closest (``valid`` false, ``reason`` why).
+``attempts`` times. Contacts without force closure (exact Q1 = 0, computed first) are re-planned
+at once, unrealised: no hand configuration makes them a stable grasp. The record says how many
+attempts were needed; when none was valid it is the attempt whose fingertips came closest
+(``valid`` false, ``reason`` why), or, when no attempt could close force, the first one.
 
 Grasp k draws from its own generator, ``SeedSequence(seed, spawn_key=(k,))``, so grasp k is the
 same whatever n. The search's caches (Q1 per contact triple, evaluated level tables) are shared by
@@ -436,6 +438,20 @@ class GraspPlanner:
             self._qualities[key] = value
         return value
 
+    def _realise_attempt(self, found: SearchResult, rng: np.random.Generator) -> tuple[SearchResult, Realisation]:
+        """Realise a search result; on a support, a hand that met the table is tried mirrored too.
+
+        Returns the contacts realised (the mirrored ones when that did better) and the realisation.
+        """
+        realisation = self.realise(found.positions, found.normals, found.theta, rng)
+        if self.support is not None and realisation.reason == FailureReason.TABLE_COLLISION:
+            # the hand came from the table's side of the contacts: try it from the other side
+            swapped = mirrored(self.space, found)
+            other = self.realise(swapped.positions, swapped.normals, swapped.theta, rng)
+            if other.valid or other.error_after_m < realisation.error_after_m:
+                return swapped, other
+        return found, realisation
+
     # -------------------------------------------------------------- planning
     def plan(self, n: int, seed: int) -> Iterator[dict]:
         """Plan ``n`` grasps: an iterator of ``gmctl.grasp/1`` records (see :func:`plan_grasps`).
@@ -477,7 +493,6 @@ class GraspPlanner:
         """
         space, obj, support = self.space, self.obj, self.support
         iterations, attempts, generation = self.settings.iterations, self.settings.attempts, self.generation
-        realise = self.realise
         started = time.perf_counter()
         rng = grasp_rng(seed, index)
         stats_before = space.stats.as_dict()
@@ -485,43 +500,43 @@ class GraspPlanner:
         quality_time = 0.0
         best = None
         used = 0
+        unclosed = None   # the first attempt whose contacts cannot close force (not realised)
         for attempt in range(1, int(attempts) + 1):
             used = attempt
             found = search_grasp(space, rng, iterations)
             if exclude is not None and triple_key(found.nodes) in exclude:
                 continue   # the same contacts as an earlier grasp of this call: search again
             searched = found   # the contacts in the search's order (Q1 is computed for them)
-            clock = time.perf_counter()
-            realisation = realise(found.positions, found.normals, found.theta, rng)
-            if support is not None and realisation.reason == FailureReason.TABLE_COLLISION:
-                # the hand came from the table's side of the contacts: try it from the other side
-                swapped = mirrored(space, found)
-                other = realise(swapped.positions, swapped.normals, swapped.theta, rng)
-                if other.valid or other.error_after_m < realisation.error_after_m:
-                    found, realisation = swapped, other
-            realise_time += time.perf_counter() - clock
-            # exact Q1 of the contacts: without force closure no hand configuration makes the grasp
-            # stable, so it is not valid however well it is realised. The search has it, except R*'s,
-            # which is computed only where it decides something: for a valid realisation, or for
-            # the record of the attempt kept (below)
+            # exact Q1 of the contacts first: without force closure no hand configuration makes the
+            # grasp stable, so such an attempt is re-planned without its realisation (a Q1 costs
+            # about 0.3 ms, a realisation 3 to 10). R*'s search has no Q1: it is computed here.
             quality = searched.quality
-            if quality is None and realisation.valid:
+            if quality is None:
                 clock = time.perf_counter()
                 quality = self._quality(searched)
                 quality_time += time.perf_counter() - clock
-            valid = bool(realisation.valid) and quality is not None and quality > 0.0
-            reason = realisation.reason if not realisation.valid else (None if valid else FailureReason.NO_FORCE_CLOSURE)
+            if not quality > 0.0:
+                if unclosed is None:
+                    unclosed = searched
+                continue
+            clock = time.perf_counter()
+            found, realisation = self._realise_attempt(found, rng)
+            realise_time += time.perf_counter() - clock
+            valid = bool(realisation.valid)
             if best is None or valid or realisation.error_after_m < best[1].error_after_m:
-                best = (found, realisation, quality, valid, reason, searched)
+                best = (found, realisation, quality, valid, realisation.reason, searched)
             if valid:
                 break
+        if best is None and unclosed is not None:
+            # every attempt lacked force closure: the record is the first one's, realised
+            clock = time.perf_counter()
+            found, realisation = self._realise_attempt(unclosed, rng)
+            realise_time += time.perf_counter() - clock
+            reason = realisation.reason if not realisation.valid else FailureReason.NO_FORCE_CLOSURE
+            best = (found, realisation, 0.0, False, reason, unclosed)
         if best is None:
             return None
         found, realisation, quality, valid, reason, searched = best
-        if quality is None:
-            clock = time.perf_counter()
-            quality = self._quality(searched)
-            quality_time += time.perf_counter() - clock
         stats = space.stats.as_dict()
         quality_time += stats["time_q1"] - stats_before["time_q1"]
         record = grasp_record(
