@@ -69,6 +69,24 @@ def test_two_contacts_on_one_face_are_left_to_qhull():
     assert q1 == pytest.approx(hull_q1(wrenches[0]), abs=1e-12) and q1 > 0
 
 
+def test_rows_left_to_qhull_do_not_change_the_others():
+    # singular rows (two contacts on one face) among regular ones: the regular rows get the values
+    # they get alone, bit for bit, the singular ones are left to qhull
+    coplanar = (np.array([[0.025, 0.02, 0.01], [-0.025, 0.0, 0.0], [0.025, -0.02, -0.01]]),
+                np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]]))
+    positions, normals = _random_sets(40, seed=3)
+    singular = np.array([3, 4, 17, 39])
+    positions[singular], normals[singular] = coplanar
+    wrenches, _ = contact_wrenches(positions, normals, np.zeros(3), 0.08)
+    q1, needs_hull = polygon_q1(*polygon_parts(wrenches, 8), 8)
+    regular = np.setdiff1d(np.arange(40), singular)
+    alone, alone_needs = polygon_q1(*polygon_parts(wrenches[regular], 8), 8)
+    assert needs_hull[singular].all() and np.array_equal(q1[singular], np.zeros(4))
+    assert np.array_equal(needs_hull[regular], alone_needs) and np.array_equal(q1[regular], alone)
+    everything_singular = polygon_q1(*polygon_parts(wrenches[singular], 8), 8)
+    assert everything_singular[1].all() and not everything_singular[0].any()
+
+
 def test_origin_outside_the_hull_gives_zero():
     # contacts on the upper cap of a sphere: every force pushes down, they cannot cancel
     rng = np.random.default_rng(4)

@@ -132,7 +132,15 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
         residual = np.abs(G @ H - np.eye(6)).max(axis=(1, 2))
         condition = np.abs(G).sum(axis=1).max(axis=1) * np.abs(H).sum(axis=1).max(axis=1)
     bad |= ~(residual < INVERSE_TOL) | ~(_EPS * condition < INVERSE_TOL)
-    H = np.where(bad[:, None, None], 0.0, H)
+    if bad.any():
+        # the rest of the method is for the rows it can decide alone (each row's arithmetic is its
+        # own, so their values are the same); a lower table with two fingers on one face has no
+        # such row at all (each finger's tangent points at the next contact: G loses rank)
+        q1, needs_hull = np.zeros(n), np.ones(n, dtype=bool)
+        good = np.flatnonzero(~bad)
+        if good.size:
+            q1[good], needs_hull[good] = polygon_q1(origins[good], spans[good], e)
+        return q1, needs_hull
     Hk = H.reshape(n, 6, 3, 2).transpose(0, 2, 1, 3)                        # (N, 3, 6, 2): y = sum H_k g_k
     h = Hk @ v.T                                                            # (N, 3, 6, E): H_k v_j
     # matmul rather than einsum throughout: einsum's per-call overhead dominates a single set
