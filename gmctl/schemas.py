@@ -48,7 +48,20 @@ def validate(record: dict, name: str | None = None) -> None:
     """
     if name is None:
         name = record["schema"]
-    jsonschema.validate(record, load_schema(name))
+    # jsonschema.validate's check and error (the best match), with the schema itself checked once
+    # per process rather than once a record (40 ms a record)
+    error = jsonschema.exceptions.best_match(_checked_validator(name).iter_errors(record))
+    if error is not None:
+        raise error
+
+
+@functools.lru_cache(maxsize=None)
+def _checked_validator(name: str) -> Any:
+    """The validator of a schema as ``jsonschema.validate`` picks it, the schema checked (cached)."""
+    schema = load_schema(name)
+    kind = jsonschema.validators.validator_for(schema)
+    kind.check_schema(schema)
+    return kind(schema)
 
 
 @functools.lru_cache(maxsize=None)
