@@ -14,8 +14,10 @@ import select
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
+from helpers import run_cli
 from test_dream import SMALL
 
 #: Fields that measure time: the only ones allowed to differ between two runs of one command.
@@ -71,35 +73,37 @@ def at_terminal(commands, stdout_path, stdin_path=None):
     return [p.wait() for p in procs], terminal.decode("utf-8", "replace")
 
 
-def plainly(commands, stdout_path, stdin_path=None):
-    """The same pipeline with no terminal anywhere (as cron runs it)."""
-    stdin = open(stdin_path, "rb") if stdin_path else subprocess.DEVNULL
-    procs = []
-    with open(stdout_path, "wb") as out:
-        for position, args in enumerate(commands):
-            last = position == len(commands) - 1
-            procs.append(subprocess.Popen(
-                [sys.executable, "-m", "gmctl", *map(str, args)],
-                stdin=stdin if position == 0 else procs[-1].stdout,
-                stdout=out if last else subprocess.PIPE, stderr=subprocess.DEVNULL, env=ENV))
-            if position:
-                procs[-2].stdout.close()
-        codes = [p.wait() for p in procs]
-    if stdin_path:
-        stdin.close()
-    return codes
+def plainly(commands: list[list[object]], stdin_path: Path | None = None) -> tuple[list[int], str]:
+    """The same pipeline with no terminal anywhere (as cron runs it), each stage run in this process
+    through the CLI's entry point (click's runner; ``helpers.run_cli``) on what the stage before it
+    printed: the reference the terminal's run is compared with, without starting Python again.
+
+    Returns
+    -------
+    codes : list of int
+    stdout : str
+        What the last stage printed.
+    """
+    data: bytes | str | None = stdin_path.read_bytes() if stdin_path else None
+    codes = []
+    for args in commands:
+        result = run_cli(args, input=data, env={"GMCTL_DEBUG": None})
+        codes.append(result.exit_code)
+        data = result.stdout
+    return codes, str(data)
 
 
-def records(path):
-    """The NDJSON records of a file with their timing fields removed."""
-    def strip(value):
+def records(source: Path | str) -> list[dict]:
+    """The NDJSON records of a file (or of the text printed) with their timing fields removed."""
+    def strip(value: object) -> object:
         if isinstance(value, dict):
             return {k: strip(v) for k, v in value.items() if k not in TIMING_FIELDS}
         if isinstance(value, list):
             return [strip(v) for v in value]
         return value
 
-    return [strip(json.loads(line)) for line in path.read_text().splitlines() if line.strip()]
+    text = source.read_text() if isinstance(source, Path) else source
+    return [strip(json.loads(line)) for line in text.splitlines() if line.strip()]
 
 
 @pytest.fixture(scope="module")
@@ -125,7 +129,9 @@ def planned_at_a_terminal(terminal_store, tmp_path_factory):
     folder = tmp_path_factory.mktemp("planned")
     args = [["plan", "--object", "box", "-n", "3", "--store", terminal_store]]
     codes, terminal = at_terminal(args, folder / "tty.ndjson")
-    return codes, terminal, folder / "tty.ndjson", plainly(args, folder / "plain.ndjson"), folder / "plain.ndjson"
+    plain_codes, plain = plainly(args)
+    (folder / "plain.ndjson").write_text(plain)
+    return codes, terminal, folder / "tty.ndjson", plain_codes, folder / "plain.ndjson"
 
 
 def test_dream_at_a_terminal_writes_its_record_to_the_redirected_stdout(dreamt_at_a_terminal):
@@ -150,10 +156,11 @@ def test_plan_into_execute_at_a_terminal(terminal_store, tmp_path):
                 ["execute", "--store", terminal_store, "--no-record"]]
     codes, terminal = at_terminal(pipeline, tmp_path / "tty.ndjson")
     assert codes[1] == 0, terminal
-    assert plainly(pipeline, tmp_path / "plain.ndjson")[1] == 0
+    plain_codes, plain = plainly(pipeline)
+    assert plain_codes[1] == 0
     seen = records(tmp_path / "tty.ndjson")
     assert len(seen) == 3 and all(r["schema"] == "gmctl.outcome/1" for r in seen)
-    assert seen == records(tmp_path / "plain.ndjson")
+    assert seen == records(plain)
     assert "0/0" not in terminal
 
 
@@ -162,19 +169,21 @@ def test_execute_reading_a_file_at_a_terminal(terminal_store, planned_at_a_termi
     args = [["execute", "--store", terminal_store, "--no-record", "-"]]
     codes, terminal = at_terminal(args, tmp_path / "tty.ndjson", stdin_path=plan)
     assert codes == [0], terminal
-    assert plainly(args, tmp_path / "plain.ndjson", stdin_path=plan) == [0]
+    plain_codes, plain = plainly(args, stdin_path=plan)
+    assert plain_codes == [0]
     assert len(records(tmp_path / "tty.ndjson")) == 3
-    assert records(tmp_path / "tty.ndjson") == records(tmp_path / "plain.ndjson")
+    assert records(tmp_path / "tty.ndjson") == records(plain)
 
 
 def test_report_at_a_terminal_writes_its_table_to_the_file(terminal_store, tmp_path):
     args = [["report", "--store", terminal_store]]
     codes, terminal = at_terminal(args, tmp_path / "tty.txt")
     assert codes == [0], terminal
-    assert plainly(args, tmp_path / "plain.txt") == [0]
+    plain_codes, plain = plainly(args)
+    assert plain_codes == [0]
     text = (tmp_path / "tty.txt").read_text()
     assert "generations in" in text and "P.1" in text  # `gmctl report > report.txt` is not empty
-    assert text == (tmp_path / "plain.txt").read_text()
+    assert text == plain
     assert "generations in" not in terminal
 
 
@@ -183,11 +192,12 @@ def test_evolve_at_a_terminal_writes_every_generation_record_to_the_file(tmp_pat
             "--depth", "6", "--generations", "1", "--objects", "box"]
     codes, terminal = at_terminal([["evolve", "--store", tmp_path / "tty", *tiny]], tmp_path / "tty.ndjson")
     assert codes == [0], terminal
-    assert plainly([["evolve", "--store", tmp_path / "plain", *tiny]], tmp_path / "plain.ndjson") == [0]
+    plain_codes, plain = plainly([["evolve", "--store", tmp_path / "plain", *tiny]])
+    assert plain_codes == [0]
     seen = records(tmp_path / "tty.ndjson")
     assert [r["generation"] for r in seen] == [1] and all(r["schema"] == "gmctl.evolve/1" for r in seen)
     assert "evolving: generation" in terminal  # the bar was on the terminal, not in the file
     # a batch is named by its writing time and process: the only other fields that may differ
     def comparable(rows):
         return [{k: v for k, v in r.items() if k not in {"batch", "dream_timings_s"}} for r in rows]
-    assert comparable(seen) == comparable(records(tmp_path / "plain.ndjson"))
+    assert comparable(seen) == comparable(records(plain))
