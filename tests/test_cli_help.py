@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -54,15 +55,26 @@ def test_version(cli):
 # ------------------------------------------------------------------ start-up: --help loads no heavy library
 #: Libraries that make start-up slow (seconds on a loaded machine); --help must not import them.
 HEAVY = ("sklearn", "pybullet", "trimesh", "h5py", "jsonschema", "rich")
+#: One interpreter shows the help of each command in turn and says, per command, whether it printed
+#: its usage and which heavy libraries its help loaded. What one help imports stays loaded for the
+#: next, which is why the probe stops after a help that loaded a heavy library (the next ones are
+#: shown by a fresh interpreter): each help is judged with no heavy library loaded before it, and a
+#: help's light imports load everything they import, so they hide no heavy import from a later one.
 _PROBE = """
-import sys
-sys.argv = ["gmctl", *{args!r}, "--help"]
+import contextlib, io, json, sys
 from gmctl.cli.main import main
-try:
-    main()
-except SystemExit:
-    pass
-print(" ".join(sorted(name for name in {heavy!r} if name in sys.modules)), file=sys.stderr)
+for args in {paths!r}:
+    shown = io.StringIO()
+    sys.argv = ["gmctl", *args, "--help"]
+    with contextlib.redirect_stdout(shown):
+        try:
+            main()
+        except SystemExit:
+            pass
+    heavy = sorted(name for name in {heavy!r} if name in sys.modules)
+    print(json.dumps({{"path": args, "usage": "Usage:" in shown.getvalue(), "heavy": heavy}}), flush=True)
+    if heavy:
+        break
 """
 #: The control: a fresh interpreter that imports the planner loads the heavy libraries.
 _IMPORT_PROBE = """
@@ -70,29 +82,40 @@ import sys
 import {module}
 print(" ".join(sorted(name for name in {heavy!r} if name in sys.modules)), file=sys.stderr)
 """
+HELP_PATHS = [(), *(path for path, _ in _all_commands())]
 
 
-def _heavy_loaded(code: str, expect_usage: bool = True) -> set[str]:
+def _heavy_loaded(code: str) -> set[str]:
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
-    if expect_usage:
-        assert "Usage:" in done.stdout, done.stderr
     return set(done.stderr.split("\n")[-2].split())
 
 
-def _help_imports(args: tuple[str, ...]) -> set[str]:
-    """The heavy libraries a fresh interpreter has imported after ``gmctl ARGS --help``."""
-    return _heavy_loaded(_PROBE.format(args=list(args), heavy=HEAVY))
+@pytest.fixture(scope="module")
+def help_imports() -> dict[tuple[str, ...], dict]:
+    """For every command path: ``{"usage": printed its usage, "heavy": heavy libraries its --help
+    loaded}``, from as few fresh interpreters as ``_PROBE`` needs (one when no help loads any)."""
+    found: dict[tuple[str, ...], dict] = {}
+    while len(found) < len(HELP_PATHS):
+        remaining = [list(path) for path in HELP_PATHS if path not in found]
+        done = subprocess.run([sys.executable, "-c", _PROBE.format(paths=remaining, heavy=HEAVY)],
+                              capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr
+        lines = [json.loads(line) for line in done.stdout.splitlines()]
+        assert lines, done.stderr
+        found.update({tuple(line["path"]): line for line in lines})
+    return found
 
 
-@pytest.mark.parametrize("path", [(), *(path for path, _ in _all_commands())], ids=lambda p: " ".join(p) or "gmctl")
-def test_help_imports_no_heavy_library(path):
-    assert _help_imports(path) == set()
+@pytest.mark.parametrize("path", HELP_PATHS, ids=lambda p: " ".join(p) or "gmctl")
+def test_help_imports_no_heavy_library(help_imports, path):
+    assert help_imports[path]["usage"], path
+    assert help_imports[path]["heavy"] == []
 
 
 def test_the_probe_sees_a_heavy_import():
     # the check can fail: the planner needs scikit-learn, pybullet and trimesh
-    loaded = _heavy_loaded(_IMPORT_PROBE.format(module="gmctl.planner.plan", heavy=HEAVY), expect_usage=False)
+    loaded = _heavy_loaded(_IMPORT_PROBE.format(module="gmctl.planner.plan", heavy=HEAVY))
     assert {"sklearn", "pybullet", "trimesh"} <= loaded
 
 
