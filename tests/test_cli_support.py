@@ -5,10 +5,9 @@ from __future__ import annotations
 import json
 
 import pytest
-from helpers import assert_clean_error, run_cli
+from helpers import assert_clean_error, run_cli, validate
 
 from gmctl.errors import EXIT_FAILURE, EXIT_INPUT, EXIT_USAGE
-from gmctl.schemas import validate
 
 SMALL = ["--samples", "3000", "--trees", "3", "--depth", "6"]
 

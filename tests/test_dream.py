@@ -6,11 +6,10 @@ import multiprocessing
 
 import numpy as np
 import pytest
-from helpers import assert_clean_error, copy_small_store
+from helpers import assert_clean_error, copy_small_store, validate
 
 from gmctl.errors import EXIT_INSUFFICIENT, EXIT_LOCKED
 from gmctl.heuristic.training import fingertip_codes
-from gmctl.schemas import validate
 from gmctl.store import Store
 
 #: A test-sized store. The default beta and rho evolve slowly (tens of generations, a few new

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import assert_clean_error, run_cli
+from helpers import assert_clean_error, run_cli, validate
 
 from gmctl.errors import EXIT_FAILURE, EXIT_INPUT, InputError
 from gmctl.objects import load_object
 from gmctl.planner.hfts import HftsParams
 from gmctl.planner.plan import plan_grasps, triple_key
-from gmctl.schemas import validate
 from gmctl.workflow.plan_many import ObjectSpec, read_object_list
 
 SMALL = ["--samples", "3000", "--trees", "3", "--depth", "6"]

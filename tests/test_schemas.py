@@ -9,8 +9,10 @@ from pathlib import Path
 
 import jsonschema
 import pytest
+from helpers import validate as validate_cached
 
-from gmctl.schemas import SCHEMA_DIR, schema_path
+from gmctl.schemas import SCHEMA_DIR, schema_path, validate
+from gmctl.workflow.hand import fk_record
 
 ROOT = Path(__file__).resolve().parent.parent
 #: Names that label HDF5 files (described together by gmctl.store/1), not JSON records.
@@ -39,3 +41,21 @@ def _record_names():
 @pytest.mark.parametrize("name", _record_names())
 def test_every_record_name_has_a_schema(name):
     assert schema_path(name).is_file(), f"{name} is printed but {schema_path(name).name} is missing"
+
+
+
+@pytest.mark.parametrize("change", [{}, {"joints": [0.0] * 6}, {"self_collision": "no"}, {"positions": None}],
+                         ids=["valid", "short", "type", "null"])
+def test_the_tests_cached_validate_is_gmctls(change):
+    """helpers.validate (each schema's validator built once) passes and fails as gmctl.schemas.validate
+    does, with the same message, also when its validator comes from the cache."""
+    record = {**fk_record([0.0, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3]), **change}
+    messages = []
+    for check in (validate, validate_cached, validate_cached):
+        try:
+            check(record)
+            messages.append(None)
+        except jsonschema.ValidationError as error:
+            messages.append(error.message)
+    assert messages == [messages[0]] * 3
+    assert (messages[0] is None) == (not change), messages
