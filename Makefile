@@ -92,6 +92,8 @@ QUICK_MAIN   := $(QUICK_COMMON) --generations 4 --grasps 6 --introduce rivella_b
 QUICK_FIG6   := $(QUICK_COMMON) --generations 2 --grasps 3
 # balanced-random draws its grasps per object in 10-30 (the paper's); the quick run draws 2-6
 QUICK_RANDOM := --grasps-range 2-4
+# more options of the report (tests/test_paper.py passes --json and reads its record from stdout)
+QUICK_REPORT ?=
 
 paper-quick: $(STAMP)  ## the paper's protocol and figures in a few minutes (tiny sizes) in ./paper-quick-out
 	$(BIN)/gmctl evolve --store $(PAPER_QUICK_STORE)/balanced $(QUICK_MAIN) > /dev/null
@@ -99,4 +101,4 @@ paper-quick: $(STAMP)  ## the paper's protocol and figures in a few minutes (tin
 	    $(BIN)/gmctl evolve --store $(PAPER_QUICK_STORE)/$$preset --preset $$preset $(QUICK_FIG6) \
 	        $$([ $$preset = balanced-random ] && echo $(QUICK_RANDOM)) > /dev/null || exit $$?; \
 	done
-	$(BIN)/gmctl report --paper $(PAPER_QUICK_OUT) --stores $(PAPER_QUICK_STORE)
+	$(BIN)/gmctl report --paper $(PAPER_QUICK_OUT) --stores $(PAPER_QUICK_STORE) $(QUICK_REPORT)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import os
 import re
 import subprocess
@@ -23,12 +24,15 @@ FIGURES = ("fig4_manifold", "fig6_new_samples", "fig7_epsilon", "fig8_epsilon", 
 
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory):
-    """The stores and figures of ``make paper-quick`` (run through make, as a user would)."""
+    """The stores and figures of ``make paper-quick`` (run through make, as a user would); its report
+    also prints its ``gmctl.paper/1`` record (``QUICK_REPORT=--json``), the only output on stdout
+    (``make -s``)."""
     folder = tmp_path_factory.mktemp("paper")
     stores, out = folder / "stores", folder / "out"
     env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
-    result = subprocess.run(["make", "--no-print-directory", "-C", str(ROOT), "paper-quick",
-                             f"PAPER_QUICK_STORE={stores}", f"PAPER_QUICK_OUT={out}", f"BIN={Path(sys.executable).parent}"],
+    result = subprocess.run(["make", "-s", "--no-print-directory", "-C", str(ROOT), "paper-quick",
+                             f"PAPER_QUICK_STORE={stores}", f"PAPER_QUICK_OUT={out}", f"BIN={Path(sys.executable).parent}",
+                             "QUICK_REPORT=--json"],
                             capture_output=True, text=True, env=env)
     assert result.returncode == 0, result.stderr[-3000:]
     return stores, out, result
@@ -110,11 +114,11 @@ def test_quick_stores_are_sound_and_hold_the_protocol(quick):
 
 
 def test_paper_record_and_bad_stores(quick, cli, tmp_path):
-    stores, _, _ = quick
-    result = cli(["report", "--paper", tmp_path / "again", "--stores", stores, "--json"])
-    assert result.exit_code == 0, result.stderr
-    record = result.json()
+    stores, out, result = quick
+    record = json.loads(result.stdout)   # the report's record, printed by make paper-quick
     validate(record)
+    assert record["schema"] == "gmctl.paper/1"
+    assert {Path(name).name for name in record["files"]} == {p.name for p in out.iterdir()}
     assert set(record["stores"]) == {"balanced", "balanced-random", "aggressive", "conservative"}
     assert all(v["holds"] in (True, False, None) for v in record["verdicts"].values())
     empty = tmp_path / "empty"

@@ -10,7 +10,7 @@ import os
 
 import h5py
 import pytest
-from helpers import assert_clean_error
+from helpers import assert_clean_error, copy_small_store, run_cli
 from test_dream import SMALL, experiences
 
 from gmctl.errors import EXIT_INPUT, EXIT_STORE, StoreError
@@ -33,13 +33,20 @@ def snapshot(root):
             for p in sorted(root.rglob("*")) if p.name != "LOCK"}
 
 
-@pytest.fixture
-def dreamt_store(tmp_path, cli):
-    """Generation 0 and one pending batch of 40 experiences."""
-    root = tmp_path / "s"
-    assert cli(["dream", "--store", root, *SMALL]).exit_code == 0
+@pytest.fixture(scope="module")
+def dreamt_template(tmp_path_factory):
+    """Generation 0 (``gmctl dream`` with SMALL) and one pending batch of 40 experiences, made once
+    per module: ``dreamt_store`` copies it."""
+    root = tmp_path_factory.mktemp("dreamt") / "s"
+    assert run_cli(["dream", "--store", root, *SMALL]).exit_code == 0
     Store(root).add_experiences(experiences(40))
     return root
+
+
+@pytest.fixture
+def dreamt_store(tmp_path, dreamt_template):
+    """Generation 0 and one pending batch of 40 experiences (a fresh copy for every test)."""
+    return copy_small_store(dreamt_template, tmp_path / "s")
 
 
 # ---------------------------------------------------------------- the lock
