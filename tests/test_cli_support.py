@@ -5,19 +5,15 @@ from __future__ import annotations
 import json
 
 import pytest
-from helpers import assert_clean_error, run_cli, validate
+from helpers import assert_clean_error, copy_small_store, run_cli, validate
 
 from gmctl.errors import EXIT_FAILURE, EXIT_INPUT, EXIT_USAGE
 
-SMALL = ["--samples", "3000", "--trees", "3", "--depth", "6"]
-
 
 @pytest.fixture(scope="module")
-def store(tmp_path_factory):
-    path = tmp_path_factory.mktemp("support") / "store"
-    result = run_cli(["dream", "--store", path, *SMALL, "--json"])
-    assert result.exit_code == 0, result.stderr
-    return path
+def store(tmp_path_factory, small_store_template):
+    """Generation 0 of ``gmctl dream`` with conftest.SMALL_DREAM (the session's, copied)."""
+    return copy_small_store(small_store_template, tmp_path_factory.mktemp("support") / "store")
 
 
 @pytest.fixture(scope="module")

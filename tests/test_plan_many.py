@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import assert_clean_error, run_cli, validate
+from helpers import assert_clean_error, copy_small_store, run_cli, validate
 
 from gmctl.errors import EXIT_FAILURE, EXIT_INPUT, InputError
 from gmctl.objects import load_object
@@ -12,15 +12,11 @@ from gmctl.planner.hfts import HftsParams
 from gmctl.planner.plan import plan_grasps, triple_key
 from gmctl.workflow.plan_many import ObjectSpec, read_object_list
 
-SMALL = ["--samples", "3000", "--trees", "3", "--depth", "6"]
-
 
 @pytest.fixture(scope="module")
-def store(tmp_path_factory):
-    path = tmp_path_factory.mktemp("many") / "store"
-    result = run_cli(["dream", "--store", path, *SMALL, "--json"])
-    assert result.exit_code == 0, result.stderr
-    return path
+def store(tmp_path_factory, small_store_template):
+    """Generation 0 of ``gmctl dream`` with conftest.SMALL_DREAM (the session's, copied)."""
+    return copy_small_store(small_store_template, tmp_path_factory.mktemp("many") / "store")
 
 
 def untimed(records):
