@@ -185,7 +185,9 @@ def test_a_kill_before_recording_replans_the_same_grasps(tmp_path):
     assert killed.experience_batches() == [] and [i.index for i in killed.generations()] == [0]
     Evolution(killed, settings).run()
     straight = Store(tmp_path / "s")
-    Evolution(straight, settings).run()
+    with pytest.raises(Killed):   # its batch is what is compared: its dream is not needed
+        Evolution(straight, settings, on_event=_kill_at("recorded", 0)).run()
+    assert len(straight.experience_batches()) == 1
     a, b = killed.load_experiences(), straight.load_experiences()
     assert np.array_equal(a.joints, b.joints) and np.array_equal(a.seed, b.seed)
 

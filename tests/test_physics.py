@@ -156,7 +156,8 @@ def test_mass_properties_of_an_offset_rotated_box():
 
 
 def test_a_clearly_non_convex_object_says_when_the_hull_stood_in(reached):
-    ring = trimesh.creation.annulus(r_min=0.03, r_max=0.04, height=0.02)
+    # 12 sections (96 faces): CoACD decomposes it in 1.6 s instead of 2.9 s for the default 32
+    ring = trimesh.creation.annulus(r_min=0.03, r_max=0.04, height=0.02, sections=12)
     assert ring.volume / ring.convex_hull.volume < CONVEXITY_MIN
     far = reached.pose.copy()
     far[:3, 3] += [0.0, 0.0, -1.0]
