@@ -18,13 +18,15 @@ if TYPE_CHECKING:   # for the annotations only: the fixtures import gmctl when f
     from gmctl.sim.decompose import ConvexParts
 
 #: Modules whose tests take longest (make paper-quick end to end, the pty pipelines, the jug's
-#: decomposition, the evolution loop, the wheel in a fresh venv, evaluations, reports), run first:
-#: under ``pytest -n 2`` (make test, whose --no-loadscope-reorder keeps this order) the other
-#: worker meanwhile takes the many short modules, instead of one long module starting last while
-#: the other worker idles. test_decompose.py early: it decomposes the jug for the whole session
-#: (``jug_parts_store``), which test_cli_support.py would otherwise wait for.
-LONGEST_FIRST = ("test_paper.py", "test_terminal.py", "test_decompose.py", "test_evolve.py", "test_packaging.py",
-                 "test_evaluate.py", "test_manifold.py", "test_region.py", "test_dream.py")
+#: decomposition, the wheel in a fresh venv, the manifold's experiments, the evolution loop,
+#: evaluations, regions, dreams), ranked by their CPU time, run first: under ``pytest -n 2`` (make
+#: test, whose --no-loadscope-reorder keeps this order) the other worker meanwhile takes the many
+#: short modules, instead of one long module starting last while the other worker idles.
+#: test_decompose.py early: it decomposes the jug for the whole session (``jug_parts_store``),
+#: which test_cli_support.py would otherwise wait for.
+LONGEST_FIRST = ("test_paper.py", "test_terminal.py", "test_decompose.py", "test_packaging.py", "test_manifold.py",
+                 "test_evolve.py", "test_evaluate.py", "test_region.py", "test_dream.py", "test_search.py",
+                 "test_plan.py")
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
