@@ -60,8 +60,10 @@ HEAVY = ("sklearn", "pybullet", "trimesh", "h5py", "jsonschema", "rich")
 #: next, which is why the probe stops after a help that loaded a heavy library (the next ones are
 #: shown by a fresh interpreter): each help is judged with no heavy library loaded before it, and a
 #: help's light imports load everything they import, so they hide no heavy import from a later one.
+#: The control, once every help is shown: the same interpreter imports the planner, which loads the
+#: heavy libraries, and says which it sees.
 _PROBE = """
-import contextlib, io, json, sys
+import contextlib, importlib, io, json, sys
 from gmctl.cli.main import main
 for args in {paths!r}:
     shown = io.StringIO()
@@ -75,35 +77,30 @@ for args in {paths!r}:
     print(json.dumps({{"path": args, "usage": "Usage:" in shown.getvalue(), "heavy": heavy}}), flush=True)
     if heavy:
         break
+else:
+    importlib.import_module({control!r})
+    print(json.dumps({{"control": sorted(name for name in {heavy!r} if name in sys.modules)}}), flush=True)
 """
-#: The control: a fresh interpreter that imports the planner loads the heavy libraries.
-_IMPORT_PROBE = """
-import sys
-import {module}
-print(" ".join(sorted(name for name in {heavy!r} if name in sys.modules)), file=sys.stderr)
-"""
+#: What the control imports: the planner needs scikit-learn, pybullet and trimesh.
+CONTROL = "gmctl.planner.plan"
 HELP_PATHS = [(), *(path for path, _ in _all_commands())]
 
 
-def _heavy_loaded(code: str) -> set[str]:
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, done.stderr
-    return set(done.stderr.split("\n")[-2].split())
-
-
 @pytest.fixture(scope="module")
-def help_imports() -> dict[tuple[str, ...], dict]:
+def help_imports() -> dict:
     """For every command path: ``{"usage": printed its usage, "heavy": heavy libraries its --help
-    loaded}``, from as few fresh interpreters as ``_PROBE`` needs (one when no help loads any)."""
-    found: dict[tuple[str, ...], dict] = {}
-    while len(found) < len(HELP_PATHS):
+    loaded}``, and under ``"control"`` the heavy libraries the probe saw after importing CONTROL;
+    from as few fresh interpreters as ``_PROBE`` needs (one when no help loads any)."""
+    found: dict = {}
+    while "control" not in found:
         remaining = [list(path) for path in HELP_PATHS if path not in found]
-        done = subprocess.run([sys.executable, "-c", _PROBE.format(paths=remaining, heavy=HEAVY)],
+        done = subprocess.run([sys.executable, "-c", _PROBE.format(paths=remaining, heavy=HEAVY, control=CONTROL)],
                               capture_output=True, text=True, timeout=300)
         assert done.returncode == 0, done.stderr
         lines = [json.loads(line) for line in done.stdout.splitlines()]
         assert lines, done.stderr
-        found.update({tuple(line["path"]): line for line in lines})
+        found.update({tuple(line["path"]) if "path" in line else "control": line.get("control", line)
+                      for line in lines})
     return found
 
 
@@ -113,10 +110,9 @@ def test_help_imports_no_heavy_library(help_imports, path):
     assert help_imports[path]["heavy"] == []
 
 
-def test_the_probe_sees_a_heavy_import():
-    # the check can fail: the planner needs scikit-learn, pybullet and trimesh
-    loaded = _heavy_loaded(_IMPORT_PROBE.format(module="gmctl.planner.plan", heavy=HEAVY))
-    assert {"sklearn", "pybullet", "trimesh"} <= loaded
+def test_the_probe_sees_a_heavy_import(help_imports):
+    # the check can fail: the probe that judged the helps sees what importing the planner loads
+    assert {"sklearn", "pybullet", "trimesh"} <= set(help_imports["control"])
 
 
 def test_evolve_and_report_help_show_the_defaults_the_protocols_use():
