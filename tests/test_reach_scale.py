@@ -13,8 +13,6 @@ from gmctl.heuristic.training import fingertip_codes
 from gmctl.manifold.dream import dream
 from gmctl.manifold.evolve import EvolutionParams
 from gmctl.manifold.heuristics import load_heuristic
-from gmctl.objects import load_object
-from gmctl.planner.hfts import build_hierarchy
 from gmctl.planner.search import DEFAULT_ALPHA, SearchSpace
 from gmctl.store import Store
 
@@ -57,9 +55,8 @@ def spans(heuristic, kind, obj, tree):
     return np.subtract(*np.percentile(q, [90, 10])), np.subtract(*np.percentile(r, [90, 10]))
 
 
-def test_alpha_r_spreads_like_q_at_generation_0_and_after_evolution(evolved_store):
-    obj = load_object("box")
-    tree = build_hierarchy(obj)
+def test_alpha_r_spreads_like_q_at_generation_0_and_after_evolution(evolved_store, box, box_tree):
+    obj, tree = box, box_tree   # the box and its hierarchy with the default parameters (the session's)
     ratios, raw_spans = {}, {}
     for index in (0, 3):
         forest = generation_forest(evolved_store.load_generation(index))

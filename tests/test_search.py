@@ -171,10 +171,16 @@ class _DictCache:
         self.entries[key] = ({name: np.array(value) for name, value in arrays.items()}, meta or {})
 
 
+@pytest.fixture(scope="module")
+def rivella_and_tree():
+    """Rivella and its hierarchy with the default parameters (built once for the tests below)."""
+    rivella = load_object("rivella")
+    return rivella, build_hierarchy(rivella)
+
+
 @pytest.mark.parametrize("name", ["rivella", "box"])
-def test_a_kept_top_table_is_the_computed_one_and_gives_the_same_grasps(name, box, box_tree, forest):
-    obj = box if name == "box" else load_object(name)
-    tree = box_tree if name == "box" else build_hierarchy(obj)
+def test_a_kept_top_table_is_the_computed_one_and_gives_the_same_grasps(name, box, box_tree, rivella_and_tree, forest):
+    obj, tree = (box, box_tree) if name == "box" else rivella_and_tree
     cache = _DictCache()
     plain = SearchSpace.for_object(tree, obj, forest, "forest")
     first = SearchSpace.for_object(tree, obj, forest, "forest", quality_cache=cache)
@@ -215,9 +221,8 @@ def test_a_kept_top_table_is_the_computed_one_and_gives_the_same_grasps(name, bo
 
 
 @pytest.mark.parametrize("name", ["rivella", "box"])
-def test_a_rotated_table_is_the_computed_one_and_gives_the_same_grasps(name, box, box_tree, forest):
-    obj = box if name == "box" else load_object(name)
-    tree = box_tree if name == "box" else build_hierarchy(obj)
+def test_a_rotated_table_is_the_computed_one_and_gives_the_same_grasps(name, box, box_tree, rivella_and_tree, forest):
+    obj, tree = (box, box_tree) if name == "box" else rivella_and_tree
     reused = SearchSpace.for_object(tree, obj, forest, "forest")
     computed = SearchSpace.for_object(tree, obj, forest, "forest")
     computed.reuse_rotations = False
