@@ -53,12 +53,12 @@ def test_the_jug_is_decomposed_into_parts_that_fit_it(jug, jug_parts):
     volume = sum(hull.volume for hull in jug_parts.hulls())
     assert volume == pytest.approx(jug.volume, rel=VOLUME_TOLERANCE)
     assert jug.mesh.convex_hull.volume > (1 + 3 * VOLUME_TOLERANCE) * jug.volume   # the hull would not
-    # the union covers the jug: points inside the mesh are inside some part (1000 points, about 550
-    # inside: trimesh's ray test costs 2 ms a point here; every one of 4000 was covered too)
+    # the union covers the jug: points inside the mesh are inside some part (inside: a positive
+    # signed distance, as trimesh's ray test says of these 4000 points, in 0.8 s instead of 9 s)
     rng = np.random.default_rng(0)
     lo, hi = jug.mesh.bounds
-    points = rng.uniform(lo, hi, size=(1000, 3))
-    inside = jug.mesh.contains(points)
+    points = rng.uniform(lo, hi, size=(4000, 3))
+    inside = jug.mesh.nearest.signed_distance(points) > 0
     assert jug_parts.contains(points[inside]).mean() > 0.99
 
 
