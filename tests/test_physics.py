@@ -7,12 +7,11 @@ import json
 import numpy as np
 import pytest
 import trimesh
-from helpers import assert_clean_error
+from helpers import assert_clean_error, validate
 from test_execute import ball_grasp_record
 
 from gmctl.errors import InputError
 from gmctl.objects import load_object
-from gmctl.schemas import validate
 from gmctl.sim.decompose import SHAPE_HULL, ConvexParts
 from gmctl.sim.execute import REASONS, execute_grasp, experience_arrays
 from gmctl.sim.physics import (
@@ -157,7 +156,8 @@ def test_mass_properties_of_an_offset_rotated_box():
 
 
 def test_a_clearly_non_convex_object_says_when_the_hull_stood_in(reached):
-    ring = trimesh.creation.annulus(r_min=0.03, r_max=0.04, height=0.02)
+    # 12 sections (96 faces): CoACD decomposes it in 1.6 s instead of 2.9 s for the default 32
+    ring = trimesh.creation.annulus(r_min=0.03, r_max=0.04, height=0.02, sections=12)
     assert ring.volume / ring.convex_hull.volume < CONVEXITY_MIN
     far = reached.pose.copy()
     far[:3, 3] += [0.0, 0.0, -1.0]
