@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
-import functools
 import json
 import os
 import shutil
@@ -16,7 +15,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
 
-import jsonschema
 import pytest
 from click.testing import CliRunner
 
@@ -51,38 +49,6 @@ def run_cli(args: Sequence[object], input: str | bytes | None = None,
         stdout = out.getvalue().decode()
         stderr = err.getvalue().decode() if err is not None else ""
     return CliResult(code, stdout, stderr)
-
-
-@functools.lru_cache(maxsize=None)
-def _schema_validator(name: str) -> jsonschema.protocols.Validator:
-    """The validator of a versioned schema name, its schema checked once (not once per record)."""
-    from gmctl.schemas import load_schema
-
-    schema = load_schema(name)
-    kind = jsonschema.validators.validator_for(schema)
-    kind.check_schema(schema)
-    return kind(schema)
-
-
-def validate(record: Any, name: str | None = None) -> None:
-    """``gmctl.schemas.validate`` for the tests: the same check and error (``jsonschema.validate``'s
-    best match), with each schema's validator built once per process instead of once per record
-    (the schema's own check took 40 ms a record, 10 s of the suite).
-
-    Parameters
-    ----------
-    record : dict or list
-        The record. When ``name`` is None it is read from ``record["schema"]``.
-    name : str, optional
-        Versioned schema name, for records (such as lists) that carry none.
-
-    Raises
-    ------
-    jsonschema.ValidationError
-    """
-    error = jsonschema.exceptions.best_match(_schema_validator(name or record["schema"]).iter_errors(record))
-    if error is not None:
-        raise error
 
 
 def assert_clean_error(result: CliResult, exit_code: int, *needles: str) -> None:

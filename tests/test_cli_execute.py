@@ -6,10 +6,11 @@ import json
 
 import numpy as np
 import pytest
-from helpers import assert_clean_error, validate
+from helpers import assert_clean_error
 from test_execute import ball_grasp_record
 
 from gmctl.objects import load_object
+from gmctl.schemas import validate
 from gmctl.store import Store
 
 

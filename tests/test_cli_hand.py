@@ -8,12 +8,13 @@ import io
 import h5py
 import numpy as np
 import pytest
-from helpers import assert_clean_error, validate
+from helpers import assert_clean_error
 
 from gmctl.errors import EXIT_INPUT, EXIT_USAGE
 from gmctl.hand.collision import SelfCollisionChecker
 from gmctl.hand.kinematics import forward_kinematics
 from gmctl.hand.model import JOINT_NAMES, LOWER, UPPER
+from gmctl.schemas import validate
 
 
 def test_hand_json_lists_joints_and_fingertips(cli):

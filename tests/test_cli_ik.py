@@ -6,10 +6,11 @@ import json
 
 import numpy as np
 import pytest
-from helpers import assert_clean_error, copy_small_store, run_cli, validate
+from helpers import assert_clean_error, copy_small_store, run_cli
 
 from gmctl.errors import EXIT_FAILURE, EXIT_INPUT
 from gmctl.hand.kinematics import forward_kinematics
+from gmctl.schemas import validate
 
 #: A pinch of the box's top end (box 0.05 x 0.09 x 0.14 centred): thumb on the +x face,
 #: the coupled fingers on the -x face, the palm above the box. Reachable without collision.

@@ -8,10 +8,11 @@ import io
 import numpy as np
 import pytest
 import trimesh
-from helpers import assert_clean_error, validate
+from helpers import assert_clean_error
 
 from gmctl.errors import EXIT_INPUT
 from gmctl.objects import builtin_names, load_object
+from gmctl.schemas import validate
 
 
 def test_catalogue_json_lists_every_object_with_its_dimensions(cli):

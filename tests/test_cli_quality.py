@@ -4,11 +4,12 @@ import json
 
 import numpy as np
 import pytest
-from helpers import assert_clean_error, validate
+from helpers import assert_clean_error
 
 from gmctl.errors import EXIT_INPUT, EXIT_USAGE, InputError
 from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU, ferrari_canny
 from gmctl.records.contacts import parse_contact_record
+from gmctl.schemas import validate
 
 S3 = np.sqrt(3) / 2
 NORMALS = [[1.0, 0, 0], [-0.5, S3, 0], [-0.5, -S3, 0]]

@@ -9,10 +9,11 @@ import os
 import h5py
 import numpy as np
 import pytest
-from helpers import assert_clean_error, validate
+from helpers import assert_clean_error
 
 from gmctl.errors import EXIT_INPUT, EXIT_LOCKED, EXIT_STORE
 from gmctl.objects import load_object
+from gmctl.schemas import validate
 from gmctl.store import GenerationData, Store
 
 FORK = multiprocessing.get_context("fork")

@@ -5,9 +5,10 @@ from __future__ import annotations
 import json
 
 import pytest
-from helpers import assert_clean_error, copy_small_store, run_cli, validate
+from helpers import assert_clean_error, copy_small_store, run_cli
 
 from gmctl.errors import EXIT_FAILURE, EXIT_INPUT, EXIT_USAGE
+from gmctl.schemas import validate
 
 
 @pytest.fixture(scope="module")

@@ -6,10 +6,11 @@ import multiprocessing
 
 import numpy as np
 import pytest
-from helpers import assert_clean_error, copy_small_store, validate
+from helpers import assert_clean_error, copy_small_store
 
 from gmctl.errors import EXIT_INSUFFICIENT, EXIT_LOCKED
 from gmctl.heuristic.training import fingertip_codes
+from gmctl.schemas import validate
 from gmctl.store import Store
 
 #: A test-sized store. The default beta and rho evolve slowly (tens of generations, a few new

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import pytest
-from helpers import validate
 
+from gmctl.schemas import validate
 from gmctl.store import Store
 
 SMALL = ["--samples", "3000", "--trees", "3", "--depth", "6"]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import assert_clean_error, copy_small_store, run_cli, validate
+from helpers import assert_clean_error, copy_small_store, run_cli
 from test_dream import SMALL, experiences
 
 from gmctl.errors import EXIT_INPUT, EXIT_INSUFFICIENT, EXIT_USAGE, InputError
@@ -18,6 +18,7 @@ from gmctl.report.evaluate import (
 )
 from gmctl.report.paper_verdicts import p4_verdict
 from gmctl.report.properties import evaluation_properties
+from gmctl.schemas import validate
 from gmctl.store import Store
 
 OBJECTS = ["rivella", "box", "ball"]

@@ -6,10 +6,11 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from helpers import assert_clean_error, validate
+from helpers import assert_clean_error
 
 from gmctl.errors import EXIT_INPUT, EXIT_USAGE, InputError
 from gmctl.manifold.stability import first_stable
+from gmctl.schemas import validate
 from gmctl.store import Store
 from gmctl.workflow.evolve import (
     Evolution,

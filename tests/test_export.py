@@ -14,7 +14,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
-from helpers import assert_clean_error, run_cli, validate
+from helpers import assert_clean_error, run_cli
 from scipy.spatial.transform import Rotation
 from test_render import box_grasp_record
 
@@ -31,6 +31,7 @@ from gmctl.hand.ros import (
     mimic_position,
     to_driver_order,
 )
+from gmctl.schemas import validate
 from gmctl.sim.execute import DEFAULT_OPEN_BY, DEFAULT_STEP, _open
 from gmctl.sim.export import (
     CSV_COLUMNS,

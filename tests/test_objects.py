@@ -7,13 +7,13 @@ import logging
 import numpy as np
 import pytest
 import trimesh
-from helpers import validate
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from gmctl.errors import InputError
 from gmctl.objects import GraspObject, builtin_mesh, builtin_names, catalogue, load_object, mesh_hash, surface_points
 from gmctl.objects.catalogue import JUG_RADIUS, _triangulate_polygon
+from gmctl.schemas import validate
 from gmctl.tolerances import OBJECT_MAX_EXTENT, OBJECT_MIN_EXTENT
 
 PAPER_OBJECTS = ["rivella", "box", "pen", "jug", "ball", "key", "rivella_big", "disk",

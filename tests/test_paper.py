@@ -12,10 +12,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import assert_clean_error, validate
+from helpers import assert_clean_error
 from PIL import Image
 
 from gmctl.errors import EXIT_INPUT
+from gmctl.schemas import validate
 from gmctl.store import Store
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -7,11 +7,12 @@ import json
 import numpy as np
 import pytest
 import trimesh
-from helpers import assert_clean_error, validate
+from helpers import assert_clean_error
 from test_execute import ball_grasp_record
 
 from gmctl.errors import InputError
 from gmctl.objects import load_object
+from gmctl.schemas import validate
 from gmctl.sim.decompose import SHAPE_HULL, ConvexParts
 from gmctl.sim.execute import REASONS, execute_grasp, experience_arrays
 from gmctl.sim.physics import (

@@ -7,7 +7,6 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from helpers import validate
 
 from gmctl.errors import InputError
 from gmctl.grasp.code import contact_radius, grasp_code
@@ -17,6 +16,7 @@ from gmctl.objects import load_object
 from gmctl.planner.plan import GraspPlanner, PlannerSettings, plan_grasps
 from gmctl.planner.realise import PLANNER_REALISATION
 from gmctl.rotations import quaternion_xyzw
+from gmctl.schemas import validate
 from gmctl.tolerances import REALISED_TOL, SURFACE_TOL
 
 #: Fields that depend on the clock, not on the seed.

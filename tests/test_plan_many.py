@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import assert_clean_error, copy_small_store, run_cli, validate
+from helpers import assert_clean_error, copy_small_store, run_cli
 
 from gmctl.errors import EXIT_FAILURE, EXIT_INPUT, InputError
 from gmctl.objects import load_object
 from gmctl.planner.hfts import HftsParams
 from gmctl.planner.plan import plan_grasps, triple_key
+from gmctl.schemas import validate
 from gmctl.workflow.plan_many import ObjectSpec, read_object_list
 
 

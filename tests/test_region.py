@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 import pytest
-from helpers import assert_clean_error, copy_small_store, run_cli, validate
+from helpers import assert_clean_error, copy_small_store, run_cli
 
 from gmctl.errors import EXIT_FAILURE, EXIT_USAGE, InputError, UsageError
 from gmctl.objects import load_object
@@ -19,6 +19,7 @@ from gmctl.planner.region import (
     region_search_space,
     restrict_hierarchy,
 )
+from gmctl.schemas import validate
 
 #: The jug's handle: the tube on the -x side, out of the body (radius 5 cm), between its roots.
 HANDLE = "-0.095,-0.015,-0.06,-0.053,0.015,0.06"

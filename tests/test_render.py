@@ -12,7 +12,7 @@ import os
 
 import numpy as np
 import pytest
-from helpers import assert_clean_error, run_cli, validate
+from helpers import assert_clean_error, run_cli
 from PIL import Image
 
 from gmctl.errors import EXIT_INPUT, EXIT_USAGE, InputError
@@ -21,6 +21,7 @@ from gmctl.hand.kinematics import forward_kinematics
 from gmctl.hand.model import JOINT_NAMES
 from gmctl.objects import load_object
 from gmctl.planner.realise import realise_grasp
+from gmctl.schemas import validate
 from gmctl.sim.render import (
     HAND_COLOUR,
     LABEL_HAND,

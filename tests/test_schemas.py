@@ -9,7 +9,6 @@ from pathlib import Path
 
 import jsonschema
 import pytest
-from helpers import validate as validate_cached
 
 from gmctl.schemas import SCHEMA_DIR, schema_path, validate
 from gmctl.workflow.hand import fk_record
@@ -46,12 +45,13 @@ def test_every_record_name_has_a_schema(name):
 
 @pytest.mark.parametrize("change", [{}, {"joints": [0.0] * 6}, {"self_collision": "no"}, {"positions": None}],
                          ids=["valid", "short", "type", "null"])
-def test_the_tests_cached_validate_is_gmctls(change):
-    """helpers.validate (each schema's validator built once) passes and fails as gmctl.schemas.validate
-    does, with the same message, also when its validator comes from the cache."""
+def test_validate_passes_and_fails_as_jsonschema_validate(change):
+    """gmctl.schemas.validate (the schema checked once, its validator cached) passes and fails as
+    jsonschema.validate does, with the same message, also when its validator comes from the cache."""
     record = {**fk_record([0.0, 0.3, 0.3, 0.3, 0.3, 0.3, 0.3]), **change}
+    schema = json.loads(schema_path(record["schema"]).read_text())
     messages = []
-    for check in (validate, validate_cached, validate_cached):
+    for check in (lambda r: jsonschema.validate(r, schema), validate, validate):
         try:
             check(record)
             messages.append(None)

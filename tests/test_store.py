@@ -10,9 +10,9 @@ import signal
 import h5py
 import numpy as np
 import pytest
-from helpers import validate
 
 from gmctl.errors import InputError, LockedError, StoreError
+from gmctl.schemas import validate
 from gmctl.store import (
     ExperienceBatch,
     GenerationData,

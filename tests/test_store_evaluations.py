@@ -6,10 +6,10 @@ import shutil
 
 import numpy as np
 import pytest
-from helpers import validate
 from test_store import write_chain
 
 from gmctl.errors import InputError
+from gmctl.schemas import validate
 from gmctl.store import Store, describe_store
 
 SETTINGS = {"grasps": 3, "seed": 0, "objects": ["box"]}

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import validate
 
 from gmctl.errors import InputError
 from gmctl.grasp.reasons import PLANNING_REASONS, FailureReason
 from gmctl.objects import load_object
 from gmctl.planner.plan import MIN_CONTACT_HEIGHT, plan_grasps
+from gmctl.schemas import validate
 from gmctl.sim.execute import execute_grasp
 from gmctl.sim.lift import LiftSettings, lift_check
 from gmctl.sim.scene import get_scene

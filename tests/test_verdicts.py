@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import validate
 
 from gmctl.report.metrics import properties
 from gmctl.report.verdicts import ALPHA, NOT_ENOUGH, NOT_SHOWN, SHOWN, combine, equivalent, faster, no_rise, trend_falls
+from gmctl.schemas import validate
 
 
 def noisy_fall(n=40, seed=0):

@@ -8,7 +8,7 @@ import h5py
 import numpy as np
 import pytest
 import trimesh
-from helpers import copy_small_store, validate
+from helpers import copy_small_store
 from PIL import Image
 
 from gmctl.errors import EmptyInputError, InputError, StoreError
@@ -18,6 +18,7 @@ from gmctl.hand.kinematics import forward_kinematics
 from gmctl.hand.model import FINGERTIP_NAMES, JOINT_NAMES, LOWER, UPPER
 from gmctl.manifold.heuristics import load_heuristic, planner_heuristic
 from gmctl.objects import builtin_names, load_object
+from gmctl.schemas import validate
 from gmctl.sim.render import RenderSettings
 from gmctl.store import Store
 from gmctl.workflow import hand as hand_workflow
