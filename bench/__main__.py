@@ -25,7 +25,8 @@ def selected(modules: list[str], wanted: list[str]) -> list[str]:
 
 def main(argv: Any) -> None:
     parser = argparse.ArgumentParser(prog="python -m bench", description=__doc__.splitlines()[0])
-    parser.add_argument("names", nargs="*", help="run only the benchmarks whose name contains one of these (a full module name: that one alone)")
+    parser.add_argument("names", nargs="*",
+                        help="run only the benchmarks whose name contains one of these (a full module name: that one alone)")
     parser.add_argument("--baseline", metavar="DIR", help="a baseline checkout to compare with (e.g. /work/wt-base)")
     parser.add_argument("--repeat", type=int, default=1, metavar="K",
                         help="with --baseline: runs per side, alternating; medians are printed")
