@@ -12,6 +12,7 @@ from helpers import CliResult, run_cli, shared_folder
 if TYPE_CHECKING:   # for the annotations only: the fixtures import gmctl when first used
     import numpy as np
 
+    from gmctl.heuristic.forest import ProbabilisticForest
     from gmctl.heuristic.scaling import StandardisedReach
     from gmctl.objects import GraspObject
     from gmctl.planner.hfts import Hierarchy
@@ -51,6 +52,21 @@ def forest(samples: np.ndarray) -> StandardisedReach:
     from gmctl.heuristic.training import train_forest
 
     return standardised(train_forest(samples, seed=0), samples)
+
+
+@pytest.fixture(scope="session")
+def synthetic_rstar(samples: np.ndarray) -> ProbabilisticForest:
+    """A forest on (code, r) inputs, as R* is (Sec. III-D), with a synthetic r for ``samples``: a
+    small forest that often proposes contacts that fail."""
+    import numpy as np
+
+    from gmctl.grasp.code import contact_radius, grasp_code
+    from gmctl.hand.kinematics import forward_kinematics
+    from gmctl.heuristic.forest import ProbabilisticForest
+
+    tips, pads = forward_kinematics(samples)
+    X = np.hstack([grasp_code(tips, pads), contact_radius(tips, np.zeros(3))[:, None] * 0.2])
+    return ProbabilisticForest(n_trees=4, max_depth=6, random_state=0).fit(X, samples)
 
 
 @pytest.fixture(scope="session")

@@ -228,18 +228,7 @@ def test_remembered_realisations_give_the_same_grasps(objects, forest, name):
     assert records[True] == records[False]
 
 
-@pytest.fixture(scope="module")
-def weak_rstar(samples):
-    """An R* of a small forest on the uniform samples: it often proposes contacts that fail."""
-    from gmctl.hand.kinematics import forward_kinematics
-    from gmctl.heuristic.forest import ProbabilisticForest
-
-    tips, pads = forward_kinematics(samples)
-    X = np.hstack([grasp_code(tips, pads), contact_radius(tips, np.zeros(3))[:, None] * 0.2])
-    return ProbabilisticForest(n_trees=4, max_depth=6, random_state=0).fit(X, samples)
-
-
-def test_contacts_without_force_closure_are_replanned_unrealised(objects, weak_rstar):
+def test_contacts_without_force_closure_are_replanned_unrealised(objects, synthetic_rstar):
     """R*'s search has no Q1: the planner computes it before the realisation and re-plans at once
     where it is 0; every record's Q1 is exact."""
     from gmctl.planner.realise import realise_grasp
@@ -251,7 +240,7 @@ def test_contacts_without_force_closure_are_replanned_unrealised(objects, weak_r
         realised.append(ferrari_canny(positions, normals, box.center_mass, box.torque_scale))
         return realise_grasp(positions, normals, theta0, obj, rng=rng, settings=PLANNER_REALISATION)
 
-    with GraspPlanner(box, weak_rstar, "rstar", PlannerSettings(attempts=4), generation=0,
+    with GraspPlanner(box, synthetic_rstar, "rstar", PlannerSettings(attempts=4), generation=0,
                       realise=realise) as planner:
         records = list(planner.plan(6, seed=1))
         unclosed = [q for q in planner._qualities.values() if q == 0.0]
@@ -269,7 +258,7 @@ def test_contacts_without_force_closure_are_replanned_unrealised(objects, weak_r
             assert record["quality"] > 0
 
 
-def test_when_no_attempt_closes_force_the_first_is_realised_for_the_record(objects, weak_rstar):
+def test_when_no_attempt_closes_force_the_first_is_realised_for_the_record(objects, synthetic_rstar):
     box = objects["box"]
     realised = []
 
@@ -278,7 +267,7 @@ def test_when_no_attempt_closes_force_the_first_is_realised_for_the_record(objec
         return SimpleNamespace(joints=np.clip(theta0, LOWER, UPPER), pose=np.eye(4), error_before_m=0.01,
                                error_after_m=0.001, valid=True, reason=None)
 
-    with GraspPlanner(box, weak_rstar, "rstar", PlannerSettings(attempts=3), generation=0,
+    with GraspPlanner(box, synthetic_rstar, "rstar", PlannerSettings(attempts=3), generation=0,
                       realise=realise) as planner:
         searched = []
 

@@ -13,17 +13,6 @@ from gmctl.planner.hfts import HftsParams, build_hierarchy, build_hierarchy_from
 from gmctl.planner.search import DEFAULT_ALPHA, SearchSpace, search_grasp
 
 
-@pytest.fixture(scope="module")
-def rstar(samples):
-    """A forest on (code, r) inputs, as R* is (Sec. III-D): synthetic r for the samples."""
-    from gmctl.hand.kinematics import forward_kinematics
-    from gmctl.heuristic.forest import ProbabilisticForest
-
-    tips, pads = forward_kinematics(samples)
-    X = np.hstack([grasp_code(tips, pads), contact_radius(tips, np.zeros(3))[:, None] * 0.2])
-    return ProbabilisticForest(n_trees=4, max_depth=6, random_state=0).fit(X, samples)
-
-
 def test_q1_upper_bound_is_an_upper_bound(box_tree, box):
     rng = np.random.default_rng(0)
     leaves = np.flatnonzero(box_tree.first_child < 0)
@@ -105,14 +94,14 @@ def test_alpha_weighs_reachability(box_tree, box, forest):
     assert q_none > q_heavy
 
 
-def test_rstar_objective_is_its_posterior_alone(box_tree, box, rstar):
-    space = SearchSpace.for_object(box_tree, box, rstar, "rstar", alpha=123.0)
+def test_rstar_objective_is_its_posterior_alone(box_tree, box, synthetic_rstar):
+    space = SearchSpace.for_object(box_tree, box, synthetic_rstar, "rstar", alpha=123.0)
     assert space.alpha is None
     result = search_grasp(space, np.random.default_rng(0))
     assert result.quality is None
     assert space.stats.qhull_calls == 0
     X = np.hstack([grasp_code(result.positions, result.normals), [result.r]])[None]
-    _, reach = rstar.predict(X)
+    _, reach = synthetic_rstar.predict(X)
     assert result.objective == pytest.approx(reach[0], rel=1e-9, abs=1e-9)
     assert result.r == pytest.approx(float(contact_radius(result.positions, box.center_mass)))
 
