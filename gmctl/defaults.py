@@ -8,6 +8,12 @@ pybullet, trimesh). Each module that uses a default binds it under its own name
 
 from __future__ import annotations
 
+# ------------------------------------------------------------------ grasp: Ferrari-Canny Q1
+#: Coulomb friction coefficient of search, validation and reports (grasp.quality.DEFAULT_MU).
+GRASP_MU = 1.0
+#: Edges per linearised friction cone (grasp.quality.DEFAULT_EDGES).
+GRASP_EDGES = 8
+
 # ------------------------------------------------------------------ planner: the HFTS search
 #: HFTS iterations per level (the paper's value).
 PLANNER_ITERATIONS = 40

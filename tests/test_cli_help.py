@@ -54,7 +54,7 @@ def test_version(cli):
 
 # ------------------------------------------------------------------ start-up: --help loads no heavy library
 #: Libraries that make start-up slow (seconds on a loaded machine); --help must not import them.
-HEAVY = ("sklearn", "pybullet", "trimesh", "h5py", "jsonschema", "rich")
+HEAVY = ("sklearn", "pybullet", "trimesh", "h5py", "jsonschema", "rich", "numba")
 #: One interpreter shows the help of each command in turn and says, per command, whether it printed
 #: its usage and which heavy libraries its help loaded. What one help imports stays loaded for the
 #: next, which is why the probe stops after a help that loaded a heavy library (the next ones are

@@ -179,7 +179,7 @@ def test_a_kept_top_table_is_the_computed_one_and_gives_the_same_grasps(name, bo
     for field in ("valid", "possible", "reach", "theta"):
         for table in tables[1:]:
             np.testing.assert_array_equal(getattr(table, field), getattr(tables[0], field))
-    assert tables[0].possible.sum() > 1000
+    assert tables[0].possible.sum() > 500   # force closure possible (Q1 > 0 where decided) in a third or more
     # where the polygon method decided, the same Q1; the rows it left open are settled by qhull
     # in the kept table: the exact Q1 the search computes for them, under their bound
     decided = tables[0].known

@@ -26,8 +26,10 @@ the machine precision; where that exceeds ``POLISH_ERROR`` the nearest facet's d
 recomputed from its own six equations in the wrenches (:func:`polish_distance`), which is as
 accurate as qhull's facets.
 
-:func:`polygon_q1` works on many sets at once; :func:`polygon_q1_one` is the same method for one
-set (``ferrari_canny``), where numpy's per-call cost, not the arithmetic, sets the time.
+:func:`polygon_q1` works on many sets at once: numpy inverts the ``G`` and forms the ``H_k v_j``,
+and a compiled scan (:mod:`gmctl.grasp.facet_kernel`) goes through every set's candidates.
+:func:`polygon_q1_one` is the same method in numpy for one set (``ferrari_canny``), where numpy's
+per-call cost, not the arithmetic, sets the time.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ import math
 import numpy as np
 from scipy.linalg import lapack
 
+from gmctl.grasp.facet_kernel import nearest_facets
 from gmctl.tolerances import Q1_MIN
 
 #: Feasibility slack of the facet equations (relative): only round-off may violate them.
@@ -112,7 +115,6 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
     """
     n = origins.shape[0]
     e = int(edges)
-    tol = FEASIBILITY_TOL
     u, v = _polygon(e)[:2]
 
     G = spans.transpose(0, 1, 3, 2).reshape(n, 6, 6)                        # rows: A_1^T, A_2^T, A_3^T
@@ -141,115 +143,11 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
         if good.size:
             q1[good], needs_hull[good] = polygon_q1(origins[good], spans[good], e)
         return q1, needs_hull
-    Hk = H.reshape(n, 6, 3, 2).transpose(0, 2, 1, 3)                        # (N, 3, 6, 2): y = sum H_k g_k
+    Hk = np.ascontiguousarray(H.reshape(n, 6, 3, 2).transpose(0, 2, 1, 3))  # (N, 3, 6, 2): y = sum H_k g_k
     h = Hk @ v.T                                                            # (N, 3, 6, E): H_k v_j
-    # matmul rather than einsum throughout: einsum's per-call overhead dominates a single set
-    P = (origins[:, None] @ h).transpose(0, 2, 1, 3)                        # o_m . H_k v_j  (N, 3, 3, E)
-    Q = (origins[:, None] @ Hk).transpose(0, 2, 1, 3)                       # H_k^T o_m  (N, 3, 3, 2)
-
-    d = (h * h).sum(axis=2)                                                 # |H_k v_j|^2  (N, 3, E)
-    ht = h.transpose(0, 1, 3, 2)                                            # (N, 3, E, 6)
-    nearest = np.full(n, np.inf)        # smallest signed distance over the supporting candidates
-    winner = np.zeros(n, dtype=np.intp)  # and its candidate (numbered as in _facet_table)
-    row_index = np.arange(n)
-
-    def record(det: np.ndarray, side_low: np.ndarray, side_high: np.ndarray, norm2: np.ndarray,
-               scale: np.ndarray, first: int) -> None:
-        """Fold candidates (hyperplane n . w = det, |n|^2 = norm2) into ``nearest``.
-
-        ``side_low``: every wrench has n . w <= det; ``side_high``: every one has n . w >= det.
-        The origin's signed distance is det / |n| on the low side, -det / |n| on the high side.
-        ``first``: the number of this pattern's first candidate.
-        """
-        posed = norm2 > (NORM_RTOL * scale) ** 2
-        with np.errstate(divide="ignore", invalid="ignore"):
-            signed = det / np.sqrt(norm2)              # inf or nan only where not posed
-        low = np.where(posed & side_low, signed, np.inf).reshape(n, -1)
-        high = np.where(posed & side_high, -signed, np.inf).reshape(n, -1)
-        distance = np.minimum(low, high)
-        best = distance.argmin(axis=1)
-        value = distance[row_index, best]
-        better = value < nearest
-        nearest[better] = value[better]
-        winner[better] = first + best[better]
-
-    # ---- an edge of every polygon. In the polar form g_k = beta_k v_jk, beta = 1 - s and
-    # (I + C) s = C 1 with C_mk = P[m, k, j_k]; column k of I + C is c_k(j_k) = e_k + P[:, k, j_k].
-    # Cramer's rule: beta_0 = det[1, c_1, c_2] / det[c_0, c_1, c_2], ... Kept homogeneous: the
-    # hyperplane is n . w = det with n = sum_k num_k H_k v_jk, num_k = det beta_k, and wrench l of
-    # polygon m has n . w - det = num_m (v_jm . u_l - 1): all on the low side iff every num_k >= 0.
-    # With c_k(E) = (1, 1, 1) appended, one tensor of triple products c0 . (c1 x c2) holds det
-    # (every j_k < E) and the numerators (one j_k = E), as in polygon_q1_one.
-    const = _constants(e)
-    cols = np.concatenate([const["eye3"] + P.transpose(0, 2, 1, 3), np.ones((n, 3, 3, 1))], axis=3)
-    c0, c1, c2 = cols.transpose(1, 0, 3, 2)                                # (N, E + 1, 3) each
-    x12 = c2[:, None] @ (c1 @ const["levi_civita"]).reshape(n, e + 1, 3, 3)   # (N, E1 + 1, E2 + 1, 3)
-    triple = (c0 @ x12.reshape(n, -1, 3).transpose(0, 2, 1)).reshape(n, e + 1, e + 1, e + 1)
-    det = triple[:, :e, :e, :e]                                            # (N, E0, E1, E2)
-    num0 = triple[:, e:, :e, :e]                                           # (N, 1, E1, E2)
-    num1 = triple[:, :e, e:, :e]                                           # (N, E0, 1, E2)
-    num2 = triple[:, :e, :e, e:]                                           # (N, E0, E1, 1)
-    g01, g02, g12 = (2.0 * (ht[:, k] @ h[:, m]) for k, m in ((0, 1), (0, 2), (1, 2)))   # (N, E, E)
-    norm2 = (num0 * num0 * d[:, 0, :, None, None] + num1 * num1 * d[:, 1, None, :, None]
-             + num2 * num2 * d[:, 2, None, None, :]
-             + num0 * (num1 * g01[:, :, :, None] + num2 * g02[:, :, None, :]) + num1 * num2 * g12[:, None, :, :])
-    # every numerator >= -tol max_k |num_k| iff the smallest is >= -tol times the largest (and the
-    # mirror image): the largest |num_k| is either the largest or minus the smallest numerator
-    lowest = np.minimum(np.minimum(num0, num1), num2)
-    highest = np.maximum(np.maximum(num0, num1), num2)
-    scale = np.sqrt(np.maximum(norm2.reshape(n, -1).max(axis=1), 1e-300))[:, None, None, None]
-    record(det, lowest >= -tol * highest, highest <= -tol * lowest, norm2, scale, 0)
-
-    # ---- polygon a whole (g_a = 0, s_a = 1), an edge j of b (g_b = beta v_j), a vertex l of c
-    # (s_c + z . u_l = 1, z = g_c): a 3 x 3 system in (beta, z) per (j, l), by Cramer's rule,
-    # homogeneous again: n = num_beta H_b v_j + H_c num_z. Low side: num_beta >= 0 and vertex l
-    # maximises num_z . u over polygon c; high side: num_beta <= 0 and l minimises it.
-    # All six (a, b, c) orders at once: arrays (N, 6, E_j, E_l).
-    a, b, c = _ORDERS.T
-    # The system's column 0 (m_r0 = P[r, b] + [r = b], r = a, b, c) varies with j; every minor is
-    # affine in u_l and linear in the features (q_a, q_b, q_c = Q[r, c] and their 2-D cross
-    # products): det, the numerators (num_beta, z0, z1) and num_z . (u_l - u_l-1), num_z . (u_l -
-    # u_l+1) (rise, fall: vertex l maximises num_z . u where both >= 0) are each
-    # sum_r m_r0(j) R_r(l), two matmuls for all of them (as in polygon_q1_one).
-    column = (P[:, const["order_abc"], const["order_b"]] + const["order_b_plus"]).transpose(0, 1, 3, 2)  # (N, 6, E, 3)
-    q = Q[:, const["order_abc"], const["order_c"]]                                      # (N, 6, 3, 2): Q[r, c]
-    cross2 = q @ (q @ const["perp"]).transpose(0, 1, 3, 2)                              # (N, 6, 3, 3)
-    features = np.concatenate([q.reshape(n, 6, 6), cross2.reshape(n, 6, 9)], axis=2)
-    rows = ((features @ const["minor_map"] + const["minor_bias"]).reshape(n, 6, 3, 9)
-            @ const["minor_basis"])                                                     # (N, 6, 3, 5 E)
-    det, z0, z1, rise, fall = (column @ rows).reshape(n, 6, e, 5, e).transpose(3, 0, 1, 2, 4)  # (N, 6, E, E)
-    num_beta = rows[..., :e].sum(axis=2)[:, :, None, :]                                 # (N, 6, 1, E)
-    zslack = tol * (np.abs(z0) + np.abs(z1))
-    is_max = (rise >= -zslack) & (fall >= -zslack)
-    is_min = (rise <= zslack) & (fall <= zslack)
-    Hc = Hk[:, c]                                                          # (N, 6, 6, 2)
-    cross = ht[:, b] @ Hc                                                  # (N, 6, E, 2): (H_b v_j) . H_c
-    gram = Hc.transpose(0, 1, 3, 2) @ Hc                                   # (N, 6, 2, 2)
-    norm2 = (num_beta**2 * d[:, b, :, None]
-             + 2 * num_beta * (z0 * cross[..., 0, None] + z1 * cross[..., 1, None])
-             + gram[:, :, 0, 0, None, None] * z0**2 + 2 * gram[:, :, 0, 1, None, None] * z0 * z1
-             + gram[:, :, 1, 1, None, None] * z1**2)
-    bslack = tol * np.abs(num_beta)
-    scale = np.sqrt(np.maximum(norm2.reshape(n, 6, -1).max(axis=2), 1e-300))[:, :, None, None]
-    record(det, (num_beta >= -bslack) & is_max, (num_beta <= bslack) & is_min, norm2, scale, e**3)
-
-    # ---- polygons a and b whole: q_ac . z = q_bc . z = 1 for z = g_c; homogeneous num_z.
-    # Wrench l of c has n . w - det = Q_cc . num_z + num_z . u_l - det. The three pairs at once.
-    a, b, c = _PAIRS.T
-    qa, qb, qc = Q[:, a, c], Q[:, b, c], Q[:, c, c]                        # (N, 3, 2)
-    det = qa[..., 0] * qb[..., 1] - qa[..., 1] * qb[..., 0]                # (N, 3)
-    z = np.stack([qb[..., 1] - qa[..., 1], qa[..., 0] - qb[..., 0]], axis=-1)
-    offset = (qc * z).sum(axis=-1) - det
-    along = z @ u.T + offset[..., None]                                    # (N, 3, E): n . w - det
-    slack = tol * (np.abs(z).sum(axis=-1) + np.abs(offset))
-    Hc = Hk[:, c]
-    along_h = (Hc @ z[..., None])[..., 0]                                  # H_c num_z
-    norm2 = (along_h * along_h).sum(axis=-1)
-    # |num_z| <= |q_a| + |q_b|, so |n| <= |H_c| (|q_a| + |q_b|): a normal far below that bound
-    # comes from q_a = q_b (coinciding equations, no facet), its direction is round-off
-    bound = np.sqrt((Hc * Hc).sum(axis=(-2, -1))) * (np.abs(qa).sum(axis=-1) + np.abs(qb).sum(axis=-1))
-    record(det, along.max(axis=-1) <= slack, along.min(axis=-1) >= -slack, norm2, bound, e**3 + 6 * e * e)
-
+    P = np.ascontiguousarray((origins[:, None] @ h).transpose(0, 2, 1, 3))  # o_m . H_k v_j  (N, 3, 3, E)
+    Q = np.ascontiguousarray((origins[:, None] @ Hk).transpose(0, 2, 1, 3))  # H_k^T o_m  (N, 3, 3, 2)
+    nearest, winner = nearest_facets(h, P, Q, Hk, u, FEASIBILITY_TOL, NORM_RTOL)
     needs_hull = bad | ~np.isfinite(nearest)
     inside = np.flatnonzero(~needs_hull & (nearest > 0.0) & (_EPS * condition * condition > POLISH_ERROR))
     if inside.size:

@@ -30,14 +30,15 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial import ConvexHull, QhullError
 
+from gmctl.defaults import GRASP_EDGES, GRASP_MU
 from gmctl.errors import InputError
 from gmctl.grasp.polygon_q1 import LEVI_CIVITA, cross_product, exact_q1_rows, polygon_q1_one
 from gmctl.tolerances import NORMAL_MIN_NORM, Q1_MIN, WRENCH_RANK_RTOL
 
 #: Coulomb friction coefficient used by search, validation and reports alike.
-DEFAULT_MU = 1.0
+DEFAULT_MU = GRASP_MU
 #: Edges per linearised friction cone.
-DEFAULT_EDGES = 8
+DEFAULT_EDGES = GRASP_EDGES
 
 # A tangent candidate shorter than this fraction of its length is parallel to the normal.
 _TANGENT_RTOL = 1e-6

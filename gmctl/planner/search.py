@@ -19,11 +19,11 @@ what Q spans (measured, see the constant).
 Speed. A level's neighbours live in a small table: at the top level all ordered triples of
 distinct top-level nodes (12 * 11 * 10 = 1320), below it the product of the three fingers'
 sibling sets (at most 4**3 = 64). The search evaluates a level's whole table at once: one
-heuristic call, one vectorised necessary condition for force closure
-(:func:`~gmctl.grasp.quality.possible_from_wrenches`; where it fails Q is exactly 0) and the exact
-Q1 of every remaining row by the batched polygon method
-(:func:`gmctl.grasp.polygon_q1.exact_q1_rows`, no qhull). Rows that method leaves open (two
-contacts on one plane, say) get a vectorised upper bound on Q1 instead (the support function of
+heuristic call and the exact Q1 of every row by the batched polygon method
+(:func:`gmctl.grasp.polygon_q1.exact_q1_rows`, compiled, no qhull). Rows that method leaves open
+(two contacts on one plane, say) go through the vectorised necessary condition for force closure
+(:func:`~gmctl.grasp.quality.possible_from_wrenches`; where it fails Q is exactly 0), and those
+that pass get a vectorised upper bound on Q1 instead (the support function of
 the wrench hull in a few refined directions, since Q1 = min over unit d of max_i d . w_i), and
 qhull (about 1 ms) runs only for such a proposal whose bound ``Q_upper + alpha R`` beats the
 current Gamma. Exact Q1 values are cached per contact triple (up to a cyclic rotation, under
@@ -48,8 +48,9 @@ Measured and left out (forest, 20 grasps on rivella and box, generation 0): comp
 the lower-table rows that can still win does not pay, because no cheap bound is tight enough.
 Rows whose bound + alpha R reaches the best exact Gamma: with the 12 signed torque axes 87% (rivella)
 and 99% (box); with the exact facet normal of a sibling row 74% and 90%; with 30 subgradient steps
-43% and 65%, at 0.02 ms a row against the polygon method's 0.05 ms; with 50 steps 11% and 23%, at
-more than the polygon method costs. The lower levels' time is the polygon method's.
+43% and 65%, at 0.02 ms a row against the numpy polygon method's 0.05 ms; with 50 steps 11% and
+23%, at more than the polygon method costs. The compiled polygon method (0.01 ms a row) makes
+bounds pay even less.
 """
 
 from __future__ import annotations
@@ -459,11 +460,10 @@ class SearchSpace:
                 else:
                     row_wrenches, valid_normals = contact_wrenches(positions, normals, self.center,
                                                                    self.torque_scale, mu=self.mu, edges=self.edges)
-                    possible[rows] = possible_from_wrenches(row_wrenches, valid_normals, normals)
-                    hopeful = rows[possible[rows]]
-                    wrenches[hopeful] = row_wrenches[possible[rows]]
-                    if hopeful.size:
-                        self._fill_quality(hopeful, wrenches, q_upper, known, directions, iterations)
+                    usable = np.flatnonzero(valid_normals)
+                    if usable.size:
+                        self._fill_quality(rows[usable], row_wrenches[usable], normals[usable],
+                                           _QualityParts(possible, q_upper, known, directions, wrenches), iterations)
                     if kept_key is not None:
                         assert self.quality_cache is not None
                         self._settle_open_rows(grid, wrenches, possible, q_upper, known, directions)
@@ -515,23 +515,47 @@ class SearchSpace:
                 other.possible, other.q_upper, known, other.directions, other.wrenches))
         return None
 
-    def _fill_quality(self, hopeful: np.ndarray, wrenches: np.ndarray, q_upper: np.ndarray, known: np.ndarray,
-                      directions: np.ndarray, iterations: int) -> None:
-        """Q1 of a table's hopeful rows: exact (``known``) where the polygon method decides it.
+    def _fill_quality(self, rows: np.ndarray, row_wrenches: np.ndarray, normals: np.ndarray, parts: "_QualityParts",
+                      iterations: int) -> None:
+        """The quality part of a table's rows: exact Q1 (``known``) where the polygon method decides it.
 
-        Every row at once (:func:`gmctl.grasp.polygon_q1.exact_q1_rows`, about 0.1 ms a row):
-        cheaper than a bound tight enough to leave most rows out (the rows of a lower level share
-        their parents, so their Gamma differ little; a branch and bound on an 8-step bound still
-        evaluated 90% of them). The rows it leaves open keep an upper bound (``iterations`` steps)
-        and go to qhull lazily, when the hill climbing needs them.
+        Every row at once (:func:`gmctl.grasp.polygon_q1.exact_q1_rows`, about 0.01 ms a row): a
+        set it decides has its exact Q1, so it needs no necessary condition first (a set that
+        fails the condition has Q1 below ``Q1_MIN``: a support of at most ``WRENCH_RANK_RTOL``
+        times the largest wrench component in some direction). The condition
+        (:func:`~gmctl.grasp.quality.possible_from_wrenches`, whose SVD cost more than the polygon
+        method now) runs on the rows it leaves open; those that pass keep an upper bound
+        (``iterations`` steps) and go to qhull lazily, when the hill climbing needs them.
+
+        Parameters
+        ----------
+        rows : ndarray of int, shape (R,)
+            The table rows, distinct contacts with usable normals.
+        row_wrenches : ndarray, shape (R, 3 E, 6)
+            Their edge wrenches.
+        normals : ndarray, shape (R, 3, 3)
+            Their contact normals.
+        parts : _QualityParts
+            The table's arrays, filled in place at ``rows``.
+        iterations : int
         """
-        exact, open_rows = exact_q1_rows(wrenches[hopeful], self.edges)
-        decided = hopeful[~open_rows]
-        q_upper[decided] = exact[~open_rows]
-        known[decided] = True
-        rest = hopeful[open_rows]
-        if rest.size:
-            q_upper[rest], directions[rest] = q1_upper_bound(wrenches[rest], iterations)
+        exact, open_rows = exact_q1_rows(row_wrenches, self.edges)
+        # a decided Q1 of 0 is "not possible" (Q exactly 0), as the necessary condition says
+        hopeful = np.flatnonzero(~open_rows & (exact > 0.0))
+        parts.possible[rows[hopeful]] = True
+        parts.q_upper[rows[hopeful]] = exact[hopeful]
+        parts.known[rows[hopeful]] = True
+        if open_rows.any():
+            undecided = np.flatnonzero(open_rows)
+            passing = undecided[possible_from_wrenches(row_wrenches[undecided], np.ones(undecided.size, dtype=bool),
+                                                       normals[undecided])]
+            if passing.size:
+                parts.possible[rows[passing]] = True
+                parts.q_upper[rows[passing]], parts.directions[rows[passing]] = q1_upper_bound(row_wrenches[passing],
+                                                                                              iterations)
+                hopeful = np.concatenate([hopeful, passing])
+        # qhull may be asked about the open rows, and a rotated table takes every possible row's
+        parts.wrenches[rows[hopeful]] = row_wrenches[hopeful]
 
     def descent_start(self, table: LevelTable) -> int:
         """Where the hill climbing of a lower level starts: the children with the best bound on Gamma.
@@ -551,6 +575,17 @@ class SearchSpace:
         """A finger's candidates one level down: the node's children, or the node if a leaf."""
         children = self.tree.children(node)
         return children if children.size else np.array([node], dtype=np.int64)
+
+
+@dataclass(frozen=True)
+class _QualityParts:
+    """The quality arrays of a table being built (see :class:`LevelTable`), filled in place."""
+
+    possible: np.ndarray
+    q_upper: np.ndarray
+    known: np.ndarray
+    directions: np.ndarray
+    wrenches: np.ndarray
 
 
 def _rotated_rows(values: np.ndarray, shape: tuple, order: list[int]) -> np.ndarray:

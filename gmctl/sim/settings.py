@@ -14,8 +14,9 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 import numpy as np
 
+from gmctl.defaults import GRASP_EDGES as DEFAULT_EDGES
+from gmctl.defaults import GRASP_MU as DEFAULT_MU
 from gmctl.errors import InputError
-from gmctl.grasp.quality import DEFAULT_EDGES, DEFAULT_MU
 from gmctl.tolerances import NORMAL_MIN_NORM
 
 if TYPE_CHECKING:   # sim.lift loads the simulator's helpers; the settings stay light
