@@ -29,6 +29,36 @@ def test_q1_upper_bound_is_an_upper_bound(box_tree, box):
     assert np.median(bound[closure] / exact[closure]) < 2.0
 
 
+@pytest.mark.parametrize("name", ["rivella", "box"])
+def test_a_lower_tables_quality_part_is_ferrari_canny_of_every_row(name, box, box_tree, rivella_and_tree, forest):
+    """The table runs the necessary condition only where the polygon method leaves a row open:
+    every row is still what ferrari_canny_batch (condition first, then Q1) says."""
+    obj, tree = (box, box_tree) if name == "box" else rivella_and_tree
+    space = SearchSpace.for_object(tree, obj, forest, "forest")
+    space.reuse_rotations = False
+    rng = np.random.default_rng(4)
+    inner = np.flatnonzero((tree.first_child >= 0) & (np.arange(len(tree.first_child)) > 0))
+    checked = opened = closing = 0
+    for _ in range(12):
+        table = space.table([space.candidates(int(node)) for node in rng.choice(inner, 3, replace=False)])
+        rows = np.flatnonzero(table.valid)
+        nodes = table.nodes[rows]
+        exact = ferrari_canny_batch(tree.position[nodes], tree.normal[nodes], obj.center_mass, obj.torque_scale)
+        known = table.known[rows]
+        np.testing.assert_allclose(table.q_upper[rows][known], exact[known], rtol=1e-9, atol=1e-12)
+        assert np.all(exact[~table.possible[rows]] == 0.0)              # not possible: Q exactly 0
+        assert np.all(table.possible[rows] >= (exact > 0))              # force closure is never ruled out
+        undecided = table.possible[rows] & ~known
+        assert np.all(table.q_upper[rows][undecided] >= exact[undecided] - 1e-12)   # open rows keep a bound
+        wrenches = contact_wrenches(tree.position[nodes], tree.normal[nodes], obj.center_mass, obj.torque_scale)[0]
+        np.testing.assert_array_equal(table.wrenches[rows][table.possible[rows]], wrenches[table.possible[rows]])
+        checked += rows.size
+        opened += int(undecided.sum())
+        closing += int((exact > 0).sum())
+    assert checked > 300 and closing > 30
+    assert opened > 0   # the branch of rows the polygon method leaves open was taken
+
+
 def test_search_returns_distinct_exact_contacts(box_tree, box, forest):
     space = SearchSpace.for_object(box_tree, box, forest, "forest")
     result = search_grasp(space, np.random.default_rng(3))
