@@ -34,6 +34,10 @@ def _sphere_triples(count: Any, seed: Any) -> Any:
 def run() -> None:
     center = np.zeros(3)
     positions, normals = _sphere_triples(500, seed=0)
+    # the first Q1 of a process loads the compiled kernel (once); the figures below are warm
+    start = time.perf_counter()
+    ferrari_canny(positions[0], normals[0], center, RADIUS)
+    figure("Q1 first call of a process (loads the compiled kernel)", 1e3 * (time.perf_counter() - start), "ms")
     per_call = []
     for p, n in zip(positions, normals, strict=True):
         start = time.perf_counter()
@@ -45,10 +49,6 @@ def run() -> None:
     figure("Q1 single call, 90th percentile", np.percentile(per_call, 90), "ms")
 
     batch_positions, batch_normals = _sphere_triples(2000, seed=1)
-    # the first batch call of a process loads the compiled Q1 kernel (about 0.15 s, once)
-    start = time.perf_counter()
-    ferrari_canny_batch(batch_positions[:1], batch_normals[:1], center, RADIUS)
-    figure("Q1 first batch call of a process (loads the compiled kernel)", 1e3 * (time.perf_counter() - start), "ms")
     start = time.perf_counter()
     q1 = ferrari_canny_batch(batch_positions, batch_normals, center, RADIUS)
     elapsed = time.perf_counter() - start
