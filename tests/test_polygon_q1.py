@@ -96,3 +96,17 @@ def test_origin_outside_the_hull_gives_zero():
     q1, needs_hull = polygon_q1(*polygon_parts(wrenches, 8), 8)
     assert not needs_hull[0] and q1[0] == 0.0
     assert hull_q1(wrenches[0]) == 0.0
+
+
+def test_the_kernel_compiles_without_a_place_for_numbas_cache():
+    """Where numba finds no writable cache location it refuses ``cache=True`` at decoration (a
+    function from ``exec`` has no file at all): the kernel module then compiles per process."""
+    import numba
+
+    from gmctl.grasp.facet_kernel import _compiled
+
+    namespace: dict = {}
+    exec("def twice(x):\n    return 2 * x\n", namespace)
+    with pytest.raises(RuntimeError, match="cannot cache"):
+        numba.njit(cache=True)(namespace["twice"])
+    assert _compiled(namespace["twice"])(21) == 42

@@ -19,12 +19,22 @@ seconds; ``make install`` does it once).
 from __future__ import annotations
 
 import math
+from typing import Callable
 
 import numba
 import numpy as np
 
 
-@numba.njit(cache=True, nogil=True)
+def _compiled(function: Callable) -> Callable:
+    """``numba.njit`` with numba's on-disk cache; where there is no writable place for the cache
+    (numba raises at decoration then), compiled in each process instead."""
+    try:
+        return numba.njit(cache=True, nogil=True)(function)
+    except RuntimeError:
+        return numba.njit(nogil=True)(function)
+
+
+@_compiled
 def nearest_facets(h: np.ndarray, P: np.ndarray, Q: np.ndarray, Hk: np.ndarray, u: np.ndarray, tol: float,
                    norm_rtol: float) -> tuple[np.ndarray, np.ndarray]:
     """The nearest supporting facet candidate of each set (see the module docstring).
