@@ -67,24 +67,25 @@ def nearest_facets(h: np.ndarray, P: np.ndarray, Q: np.ndarray, Hk: np.ndarray, 
     winner = np.zeros(n, dtype=np.intp)
     orders = np.array([[0, 1, 2], [0, 2, 1], [1, 0, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0]])
     pairs = np.array([[0, 1, 2], [0, 2, 1], [1, 2, 0]])
-    d = np.empty((3, e))
-    g01 = np.empty((e, e))
+    # one set's scratch arrays, reused for every set
+    d = np.empty((3, e))             # |H_k v_j|^2
+    g01 = np.empty((e, e))           # 2 (H_0 v_i) . (H_1 v_j), and so on: the Gram cross terms
     g02 = np.empty((e, e))
     g12 = np.empty((e, e))
-    c = np.empty((3, e, 3))          # c_k(j)[m] = delta_km + P[m, k, j]
+    c = np.empty((3, e, 3))          # c_k(j)[m] = delta_km + P[m, k, j]: column k of I + C
     x12 = np.empty((e, e, 3))        # c1(j) x c2(k)
-    y2 = np.empty((e, 3))            # 1 x c2(k)
+    y2 = np.empty((e, 3))            # 1 x c2(k), 1 = (1, 1, 1)
     z1 = np.empty((e, 3))            # c1(j) x 1
-    det1 = np.empty((e, e, e))
-    n0 = np.empty((e, e))
-    n1 = np.empty((e, e))
-    n2 = np.empty((e, e))
-    norm1 = np.empty((e, e, e))
-    det2 = np.empty((e, e))
-    nb2 = np.empty((e, e))
-    za2 = np.empty((e, e))
+    det1 = np.empty((e, e, e))       # pattern 1: det[c0(i), c1(j), c2(k)]
+    n0 = np.empty((e, e))            # its Cramer numerators det[1, c1, c2] (j, k),
+    n1 = np.empty((e, e))            # det[c0, 1, c2] (i, k)
+    n2 = np.empty((e, e))            # and det[c0, c1, 1] (i, j)
+    norm1 = np.empty((e, e, e))      # |n|^2
+    det2 = np.empty((e, e))          # pattern 2, one order (edge j, vertex l): det,
+    nb2 = np.empty((e, e))           # num_beta,
+    za2 = np.empty((e, e))           # num_z
     zb2 = np.empty((e, e))
-    norm2b = np.empty((e, e))
+    norm2b = np.empty((e, e))        # and |n|^2
     for r in range(n):
         best = np.inf
         best_i = 0
