@@ -521,8 +521,9 @@ class SearchSpace:
 
         Every row at once (:func:`gmctl.grasp.polygon_q1.exact_q1_rows`, about 0.01 ms a row): a
         set it decides has its exact Q1, so it needs no necessary condition first (a set that
-        fails the condition has Q1 below ``Q1_MIN``: a support of at most ``WRENCH_RANK_RTOL``
-        times the largest wrench component in some direction). The condition
+        fails the condition has Q1 far below ``Q1_MIN``: its wrenches have a support of at most
+        ``WRENCH_RANK_RTOL`` times their largest component in some direction, or a rank below 6
+        to that tolerance, and either bounds Q1). The condition
         (:func:`~gmctl.grasp.quality.possible_from_wrenches`, whose SVD cost more than the polygon
         method now) runs on the rows it leaves open; those that pass keep an upper bound
         (``iterations`` steps) and go to qhull lazily, when the hill climbing needs them.
