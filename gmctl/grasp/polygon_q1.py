@@ -58,14 +58,14 @@ _PAIRS = np.array([(0, 1, 2), (0, 2, 1), (1, 2, 0)])
 
 
 @functools.lru_cache(maxsize=8)
-def _polygon(edges: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Vertices u_l (E, 2) of the unit E-gon, the edge vectors v_j with v_j . u_j = v_j . u_j+1 = 1,
-    and the vertices rolled by one each way (u_l-1, u_l+1)."""
+def _polygon(edges: int) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices u_l (E, 2) of the unit E-gon and the edge vectors v_j (E, 2) with
+    v_j . u_j = v_j . u_j+1 = 1."""
     angles = 2.0 * np.pi * np.arange(edges) / edges
     u = np.stack([np.cos(angles), np.sin(angles)], axis=-1)
     mid = angles + np.pi / edges
     v = np.stack([np.cos(mid), np.sin(mid)], axis=-1) / np.cos(np.pi / edges)
-    return u, v, np.roll(u, 1, axis=0), np.roll(u, -1, axis=0)
+    return u, v
 
 
 def cross_product(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -112,7 +112,7 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
     """
     n = origins.shape[0]
     e = int(edges)
-    u, v = _polygon(e)[:2]
+    u, v = _polygon(e)
 
     G = spans.transpose(0, 1, 3, 2).reshape(n, 6, 6)                        # rows: A_1^T, A_2^T, A_3^T
     with np.errstate(all="ignore"):
@@ -155,9 +155,11 @@ def polygon_q1(origins: np.ndarray, spans: np.ndarray, edges: int) -> tuple[np.n
 
 
 def exact_q1_rows(wrenches: np.ndarray, edges: int, chunk: int = 64) -> tuple[np.ndarray, np.ndarray]:
-    """Q1 (``Q1_MIN`` applied) of wrench sets (N, 3 E, 6) that passed the necessary condition.
+    """Q1 (``Q1_MIN`` applied) of wrench sets (N, 3 E, 6) of usable contacts.
 
-    Works in chunks of ``chunk`` sets to keep the (chunk, E^3) intermediates in cache.
+    A set the method decides needs no necessary condition first (a set failing it has Q1 far
+    below ``Q1_MIN``). Works in chunks of ``chunk`` sets, which bounds the memory of the
+    per-set arrays (the time per set is the same for chunks of 64 to 4096).
 
     Returns
     -------
