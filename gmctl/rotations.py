@@ -103,14 +103,38 @@ def matrix_to_quaternion(rotation: ArrayLike) -> np.ndarray:
 
 
 def quaternion_xyzw(rotation: np.ndarray) -> np.ndarray:
-    """Unit quaternion (x, y, z, w) (4,) of a rotation matrix (3, 3), with w >= 0 (records)."""
-    return matrix_to_quaternion(rotation)[0]
+    """Unit quaternion (x, y, z, w) (4,) of a rotation matrix (3, 3), with w >= 0 (records).
+
+    :func:`bullet_quaternion`'s plain-float path (every grasp record has one; scipy's batched
+    ``from_matrix`` cost 0.3 ms for a single matrix).
+    """
+    quaternion = np.array(bullet_quaternion(rotation))
+    return -quaternion if quaternion[3] < 0 else quaternion
 
 
 def bullet_quaternion(rotation: ArrayLike) -> list[float]:
-    """Quaternion (x, y, z, w) of a rotation matrix (3, 3) as pybullet takes it: a list, sign as
-    scipy gives it (pybullet reads q and -q alike)."""
-    return Rotation.from_matrix(rotation).as_quat().tolist()
+    """Quaternion (x, y, z, w) of a rotation matrix (3, 3) as pybullet takes it: a list (pybullet
+    reads q and -q alike).
+
+    Shepperd's method on the largest of the four squared components, in plain floats: the scene
+    places the hand with it several times per grasp, and scipy's ``from_matrix`` cost 0.3 ms a call.
+    """
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(rotation, dtype=float).tolist()
+    trace = m00 + m11 + m22
+    if trace > 0.0:
+        s = 2.0 * math.sqrt(trace + 1.0)
+        q = [(m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s, 0.25 * s]
+    elif m00 > m11 and m00 > m22:
+        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
+        q = [0.25 * s, (m01 + m10) / s, (m02 + m20) / s, (m21 - m12) / s]
+    elif m11 > m22:
+        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
+        q = [(m01 + m10) / s, 0.25 * s, (m12 + m21) / s, (m02 - m20) / s]
+    else:
+        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
+        q = [(m02 + m20) / s, (m12 + m21) / s, 0.25 * s, (m10 - m01) / s]
+    norm = math.sqrt(sum(v * v for v in q))
+    return [v / norm for v in q]
 
 
 def quaternion_angle(q_from: ArrayLike, q_to: ArrayLike) -> float:
@@ -154,8 +178,14 @@ def pose_matrix(rotation: ArrayLike, translation: ArrayLike) -> np.ndarray:
 
 def pose_from_quaternion(position: ArrayLike, quaternion: ArrayLike) -> np.ndarray:
     """Homogeneous 4x4 matrix of a position (3,) and an xyzw quaternion (4,) (pybullet's pose)."""
-    out = np.eye(4)
-    out[:3, :3] = Rotation.from_quat(np.asarray(quaternion, dtype=float)).as_matrix()
+    x, y, z, w = np.asarray(quaternion, dtype=float).reshape(4).tolist()
+    norm = math.sqrt(x * x + y * y + z * z + w * w)   # pybullet's are unit to round-off
+    x, y, z, w = x / norm, y / norm, z / norm, w / norm
+    out = np.array([
+        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w), 0.0],
+        [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w), 0.0],
+        [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y), 0.0],
+        [0.0, 0.0, 0.0, 1.0]])
     out[:3, 3] = position
     return out
 
@@ -177,6 +207,11 @@ def transform_points(rotation: ArrayLike, translation: ArrayLike, points: ArrayL
     translation = np.asarray(translation, dtype=float)
     points = np.asarray(points, dtype=float)
     return np.einsum("nij,nkj->nki", rotation, points) + translation[:, None, :]
+
+
+_LAST_ROW = np.array([0.0, 0.0, 0.0, 1.0])
+_EYE3 = np.eye(3)
+_ALLCLOSE_RTOL = 1e-5   # np.allclose's default rtol
 
 
 def check_pose(pose: ArrayLike, tolerance: float = POSE_TOL) -> np.ndarray:
@@ -202,11 +237,15 @@ def check_pose(pose: ArrayLike, tolerance: float = POSE_TOL) -> np.ndarray:
         raise InputError("pose must be a 4x4 matrix of numbers (rows of the palm pose)") from None
     if pose.shape != (4, 4):
         raise InputError(f"pose must be a 4x4 matrix, got shape {pose.shape}")
-    if not np.all(np.isfinite(pose)):
+    if not np.isfinite(pose).all():
         raise InputError("pose must hold finite numbers")
-    if not np.allclose(pose[3], [0.0, 0.0, 0.0, 1.0], atol=tolerance):
+    # np.allclose's test (|a - b| <= atol + 1e-5 |b|) written out: the scene checks every pose it
+    # is given, several times per planned grasp, and np.allclose and det cost 0.2 ms a pose
+    if not (np.abs(pose[3] - _LAST_ROW) <= tolerance + _ALLCLOSE_RTOL * _LAST_ROW).all():
         raise InputError("pose must be homogeneous: its last row must be 0 0 0 1")
     rotation = pose[:3, :3]
-    if not np.allclose(rotation.T @ rotation, np.eye(3), atol=tolerance) or np.linalg.det(rotation) < 0:
+    orthonormal = (np.abs(rotation.T @ rotation - _EYE3) <= tolerance + _ALLCLOSE_RTOL * _EYE3).all()
+    (a, b, c), (d, e, f), (g, h, i) = rotation.tolist()
+    if not orthonormal or a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) < 0:
         raise InputError("pose's rotation part is not a proper rotation (orthonormal, det +1)")
     return pose

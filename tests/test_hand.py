@@ -205,6 +205,19 @@ def test_prefilter_agrees_with_pybullet(checker):
     np.testing.assert_array_equal(checker.in_collision(joints), truth)
 
 
+def test_small_batches_skip_the_prefilter_and_large_ones_use_it(checker):
+    from gmctl.hand.collision import PREFILTER_MIN_BATCH
+
+    joints = random_joints(2 * PREFILTER_MIN_BATCH, seed=23)
+    before = checker.pybullet_checks
+    small = checker.in_collision(joints[:PREFILTER_MIN_BATCH - 1])
+    assert checker.pybullet_checks - before == PREFILTER_MIN_BATCH - 1     # pybullet decided each
+    before = checker.pybullet_checks
+    large = checker.in_collision(joints)
+    assert checker.pybullet_checks - before < len(joints) // 2            # most decided by numpy
+    np.testing.assert_array_equal(small, large[:PREFILTER_MIN_BATCH - 1])
+
+
 def test_clearance_sign_matches_pybullet_away_from_contact(checker):
     joints = random_joints(3000, seed=31)
     gap = clearance(joints)

@@ -58,6 +58,17 @@ def test_quaternions_are_canonical_for_records_and_turn_the_same_for_pybullet():
     assert rotation_angle(turned.as_matrix() @ rotation.T) == pytest.approx(0.5)
 
 
+def test_bullet_quaternions_and_poses_from_quaternions_match_scipy_on_every_branch():
+    rotations = Rotation.random(200, random_state=1).as_matrix()
+    # each branch of Shepperd's method: trace > 0, then x, y or z the largest component (half turns)
+    turns = [np.eye(3), np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]), np.diag([-1.0, -1.0, 1.0])]
+    for rotation in list(rotations) + turns:
+        q = bullet_quaternion(rotation)
+        np.testing.assert_allclose(Rotation.from_quat(q).as_matrix(), rotation, atol=1e-12)
+        assert quaternion_angle(q, Rotation.from_matrix(rotation).as_quat()) == pytest.approx(0.0, abs=1e-7)
+        np.testing.assert_allclose(pose_from_quaternion([0.0, 0.0, 0.0], q)[:3, :3], rotation, atol=1e-12)
+
+
 @pytest.mark.parametrize("direction", [[0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [0.6, 0.0, 0.8], [1.0, 0.0, 0.0]])
 def test_quaternion_z_to_turns_z_onto_the_direction(direction):
     turned = Rotation.from_quat(quaternion_z_to(direction)).apply([0.0, 0.0, 1.0])

@@ -73,6 +73,33 @@ def test_link_wholly_inside_a_closed_object_is_reported():
         assert all(value < 0 for value in contacts.values())
 
 
+def test_one_query_for_the_hand_finds_what_a_query_per_link_finds():
+    """link_contacts and link_closest_points ask pybullet once for all links: the same points."""
+    scene = get_scene(load_object("rivella"))
+    p, rng = scene._p, np.random.default_rng(8)
+    compared = 0
+    for k in range(40):
+        pose = np.eye(4)
+        pose[:3, :3] = Rotation.random(random_state=k).as_matrix()
+        pose[:3, 3] = rng.normal(0.0, 0.04, 3)
+        scene.set_hand(rng.uniform(LOWER, UPPER), pose)
+        for distance in (0.0, 0.003):
+            per_link = {}
+            for name, index in scene.link_index.items():
+                points = p.getClosestPoints(scene.hand_id, scene.object_id, distance, linkIndexA=index,
+                                            physicsClientId=scene.client)
+                if points:
+                    per_link[name] = sorted((q[8], q[5]) for q in points)
+            together: dict = {}
+            for name, on_hand, _, _, gap in scene.link_closest_points(scene.link_names, distance):
+                together.setdefault(name, []).append((gap, tuple(on_hand)))
+            assert {name: sorted(v) for name, v in together.items()} == per_link
+            found = scene.link_contacts(distance)
+            assert {n: d for n, d in found.items() if n in per_link} == {n: min(v)[0] for n, v in per_link.items()}
+            compared += len(per_link)
+    assert compared > 50   # the poses put the hand into and around the bottle
+
+
 def test_scenes_are_independent(box_scene):
     with HandObjectScene(trimesh.creation.box(extents=[0.1, 0.1, 0.1])) as other:
         assert other.client != box_scene.client

@@ -28,6 +28,11 @@ from gmctl.hand.model import LOWER, N_JOINTS, UPPER
 BORDER_BAND = 2e-3
 #: Number of configurations handled at once by the numpy clearance (bounds the memory).
 CHUNK = 8192
+#: Fewer configurations than this go to pybullet without the numpy pre-filter: pybullet takes
+#: about 0.03 ms a configuration, the pre-filter 1-4 ms a call whatever its size below a few
+#: hundred (measured: 1 configuration 0.05 against 1.0 ms, 64: 1.9 against 3.6 ms, 128: 3.7
+#: against 4.2 ms). The planner's judge checks one configuration at a time.
+PREFILTER_MIN_BATCH = 128
 #: Golden-section steps for the distance of a capsule axis to a box or cylinder:
 #: 0.618**40 of an 86.5 mm link is far below a micrometre.
 _GOLDEN_STEPS = 40
@@ -178,7 +183,8 @@ class SelfCollisionChecker:
     ----------
     prefilter : bool
         Decide configurations far from contact (more than ``band``) with the numpy
-        :func:`clearance` and send only the others to pybullet (default True).
+        :func:`clearance` and send only the others to pybullet (default True), in batches
+        of ``PREFILTER_MIN_BATCH`` configurations or more (smaller ones go to pybullet whole).
         False: pybullet for every configuration.
     band : float
         Half width (m) of the clearance band sent to pybullet.
@@ -301,7 +307,7 @@ class SelfCollisionChecker:
         np.ndarray of bool, shape (N,) (or a bool for one vector)
         """
         q, single = kin._as_batch(joints)
-        if not self.prefilter:
+        if not self.prefilter or q.shape[0] < PREFILTER_MIN_BATCH:
             result = self.pybullet_in_collision(q)
         else:
             gap = np.asarray(clearance(q, cap=self.band))   # an array: q is a batch

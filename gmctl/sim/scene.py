@@ -6,7 +6,8 @@ a static concave triangle mesh (mass 0) whose frame is the world frame; the hand
 URDF with a fixed base, placed by a 4x4 pose of the palm frame in the object frame.
 
 What it is for
-- :mod:`gmctl.planner.realise`: is any link touching the object? (:meth:`link_contacts`)
+- :mod:`gmctl.planner.realise`: is any link touching the object? (:meth:`link_contacts`) Where,
+  and which way out? (:meth:`link_closest_points`, for repairing such a grasp)
 - ``gmctl execute``: closing the fingers until they touch (:meth:`close_until_contact`),
   opening them until the hand is free (:meth:`open_until_free`), single kinematic steps
   (:meth:`step_close`). For dynamics, ``client``, ``hand_id``, ``object_id`` and
@@ -37,6 +38,7 @@ from typing import Any, Callable
 import numpy as np
 import trimesh
 from numpy.typing import ArrayLike
+from scipy.spatial import ConvexHull, QhullError
 from trimesh.proximity import signed_distance
 
 from gmctl.errors import InputError
@@ -62,6 +64,8 @@ FINGER_LINKS = (("finger1_proximal", "finger1_distal"),
                 ("finger2_proximal", "finger2_distal"))
 #: Direction of closing in joint space: proximal and distal joints of every finger, no knuckle.
 CLOSE_DIRECTION = np.array([0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+#: How far (m) outside its convex hull's planes a point still counts as possibly inside the object.
+_HULL_SLACK = 1e-9
 #: Scenes kept per process by :func:`get_scene`.
 SCENE_CACHE_SIZE = 4
 
@@ -148,6 +152,7 @@ class HandObjectScene:
         self._base_inertial = pose_from_quaternion(dynamics[3], dynamics[4])
         # the inside test needs a closed mesh; an open one is checked on its triangles only
         self._can_test_inside = bool(getattr(mesh, "is_watertight", False))
+        self._hull_planes = _hull_planes(vertices) if self._can_test_inside else None
         self.joints = np.zeros(N_JOINTS)
         self.pose = np.eye(4)
         self.set_hand(self.joints, self.pose)
@@ -180,8 +185,9 @@ class HandObjectScene:
         pose = check_pose(pose)
         p, cid = self._p, self.client
         indices, angles = pybullet_joint_arrays(joints)
-        for index, angle in zip(indices, angles, strict=True):
-            p.resetJointState(self.hand_id, int(index), float(angle), 0.0, physicsClientId=cid)
+        # one call for the 8 joints (zero velocities), as resetJointState would set each
+        p.resetJointStatesMultiDof(self.hand_id, indices.tolist(), [[angle] for angle in angles.tolist()],
+                                   targetVelocities=[[0.0]] * len(angles), physicsClientId=cid)
         base = pose @ self._base_inertial
         p.resetBasePositionAndOrientation(self.hand_id, base[:3, 3].tolist(),
                                           bullet_quaternion(base[:3, :3]), physicsClientId=cid)
@@ -204,16 +210,43 @@ class HandObjectScene:
             within ``distance``. A link whose collision-shape centre lies inside a watertight
             object but touches no triangle is reported with minus the depth of that centre.
         """
-        p, cid = self._p, self.client
-        found = {}
-        for name, index in self.link_index.items():
-            points = p.getClosestPoints(self.hand_id, self.object_id, float(distance),
-                                        linkIndexA=index, physicsClientId=cid)
-            if points:
-                found[name] = float(min(point[8] for point in points))
+        found: dict[str, float] = {}
+        for point in self._closest_points(distance):
+            name = self._names_of[point[3]]
+            found[name] = min(found.get(name, np.inf), float(point[8]))
         if self._can_test_inside:
             self._add_links_inside(found)
         return found
+
+    def link_closest_points(self, names: tuple, distance: float) -> list[tuple[str, np.ndarray, np.ndarray,
+                                                                             np.ndarray, float]]:
+        """pybullet's closest points between the named links and the object, within ``distance``.
+
+        Parameters
+        ----------
+        names : tuple of str
+            Link names (of :attr:`link_names`).
+        distance : float
+            Query radius (m).
+
+        Returns
+        -------
+        list of (name, on_hand (3,), on_object (3,), normal (3,), distance)
+            Per point: the link, the points on the link and on the object (object frame), the unit
+            normal on the object pointing towards the link, and the signed distance (m, negative
+            in penetration). A link wholly inside the object has none (see the module docstring).
+        """
+        wanted = {self.link_index[name] for name in names}
+        return [(self._names_of[point[3]], np.array(point[5]), np.array(point[6]), np.array(point[7]),
+                 float(point[8])) for point in self._closest_points(distance) if point[3] in wanted]
+
+    def _closest_points(self, distance: float) -> tuple:
+        """pybullet's closest points of every hand link to the object within ``distance`` (m).
+
+        One query for the whole hand: the same points as one query per link (tested), at a
+        third of the time.
+        """
+        return self._p.getClosestPoints(self.hand_id, self.object_id, float(distance), physicsClientId=self.client)
 
     def _add_links_inside(self, found: dict) -> None:
         missing = [i for n, i in self.link_index.items() if n not in found]
@@ -226,9 +259,12 @@ class HandObjectScene:
                 centre_rows.append(frame[:3, :3] @ centre + frame[:3, 3])
                 owners.append(index)
         centres = np.array(centre_rows)
-        # cheap reject: only centres inside the object's bounding box can be inside it
+        # cheap reject: only centres inside the object's bounding box and its convex hull can be
+        # inside it (the hull's test is one product; trimesh's ray test costs about 1 ms)
         lo, hi = self.mesh.bounds
         near = np.all((centres >= lo) & (centres <= hi), axis=1)
+        if self._hull_planes is not None and np.any(near):
+            near &= np.all(centres @ self._hull_planes[:, :3].T + self._hull_planes[:, 3] <= _HULL_SLACK, axis=1)
         if not np.any(near):
             return
         inside = np.zeros(len(centres), dtype=bool)
@@ -372,6 +408,14 @@ class HandObjectScene:
 # ---------------------------------------------------------------- cache
 _CACHE: "OrderedDict[str, HandObjectScene]" = OrderedDict()
 _CACHE_PID = os.getpid()
+
+
+def _hull_planes(vertices: np.ndarray) -> np.ndarray | None:
+    """The convex hull's facet planes (F, 4), ``n . x + b <= 0`` inside; None for a flat mesh."""
+    try:
+        return ConvexHull(vertices).equations
+    except QhullError:
+        return None
 
 
 def _mesh_key(obj: ObjectOrMesh) -> str:
