@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[test]'
-	$(BIN)/python -m gmctl.grasp.facet_kernel  # compile the Q1 kernel once (numba caches it)
+	$(BIN)/python -m gmctl.planner.compile_kernels  # compile the numba kernels once (numba caches them)
 	touch $(STAMP)
 
 install: $(STAMP)  ## create .venv and install gmctl with its test tools

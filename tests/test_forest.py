@@ -73,6 +73,10 @@ def test_density_is_calibrated_to_the_noise(data, forest):
 def test_reach_is_its_own_log_density_at_the_mean(data, forest):
     _, _, X_test, _ = data
     theta, reach = forest.predict(X_test[:50])
+    # predict is compiled (gmctl.heuristic.forest_kernel); the numpy path of the components and
+    # log_density computes the same mean and density
+    means, _, _ = forest.predict_components(X_test[:50])
+    np.testing.assert_allclose(theta, means.mean(axis=1), rtol=0, atol=1e-12)
     np.testing.assert_allclose(reach, forest.log_density(X_test[:50], theta), rtol=1e-12)
     # The mean maximises no single tree, but it should beat a point well off it.
     assert np.all(forest.log_density(X_test[:50], theta + 0.5) < reach)
@@ -196,6 +200,8 @@ def test_grasp_shaped_data_and_other_widths():
     forest = ProbabilisticForest(n_trees=2, max_depth=4, random_state=0).fit(codes, joints)
     theta, reach = forest.predict(codes[:5])
     assert theta.shape == (5, 7) and reach.shape == (5,)
+    np.testing.assert_allclose(theta, forest.predict_components(codes[:5])[0].mean(axis=1), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(reach, forest.log_density(codes[:5], theta), rtol=1e-12)
     assert forest.min_samples_leaf_ == 16  # 2 (p + 1)
     assert forest.depth_ <= 4
     single_theta, single_reach = forest.predict(codes[0])  # one vector is a batch of one

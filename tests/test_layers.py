@@ -21,7 +21,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "gmctl"
 #: Bottom to top. A unit imports only units of a lower layer.
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("__init__",),                             # the package root: __version__
-    ("errors", "tolerances", "defaults"),      # errors mapped to exit codes; fixed scales; defaults --help shows
+    ("errors", "tolerances", "defaults", "compiled"),   # exit codes; fixed scales; --help's defaults; numba
     ("schemas", "files", "rotations"),         # record schemas, atomic output files; SO(3), poses
     ("hand", "objects", "store"),              # the SDH; the objects; the HDF5 memory (arrays only)
     ("grasp",),                                # grasp code, Q1, rigid fits and poses

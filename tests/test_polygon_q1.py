@@ -100,10 +100,10 @@ def test_origin_outside_the_hull_gives_zero():
 
 def test_the_kernel_compiles_without_a_place_for_numbas_cache():
     """Where numba finds no writable cache location it refuses ``cache=True`` at decoration (a
-    function from ``exec`` has no file at all): the kernel module then compiles per process."""
+    function from ``exec`` has no file at all): ``gmctl.compiled`` then compiles per process."""
     import numba
 
-    from gmctl.grasp.facet_kernel import _compiled
+    from gmctl.compiled import compiled as _compiled
 
     namespace: dict = {}
     exec("def twice(x):\n    return 2 * x\n", namespace)

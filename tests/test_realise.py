@@ -137,19 +137,70 @@ def test_palm_inside_the_object_is_an_object_collision(checker):
     ball = load_object("ball")  # 7 cm diameter at the origin
     theta = GRASP_THETA
     positions, normals = _reachable(theta, np.eye(4))  # palm frame = object frame: palm in the ball
-    result = realise_grasp(positions, normals, theta, ball, checker=checker, settings=RealiseSettings(restarts=0))
+    result = realise_grasp(positions, normals, theta, ball, checker=checker,
+                           settings=RealiseSettings(restarts=0, repairs=0))
     assert result.error_after_m < 1e-4
     assert result.valid is False
     assert result.reason == "object_collision"
     assert "palm" in result.object_collision
     assert result.object_checked is True
     # restarts look for another configuration; whatever they return is judged the same way
-    retried = realise_grasp(positions, normals, theta, ball, checker=checker, settings=RealiseSettings(restarts=4))
+    retried = realise_grasp(positions, normals, theta, ball, checker=checker,
+                            settings=RealiseSettings(restarts=4, repairs=0))
     assert retried.nfev > result.nfev
     if retried.valid:
         assert retried.object_collision == () and retried.error_after_m <= tolerances.REALISED_TOL
     else:
         assert retried.reason in realise.REASONS
+
+
+#: A box grasp the forest proposed (seed 0 of the planner's benchmark): the heuristic's hand,
+#: post-optimised, puts its thumb's and finger2's proximal links 1-8 mm into the box.
+BOX_CONTACTS = np.array([[0.00144, 0.045, 0.02785], [0.025, -0.02545, 0.02492], [-0.025, -0.02184, 0.02609]])
+BOX_NORMALS = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
+BOX_THETA = np.array([0.1172, 0.0385, -0.1579, 0.0547, -0.1887, 0.1502, -0.006])
+
+
+def test_a_hand_in_the_object_is_repaired_with_clearance_constraints(checker):
+    box = load_object("box")
+    plain = realise_grasp(BOX_CONTACTS, BOX_NORMALS, BOX_THETA, box, checker=checker,
+                          settings=RealiseSettings(restarts=0, repairs=0))
+    assert plain.reason == "object_collision" and "thumb_proximal" in plain.object_collision
+    repaired = realise_grasp(BOX_CONTACTS, BOX_NORMALS, BOX_THETA, box, checker=checker,
+                             settings=RealiseSettings(restarts=0, repairs=2))
+    assert repaired.valid, repaired
+    assert repaired.nfev > plain.nfev
+    assert repaired.error_after_m <= tolerances.REALISED_TOL
+    # judged again from scratch: no link but the fingertips' within the margin of the box
+    with HandObjectScene(box) as scene:
+        scene.set_hand(repaired.joints, repaired.pose)
+        near = scene.link_contacts(distance=0.5 * realise.REPAIR_MARGIN)
+    assert set(near) <= set(scene.fingertip_links)
+    # deterministic: the repair draws nothing from the generator
+    rng = np.random.default_rng(5)
+    again = realise_grasp(BOX_CONTACTS, BOX_NORMALS, BOX_THETA, box, checker=checker, rng=rng,
+                          settings=RealiseSettings(restarts=0, repairs=2))
+    np.testing.assert_array_equal(again.joints, repaired.joints)
+    assert rng.bit_generator.state == np.random.default_rng(5).bit_generator.state
+
+
+def test_the_clearance_constraints_are_the_tangent_planes_where_the_links_touch(checker):
+    box = load_object("box")
+    plain = realise_grasp(BOX_CONTACTS, BOX_NORMALS, BOX_THETA, box, checker=checker,
+                          settings=RealiseSettings(restarts=0, repairs=0))
+    with HandObjectScene(box) as scene:
+        found = realise.clearance_constraints(scene, plain.joints, plain.pose, plain.object_collision)
+        points = scene.link_closest_points(scene.link_names, realise.REPAIR_MARGIN)
+    assert found is not None and len(found) >= len(plain.object_collision)
+    # planes through points of the box's surface, unit normals pointing out of it (trimesh: > 0 inside)
+    np.testing.assert_allclose(np.linalg.norm(found.normals, axis=1), 1.0, atol=1e-9)
+    assert np.all(np.abs(box.mesh.nearest.signed_distance(found.object_points)) < 1e-6)
+    assert np.all(box.mesh.nearest.signed_distance(found.object_points + 1e-3 * found.normals) < -5e-4)
+    # the links named (and no fingertip link: they may touch) are constrained, with the radius
+    assert set(found.links[found.links >= 0]) >= {realise.LINK_NAMES.index(n) for n in plain.object_collision}
+    assert not set(found.links) & {1, 3, 5}
+    np.testing.assert_allclose(found.offsets[found.links >= 0], realise.LINK_RADIUS + realise.REPAIR_MARGIN)
+    assert len(points) >= len(found)
 
 
 def _pad_blocks(theta, pose, inset=0.0):

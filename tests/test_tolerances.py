@@ -9,8 +9,8 @@ from scipy.spatial.transform import Rotation
 from gmctl import tolerances
 from gmctl.errors import InputError
 from gmctl.hand.model import UPPER, validate_joints
-from gmctl.planner.lm import rotations_from_vectors
 from gmctl.planner.realise import rotation_from_vector
+from gmctl.rotations import rotations_from_vectors
 from gmctl.sim.execute import check_pose
 
 

@@ -19,22 +19,13 @@ install compiles (a few seconds; ``make install`` does it once).
 from __future__ import annotations
 
 import math
-from typing import Callable
 
-import numba
 import numpy as np
 
-
-def _compiled(function: Callable) -> Callable:
-    """``numba.njit`` with numba's on-disk cache; where there is no writable place for the cache
-    (numba raises at decoration then), compiled in each process instead."""
-    try:
-        return numba.njit(cache=True, nogil=True)(function)
-    except RuntimeError:
-        return numba.njit(nogil=True)(function)
+from gmctl.compiled import compiled
 
 
-@_compiled
+@compiled
 def nearest_facets(h: np.ndarray, P: np.ndarray, Q: np.ndarray, Hk: np.ndarray, u: np.ndarray, tol: float,
                    norm_rtol: float) -> tuple[np.ndarray, np.ndarray]:
     """The nearest supporting facet candidate of each set (see the module docstring).
@@ -287,12 +278,8 @@ def nearest_facets(h: np.ndarray, P: np.ndarray, Q: np.ndarray, Hk: np.ndarray, 
 def compile_kernel(edges: int = 8) -> None:
     """Compile :func:`nearest_facets` for the planner's arrays, or load it from numba's cache.
 
-    ``make install`` runs it (``python -m gmctl.grasp.facet_kernel``), so that the first plan
+    ``make install`` runs it (``python -m gmctl.planner.compile_kernels``), so that the first plan
     after an install does not spend seconds compiling.
     """
     nearest_facets(np.zeros((1, 3, 6, edges)), np.zeros((1, 3, 3, edges)), np.zeros((1, 3, 3, 2)),
                    np.zeros((1, 3, 6, 2)), np.zeros((edges, 2)), 1e-9, 1e-12)
-
-
-if __name__ == "__main__":
-    compile_kernel()

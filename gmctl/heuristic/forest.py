@@ -45,11 +45,16 @@ import numpy.typing as npt
 from joblib import Parallel, delayed  # scikit-learn's dependency
 
 from gmctl.errors import InputError, InsufficientDataError
+from gmctl.heuristic import forest_kernel
 from gmctl.heuristic.base import Heuristic, check_inputs, check_training_data, require_arrays
 from gmctl.heuristic.forest_tree import concatenate_trees, fit_tree, tree_seeds, whitening
 
 #: Queries are evaluated in chunks of this many rows to bound memory.
 PREDICT_CHUNK = 4096
+#: The fitted arrays :func:`gmctl.heuristic.forest_kernel.predict` takes, in its order.
+_KERNEL_ARRAYS = ("x_mean_", "x_scale_", "tree_root_", "node_feature_", "node_threshold_", "node_left_",
+                  "node_right_", "node_leaf_", "leaf_weights_", "leaf_a_inv_", "leaf_precision_factor_",
+                  "leaf_log_det_sigma_")
 
 _LOG_2PI = float(np.log(2.0 * np.pi))
 
@@ -358,15 +363,10 @@ class ProbabilisticForest(Heuristic):
             log p(theta | x) under the forest; larger is more reachable.
         """
         self._check_is_fitted()
-        X = check_inputs(X, self.n_features_in_)
-        theta = np.empty((X.shape[0], self.n_outputs_))
-        reach = np.empty(X.shape[0])
-        for start in range(0, X.shape[0], PREDICT_CHUNK):
-            part = slice(start, start + PREDICT_CHUNK)
-            means, scales, leaves = self._components(X[part])
-            theta[part] = means.mean(axis=1)
-            reach[part] = self._log_density_given(theta[part], means, scales, leaves)
-        return theta, reach
+        X = np.ascontiguousarray(check_inputs(X, self.n_features_in_), dtype=np.float64)
+        # compiled (gmctl.heuristic.forest_kernel): the planner asks for tables of tens of rows,
+        # where the numpy path below (log_density) spent its time on array-call overhead
+        return forest_kernel.predict(X, *(getattr(self, name) for name in _KERNEL_ARRAYS))
 
     def log_density(self, X: npt.ArrayLike, Y: npt.ArrayLike) -> np.ndarray:
         """log p(Y | X) under the forest (Eq. 8).

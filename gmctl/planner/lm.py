@@ -1,12 +1,13 @@
-"""Batched Levenberg-Marquardt post-optimisation of grasps: joints and hand pose, in numpy.
+"""Levenberg-Marquardt post-optimisation of grasps: joints and hand pose (compiled, :mod:`.lm_kernel`).
 
 The problem is that of :func:`gmctl.planner.realise.post_optimise`: 13 parameters per grasp (the 7
 joints, a rotation and a translation of the palm in the object frame) and 18 residuals (the 9
 fingertip position components ``R p_i(theta) + t - c_i`` and the 9 weighted pad-normal components
-``w (R n_i(theta) + n_c_i)``). Solving B such problems together (several starts of one grasp)
-costs about what one costs: each iteration is one forward-kinematics call of the B x 15
-configurations (the state and its central joint differences), a (B, 18, 13) Jacobian and a batched
-13 x 13 solve, with no per-iteration Python work per start.
+``w (R n_i(theta) + n_c_i)``). The Jacobian is analytic in the pose and central differences of the
+forward kinematics in the joints. :func:`solve_batch` solves B starts of one grasp (the perturbed
+restarts), each on its own; the loop is numba's (:mod:`gmctl.planner.lm_kernel`): the numpy
+version, batched over the starts, spent 1 to 2 ms a run on the overhead of its 40 array calls an
+iteration.
 
 Rotation: each iteration turns R by a left increment, R <- exp([delta]x) R, so the Jacobian of the
 rotation is ``-[R u]x`` at delta = 0 and the parameterisation never nears a singularity.
@@ -14,6 +15,12 @@ rotation is ``-[R u]x`` at delta = 0 and the parameterisation never nears a sing
 Joint limits: a step is projected onto the box (clipped), and a joint that sits on a bound while
 the gradient pushes it outwards is held for that step (removed from the normal equations), so
 the remaining joints still move the full step (projected Levenberg-Marquardt with an active set).
+
+Clearance (optional, :class:`Clearances`): hinge residuals ``w min(0, n . (x - p) - offset)`` that
+hold points of the hand (on a finger link's capsule axis, or fixed in the palm) on the outer side
+of planes touching the object (point p, outward normal n), as pybullet's closest points gave them
+after a run whose hand met the object (:mod:`gmctl.planner.realise` repairs such runs). They are
+zero, and add nothing to the Jacobian, while the point keeps its distance.
 
 Damping: Marquardt's scaling (lambda diag(J^T J)); lambda shrinks by ``decrease`` after a step
 that lowered the cost and grows by ``increase`` after one that did not (which is not taken).
@@ -26,9 +33,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from gmctl.hand.kinematics import forward_kinematics
 from gmctl.hand.model import LOWER, N_JOINTS, UPPER
-from gmctl.rotations import rotations_from_vectors
+from gmctl.planner import lm_kernel
 
 
 @dataclass(frozen=True)
@@ -66,69 +72,88 @@ class LmSettings:
     joint_step: float = 1e-6
 
 
-#: d(R p_i + t - c_i)/dt for the 3 fingertips: three 3 x 3 identities stacked (9, 3).
-_TRANSLATION_JACOBIAN = np.tile(np.eye(3), (3, 1))
+@dataclass(frozen=True)
+class Clearances:
+    """Linearised clearance constraints between the hand and the object (M planes).
 
+    Constraint k holds a point of the hand at ``n_k . (x_k - p_k) >= offset_k``, x_k in the
+    object frame; the residual is ``weight * min(0, n_k . (x_k - p_k) - offset_k)``.
 
-def _minus_skew_into(out: np.ndarray, vectors: np.ndarray, weight: float) -> None:
-    """``out[...] = -weight * skew(vectors)`` for vectors (B, 3, 3) into a view ``out`` (B, 3, 3, 3).
-
-    Entry by entry as :func:`gmctl.rotations.skew` builds it, the signs flipped, so the numbers are
-    exactly those of ``-weight * skew(vectors)`` (a change of sign is exact).
+    Attributes
+    ----------
+    links : ndarray (M,) int
+        Index of the point's finger link in ``gmctl.hand.kinematics.LINK_NAMES``, or -1 for
+        a point fixed in the palm frame (the palm, the finger bases).
+    fractions : ndarray (M,)
+        Where a link's point lies on its capsule axis (0 start, 1 end); unused for -1.
+    palm_points : ndarray (M, 3)
+        The palm-frame points of the rows with link -1 (unused for the others).
+    object_points : ndarray (M, 3)
+        A point of each plane (on the object surface), object frame.
+    normals : ndarray (M, 3)
+        Unit normal of each plane, pointing away from the object.
+    offsets : ndarray (M,)
+        Required distance (m) of the point from its plane: a capsule's radius plus the
+        clearance wanted.
+    weight : float
+        Weight of the residuals (1: a millimetre too close costs as much as a fingertip a
+        millimetre off its contact).
     """
-    x, y, z = vectors[..., 0], vectors[..., 1], vectors[..., 2]
-    if weight == 1.0:
-        wx, wy, wz = x, y, z
-    else:
-        wx, wy, wz = weight * x, weight * y, weight * z
-    out[..., 0, 0] = out[..., 1, 1] = out[..., 2, 2] = -0.0   # as -(0.0) is
-    out[..., 0, 1], out[..., 0, 2] = wz, -wy
-    out[..., 1, 0], out[..., 1, 2] = -wz, wx
-    out[..., 2, 0], out[..., 2, 1] = wy, -wx
+
+    links: np.ndarray
+    fractions: np.ndarray
+    palm_points: np.ndarray
+    object_points: np.ndarray
+    normals: np.ndarray
+    offsets: np.ndarray
+    weight: float = 1.0
+
+    def __len__(self) -> int:
+        return int(len(self.links))
+
+    def merged(self, other: "Clearances") -> "Clearances":
+        """These constraints and ``other``'s (this weight)."""
+        def both(name: str) -> np.ndarray:
+            return np.concatenate([getattr(self, name), getattr(other, name)])
+
+        return Clearances(both("links"), both("fractions"), both("palm_points"), both("object_points"),
+                          both("normals"), both("offsets"), weight=self.weight)
 
 
-class _Problem:
-    """Residuals and Jacobians of B starts of one grasp."""
+_NO_CLEARANCES = Clearances(np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros((0, 3)), np.zeros((0, 3)),
+                            np.zeros((0, 3)), np.zeros(0))
 
-    def __init__(self, contacts: np.ndarray, contact_normals: np.ndarray, normal_weight: float,
-                 joint_step: float) -> None:
-        self.contacts = contacts
-        self.contact_normals = contact_normals
-        self.weight = float(normal_weight)
-        self.step = float(joint_step)
-        steps = self.step * np.eye(N_JOINTS)
-        self.offsets = np.concatenate([np.zeros((1, N_JOINTS)), steps, -steps])  # (15, 7)
 
-    def evaluate(self, theta: np.ndarray, rotation: np.ndarray,
-                 translation: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Residuals (B, 18), cost (B,) and Jacobian (B, 18, 13) at the given states."""
-        b = theta.shape[0]
-        tips, pads = forward_kinematics((theta[:, None, :] + self.offsets).reshape(-1, N_JOINTS))
-        tips = tips.reshape(b, 15, 3, 3) @ rotation.swapaxes(1, 2)[:, None]   # object frame
-        pads = pads.reshape(b, 15, 3, 3) @ rotation.swapaxes(1, 2)[:, None]
-        base_tips, base_pads = tips[:, 0], pads[:, 0]
-        residual = np.concatenate([
-            (base_tips + translation[:, None, :] - self.contacts).reshape(b, 9),
-            self.weight * (base_pads + self.contact_normals).reshape(b, 9)], axis=1)
-        jac = np.empty((b, 18, 13))
-        scale = 0.5 / self.step
-        d_tips = (tips[:, 1:8] - tips[:, 8:15]) * scale          # (B, 7, 3, 3)
-        d_pads = (pads[:, 1:8] - pads[:, 8:15]) * (scale * self.weight)
-        jac[:, :9, :7] = d_tips.reshape(b, 7, 9).swapaxes(1, 2)
-        jac[:, 9:, :7] = d_pads.reshape(b, 7, 9).swapaxes(1, 2)
-        # d(R u)/d delta = -[R u]x for R <- exp([delta]x) R at delta = 0, written into jac
-        # (sign changes are exact: the same numbers as -skew(u) and -w skew(u), without temporaries)
-        _minus_skew_into(jac[:, :9, 7:10].reshape(b, 3, 3, 3), base_tips, 1.0)
-        _minus_skew_into(jac[:, 9:, 7:10].reshape(b, 3, 3, 3), base_pads, self.weight)
-        jac[:, :9, 10:13] = _TRANSLATION_JACOBIAN
-        jac[:, 9:, 10:13] = 0.0
-        cost = 0.5 * (residual * residual).sum(axis=1)
-        return residual, cost, jac
+def _kernel_clearances(clearances: Clearances | None) -> tuple:
+    """The clearance columns as the kernel takes them (contiguous, int64 / float64)."""
+    c = _NO_CLEARANCES if clearances is None else clearances
+    return (np.ascontiguousarray(c.links, dtype=np.int64), np.ascontiguousarray(c.fractions, dtype=float),
+            np.ascontiguousarray(c.palm_points, dtype=float).reshape(-1, 3),
+            np.ascontiguousarray(c.object_points, dtype=float).reshape(-1, 3),
+            np.ascontiguousarray(c.normals, dtype=float).reshape(-1, 3),
+            np.ascontiguousarray(c.offsets, dtype=float), float(c.weight))
+
+
+def residuals(contacts: ArrayLike, contact_normals: ArrayLike, theta: ArrayLike, rotation: ArrayLike,
+              translation: ArrayLike, *, normal_weight: float, joint_step: float = LmSettings.joint_step,
+              clearances: Clearances | None = None) -> tuple[np.ndarray, float, np.ndarray]:
+    """Residuals (18 + M,), cost and Jacobian (18 + M, 13) of one state, as the optimiser sees them.
+
+    Parameters are those of :func:`solve_batch` for one start: theta (7,), rotation (3, 3),
+    translation (3,).
+    """
+    m = 0 if clearances is None else len(clearances)
+    residual, jac = np.empty(18 + m), np.empty((18 + m, 13))
+    cost = lm_kernel.evaluate(np.array(theta, dtype=float), np.ascontiguousarray(rotation, dtype=float),
+                              np.array(translation, dtype=float), np.ascontiguousarray(contacts, dtype=float),
+                              np.ascontiguousarray(contact_normals, dtype=float), float(normal_weight),
+                              float(joint_step), *_kernel_clearances(clearances), residual, jac)
+    return residual, float(cost), jac
 
 
 def solve_batch(contacts: ArrayLike, contact_normals: ArrayLike, theta0: ArrayLike, rotation0: ArrayLike,
-                translation0: ArrayLike, *, normal_weight: float,
-                settings: LmSettings = LmSettings()) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+                translation0: ArrayLike, *, normal_weight: float, settings: LmSettings = LmSettings(),
+                clearances: Clearances | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """Post-optimise B starts of one grasp at once.
 
     Parameters
@@ -146,6 +171,8 @@ def solve_batch(contacts: ArrayLike, contact_normals: ArrayLike, theta0: ArrayLi
     normal_weight : float
         Weight (m) of the normal residuals.
     settings : LmSettings
+    clearances : Clearances, optional
+        Clearance constraints between hand and object (none: fingertips and normals only).
 
     Returns
     -------
@@ -156,47 +183,13 @@ def solve_batch(contacts: ArrayLike, contact_normals: ArrayLike, theta0: ArrayLi
     evaluations : int
         Residual evaluations per start (iterations + 1).
     """
-    theta = np.clip(np.array(theta0, dtype=float), LOWER, UPPER)
-    rotation = np.array(rotation0, dtype=float)
-    translation = np.array(translation0, dtype=float)
-    problem = _Problem(np.asarray(contacts, float), np.asarray(contact_normals, float), normal_weight,
-                       settings.joint_step)
-    b = theta.shape[0]
-    residual, cost, jac = problem.evaluate(theta, rotation, translation)
-    damping = np.full(b, settings.initial_damping)
-    active = np.ones(b, dtype=bool)
-    evaluations = 1
-    eye = np.eye(13)
-    for _ in range(int(settings.max_iterations)):
-        if not active.any():
-            break
-        gradient = (jac.swapaxes(1, 2) @ residual[:, :, None])[:, :, 0]  # (B, 13)
-        normal = jac.swapaxes(1, 2) @ jac                                # (B, 13, 13)
-        # hold joints on a bound that the descent direction would push further out
-        held = np.zeros((b, 13), dtype=bool)
-        held[:, :7] = (((theta <= LOWER) & (gradient[:, :7] > 0))
-                       | ((theta >= UPPER) & (gradient[:, :7] < 0)))
-        free = ~held
-        diagonal = np.diagonal(normal, axis1=1, axis2=2)
-        system = normal * (free[:, :, None] & free[:, None, :])
-        system = system + eye * (damping[:, None] * np.maximum(diagonal, 1e-12)
-                                 + np.where(free, 0.0, 1.0))[:, :, None]
-        step = -np.linalg.solve(system, np.where(free, gradient, 0.0)[..., None])[..., 0]
-        trial_theta = np.clip(theta + step[:, :7], LOWER, UPPER)
-        trial_rotation = rotations_from_vectors(step[:, 7:10]) @ rotation
-        trial_translation = translation + step[:, 10:13]
-        trial_residual, trial_cost, trial_jac = problem.evaluate(trial_theta, trial_rotation,
-                                                                 trial_translation)
-        evaluations += 1
-        better = active & (trial_cost < cost)
-        gain = np.where(better, cost - trial_cost, 0.0)
-        theta[better] = trial_theta[better]
-        rotation[better] = trial_rotation[better]
-        translation[better] = trial_translation[better]
-        residual[better] = trial_residual[better]
-        jac[better] = trial_jac[better]
-        converged = better & ((gain <= settings.cost_rtol * cost) | (trial_cost <= settings.cost_atol))
-        cost = np.where(better, trial_cost, cost)
-        damping = np.where(better, damping * settings.decrease, damping * settings.increase)
-        active &= ~converged & (damping <= settings.max_damping)
-    return theta, rotation, translation, evaluations
+    theta = np.clip(np.array(theta0, dtype=float).reshape(-1, N_JOINTS), LOWER, UPPER)
+    rotation = np.ascontiguousarray(rotation0, dtype=float).reshape(-1, 3, 3)
+    translation = np.ascontiguousarray(translation0, dtype=float).reshape(-1, 3)
+    theta, rotation, translation, evaluations = lm_kernel.solve(
+        np.ascontiguousarray(contacts, dtype=float), np.ascontiguousarray(contact_normals, dtype=float),
+        theta, rotation, translation, float(normal_weight), float(settings.joint_step),
+        int(settings.max_iterations), float(settings.initial_damping), float(settings.decrease),
+        float(settings.increase), float(settings.max_damping), float(settings.cost_rtol),
+        float(settings.cost_atol), *_kernel_clearances(clearances))
+    return theta, rotation, translation, int(evaluations)

@@ -12,10 +12,15 @@ configuration ``theta0`` from the heuristic (Eq. 5), this module
    against the inward contact normal -n_i, weighted by ``normal_weight``;
 3. judges validity: position error after <= ``tolerance``, no self-collision, and no contact of
    a non-fingertip link with the object (the pybullet scene of :mod:`gmctl.sim.scene`);
-4. when the result is not valid, restarts from perturbed starts (seeded by ``rng``), all solved
-   in one batch, and keeps the first valid result, else the best. Collisions are checked after
-   each run, not kept away during it (the checks cost about 1 ms; a penalty inside the optimiser
-   would need the object's distance field at every residual evaluation).
+4. when the hand meets the object, repairs the run: pybullet's closest points between the
+   offending links and the object give tangent planes, and the post-optimisation runs again from
+   where it ended with clearance constraints that hold the links off those planes
+   (:func:`clearance_constraints`, :class:`gmctl.planner.lm.Clearances`), up to
+   ``repairs`` rounds, each judged again. Collisions are checked after each run, not kept away
+   during it: a distance query inside the optimiser would cost a pybullet call per residual
+   evaluation, the linearised planes cost nothing;
+5. when the result is still not valid, restarts from perturbed starts (seeded by ``rng``), all
+   solved in one batch, and keeps the first valid result, else the best.
 
 Pose convention: ``pose`` is the 4x4 homogeneous transform of the palm frame in the object
 frame, x_object = R x_palm + t.
@@ -35,6 +40,7 @@ signed distance > ``clearance`` (default 0: touching counts) from the object; th
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -44,10 +50,10 @@ from gmctl.errors import InputError
 from gmctl.grasp.pose import fit_rigid
 from gmctl.grasp.reasons import REALISATION_REASONS, FailureReason, reason_text
 from gmctl.hand.collision import SelfCollisionChecker
-from gmctl.hand.kinematics import forward_kinematics
+from gmctl.hand.kinematics import LINK_NAMES, LINK_RADIUS, forward_kinematics, link_segments
 from gmctl.hand.model import LOWER, N_JOINTS, UPPER
 from gmctl.objects import GraspObject
-from gmctl.planner.lm import LmSettings, solve_batch
+from gmctl.planner.lm import Clearances, LmSettings, solve_batch
 from gmctl.rotations import left_jacobian as _left_jacobian
 from gmctl.rotations import matrix_to_quaternion, pose_matrix, rotation_from_vector, skew
 from gmctl.rotations import orthonormalise as _orthonormalise
@@ -65,11 +71,18 @@ DEFAULT_RESTARTS = 4
 RESTART_SIGMA = 0.25
 #: Central-difference step (rad) of the joint Jacobian.
 _JOINT_STEP = 1e-6
+#: Repair rounds for a run whose hand meets the object (each: pybullet's closest points, then one
+#: post-optimisation with clearance constraints from them, then the judge again).
+DEFAULT_REPAIRS = 2
+#: Distance (m) a repaired link is held beyond what the contact rule allows, so the linearised
+#: constraints leave it clear of the curved surface too.
+REPAIR_MARGIN = 1e-3
 
 #: Failures of a realisation, in the order of severity (:data:`gmctl.grasp.reasons.REALISATION_REASONS`).
 REASONS = REALISATION_REASONS
 #: First-run failures the planner restarts the post-optimisation for; after an object collision
-#: it re-plans instead (perturbed restarts freed 1 of 37 such grasps on rivella and box).
+#: (and its repair) it re-plans instead (perturbed restarts freed 1 of 37 such grasps on rivella
+#: and box).
 PLANNER_RESTART_REASONS = (FailureReason.ERROR_ABOVE_TOLERANCE, FailureReason.SELF_COLLISION)
 
 
@@ -95,6 +108,11 @@ class RealiseSettings:
         The failures of the first run that the restarts are tried for (default: all). The
         planner leaves out ``object_collision`` (:data:`PLANNER_REALISATION`): restarts freed 1
         of 37 such grasps on rivella and box, so it re-plans at once instead.
+    repairs : int
+        Repair rounds when the first run's hand meets the object (0: none): each post-optimises
+        again with clearance constraints on the links that came within ``clearance`` plus
+        ``REPAIR_MARGIN`` of it (:func:`clearance_constraints`), from where the run ended.
+        Deterministic: they draw nothing from ``rng``.
     """
 
     tolerance: float = tolerances.REALISED_TOL
@@ -103,6 +121,7 @@ class RealiseSettings:
     restarts: int = DEFAULT_RESTARTS
     clearance: float = 0.0
     restart_reasons: tuple = REASONS
+    repairs: int = DEFAULT_REPAIRS
 
 
 #: The planner's realisation: restarts only for misses and self-collisions.
@@ -454,6 +473,9 @@ def realise_grasp(positions: np.ndarray, normals: np.ndarray, theta0: np.ndarray
             if reason is None:
                 break
         assert best is not None   # every batch holds at least one start
+        if batch_index == 0 and best[4] == FailureReason.OBJECT_COLLISION and scene is not None:
+            best, used = _repaired(best, scene, judge, positions, normals, settings, lm_settings)
+            nfev += used
         if best[4] is None or best[4] not in settings.restart_reasons:
             break
 
@@ -466,6 +488,97 @@ def realise_grasp(positions: np.ndarray, normals: np.ndarray, theta0: np.ndarray
         normal_error=normal_misalignment(joints, pose, normals), valid=reason is None,
         reason=reason, self_collision=self_collision, object_collision=touching,
         object_checked=object_checked, theta0=theta0, pose0=pose0, nfev=int(nfev))
+
+
+def _repaired(run: tuple, scene: HandObjectScene, judge: Callable, positions: np.ndarray, normals: np.ndarray,
+              settings: RealiseSettings, lm_settings: LmSettings) -> tuple[tuple, int]:
+    """A run whose hand met the object, repaired with clearance constraints (up to ``settings.repairs`` rounds).
+
+    Each round adds the constraints of where the hand is now (:func:`clearance_constraints`) to
+    those of the rounds before and post-optimises from where the last round ended. The run
+    tuple is ``(rank, joints, pose, error, reason, checked)`` as ``realise_grasp`` ranks runs;
+    the best of the original and the rounds is returned, with the evaluations spent.
+    """
+    best = run
+    _, joints, pose, _, _, checked = run
+    constraints: Clearances | None = None
+    nfev = 0
+    for _ in range(max(int(settings.repairs), 0)):
+        found = clearance_constraints(scene, joints, pose, checked[1], clearance=settings.clearance)
+        if found is None:
+            break   # a link wholly inside the object: no way out is known
+        constraints = found if constraints is None else constraints.merged(found)
+        thetas, rotations, translations, used = solve_batch(
+            positions, normals, joints[None], pose[None, :3, :3], pose[None, :3, 3],
+            normal_weight=settings.normal_weight, settings=lm_settings, clearances=constraints)
+        nfev += used
+        joints = thetas[0]
+        pose = pose_matrix(_orthonormalise(rotations[0]), translations[0])[0]
+        error = fingertip_error(joints, pose, positions)
+        if error > settings.tolerance:
+            break   # clear of the object only off the contacts
+        checked = judge(joints, pose)
+        reason = (FailureReason.SELF_COLLISION if checked[0] else FailureReason.OBJECT_COLLISION if checked[1]
+                  else None)
+        rank = (0 if reason is None else 1, error)
+        if rank < best[0]:
+            best = (rank, joints, pose, error, reason, checked)
+        if reason != FailureReason.OBJECT_COLLISION:
+            break
+    return best, nfev
+
+
+def clearance_constraints(scene: HandObjectScene, joints: np.ndarray, pose: np.ndarray, touching: tuple, *,
+                          clearance: float = 0.0, margin: float = REPAIR_MARGIN) -> Clearances | None:
+    """Clearance constraints that would move the hand off the object, from pybullet's closest points.
+
+    Every non-fingertip link within ``clearance + margin`` of the object, and every fingertip link
+    in ``touching`` (too deep in it), gets one plane per closest point: the object's tangent plane
+    there, which the link must keep ``clearance + margin`` from (a fingertip link: may enter by at
+    most ``FINGERTIP_PENETRATION_TOL - margin``). A finger link's point is the point of its capsule
+    axis nearest to the contact (offset: the capsule radius); a palm or base point is fixed in
+    the palm frame.
+
+    Parameters
+    ----------
+    scene : HandObjectScene
+    joints : ndarray (7,)
+    pose : ndarray (4, 4)
+        Palm frame in the object frame.
+    touching : tuple of str
+        The links that broke the contact rule (:func:`object_collisions`).
+    clearance, margin : float
+        As in :class:`RealiseSettings` and :data:`REPAIR_MARGIN` (m).
+
+    Returns
+    -------
+    Clearances or None
+        None when a link of ``touching`` has no closest point (it lies wholly inside the object).
+    """
+    scene.set_hand(joints, pose)
+    fingertip_links = set(scene.fingertip_links)
+    names = tuple(name for name in scene.link_names if name not in fingertip_links or name in touching)
+    points = scene.link_closest_points(names, max(clearance, 0.0) + margin)
+    if not set(touching) <= {point[0] for point in points}:
+        return None
+    rotation, translation = pose[:3, :3], pose[:3, 3]
+    axes = link_segments(joints) @ rotation.T + translation          # (6, 2, 3), object frame
+    rows = []
+    for name, on_hand, on_object, normal, _ in points:
+        required = (margin - tolerances.FINGERTIP_PENETRATION_TOL if name in fingertip_links
+                    else max(clearance, 0.0) + margin)
+        if name in LINK_NAMES:
+            link = LINK_NAMES.index(name)
+            start, end = axes[link]
+            along = end - start
+            fraction = float(np.clip((on_hand - start) @ along / (along @ along), 0.0, 1.0))
+            rows.append((link, fraction, np.zeros(3), on_object, normal, LINK_RADIUS + required))
+        else:
+            rows.append((-1, 0.0, rotation.T @ (on_hand - translation), on_object, normal, required))
+    links, fractions, palm_points, object_points, plane_normals, offsets = (
+        np.array(column) for column in zip(*rows, strict=True))
+    return Clearances(links.astype(np.int64), fractions.astype(float), palm_points, object_points, plane_normals,
+                      offsets.astype(float))
 
 
 def object_collisions(scene: HandObjectScene, joints: np.ndarray, pose: np.ndarray, *,
