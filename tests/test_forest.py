@@ -70,6 +70,18 @@ def test_density_is_calibrated_to_the_noise(data, forest):
     assert observed == pytest.approx(expected, abs=0.4)
 
 
+def test_small_batches_in_the_kernel_and_large_ones_in_numpy_predict_alike(data, forest):
+    from gmctl.heuristic.forest import KERNEL_MAX_ROWS
+
+    _, _, X_test, _ = data
+    rows = X_test[:KERNEL_MAX_ROWS]                       # numpy: a batch of KERNEL_MAX_ROWS
+    theta, reach = forest.predict(rows)
+    for start in range(0, KERNEL_MAX_ROWS, 64):           # the kernel: batches of 64
+        small_theta, small_reach = forest.predict(rows[start:start + 64])
+        np.testing.assert_allclose(small_theta, theta[start:start + 64], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(small_reach, reach[start:start + 64], rtol=1e-12)
+
+
 def test_reach_is_its_own_log_density_at_the_mean(data, forest):
     _, _, X_test, _ = data
     theta, reach = forest.predict(X_test[:50])

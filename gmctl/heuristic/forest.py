@@ -51,6 +51,10 @@ from gmctl.heuristic.forest_tree import concatenate_trees, fit_tree, tree_seeds,
 
 #: Queries are evaluated in chunks of this many rows to bound memory.
 PREDICT_CHUNK = 4096
+#: Batches of fewer rows go to the compiled kernel, larger ones to numpy: at 1000 rows the two take
+#: the same time (6.5 and 7.1 ms), at 16 rows 0.08 against 0.23 ms; a process that predicts only
+#: large batches (dreaming's R scale over 10^5 samples) then never starts numba's dispatcher (0.6 s).
+KERNEL_MAX_ROWS = 256
 #: The fitted arrays :func:`gmctl.heuristic.forest_kernel.predict` takes, in its order.
 _KERNEL_ARRAYS = ("x_mean_", "x_scale_", "tree_root_", "node_feature_", "node_threshold_", "node_left_",
                   "node_right_", "node_leaf_", "leaf_weights_", "leaf_a_inv_", "leaf_precision_factor_",
@@ -364,9 +368,18 @@ class ProbabilisticForest(Heuristic):
         """
         self._check_is_fitted()
         X = np.ascontiguousarray(check_inputs(X, self.n_features_in_), dtype=np.float64)
-        # compiled (gmctl.heuristic.forest_kernel): the planner asks for tables of tens of rows,
-        # where the numpy path below (log_density) spent its time on array-call overhead
-        return forest_kernel.predict(X, *(getattr(self, name) for name in _KERNEL_ARRAYS))
+        if X.shape[0] < KERNEL_MAX_ROWS:
+            # compiled (gmctl.heuristic.forest_kernel): the planner asks for tables of tens of rows,
+            # where the numpy path spent its time on array-call overhead
+            return forest_kernel.predict(X, *(getattr(self, name) for name in _KERNEL_ARRAYS))
+        theta = np.empty((X.shape[0], self.n_outputs_))
+        reach = np.empty(X.shape[0])
+        for start in range(0, X.shape[0], PREDICT_CHUNK):
+            part = slice(start, start + PREDICT_CHUNK)
+            means, scales, leaves = self._components(X[part])
+            theta[part] = means.mean(axis=1)
+            reach[part] = self._log_density_given(theta[part], means, scales, leaves)
+        return theta, reach
 
     def log_density(self, X: npt.ArrayLike, Y: npt.ArrayLike) -> np.ndarray:
         """log p(Y | X) under the forest (Eq. 8).

@@ -465,8 +465,7 @@ def realise_grasp(positions: np.ndarray, normals: np.ndarray, theta0: np.ndarray
                 checked, reason = None, FailureReason.ERROR_ABOVE_TOLERANCE
             else:
                 checked = judge(joints, pose)
-                reason = (FailureReason.SELF_COLLISION if checked[0] else FailureReason.OBJECT_COLLISION if checked[1]
-                          else None)
+                reason = _collision_reason(checked)
             rank = (0 if reason is None else 2 if reason == FailureReason.ERROR_ABOVE_TOLERANCE else 1, error)
             if best is None or rank < best[0]:
                 best = (rank, joints, pose, error, reason, checked)
@@ -488,6 +487,13 @@ def realise_grasp(positions: np.ndarray, normals: np.ndarray, theta0: np.ndarray
         normal_error=normal_misalignment(joints, pose, normals), valid=reason is None,
         reason=reason, self_collision=self_collision, object_collision=touching,
         object_checked=object_checked, theta0=theta0, pose0=pose0, nfev=int(nfev))
+
+
+def _collision_reason(checked: tuple) -> FailureReason | None:
+    """The failure a judge's ``(self_collision, touching links)`` verdict names (None: no collision)."""
+    if checked[0]:
+        return FailureReason.SELF_COLLISION
+    return FailureReason.OBJECT_COLLISION if checked[1] else None
 
 
 def _repaired(run: tuple, scene: HandObjectScene, judge: Callable, positions: np.ndarray, normals: np.ndarray,
@@ -518,8 +524,7 @@ def _repaired(run: tuple, scene: HandObjectScene, judge: Callable, positions: np
         if error > settings.tolerance:
             break   # clear of the object only off the contacts
         checked = judge(joints, pose)
-        reason = (FailureReason.SELF_COLLISION if checked[0] else FailureReason.OBJECT_COLLISION if checked[1]
-                  else None)
+        reason = _collision_reason(checked)
         rank = (0 if reason is None else 1, error)
         if rank < best[0]:
             best = (rank, joints, pose, error, reason, checked)
