@@ -6,8 +6,8 @@ fingertip position components ``R p_i(theta) + t - c_i`` and the 9 weighted pad-
 ``w (R n_i(theta) + n_c_i)``). The Jacobian is analytic in the pose and central differences of the
 forward kinematics in the joints. :func:`solve_batch` solves B starts of one grasp (the perturbed
 restarts), each on its own; the loop is numba's (:mod:`gmctl.planner.lm_kernel`): the numpy
-version, batched over the starts, spent 1 to 2 ms a run on the overhead of its 40 array calls an
-iteration.
+version, batched over the starts, spent 1-12 ms a run on the overhead of its 40 array calls an
+iteration, where the kernel takes 0.1-0.5 ms.
 
 Rotation: each iteration turns R by a left increment, R <- exp([delta]x) R, so the Jacobian of the
 rotation is ``-[R u]x`` at delta = 0 and the parameterisation never nears a singularity.
@@ -39,12 +39,12 @@ from gmctl.planner import lm_kernel
 
 @dataclass(frozen=True)
 class LmSettings:
-    """Settings of the batched Levenberg-Marquardt.
+    """Settings of the Levenberg-Marquardt.
 
     Attributes
     ----------
     max_iterations : int
-        Iterations (each one forward-kinematics call for the batch).
+        Iterations per start (each one residual and Jacobian evaluation).
     initial_damping : float
         Starting lambda (relative to diag(J^T J)).
     decrease, increase : float
