@@ -344,7 +344,7 @@ def post_optimise(positions: ArrayLike, normals: ArrayLike, theta0: ArrayLike, p
     normal_weight : float
         Weight (m) of the normal residuals against the position residuals.
     max_nfev : int
-        Residual evaluations allowed (the batched Levenberg-Marquardt of
+        Residual evaluations allowed (the Levenberg-Marquardt of
         :mod:`gmctl.planner.lm` spends one per iteration).
 
     Returns
@@ -437,10 +437,11 @@ def realise_grasp(positions: np.ndarray, normals: np.ndarray, theta0: np.ndarray
                     if scene is not None else ())
         return self_collision, touching
 
-    # Run 0 starts at the heuristic's answer; the restarts (wider and wider around it) are
-    # solved together in one batch, only when run 0 is not valid. Collisions are checked in run
-    # order and only for runs within the tolerance (a miss ranks last whatever it touches); the
-    # first valid run is kept, else the best: collisions rank before misses, ties by the error.
+    # Run 0 starts at the heuristic's answer; a run 0 whose hand meets the object is repaired
+    # (_repaired); the restarts (wider and wider around it) are solved in one call, only when run 0
+    # is still not valid. Collisions are checked in run order and only for runs within the
+    # tolerance (a miss ranks last whatever it touches); the first valid run is kept, else the
+    # best: collisions rank before misses, ties by the error.
     lm_settings = LmSettings(max_iterations=max(int(settings.max_nfev) - 1, 0))
     best: tuple | None = None
     nfev = 0
