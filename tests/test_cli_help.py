@@ -81,7 +81,8 @@ else:
     importlib.import_module({control!r})
     print(json.dumps({{"control": sorted(name for name in {heavy!r} if name in sys.modules)}}), flush=True)
 """
-#: What the control imports: the planner needs scikit-learn, pybullet and trimesh.
+#: What the control imports: the planner needs numba, pybullet and trimesh (scikit-learn only when it
+#: builds a hierarchy: ``gmctl.lazy``).
 CONTROL = "gmctl.planner.plan"
 HELP_PATHS = [(), *(path for path, _ in _all_commands())]
 
@@ -112,7 +113,7 @@ def test_help_imports_no_heavy_library(help_imports, path):
 
 def test_the_probe_sees_a_heavy_import(help_imports):
     # the check can fail: the probe that judged the helps sees what importing the planner loads
-    assert {"sklearn", "pybullet", "trimesh"} <= set(help_imports["control"])
+    assert {"numba", "pybullet", "trimesh"} <= set(help_imports["control"])
 
 
 def test_evolve_and_report_help_show_the_defaults_the_protocols_use():

@@ -21,7 +21,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "gmctl"
 #: Bottom to top. A unit imports only units of a lower layer.
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("__init__",),                             # the package root: __version__
-    ("errors", "tolerances", "defaults", "compiled"),   # exit codes; fixed scales; --help's defaults; numba
+    ("errors", "tolerances", "defaults", "compiled", "lazy"),   # exit codes; scales; --help's defaults; numba; lazy libraries
     ("schemas", "files", "rotations"),         # record schemas, atomic output files; SO(3), poses
     ("hand", "objects", "store"),              # the SDH; the objects; the HDF5 memory (arrays only)
     ("grasp",),                                # grasp code, Q1, rigid fits and poses
@@ -251,3 +251,29 @@ def test_checker_finds_a_cycle_and_a_unit_in_no_layer(tmp_path, monkeypatch):
 def test_each_unit_stands_in_one_layer():
     units = [unit for layer in LAYERS for unit in layer]
     assert len(units) == len(set(units))
+
+
+def test_planning_imports_scikit_learn_only_when_it_builds_a_hierarchy():
+    """``gmctl.lazy``: a plan on a store with its hierarchy cached loads no scikit-learn (0.7-1 s)."""
+    import subprocess
+    import sys
+
+    probe = ("import sys\n"
+             "import gmctl.workflow.plan_many, gmctl.planner.plan, gmctl.manifold.dream\n"
+             "print('sklearn' in sys.modules)\n"
+             "from gmctl.objects import load_object\n"
+             "from gmctl.planner.hfts import build_hierarchy\n"
+             "build_hierarchy(load_object('box'))\n"
+             "print('sklearn.cluster' in sys.modules)\n")
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["False", "True"]
+
+
+def test_a_lazy_module_imports_at_its_first_attribute():
+    from gmctl.lazy import LazyModule
+
+    lazy = LazyModule("json")
+    assert "not imported yet" in repr(lazy)
+    assert lazy.dumps([1]) == "[1]"
+    assert "imported" in repr(lazy) and "not" not in repr(lazy)

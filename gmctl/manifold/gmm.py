@@ -53,13 +53,20 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
-from sklearn.mixture import GaussianMixture
 from threadpoolctl import threadpool_limits
 
 from gmctl.errors import InputError, InsufficientDataError
+from gmctl.lazy import LazyModule
+
+if TYPE_CHECKING:  # annotations only
+    from sklearn.mixture import GaussianMixture
+
+#: scikit-learn's GMM, imported when dreaming first fits one (planning on a store needs none)
+_mixture = LazyModule("sklearn.mixture")
 
 #: Largest number of components tried (Alg. 2 leaves it open; see docs/manifold-defaults.md).
 DEFAULT_M_MAX = 8
@@ -334,11 +341,11 @@ def _em(X: np.ndarray, m: int, seed: int, restarts: int,
     common = dict(n_components=m, covariance_type="full", reg_covar=REG_COVAR, tol=EM_TOL, max_iter=EM_MAX_ITER)
     candidates = []
     if restarts > 0 or init is None:
-        candidates.append((GaussianMixture(init_params="k-means++", n_init=max(int(restarts), 1),
+        candidates.append((_mixture.GaussianMixture(init_params="k-means++", n_init=max(int(restarts), 1),
                                            random_state=_component_seed(seed, m), **common), False))
     if init is not None:
         covariances = init.covariances + REG_COVAR * np.eye(init.dim)[None]
-        candidates.append((GaussianMixture(weights_init=init.weights, means_init=init.means,
+        candidates.append((_mixture.GaussianMixture(weights_init=init.weights, means_init=init.means,
                                            precisions_init=np.linalg.inv(covariances),
                                            random_state=_component_seed(seed, m), **common), True))
     best, best_score, warm = None, -np.inf, False

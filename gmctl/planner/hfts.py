@@ -44,12 +44,15 @@ from typing import Any, Callable
 
 import numpy as np
 from scipy.spatial import cKDTree
-from sklearn.cluster import KMeans
 from threadpoolctl import threadpool_limits
 
 from gmctl.errors import InputError
+from gmctl.lazy import LazyModule
 from gmctl.objects import GraspObject, surface_points
 from gmctl.tolerances import NORMAL_MIN_NORM
+
+#: scikit-learn's k-means, imported when a hierarchy is first built (a cached one needs none)
+_cluster = LazyModule("sklearn.cluster")
 
 #: Version of the hierarchy layout; part of the cache key so an old cache is never misread.
 HFTS_FORMAT = 1
@@ -267,7 +270,7 @@ def _split(features: np.ndarray, k: int, n_init: int, seed: int) -> np.ndarray:
         _, first = np.unique(inverse, return_index=True)
         order = np.argsort(np.argsort(first))  # number the children in order of appearance
         return order[inverse]
-    labels = KMeans(n_clusters=k, n_init=n_init, random_state=seed).fit(features).labels_
+    labels = _cluster.KMeans(n_clusters=k, n_init=n_init, random_state=seed).fit(features).labels_
     # drop clusters k-means left empty and renumber densely
     _, dense = np.unique(labels, return_inverse=True)
     return dense.reshape(-1)

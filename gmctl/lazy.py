@@ -1,0 +1,38 @@
+"""Heavy libraries imported at their first use, not when a gmctl module is (start-up time).
+
+scikit-learn (with the scipy.stats it pulls in) takes 0.7-1.0 s to import. A planning process
+needs it only to build an object's hierarchy (k-means, cached in the store after the first plan)
+or to bootstrap an empty store (the GMM of dreaming), yet every ``gmctl plan``, ``execute`` or
+``ik`` imported it. :class:`LazyModule` stands for such a module at module level and imports it
+at the first attribute access: the import statements of gmctl stay at the top of their modules
+(``tests/test_layers.py``), and the libraries named here are the only ones deferred.
+"""
+
+from __future__ import annotations
+
+import importlib
+from types import ModuleType
+from typing import Any
+
+
+class LazyModule:
+    """A module, imported at the first access of one of its attributes.
+
+    Parameters
+    ----------
+    name : str
+        The module's dotted name (e.g. ``"sklearn.cluster"``).
+    """
+
+    def __init__(self, name: str) -> None:
+        self._name = name
+        self._module: ModuleType | None = None
+
+    def __getattr__(self, attribute: str) -> Any:
+        if self._module is None:
+            self._module = importlib.import_module(self._name)
+        return getattr(self._module, attribute)
+
+    def __repr__(self) -> str:
+        state = "imported" if self._module is not None else "not imported yet"
+        return f"<LazyModule {self._name!r}, {state}>"
