@@ -2,10 +2,10 @@
 
 scikit-learn (with the scipy.stats it pulls in) takes 0.7-1.0 s to import. A planning process
 needs it only to build an object's hierarchy (k-means, cached in the store after the first plan)
-or to bootstrap an empty store (the GMM of dreaming), yet every ``gmctl plan``, ``execute`` or
-``ik`` imported it. :class:`LazyModule` stands for such a module at module level and imports it
-at the first attribute access: the import statements of gmctl stay at the top of their modules
-(``tests/test_layers.py``), and the libraries named here are the only ones deferred.
+or to dream (the GMM), yet every ``gmctl plan`` and ``ik`` imported it. :class:`LazyModule`
+stands for such a module at module level and imports it at the first attribute access: the
+import statements of gmctl stay at the top of their modules (``tests/test_layers.py``), and the
+modules that use it (``planner.hfts``, ``manifold.gmm``) name what they defer.
 """
 
 from __future__ import annotations
