@@ -1,9 +1,10 @@
-"""numba's ``njit`` as gmctl compiles its kernels (the Q1 facet scan, the post-optimisation).
+"""numba's ``njit`` as gmctl compiles its kernels (Q1's facet scan, the forest's prediction, the
+post-optimisation).
 
 ``cache=True`` keeps the machine code beside the kernel's module, so only the first process after
-an install compiles (``make install`` does it once for each kernel module, by its ``python -m``). Where numba finds
-no writable place for its cache it refuses ``cache=True`` at decoration; the kernel is then
-compiled in each process instead of failing at import.
+an install compiles (``make install`` does it once: ``python -m gmctl.planner.compile_kernels``).
+Where numba finds no writable place for its cache it refuses ``cache=True`` at decoration; the
+kernel is then compiled in each process instead of failing at import.
 """
 
 from __future__ import annotations

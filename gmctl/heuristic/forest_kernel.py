@@ -7,8 +7,10 @@ the log of the mixture density of that average, with no temporaries of shape (N,
 numpy arrays of the fitted forest go in unchanged; :meth:`~.ProbabilisticForest.log_density`
 (numpy, batched) computes the same density and a test holds the two together.
 
-On a 64-row table of a 10-tree forest it takes about 0.05 ms where the numpy version spent
-0.8 ms, mostly on the overhead of its array calls.
+On a 10-tree forest it takes 0.014 ms for one row where the numpy version spent 0.13 ms, and
+0.3 ms for 64 rows against 0.57 ms (the overhead of numpy's array calls); at 1000 rows the two
+are about even, so :meth:`~.ProbabilisticForest.predict` sends only batches under
+``KERNEL_MAX_ROWS`` here.
 """
 
 from __future__ import annotations

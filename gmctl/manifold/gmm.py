@@ -342,12 +342,12 @@ def _em(X: np.ndarray, m: int, seed: int, restarts: int,
     candidates = []
     if restarts > 0 or init is None:
         candidates.append((_mixture.GaussianMixture(init_params="k-means++", n_init=max(int(restarts), 1),
-                                           random_state=_component_seed(seed, m), **common), False))
+                                                    random_state=_component_seed(seed, m), **common), False))
     if init is not None:
         covariances = init.covariances + REG_COVAR * np.eye(init.dim)[None]
         candidates.append((_mixture.GaussianMixture(weights_init=init.weights, means_init=init.means,
-                                           precisions_init=np.linalg.inv(covariances),
-                                           random_state=_component_seed(seed, m), **common), True))
+                                                    precisions_init=np.linalg.inv(covariances),
+                                                    random_state=_component_seed(seed, m), **common), True))
     best, best_score, warm = None, -np.inf, False
     # EM's arrays are small (n x d, d = 7): BLAS threads only contend on a shared machine.
     with threadpool_limits(limits=1):

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from gmctl.hand.model import LOWER, N_JOINTS, UPPER
+from gmctl.hand.model import N_JOINTS
 from gmctl.planner import lm_kernel
 
 
@@ -154,7 +154,7 @@ def residuals(contacts: ArrayLike, contact_normals: ArrayLike, theta: ArrayLike,
 def solve_batch(contacts: ArrayLike, contact_normals: ArrayLike, theta0: ArrayLike, rotation0: ArrayLike,
                 translation0: ArrayLike, *, normal_weight: float, settings: LmSettings = LmSettings(),
                 clearances: Clearances | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    """Post-optimise B starts of one grasp at once.
+    """Post-optimise B starts of one grasp, each on its own (the restarts come in one call).
 
     Parameters
     ----------
@@ -183,7 +183,8 @@ def solve_batch(contacts: ArrayLike, contact_normals: ArrayLike, theta0: ArrayLi
     evaluations : int
         Residual evaluations per start (iterations + 1).
     """
-    theta = np.clip(np.array(theta0, dtype=float).reshape(-1, N_JOINTS), LOWER, UPPER)
+    # the kernel clips the starts to the joint limits and copies all three
+    theta = np.ascontiguousarray(theta0, dtype=float).reshape(-1, N_JOINTS)
     rotation = np.ascontiguousarray(rotation0, dtype=float).reshape(-1, 3, 3)
     translation = np.ascontiguousarray(translation0, dtype=float).reshape(-1, 3)
     theta, rotation, translation, evaluations = lm_kernel.solve(
