@@ -28,10 +28,14 @@ class LazyModule:
         self._name = name
         self._module: ModuleType | None = None
 
-    def __getattr__(self, attribute: str) -> Any:
+    def load(self) -> ModuleType:
+        """The module, imported now if it was not yet."""
         if self._module is None:
             self._module = importlib.import_module(self._name)
-        return getattr(self._module, attribute)
+        return self._module
+
+    def __getattr__(self, attribute: str) -> Any:
+        return getattr(self.load(), attribute)
 
     def __repr__(self) -> str:
         state = "imported" if self._module is not None else "not imported yet"

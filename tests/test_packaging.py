@@ -66,25 +66,32 @@ def test_the_wheel_ships_the_json_schemas(wheel):
     assert "gmctl/run_demo.py" not in names  # the demo of make run is an example, not library code
 
 
-def run(python, *args, cwd, stdin=None):
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "GMCTL_STORE")}
+def run(python, *args, cwd, stdin=None, env=None):
+    env = {**{k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "GMCTL_STORE")}, **(env or {})}
     return subprocess.run([str(python), "-m", "gmctl", *map(str, args)], cwd=cwd, input=stdin, env=env,
                           capture_output=True, text=True, timeout=600)
 
 
 @pytest.mark.slow
 def test_the_installed_wheel_imports_experiences_and_plans(fresh_python, tmp_path):
-    where = subprocess.run([str(fresh_python), "-c", "import gmctl; print(gmctl.__file__)"], cwd=tmp_path,
-                           check=True, capture_output=True, text=True).stdout
-    assert str(ROOT) not in where  # the wheel's copy, not the checkout's
+    """The wheel's gmctl adds an experience, dreams and plans a grasp.
+
+    The dream compiles the forest's kernel, and numba caches it in the installed package. The plan
+    then runs every kernel as Python (``NUMBA_DISABLE_JIT``): compiling all of them in the fresh
+    venv would take 15 s, and they are the same kernels ``make install`` compiles in the
+    checkout's venv (whose tests run them compiled)."""
+    where = Path(subprocess.run([str(fresh_python), "-c", "import gmctl; print(gmctl.__file__)"], cwd=tmp_path,
+                                check=True, capture_output=True, text=True).stdout.strip())
+    assert ROOT not in where.parents  # the wheel's copy, not the checkout's
     added = run(fresh_python, "experience", "add", "--store", "s", "-", cwd=tmp_path,
                 stdin='{"joints": [0.5, 0, 0.3, 0, 0.3, 0, 0.3], "object": "box"}\n')
     assert added.returncode == 0, added.stderr
     assert json.loads(added.stdout)["count"] == 1
     assert run(fresh_python, "dream", "--store", "s", "--samples", "1000", "--trees", "2", "--depth", "5",
                cwd=tmp_path).returncode == 0
+    assert list((where.parent / "heuristic" / "__pycache__").glob("forest_kernel.predict-*.nbi"))
     planned = run(fresh_python, "plan", "--object", "box", "-n", "1", "--iterations", "10", "--attempts", "2",
-                  "--store", "s", cwd=tmp_path)
+                  "--store", "s", cwd=tmp_path, env={"NUMBA_DISABLE_JIT": "1"})
     assert planned.returncode in (0, 1), planned.stderr
     (record,) = [json.loads(line) for line in planned.stdout.splitlines()]
     assert record["schema"] == "gmctl.grasp/1" and record["object"]["source"] == "builtin"

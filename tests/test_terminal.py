@@ -124,13 +124,14 @@ def terminal_store(dreamt_at_a_terminal):
 
 @pytest.fixture(scope="module")
 def planned_at_a_terminal(terminal_store, tmp_path_factory):
-    """``gmctl plan -n 3`` on box at a terminal and plainly: (codes, terminal, tty file, plain codes,
-    plain file)."""
+    """``gmctl plan -n 3`` on box plainly and at a terminal: (codes, terminal, tty file, plain codes,
+    plain file). The plain run first: it caches box's hierarchy in the store (from this process's
+    memory of hierarchies, ``hfts._BUILT``), which the terminal's process then reads."""
     folder = tmp_path_factory.mktemp("planned")
     args = [["plan", "--object", "box", "-n", "3", "--store", terminal_store]]
-    codes, terminal = at_terminal(args, folder / "tty.ndjson")
     plain_codes, plain = plainly(args)
     (folder / "plain.ndjson").write_text(plain)
+    codes, terminal = at_terminal(args, folder / "tty.ndjson")
     return codes, terminal, folder / "tty.ndjson", plain_codes, folder / "plain.ndjson"
 
 

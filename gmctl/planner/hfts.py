@@ -315,7 +315,11 @@ def build_hierarchy_from_points(positions: np.ndarray, normals: np.ndarray, para
     child_count = [0]
     rng_seed = np.random.SeedSequence(params.seed)
     frontier = [0]
-    # k-means on small blocks is dominated by thread start-up: one thread is 30x faster here
+    # k-means on small blocks is dominated by thread start-up: one thread is 30x faster here.
+    # threadpoolctl limits only the libraries loaded when it is entered: scikit-learn (its OpenMP
+    # runtime) is imported first, or the first hierarchy of a process runs k-means on every core
+    # (under load 3.1 s of CPU instead of 0.7 s, the threads waiting on each other)
+    _cluster.load()
     with threadpool_limits(1):
         for depth, k in enumerate(params.branching, start=1):
             next_frontier = []
