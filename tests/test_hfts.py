@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 import trimesh
@@ -192,31 +188,3 @@ def test_copies_of_one_point_make_a_leaf():
     check_structure(tree)
     assert tree.n_nodes == 1 and tree.first_child[0] == -1
 
-
-#: A fresh process (scikit-learn not imported yet, as in a ``gmctl plan`` on a new object) builds a
-#: hierarchy and reports the thread pools its k-means ran under.
-FIRST_BUILD = """
-import json, sys
-import numpy as np
-import threadpoolctl
-from gmctl.planner import hfts
-assert "sklearn.cluster" not in sys.modules
-seen, split = [], hfts._split
-def spy(*args):
-    seen.extend(threadpoolctl.threadpool_info())
-    return split(*args)
-hfts._split = spy
-points = np.random.default_rng(0).normal(size=(300, 3))
-hfts.build_hierarchy_from_points(points, points / np.linalg.norm(points, axis=1)[:, None])
-print(json.dumps(seen))
-"""
-
-
-def test_the_first_hierarchy_of_a_process_runs_k_means_on_one_thread():
-    """threadpoolctl limits only the libraries loaded when it is entered: scikit-learn's OpenMP
-    runtime, loaded by its first k-means, must be loaded before (on a busy 2-core machine the first
-    hierarchy took 3.1 s of CPU instead of 0.7 s)."""
-    result = subprocess.run([sys.executable, "-c", FIRST_BUILD], capture_output=True, text=True, check=True)
-    pools = json.loads(result.stdout)
-    assert any(pool["user_api"] == "openmp" for pool in pools)  # scikit-learn's, loaded for the k-means
-    assert {pool["num_threads"] for pool in pools} == {1}

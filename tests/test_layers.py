@@ -253,21 +253,43 @@ def test_each_unit_stands_in_one_layer():
     assert len(units) == len(set(units))
 
 
+#: A fresh process imports the planner and the dream, then builds a hierarchy (of a small cloud),
+#: noting the thread pools its k-means runs under.
+FIRST_HIERARCHY = """
+import json, sys
+import numpy as np
+import threadpoolctl
+import gmctl.workflow.plan_many, gmctl.planner.plan, gmctl.manifold.dream
+from gmctl.planner import hfts
+before = "sklearn" in sys.modules
+pools, split = [], hfts._split
+def spy(*args):
+    pools.extend(threadpoolctl.threadpool_info())
+    return split(*args)
+hfts._split = spy
+points = np.random.default_rng(0).normal(size=(300, 3))
+hfts.build_hierarchy_from_points(points, points / np.linalg.norm(points, axis=1)[:, None])
+print(json.dumps({"before": before, "after": "sklearn.cluster" in sys.modules, "pools": pools}))
+"""
+
+
 def test_planning_imports_scikit_learn_only_when_it_builds_a_hierarchy():
-    """``gmctl.lazy``: a plan on a store with its hierarchy cached loads no scikit-learn (0.7-1 s)."""
+    """``gmctl.lazy``: a plan on a store with its hierarchy cached loads no scikit-learn (0.7-1 s).
+
+    The first hierarchy of a process then imports it, before entering ``threadpool_limits(1)``:
+    threadpoolctl limits only the libraries already loaded, and scikit-learn's OpenMP runtime loaded
+    inside ran k-means on every core (on a busy 2-core machine 3.1 s of CPU instead of 0.7 s).
+    """
+    import json
     import subprocess
     import sys
 
-    probe = ("import sys\n"
-             "import gmctl.workflow.plan_many, gmctl.planner.plan, gmctl.manifold.dream\n"
-             "print('sklearn' in sys.modules)\n"
-             "from gmctl.objects import load_object\n"
-             "from gmctl.planner.hfts import build_hierarchy\n"
-             "build_hierarchy(load_object('box'))\n"
-             "print('sklearn.cluster' in sys.modules)\n")
-    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=300)
+    done = subprocess.run([sys.executable, "-c", FIRST_HIERARCHY], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
-    assert done.stdout.split() == ["False", "True"]
+    seen = json.loads(done.stdout)
+    assert (seen["before"], seen["after"]) == (False, True)
+    assert any(pool["user_api"] == "openmp" for pool in seen["pools"])  # scikit-learn's, for the k-means
+    assert {pool["num_threads"] for pool in seen["pools"]} == {1}
 
 
 def test_a_lazy_module_imports_at_its_first_attribute():
