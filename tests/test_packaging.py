@@ -66,10 +66,14 @@ def test_the_wheel_ships_the_json_schemas(wheel):
     assert "gmctl/run_demo.py" not in names  # the demo of make run is an example, not library code
 
 
+def away_from_the_checkout(extra=None) -> dict:
+    """This environment without what could lead Python to the checkout's gmctl or store."""
+    return {**{k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "GMCTL_STORE")}, **(extra or {})}
+
+
 def run(python, *args, cwd, stdin=None, env=None):
-    env = {**{k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "GMCTL_STORE")}, **(env or {})}
-    return subprocess.run([str(python), "-m", "gmctl", *map(str, args)], cwd=cwd, input=stdin, env=env,
-                          capture_output=True, text=True, timeout=600)
+    return subprocess.run([str(python), "-m", "gmctl", *map(str, args)], cwd=cwd, input=stdin,
+                          env=away_from_the_checkout(env), capture_output=True, text=True, timeout=600)
 
 
 @pytest.mark.slow
@@ -81,7 +85,8 @@ def test_the_installed_wheel_imports_experiences_and_plans(fresh_python, tmp_pat
     venv would take 15 s, and they are the same kernels ``make install`` compiles in the
     checkout's venv (whose tests run them compiled)."""
     where = Path(subprocess.run([str(fresh_python), "-c", "import gmctl; print(gmctl.__file__)"], cwd=tmp_path,
-                                check=True, capture_output=True, text=True).stdout.strip())
+                                env=away_from_the_checkout(), check=True, capture_output=True,
+                                text=True).stdout.strip())
     assert ROOT not in where.parents  # the wheel's copy, not the checkout's
     added = run(fresh_python, "experience", "add", "--store", "s", "-", cwd=tmp_path,
                 stdin='{"joints": [0.5, 0, 0.3, 0, 0.3, 0, 0.3], "object": "box"}\n')
