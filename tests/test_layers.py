@@ -264,7 +264,8 @@ from gmctl.planner import hfts
 before = "sklearn" in sys.modules
 pools, split = [], hfts._split
 def spy(*args):
-    pools.extend(threadpoolctl.threadpool_info())
+    if not pools:  # the first split: the limit is entered once for the whole build
+        pools.extend(threadpoolctl.threadpool_info())
     return split(*args)
 hfts._split = spy
 points = np.random.default_rng(0).normal(size=(300, 3))
@@ -288,7 +289,7 @@ def test_planning_imports_scikit_learn_only_when_it_builds_a_hierarchy():
     assert done.returncode == 0, done.stderr
     seen = json.loads(done.stdout)
     assert (seen["before"], seen["after"]) == (False, True)
-    assert any(pool["user_api"] == "openmp" for pool in seen["pools"])  # scikit-learn's, for the k-means
+    assert any(pool["user_api"] == "openmp" for pool in seen["pools"])  # scikit-learn's, loaded before the limit
     assert {pool["num_threads"] for pool in seen["pools"]} == {1}
 
 
