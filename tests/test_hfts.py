@@ -187,4 +187,3 @@ def test_copies_of_one_point_make_a_leaf():
     tree = build_hierarchy_from_points(np.zeros((5, 3)), np.tile([0.0, 0.0, 1.0], (5, 1)))
     check_structure(tree)
     assert tree.n_nodes == 1 and tree.first_child[0] == -1
-

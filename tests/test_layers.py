@@ -279,7 +279,7 @@ def test_planning_imports_scikit_learn_only_when_it_builds_a_hierarchy():
 
     The first hierarchy of a process then imports it, before entering ``threadpool_limits(1)``:
     threadpoolctl limits only the libraries already loaded, and scikit-learn's OpenMP runtime loaded
-    inside ran k-means on every core (on a busy 2-core machine 3.1 s of CPU instead of 0.7 s).
+    inside ran k-means on every core (box on a busy 2-core machine: 3.1 s of CPU instead of 1.3 s).
     """
     import json
     import subprocess

@@ -82,7 +82,7 @@ def test_the_installed_wheel_imports_experiences_and_plans(fresh_python, tmp_pat
 
     The dream compiles the forest's kernel, and numba caches it in the installed package. The plan
     then runs every kernel as Python (``NUMBA_DISABLE_JIT``): compiling all of them in the fresh
-    venv would take 15 s, and they are the same kernels ``make install`` compiles in the
+    venv would take about 15 s, and they are the same kernels ``make install`` compiles in the
     checkout's venv (whose tests run them compiled)."""
     where = Path(subprocess.run([str(fresh_python), "-c", "import gmctl; print(gmctl.__file__)"], cwd=tmp_path,
                                 env=away_from_the_checkout(), check=True, capture_output=True,

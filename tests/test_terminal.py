@@ -125,8 +125,8 @@ def terminal_store(dreamt_at_a_terminal):
 @pytest.fixture(scope="module")
 def planned_at_a_terminal(terminal_store, tmp_path_factory):
     """``gmctl plan -n 3`` on box plainly and at a terminal: (codes, terminal, tty file, plain codes,
-    plain file). The plain run first: it caches box's hierarchy in the store (from this process's
-    memory of hierarchies, ``hfts._BUILT``), which the terminal's process then reads."""
+    plain file). The plain run first: it caches box's hierarchy in the store (built in this process,
+    or taken from its memory of hierarchies, ``hfts._BUILT``), and the terminal's process reads it."""
     folder = tmp_path_factory.mktemp("planned")
     args = [["plan", "--object", "box", "-n", "3", "--store", terminal_store]]
     plain_codes, plain = plainly(args)

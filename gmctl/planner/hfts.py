@@ -318,7 +318,7 @@ def build_hierarchy_from_points(positions: np.ndarray, normals: np.ndarray, para
     # k-means on small blocks is dominated by thread start-up: one thread is 30x faster here.
     # threadpoolctl limits only the libraries loaded when it is entered: scikit-learn (its OpenMP
     # runtime) is imported first, or the first hierarchy of a process runs k-means on every core
-    # (under load 3.1 s of CPU instead of 0.7 s, the threads waiting on each other)
+    # (box beside two busy processes: 3.1 s of CPU instead of 1.3 s, the import included)
     _cluster.load()
     with threadpool_limits(1):
         for depth, k in enumerate(params.branching, start=1):
