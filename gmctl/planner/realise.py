@@ -437,15 +437,27 @@ def realise_grasp(positions: np.ndarray, normals: np.ndarray, theta0: np.ndarray
                     if scene is not None else ())
         return self_collision, touching
 
+    def judged_run(joints: np.ndarray, rotation: np.ndarray, translation: np.ndarray, tips: np.ndarray) -> tuple:
+        """A post-optimised run as the runs are ranked: ``(rank, joints, pose, error, reason, checked)``.
+
+        Collisions are checked only within the tolerance: a miss ranks last whatever it touches.
+        """
+        pose = pose_matrix(_orthonormalise(rotation), translation)[0]
+        error = _placed_error(tips, pose, positions)
+        if error > tolerance:
+            return (2, error), joints, pose, error, FailureReason.ERROR_ABOVE_TOLERANCE, None
+        checked = judge(joints, pose)
+        reason = (FailureReason.SELF_COLLISION if checked[0] else FailureReason.OBJECT_COLLISION if checked[1]
+                  else None)
+        return (0 if reason is None else 1, error), joints, pose, error, reason, checked
+
     # Run 0 starts at the heuristic's answer; a run 0 whose hand meets the object is repaired
     # (_repaired); the restarts (wider and wider around it) are solved in one call, only when run 0
-    # is still not valid. Collisions are checked in run order and only for runs within the
-    # tolerance (a miss ranks last whatever it touches); the first valid run is kept, else the
+    # is still not valid. Runs are judged in run order; the first valid run is kept, else the
     # best: collisions rank before misses, ties by the error.
     lm_settings = LmSettings(max_iterations=max(int(settings.max_nfev) - 1, 0))
     best: tuple | None = None
     nfev = 0
-    reason: str | None
     batches = [(theta0[None], pose0[None])]
     n_restarts = max(int(settings.restarts), 0)
     for batch_index in range(2 if n_restarts else 1):
@@ -459,22 +471,14 @@ def realise_grasp(positions: np.ndarray, normals: np.ndarray, theta0: np.ndarray
             normal_weight=settings.normal_weight, settings=lm_settings)
         nfev += used * starts.shape[0]
         tips, _ = forward_kinematics(thetas)
-        for joints, rotation, translation, run_tips in zip(thetas, rotations, translations, tips, strict=True):
-            pose = pose_matrix(_orthonormalise(rotation), translation)[0]
-            error = _placed_error(run_tips, pose, positions)
-            if error > tolerance:
-                checked, reason = None, FailureReason.ERROR_ABOVE_TOLERANCE
-            else:
-                checked = judge(joints, pose)
-                reason = _collision_reason(checked)
-            rank = (0 if reason is None else 2 if reason == FailureReason.ERROR_ABOVE_TOLERANCE else 1, error)
-            if best is None or rank < best[0]:
-                best = (rank, joints, pose, error, reason, checked)
-            if reason is None:
+        for run in map(judged_run, thetas, rotations, translations, tips):
+            if best is None or run[0] < best[0]:
+                best = run
+            if run[4] is None:
                 break
         assert best is not None   # every batch holds at least one start
         if batch_index == 0 and best[4] == FailureReason.OBJECT_COLLISION and scene is not None:
-            best, used = _repaired(best, scene, judge, positions, normals, settings, lm_settings)
+            best, used = _repaired(best, scene, judged_run, positions, normals, settings, lm_settings)
             nfev += used
         if best[4] is None or best[4] not in settings.restart_reasons:
             break
@@ -490,20 +494,13 @@ def realise_grasp(positions: np.ndarray, normals: np.ndarray, theta0: np.ndarray
         object_checked=object_checked, theta0=theta0, pose0=pose0, nfev=int(nfev))
 
 
-def _collision_reason(checked: tuple) -> FailureReason | None:
-    """The failure a judge's ``(self_collision, touching links)`` verdict names (None: no collision)."""
-    if checked[0]:
-        return FailureReason.SELF_COLLISION
-    return FailureReason.OBJECT_COLLISION if checked[1] else None
-
-
-def _repaired(run: tuple, scene: HandObjectScene, judge: Callable, positions: np.ndarray, normals: np.ndarray,
+def _repaired(run: tuple, scene: HandObjectScene, judged_run: Callable, positions: np.ndarray, normals: np.ndarray,
               settings: RealiseSettings, lm_settings: LmSettings) -> tuple[tuple, int]:
     """A run whose hand met the object, repaired with clearance constraints (up to ``settings.repairs`` rounds).
 
     Each round adds the constraints of where the hand is now (:func:`clearance_constraints`) to
-    those of the rounds before and post-optimises from where the last round ended. The run
-    tuple is ``(rank, joints, pose, error, reason, checked)`` as ``realise_grasp`` ranks runs;
+    those of the rounds before and post-optimises from where the last round ended. A run is the
+    tuple ``(rank, joints, pose, error, reason, checked)`` of ``realise_grasp``'s ``judged_run``;
     the best of the original and the rounds is returned, with the evaluations spent.
     """
     best = run
@@ -519,18 +516,15 @@ def _repaired(run: tuple, scene: HandObjectScene, judge: Callable, positions: np
             positions, normals, joints[None], pose[None, :3, :3], pose[None, :3, 3],
             normal_weight=settings.normal_weight, settings=lm_settings, clearances=constraints)
         nfev += used
-        joints = thetas[0]
-        pose = pose_matrix(_orthonormalise(rotations[0]), translations[0])[0]
-        error = fingertip_error(joints, pose, positions)
-        if error > settings.tolerance:
+        tips, _ = forward_kinematics(thetas)
+        repaired = judged_run(thetas[0], rotations[0], translations[0], tips[0])
+        if repaired[4] == FailureReason.ERROR_ABOVE_TOLERANCE:
             break   # clear of the object only off the contacts
-        checked = judge(joints, pose)
-        reason = _collision_reason(checked)
-        rank = (0 if reason is None else 1, error)
-        if rank < best[0]:
-            best = (rank, joints, pose, error, reason, checked)
-        if reason != FailureReason.OBJECT_COLLISION:
+        if repaired[0] < best[0]:
+            best = repaired
+        if repaired[4] != FailureReason.OBJECT_COLLISION:
             break
+        _, joints, pose, _, _, checked = repaired
     return best, nfev
 
 
