@@ -67,6 +67,10 @@ PAPER_MAIN  := --samples 100000 --generations 150 --grasps 20 --attempts 3 \
                --evaluate-every 20 --evaluate-grasps 30 --rstar --rstar-grasps 50 --p5-grasps 6
 PAPER_FIG6  := --samples 50000 --until-stable --max-generations 160 --grasps 20 --attempts 3
 
+# the four stores share one cache: each object's hierarchy and Q1 tables are computed once (README)
+paper paper-balanced paper-presets: export GMCTL_CACHE ?= $(PAPER_STORE)/shared-cache
+paper-quick: export GMCTL_CACHE ?= $(PAPER_QUICK_STORE)/shared-cache
+
 paper: $(STAMP)  ## the paper's protocol into ./paper-store (under 60 min on 2 cores, resumable), figures in ./paper-out
 	$(MAKE) -j2 paper-balanced paper-presets
 	$(BIN)/gmctl report --paper $(PAPER_OUT) --stores $(PAPER_STORE)

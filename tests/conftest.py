@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable
+from typing import TYPE_CHECKING, Callable, Iterator
 
 import pytest
 from helpers import CliResult, run_cli, shared_folder
@@ -34,6 +35,18 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     """Longest modules first (a stable sort: the order within each module is kept)."""
     rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
+
+
+@pytest.fixture(scope="session", autouse=True)
+def shared_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
+    """One ``GMCTL_CACHE`` for the session's stores, workers and the gmctl processes they start:
+    each object's hierarchy and Q1 tables are computed once per session, as a user's stores
+    share them (tests of a store's own cache unset it)."""
+    base = tmp_path_factory.getbasetemp()
+    folder = (base.parent if "PYTEST_XDIST_WORKER" in os.environ else base) / "gmctl-cache"
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("GMCTL_CACHE", str(folder))
+        yield folder
 
 
 @pytest.fixture(scope="session")

@@ -65,9 +65,10 @@ def test_support_options_need_the_support_plane(store, args):
     assert_clean_error(run_cli([*args, "--store", store], input=""), EXIT_USAGE, "--support-plane")
 
 
-def test_execute_physics_caches_the_jug_decomposition(store, tmp_path, jug_parts):
+def test_execute_physics_caches_the_jug_decomposition(store, tmp_path, jug_parts, monkeypatch):
     # jug_parts: decomposed in this process already (as a long-running process would have it);
-    # the store has no cached copy, so execute says it decomposes and writes it there
+    # the store has no cached copy (and no shared cache), so execute says it decomposes and writes it there
+    monkeypatch.delenv("GMCTL_CACHE")
     plan = run_cli(["plan", "--object", "jug", "-n", "2", "--store", store])
     first = run_cli(["execute", "--physics", "--store", store], input=plan.stdout)
     assert first.exit_code == 0, first.stderr

@@ -79,6 +79,7 @@ def test_a_convex_object_is_its_own_hull():
 
 
 def test_the_decomposition_is_cached_in_the_store(jug, jug_parts, tmp_path, monkeypatch):
+    monkeypatch.delenv("GMCTL_CACHE")  # the store's own cache
     store = Store(tmp_path / "store")
     forget_decompositions()
     computed = []

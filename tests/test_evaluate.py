@@ -129,6 +129,7 @@ def test_second_evaluation_reads_the_cache_and_never_plans(store_dir, monkeypatc
 
 
 def test_damaged_cache_entry_is_planned_again(store_dir, monkeypatch):
+    monkeypatch.delenv("GMCTL_CACHE")  # the store's own cache
     store = Store(store_dir)
     first = evaluate_generation(store, 0, ["box"], GRASPS, **SEARCH, seed=31, heuristics=("forest",))
     entries = sorted((store_dir / "cache").glob("evaluation-*.h5"), key=lambda p: p.stat().st_mtime)

@@ -160,9 +160,10 @@ def test_second_build_is_a_cache_hit(box):
     assert not hit
 
 
-def test_cache_in_the_store(tmp_path, box):
+def test_cache_in_the_store(tmp_path, box, monkeypatch):
     from gmctl.store import Store
 
+    monkeypatch.delenv("GMCTL_CACHE")  # the store's own cache
     store = Store(tmp_path / "store")
     params = HftsParams(point_count=500, branching=(6, 3))
     first, hit = load_or_build_hierarchy(box, params, store)
@@ -172,6 +173,33 @@ def test_cache_in_the_store(tmp_path, box):
     assert hit
     for name in Hierarchy.ARRAY_NAMES:
         np.testing.assert_array_equal(getattr(first, name), getattr(second, name))
+
+
+def test_a_second_store_takes_the_hierarchy_from_the_shared_cache(tmp_path, box, monkeypatch):
+    from collections import OrderedDict
+
+    from gmctl.planner import hfts
+    from gmctl.store import Store
+
+    monkeypatch.setenv("GMCTL_CACHE", str(tmp_path / "shared"))
+    params = HftsParams(point_count=500, branching=(6, 2))
+    first, hit = load_or_build_hierarchy(box, params, Store(tmp_path / "a"))
+    assert not hit
+
+    def no_rebuild(*args, **kwargs):
+        raise AssertionError("built again instead of reading the shared cache")
+
+    monkeypatch.setattr(hfts, "build_hierarchy", no_rebuild)
+    monkeypatch.setattr(hfts, "_BUILT", OrderedDict())  # not from this process's memory either
+    second, hit = load_or_build_hierarchy(box, params, Store(tmp_path / "b"))
+    assert hit
+    for name in Hierarchy.ARRAY_NAMES:
+        np.testing.assert_array_equal(getattr(first, name), getattr(second, name))
+    key = hierarchy_key(box.mesh_hash, params)
+    assert (tmp_path / "b" / "cache" / f"{key}.h5").is_file()  # the store keeps its own copy
+    monkeypatch.delenv("GMCTL_CACHE")
+    with pytest.raises(AssertionError, match="built again"):
+        load_or_build_hierarchy(box, params, Store(tmp_path / "c"))  # nothing shared without it
 
 
 def test_bad_input_is_refused():

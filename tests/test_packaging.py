@@ -83,23 +83,36 @@ def test_the_installed_wheel_imports_experiences_and_plans(fresh_python, tmp_pat
     The dream compiles the forest's kernel, and numba caches it in the installed package. The plan
     then runs every kernel as Python (``NUMBA_DISABLE_JIT``): compiling all of them in the fresh
     venv would take about 15 s, and they are the same kernels ``make install`` compiles in the
-    checkout's venv (whose tests run them compiled)."""
+    checkout's venv (whose tests run them compiled). The object's hierarchy and Q1 table come
+    from the shared cache (``GMCTL_CACHE``), filled by the checkout's gmctl: computing the table
+    in Python would take 6 s, and cache files written by one install serve another."""
+    shared = {"GMCTL_CACHE": str(tmp_path / "shared")}
     where = Path(subprocess.run([str(fresh_python), "-c", "import gmctl; print(gmctl.__file__)"], cwd=tmp_path,
                                 env=away_from_the_checkout(), check=True, capture_output=True,
                                 text=True).stdout.strip())
     assert ROOT not in where.parents  # the wheel's copy, not the checkout's
-    added = run(fresh_python, "experience", "add", "--store", "s", "-", cwd=tmp_path,
+    added = run(fresh_python, "experience", "add", "--store", "s", "-", cwd=tmp_path, env=shared,
                 stdin='{"joints": [0.5, 0, 0.3, 0, 0.3, 0, 0.3], "object": "box"}\n')
     assert added.returncode == 0, added.stderr
     assert json.loads(added.stdout)["count"] == 1
     assert run(fresh_python, "dream", "--store", "s", "--samples", "1000", "--trees", "2", "--depth", "5",
-               cwd=tmp_path).returncode == 0
+               cwd=tmp_path, env=shared).returncode == 0
     assert list((where.parent / "heuristic" / "__pycache__").glob("forest_kernel.predict-*.nbi"))
-    planned = run(fresh_python, "plan", "--object", "box", "-n", "1", "--iterations", "10", "--attempts", "2",
-                  "--store", "s", cwd=tmp_path, env={"NUMBA_DISABLE_JIT": "1"})
+    plan = ("plan", "--object", "box", "-n", "1", "--iterations", "10", "--attempts", "2")
+    shutil.copytree(tmp_path / "s", tmp_path / "checkout-store")
+    by_checkout = run(sys.executable, *plan, "--store", "checkout-store", cwd=tmp_path, env=shared)
+    assert by_checkout.returncode in (0, 1), by_checkout.stderr
+    entries = {p.name: p.stat().st_ino for p in (tmp_path / "shared").glob("*.h5")}
+    assert {name.split("-")[0] for name in entries} == {"hfts", "q1table"}
+    planned = run(fresh_python, *plan, "--store", "s", cwd=tmp_path, env={"NUMBA_DISABLE_JIT": "1", **shared})
     assert planned.returncode in (0, 1), planned.stderr
     (record,) = [json.loads(line) for line in planned.stdout.splitlines()]
     assert record["schema"] == "gmctl.grasp/1" and record["object"]["source"] == "builtin"
+    # the grasp the compiled kernels planned, timings aside
+    assert record == {**json.loads(by_checkout.stdout), "timings": record["timings"], "time_s": record["time_s"]}
+    # read, not rewritten (a put replaces the file), and copied into the wheel's store
+    assert {p.name: p.stat().st_ino for p in (tmp_path / "shared").glob("*.h5")} == entries
+    assert set(entries) <= {p.name for p in (tmp_path / "s" / "cache").glob("*.h5")}
 
 
 def test_plain_pytest_collects_the_suite(tmp_path):

@@ -16,6 +16,7 @@ from gmctl.schemas import validate
 from gmctl.store import (
     ExperienceBatch,
     GenerationData,
+    SharedCache,
     Store,
     content_digest,
     describe_store,
@@ -453,7 +454,8 @@ def test_rstar_versions_and_lineage(tmp_path):
         store.write_rstar({"a": np.ones(1)}, {}, ["20990101T000000.000000Z-1-00000000"])
 
 
-def test_cache_hits_misses_and_damage(tmp_path):
+def test_cache_hits_misses_and_damage(tmp_path, monkeypatch):
+    monkeypatch.delenv("GMCTL_CACHE")  # the store's own cache
     store = Store(tmp_path)
     assert store.cache_get("hfts-1") is None
     store.cache_put("hfts-1", {"levels/0": np.arange(5)}, {"depth": 3})
@@ -469,6 +471,51 @@ def test_cache_hits_misses_and_damage(tmp_path):
     np.testing.assert_array_equal(store.cache_get("hfts-1")["levels/0"], np.arange(2))
     with pytest.raises(InputError, match="cache key"):
         store.cache_get("../escape")
+
+
+def test_stores_share_the_cache_named_by_gmctl_cache(tmp_path, monkeypatch):
+    shared = tmp_path / "shared"
+    monkeypatch.setenv("GMCTL_CACHE", str(shared))
+    first, second = Store(tmp_path / "a"), Store(tmp_path / "b")
+    first.cache_put("hfts-1", {"levels/0": np.arange(5)}, {"depth": 3})
+    assert (shared / "hfts-1.h5").is_file() and first.cache_path("hfts-1").is_file()
+    entry = second.cache_get("hfts-1")
+    np.testing.assert_array_equal(entry["levels/0"], np.arange(5))
+    assert entry.meta == {"depth": 3}
+    assert second.cache_path("hfts-1").is_file()  # a copy: the store stays complete on its own
+    (shared / "hfts-1.h5").unlink()
+    np.testing.assert_array_equal(second.cache_get("hfts-1")["levels/0"], np.arange(5))
+    first.cache_put("hfts-2", {"levels/0": np.arange(3)}, {})
+    flip_dataset_bytes(shared / "hfts-2.h5", "arrays/levels/0")
+    assert Store(tmp_path / "c").cache_get("hfts-2") is None  # damaged: a miss
+    assert not Store(tmp_path / "c").cache_path("hfts-2").exists()
+    monkeypatch.setenv("GMCTL_CACHE", "")
+    Store(tmp_path / "d").cache_put("hfts-3", {"levels/0": np.arange(3)}, {})
+    assert not (shared / "hfts-3.h5").exists()  # empty: no shared cache
+
+
+def test_the_shared_cache_is_never_used_through_a_link(tmp_path, monkeypatch):
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (tmp_path / "linked").symlink_to(elsewhere, target_is_directory=True)
+    monkeypatch.setenv("GMCTL_CACHE", str(tmp_path / "linked"))
+    store = Store(tmp_path / "a")
+    store.cache_put("hfts-1", {"levels/0": np.arange(5)}, {})  # warns, caches in the store only
+    assert list(elsewhere.iterdir()) == [] and store.cache_path("hfts-1").is_file()
+    SharedCache(elsewhere).put("hfts-2", {"levels/0": np.arange(4)}, {})
+    assert Store(tmp_path / "b").cache_get("hfts-2") is None  # not read through the folder's link
+    # a file that is a link, in a real shared folder: neither read nor written through
+    real = tmp_path / "real"
+    real.mkdir()
+    precious = elsewhere / "hfts-2.h5"
+    before = precious.read_bytes()
+    (real / "hfts-2.h5").symlink_to(precious)
+    monkeypatch.setenv("GMCTL_CACHE", str(real))
+    store = Store(tmp_path / "c")
+    assert store.cache_get("hfts-2") is None
+    store.cache_put("hfts-2", {"levels/0": np.arange(9)}, {})
+    assert precious.read_bytes() == before and (real / "hfts-2.h5").is_symlink()
+    np.testing.assert_array_equal(store.cache_get("hfts-2")["levels/0"], np.arange(9))
 
 
 def test_open_checked_turns_read_failures_into_store_errors(tmp_path):

@@ -6,6 +6,7 @@ Layout (see :mod:`gmctl.store.layout` and ``schemas/gmctl.store.v1.json``)::
     STORE/experiences/<batch>.h5      immutable experience batches, one per writing process
     STORE/rstar/rstar-000001.h5       R* models, versioned, with the batches they saw
     STORE/cache/<key>.h5              derived data (HFTS hierarchies); may be deleted at any time
+    $GMCTL_CACHE/<key>.h5             the same, shared by stores (SharedCache), if set
     STORE/LOCK                        writer lock (dream, train), holder pid/command inside
 
 Typical use::
@@ -19,7 +20,7 @@ Typical use::
 """
 
 from gmctl.store.atomic import write_h5_atomic
-from gmctl.store.cache import CacheEntry
+from gmctl.store.cache import CacheEntry, SharedCache
 from gmctl.store.describe import describe_file, describe_store
 from gmctl.store.experiences import ExperienceBatch, Experiences
 from gmctl.store.generations import Generation, GenerationData, GenerationInfo
@@ -31,6 +32,6 @@ from gmctl.store.verify import Problem, VerifyReport, verify_store
 
 __all__ = [
     "Store", "GenerationData", "GenerationInfo", "Generation", "ExperienceBatch", "Experiences",
-    "RStarModel", "CacheEntry", "WriterLock", "VerifyReport", "Problem", "verify_store",
+    "RStarModel", "CacheEntry", "SharedCache", "WriterLock", "VerifyReport", "Problem", "verify_store",
     "describe_store", "describe_file", "content_digest", "open_checked", "write_h5_atomic",
 ]

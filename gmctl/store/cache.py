@@ -3,6 +3,10 @@
 ``cache/<key>.h5`` (schema ``gmctl.cache/1``) holds a dict of arrays under ``arrays/`` and a
 JSON ``meta`` attribute. A damaged or foreign cache file is treated as missing (and rewritten
 by the next put), never as an error.
+
+A key names everything its entry depends on (a mesh's content hash, the settings, the format,
+a generation file's checksum), so stores may share entries: the folder named by ``GMCTL_CACHE``
+(:class:`SharedCache`, like DVC's shared cache) holds the same files for every store.
 """
 
 from __future__ import annotations
@@ -14,12 +18,18 @@ import h5py
 import logging
 from pathlib import Path
 
+import os
+
 from gmctl.errors import InputError, StoreError
+from gmctl.store.atomic import write_h5_atomic
 from gmctl.store.h5io import attr_json, attr_str, content_digest, dumps_attr, open_checked, read_arrays, \
     stamp, write_arrays
 from gmctl.store.layout import CACHE_KEY, CACHE_SCHEMA, CHECKSUM_ATTRIBUTE
 
 log = logging.getLogger(__name__)
+
+#: The environment variable naming the cache folder shared by stores.
+SHARED_CACHE_ENV = "GMCTL_CACHE"
 
 
 class CacheEntry(dict):
@@ -62,3 +72,50 @@ def read_cache(path: Path, key: str) -> CacheEntry | None:
     except StoreError as exc:
         log.warning("ignoring cache file: %s", exc)
         return None
+
+
+class SharedCache:
+    """A folder of cache files (``<key>.h5``) that several stores read and fill.
+
+    A store looks here when its own ``cache/`` misses and keeps a copy of what it finds, so each
+    store stays complete on its own; what a store computes goes to both. Entries are checked
+    like the store's (checksum, key) and anything damaged counts as a miss. Nothing is read or
+    written through a symbolic link: the folder and its files must be real.
+
+    Parameters
+    ----------
+    root : path-like
+        The folder, created on the first write.
+    """
+
+    def __init__(self, root: str | os.PathLike):
+        self.root = Path(root)
+
+    def __repr__(self):
+        return f"SharedCache({str(self.root)!r})"
+
+    @classmethod
+    def from_environment(cls) -> "SharedCache | None":
+        """The cache named by ``GMCTL_CACHE``; None when it is unset or empty."""
+        folder = os.environ.get(SHARED_CACHE_ENV, "")
+        return cls(folder) if folder else None
+
+    def path(self, key: str) -> Path:
+        return self.root / f"{check_key(key)}.h5"
+
+    def get(self, key: str) -> CacheEntry | None:
+        """The entry of ``key``, None when missing, damaged or behind a link."""
+        path = self.path(key)
+        if self.root.is_symlink() or path.is_symlink():
+            return None
+        return read_cache(path, key)
+
+    def put(self, key: str, arrays: dict, meta: dict) -> Path:
+        """Write the entry of ``key`` atomically, replacing what was there.
+
+        Raises
+        ------
+        StoreError, InputError
+            The folder or the file is a link, or the folder cannot be written.
+        """
+        return write_h5_atomic(self.path(key), fill_cache(key, arrays, meta), overwrite=True)

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from gmctl.errors import InputError, StoreError
 from gmctl.store.atomic import write_h5_atomic
-from gmctl.store.cache import CacheEntry, check_key, fill_cache, read_cache
+from gmctl.store.cache import CacheEntry, SharedCache, check_key, fill_cache, read_cache
 from gmctl.store.evaluations import EvaluationFile, evaluation_file_name, fill_evaluation, read_evaluation
 from gmctl.store.experiences import ExperienceBatch, Experiences, fill_batch, new_batch_name, read_batch
 from gmctl.store.generations import Generation, GenerationData, GenerationInfo, fill_generation, read_info
@@ -42,6 +42,8 @@ class Store:
     ----------
     path : path-like
         The store folder, e.g. ``./store``. Paths in messages are shown as given.
+    shared_cache : SharedCache, optional
+        Where the cache looks after the store's own (default: ``GMCTL_CACHE`` if set).
 
     Raises
     ------
@@ -49,8 +51,9 @@ class Store:
         ``path`` exists and is not a folder.
     """
 
-    def __init__(self, path: str | os.PathLike = "store"):
+    def __init__(self, path: str | os.PathLike = "store", shared_cache: SharedCache | None = None):
         self.root = Path(path)
+        self.shared_cache = shared_cache if shared_cache is not None else SharedCache.from_environment()
         if self.root.exists() and not self.root.is_dir():
             raise StoreError(f"{self.root} is a file, not a store folder; pass --store DIR")
         self._lock = WriterLock(self.root / LOCK_NAME)
@@ -420,17 +423,35 @@ class Store:
         return self.root / CACHE_DIR / f"{check_key(key)}.h5"
 
     def cache_get(self, key: str) -> CacheEntry | None:
-        """The cached arrays for ``key`` (a dict with ``.meta``), None if missing or damaged."""
-        return read_cache(self.cache_path(key), key)
+        """The cached arrays for ``key`` (a dict with ``.meta``), None if missing or damaged.
+
+        On a miss the shared cache (``GMCTL_CACHE``) is asked, and what it has is copied into
+        the store's cache.
+        """
+        found = read_cache(self.cache_path(key), key)
+        if found is None and self.shared_cache is not None:
+            found = self.shared_cache.get(key)
+            if found is not None:
+                self._cache_write(key, found, found.meta)
+        return found
 
     def cache_put(self, key: str, arrays: dict, meta: dict | None = None) -> Path | None:
-        """Store derived arrays under ``key``, replacing what was there (atomically).
+        """Store derived arrays under ``key``, replacing what was there (atomically), also in the
+        shared cache if there is one.
 
         The cache only saves time: when it cannot be written (a read-only store, a file in the
         way) a warning is logged and None returned, and the caller goes on without it.
         """
+        if self.shared_cache is not None:
+            try:
+                self.shared_cache.put(key, arrays, meta or {})
+            except (InputError, StoreError) as exc:
+                logger.warning("not caching %s in the shared cache %s: %s", key, self.shared_cache.root, exc)
+        return self._cache_write(key, arrays, meta or {})
+
+    def _cache_write(self, key: str, arrays: dict, meta: dict) -> Path | None:
         try:
-            return write_h5_atomic(self.cache_path(key), fill_cache(key, arrays, meta or {}), overwrite=True)
+            return write_h5_atomic(self.cache_path(key), fill_cache(key, arrays, meta), overwrite=True)
         except (InputError, StoreError) as exc:
             logger.warning("not caching %s: %s", key, exc)
             return None
