@@ -293,6 +293,43 @@ def test_planning_imports_scikit_learn_only_when_it_builds_a_hierarchy():
     assert {pool["num_threads"] for pool in seen["pools"]} == {1}
 
 
+FIRST_MIXTURE = """
+import json, sys
+import numpy as np
+import threadpoolctl
+from gmctl.manifold import gmm
+before = "sklearn" in sys.modules
+pools, limits, em, limit = [], [], gmm._em, gmm.threadpool_limits
+def spy(*args):
+    if not pools:
+        pools.extend(threadpoolctl.threadpool_info())
+    return em(*args)
+def counted(*args, **kwargs):
+    limits.append(1)
+    return limit(*args, **kwargs)
+gmm._em, gmm.threadpool_limits = spy, counted
+X = np.random.default_rng(0).normal(size=(400, 3))
+gmm.fit_gmm_bic(X, m_max=3, seed=0, max_fit_samples=None)
+print(json.dumps({"before": before, "pools": pools, "limits": len(limits)}))
+"""
+
+
+def test_a_bic_fit_limits_every_thread_pool_once():
+    """EM runs on one thread (its arrays are small): the limit is entered once per BIC fit, not once
+    per m (each ``threadpool_limits`` scans the loaded libraries, 3 ms; 2 s of the test suite), and
+    after scikit-learn is imported, so that its OpenMP runtime is limited too."""
+    import json
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", FIRST_MIXTURE], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    seen = json.loads(done.stdout)
+    assert seen["before"] is False and seen["limits"] == 1
+    assert any(pool["user_api"] == "openmp" for pool in seen["pools"])
+    assert {pool["num_threads"] for pool in seen["pools"]} == {1}
+
+
 def test_a_lazy_module_imports_at_its_first_attribute():
     from gmctl.lazy import LazyModule
 

@@ -349,13 +349,11 @@ def _em(X: np.ndarray, m: int, seed: int, restarts: int,
                                                     precisions_init=np.linalg.inv(covariances),
                                                     random_state=_component_seed(seed, m), **common), True))
     best, best_score, warm = None, -np.inf, False
-    # EM's arrays are small (n x d, d = 7): BLAS threads only contend on a shared machine.
-    with threadpool_limits(limits=1):
-        for gm, is_warm in candidates:
-            gm.fit(X)
-            score = gm.score(X)
-            if score > best_score:
-                best, best_score, warm = gm, score, is_warm
+    for gm, is_warm in candidates:
+        gm.fit(X)
+        score = gm.score(X)
+        if score > best_score:
+            best, best_score, warm = gm, score, is_warm
     return best, warm
 
 
@@ -448,23 +446,28 @@ def fit_gmm_bic(
     bic = np.full(m_max, np.nan)
     fits, warm_won = {}, []
     rises, previous = 0, np.inf
-    for m in tried:
-        if m * params_per_component - 1 > n:  # more parameters than points: BIC meaningless
-            break
-        init = None if warm_start is None else warm_start_for(warm_start, m)
-        if full_scan or warm_start is None:
-            restarts = settings.restarts
-        else:  # the parent's m also from k-means++: warm EM alone stays near the parent's components
-            restarts = settings.local_restarts if m == warm_start.n_components else 0
-        gm, warm = _em(X, m, seed, restarts, init)
-        fits[m] = gm
-        bic[m - 1] = gm.bic(X)
-        if warm:
-            warm_won.append(m)
-        rises = rises + 1 if bic[m - 1] > previous else 0
-        previous = bic[m - 1]
-        if patience is not None and rises >= int(patience):
-            break
+    # EM's arrays are small (n x d, d = 7): BLAS threads only contend on a shared machine. One
+    # limit for all m (each threadpool_limits scans the loaded libraries, 3 ms), entered after
+    # scikit-learn is imported so that its OpenMP runtime is limited too.
+    _mixture.load()
+    with threadpool_limits(limits=1):
+        for m in tried:
+            if m * params_per_component - 1 > n:  # more parameters than points: BIC meaningless
+                break
+            init = None if warm_start is None else warm_start_for(warm_start, m)
+            if full_scan or warm_start is None:
+                restarts = settings.restarts
+            else:  # the parent's m also from k-means++: warm EM alone stays near the parent's components
+                restarts = settings.local_restarts if m == warm_start.n_components else 0
+            gm, warm = _em(X, m, seed, restarts, init)
+            fits[m] = gm
+            bic[m - 1] = gm.bic(X)
+            if warm:
+                warm_won.append(m)
+            rises = rises + 1 if bic[m - 1] > previous else 0
+            previous = bic[m - 1]
+            if patience is not None and rises >= int(patience):
+                break
     best_m = int(np.nanargmin(bic)) + 1
     chosen_m = best_m
     parent_m = None if warm_start is None else warm_start.n_components
