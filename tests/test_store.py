@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 import multiprocessing
 import os
 import signal
@@ -494,14 +495,18 @@ def test_stores_share_the_cache_named_by_gmctl_cache(tmp_path, monkeypatch):
     assert not (shared / "hfts-3.h5").exists()  # empty: no shared cache
 
 
-def test_the_shared_cache_is_never_used_through_a_link(tmp_path, monkeypatch):
+def test_the_shared_cache_is_never_used_through_a_link(tmp_path, monkeypatch, caplog):
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     (tmp_path / "linked").symlink_to(elsewhere, target_is_directory=True)
     monkeypatch.setenv("GMCTL_CACHE", str(tmp_path / "linked"))
     store = Store(tmp_path / "a")
-    store.cache_put("hfts-1", {"levels/0": np.arange(5)}, {})  # warns, caches in the store only
+    with caplog.at_level(logging.WARNING, logger="gmctl.store"):
+        for key in ("hfts-1", "hfts-3"):  # cached in the store only, said once
+            store.cache_put(key, {"levels/0": np.arange(5)}, {})
     assert list(elsewhere.iterdir()) == [] and store.cache_path("hfts-1").is_file()
+    (warning,) = [r.getMessage() for r in caplog.records if "shared cache" in r.getMessage()]
+    assert f"GMCTL_CACHE={tmp_path / 'linked'} is a symbolic link" in warning
     SharedCache(elsewhere).put("hfts-2", {"levels/0": np.arange(4)}, {})
     assert Store(tmp_path / "b").cache_get("hfts-2") is None  # not read through the folder's link
     # a file that is a link, in a real shared folder: neither read nor written through
@@ -516,6 +521,13 @@ def test_the_shared_cache_is_never_used_through_a_link(tmp_path, monkeypatch):
     store.cache_put("hfts-2", {"levels/0": np.arange(9)}, {})
     assert precious.read_bytes() == before and (real / "hfts-2.h5").is_symlink()
     np.testing.assert_array_equal(store.cache_get("hfts-2")["levels/0"], np.arange(9))
+    # a file in the folder's place: nothing written, the file kept
+    (tmp_path / "afile").write_text("precious")
+    monkeypatch.setenv("GMCTL_CACHE", str(tmp_path / "afile"))
+    with caplog.at_level(logging.WARNING, logger="gmctl.store"):
+        Store(tmp_path / "d").cache_put("hfts-4", {"levels/0": np.arange(2)}, {})
+    assert (tmp_path / "afile").read_text() == "precious" and Store(tmp_path / "d").cache_get("hfts-4") is not None
+    assert any("is a file, not a folder" in r.getMessage() for r in caplog.records)
 
 
 def test_open_checked_turns_read_failures_into_store_errors(tmp_path):

@@ -180,3 +180,24 @@ def test_a_store_under_a_file_is_a_clean_error(cli, tmp_path):
     result = cli(["experience", "add", "--store", tmp_path / "file" / "s", "-"],
                  input='{"joints": [0.5, 0, 0.3, 0, 0.3, 0, 0.3], "object": "box"}\n')
     assert_clean_error(result, EXIT_INPUT, "--store")
+
+
+# ---------------------------------------------------------------- the shared cache (GMCTL_CACHE)
+@pytest.mark.parametrize("kind", ["link", "file"])
+def test_a_shared_cache_that_is_a_link_or_a_file_is_not_written(cli, dreamt_store, tmp_path, monkeypatch, kind):
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    shared = tmp_path / "shared"
+    if kind == "link":
+        shared.symlink_to(elsewhere, target_is_directory=True)
+    else:
+        shared.write_text("precious\n")
+    monkeypatch.setenv("GMCTL_CACHE", str(shared))
+    result = cli(["plan", "--object", "box", "-n", "1", "--iterations", "5", "--attempts", "1",
+                  "--store", dreamt_store])
+    assert result.exit_code in (0, 1), result.stderr
+    warnings = [line for line in result.stderr.splitlines() if "GMCTL_CACHE" in line]
+    assert len(warnings) == 1 and warnings[0].startswith("gmctl: warning: the shared cache is not written to")
+    assert list(elsewhere.iterdir()) == []
+    assert kind == "link" or shared.read_text() == "precious\n"
+    assert sorted(p.name.split("-")[0] for p in (dreamt_store / "cache").glob("*.h5")) == ["hfts", "q1table"]

@@ -116,6 +116,15 @@ class SharedCache:
         Raises
         ------
         StoreError, InputError
-            The folder or the file is a link, or the folder cannot be written.
+            The folder or the file is a link or not what it should be, or the folder cannot be
+            written; the message names ``GMCTL_CACHE``.
         """
-        return write_h5_atomic(self.path(key), fill_cache(key, arrays, meta), overwrite=True)
+        where = f"{SHARED_CACHE_ENV}={self.root}"
+        if self.root.is_symlink():
+            raise StoreError(f"{where} is a symbolic link, and gmctl never writes through one: name the folder itself")
+        if self.root.exists() and not self.root.is_dir():
+            raise StoreError(f"{where} is a file, not a folder: name a folder, or unset {SHARED_CACHE_ENV}")
+        try:
+            return write_h5_atomic(self.path(key), fill_cache(key, arrays, meta), overwrite=True)
+        except (StoreError, InputError) as exc:
+            raise type(exc)(f"{where}: {exc}") from None

@@ -30,6 +30,9 @@ from gmctl.store.verify import VerifyReport, verify_store
 
 logger = logging.getLogger("gmctl.store")
 
+#: Shared caches (their folders) this process could not write to and has said so.
+_UNWRITABLE_SHARED: set[str] = set()
+
 #: Attempts at a fresh name when a concurrent writer took the one chosen.
 NAME_ATTEMPTS = 20
 _TEMP_PID = re.compile(r"\.(\d+)\.[0-9a-f]{8}$")
@@ -446,7 +449,9 @@ class Store:
             try:
                 self.shared_cache.put(key, arrays, meta or {})
             except (InputError, StoreError) as exc:
-                logger.warning("not caching %s in the shared cache %s: %s", key, self.shared_cache.root, exc)
+                if str(self.shared_cache.root) not in _UNWRITABLE_SHARED:  # once a process, not once a key
+                    _UNWRITABLE_SHARED.add(str(self.shared_cache.root))
+                    logger.warning("the shared cache is not written to (%s); each store keeps its own", exc)
         return self._cache_write(key, arrays, meta or {})
 
     def _cache_write(self, key: str, arrays: dict, meta: dict) -> Path | None:
