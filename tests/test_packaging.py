@@ -39,8 +39,10 @@ def wheel(tmp_path_factory) -> Path:
     # put files into the wheel that the sources no longer have
     source = tmp_path_factory.mktemp("src") / "gmctl"
     shutil.copytree(ROOT, source, symlinks=True, ignore=_not_sources)
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(out), str(source)],
-                   check=True, capture_output=True, timeout=600)
+    # the build backend's requirements (setuptools>=68, wheel) come with the test extra: pip makes
+    # no isolated build environment (2 s, from the package index)
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(out),
+                    str(source)], check=True, capture_output=True, timeout=600)
     (built,) = out.glob("gmctl-*.whl")
     return built
 
@@ -56,6 +58,14 @@ def fresh_python(wheel, tmp_path_factory) -> Path:
                    check=True, capture_output=True, timeout=600)
     (target / "deps.pth").write_text("\n".join(site.getsitepackages()) + "\n")
     return python
+
+
+def test_the_test_extra_holds_what_builds_the_wheel():
+    """The wheel is built without an isolated build environment, with the test extra's packages."""
+    tomllib = pytest.importorskip("tomllib")  # Python 3.11 and later
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    assert set(project["build-system"]["requires"]) <= set(project["project"]["optional-dependencies"]["test"])
 
 
 def test_the_wheel_ships_the_json_schemas(wheel):
