@@ -11,14 +11,12 @@ a generation file's checksum), so stores may share entries: the folder named by 
 
 from __future__ import annotations
 
+import logging
+import os
+from pathlib import Path
 from typing import Callable
 
 import h5py
-
-import logging
-from pathlib import Path
-
-import os
 
 from gmctl.errors import InputError, StoreError
 from gmctl.store.atomic import write_h5_atomic
