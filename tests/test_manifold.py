@@ -431,6 +431,18 @@ def test_bic_keeps_m_across_generations_em_streams_with_a_warm_start():
     assert sum(parent.n_components in c.warm_started for c in choices) >= 4
 
 
+@pytest.mark.parametrize("m", [1, 3])
+def test_the_bic_from_the_score_is_scikit_learns_bit_for_bit(m):
+    """fit_gmm_bic reuses the score its EM run computed (one pass over X less per m)."""
+    from sklearn.mixture import GaussianMixture
+
+    from gmctl.manifold.gmm import bic_from_score
+
+    X, _ = known_three_component_sample(600, seed=3)
+    gm = GaussianMixture(m, covariance_type="full", random_state=0).fit(X)
+    assert bic_from_score(gm.score(X), m, *X.shape) == gm.bic(X)
+
+
 def test_switching_margin_and_warm_start_shapes():
     from gmctl.manifold.gmm import BicSettings, warm_start_for
 

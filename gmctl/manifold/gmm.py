@@ -51,6 +51,7 @@ experiences; one k-means++ run -7.140 and 0.38 (the threshold 1/(rho m) was
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -333,8 +334,9 @@ def warm_start_for(parent: Mixture, m: int) -> Mixture | None:
 
 
 def _em(X: np.ndarray, m: int, seed: int, restarts: int,
-        init: Mixture | None) -> tuple[GaussianMixture, bool]:
-    """Best of ``restarts`` seeded k-means++ EM runs (and one from ``init``): (model, warm won).
+        init: Mixture | None) -> tuple[GaussianMixture, bool, float]:
+    """Best of ``restarts`` seeded k-means++ EM runs (and one from ``init``): (model, warm won, its
+    mean log-likelihood on X).
 
     ``restarts`` = 0 runs EM from ``init`` alone (which must then be given).
     """
@@ -354,7 +356,14 @@ def _em(X: np.ndarray, m: int, seed: int, restarts: int,
         score = gm.score(X)
         if score > best_score:
             best, best_score, warm = gm, score, is_warm
-    return best, warm
+    return best, warm, best_score
+
+
+def bic_from_score(score: float, m: int, n: int, d: int) -> float:
+    """``GaussianMixture.bic(X)`` of a full-covariance mixture from its ``score(X)`` (the mean
+    log-likelihood), without another pass over X: -2 n score + p log n, p its free parameters."""
+    parameters = int(m * d * (d + 1) / 2.0 + d * m + m - 1)
+    return -2 * score * n + parameters * math.log(n)
 
 
 def fit_gmm_bic(
@@ -459,9 +468,9 @@ def fit_gmm_bic(
                 restarts = settings.restarts
             else:  # the parent's m also from k-means++: warm EM alone stays near the parent's components
                 restarts = settings.local_restarts if m == warm_start.n_components else 0
-            gm, warm = _em(X, m, seed, restarts, init)
+            gm, warm, score = _em(X, m, seed, restarts, init)
             fits[m] = gm
-            bic[m - 1] = gm.bic(X)
+            bic[m - 1] = bic_from_score(score, m, n, d)
             if warm:
                 warm_won.append(m)
             rises = rises + 1 if bic[m - 1] > previous else 0
