@@ -77,6 +77,12 @@ def cli() -> None:
     \b
     Example:
       gmctl plan --object box -n 40 | gmctl execute && gmctl dream
+
+    \b
+    Environment:
+      GMCTL_STORE  the store folder (--store; default ./store)
+      GMCTL_CACHE  a cache folder the stores share (object hierarchies, Q1 tables)
+      GMCTL_DEBUG  1: the traceback of an internal error (exit 70)
     """
 
 
