@@ -112,7 +112,7 @@ def test_the_installed_wheel_imports_experiences_and_plans(fresh_python, tmp_pat
     shutil.copytree(tmp_path / "s", tmp_path / "checkout-store")
     by_checkout = run(sys.executable, *plan, "--store", "checkout-store", cwd=tmp_path, env=shared)
     assert by_checkout.returncode in (0, 1), by_checkout.stderr
-    entries = {p.name: p.stat().st_ino for p in (tmp_path / "shared").glob("*.h5")}
+    entries = {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in (tmp_path / "shared").glob("*.h5")}
     assert {name.split("-")[0] for name in entries} == {"hfts", "q1table"}
     planned = run(fresh_python, *plan, "--store", "s", cwd=tmp_path, env={"NUMBA_DISABLE_JIT": "1", **shared})
     assert planned.returncode in (0, 1), planned.stderr
@@ -121,7 +121,7 @@ def test_the_installed_wheel_imports_experiences_and_plans(fresh_python, tmp_pat
     # the grasp the compiled kernels planned, timings aside
     assert record == {**json.loads(by_checkout.stdout), "timings": record["timings"], "time_s": record["time_s"]}
     # read, not rewritten (a put replaces the file), and copied into the wheel's store
-    assert {p.name: p.stat().st_ino for p in (tmp_path / "shared").glob("*.h5")} == entries
+    assert {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in (tmp_path / "shared").glob("*.h5")} == entries
     assert set(entries) <= {p.name for p in (tmp_path / "s" / "cache").glob("*.h5")}
 
 
