@@ -440,9 +440,10 @@ def load_or_build_hierarchy(obj: GraspObject, params: HftsParams = HftsParams(),
 
 #: Hierarchies this process built, by key, newest last: a process that plans on the same object
 #: with several stores or without one (``gmctl report``'s evaluation, a test session, a
-#: notebook) builds each once. A hierarchy is a fixed function of its key.
+#: notebook) builds each once. A hierarchy is a fixed function of its key. At about 90 KB each
+#: (rivella: 992 nodes), 32 are kept: with 8 a session of regions and supports rebuilt box's.
 _BUILT: "OrderedDict[str, Hierarchy]" = OrderedDict()
-_BUILT_MAX = 8
+_BUILT_MAX = 32
 
 
 def _recently_built(key: str, obj: GraspObject, params: HftsParams,
