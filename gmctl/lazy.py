@@ -5,7 +5,9 @@ needs it only to build an object's hierarchy (k-means, cached in the store after
 or to dream (the GMM), yet every ``gmctl plan`` and ``ik`` imported it. :class:`LazyModule`
 stands for such a module at module level and imports it at the first attribute access: the
 import statements of gmctl stay at the top of their modules (``tests/test_layers.py``), and the
-modules that use it (``planner.hfts``, ``manifold.gmm``) name what they defer.
+modules that use it (``planner.hfts``, ``manifold.gmm``) name what they defer. A gmctl module that
+pulls in heavy libraries may be deferred too (``workflow.report`` defers the planner and the
+plots); the layer check of ``tests/test_layers.py`` reads ``LazyModule("gmctl.x")`` as an import.
 """
 
 from __future__ import annotations

@@ -2,7 +2,8 @@
 
 Every module under ``gmctl/`` is parsed with ``ast`` (nothing is imported), and every
 ``import x`` / ``from x import y`` / relative import is checked, wherever it stands: at module
-level, inside a function or a class, under ``try`` or ``if``. A top-level unit of ``gmctl``
+level, inside a function or a class, under ``try`` or ``if``; so is every module deferred with
+``LazyModule("gmctl.x")`` (:mod:`gmctl.lazy`), which imports it at its first use. A top-level unit of ``gmctl``
 (a package such as ``gmctl.sim`` or a module such as ``gmctl.errors``) may import only units
 of a lower layer; units of one layer are independent of each other. The diagram and the
 reason for each layer are in ``docs/ARCHITECTURE.md``.
@@ -79,6 +80,12 @@ def _is_type_checking(test: ast.expr) -> bool:
         isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING")
 
 
+def _is_lazy_module(node: ast.AST) -> bool:
+    """``LazyModule("dotted.name")``: an import deferred to the module's first use."""
+    return (isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "LazyModule"
+            and len(node.args) == 1 and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, str))
+
+
 def _targets(node: ast.Import | ast.ImportFrom, module: str, is_package: bool) -> list[tuple[str, str]]:
     """``(target, statement)`` per imported name."""
     if isinstance(node, ast.Import):
@@ -103,6 +110,10 @@ def imports_of(path: Path) -> list[Import]:
             if isinstance(child, (ast.Import, ast.ImportFrom)):
                 for target, statement in _targets(child, module, path.name == "__init__.py"):
                     found.append(Import(path, child.lineno, module, target, statement, in_function, type_checking))
+            elif _is_lazy_module(child):
+                target = child.args[0].value  # type: ignore[attr-defined]
+                found.append(Import(path, child.lineno, module, target, f"LazyModule({target!r})", in_function,
+                                    type_checking))
             elif isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
                 visit(child, True, type_checking)
             elif isinstance(child, ast.If) and _is_type_checking(child.test):
@@ -222,6 +233,21 @@ def test_checker_finds_upward_sideways_and_relative_imports(tmp_path, monkeypatc
     assert lazy == ["gmctl/hand/model.py:5: from gmctl.manifold import dream inside a function"]
 
 
+def test_checker_follows_lazy_modules(tmp_path, monkeypatch):
+    imports = _scan(tmp_path, monkeypatch, {
+        "__init__.py": "",
+        "report/plots.py": "",
+        "planner/plan.py": "",
+        "workflow/report.py": "from gmctl.lazy import LazyModule\n_plots = LazyModule(\"gmctl.report.plots\")\n",
+        "sim/scene.py": "from gmctl.lazy import LazyModule\n_plan = LazyModule(\"gmctl.planner.plan\")\n",
+    })
+    assert upward_imports(imports) == [
+        "gmctl/sim/scene.py:2: gmctl.sim.scene (layer 6: sim) runs upward to layer 7 (planner): "
+        "LazyModule('gmctl.planner.plan')",
+    ]
+    assert ("gmctl.workflow.report", "gmctl.report.plots") in module_graph(imports).edges
+
+
 def test_checker_allows_type_checking_and_cli_lazy_imports(tmp_path, monkeypatch):
     imports = _scan(tmp_path, monkeypatch, {
         "__init__.py": "",
@@ -328,6 +354,33 @@ def test_a_bic_fit_limits_every_thread_pool_once():
     assert seen["before"] is False and seen["limits"] == 1
     assert any(pool["user_api"] == "openmp" for pool in seen["pools"])
     assert {pool["num_threads"] for pool in seen["pools"]} == {1}
+
+
+REPORT_PROBE = """
+import json, sys
+from gmctl.workflow.report import report
+HEAVY = ("matplotlib", "trimesh", "numba", "pybullet", "sklearn")
+found = report(sys.argv[1])
+seen = [name for name in HEAVY if name in sys.modules]
+import gmctl.report.evaluate, gmctl.report.plots
+print(json.dumps({"rows": found.rows, "seen": seen, "control": [name for name in HEAVY if name in sys.modules]}))
+"""
+
+
+def test_a_report_of_the_generations_loads_no_planner_mesh_or_plotting_library(tmp_path):
+    """``gmctl report`` without --evaluate or --plot imports neither the planner (numba, pybullet)
+    nor the meshes (trimesh) nor matplotlib: 0.9 s instead of 2.7 s."""
+    import json
+    import subprocess
+    import sys
+
+    (tmp_path / "store").mkdir()
+    done = subprocess.run([sys.executable, "-c", REPORT_PROBE, str(tmp_path / "store")], capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    seen = json.loads(done.stdout)
+    assert seen["rows"] == [] and seen["seen"] == []
+    assert {"matplotlib", "trimesh", "numba", "pybullet"} <= set(seen["control"])  # the probe can see them
 
 
 def test_a_lazy_module_imports_at_its_first_attribute():

@@ -12,24 +12,26 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from gmctl import defaults
 from gmctl.errors import InputError
-from gmctl.objects import builtin_names
-from gmctl.planner.plan import DEFAULT_ATTEMPTS
-from gmctl.planner.search import DEFAULT_ITERATIONS
-from gmctl.report.evaluate import (
-    DEFAULT_GRASPS,
-    DEFAULT_OBJECTS,
-    Evaluator,
-    evaluate_generation,
-    parse_generations,
-)
+from gmctl.lazy import LazyModule
 from gmctl.report.metrics import generation_rows, properties
-from gmctl.report.plots import plot_evaluation, plot_report
 from gmctl.report.properties import evaluation_properties, experienced_objects
 from gmctl.store import Store
 from gmctl.workflow.hooks import SILENT, Hooks
 
+# A report of the generations needs neither the planner nor the meshes nor matplotlib: they are
+# imported when it evaluates by planning or plots (gmctl report: 2.7 s -> 1 s of start-up).
+_evaluate = LazyModule("gmctl.report.evaluate")
+_objects = LazyModule("gmctl.objects")
+_plots = LazyModule("gmctl.report.plots")
+
 REPORT_FULL_SCHEMA = "gmctl.report_full/1"
+#: The defaults of report.evaluate and of the planner, from gmctl.defaults (which imports nothing).
+DEFAULT_OBJECTS = defaults.EVALUATION_OBJECTS
+DEFAULT_GRASPS = defaults.EVALUATION_GRASPS
+DEFAULT_ITERATIONS = defaults.PLANNER_ITERATIONS
+DEFAULT_ATTEMPTS = defaults.PLANNER_ATTEMPTS
 
 
 @dataclass(frozen=True)
@@ -85,7 +87,7 @@ def evaluation_objects(store: Store, rows: list[dict], objects: tuple[str, ...] 
             raise InputError("name at least one object to evaluate on, e.g. rivella,box")
         return names
     experienced = experienced_objects(store) if rows else {}
-    builtin = set(builtin_names())
+    builtin = set(_objects.builtin_names())
     extra = sorted({o for objs in experienced.values() for o in objs if o in builtin} - set(DEFAULT_OBJECTS))
     return list(DEFAULT_OBJECTS) + extra
 
@@ -93,11 +95,11 @@ def evaluation_objects(store: Store, rows: list[dict], objects: tuple[str, ...] 
 def evaluate_report(store: Store, rows: list[dict], evidence: dict, settings: ReportSettings,
                     hooks: Hooks = SILENT) -> dict:
     """Plan (or read from the cache) the evaluation records; the ``gmctl.report_full/1`` object."""
-    chosen = parse_generations(settings.generations, [r["generation"] for r in rows])
+    chosen = _evaluate.parse_generations(settings.generations, [r["generation"] for r in rows])
     experienced = experienced_objects(store) if rows else {}
     names = evaluation_objects(store, rows, settings.objects)
     grasps, seed, rstar = settings.grasps, settings.seed, settings.rstar
-    evaluator = Evaluator(store, grasps, seed, settings.iterations, settings.attempts)
+    evaluator = _evaluate.Evaluator(store, grasps, seed, settings.iterations, settings.attempts)
     loaded = [evaluator.grasp_object(n) for n in names]  # a bad name fails before any planning
     if rstar and chosen:
         evaluator.rstar()  # no R*: exit 6 before any planning
@@ -106,7 +108,7 @@ def evaluate_report(store: Store, rows: list[dict], evidence: dict, settings: Re
     with hooks.progress("evaluating heuristics by planning", total) as advance:
         for g in chosen:
             kinds = ("forest", "kdtree", "rstar") if rstar and g == chosen[-1] else ("forest", "kdtree")
-            records += evaluate_generation(store, g, loaded, grasps, seed, kinds, evaluator=evaluator,
+            records += _evaluate.evaluate_generation(store, g, loaded, grasps, seed, kinds, evaluator=evaluator,
                                            progress=advance)
     if chosen:
         hooks.info(f"{evaluator.planned + evaluator.cached} evaluations ({evaluator.cached} from the cache, "
@@ -145,9 +147,9 @@ def report(store_dir: str | Path, settings: ReportSettings = ReportSettings(), h
     full = evaluate_report(store, rows, evidence, settings, hooks) if settings.evaluate or settings.rstar else None
     written: list[Path] = []
     if settings.plot_dir is not None and rows:
-        written = plot_report(store, rows, settings.plot_dir)
+        written = _plots.plot_report(store, rows, settings.plot_dir)
         if full is not None and full["evaluation"]:
-            written += plot_evaluation(full["evaluation"], full["properties"]["p3"], settings.plot_dir)
+            written += _plots.plot_evaluation(full["evaluation"], full["properties"]["p3"], settings.plot_dir)
         for path in written:
             hooks.info(f"wrote {path}")
     return Report(rows, evidence, full, written)
