@@ -369,7 +369,7 @@ print(json.dumps({"rows": found.rows, "seen": seen, "control": [name for name in
 
 def test_a_report_of_the_generations_loads_no_planner_mesh_or_plotting_library(tmp_path):
     """``gmctl report`` without --evaluate or --plot imports neither the planner (numba, pybullet)
-    nor the meshes (trimesh) nor matplotlib: 0.9 s instead of 2.7 s."""
+    nor the meshes (trimesh) nor matplotlib: 0.95 s instead of 2.2 s."""
     import json
     import subprocess
     import sys

@@ -21,7 +21,7 @@ from gmctl.store import Store
 from gmctl.workflow.hooks import SILENT, Hooks
 
 # A report of the generations needs neither the planner nor the meshes nor matplotlib: they are
-# imported when it evaluates by planning or plots (gmctl report: 2.7 s -> 1 s of start-up).
+# imported when it evaluates by planning or plots (a gmctl report process: 2.2 s -> 0.95 s).
 _evaluate = LazyModule("gmctl.report.evaluate")
 _objects = LazyModule("gmctl.objects")
 _plots = LazyModule("gmctl.report.plots")
