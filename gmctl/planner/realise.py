@@ -289,21 +289,6 @@ def initial_poses(thetas: ArrayLike, positions: ArrayLike) -> np.ndarray:
     return pose_matrix(rotation, translation)
 
 
-def fingertip_error(theta: ArrayLike, pose: np.ndarray, positions: np.ndarray) -> float:
-    """Mean distance (m) between the fingertips of ``theta`` placed by ``pose`` and the contacts.
-
-    Parameters
-    ----------
-    theta : ndarray (7,)
-    pose : ndarray (4, 4)
-        Palm frame in the object frame.
-    positions : ndarray (3, 3)
-        Contact positions in the object frame.
-    """
-    tips, _ = forward_kinematics(np.asarray(theta, dtype=float)[None])
-    return _placed_error(tips[0], pose, positions)
-
-
 def _placed_error(tips: np.ndarray, pose: np.ndarray, positions: np.ndarray) -> float:
     """Mean distance (m) between fingertips (3, 3) in the palm frame placed by ``pose`` and the contacts."""
     placed = tips @ pose[:3, :3].T + pose[:3, 3]
