@@ -279,6 +279,17 @@ def test_each_unit_stands_in_one_layer():
     assert len(units) == len(set(units))
 
 
+def run_probe(source: str, *args: str) -> dict:
+    """The JSON line a fresh interpreter running ``source`` (with ``args``) prints."""
+    import json
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", source, *args], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout)
+
+
 #: A fresh process imports the planner and the dream, then builds a hierarchy (of a small cloud),
 #: noting the thread pools its k-means runs under.
 FIRST_HIERARCHY = """
@@ -307,13 +318,7 @@ def test_planning_imports_scikit_learn_only_when_it_builds_a_hierarchy():
     threadpoolctl limits only the libraries already loaded, and scikit-learn's OpenMP runtime loaded
     inside ran k-means on every core (box on a busy 2-core machine: 3.1 s of CPU instead of 1.3 s).
     """
-    import json
-    import subprocess
-    import sys
-
-    done = subprocess.run([sys.executable, "-c", FIRST_HIERARCHY], capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr
-    seen = json.loads(done.stdout)
+    seen = run_probe(FIRST_HIERARCHY)
     assert (seen["before"], seen["after"]) == (False, True)
     assert any(pool["user_api"] == "openmp" for pool in seen["pools"])  # scikit-learn's, loaded before the limit
     assert {pool["num_threads"] for pool in seen["pools"]} == {1}
@@ -344,13 +349,7 @@ def test_a_bic_fit_limits_every_thread_pool_once():
     """EM runs on one thread (its arrays are small): the limit is entered once per BIC fit, not once
     per m (each ``threadpool_limits`` scans the loaded libraries, 3 ms; 2 s of the test suite), and
     after scikit-learn is imported, so that its OpenMP runtime is limited too."""
-    import json
-    import subprocess
-    import sys
-
-    done = subprocess.run([sys.executable, "-c", FIRST_MIXTURE], capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr
-    seen = json.loads(done.stdout)
+    seen = run_probe(FIRST_MIXTURE)
     assert seen["before"] is False and seen["limits"] == 1
     assert any(pool["user_api"] == "openmp" for pool in seen["pools"])
     assert {pool["num_threads"] for pool in seen["pools"]} == {1}
@@ -370,15 +369,8 @@ print(json.dumps({"rows": found.rows, "seen": seen, "control": [name for name in
 def test_a_report_of_the_generations_loads_no_planner_mesh_or_plotting_library(tmp_path):
     """``gmctl report`` without --evaluate or --plot imports neither the planner (numba, pybullet)
     nor the meshes (trimesh) nor matplotlib: 0.95 s instead of 2.2 s."""
-    import json
-    import subprocess
-    import sys
-
     (tmp_path / "store").mkdir()
-    done = subprocess.run([sys.executable, "-c", REPORT_PROBE, str(tmp_path / "store")], capture_output=True,
-                          text=True, timeout=300)
-    assert done.returncode == 0, done.stderr
-    seen = json.loads(done.stdout)
+    seen = run_probe(REPORT_PROBE, str(tmp_path / "store"))
     assert seen["rows"] == [] and seen["seen"] == []
     assert {"matplotlib", "trimesh", "numba", "pybullet"} <= set(seen["control"])  # the probe can see them
 
