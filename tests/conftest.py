@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
-import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Iterator
 
 import pytest
-from helpers import CliResult, run_cli, shared_folder
+from helpers import CliResult, run_cli, session_folder, shared_folder
 
 if TYPE_CHECKING:   # for the annotations only: the fixtures import gmctl when first used
     import numpy as np
@@ -42,8 +41,7 @@ def shared_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
     """One ``GMCTL_CACHE`` for the session's stores, workers and the gmctl processes they start:
     each object's hierarchy and Q1 tables are computed once per session, as a user's stores
     share them (tests of a store's own cache unset it)."""
-    base = tmp_path_factory.getbasetemp()
-    folder = (base.parent if "PYTEST_XDIST_WORKER" in os.environ else base) / "gmctl-cache"
+    folder = session_folder(tmp_path_factory) / "gmctl-cache"
     with pytest.MonkeyPatch.context() as patch:
         patch.setenv("GMCTL_CACHE", str(folder))
         yield folder

@@ -69,6 +69,13 @@ def copy_small_store(template: Path, path: Path) -> Path:
     return path
 
 
+def session_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The temporary folder of this session that every pytest-xdist worker sees (under ``pytest
+    -n N`` the workers' folders have it as their parent; without xdist, this process's own)."""
+    base = tmp_path_factory.getbasetemp()
+    return base.parent if "PYTEST_XDIST_WORKER" in os.environ else base
+
+
 @contextlib.contextmanager
 def shared_folder(tmp_path_factory: pytest.TempPathFactory, name: str) -> Iterator[Path]:
     """A folder that every pytest-xdist worker of this session sees, held under a lock.
@@ -77,9 +84,7 @@ def shared_folder(tmp_path_factory: pytest.TempPathFactory, name: str) -> Iterat
     makes the first worker build what the folder holds while the others wait, then read it.
     Without xdist the folder is this process's own.
     """
-    base = tmp_path_factory.getbasetemp()
-    if "PYTEST_XDIST_WORKER" in os.environ:
-        base = base.parent
+    base = session_folder(tmp_path_factory)
     folder = base / f"shared-{name}"
     folder.mkdir(exist_ok=True)
     with open(base / f"shared-{name}.lock", "w") as lock:
