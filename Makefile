@@ -87,10 +87,11 @@ paper-presets: $(STAMP)
 	        >> $(PAPER_STORE)/logs/$$preset.ndjson || exit $$?; \
 	done
 
-# The same steps in a few minutes (tiny N_i, few generations and grasps); tests/test_paper.py runs them.
+# The same steps in a few minutes (tiny N_i, few generations and grasps, BIC over at most 4 GMM
+# components instead of 8); tests/test_paper.py runs them.
 PAPER_QUICK_STORE ?= paper-quick-store
 PAPER_QUICK_OUT   ?= paper-quick-out
-QUICK_COMMON := --samples 2000 --trees 3 --depth 6 --iterations 6 --attempts 2
+QUICK_COMMON := --samples 2000 --trees 3 --depth 6 --m-max 4 --iterations 6 --attempts 2
 QUICK_MAIN   := $(QUICK_COMMON) --generations 4 --grasps 6 --introduce rivella_big@stable:2 \
                 --introduce disk@stable:3 --evaluate-every 2 --evaluate-grasps 1 --rstar --rstar-grasps 2 --rstar-min-experiences 10 --p5-grasps 1 \
                 --evaluate-objects rivella,box,ball --p5-objects rivella,box

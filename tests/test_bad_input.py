@@ -64,6 +64,10 @@ def test_execute_checks_a_record_against_the_schema_it_names(cli, tmp_path, box_
     (["dream", "--sigma", "-1"], "--sigma"),
     (["dream", "--sigma", "nan"], "--sigma"),
     (["dream", "--seed", "-1"], "--seed"),
+    (["evolve", "--generations", "1", "--beta", "nan"], "--beta"),
+    (["evolve", "--generations", "1", "--sigma", "0"], "--sigma"),
+    (["evolve", "--generations", "1", "--rho", "0.01", "--beta", "0.02"], "rho"),
+    (["evolve", "--generations", "1", "--m-max", "0"], "--m-max"),
     (["dream", "--seed", str(2**70)], "--seed"),
     (["plan", "--object", "box", "--seed", str(2**70)], "--seed"),
     (["execute", "--min-quality", "nan"], "--min-quality"),
@@ -72,7 +76,7 @@ def test_execute_checks_a_record_against_the_schema_it_names(cli, tmp_path, box_
     (["objects", "show", "box", "--scale", "nan"], "--scale"),
 ])
 def test_options_out_of_range_are_usage_errors(cli, tmp_path, args, words):
-    store_args = ["--store", tmp_path / "s"] if args[0] in ("dream", "plan", "execute") else []
+    store_args = ["--store", tmp_path / "s"] if args[0] in ("dream", "evolve", "plan", "execute") else []
     result = cli([*args, *store_args], input="")
     assert_clean_error(result, 2, words)
     assert not (tmp_path / "s").exists()

@@ -30,7 +30,7 @@ TINY = dict(n_samples=1500, grasps=3, iterations=5, attempts=2, forest_settings=
 #: BIC over at most 4 components in the tiny dreams (the default 8 takes twice as long).
 TINY_M_MAX = 4
 TINY_CLI = ["--samples", "1500", "--grasps", "3", "--iterations", "5", "--attempts", "2", "--trees", "3",
-            "--depth", "6", "--evaluate-grasps", "1", "--evaluate-objects", "box"]
+            "--depth", "6", "--m-max", str(TINY_M_MAX), "--evaluate-grasps", "1", "--evaluate-objects", "box"]
 
 
 def tiny(preset: str = "balanced", **changes: object) -> EvolveSettings:
@@ -201,6 +201,8 @@ def test_cli_runs_and_resumes(cli, tmp_path):
     [record] = first.ndjson()
     validate(record)
     assert record["generation"] == 1 and "gmctl evolve: generation 1" in first.stderr
+    made = Store(store).generations()[1]
+    assert made.params["m_max"] == TINY_M_MAX and len(made.stats["bic"]) == TINY_M_MAX  # --m-max reached the dream
     again = cli(["evolve", "--store", store, "--generations", "1", *TINY_CLI])
     assert again.exit_code == 0 and again.ndjson() == []
     assert len(Store(store).experience_batches()) == 1

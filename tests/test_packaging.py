@@ -94,8 +94,9 @@ def test_the_installed_wheel_imports_experiences_and_plans(fresh_python, tmp_pat
     then runs every kernel as Python (``NUMBA_DISABLE_JIT``): compiling all of them in the fresh
     venv would take about 15 s, and they are the same kernels ``make install`` compiles in the
     checkout's venv (whose tests run them compiled). The object's hierarchy and Q1 table come
-    from the shared cache (``GMCTL_CACHE``), filled by the checkout's gmctl: computing the table
-    in Python would take 6 s, and cache files written by one install serve another."""
+    from a shared cache (``GMCTL_CACHE``) holding the entries the checkout's gmctl planned with:
+    computing the table in Python would take 6 s, and cache files written by one install serve
+    another."""
     shared = {"GMCTL_CACHE": str(tmp_path / "shared")}
     where = Path(subprocess.run([str(fresh_python), "-c", "import gmctl; print(gmctl.__file__)"], cwd=tmp_path,
                                 env=away_from_the_checkout(), check=True, capture_output=True,
@@ -110,8 +111,13 @@ def test_the_installed_wheel_imports_experiences_and_plans(fresh_python, tmp_pat
     assert list((where.parent / "heuristic" / "__pycache__").glob("forest_kernel.predict-*.nbi"))
     plan = ("plan", "--object", "box", "-n", "1", "--iterations", "10", "--attempts", "2")
     shutil.copytree(tmp_path / "s", tmp_path / "checkout-store")
-    by_checkout = run(sys.executable, *plan, "--store", "checkout-store", cwd=tmp_path, env=shared)
+    # the checkout's plan takes what it can from the session's shared cache; what it used, its store
+    # now holds, and that becomes the wheel's shared cache
+    by_checkout = run(sys.executable, *plan, "--store", "checkout-store", cwd=tmp_path)
     assert by_checkout.returncode in (0, 1), by_checkout.stderr
+    (tmp_path / "shared").mkdir(exist_ok=True)
+    for entry in (tmp_path / "checkout-store" / "cache").glob("*.h5"):
+        shutil.copy2(entry, tmp_path / "shared" / entry.name)
     entries = {p.name: (p.stat().st_ino, p.stat().st_mtime_ns) for p in (tmp_path / "shared").glob("*.h5")}
     assert {name.split("-")[0] for name in entries} == {"hfts", "q1table"}
     planned = run(fresh_python, *plan, "--store", "s", cwd=tmp_path, env={"NUMBA_DISABLE_JIT": "1", **shared})

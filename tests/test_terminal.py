@@ -190,7 +190,7 @@ def test_report_at_a_terminal_writes_its_table_to_the_file(terminal_store, tmp_p
 
 def test_evolve_at_a_terminal_writes_every_generation_record_to_the_file(tmp_path):
     tiny = ["--samples", "1500", "--grasps", "2", "--iterations", "5", "--attempts", "2", "--trees", "3",
-            "--depth", "6", "--generations", "1", "--objects", "box"]
+            "--depth", "6", "--m-max", "4", "--generations", "1", "--objects", "box"]
     codes, terminal = at_terminal([["evolve", "--store", tmp_path / "tty", *tiny]], tmp_path / "tty.ndjson")
     assert codes == [0], terminal
     plain_codes, plain = plainly([["evolve", "--store", tmp_path / "plain", *tiny]])

@@ -8,7 +8,7 @@ from contextlib import contextmanager
 
 import click
 
-from gmctl.cli.common import emit, info, seed_option, store_option
+from gmctl.cli.common import FiniteFloat, emit, info, seed_option, store_option
 from gmctl.cli.plan import planner_options
 from gmctl.defaults import (
     EVOLVE_EVALUATE_ATTEMPTS,
@@ -20,6 +20,7 @@ from gmctl.defaults import (
     RANDOM_PRESET,
     TRAINING_OBJECTS,
 )
+from gmctl.errors import InputError
 from gmctl.manifold.schedule import SCHEDULES
 from gmctl.manifold.stability import StabilityCriterion
 
@@ -74,9 +75,11 @@ def _progress_bar(total: int | None) -> Iterator[tuple[Callable, Callable]]:
               help="Evolution preset passed to dream (balanced-random: |M_E| random, Fig. 4b).")
 @click.option("--samples", "n_samples", type=click.IntRange(min=100), default=None,
               help="N_i, manifold samples per generation (default 100000).")
-@click.option("--beta", type=float, default=None, help="Override the preset's beta (rad^7; Eq. 6).")
-@click.option("--rho", type=float, default=None, help="Override the preset's rho (rad^7; Eq. 6, rho >= beta).")
-@click.option("--sigma", type=float, default=None, help="Override the preset's sigma (rad^2; the neighbourhood variance).")
+@click.option("--beta", type=FiniteFloat(low=0, low_open=True), default=None, help="Override the preset's beta (rad^7; Eq. 6).")
+@click.option("--rho", type=FiniteFloat(low=0, low_open=True), default=None, help="Override the preset's rho (rad^7; Eq. 6, rho >= beta).")
+@click.option("--sigma", type=FiniteFloat(low=0, low_open=True), default=None, help="Override the preset's sigma (rad^2; the neighbourhood variance).")
+@click.option("--m-max", type=click.IntRange(1, 64), default=None,
+              help="Largest number of GMM components tried by BIC.")
 @click.option("--trees", type=click.IntRange(min=1), default=10, show_default=True, help="Forest size T.")
 @click.option("--depth", type=click.IntRange(min=1), default=10, show_default=True, help="Tree depth.")
 @click.option("--physics", is_flag=True, help="Add the dynamics check to each execution.")
@@ -110,7 +113,7 @@ def _progress_bar(total: int | None) -> Iterator[tuple[Callable, Callable]]:
               help="With --rstar: fewest experiences to train R* on (default 100).")
 @planner_options
 def command(store_dir: str, seed: int, objects: str, grasps: int, grasps_range: str | None, generations: int | None, until_stable: bool, max_generations: int, introductions: tuple, preset: str,
-            n_samples: int | None, beta: float | None, rho: float | None, sigma: float | None, trees: int, depth: int, physics: bool, support_plane: bool, pose_index: int, evaluate_every: int, evaluate_grasps: int, evaluate_attempts: int, evaluate_objects: str, stable_window: int,
+            n_samples: int | None, beta: float | None, rho: float | None, sigma: float | None, m_max: int | None, trees: int, depth: int, physics: bool, support_plane: bool, pose_index: int, evaluate_every: int, evaluate_grasps: int, evaluate_attempts: int, evaluate_objects: str, stable_window: int,
             stable_fraction: float, rstar: bool, rstar_grasps: int, p5_objects: str, p5_grasps: int, rstar_min_experiences: int | None, iterations: int, attempts: int) -> None:
     """Run the paper's protocol: plan, execute and dream, generation after generation.
 
@@ -147,21 +150,25 @@ def command(store_dir: str, seed: int, objects: str, grasps: int, grasps_range: 
     if pose_index and not support_plane:
         raise click.UsageError("--pose-index needs --support-plane")
     intros = tuple(Introduction.parse(text) for text in introductions)
-    changes = {"n_samples": n_samples, "beta": beta, "rho": rho, "sigma": sigma}
+    changes = {"n_samples": n_samples, "beta": beta, "rho": rho, "sigma": sigma, "m_max": m_max}
     if grasps_range is not None:
         low, _, high = grasps_range.partition("-")
         if not (low.strip().isdigit() and high.strip().isdigit()):
             raise click.BadParameter(f"expected LOW-HIGH, e.g. 10-30, got {grasps_range!r}",
                                      param_hint="'--grasps-range'")
         changes["grasps_range"] = (int(low), int(high))
-    settings = settings_for_preset(
-        preset, objects=_names(objects), grasps=grasps, generations=generations, until_stable=until_stable,
-        max_generations=max_generations, introductions=intros, forest_settings={"n_trees": trees, "max_depth": depth},
-        physics=physics, support=SupportSettings(pose_index=pose_index) if support_plane else None,
-        seed=seed, iterations=iterations, attempts=attempts, evaluate_every=evaluate_every,
-        evaluate_grasps=evaluate_grasps, evaluate_attempts=evaluate_attempts,
-        evaluate_objects=_names(evaluate_objects),
-        stability=StabilityCriterion(stable_window, stable_fraction), **changes)
+    try:
+        settings = settings_for_preset(
+            preset, objects=_names(objects), grasps=grasps, generations=generations, until_stable=until_stable,
+            max_generations=max_generations, introductions=intros,
+            forest_settings={"n_trees": trees, "max_depth": depth},
+            physics=physics, support=SupportSettings(pose_index=pose_index) if support_plane else None,
+            seed=seed, iterations=iterations, attempts=attempts, evaluate_every=evaluate_every,
+            evaluate_grasps=evaluate_grasps, evaluate_attempts=evaluate_attempts,
+            evaluate_objects=_names(evaluate_objects),
+            stability=StabilityCriterion(stable_window, stable_fraction), **changes)
+    except InputError as exc:  # the dreaming constants, e.g. rho below beta: a wrong command line, as in dream
+        raise click.UsageError(str(exc)) from None
     if generations is None and not until_stable:
         # --rstar alone: R* on what the store has, no new generation
         settings = replace(settings, generations=0)

@@ -246,11 +246,12 @@ class EvolveSettings:
 def settings_for_preset(preset: str, **changes) -> EvolveSettings:
     """Settings of a named preset (``balanced-random`` gets its random |M_E|), with ``changes``.
 
-    ``n_samples``, ``beta``, ``rho`` and ``sigma`` among the changes replace the preset's
-    dreaming constants (None: keep the preset's).
+    ``n_samples``, ``beta``, ``rho``, ``sigma`` and ``m_max`` among the changes replace the
+    preset's dreaming constants (None: keep the preset's).
     """
     params = preset_params(preset)
-    constants = {name: changes.pop(name) for name in ("n_samples", "beta", "rho", "sigma") if name in changes}
+    constants = {name: changes.pop(name) for name in ("n_samples", "beta", "rho", "sigma", "m_max")
+                 if name in changes}
     constants = {name: value for name, value in constants.items() if value is not None}
     if constants:
         params = params.with_(**constants)
