@@ -382,3 +382,18 @@ def test_a_lazy_module_imports_at_its_first_attribute():
     assert "not imported yet" in repr(lazy)
     assert lazy.dumps([1]) == "[1]"
     assert "imported" in repr(lazy) and "not" not in repr(lazy)
+
+
+def test_lint_checks_every_module_of_the_package():
+    """``make lint``'s ruff checks every module of gmctl (an exclude written "store" once skipped
+    the whole of gmctl/store as well as the store folder at the root)."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-m", "ruff", "check", "--show-files", "gmctl"], cwd=PACKAGE.parent,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    listed = {Path(line.strip()).resolve() for line in done.stdout.splitlines() if line.strip().endswith(".py")}
+    modules = {path.resolve() for path in PACKAGE.rglob("*.py")}
+    assert PACKAGE / "store" / "h5io.py" in modules
+    assert modules - listed == set()

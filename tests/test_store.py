@@ -313,6 +313,42 @@ def test_verify_catches_flipped_bytes(tmp_path):
     validate(report.to_record())
 
 
+def test_a_file_is_hashed_once_per_process_and_damage_in_place_is_still_caught(tmp_path, monkeypatch):
+    """A reader recomputes a file's digest the first time only; a write to the file in place
+    (its ctime changes) or a new file under its name is hashed again; ``verify`` always hashes."""
+    import gmctl.store.h5io as h5io
+
+    rng = np.random.default_rng(7)
+    store = Store(tmp_path)
+    write_chain(store, rng, 3)
+    hashed = []
+    real = h5io.content_digest
+    monkeypatch.setattr(h5io, "content_digest", lambda h5: hashed.append(os.path.basename(h5.filename)) or real(h5))
+    batches = store.experience_batches()
+    store.load_experiences()
+    store.load_experiences()
+    store.load_generation(2, eager=True)
+    store.load_generation(2, eager=True)
+    assert sorted(hashed) == sorted([f"{name}.h5" for name in batches] + ["gen-000002.h5"])
+    path = tmp_path / "generations" / "gen-000002.h5"
+    before = os.stat(path).st_ctime_ns
+    flip_dataset_bytes(path, "manifold/samples")
+    assert os.stat(path).st_ctime_ns != before  # what tells the reader the file changed
+    with pytest.raises(StoreError, match="fails its checksum"):
+        store.load_generation(2, eager=True)
+    assert not verify_store(tmp_path).sound
+    hashed.clear()
+    store.load_experiences()
+    assert hashed == []
+    # the same bytes as a new file (a writer renames a new file over the old): hashed again
+    batch = tmp_path / "experiences" / f"{batches[0]}.h5"
+    copy = tmp_path / "copy.h5"
+    copy.write_bytes(batch.read_bytes())
+    os.replace(copy, batch)
+    store.load_experiences()
+    assert hashed == [batch.name]
+
+
 def test_verify_catches_a_truncated_file(tmp_path):
     rng = np.random.default_rng(6)
     store = Store(tmp_path)

@@ -20,9 +20,16 @@ import h5py
 
 from gmctl.errors import InputError, StoreError
 from gmctl.store.atomic import write_h5_atomic
-from gmctl.store.h5io import attr_json, attr_str, content_digest, dumps_attr, open_checked, read_arrays, \
-    stamp, write_arrays
-from gmctl.store.layout import CACHE_KEY, CACHE_SCHEMA, CHECKSUM_ATTRIBUTE
+from gmctl.store.h5io import (
+    attr_json,
+    attr_str,
+    dumps_attr,
+    open_checked,
+    read_arrays,
+    stamp,
+    write_arrays,
+)
+from gmctl.store.layout import CACHE_KEY, CACHE_SCHEMA
 
 log = logging.getLogger(__name__)
 
@@ -61,9 +68,7 @@ def read_cache(path: Path, key: str) -> CacheEntry | None:
     if not path.is_file():
         return None
     try:
-        with open_checked(path, CACHE_SCHEMA) as h5:
-            if attr_str(h5, CHECKSUM_ATTRIBUTE, path) != content_digest(h5):
-                raise StoreError(f"{path}: checksum mismatch")
+        with open_checked(path, CACHE_SCHEMA, verify=True) as h5:
             if attr_str(h5, "key", path) != key:
                 raise StoreError(f"{path}: written for another key")
             return CacheEntry(read_arrays(h5["arrays"]), attr_json(h5, "meta", path))

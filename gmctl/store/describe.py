@@ -6,10 +6,9 @@ layout; ``gmctl store describe`` prints it for a real store.
 
 from __future__ import annotations
 
-from typing import Any
-
 import math
 from pathlib import Path
+from typing import Any
 
 import h5py
 import numpy as np

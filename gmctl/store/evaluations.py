@@ -10,15 +10,13 @@ are JSON (``records`` attribute); ``settings`` says how they were made.
 
 from __future__ import annotations
 
-from typing import Callable
-
-import h5py
-
 import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
+import h5py
 import numpy as np
 
 from gmctl.errors import InputError

@@ -7,15 +7,14 @@ unique name (UTC time, pid, random suffix), so any number of ``gmctl execute`` o
 
 from __future__ import annotations
 
-from typing import Any, Callable
-import h5py
-
 import os
 import secrets
 import socket
 from dataclasses import dataclass, fields
 from datetime import datetime, timezone
+from typing import Any, Callable
 
+import h5py
 import numpy as np
 
 from gmctl.errors import InputError
@@ -163,7 +162,7 @@ class Experiences(ExperienceBatch):
                 columns[f.name] = np.concatenate(parts, axis=0)
             else:
                 columns[f.name] = _EMPTY[f.name]()
-        label = np.array([name for b, name in zip(batches, names) for _ in range(len(b))], dtype=str) \
+        label = np.array([name for b, name in zip(batches, names, strict=True) for _ in range(len(b))], dtype=str) \
             if batches else np.zeros(0, dtype=str)
         return cls(batch=label.astype(str), **columns)
 
@@ -180,7 +179,7 @@ class Experiences(ExperienceBatch):
         recorded twice, e.g. by running the same ``plan | execute`` twice).
         """
         joints = np.round(np.asarray(self.joints, dtype=np.float64), 9) + 0.0  # -0.0 and 0.0 alike
-        return [(str(h), row.tobytes()) for h, row in zip(self.mesh_hash, joints)]
+        return [(str(h), row.tobytes()) for h, row in zip(self.mesh_hash, joints, strict=True)]
 
     def first_occurrences(self, seen: "Experiences | None" = None) -> np.ndarray:
         """bool (n,): rows that repeat neither an earlier row nor a row of ``seen``."""

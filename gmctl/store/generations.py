@@ -8,17 +8,25 @@ the held-out configurations, the statistics of the dream that made it, and its l
 
 from __future__ import annotations
 
-from typing import Any, Callable
-import h5py
-
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Callable
 
+import h5py
 import numpy as np
 
 from gmctl.errors import InputError
-from gmctl.store.h5io import (attr_int, attr_json, attr_str, dumps_attr, open_checked, read_arrays,
-                              read_dataset, stamp, write_arrays)
+from gmctl.store.h5io import (
+    attr_int,
+    attr_json,
+    attr_str,
+    dumps_attr,
+    open_checked,
+    read_arrays,
+    read_dataset,
+    stamp,
+    write_arrays,
+)
 from gmctl.store.layout import CHECKSUM_ATTRIBUTE, GENERATION_SCHEMA
 
 N_JOINTS = 7
@@ -109,7 +117,7 @@ class GenerationData:
 
 def _float_array(value: Any, shape: Any, what: str) -> np.ndarray:
     array = np.asarray(value, dtype=np.float64)
-    if array.ndim != len(shape) or any(s is not None and a != s for a, s in zip(array.shape, shape)):
+    if array.ndim != len(shape) or any(s is not None and a != s for a, s in zip(array.shape, shape, strict=True)):
         wanted = "(" + ", ".join("n" if s is None else str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
         raise InputError(f"generation data: {what} has shape {array.shape}, expected {wanted}")
     return array

@@ -9,8 +9,6 @@ and what to do, and turns low-level read failures inside its block into the same
 
 from __future__ import annotations
 
-from typing import Any, Iterator
-
 import hashlib
 import json
 import math
@@ -18,6 +16,7 @@ import os
 from contextlib import contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import Any, Iterator
 
 import h5py
 import numpy as np
@@ -228,14 +227,39 @@ def check_schema(h5: h5py.File, path: str | os.PathLike, expected: str | None) -
     return schema
 
 
+#: The files whose digest this process has recomputed and found right, each as its bytes on disk
+#: (device, inode, size, mtime and ctime of the open file: any write to it changes its ctime) with
+#: the digest it records. Store files are never changed in place (a writer renames a new file over
+#: the old), so a file read again is not hashed again; ``gmctl store verify`` always hashes.
+_VERIFIED: dict[tuple, None] = {}
+_VERIFIED_MAX = 4096
+
+
+def _disk_identity(h5: h5py.File) -> tuple | None:
+    """What identifies the open file's bytes on disk, or None if its driver has no descriptor."""
+    try:
+        info = os.fstat(h5.id.get_vfd_handle())
+    except (OSError, TypeError, ValueError, NotImplementedError):
+        return None
+    return (info.st_dev, info.st_ino, info.st_size, info.st_mtime_ns, info.st_ctime_ns)
+
+
 def check_digest(h5: h5py.File, path: str | os.PathLike) -> None:
-    """Recompute the file's content digest; a mismatch is damage (``StoreError``)."""
+    """Recompute the file's content digest (once per process and file); a mismatch is damage (``StoreError``)."""
     recorded = h5.attrs.get(CHECKSUM_ATTRIBUTE)
     if isinstance(recorded, bytes):
         recorded = recorded.decode("utf-8", "replace")
+    identity = _disk_identity(h5)
+    key = None if identity is None or not recorded else (*identity, str(recorded))
+    if key is not None and key in _VERIFIED:
+        return
     if not recorded or content_digest(h5) != str(recorded):
         raise StoreError(f"{path} fails its checksum (content_sha256): the file is damaged; "
                          "run gmctl store verify, then restore it or move it out of the store")
+    if key is not None:
+        if len(_VERIFIED) >= _VERIFIED_MAX:
+            _VERIFIED.pop(next(iter(_VERIFIED)))  # the oldest
+        _VERIFIED[key] = None
 
 
 @contextmanager

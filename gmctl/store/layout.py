@@ -16,7 +16,6 @@ Every file carries the attributes of :data:`COMMON_ATTRIBUTES`.
 from __future__ import annotations
 
 import os
-
 import re
 from pathlib import Path
 

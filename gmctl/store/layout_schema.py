@@ -10,20 +10,30 @@ Regenerate it with::
 
 from __future__ import annotations
 
-from typing import Any, cast
-
 import argparse
 import json
 import re
 import sys
 from pathlib import Path
+from typing import Any, cast
 
 from gmctl.schemas import schema_path
 from gmctl.store.atomic import TEMP_PREFIX
-from gmctl.store.layout import (ATTRIBUTE_CONSTRAINTS, ATTRIBUTE_DESCRIPTIONS, COMMON_ATTRIBUTE_PATTERNS,
-                                COMMON_ATTRIBUTES, DATASET_DESCRIPTIONS, DATASETS_NOTES, EXPECTED,
-                                FILE_DESCRIPTIONS, FILE_NAME_PATTERNS, FOLDER_OF, FOLDERS, LOCK_NAME,
-                                SIZE_MEANINGS)
+from gmctl.store.layout import (
+    ATTRIBUTE_CONSTRAINTS,
+    ATTRIBUTE_DESCRIPTIONS,
+    COMMON_ATTRIBUTE_PATTERNS,
+    COMMON_ATTRIBUTES,
+    DATASET_DESCRIPTIONS,
+    DATASETS_NOTES,
+    EXPECTED,
+    FILE_DESCRIPTIONS,
+    FILE_NAME_PATTERNS,
+    FOLDER_OF,
+    FOLDERS,
+    LOCK_NAME,
+    SIZE_MEANINGS,
+)
 
 #: The versioned name of the layout document (what ``gmctl store describe`` prints).
 STORE_SCHEMA = "gmctl.store/1"

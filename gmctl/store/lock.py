@@ -8,8 +8,6 @@ releases a flock when its process dies, so a killed ``gmctl dream`` never leaves
 
 from __future__ import annotations
 
-from typing import Any
-
 import errno
 import fcntl
 import json
@@ -19,6 +17,7 @@ import stat
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from gmctl.errors import InputError, LockedError, StoreError
 from gmctl.store.h5io import utc_now

@@ -6,17 +6,14 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable
 
 import h5py
-
-from dataclasses import dataclass
-from pathlib import Path
-
 import numpy as np
 
-from gmctl.store.h5io import (attr_int, attr_json, attr_str, dumps_attr, open_checked, read_arrays,
-                              stamp, write_arrays)
+from gmctl.store.h5io import attr_int, attr_json, attr_str, dumps_attr, open_checked, read_arrays, stamp, write_arrays
 from gmctl.store.layout import CHECKSUM_ATTRIBUTE, RSTAR_SCHEMA
 
 

@@ -11,9 +11,9 @@ from __future__ import annotations
 import logging
 import os
 import re
-from typing import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Callable, Iterator
 
 from gmctl.errors import InputError, StoreError
 from gmctl.store.atomic import write_h5_atomic
@@ -21,9 +21,21 @@ from gmctl.store.cache import CacheEntry, SharedCache, check_key, fill_cache, re
 from gmctl.store.evaluations import EvaluationFile, evaluation_file_name, fill_evaluation, read_evaluation
 from gmctl.store.experiences import ExperienceBatch, Experiences, fill_batch, new_batch_name, read_batch
 from gmctl.store.generations import Generation, GenerationData, GenerationInfo, fill_generation, read_info
-from gmctl.store.layout import (BATCH_NAME, CACHE_DIR, EVALUATION_NAME, EVALUATIONS_DIR, EXPERIENCES_DIR,
-                                GENERATION_NAME, GENERATIONS_DIR, LOCK_NAME, RSTAR_DIR, RSTAR_NAME,
-                                generation_file_name, is_temporary, rstar_file_name)
+from gmctl.store.layout import (
+    BATCH_NAME,
+    CACHE_DIR,
+    EVALUATION_NAME,
+    EVALUATIONS_DIR,
+    EXPERIENCES_DIR,
+    GENERATION_NAME,
+    GENERATIONS_DIR,
+    LOCK_NAME,
+    RSTAR_DIR,
+    RSTAR_NAME,
+    generation_file_name,
+    is_temporary,
+    rstar_file_name,
+)
 from gmctl.store.lock import WriterLock
 from gmctl.store.rstar import RStarModel, fill_rstar, read_rstar
 from gmctl.store.verify import VerifyReport, verify_store

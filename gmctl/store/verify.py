@@ -9,21 +9,38 @@ damaged cache files are warnings (the cache is rebuilt on demand); everything el
 
 from __future__ import annotations
 
-from typing import Any, Callable, cast
 import os
 import re
-
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any, Callable, cast
 
 import h5py
 
 from gmctl.errors import StoreError
 from gmctl.store.h5io import attr_int, attr_str, content_digest, loads_attr, open_checked
-from gmctl.store.layout import (BATCH_NAME, CACHE_DIR, CACHE_SCHEMA, CHECKSUM_ATTRIBUTE, COMMON_ATTRIBUTES,
-                                EVALUATION_NAME, EVALUATIONS_DIR, EVALUATIONS_SCHEMA, EXPECTED,
-                                EXPERIENCE_SOURCES, EXPERIENCES_DIR, EXPERIENCES_SCHEMA, GENERATION_NAME, GENERATION_SCHEMA, GENERATIONS_DIR, RSTAR_DIR, RSTAR_NAME,
-                                RSTAR_SCHEMA, is_temporary, require_store_folder)
+from gmctl.store.layout import (
+    BATCH_NAME,
+    CACHE_DIR,
+    CACHE_SCHEMA,
+    CHECKSUM_ATTRIBUTE,
+    COMMON_ATTRIBUTES,
+    EVALUATION_NAME,
+    EVALUATIONS_DIR,
+    EVALUATIONS_SCHEMA,
+    EXPECTED,
+    EXPERIENCE_SOURCES,
+    EXPERIENCES_DIR,
+    EXPERIENCES_SCHEMA,
+    GENERATION_NAME,
+    GENERATION_SCHEMA,
+    GENERATIONS_DIR,
+    RSTAR_DIR,
+    RSTAR_NAME,
+    RSTAR_SCHEMA,
+    is_temporary,
+    require_store_folder,
+)
 
 ERROR = "error"
 WARNING = "warning"
@@ -150,7 +167,7 @@ class _Checker:
             if len(ds.shape) != len(shape):
                 self.add(severity, path, f"dataset {name} has shape {ds.shape}, expected {_shape_text(shape)}")
                 continue
-            for actual, wanted in zip(ds.shape, shape):
+            for actual, wanted in zip(ds.shape, shape, strict=True):
                 if isinstance(wanted, int) and actual != wanted:
                     self.add(severity, path, f"dataset {name} has shape {ds.shape}, expected {_shape_text(shape)}")
                     break
