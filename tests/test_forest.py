@@ -52,7 +52,9 @@ def test_density_integrates_to_one_over_the_output(forest, x):
                           @ forest.leaf_precision_factor_[leaves[0]])
     spread = np.sqrt(np.max(sigma[:, [0, 1], [0, 1]] * scales[0][:, None]))
     low, high = means[0].min(axis=0) - 8 * spread, means[0].max(axis=0) + 8 * spread
-    axes = [np.linspace(low[i], high[i], 500) for i in range(2)]
+    # 200 points an axis: steps of about a tenth of the spread, where the Riemann sum of these
+    # Gaussians is 1 to 1e-13 (as with 500)
+    axes = [np.linspace(low[i], high[i], 200) for i in range(2)]
     grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 2)
     density = np.exp(forest.log_density(np.repeat(x, len(grid), axis=0), grid))
     cell = (axes[0][1] - axes[0][0]) * (axes[1][1] - axes[1][0])
