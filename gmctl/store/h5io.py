@@ -239,7 +239,7 @@ def _disk_identity(h5: h5py.File) -> tuple | None:
     """What identifies the open file's bytes on disk, or None if its driver has no descriptor."""
     try:
         info = os.fstat(h5.id.get_vfd_handle())
-    except (OSError, TypeError, ValueError, NotImplementedError):
+    except (OSError, TypeError, ValueError, RuntimeError, NotImplementedError):
         return None
     return (info.st_dev, info.st_ino, info.st_size, info.st_mtime_ns, info.st_ctime_ns)
 
