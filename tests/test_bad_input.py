@@ -68,6 +68,8 @@ def test_execute_checks_a_record_against_the_schema_it_names(cli, tmp_path, box_
     (["evolve", "--generations", "1", "--sigma", "0"], "--sigma"),
     (["evolve", "--generations", "1", "--rho", "0.01", "--beta", "0.02"], "rho"),
     (["evolve", "--generations", "1", "--m-max", "0"], "--m-max"),
+    (["evolve", "--generations", "1", "--stable-fraction", "nan"], "--stable-fraction"),
+    (["evolve", "--generations", "1", "--stable-fraction", "1"], "--stable-fraction"),
     (["dream", "--seed", str(2**70)], "--seed"),
     (["plan", "--object", "box", "--seed", str(2**70)], "--seed"),
     (["execute", "--min-quality", "nan"], "--min-quality"),

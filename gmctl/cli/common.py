@@ -61,15 +61,16 @@ MAX_INT64 = 2**63 - 1
 
 
 class FiniteFloat(click.ParamType):
-    """A float that is finite and within ``[low, high]`` (open at ``low`` with ``low_open``).
+    """A float that is finite and within ``[low, high]`` (open at an end with ``low_open``, ``high_open``).
 
     click's FloatRange lets NaN through (every comparison with NaN is false); this does not.
     """
 
     name = "number"
 
-    def __init__(self, low: float | None = None, high: float | None = None, low_open: bool = False):
-        self.low, self.high, self.low_open = low, high, low_open
+    def __init__(self, low: float | None = None, high: float | None = None, low_open: bool = False,
+                 high_open: bool = False):
+        self.low, self.high, self.low_open, self.high_open = low, high, low_open, high_open
 
     def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> float:
         try:
@@ -80,8 +81,8 @@ class FiniteFloat(click.ParamType):
             self.fail(f"{value!r} is not a finite number", param, ctx)
         if self.low is not None and (number < self.low or (self.low_open and number == self.low)):
             self.fail(f"{value} must be {'>' if self.low_open else '>='} {self.low:g}", param, ctx)
-        if self.high is not None and number > self.high:
-            self.fail(f"{value} must be <= {self.high:g}", param, ctx)
+        if self.high is not None and (number > self.high or (self.high_open and number == self.high)):
+            self.fail(f"{value} must be {'<' if self.high_open else '<='} {self.high:g}", param, ctx)
         return number
 
 

@@ -98,9 +98,9 @@ def _progress_bar(total: int | None) -> Iterator[tuple[Callable, Callable]]:
               help="Evaluated objects (the training and introduced ones are added).")
 @click.option("--stable-window", type=click.IntRange(min=1), default=StabilityCriterion.window, show_default=True,
               help="Stability: generations averaged.")
-@click.option("--stable-fraction", type=click.FloatRange(min=0, max=1, min_open=True, max_open=True),
+@click.option("--stable-fraction", type=FiniteFloat(low=0, high=1, low_open=True, high_open=True),
               default=StabilityCriterion.fraction, show_default=True,
-              help="Stability: their mean |S_n| per experience below this share of the phase's first.")
+              help="Stability: their mean |S_n| per experience below this share (between 0 and 1) of the phase's first.")
 @click.option("--rstar", is_flag=True,
               help="At the end: train R*, compare it with R (Fig. 9) and try its grasps in physics (P.5).")
 @click.option("--rstar-grasps", type=click.IntRange(min=1), default=100, show_default=True,
