@@ -78,7 +78,7 @@ def test_plan_execute_dream_is_one_evolution_step(small_store_template, tmp_path
     assert [o.to_record() for o in recorded.outcomes] == [o.to_record() for o in judged.outcomes]
     assert recorded.successes > 0   # seed 0 on this store: some grasps hold (a dream needs experiences)
     assert Store(store).pending_batches() == [recorded.batch]
-    dreamt = dream_store(store, DreamSettings(changes=(("n_samples", 3000),), trees=3, depth=6))
+    dreamt = dream_store(store, DreamSettings(changes=(("n_samples", 3000), ("m_max", 4)), trees=3, depth=6))
     assert dreamt.summary is not None and dreamt.record["generation"] == 1
     assert dreamt.record["experiences"] == recorded.successes
     validate(dreamt.record)
