@@ -227,7 +227,6 @@ class Generation:
     def __init__(self, info: GenerationInfo, eager: bool = False):
         self.info = info
         self._cache: dict = {}
-        self._verified = False
         if eager:
             self.load()
 
@@ -244,18 +243,17 @@ class Generation:
 
     def load(self) -> "Generation":
         """Read every array into memory (after checking the file's checksum); returns self."""
-        with open_checked(self.path, GENERATION_SCHEMA, verify=not self._verified) as h5:
+        with open_checked(self.path, GENERATION_SCHEMA, verify=True) as h5:
             for name, read in _READERS.items():
                 self._cache[name] = read(h5)
-        self._verified = True
         return self
 
     def _get(self, name: str) -> Any:
         if name not in self._cache:
-            # the first read checks the whole file's checksum: a damaged generation is never used
-            with open_checked(self.path, GENERATION_SCHEMA, verify=not self._verified) as h5:
+            # every read checks the whole file's checksum (hashed once per process, h5io.check_digest):
+            # a damaged generation is never used
+            with open_checked(self.path, GENERATION_SCHEMA, verify=True) as h5:
                 self._cache[name] = _READERS[name](h5)
-            self._verified = True
         return self._cache[name]
 
     @property
