@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Iterator
 
 import pytest
-from helpers import CliResult, run_cli, session_folder, shared_folder
+from helpers import CliResult, default_hierarchy, run_cli, session_folder, shared_folder
 
 if TYPE_CHECKING:   # for the annotations only: the fixtures import gmctl when first used
     import numpy as np
@@ -17,6 +17,7 @@ if TYPE_CHECKING:   # for the annotations only: the fixtures import gmctl when f
     from gmctl.objects import GraspObject
     from gmctl.planner.hfts import Hierarchy
     from gmctl.sim.decompose import ConvexParts
+    from gmctl.store import Store
 
 #: Modules whose tests take longest (make paper-quick end to end, the pty pipelines, the jug's
 #: decomposition, the wheel in a fresh venv, the manifold's experiments, the evolution loop,
@@ -88,11 +89,19 @@ def box() -> GraspObject:
 
 
 @pytest.fixture(scope="session")
-def box_tree(box: GraspObject) -> Hierarchy:
-    """The HFTS of the box with the default parameters."""
-    from gmctl.planner.hfts import build_hierarchy
+def hierarchy_store(tmp_path_factory: pytest.TempPathFactory, shared_cache: Path) -> Store:
+    """A store for the session's hierarchies with the default parameters, as a plan takes them:
+    from the shared cache when a worker or a gmctl command built them first, else built (0.6-0.9 s
+    each) and put there for the others."""
+    from gmctl.store import Store
 
-    return build_hierarchy(box)
+    return Store(tmp_path_factory.mktemp("hierarchies") / "store")
+
+
+@pytest.fixture(scope="session")
+def box_tree(box: GraspObject, hierarchy_store: Store) -> Hierarchy:
+    """The HFTS of the box with the default parameters."""
+    return default_hierarchy(box, hierarchy_store)
 
 
 @pytest.fixture(scope="session")

@@ -63,6 +63,14 @@ def assert_clean_error(result: CliResult, exit_code: int, *needles: str) -> None
         assert needle.lower() in result.stderr.lower(), (needle, result.stderr)
 
 
+def default_hierarchy(obj: Any, store: Any) -> Any:
+    """``obj``'s HFTS with the default parameters through ``store``'s cache (the session's
+    ``hierarchy_store`` fixture): read when a worker or a command built it first, else built."""
+    from gmctl.planner.hfts import load_or_build_hierarchy
+
+    return load_or_build_hierarchy(obj, cache=store)[0]
+
+
 def copy_small_store(template: Path, path: Path) -> Path:
     """A fresh copy of the bootstrapped template at ``path`` (what ``gmctl dream`` would write)."""
     shutil.copytree(template, path)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import networkx as nx
+import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "gmctl"
 
@@ -177,18 +178,24 @@ def module_graph(imports: list[Import]) -> nx.DiGraph:
     return graph
 
 
-def test_no_import_runs_upward_or_sideways():
-    problems = upward_imports(all_imports())
+@pytest.fixture(scope="module")
+def package_imports() -> list[Import]:
+    """The imports of gmctl's modules, parsed once for the three checks below (0.3 s a parse)."""
+    return all_imports()
+
+
+def test_no_import_runs_upward_or_sideways(package_imports):
+    problems = upward_imports(package_imports)
     assert not problems, "imports against the layers:\n" + "\n".join(problems)
 
 
-def test_no_function_level_import_outside_the_cli():
-    problems = function_level_imports(all_imports())
+def test_no_function_level_import_outside_the_cli(package_imports):
+    problems = function_level_imports(package_imports)
     assert not problems, "function-level imports (only gmctl/cli/ may import lazily):\n" + "\n".join(problems)
 
 
-def test_modules_import_each_other_without_cycles():
-    cycles = list(nx.simple_cycles(module_graph(all_imports())))
+def test_modules_import_each_other_without_cycles(package_imports):
+    cycles = list(nx.simple_cycles(module_graph(package_imports)))
     assert not cycles, "import cycles:\n" + "\n".join(" -> ".join(cycle + cycle[:1]) for cycle in cycles)
 
 
@@ -299,6 +306,7 @@ import threadpoolctl
 import gmctl.workflow.plan_many, gmctl.planner.plan, gmctl.manifold.dream
 from gmctl.planner import hfts
 before = "sklearn" in sys.modules
+joblib = "joblib" in sys.modules
 pools, split = [], hfts._split
 def spy(*args):
     if not pools:  # the first split: the limit is entered once for the whole build
@@ -307,7 +315,7 @@ def spy(*args):
 hfts._split = spy
 points = np.random.default_rng(0).normal(size=(300, 3))
 hfts.build_hierarchy_from_points(points, points / np.linalg.norm(points, axis=1)[:, None])
-print(json.dumps({"before": before, "after": "sklearn.cluster" in sys.modules, "pools": pools}))
+print(json.dumps({"before": before, "joblib": joblib, "after": "sklearn.cluster" in sys.modules, "pools": pools}))
 """
 
 
@@ -320,6 +328,7 @@ def test_planning_imports_scikit_learn_only_when_it_builds_a_hierarchy():
     """
     seen = run_probe(FIRST_HIERARCHY)
     assert (seen["before"], seen["after"]) == (False, True)
+    assert seen["joblib"] is False  # the forest grows trees in parallel only when asked (0.09 s)
     assert any(pool["user_api"] == "openmp" for pool in seen["pools"])  # scikit-learn's, loaded before the limit
     assert {pool["num_threads"] for pool in seen["pools"]} == {1}
 

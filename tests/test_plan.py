@@ -39,9 +39,10 @@ def objects():
 
 
 @pytest.fixture(scope="module")
-def planned(objects, forest):
-    """Three grasps per object with the forest (shared by the checks below)."""
-    return {name: list(plan_grasps(obj, forest, "forest", 3, seed=4, generation=0))
+def planned(objects, forest, hierarchy_store):
+    """Three grasps per object with the forest (shared by the checks below), their hierarchies
+    through the session's cache."""
+    return {name: list(plan_grasps(obj, forest, "forest", 3, seed=4, generation=0, cache=hierarchy_store))
             for name, obj in objects.items()}
 
 

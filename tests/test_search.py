@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from helpers import default_hierarchy
 
 from gmctl.errors import InputError, PlanningError
 from gmctl.grasp.code import contact_radius, grasp_code
 from gmctl.grasp.quality import contact_wrenches, ferrari_canny, ferrari_canny_batch, q1_upper_bound
 from gmctl.objects import load_object
-from gmctl.planner.hfts import HftsParams, build_hierarchy, build_hierarchy_from_points
+from gmctl.planner.hfts import HftsParams, build_hierarchy_from_points
 from gmctl.planner.search import DEFAULT_ALPHA, SearchSpace, search_grasp
 
 
@@ -191,10 +192,10 @@ class _DictCache:
 
 
 @pytest.fixture(scope="module")
-def rivella_and_tree():
-    """Rivella and its hierarchy with the default parameters (built once for the tests below)."""
+def rivella_and_tree(hierarchy_store):
+    """Rivella and its hierarchy with the default parameters (built once in the session)."""
     rivella = load_object("rivella")
-    return rivella, build_hierarchy(rivella)
+    return rivella, default_hierarchy(rivella, hierarchy_store)
 
 
 @pytest.mark.parametrize("name", ["rivella", "box"])

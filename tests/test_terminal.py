@@ -22,8 +22,15 @@ from test_dream import SMALL
 
 #: Fields that measure time: the only ones allowed to differ between two runs of one command.
 TIMING_FIELDS = {"time_s", "seconds", "timings", "timings_s", "created"}
-ENV = {**os.environ, "TERM": "xterm-256color", "COLUMNS": "100", "LINES": "40"}
-ENV.pop("GMCTL_DEBUG", None)
+
+
+def terminal_environment() -> dict[str, str]:
+    """The environment of a command run at the terminal, read when it starts: a copy made at import
+    missed the session's ``GMCTL_CACHE`` (set by a fixture after collection), so every store of
+    these tests built box's hierarchy again."""
+    env = {**os.environ, "TERM": "xterm-256color", "COLUMNS": "100", "LINES": "40"}
+    env.pop("GMCTL_DEBUG", None)
+    return env
 
 
 def _drain(master: int, procs, timeout: float = 300.0) -> bytes:
@@ -62,7 +69,7 @@ def at_terminal(commands, stdout_path, stdin_path=None):
             procs.append(subprocess.Popen(
                 [sys.executable, "-m", "gmctl", *map(str, args)],
                 stdin=stdin if position == 0 else procs[-1].stdout,
-                stdout=out if last else subprocess.PIPE, stderr=slave, env=ENV))
+                stdout=out if last else subprocess.PIPE, stderr=slave, env=terminal_environment()))
             if position:
                 procs[-2].stdout.close()  # the next stage owns it now
     os.close(slave)

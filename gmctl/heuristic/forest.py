@@ -42,12 +42,15 @@ from typing import Any, Mapping
 
 import numpy as np
 import numpy.typing as npt
-from joblib import Parallel, delayed  # scikit-learn's dependency
 
 from gmctl.errors import InputError, InsufficientDataError
 from gmctl.heuristic import forest_kernel
 from gmctl.heuristic.base import Heuristic, check_inputs, check_training_data, require_arrays
 from gmctl.heuristic.forest_tree import concatenate_trees, fit_tree, tree_seeds, whitening
+from gmctl.lazy import LazyModule
+
+#: scikit-learn's dependency, for n_jobs > 1 only: 0.09 s of every planning process's start-up
+_joblib = LazyModule("joblib")
 
 #: Queries are evaluated in chunks of this many rows to bound memory.
 PREDICT_CHUNK = 4096
@@ -213,7 +216,7 @@ class ProbabilisticForest(Heuristic):
         if int(self.n_jobs) == 1 or len(jobs) == 1:
             trees = [fit_tree(*job) for job in jobs]
         else:
-            trees = Parallel(n_jobs=int(self.n_jobs))(delayed(fit_tree)(*job) for job in jobs)
+            trees = _joblib.Parallel(n_jobs=int(self.n_jobs))(_joblib.delayed(fit_tree)(*job) for job in jobs)
 
         self._set_fitted(
             concatenate_trees(trees),
