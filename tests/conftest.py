@@ -25,8 +25,10 @@ if TYPE_CHECKING:   # for the annotations only: the fixtures import gmctl when f
 #: test, whose --no-loadscope-reorder keeps this order) the other worker meanwhile takes the many
 #: short modules, instead of one long module starting last while the other worker idles.
 #: test_decompose.py early: it decomposes the jug for the whole session (``jug_parts_store``),
-#: which test_cli_support.py would otherwise wait for.
-LONGEST_FIRST = ("test_paper.py", "test_terminal.py", "test_decompose.py", "test_packaging.py", "test_manifold.py",
+#: which test_cli_support.py would otherwise wait for; and before test_terminal.py, whose first
+#: plans need box's hierarchy and Q1 table: by then test_paper.py's first generation has put them
+#: in the session's cache (``shared_cache``), instead of both workers computing them at once.
+LONGEST_FIRST = ("test_paper.py", "test_decompose.py", "test_terminal.py", "test_packaging.py", "test_manifold.py",
                  "test_evolve.py", "test_evaluate.py", "test_region.py", "test_dream.py", "test_search.py",
                  "test_plan.py")
 

@@ -414,7 +414,8 @@ def load_or_build_hierarchy(obj: GraspObject, params: HftsParams = HftsParams(),
     cache : object with ``cache_get(key)`` and ``cache_put(key, arrays, meta)``, optional
         Usually a ``gmctl.store.Store``. ``cache_get`` returns None on a miss, else the arrays
         (a dict, optionally with a ``meta`` attribute) or a pair ``(arrays, meta)``. On a miss
-        the hierarchy is built, or taken from the few this process built last (``_BUILT``).
+        the hierarchy is built, or taken from the few this process built or read last
+        (``_BUILT``); what a hit reads is remembered there too.
     keep, keep_key : callable, str, optional
         The point filter of :func:`build_hierarchy` and a text naming it in the cache key.
 
@@ -429,21 +430,32 @@ def load_or_build_hierarchy(obj: GraspObject, params: HftsParams = HftsParams(),
     if found is not None:
         arrays, meta = found if isinstance(found, tuple) else (found, getattr(found, "meta", {}))
         try:
-            return Hierarchy.from_arrays(arrays, meta), True
+            tree = Hierarchy.from_arrays(arrays, meta)
         except InputError:
             pass  # a damaged or foreign entry: rebuild and overwrite it
+        else:
+            _remember(key, tree)
+            return tree, True
     tree = _recently_built(key, obj, params, keep)
     if cache is not None:
         cache.cache_put(key, tree.to_arrays(), dict(tree.meta))
     return tree, False
 
 
-#: Hierarchies this process built, by key, newest last: a process that plans on the same object
-#: with several stores or without one (``gmctl report``'s evaluation, a test session, a
-#: notebook) builds each once. A hierarchy is a fixed function of its key. At about 90 KB each
-#: (rivella: 992 nodes), 32 are kept: with 8 a session of regions and supports rebuilt box's.
+#: Hierarchies this process built or read from a cache, by key, newest last: a process that plans
+#: on the same object with several stores or without one (``gmctl report``'s evaluation, a test
+#: session, a notebook) builds each once. A hierarchy is a fixed function of its key, and a cache
+#: entry is checked (checksum, key) before it is read. At about 90 KB each (rivella: 992 nodes),
+#: 32 are kept: with 8 a session of regions and supports rebuilt box's.
 _BUILT: "OrderedDict[str, Hierarchy]" = OrderedDict()
 _BUILT_MAX = 32
+
+
+def _remember(key: str, tree: Hierarchy) -> None:
+    _BUILT[key] = tree
+    _BUILT.move_to_end(key)
+    while len(_BUILT) > _BUILT_MAX:
+        _BUILT.popitem(last=False)
 
 
 def _recently_built(key: str, obj: GraspObject, params: HftsParams,
@@ -451,8 +463,5 @@ def _recently_built(key: str, obj: GraspObject, params: HftsParams,
     tree = _BUILT.get(key)  # the key names the point filter too
     if tree is None:
         tree = build_hierarchy(obj, params, keep)
-        _BUILT[key] = tree
-        while len(_BUILT) > _BUILT_MAX:
-            _BUILT.popitem(last=False)
-    _BUILT.move_to_end(key)
+    _remember(key, tree)
     return tree
