@@ -10,7 +10,14 @@ from helpers import assert_clean_error, copy_small_store, run_cli
 
 from gmctl.errors import EXIT_FAILURE, EXIT_USAGE, InputError, UsageError
 from gmctl.objects import load_object
-from gmctl.planner.hfts import HftsParams, build_hierarchy, hierarchy_key, object_surface_points, smooth_mask
+from gmctl.planner.hfts import (
+    HftsParams,
+    build_hierarchy,
+    hierarchy_key,
+    load_or_build_hierarchy,
+    object_surface_points,
+    smooth_mask,
+)
 from gmctl.planner.plan import plan_grasps
 from gmctl.planner.region import (
     ContactRegion,
@@ -143,7 +150,9 @@ def test_the_search_of_a_region_never_leaves_it_for_a_better_gamma(forest):
     box = load_object("box")
     region = ContactRegion(low=BOX_TOP.low, high=BOX_TOP.high, fingers="any")
     params, keep, key = restrict_hierarchy(box, region)
-    tree = build_hierarchy(box, params, keep)
+    # the planner's tree of this region (test_any_or_one_fingers_contact_lies_in_the_region[any]
+    # built it in this process)
+    tree, _ = load_or_build_hierarchy(box, params, keep=keep, keep_key=key)
     space = region_search_space(tree, box, forest, "forest", region)
     assert isinstance(space, RegionSearchSpace)
     top = space.start_nodes
