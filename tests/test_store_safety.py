@@ -7,6 +7,7 @@ fails, and layouts broken by a file, folder or link where gmctl expects somethin
 from __future__ import annotations
 
 import os
+import shutil
 
 import h5py
 import pytest
@@ -115,6 +116,27 @@ def test_a_generation_is_checked_once_then_read_from_memory(dreamt_store):
     assert generation.samples is samples
     with pytest.raises(StoreError, match="checksum"):
         _ = Store(dreamt_store).latest_generation().holdout   # reading the holdout checks the file
+
+
+def test_a_damaged_evaluation_is_never_read(cli, dreamt_store, tmp_path):
+    """An evaluation's records feed Fig. 7-9 and tell ``evolve`` what it need not evaluate again:
+    a file whose records were changed in place fails its checksum wherever it is read."""
+    store = Store(dreamt_store)
+    settings = {"grasps": 1, "seed": 0}
+    path = store.write_evaluation("epsilon", 0, settings, [{"object": {"name": "box"}, "error_before_m": 0.01}])
+    assert store.find_evaluation("epsilon", 0, settings).records[0]["error_before_m"] == 0.01
+    with h5py.File(path, "r+") as h5:  # a better epsilon, written over the recorded one
+        h5.attrs["records"] = h5.attrs["records"].replace("0.01", "0.001")
+    for read in (lambda: Store(dreamt_store).evaluations("epsilon"),
+                 lambda: Store(dreamt_store).find_evaluation("epsilon", 0, settings)):
+        with pytest.raises(StoreError, match="checksum"):
+            read()
+    stores = tmp_path / "stores"
+    stores.mkdir()
+    shutil.copytree(dreamt_store, stores / "balanced")
+    result = cli(["report", "--paper", tmp_path / "out", "--stores", stores])
+    assert_clean_error(result, EXIT_STORE, path.name, "checksum", "gmctl store verify")
+    assert not (tmp_path / "out").exists()
 
 
 # ---------------------------------------------------------------- broken layouts, before any work

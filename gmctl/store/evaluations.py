@@ -77,8 +77,9 @@ def fill_evaluation(kind: str, generation: int, settings: dict, records: list) -
 
 
 def read_evaluation(path: Path) -> EvaluationFile:
-    """Read an evaluation file (refuses foreign or unknown files)."""
-    with open_checked(path, EVALUATIONS_SCHEMA) as h5:
+    """Read an evaluation file (refuses foreign or unknown files, and damaged ones: its checksum
+    is checked first, as a generation's, for its records feed the paper's figures)."""
+    with open_checked(path, EVALUATIONS_SCHEMA, verify=True) as h5:
         return EvaluationFile(kind=attr_str(h5, "kind", path), generation=attr_int(h5, "generation", path),
                               settings=attr_json(h5, "settings", path), records=list(attr_json(h5, "records", path)),
                               path=Path(path), created=attr_str(h5, "created", path))
