@@ -197,9 +197,12 @@ def test_a_second_store_takes_the_hierarchy_from_the_shared_cache(tmp_path, box,
         np.testing.assert_array_equal(getattr(first, name), getattr(second, name))
     key = hierarchy_key(box.mesh_hash, params)
     assert (tmp_path / "b" / "cache" / f"{key}.h5").is_file()  # the store keeps its own copy
-    # a process that read it remembers it: no build for a store without it, or with no store
+    # a process that read it remembers it: no build with no store, or for a store without it
+    # (which gets its copy)
     assert load_or_build_hierarchy(box, params, None)[0] is second
     monkeypatch.delenv("GMCTL_CACHE")
+    third, hit = load_or_build_hierarchy(box, params, Store(tmp_path / "d"))
+    assert third is second and not hit and (tmp_path / "d" / "cache" / f"{key}.h5").is_file()
     monkeypatch.setattr(hfts, "_BUILT", OrderedDict())
     with pytest.raises(AssertionError, match="built again"):
         load_or_build_hierarchy(box, params, Store(tmp_path / "c"))  # nothing shared without it
