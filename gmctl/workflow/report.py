@@ -109,7 +109,7 @@ def evaluate_report(store: Store, rows: list[dict], evidence: dict, settings: Re
         for g in chosen:
             kinds = ("forest", "kdtree", "rstar") if rstar and g == chosen[-1] else ("forest", "kdtree")
             records += _evaluate.evaluate_generation(store, g, loaded, grasps, seed, kinds, evaluator=evaluator,
-                                           progress=advance)
+                                                     progress=advance)
     if chosen:
         hooks.info(f"{evaluator.planned + evaluator.cached} evaluations ({evaluator.cached} from the cache, "
                    f"{evaluator.planned} planned, {grasps} grasps each)")
