@@ -203,6 +203,60 @@ def test_the_clearance_constraints_are_the_tangent_planes_where_the_links_touch(
     assert len(points) >= len(found)
 
 
+
+def _clearance_rows_one_by_one(scene, joints, pose, touching, margin=realise.REPAIR_MARGIN):
+    """The clearance constraints computed point by point (the rule of ``clearance_constraints``'s
+    docstring, as it was written before it was vectorised): (links, fractions, palm points,
+    object points, normals, offsets)."""
+    rotation, translation = pose[:3, :3], pose[:3, 3]
+    axes = realise.link_segments(joints) @ rotation.T + translation
+    names = tuple(n for n in scene.link_names if n not in scene.fingertip_links or n in touching)
+    rows = []
+    for name, on_hand, on_object, normal, _ in scene.link_closest_points(names, margin):
+        required = margin - tolerances.FINGERTIP_PENETRATION_TOL if name in scene.fingertip_links else margin
+        if name in realise.LINK_NAMES:
+            link = realise.LINK_NAMES.index(name)
+            start, end = axes[link]
+            fraction = float(np.clip((on_hand - start) @ (end - start) / ((end - start) @ (end - start)), 0, 1))
+            rows.append((link, fraction, np.zeros(3), on_object, normal, realise.LINK_RADIUS + required))
+        else:
+            rows.append((-1, 0.0, rotation.T @ (on_hand - translation), on_object, normal, required))
+    return [np.array(column) for column in zip(*rows, strict=True)]
+
+
+def test_the_clearance_constraints_of_a_hand_deep_in_a_fine_mesh_are_those_of_every_point():
+    """clearance_constraints takes pybullet's points as arrays (hundreds of them when the hand is
+    deep in rivella's 1536 triangles): the planes of the point-by-point rule, with finger, palm
+    and fingertip rows."""
+    bottle = load_object("rivella")
+    rng = np.random.default_rng(3)
+    kinds = set()
+    with HandObjectScene(bottle) as scene:
+        compared = 0
+        for k in range(60):
+            pose = np.eye(4)
+            pose[:3, :3] = Rotation.random(random_state=k).as_matrix()
+            pose[:3, 3] = rng.normal(0.0, 0.05, 3)
+            joints = rng.uniform(LOWER, UPPER)
+            touching = realise.object_collisions(scene, joints, pose)
+            if not touching:
+                continue
+            # fingertip links near the object as if too deep in it: their rows too
+            near = scene.link_contacts(distance=realise.REPAIR_MARGIN)
+            touching = tuple(sorted(set(touching) | (set(near) & set(scene.fingertip_links))))
+            found = realise.clearance_constraints(scene, joints, pose, touching)
+            if found is None:
+                continue
+            expected = _clearance_rows_one_by_one(scene, joints, pose, touching)
+            for got, want in zip((found.links, found.fractions, found.palm_points, found.object_points,
+                                  found.normals, found.offsets), expected, strict=True):
+                np.testing.assert_allclose(got, want, rtol=0, atol=1e-15)
+            kinds |= {"finger" if link >= 0 else "palm" for link in found.links}
+            kinds |= {"fingertip" for link in found.links if link in (1, 3, 5)}
+            compared += len(found)
+    assert compared > 500 and kinds == {"finger", "palm", "fingertip"}
+
+
 def _pad_blocks(theta, pose, inset=0.0):
     """Three 1 cm cubes, one on each fingertip pad (face on the contact, ``inset`` into the pad)."""
     tips, pads = forward_kinematics(theta)

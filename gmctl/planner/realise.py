@@ -543,27 +543,34 @@ def clearance_constraints(scene: HandObjectScene, joints: np.ndarray, pose: np.n
     scene.set_hand(joints, pose)
     fingertip_links = set(scene.fingertip_links)
     names = tuple(name for name in scene.link_names if name not in fingertip_links or name in touching)
-    points = scene.link_closest_points(names, max(clearance, 0.0) + margin)
-    if not set(touching) <= {point[0] for point in points}:
+    points = scene.closest_point_arrays(max(clearance, 0.0) + margin, names)
+    if not {scene.link_index[name] for name in touching} <= set(points.links.tolist()):
         return None
+    # per pybullet link index (+1: the base is -1): its finger link in LINK_NAMES (-1: fixed in
+    # the palm frame) and whether it carries a fingertip; a deep hand has hundreds of points
+    size = max(scene.link_index.values()) + 2
+    finger_link, is_tip = np.full(size, -1, dtype=np.int64), np.zeros(size, dtype=bool)
+    for name, index in scene.link_index.items():
+        finger_link[index + 1] = LINK_NAMES.index(name) if name in LINK_NAMES else -1
+        is_tip[index + 1] = name in fingertip_links
+    links, tips = finger_link[points.links + 1], is_tip[points.links + 1]
+    required = np.where(tips, margin - tolerances.FINGERTIP_PENETRATION_TOL, max(clearance, 0.0) + margin)
     rotation, translation = pose[:3, :3], pose[:3, 3]
     axes = link_segments(joints) @ rotation.T + translation          # (6, 2, 3), object frame
-    rows = []
-    for name, on_hand, on_object, normal, _ in points:
-        required = (margin - tolerances.FINGERTIP_PENETRATION_TOL if name in fingertip_links
-                    else max(clearance, 0.0) + margin)
-        if name in LINK_NAMES:
-            link = LINK_NAMES.index(name)
-            start, end = axes[link]
-            along = end - start
-            fraction = float(np.clip((on_hand - start) @ along / (along @ along), 0.0, 1.0))
-            rows.append((link, fraction, np.zeros(3), on_object, normal, LINK_RADIUS + required))
-        else:
-            rows.append((-1, 0.0, rotation.T @ (on_hand - translation), on_object, normal, required))
-    links, fractions, palm_points, object_points, plane_normals, offsets = (
-        np.array(column) for column in zip(*rows, strict=True))
-    return Clearances(links.astype(np.int64), fractions.astype(float), palm_points, object_points, plane_normals,
-                      offsets.astype(float))
+    on_finger = links >= 0
+    start, along = axes[links, 0], axes[links, 1] - axes[links, 0]  # palm rows (-1): masked below
+    fractions = np.where(on_finger, np.clip(_row_dot(points.on_hand - start, along) / _row_dot(along, along),
+                                            0.0, 1.0), 0.0)
+    relative = points.on_hand - translation
+    palm_points = np.where(on_finger[:, None], 0.0, relative[:, :1] * rotation[0] + relative[:, 1:2] * rotation[1]
+                           + relative[:, 2:] * rotation[2])   # rotation.T @ relative, row by row
+    offsets = np.where(on_finger, LINK_RADIUS + required, required)
+    return Clearances(links, fractions, palm_points, points.on_object, points.normals, offsets)
+
+
+def _row_dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise dot products (M,) of two (M, 3) arrays."""
+    return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
 
 
 def object_collisions(scene: HandObjectScene, joints: np.ndarray, pose: np.ndarray, *,

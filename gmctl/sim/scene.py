@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import os
 from collections import OrderedDict
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
@@ -75,6 +76,44 @@ def _check_joints(joints: ArrayLike) -> np.ndarray:
     if joints.shape != (N_JOINTS,) or not np.all(np.isfinite(joints)):
         raise InputError(f"expected {N_JOINTS} finite joint angles, got shape {joints.shape}")
     return joints
+
+
+@dataclass(frozen=True)
+class ClosestPoints:
+    """Closest points between hand links and the object (pybullet's ``getClosestPoints``), as arrays.
+
+    Attributes
+    ----------
+    links : ndarray (M,) int
+        pybullet link index of the hand link of each point.
+    on_hand, on_object : ndarray (M, 3)
+        The points on the link and on the object (object frame).
+    normals : ndarray (M, 3)
+        Unit normal on the object, pointing towards the link.
+    distances : ndarray (M,)
+        Signed distance (m), negative in penetration.
+    """
+
+    links: np.ndarray
+    on_hand: np.ndarray
+    on_object: np.ndarray
+    normals: np.ndarray
+    distances: np.ndarray
+
+    @classmethod
+    def of(cls, found: tuple) -> "ClosestPoints":
+        """The arrays of pybullet's point tuples (link A at 3, positions at 5 and 6, normal 7, distance 8)."""
+        count = len(found)
+        return cls(links=np.fromiter((point[3] for point in found), dtype=np.int64, count=count),
+                   on_hand=np.array([point[5] for point in found], dtype=float).reshape(count, 3),
+                   on_object=np.array([point[6] for point in found], dtype=float).reshape(count, 3),
+                   normals=np.array([point[7] for point in found], dtype=float).reshape(count, 3),
+                   distances=np.fromiter((point[8] for point in found), dtype=float, count=count))
+
+    def take(self, rows: np.ndarray) -> "ClosestPoints":
+        """The points of ``rows`` (a boolean mask (M,) or indices)."""
+        return ClosestPoints(self.links[rows], self.on_hand[rows], self.on_object[rows], self.normals[rows],
+                             self.distances[rows])
 
 
 class HandObjectScene:
@@ -210,10 +249,16 @@ class HandObjectScene:
             within ``distance``. A link whose collision-shape centre lies inside a watertight
             object but touches no triangle is reported with minus the depth of that centre.
         """
+        points = self._closest_points(distance)
+        count = len(points)
+        point_links = np.fromiter((point[3] for point in points), dtype=np.int64, count=count)
+        distances = np.fromiter((point[8] for point in points), dtype=float, count=count)
+        # first-seen order of the links, as pybullet lists them (a few links; hundreds of points
+        # when the hand is deep in a fine mesh: one mask per link, not a dict update per point)
+        links, first = np.unique(point_links, return_index=True)
         found: dict[str, float] = {}
-        for point in self._closest_points(distance):
-            name = self._names_of[point[3]]
-            found[name] = min(found.get(name, np.inf), float(point[8]))
+        for link in links[np.argsort(first, kind="stable")]:
+            found[self._names_of[int(link)]] = float(distances[point_links == link].min())
         if self._can_test_inside:
             self._add_links_inside(found)
         return found
@@ -236,16 +281,36 @@ class HandObjectScene:
             normal on the object pointing towards the link, and the signed distance (m, negative
             in penetration). A link wholly inside the object has none (see the module docstring).
         """
-        wanted = {self.link_index[name] for name in names}
-        return [(self._names_of[point[3]], np.array(point[5]), np.array(point[6]), np.array(point[7]),
-                 float(point[8])) for point in self._closest_points(distance) if point[3] in wanted]
+        points = self.closest_point_arrays(distance, names)
+        return [(self._names_of[int(link)], on_hand, on_object, normal, float(gap))
+                for link, on_hand, on_object, normal, gap in zip(points.links, points.on_hand, points.on_object,
+                                                                 points.normals, points.distances, strict=True)]
 
-    def _closest_points(self, distance: float) -> tuple:
-        """pybullet's closest points of every hand link to the object within ``distance`` (m).
+    def closest_point_arrays(self, distance: float, names: tuple | None = None) -> ClosestPoints:
+        """pybullet's closest points between the hand (or the named links) and the object, as arrays.
 
         One query for the whole hand: the same points as one query per link (tested), at a
         third of the time.
+
+        Parameters
+        ----------
+        distance : float
+            Query radius (m).
+        names : tuple of str, optional
+            Only the points of these links (of :attr:`link_names`); default every link.
+
+        Returns
+        -------
+        ClosestPoints
+            M points in pybullet's order (object frame).
         """
+        points = ClosestPoints.of(self._closest_points(distance))
+        if names is None:
+            return points
+        return points.take(np.isin(points.links, [self.link_index[name] for name in names]))
+
+    def _closest_points(self, distance: float) -> tuple:
+        """pybullet's point tuples of every hand link to the object within ``distance`` (m)."""
         return self._p.getClosestPoints(self.hand_id, self.object_id, float(distance), physicsClientId=self.client)
 
     def _add_links_inside(self, found: dict) -> None:
