@@ -203,7 +203,6 @@ def test_the_clearance_constraints_are_the_tangent_planes_where_the_links_touch(
     assert len(points) >= len(found)
 
 
-
 def _clearance_rows_one_by_one(scene, joints, pose, touching, margin=realise.REPAIR_MARGIN):
     """The clearance constraints computed point by point (the rule of ``clearance_constraints``'s
     docstring, as it was written before it was vectorised): (links, fractions, palm points,
