@@ -104,11 +104,19 @@ class ClosestPoints:
     def of(cls, found: tuple) -> "ClosestPoints":
         """The arrays of pybullet's point tuples (link A at 3, positions at 5 and 6, normal 7, distance 8)."""
         count = len(found)
-        return cls(links=np.fromiter((point[3] for point in found), dtype=np.int64, count=count),
+        links, distances = cls.links_and_distances(found)
+        return cls(links=links,
                    on_hand=np.array([point[5] for point in found], dtype=float).reshape(count, 3),
                    on_object=np.array([point[6] for point in found], dtype=float).reshape(count, 3),
                    normals=np.array([point[7] for point in found], dtype=float).reshape(count, 3),
-                   distances=np.fromiter((point[8] for point in found), dtype=float, count=count))
+                   distances=distances)
+
+    @staticmethod
+    def links_and_distances(found: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """Only the link indices (M,) and signed distances (M,) of pybullet's point tuples."""
+        count = len(found)
+        return (np.fromiter((point[3] for point in found), dtype=np.int64, count=count),
+                np.fromiter((point[8] for point in found), dtype=float, count=count))
 
     def take(self, rows: np.ndarray) -> "ClosestPoints":
         """The points of ``rows`` (a boolean mask (M,) or indices)."""
@@ -249,10 +257,7 @@ class HandObjectScene:
             within ``distance``. A link whose collision-shape centre lies inside a watertight
             object but touches no triangle is reported with minus the depth of that centre.
         """
-        points = self._closest_points(distance)
-        count = len(points)
-        point_links = np.fromiter((point[3] for point in points), dtype=np.int64, count=count)
-        distances = np.fromiter((point[8] for point in points), dtype=float, count=count)
+        point_links, distances = ClosestPoints.links_and_distances(self._closest_points(distance))
         # first-seen order of the links, as pybullet lists them (a few links; hundreds of points
         # when the hand is deep in a fine mesh: one mask per link, not a dict update per point)
         links, first = np.unique(point_links, return_index=True)
