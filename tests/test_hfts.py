@@ -221,3 +221,32 @@ def test_copies_of_one_point_make_a_leaf():
     tree = build_hierarchy_from_points(np.zeros((5, 3)), np.tile([0.0, 0.0, 1.0], (5, 1)))
     check_structure(tree)
     assert tree.n_nodes == 1 and tree.first_child[0] == -1
+
+
+@pytest.mark.parametrize("case", ["first column shared", "copies of three points", "all distinct"])
+def test_a_split_is_that_of_the_distinct_points_rule(case):
+    """_split looks at the rows' distinct points only when the first column has at most k values;
+    its labels are those of the rule that always does (one child per distinct point when there
+    are at most k of them, else scikit-learn's k-means, renumbered densely)."""
+    from sklearn.cluster import KMeans
+
+    from gmctl.planner.hfts import _split
+
+    rng = np.random.default_rng(7)
+    features = rng.normal(size=(200, 6))
+    if case == "first column shared":
+        features[:, 0] = 0.25
+    elif case == "copies of three points":
+        features = np.repeat(features[:3], [30, 5, 25], axis=0)[rng.permutation(60)]
+    k = 4
+    distinct, inverse = np.unique(features, axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    if distinct.shape[0] <= k:
+        _, first = np.unique(inverse, return_index=True)
+        expected = np.argsort(np.argsort(first))[inverse]
+    else:
+        expected = np.unique(KMeans(n_clusters=k, n_init=2, random_state=11).fit(features).labels_,
+                             return_inverse=True)[1].reshape(-1)
+    labels = _split(features, k, 2, 11)
+    np.testing.assert_array_equal(labels, expected)
+    assert labels.max() + 1 == (3 if case == "copies of three points" else k)

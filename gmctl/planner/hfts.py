@@ -53,6 +53,7 @@ from gmctl.tolerances import NORMAL_MIN_NORM
 
 #: scikit-learn's k-means, imported when a hierarchy is first built (a cached one needs none)
 _cluster = LazyModule("sklearn.cluster")
+_sklearn = LazyModule("sklearn")
 
 #: Version of the hierarchy layout; part of the cache key so an old cache is never misread.
 HFTS_FORMAT = 1
@@ -263,13 +264,16 @@ def _unit_rows(vectors: np.ndarray, fallback: np.ndarray) -> np.ndarray:
 
 def _split(features: np.ndarray, k: int, n_init: int, seed: int) -> np.ndarray:
     """Cluster labels (n,) of one node's points into at most k non-empty groups (0..k'-1)."""
-    distinct, inverse = np.unique(features, axis=0, return_inverse=True)
-    inverse = inverse.reshape(-1)
-    if distinct.shape[0] <= k:
-        # one child per (distinct) point: k-means could only return empty clusters
-        _, first = np.unique(inverse, return_index=True)
-        order = np.argsort(np.argsort(first))  # number the children in order of appearance
-        return order[inverse]
+    # more than k values in one column mean more than k distinct points: the rows' own (slower)
+    # np.unique is needed only when the first column has few values
+    if np.unique(features[:, 0]).shape[0] <= k:
+        distinct, inverse = np.unique(features, axis=0, return_inverse=True)
+        inverse = inverse.reshape(-1)
+        if distinct.shape[0] <= k:
+            # one child per (distinct) point: k-means could only return empty clusters
+            _, first = np.unique(inverse, return_index=True)
+            order = np.argsort(np.argsort(first))  # number the children in order of appearance
+            return order[inverse]
     labels = _cluster.KMeans(n_clusters=k, n_init=n_init, random_state=seed).fit(features).labels_
     # drop clusters k-means left empty and renumber densely
     _, dense = np.unique(labels, return_inverse=True)
@@ -319,8 +323,10 @@ def build_hierarchy_from_points(positions: np.ndarray, normals: np.ndarray, para
     # threadpoolctl limits only the libraries loaded when it is entered: scikit-learn (its OpenMP
     # runtime) is imported first, or the first hierarchy of a process runs k-means on every core
     # (box beside two busy processes: 3.1 s of CPU instead of 1.3 s, the import included)
+    # scikit-learn's checks of its parameters and of finite input take a fifth of a small
+    # block's k-means; the features were checked above (finite) and the parameters are ours
     _cluster.load()
-    with threadpool_limits(1):
+    with threadpool_limits(1), _sklearn.config_context(assume_finite=True, skip_parameter_validation=True):
         for depth, k in enumerate(params.branching, start=1):
             next_frontier = []
             node_seeds = rng_seed.spawn(len(frontier))
