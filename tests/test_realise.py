@@ -297,6 +297,30 @@ def test_self_collision_is_reported(checker):
     assert result.self_collision and result.reason == "self_collision" and not result.valid
 
 
+
+def test_a_hand_in_self_collision_is_judged_against_the_object_once_when_returned(checker, monkeypatch):
+    """A self-colliding run skips the object's judge while the runs are ranked; the run returned
+    is judged in full: its record names both the self-collision and the links in the object."""
+    import gmctl.planner.realise as realise_module
+
+    theta = np.array([np.pi / 2, 1.2, 1.2, 0.0, 0.0, 1.2, 1.2])   # fingers 1 and 2 meet
+    assert checker.in_collision(theta[None])[0]
+    pose = _random_pose(np.random.default_rng(5))
+    positions, normals = _reachable(theta, pose)
+    calls = []
+    judge = realise_module.object_collisions
+    monkeypatch.setattr(realise_module, "object_collisions",
+                        lambda *args, **kwargs: calls.append(1) or judge(*args, **kwargs))
+    deep = 2 * tolerances.FINGERTIP_PENETRATION_TOL
+    with HandObjectScene(_pad_blocks(theta, pose, inset=deep)) as scene:
+        result = realise_grasp(positions, normals, theta, scene=scene, checker=checker,
+                               settings=RealiseSettings(restarts=0))
+        expected = judge(scene, result.joints, result.pose)
+    assert result.reason == "self_collision" and result.self_collision and not result.valid
+    assert result.object_collision == expected
+    assert set(expected) >= {"finger1_distal", "thumb_distal", "finger2_distal"}
+    assert len(calls) == 1
+
 def test_normals_are_a_soft_preference(checker):
     # positions reachable, each contact normal turned 20 degrees about the palm normal (out of
     # the fingers' planes, the same way for all three): no configuration matches the normals

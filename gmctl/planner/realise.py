@@ -416,25 +416,32 @@ def realise_grasp(positions: np.ndarray, normals: np.ndarray, theta0: np.ndarray
     if obj is not None and scene is None:
         scene = get_scene(obj)
 
+    def self_colliding(joints: np.ndarray) -> bool:
+        return bool(np.asarray(checker.in_collision(joints[None])).reshape(-1)[0])
+
+    def links_touching(joints: np.ndarray, pose: np.ndarray) -> tuple:
+        return object_collisions(scene, joints, pose, clearance=clearance) if scene is not None else ()
+
     def judge(joints: np.ndarray, pose: np.ndarray) -> tuple[bool, tuple]:
-        self_collision = bool(np.asarray(checker.in_collision(joints[None])).reshape(-1)[0])
-        touching = (object_collisions(scene, joints, pose, clearance=clearance)
-                    if scene is not None else ())
-        return self_collision, touching
+        return self_colliding(joints), links_touching(joints, pose)
 
     def judged_run(joints: np.ndarray, rotation: np.ndarray, translation: np.ndarray, tips: np.ndarray) -> tuple:
         """A post-optimised run as the runs are ranked: ``(rank, joints, pose, error, reason, checked)``.
 
         Collisions are checked only within the tolerance: a miss ranks last whatever it touches.
+        A run in self-collision is not judged against the object (``checked`` None): it ranks
+        the same whatever it touches, and only the run returned is judged in full, at the end
+        (a hand deep in a fine mesh costs pybullet up to 15 ms).
         """
         pose = pose_matrix(_orthonormalise(rotation), translation)[0]
         error = _placed_error(tips, pose, positions)
         if error > tolerance:
             return (2, error), joints, pose, error, FailureReason.ERROR_ABOVE_TOLERANCE, None
-        checked = judge(joints, pose)
-        reason = (FailureReason.SELF_COLLISION if checked[0] else FailureReason.OBJECT_COLLISION if checked[1]
-                  else None)
-        return (0 if reason is None else 1, error), joints, pose, error, reason, checked
+        if self_colliding(joints):
+            return (1, error), joints, pose, error, FailureReason.SELF_COLLISION, None
+        links = links_touching(joints, pose)
+        reason = FailureReason.OBJECT_COLLISION if links else None
+        return (0 if reason is None else 1, error), joints, pose, error, reason, (False, links)
 
     # Run 0 starts at the heuristic's answer; a run 0 whose hand meets the object is repaired
     # (_repaired); the restarts (wider and wider around it) are solved in one call, only when run 0
