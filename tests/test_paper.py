@@ -49,6 +49,35 @@ def test_quick_writes_every_figure_with_its_data(quick):
         assert "<svg" in (out / f"{stem}.svg").read_text()[:500]
 
 
+def test_quick_figures_keep_their_legends_on_the_canvas(quick, tmp_path, monkeypatch):
+    """No tight crop: a figure's files are its whole canvas (PNG at 120 dpi, SVG in points: the
+    same inches), and the legends outside the panels (Fig. 4 right, Fig. 6 below) lie inside it,
+    because the constrained layout made room for them."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from gmctl.report import paper
+
+    stores, out, _ = quick
+    for stem in FIGURES:
+        width, height = Image.open(out / f"{stem}.png").size
+        svg = re.search(r'width="([\d.]+)pt" height="([\d.]+)pt"', (out / f"{stem}.svg").read_text()[:1000])
+        assert (width / 120, height / 120) == pytest.approx((float(svg[1]) / 72, float(svg[2]) / 72), abs=0.01)
+    figures = []
+    save = paper._save
+    monkeypatch.setattr(paper, "_save", lambda fig, *args: figures.append(fig) or save(fig, *args))
+    data = paper.gather(paper.find_stores(stores))
+    paper.figure4(data, tmp_path)
+    paper.figure6(data, tmp_path)
+    for fig in figures:
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()  # the layout the files were saved with (frozen after the PNG)
+        legends = fig.legends + [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
+        assert legends
+        for legend in legends:
+            box = legend.get_window_extent(canvas.get_renderer())
+            assert box.x0 >= 0 and box.y0 >= 0 and box.x1 <= fig.bbox.x1 and box.y1 <= fig.bbox.y1, box
+
+
 def test_quick_csvs_carry_the_plotted_numbers(quick):
     stores, out, _ = quick
     with open(out / "fig6_new_samples.csv") as fh:

@@ -137,12 +137,18 @@ def gather(stores: dict[str, Store]) -> PaperData:
 
 # ---------------------------------------------------------------------------- output helpers
 def _save(fig: Figure, folder: Path, stem: str, header: list, rows: list) -> list[Path]:
-    """``stem.png``, ``stem.svg`` and ``stem.csv`` (the plotted numbers) in ``folder``, each atomically."""
+    """``stem.png``, ``stem.svg`` and ``stem.csv`` (the plotted numbers) in ``folder``, each atomically.
+
+    The figures use the constrained layout, which already fits the canvas to the artists (no
+    ``bbox_inches="tight"``: its extra pass would lay the figure out again); the SVG reuses the
+    layout the PNG computed (the same in inches at any dpi), so each figure is laid out once.
+    """
     written = []
     for ext in ("png", "svg"):
         path = folder / f"{stem}.{ext}"
         temp = folder / f"{TEMP_PREFIX}{path.name}"
-        fig.savefig(temp, dpi=120, bbox_inches="tight", format=ext)
+        fig.savefig(temp, dpi=120, format=ext)
+        fig.set_layout_engine("none")  # keep the positions just computed
         temp.replace(path)
         written.append(path)
     path = folder / f"{stem}.csv"
@@ -230,7 +236,8 @@ def figure4(data: PaperData, folder: Path, panels: int = FIG4_PANELS) -> list[Pa
         for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
             handles.setdefault(label, handle)
     if handles:
-        fig.legend(list(handles.values()), list(handles), loc="center left", bbox_to_anchor=(1.0, 0.5),
+        # "outside": the constrained layout keeps room for it right of the panels
+        fig.legend(list(handles.values()), list(handles), loc="outside right center",
                    title="experiences\nconsumed by the\ngeneration's dream", fontsize=8, title_fontsize=8)
     fig.suptitle(f"Fig. 4: M_M projected on the PCA of generation {last.index} "
                  f"({100 * variance.sum():.0f}% of the variance in 2 PCs)")
