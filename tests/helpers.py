@@ -101,3 +101,12 @@ def shared_folder(tmp_path_factory: pytest.TempPathFactory, name: str) -> Iterat
             yield folder
         finally:
             fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def assert_integer_generation_ticks(ax: Any) -> None:
+    """Every generation tick in view is a whole number (two generations once gave 0.0, 0.2 ... 1.0)."""
+    low, high = ax.get_xlim()
+    ticks = [t for t in ax.get_xticks() if low <= t <= high]
+    assert ticks and all(float(t).is_integer() for t in ticks), ticks
+    points = {float(x) for line in ax.get_lines() for x in line.get_xdata()}
+    assert all(low < x < high for x in points), (points, low, high)  # no point on or beyond the edge

@@ -6,7 +6,7 @@ import multiprocessing
 
 import numpy as np
 import pytest
-from helpers import assert_clean_error, copy_small_store
+from helpers import assert_clean_error, assert_integer_generation_ticks, copy_small_store
 
 from gmctl.errors import EXIT_INSUFFICIENT, EXIT_LOCKED
 from gmctl.heuristic.training import fingertip_codes
@@ -217,6 +217,18 @@ def test_report_lists_generations(small_store, cli, tmp_path):
     assert "wrote" in table.stderr and "generations in" not in table.stderr  # notes on stderr
     assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == [
         "holdout_error.png", "manifold_pca.png", "new_samples.png"]
+    from PIL import Image
+
+    from gmctl.report.plots import report_figures
+
+    figures = report_figures(Store(small_store), rows)
+    for name in ("new_samples.png", "holdout_error.png"):
+        assert_integer_generation_ticks(figures[name].axes[0])
+    first, second = figures["manifold_pca.png"].axes
+    assert first.get_shared_x_axes().joined(first, second) and first.get_shared_y_axes().joined(first, second)
+    assert first.get_xlabel().startswith("PC1") and first.get_ylabel().startswith("PC2")
+    # the constrained layout fits the canvas: the file keeps the size asked for (6 x 3.5 in at 110 dpi)
+    assert Image.open(tmp_path / "plots" / "new_samples.png").size == (660, 385)
 
 
 def test_report_on_empty_store(tmp_path, cli):

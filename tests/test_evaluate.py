@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import assert_clean_error, copy_small_store, run_cli
+from helpers import assert_clean_error, assert_integer_generation_ticks, copy_small_store, run_cli
 from test_dream import SMALL, experiences
 
 from gmctl.errors import EXIT_INPUT, EXIT_INSUFFICIENT, EXIT_USAGE, InputError
@@ -381,6 +381,11 @@ def test_report_rstar_table_and_plots(store_dir, cli, tmp_path):
     p4 = {o["object"]: o for o in full["properties"]["p4"]["objects"]}
     assert p4["rivella"]["known"] and not p4["rivella_big"]["known"] and p4["rivella_big"]["holds"] is None
     assert full["settings"]["rstar_generation"] == 2
+    from gmctl.report.plots import evaluation_figures
+
+    figures = evaluation_figures(full["evaluation"], full["properties"]["p3"])
+    assert set(figures) == {"epsilon_per_object.png", "rstar_vs_r.png"}
+    assert_integer_generation_ticks(figures["epsilon_per_object.png"].axes[0])
 
 
 def test_report_rstar_without_a_model_exits_6(bare_store, cli):

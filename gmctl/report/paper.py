@@ -36,6 +36,7 @@ from sklearn.decomposition import PCA
 
 from gmctl.errors import InputError
 from gmctl.manifold.stability import StabilityCriterion, first_stable
+from gmctl.report.axes import integer_generations
 from gmctl.report.metrics import generation_rows
 from gmctl.report.paper_verdicts import p1_verdict, p2_p3_verdicts, p4_verdict, p5_verdict
 from gmctl.report.properties import experienced_objects
@@ -182,16 +183,6 @@ def _se(stat: dict) -> float:
     if stat.get("std") is None or n < 2:
         return float("nan")
     return float(stat["std"] * np.sqrt(n / (n - 1)) / np.sqrt(n))
-
-
-def integer_generations(ax: Any) -> None:
-    """Generation ticks on whole numbers, with at least one generation of room (one point too)."""
-    low, high = ax.get_xlim()
-    if high - low < 2:
-        middle = round((low + high) / 2)
-        ax.set_xlim(middle - 1, middle + 1)
-    # steps of 1, 2, 5 or 10 (x a power of ten): 0, 20, 40 ... rather than 0, 15, 30 ...
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True, steps=[1, 2, 5, 10]))
 
 
 # ---------------------------------------------------------------------------- the figures

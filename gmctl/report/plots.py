@@ -8,17 +8,22 @@
   generation, one line per object, the kd-tree baseline in grey, new objects' introductions
   marked (Fig. 7, 8).
 - ``rstar_vs_r.png`` (``--rstar``): bars of Err, Q and time of R and R* per object (Fig. 9).
+
+:func:`report_figures` and :func:`evaluation_figures` build the figures (tests read their axes);
+:func:`plot_report` and :func:`plot_evaluation` write them. Generation axes have whole-numbered
+ticks (:func:`gmctl.report.axes.integer_generations`), the manifold panels share their axes.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.figure import Figure
 from sklearn.decomposition import PCA
 
+from gmctl.report.axes import integer_generations
 from gmctl.store.atomic import TEMP_PREFIX
 
 if TYPE_CHECKING:  # annotations only
@@ -26,23 +31,42 @@ if TYPE_CHECKING:  # annotations only
 
 
 def _subplots(*grid, figsize: tuple, **options) -> tuple:
-    """A figure and its axes; matplotlib's object interface: files only, no pyplot state, no window."""
-    fig = Figure(figsize=figsize)
+    """A figure and its axes; matplotlib's object interface: files only, no pyplot state, no window.
+
+    The constrained layout fits titles, suptitles and legends to the canvas, so the files need
+    no ``bbox_inches="tight"`` (a second layout pass) and keep the size asked for.
+    """
+    fig = Figure(figsize=figsize, layout="constrained")
     return fig, fig.subplots(*grid, **options)
 
 
-def _save(fig: Any, path: Path) -> Path:
-    temp = path.parent / f"{TEMP_PREFIX}{path.name}"
-    fig.savefig(temp, dpi=110, bbox_inches="tight", format="png")
-    temp.replace(path)
-    return path
-
-
-def plot_report(store: Store, rows: list[dict], folder: Path | str, max_panels: int = 6) -> list[Path]:
-    """Write the report's PNG files into ``folder``; return their paths."""
+def _save_all(figures: dict[str, Figure], folder: Path | str) -> list[Path]:
+    """Each figure as ``folder/name``, atomically; the paths in the order given."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     written = []
+    for name, fig in figures.items():
+        path = folder / name
+        temp = folder / f"{TEMP_PREFIX}{name}"
+        fig.savefig(temp, dpi=110, format="png")
+        temp.replace(path)
+        written.append(path)
+    return written
+
+
+def report_figures(store: Store, rows: list[dict], max_panels: int = 6) -> dict[str, Figure]:
+    """The report's figures by file name: new samples (P.1), held-out error (P.2), manifold PCA.
+
+    Parameters
+    ----------
+    store : Store
+        The store the rows describe (the manifold panels load its generations).
+    rows : list of dict
+        ``gmctl.report/1`` generation rows, oldest first.
+    max_panels : int
+        Generations shown in the manifold figure, spread evenly from the first to the last.
+    """
+    figures = {}
     generations = [r["generation"] for r in rows]
 
     fig, ax = _subplots(figsize=(6, 3.5))
@@ -51,7 +75,8 @@ def plot_report(store: Store, rows: list[dict], folder: Path | str, max_panels: 
     ax.set_ylabel("|S_n| (new samples)")
     ax.set_title("P.1: new samples per generation")
     ax.grid(alpha=0.3)
-    written.append(_save(fig, folder / "new_samples.png"))
+    integer_generations(ax)
+    figures["new_samples.png"] = fig
 
     fig, ax = _subplots(figsize=(6, 3.5))
     to_mm = lambda key: [np.nan if r[key] is None else 1000 * r[key] for r in rows]  # noqa: E731
@@ -62,13 +87,15 @@ def plot_report(store: Store, rows: list[dict], folder: Path | str, max_panels: 
     ax.set_title("P.2: held-out error of the heuristic")
     ax.legend()
     ax.grid(alpha=0.3)
-    written.append(_save(fig, folder / "holdout_error.png"))
+    integer_generations(ax)
+    figures["holdout_error.png"] = fig
 
     if rows:
         picks = sorted(set(np.linspace(0, len(rows) - 1, min(max_panels, len(rows))).round().astype(int)))
         newest = store.load_generation(rows[-1]["generation"])
         pca = PCA(n_components=2).fit(newest.samples)
-        fig, axes = _subplots(1, len(picks), figsize=(3 * len(picks), 3), squeeze=False)
+        # shared axes: every panel is on the same projection, so positions compare across panels
+        fig, axes = _subplots(1, len(picks), figsize=(3 * len(picks), 3.2), squeeze=False, sharex=True, sharey=True)
         rng = np.random.default_rng(0)
         for ax, pick in zip(axes[0], picks, strict=True):
             index = rows[pick]["generation"]
@@ -82,17 +109,20 @@ def plot_report(store: Store, rows: list[dict], folder: Path | str, max_panels: 
                 e = pca.transform(experiences)
                 ax.scatter(e[:, 0], e[:, 1], s=12, color="tab:red", edgecolor="k", linewidth=0.3)
             ax.set_title(f"generation {generation.index}")
-            ax.set_xticks([])
-            ax.set_yticks([])
-        fig.suptitle(f"manifold on the PCA of generation {newest.index} "
-                     f"({100 * pca.explained_variance_ratio_.sum():.0f}% of the variance); experiences in red",
-                     y=1.06)
-        written.append(_save(fig, folder / "manifold_pca.png"))
-    return written
+            ax.set_xlabel(f"PC1 ({100 * pca.explained_variance_ratio_[0]:.0f}%, rad)")
+        axes[0][0].set_ylabel(f"PC2 ({100 * pca.explained_variance_ratio_[1]:.0f}%, rad)")
+        fig.suptitle(f"manifold on the PCA of generation {newest.index}; experiences in red")
+        figures["manifold_pca.png"] = fig
+    return figures
 
 
-def plot_evaluation(records: list[dict], p3: dict, folder: Path | str) -> list[Path]:
-    """Write the evaluation's PNG files into ``folder``; return their paths.
+def plot_report(store: Store, rows: list[dict], folder: Path | str, max_panels: int = 6) -> list[Path]:
+    """Write the report's PNG files (:func:`report_figures`) into ``folder``; return their paths."""
+    return _save_all(report_figures(store, rows, max_panels), folder)
+
+
+def evaluation_figures(records: list[dict], p3: dict) -> dict[str, Figure]:
+    """The evaluation's figures by file name: epsilon per object, and R against R* when evaluated.
 
     Parameters
     ----------
@@ -102,9 +132,7 @@ def plot_evaluation(records: list[dict], p3: dict, folder: Path | str) -> list[P
         The ``p3`` verdict of :func:`gmctl.report.evaluate.evaluation_properties` (its
         ``introductions`` are drawn as vertical lines).
     """
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    written = []
+    figures = {}
     names = list(dict.fromkeys(r["object"]["name"] for r in records))
 
     def series(kind: str, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -132,7 +160,8 @@ def plot_evaluation(records: list[dict], p3: dict, folder: Path | str) -> list[P
     ax.set_title("P.2 / P.3: positioning error of R per object")
     ax.legend(fontsize=7, ncol=2)
     ax.grid(alpha=0.3)
-    written.append(_save(fig, folder / "epsilon_per_object.png"))
+    integer_generations(ax)
+    figures["epsilon_per_object.png"] = fig
 
     stars = [r for r in records if r["heuristic"] == "rstar"]
     if stars:
@@ -162,6 +191,11 @@ def plot_evaluation(records: list[dict], p3: dict, folder: Path | str) -> list[P
         axes[0].legend()
         fell_back = [r["object"]["name"] for r in stars if r["fallback"]]
         fig.suptitle(f"P.4: R vs R* at generation {generation}"
-                     + (f" (hatched: R* fell back to R on {', '.join(fell_back)})" if fell_back else ""), y=1.04)
-        written.append(_save(fig, folder / "rstar_vs_r.png"))
-    return written
+                     + (f" (hatched: R* fell back to R on {', '.join(fell_back)})" if fell_back else ""))
+        figures["rstar_vs_r.png"] = fig
+    return figures
+
+
+def plot_evaluation(records: list[dict], p3: dict, folder: Path | str) -> list[Path]:
+    """Write the evaluation's PNG files (:func:`evaluation_figures`) into ``folder``; return their paths."""
+    return _save_all(evaluation_figures(records, p3), folder)
