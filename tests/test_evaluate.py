@@ -227,6 +227,22 @@ def _record(generation, name, kind, error, quality=0.2, time_s=0.5, fallback=Fal
             "time_s": {"mean": time_s, "std": 0.0, "median": time_s, "p90": time_s}, "values": values}
 
 
+def test_the_rstar_figure_says_which_bars_are_missing_and_why():
+    """A Q bar is missing when no grasp was valid (Q exists only for valid grasps): the figure says so."""
+    from gmctl.report.plots import evaluation_figures
+
+    records = [_record(1, "box", "forest", 0.003), _record(1, "box", "rstar", 0.002),
+               _record(1, "key", "forest", 0.004), _record(1, "key", "rstar", 0.009)]
+    records[3]["quality"] = {"mean": None, "std": None, "n": 0}  # R* planned no valid key grasp
+    figure = evaluation_figures(records, {"introductions": []})["rstar_vs_r.png"]
+    err, quality, time = figure.axes
+    notes = [(text.get_text(), text.xy[0]) for text in quality.texts]
+    assert notes == [("no valid grasp", pytest.approx(1.2))]  # key (x = 1), the R* bar (+0.2)
+    low, high = quality.get_xlim()
+    assert low < -0.2 and 1.2 < high  # every bar's slot in view, the missing one too
+    assert not err.texts and not time.texts
+
+
 def test_p2_verdicts_follow_the_slopes():
     records = [_record(g, "rivella", "forest", 0.010 - 0.0015 * g) for g in range(6)]
     records += [_record(g, "pen", "forest", 0.008 + 0.0005 * g) for g in range(6)]

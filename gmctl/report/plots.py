@@ -179,6 +179,12 @@ def evaluation_figures(records: list[dict], p3: dict) -> dict[str, Figure]:
                            for o in shown]
                 std = [np.nan if source[o][field]["std"] is None else scale * source[o][field]["std"] for o in shown]
                 bars = ax.bar(x + offset, heights, 0.4, yerr=std, label=name, color=colour, capsize=2)
+                # a missing bar says why: Q exists only for valid grasps
+                for position, height in zip(x + offset, heights, strict=True):
+                    if not np.isfinite(height):
+                        ax.annotate("no valid grasp" if field == "quality" else "no data", (position, 0.02),
+                                    xycoords=("data", "axes fraction"), rotation=90, ha="center", va="bottom",
+                                    fontsize=7, color=colour)
                 if source is by_name:  # R* bars that are really R's (fallback) are hatched
                     for bar, o in zip(bars, shown, strict=True):
                         if by_name[o]["fallback"]:
@@ -186,6 +192,7 @@ def evaluation_figures(records: list[dict], p3: dict) -> dict[str, Figure]:
                             bar.set_alpha(0.5)
             ax.set_xticks(x)
             ax.set_xticklabels(shown, rotation=30, fontsize=8)
+            ax.set_xlim(-0.6, len(shown) - 0.4)  # every object's slot, also where a bar is missing
             ax.set_title(label)
             ax.grid(alpha=0.3, axis="y")
         axes[0].legend()
