@@ -16,6 +16,7 @@ import sys
 import time
 from pathlib import Path
 
+import pyte
 import pytest
 from helpers import run_cli
 from test_dream import SMALL
@@ -78,6 +79,16 @@ def at_terminal(commands, stdout_path, stdin_path=None):
     if stdin_path:
         stdin.close()
     return [p.wait() for p in procs], terminal.decode("utf-8", "replace")
+
+
+def screen(terminal: str) -> list[str]:
+    """The lines the terminal shows once everything written to it has been drawn (the non-empty
+    ones, trailing blanks cut): a VT100 emulator (pyte) plays the cursor moves and erasures of the
+    progress displays, as the user's terminal would. Its lines are long enough that a note the
+    terminal would wrap (gmctl draws for 100 columns) stays one line here."""
+    display = pyte.Screen(2000, 400)
+    pyte.Stream(display).feed(terminal)
+    return [line.rstrip() for line in display.display if line.strip()]
 
 
 def plainly(commands: list[list[object]], stdin_path: Path | None = None) -> tuple[list[int], str]:
@@ -205,7 +216,55 @@ def test_evolve_at_a_terminal_writes_every_generation_record_to_the_file(tmp_pat
     seen = records(tmp_path / "tty.ndjson")
     assert [r["generation"] for r in seen] == [1] and all(r["schema"] == "gmctl.evolve/1" for r in seen)
     assert "evolving: generation" in terminal  # the bar was on the terminal, not in the file
+    # ... and gone at the end, every note on a line of its own: none was written into the bar's line
+    shown = screen(terminal)
+    assert shown and all(line.startswith(("empty store", "gmctl evolve:")) for line in shown), shown
     # a batch is named by its writing time and process: the only other fields that may differ
     def comparable(rows):
         return [{k: v for k, v in r.items() if k not in {"batch", "dream_timings_s"}} for r in rows]
     assert comparable(seen) == comparable(records(plain))
+
+
+#: Notes (``info``) and library warnings printed while each of gmctl's live displays runs.
+NOTES_DURING_DISPLAYS = """
+import logging, time
+from gmctl.cli.common import info, progress, status
+from gmctl.cli.evolve import _progress_bar
+from gmctl.cli.main import _log_warnings_to_stderr
+
+_log_warnings_to_stderr()
+with progress("planning 3 grasps on 1 object(s)", 3) as advance:
+    time.sleep(0.15)  # drawn at the start, and redrawn 10 times a second
+    info("empty store s: bootstrapping generation 0")
+    advance()
+    logging.getLogger("gmctl.planner").warning("the store's cache is not writable")
+    advance()
+    time.sleep(0.15)
+with status("waiting for the lock"):
+    time.sleep(0.15)
+    info("a note beside the spinner")
+with _progress_bar(2) as (advance, log):
+    time.sleep(0.15)
+    log("gmctl evolve: generation 1")
+    advance(1)
+print("the result")
+"""
+
+
+def test_notes_printed_during_a_progress_display_keep_lines_of_their_own(tmp_path):
+    """A note printed while a bar or spinner is drawn goes above it: written past the display, it
+    landed at the end of the bar's line (``planning ... 0/3 0:00:00empty store ...``), and stayed
+    there when the bar was erased."""
+    master, slave = pty.openpty()
+    with open(tmp_path / "out.txt", "wb") as out:
+        proc = subprocess.Popen([sys.executable, "-c", NOTES_DURING_DISPLAYS], stdin=slave, stdout=out,
+                                stderr=slave, env=terminal_environment())
+    os.close(slave)
+    terminal = _drain(master, [proc], timeout=60).decode("utf-8", "replace")
+    os.close(master)
+    assert proc.wait() == 0, terminal
+    assert "planning 3 grasps" in terminal and "waiting for the lock" in terminal  # the displays were drawn
+    assert screen(terminal) == ["empty store s: bootstrapping generation 0",
+                                         "gmctl: warning: the store's cache is not writable",
+                                         "a note beside the spinner", "gmctl evolve: generation 1"]
+    assert (tmp_path / "out.txt").read_text() == "the result\n"

@@ -204,10 +204,34 @@ def print_table(title: str, columns: Any, rows: Any, as_csv: bool = False, notes
         out.print(note, markup=False, highlight=False)
 
 
+#: The consoles of the live displays (progress bars, spinners) running on stderr, newest last.
+LIVE_CONSOLES: list[Console] = []
+
+
 def info(message: str) -> None:
-    """A note for people, on stderr (silent with ``-q``)."""
-    if not QUIET["on"]:
+    """A note for people, on stderr (silent with ``-q``).
+
+    While a progress bar or spinner runs, the note goes through its console, which prints it on a
+    line of its own above the display; written past it, the note would land at the end of the
+    display's line and stay there, mangled, after the display is gone.
+    """
+    if QUIET["on"]:
+        return
+    if LIVE_CONSOLES:
+        LIVE_CONSOLES[-1].print(message, markup=False, highlight=False, emoji=False, soft_wrap=True)
+    else:
         click.echo(message, err=True)
+
+
+@contextmanager
+def live_console() -> Iterator[Console]:
+    """A console on stderr for a live display; ``info`` prints through it while the block runs."""
+    out = console()
+    LIVE_CONSOLES.append(out)
+    try:
+        yield out
+    finally:
+        LIVE_CONSOLES.remove(out)
 
 
 @contextmanager
@@ -223,9 +247,9 @@ def progress(description: str, total: int | None) -> Iterator[Callable[..., None
 
     # redirect_stdout=False: rich would otherwise capture stdout into its display, and records
     # printed meanwhile (`gmctl plan > grasps.ndjson` at a terminal) would never reach the file
-    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TimeElapsedColumn(), console=console(), transient=True,
-                  redirect_stdout=False, redirect_stderr=False) as bar:
+    with live_console() as out, Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                                         TimeElapsedColumn(), console=out, transient=True,
+                                         redirect_stdout=False, redirect_stderr=False) as bar:
         task = bar.add_task(description, total=total)
         yield lambda n=1: bar.advance(task, n)
 
@@ -240,8 +264,8 @@ def status(message: str) -> Iterator[None]:
     from rich.spinner import Spinner
 
     # a Live display of our own: Console.status() would capture stdout (see progress())
-    with Live(Spinner("dots", text=message), console=console(), transient=True,
-              redirect_stdout=False, redirect_stderr=False):
+    with live_console() as out, Live(Spinner("dots", text=message), console=out, transient=True,
+                                     redirect_stdout=False, redirect_stderr=False):
         yield
 
 

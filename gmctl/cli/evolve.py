@@ -8,7 +8,7 @@ from contextlib import contextmanager
 
 import click
 
-from gmctl.cli.common import FiniteFloat, emit, info, seed_option, store_option
+from gmctl.cli.common import QUIET, FiniteFloat, emit, info, live_console, seed_option, store_option
 from gmctl.cli.plan import planner_options
 from gmctl.defaults import (
     EVOLVE_EVALUATE_ATTEMPTS,
@@ -34,23 +34,21 @@ def _names(text: str) -> tuple:
 
 @contextmanager
 def _progress_bar(total: int | None) -> Iterator[tuple[Callable, Callable]]:
-    """A rich bar on stderr when it is a terminal (stdout stays ours: NDJSON); else log lines only.
+    """A rich bar on stderr when it is a terminal and not ``-q`` (stdout stays ours: NDJSON); else log
+    lines only.
 
     Yields ``(advance(generation), log(message))``.
     """
-    if not sys.stderr.isatty():
+    if QUIET["on"] or not sys.stderr.isatty():
         yield (lambda generation: None), info
         return
-    from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    console = Console(stderr=True)
-    with Progress(TextColumn("evolving: generation {task.completed}"), BarColumn(), MofNCompleteColumn(),
-                  TimeElapsedColumn(), console=console, transient=True, redirect_stdout=False,
-                  redirect_stderr=False) as bar:
+    with live_console() as out, Progress(TextColumn("evolving: generation {task.completed}"), BarColumn(),
+                                         MofNCompleteColumn(), TimeElapsedColumn(), console=out, transient=True,
+                                         redirect_stdout=False, redirect_stderr=False) as bar:
         task = bar.add_task("evolve", total=total)
-        yield (lambda generation: bar.update(task, completed=generation)), (lambda m: console.print(m,
-                                                                                                  markup=False))
+        yield (lambda generation: bar.update(task, completed=generation)), info
 
 
 @click.command("evolve")

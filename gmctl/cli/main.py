@@ -117,10 +117,9 @@ class _NoteHandler(logging.Handler):
     """The library's warnings as notes on stderr (``gmctl: warning: ...``), silent with ``-q``."""
 
     def emit(self, record: logging.LogRecord) -> None:
-        from gmctl.cli.common import QUIET
+        from gmctl.cli.common import info
 
-        if not QUIET["on"]:
-            click.echo(f"gmctl: warning: {record.getMessage()}", err=True)
+        info(f"gmctl: warning: {record.getMessage()}")  # above a progress display, if one runs
 
 
 def _log_warnings_to_stderr() -> None:
