@@ -211,12 +211,18 @@ def test_report_lists_generations(small_store, cli, tmp_path):
     for row in rows:
         validate(row)
     assert rows[1]["new_samples"] > 0 and rows[1]["experiences"] == 40
+    # a link where the plots used to be written first (a fixed temporary name) is never written through
+    (tmp_path / "plots").mkdir()
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious")
+    (tmp_path / "plots" / ".tmp-new_samples.png").symlink_to(victim)
     table = cli(["report", "--store", small_store, "--plot", tmp_path / "plots"])
     assert table.exit_code == 0
     assert "generations in" in table.stdout and "P.1" in table.stdout  # the table is the output
     assert "wrote" in table.stderr and "generations in" not in table.stderr  # notes on stderr
     assert sorted(p.name for p in (tmp_path / "plots").iterdir()) == [
-        "holdout_error.png", "manifold_pca.png", "new_samples.png"]
+        ".tmp-new_samples.png", "holdout_error.png", "manifold_pca.png", "new_samples.png"]  # nothing left over
+    assert victim.read_text() == "precious"
     from PIL import Image
 
     from gmctl.report.plots import report_figures

@@ -23,7 +23,6 @@ The figures are drawn with matplotlib's object interface (``Figure``), no pyplot
 
 from __future__ import annotations
 
-import csv
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,11 +36,11 @@ from sklearn.decomposition import PCA
 from gmctl.errors import InputError
 from gmctl.manifold.stability import StabilityCriterion, first_stable
 from gmctl.report.axes import integer_generations
+from gmctl.report.figure_files import save_csv, save_figure, save_text
 from gmctl.report.metrics import generation_rows
 from gmctl.report.paper_verdicts import p1_verdict, p2_p3_verdicts, p4_verdict, p5_verdict
 from gmctl.report.properties import experienced_objects
 from gmctl.store import Store
-from gmctl.store.atomic import TEMP_PREFIX
 
 #: The evolutions of Fig. 4 and 6, in the paper's order (a-d).
 PRESET_ORDER = ("balanced", "balanced-random", "aggressive", "conservative")
@@ -146,20 +145,9 @@ def _save(fig: Figure, folder: Path, stem: str, header: list, rows: list) -> lis
     """
     written = []
     for ext in ("png", "svg"):
-        path = folder / f"{stem}.{ext}"
-        temp = folder / f"{TEMP_PREFIX}{path.name}"
-        fig.savefig(temp, dpi=120, format=ext)
+        written.append(save_figure(fig, folder / f"{stem}.{ext}", dpi=120))
         fig.set_layout_engine("none")  # keep the positions just computed
-        temp.replace(path)
-        written.append(path)
-    path = folder / f"{stem}.csv"
-    temp = folder / f"{TEMP_PREFIX}{path.name}"
-    with open(temp, "w", newline="", encoding="utf-8") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(header)
-        writer.writerows(rows)
-    temp.replace(path)
-    written.append(path)
+    written.append(save_csv(folder / f"{stem}.csv", header, rows))
     return written
 
 
@@ -483,11 +471,7 @@ def write_paper(root: Path | str, folder: Path | str) -> dict:
     for draw in (figure4, figure6, figure7, figure8, figure9, figure_p5):
         written += draw(data, folder)
     found = verdicts(data)
-    path = folder / "paper.md"
-    temp = folder / f"{TEMP_PREFIX}paper.md"
-    temp.write_text(paper_markdown(data, found, written), encoding="utf-8")
-    temp.replace(path)
-    written.append(path)
+    written.append(save_text(folder / "paper.md", paper_markdown(data, found, written)))
     return {"schema": "gmctl.paper/1", "folder": str(folder), "files": [str(p) for p in written],
             "stores": {name: str(s.root) for name, s in data.stores.items()},
             "verdicts": {k: {"holds": v["holds"], "test": v["test"], "ours": v["ours"], "paper": v["paper"]}

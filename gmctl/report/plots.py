@@ -24,7 +24,7 @@ from matplotlib.figure import Figure
 from sklearn.decomposition import PCA
 
 from gmctl.report.axes import integer_generations
-from gmctl.store.atomic import TEMP_PREFIX
+from gmctl.report.figure_files import save_figure
 
 if TYPE_CHECKING:  # annotations only
     from gmctl.store import Store
@@ -46,11 +46,7 @@ def _save_all(figures: dict[str, Figure], folder: Path | str) -> list[Path]:
     folder.mkdir(parents=True, exist_ok=True)
     written = []
     for name, fig in figures.items():
-        path = folder / name
-        temp = folder / f"{TEMP_PREFIX}{name}"
-        fig.savefig(temp, dpi=110, format="png")
-        temp.replace(path)
-        written.append(path)
+        written.append(save_figure(fig, folder / name, dpi=110))
     return written
 
 
