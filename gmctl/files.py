@@ -75,9 +75,10 @@ def write_atomic(path: str | os.PathLike, data: bytes, overwrite: bool = False) 
             stream.flush()
             os.fsync(stream.fileno())
         os.chmod(temporary, 0o666 & ~_umask())
-        if path.exists() and not overwrite:   # appeared meanwhile
-            raise InputError(f"{path} exists; pass --force to replace it or choose another -o")
-        os.replace(temporary, path)
+        if overwrite:
+            os.replace(temporary, path)
+        else:
+            _link_into_place(temporary, path)
     except OSError as exc:
         _remove(temporary)
         raise InputError(f"cannot write {path}: {exc.strerror or exc}") from None
@@ -85,6 +86,21 @@ def write_atomic(path: str | os.PathLike, data: bytes, overwrite: bool = False) 
         _remove(temporary)
         raise
     return path
+
+
+def _link_into_place(temporary: str, path: Path) -> None:
+    """Give the file ``temporary`` the name ``path`` unless that name is taken, even if it was taken
+    after the first check: a hard link fails on a taken name, where a rename would replace the file."""
+    try:
+        os.link(temporary, path)
+    except FileExistsError:
+        raise InputError(f"{path} exists; pass --force to replace it or choose another -o") from None
+    except OSError:  # a file system without hard links: check, then rename
+        if os.path.lexists(path):
+            raise InputError(f"{path} exists; pass --force to replace it or choose another -o") from None
+        os.replace(temporary, path)
+        return
+    _remove(temporary)
 
 
 def _remove(temporary: str) -> None:

@@ -109,6 +109,26 @@ def test_export_refuses_to_overwrite_without_force(cli, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["mesh.stl"]
 
 
+def test_a_file_that_appears_while_the_mesh_is_written_is_not_clobbered(cli, tmp_path, monkeypatch):
+    """Another program creates the output after gmctl checked for it: the file is linked into place,
+    which fails on a taken name (a rename would have replaced the other program's file)."""
+    import gmctl.files
+
+    output = tmp_path / "mesh.stl"
+
+    def after_a_writer_appears(step):
+        def run(source, target):
+            output.write_text("written meanwhile")  # just before the file takes its name
+            return step(source, target)
+        return run
+
+    for step in ("link", "replace"):
+        monkeypatch.setattr(gmctl.files.os, step, after_a_writer_appears(getattr(gmctl.files.os, step)))
+    assert_clean_error(cli(["objects", "export", "box", "-o", output]), EXIT_INPUT, "exists", "--force")
+    assert output.read_text() == "written meanwhile"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mesh.stl"]  # no temporary file left
+
+
 def test_export_refuses_unknown_extension_and_missing_folder(cli, tmp_path):
     result = cli(["objects", "export", "box", "-o", tmp_path / "box.step"])
     assert_clean_error(result, EXIT_INPUT, ".step", ".stl")

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
+import io
 import os
-import uuid
 from pathlib import Path
 
-import trimesh
-
 from gmctl.errors import InputError
+from gmctl.files import write_atomic
 from gmctl.objects import GraspObject, catalogue, load_object
 
 OBJECT_SCHEMA = "gmctl.object/1"
@@ -82,31 +81,10 @@ def export_object(name_or_path: str | os.PathLike, output: str | os.PathLike, sc
     if output.exists() and not force:
         raise InputError(f"{output} exists; pass --force to overwrite it")
     obj = load_object(name_or_path, scale=scale)
-    _write_mesh_atomic(obj.mesh, output, extension, overwrite=force)
+    data = io.BytesIO()
+    obj.mesh.export(data, file_type=extension)
+    write_atomic(output, data.getvalue(), overwrite=force)
     return {**object_info(obj), "path": str(output)}
-
-
-def _write_mesh_atomic(mesh: trimesh.Trimesh, output: Path, extension: str, overwrite: bool) -> None:
-    temp = output.parent / f".tmp-{output.name}.{os.getpid()}.{uuid.uuid4().hex[:8]}"
-    try:
-        try:
-            mesh.export(str(temp), file_type=extension)
-        except OSError as exc:
-            raise InputError(f"cannot write {output}: {exc.strerror or exc}") from None
-        if overwrite:
-            os.replace(temp, output)
-        else:
-            try:
-                os.link(temp, output)  # fails if the name was taken meanwhile: never clobber
-            except FileExistsError:
-                raise InputError(f"{output} exists; pass --force to overwrite it") from None
-            except OSError:  # file systems without hard links
-                if output.exists():
-                    raise InputError(f"{output} exists; pass --force to overwrite it") from None
-                os.replace(temp, output)
-    finally:
-        if temp.exists():
-            temp.unlink()
 
 
 __all__ = ["EXPORT_EXTENSIONS", "OBJECT_INFO_SCHEMA", "OBJECT_SCHEMA", "export_object", "object_info",
