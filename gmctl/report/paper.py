@@ -31,7 +31,6 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 from matplotlib.transforms import Bbox
-from sklearn.decomposition import PCA
 
 from gmctl.errors import InputError
 from gmctl.manifold.stability import StabilityCriterion, first_stable
@@ -39,6 +38,7 @@ from gmctl.report.axes import integer_generations
 from gmctl.report.figure_files import save_csv, save_figure, save_text
 from gmctl.report.metrics import generation_rows
 from gmctl.report.paper_verdicts import p1_verdict, p2_p3_verdicts, p4_verdict, p5_verdict
+from gmctl.report.projection import project_generations, spread
 from gmctl.report.properties import experienced_objects
 from gmctl.store import Store
 
@@ -178,28 +178,20 @@ def figure4(data: PaperData, folder: Path, panels: int = FIG4_PANELS) -> list[Pa
     """Fig. 4: the manifold of chosen generations on the PCA of the last one, shared axes."""
     store = data.main
     indices = [r["generation"] for r in data.rows[MAIN]]
-    chosen = sorted({indices[i] for i in np.linspace(0, len(indices) - 1, min(panels, len(indices))).round()
-                     .astype(int)})
-    last = store.load_generation(chosen[-1])
-    pca = PCA(n_components=2).fit(last.samples)
-    variance = pca.explained_variance_ratio_
-    rng = np.random.default_rng(0)
+    chosen = [indices[i] for i in spread(len(indices), panels)]
+    projection = project_generations(store, chosen, max_points=FIG4_POINTS)
     fig = Figure(figsize=(3.2 * len(chosen) + 1.2, 3.4), layout="constrained")
     axes = fig.subplots(1, len(chosen), sharex=True, sharey=True, squeeze=False)[0]
     colours: dict = {}
     palette = ("tab:red", "tab:blue", "tab:green", "tab:purple", "tab:orange", "tab:brown")
     csv_rows = []
-    for ax, index in zip(axes, chosen, strict=True):
-        generation = last if index == last.index else store.load_generation(index)
-        samples = generation.samples
-        shown = samples[rng.choice(samples.shape[0], min(FIG4_POINTS, samples.shape[0]), replace=False)]
-        xy = pca.transform(shown)
+    for ax, panel in zip(axes, projection.panels, strict=True):
+        index, xy = panel.generation.index, panel.samples
         ax.scatter(xy[:, 0], xy[:, 1], s=1, alpha=0.25, color="0.45", rasterized=True)
         csv_rows += [[index, "manifold", "", f"{a:.5f}", f"{b:.5f}"] for a, b in xy]
-        joints = generation.experience_joints
-        if joints.shape[0]:
-            names = np.asarray(store.experiences_of(generation.info).object)  # row for row
-            e = pca.transform(joints)
+        if panel.experiences.shape[0]:
+            names = np.asarray(store.experiences_of(panel.generation.info).object)  # row for row
+            e = panel.experiences
             for name in dict.fromkeys(names.tolist()):
                 colour = colours.setdefault(name, palette[len(colours) % len(palette)])
                 mine = names == name
@@ -207,9 +199,9 @@ def figure4(data: PaperData, folder: Path, panels: int = FIG4_PANELS) -> list[Pa
                            label=name if name not in {h.get_label() for h in ax.collections} else None)
                 csv_rows += [[index, "experience", name, f"{a:.5f}", f"{b:.5f}"] for a, b in e[mine]]
         ax.set_title(f"generation {index}")
-        ax.set_xlabel(f"PC 1 ({100 * variance[0]:.0f}% of the variance)")
+        ax.set_xlabel(projection.axis_label(0))
         ax.grid(alpha=0.3)
-    axes[0].set_ylabel(f"PC 2 ({100 * variance[1]:.0f}%)")
+    axes[0].set_ylabel(projection.axis_label(1))
     handles: dict = {}
     for ax in axes:
         for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
@@ -218,8 +210,8 @@ def figure4(data: PaperData, folder: Path, panels: int = FIG4_PANELS) -> list[Pa
         # "outside": the constrained layout keeps room for it right of the panels
         fig.legend(list(handles.values()), list(handles), loc="outside right center",
                    title="experiences\nconsumed by the\ngeneration's dream", fontsize=8, title_fontsize=8)
-    fig.suptitle(f"Fig. 4: M_M projected on the PCA of generation {last.index} "
-                 f"({100 * variance.sum():.0f}% of the variance in 2 PCs)")
+    fig.suptitle(f"Fig. 4: M_M projected on the PCA of generation {chosen[-1]} "
+                 f"({100 * projection.pca.explained_variance_ratio_.sum():.0f}% of the variance in 2 PCs)")
     return _save(fig, folder, "fig4_manifold", ["generation", "kind", "object", "pc1", "pc2"], csv_rows)
 
 

@@ -21,10 +21,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from matplotlib.figure import Figure
-from sklearn.decomposition import PCA
 
 from gmctl.report.axes import integer_generations
 from gmctl.report.figure_files import save_figure
+from gmctl.report.projection import project_generations, spread
 
 if TYPE_CHECKING:  # annotations only
     from gmctl.store import Store
@@ -87,27 +87,19 @@ def report_figures(store: Store, rows: list[dict], max_panels: int = 6) -> dict[
     figures["holdout_error.png"] = fig
 
     if rows:
-        picks = sorted(set(np.linspace(0, len(rows) - 1, min(max_panels, len(rows))).round().astype(int)))
-        newest = store.load_generation(rows[-1]["generation"])
-        pca = PCA(n_components=2).fit(newest.samples)
+        picks = [rows[i]["generation"] for i in spread(len(rows), max_panels)]
+        projection = project_generations(store, picks, max_points=5000)
         # shared axes: every panel is on the same projection, so positions compare across panels
         fig, axes = _subplots(1, len(picks), figsize=(3 * len(picks), 3.2), squeeze=False, sharex=True, sharey=True)
-        rng = np.random.default_rng(0)
-        for ax, pick in zip(axes[0], picks, strict=True):
-            index = rows[pick]["generation"]
-            generation = newest if index == newest.index else store.load_generation(index)
-            samples = generation.samples
-            shown = samples[rng.choice(samples.shape[0], min(5000, samples.shape[0]), replace=False)]
-            xy = pca.transform(shown)
-            ax.scatter(xy[:, 0], xy[:, 1], s=1, alpha=0.3)
-            experiences = generation.experience_joints
-            if experiences.shape[0]:
-                e = pca.transform(experiences)
+        for ax, panel in zip(axes[0], projection.panels, strict=True):
+            ax.scatter(panel.samples[:, 0], panel.samples[:, 1], s=1, alpha=0.3)
+            if panel.experiences.shape[0]:
+                e = panel.experiences
                 ax.scatter(e[:, 0], e[:, 1], s=12, color="tab:red", edgecolor="k", linewidth=0.3)
-            ax.set_title(f"generation {generation.index}")
-            ax.set_xlabel(f"PC1 ({100 * pca.explained_variance_ratio_[0]:.0f}%, rad)")
-        axes[0][0].set_ylabel(f"PC2 ({100 * pca.explained_variance_ratio_[1]:.0f}%, rad)")
-        fig.suptitle(f"manifold on the PCA of generation {newest.index}; experiences in red")
+            ax.set_title(f"generation {panel.generation.index}")
+            ax.set_xlabel(projection.axis_label(0))
+        axes[0][0].set_ylabel(projection.axis_label(1))
+        fig.suptitle(f"manifold on the PCA of generation {picks[-1]}; experiences in red")
         figures["manifold_pca.png"] = fig
     return figures
 
