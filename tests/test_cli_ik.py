@@ -103,3 +103,26 @@ def test_help_has_an_example(cli):
     result = cli(["ik", "--help"])
     assert result.exit_code == 0
     assert "Example:" in result.stdout and "gmctl ik" in result.stdout
+
+
+def test_ndjson_gives_one_record_a_line_and_exit_1_if_one_is_invalid(store):
+    """plan's grasp records piped in (NDJSON): each line's result is the one it gives alone."""
+    unreachable = {"positions": [[0.3, 0, 0], [-0.3, 0, 0], [0, 0.3, 0]],
+                   "normals": [[1, 0, 0], [-1, 0, 0], [0, 1, 0]], "center": [0, 0, 0]}
+    alone = [_ik(store, record).json() for record in (BOX_PINCH, unreachable)]
+    both = run_cli(["ik", "-", "--store", store, "--json"],
+                   input=json.dumps(BOX_PINCH) + "\n" + json.dumps(unreachable) + "\n")
+    assert both.exit_code == EXIT_FAILURE  # one of them is not valid; both are printed
+    assert [json.loads(line) for line in both.stdout.splitlines()] == alone
+    valid = run_cli(["ik", "-", "--store", store, "--json"], input=json.dumps(BOX_PINCH) + "\n" + json.dumps(BOX_PINCH))
+    assert valid.exit_code == 0 and [json.loads(line) for line in valid.stdout.splitlines()] == [alone[0]] * 2
+    tables = run_cli(["ik", "-", "--store", store], input=json.dumps(BOX_PINCH) + "\n\n" + json.dumps(BOX_PINCH))
+    assert tables.exit_code == 0 and "ik of line 1 " in tables.stdout and "ik of line 3 " in tables.stdout
+
+
+def test_a_bad_line_names_its_line_and_bootstraps_no_empty_store(tmp_path):
+    empty = tmp_path / "store"
+    text = json.dumps(BOX_PINCH) + "\n" + json.dumps({**BOX_PINCH, "object": "no_such_thing"}) + "\n"
+    result = run_cli(["ik", "-", "--store", empty, "--json"], input=text)
+    assert_clean_error(result, EXIT_INPUT, "line 2", "unknown object")
+    assert result.stdout == "" and not empty.exists()

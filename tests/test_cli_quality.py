@@ -161,3 +161,23 @@ def test_cli_help_has_example(cli):
     result = cli(["quality", "--help"])
     assert result.exit_code == 0
     assert "gmctl quality" in result.stdout and "Examples:" in result.stdout
+
+
+def test_cli_reads_ndjson_one_result_a_record_in_order(cli):
+    """NDJSON (as plan prints its grasps): one result for each line, each the one that record
+    alone gives; a pretty-printed record over several lines is still one record."""
+    records = [_record(), _record(mu=0.3), _record(normals=[[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]])]
+    alone = [_run(cli, record).json() for record in records]
+    result = _run(cli, "\n".join(json.dumps(r) for r in records) + "\n\n")
+    assert result.exit_code == 0, result.stderr
+    assert [json.loads(line) for line in result.stdout.splitlines()] == alone
+    assert _run(cli, json.dumps(records[1], indent=2)).json() == alone[1]
+
+
+@pytest.mark.parametrize("bad, words", [("{not json", ["line 2", "malformed JSON"]),
+                                        (json.dumps(_record(mu=-1)), ["line 2", "mu must be positive"]),
+                                        ("[1, 2]", ["line 2", "expected a JSON object"])])
+def test_cli_a_bad_line_of_ndjson_is_named_and_nothing_printed(cli, bad, words):
+    result = _run(cli, "\n".join([json.dumps(_record()), bad, json.dumps(_record())]))
+    assert_clean_error(result, EXIT_INPUT, *words)
+    assert result.stdout == ""

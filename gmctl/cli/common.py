@@ -314,6 +314,11 @@ def read_json(source: str, what: str = "record") -> dict:
     text = read_text(source)
     if not text.strip():
         raise EmptyInputError(f"{_name(source)} is empty; give one JSON {what}")
+    return read_json_text(text, source, what)
+
+
+def read_json_text(text: str, source: str, what: str = "record") -> dict:
+    """The one JSON object ``text`` holds (read from ``source``, named in errors)."""
     try:
         record = parse_json(text)
     except json.JSONDecodeError as exc:
@@ -324,6 +329,51 @@ def read_json(source: str, what: str = "record") -> dict:
     if not isinstance(record, dict):
         raise InputError(f"{_name(source)}: expected a JSON object ({what}), got {type(record).__name__}")
     return record
+
+
+def read_json_records(source: str, what: str = "record") -> list[tuple[int | None, dict]]:
+    """Read one JSON object (over any number of lines) or NDJSON (one object a line, as
+    ``gmctl plan`` prints its grasps) from a file or stdin (``-``), all of it before any is used.
+
+    Returns
+    -------
+    list of (int or None, dict)
+        ``(line, record)`` pairs in input order; ``line`` is None for a single object.
+    """
+    text = read_text(source)
+    if not text.strip():
+        raise EmptyInputError(f"{_name(source)} is empty; give one JSON {what}, or one a line (NDJSON)")
+    try:
+        parse_json(text)
+        several = False
+    except json.JSONDecodeError as exc:
+        several = exc.msg == "Extra data"  # a whole value, then more: NDJSON
+    except ValueError:
+        several = False
+    if not several:
+        return [(None, read_json_text(text, source, what))]
+    records: list[tuple[int | None, dict]] = []
+    for number, line in enumerate(text.splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            record = parse_json(line)
+        except json.JSONDecodeError as exc:
+            raise InputError(f"malformed JSON on line {number} of {_name(source)}: {exc.msg}; give one JSON "
+                             f"{what}, or one a line (NDJSON)") from None
+        except ValueError as exc:
+            raise InputError(f"line {number} of {_name(source)}: {exc}; give one JSON {what} a line") from None
+        if not isinstance(record, dict):
+            raise InputError(f"line {number} of {_name(source)}: expected a JSON object ({what})")
+        records.append((number, record))
+    return records
+
+
+def on_line(line: int | None, source: str, exc: InputError) -> InputError:
+    """``exc`` with the input line it is about (``line 2 of stdin: ...``); unchanged for a single record."""
+    if line is None:
+        return exc
+    return type(exc)(f"line {line} of {_name(source)}: {exc}")
 
 
 def iter_ndjson(source: str, what: str = "record") -> Iterator[tuple[int, Any]]:

@@ -7,17 +7,27 @@ from pathlib import Path
 import click
 import numpy as np
 
-from gmctl.cli.common import emit, hooks, json_option, read_json, seed_option, store_option, table_console
-from gmctl.errors import EXIT_FAILURE
+from gmctl.cli.common import (
+    emit,
+    hooks,
+    json_option,
+    on_line,
+    read_json_records,
+    seed_option,
+    store_option,
+    table_console,
+)
+from gmctl.errors import EXIT_FAILURE, InputError
 
 #: gmctl.workflow.ik.IK_HEURISTICS, written out so that --help imports no planner (a test compares).
 IK_HEURISTICS = ("forest", "kdtree")
 
 
-def _table(result: dict) -> None:
+def _table(result: dict, line: int | None = None) -> None:
     from rich.table import Table
 
-    table = Table(title=f"ik ({result['heuristic']}, generation {result['generation']})")
+    which = "" if line is None else f" of line {line}"  # several records in: which one this is
+    table = Table(title=f"ik{which} ({result['heuristic']}, generation {result['generation']})")
     table.add_column("quantity")
     table.add_column("value")
     table.add_row("valid", "yes" if result["valid"] else f"no ({result['reason']})")
@@ -45,25 +55,42 @@ def _table(result: dict) -> None:
 def command(ctx: click.Context, source: str, kind: str, store_dir: Path, seed: int, as_json: bool) -> None:
     """Joints and palm pose that put the fingertips on three contacts.
 
-    Reads one contact record (the format of `gmctl quality`: positions and outward normals
-    of the contacts for finger1, thumb, finger2, and an object name or a centre). The
+    Reads a contact record (the format of `gmctl quality`: positions and outward normals
+    of the contacts for finger1, thumb, finger2, and an object name or a centre), or NDJSON
+    of them, one a line (plan's grasp records): one result for each, in order. The
     heuristic of the newest generation proposes the joints, a least-squares fit places the
     palm, and a bounded post-optimisation refines both. With an object name, links other
     than the fingertips must not touch the object; with only a centre, that check is
-    skipped (object_checked: false). Exit 0 when the result is valid, 1 when it is not
-    (the record is printed either way), 3 on a malformed record.
+    skipped (object_checked: false). Exit 0 when every result is valid, 1 when one is not
+    (the records are printed either way), 3 on a malformed record (nothing printed).
 
     \b
     Example:
       gmctl ik contacts.json --json
       gmctl ik - --heuristic kdtree --json < contacts.json | jq .error_after_m
+      gmctl plan --object box -n 5 | gmctl ik - --json | jq .valid
     """
-    from gmctl.workflow.ik import solve_ik
+    from gmctl.workflow.ik import IkSolver, prepare_ik
 
-    result = solve_ik(read_json(source, what="contact record"), store_dir, kind, seed, hooks())
-    if as_json:
-        emit(result)
-    else:
-        _table(result)
-    if not result["valid"]:
+    lines, problems = [], []
+    for line, record in read_json_records(source, what="contact record"):
+        try:
+            problems.append(prepare_ik(record))
+        except InputError as exc:
+            raise on_line(line, source, exc) from None
+        lines.append(line)
+    # every record checked before the heuristic is loaded: a bad one bootstraps no empty store
+    solver = IkSolver(store_dir, kind, seed, hooks())
+    results = []
+    for line, problem in zip(lines, problems, strict=True):
+        try:
+            results.append(solver.solve(problem))
+        except InputError as exc:
+            raise on_line(line, source, exc) from None
+    for line, result in zip(lines, results, strict=True):  # all solved first: a bad record prints nothing
+        if as_json:
+            emit(result)
+        else:
+            _table(result, line)
+    if not all(result["valid"] for result in results):
         ctx.exit(EXIT_FAILURE)

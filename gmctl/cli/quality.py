@@ -1,10 +1,11 @@
-"""``gmctl quality``: Ferrari-Canny Q1 and the grasp code of one contact record."""
+"""``gmctl quality``: Ferrari-Canny Q1 and the grasp code of contact records."""
 
 from __future__ import annotations
 
 import click
 
-from gmctl.cli.common import FiniteFloat, emit, read_json
+from gmctl.cli.common import FiniteFloat, emit, on_line, read_json_records
+from gmctl.errors import InputError
 
 
 @click.command()
@@ -16,9 +17,11 @@ from gmctl.cli.common import FiniteFloat, emit, read_json
 @click.option("--json", "as_json", is_flag=True, hidden=True,
               help="Accepted for symmetry with other commands; the output is always JSON.")
 def command(source: str, mu: float | None, edges: int | None, as_json: bool) -> None:
-    """Ferrari-Canny Q1 and grasp code of three contacts, as one JSON record on stdout.
+    """Ferrari-Canny Q1 and grasp code of three contacts, one JSON record each on stdout.
 
-    Reads one contact record (FILE, or stdin for -): "positions" and "normals"
+    Reads a contact record (FILE, or stdin for -), or NDJSON of them, one a line (the
+    grasp and outcome records of plan and execute are contact records): one result
+    record for each, in order. A contact record has "positions" and "normals"
     (3 rows of x, y, z: c1 finger1, c2 thumb, c3 finger2; OUTWARD surface normals,
     metres), and either "object" (a built-in name or mesh path: its centre of mass
     and torque scale) or "center" [x, y, z]; optional "mu" and "torque_scale".
@@ -32,7 +35,15 @@ def command(source: str, mu: float | None, edges: int | None, as_json: bool) -> 
       echo '{"positions": [[0.035,0,0],[-0.0175,0.0303,0],[-0.0175,-0.0303,0]],
              "normals": [[1,0,0],[-0.5,0.866,0],[-0.5,-0.866,0]],
              "object": "ball"}' | gmctl quality --mu 0.5 | jq .q1
+      gmctl plan --object box -n 5 | gmctl quality - | jq .q1
     """
     from gmctl.workflow.quality import quality_record
 
-    emit(quality_record(read_json(source, what="contact record"), mu=mu, edges=edges))
+    results = []
+    for line, record in read_json_records(source, what="contact record"):
+        try:
+            results.append(quality_record(record, mu=mu, edges=edges))
+        except InputError as exc:
+            raise on_line(line, source, exc) from None
+    for result in results:  # all computed first: a bad record prints nothing
+        emit(result)
