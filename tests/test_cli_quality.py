@@ -166,9 +166,11 @@ def test_cli_help_has_example(cli):
 def test_cli_reads_ndjson_one_result_a_record_in_order(cli):
     """NDJSON (as plan prints its grasps): one result for each line, each the one that record
     alone gives; a pretty-printed record over several lines is still one record."""
-    records = [_record(), _record(mu=0.3), _record(normals=[[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]])]
+    records = [_record(note="a line separator \u2028 inside a string"), _record(mu=0.3),
+               _record(normals=[[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]])]
     alone = [_run(cli, record).json() for record in records]
-    result = _run(cli, "\n".join(json.dumps(r) for r in records) + "\n\n")
+    # written raw (not escaped): NDJSON lines end at newlines only
+    result = _run(cli, "\n".join(json.dumps(r, ensure_ascii=False) for r in records) + "\n\n")
     assert result.exit_code == 0, result.stderr
     assert [json.loads(line) for line in result.stdout.splitlines()] == alone
     assert _run(cli, json.dumps(records[1], indent=2)).json() == alone[1]

@@ -309,14 +309,6 @@ def parse_json(text: str) -> Any:
         raise ValueError("nested too deeply to be a gmctl record") from None
 
 
-def read_json(source: str, what: str = "record") -> dict:
-    """Read one JSON object from a file or stdin (``-``)."""
-    text = read_text(source)
-    if not text.strip():
-        raise EmptyInputError(f"{_name(source)} is empty; give one JSON {what}")
-    return read_json_text(text, source, what)
-
-
 def read_json_text(text: str, source: str, what: str = "record") -> dict:
     """The one JSON object ``text`` holds (read from ``source``, named in errors)."""
     try:
@@ -353,7 +345,8 @@ def read_json_records(source: str, what: str = "record") -> list[tuple[int | Non
     if not several:
         return [(None, read_json_text(text, source, what))]
     records: list[tuple[int | None, dict]] = []
-    for number, line in enumerate(text.splitlines(), start=1):
+    # split at newlines only: str.splitlines would also split inside a string holding U+2028
+    for number, line in enumerate(text.split("\n"), start=1):
         if not line.strip():
             continue
         try:
