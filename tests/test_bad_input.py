@@ -8,6 +8,7 @@ Exit codes (README): 1 empty input, 2 wrong use of the command line (an option o
 from __future__ import annotations
 
 import json
+import os
 
 import pytest
 from helpers import assert_clean_error
@@ -103,6 +104,40 @@ def test_empty_input_fails_so_that_a_script_notices(cli, tmp_path, command):
     store_args = ["--store", tmp_path / "s"] if command[0] == "execute" else []
     result = cli([*command[:1], *store_args, *command[1:]], input="")
     assert_clean_error(result, 1, "stdin")
+
+
+READERS = [["quality"], ["ik"], ["execute", "--no-record"], ["experience", "add"], ["export"], ["render"]]
+WITH_A_STORE = {"ik", "execute", "experience"}
+
+
+@pytest.mark.parametrize("command", READERS, ids=lambda c: " ".join(c[:2]))
+@pytest.mark.parametrize("via", ["file", "stdin"])
+def test_input_that_is_not_utf8_says_so(cli, tmp_path, box_grasp, command, via):
+    """A record saved as UTF-16 (PowerShell's ``>``): one line saying it is not UTF-8, not a JSON
+    error at column 1; nothing written."""
+    data = (json.dumps(box_grasp) + "\n").encode("utf-16")
+    path = tmp_path / "grasps.ndjson"
+    path.write_bytes(data)
+    store_args = ["--store", tmp_path / "s"] if command[0] in WITH_A_STORE else []
+    if command[0] == "render":
+        store_args = ["-o", tmp_path / "out.png"]
+    result = cli([*command, *store_args, "-" if via == "stdin" else path], input=data if via == "stdin" else None)
+    assert_clean_error(result, 3, "stdin" if via == "stdin" else "grasps.ndjson", "not UTF-8", "save it as UTF-8")
+    assert result.stdout == "" and nothing_written(tmp_path / "s") and not (tmp_path / "out.png").exists()
+
+
+def test_stdin_of_a_process_that_is_not_utf8_says_so(tmp_path, box_grasp):
+    """A real process's stdin decodes undecodable bytes to lone surrogates rather than failing
+    (Python's surrogateescape); those are refused as not UTF-8 as well."""
+    import subprocess
+    import sys
+
+    data = (json.dumps(box_grasp) + "\n").encode("utf-16")
+    for command in (["quality", "-"], ["execute", "--no-record", "--store", str(tmp_path / "s"), "-"]):
+        result = subprocess.run([sys.executable, "-m", "gmctl", *command], input=data, capture_output=True,
+                                env={**os.environ, "LC_ALL": "C"})
+        assert result.returncode == 3, result.stderr
+        assert result.stderr.decode().splitlines() == ["gmctl: error: stdin is not UTF-8 text; save it as UTF-8"]
 
 
 @pytest.mark.parametrize("command", [

@@ -107,6 +107,19 @@ def test_min_quality_option(cli, tmp_path, good):
     assert batches(tmp_path / "s") == []
 
 
+def test_a_byte_order_mark_before_the_first_record_is_ignored(cli, tmp_path, good):
+    """Grasps saved by an editor that starts UTF-8 with a byte order mark: from stdin and from a
+    file, the same outcomes as without it."""
+    plain = cli(["execute", "-", "--no-record", "--store", tmp_path / "s"], input=ndjson(good, good))
+    assert plain.exit_code == 0, plain.stderr
+    path = tmp_path / "grasps.ndjson"
+    path.write_text("\ufeff" + ndjson(good, good), encoding="utf-8")
+    for args, text in ((["-"], "\ufeff" + ndjson(good, good)), ([str(path)], None)):
+        result = cli(["execute", *args, "--no-record", "--store", tmp_path / "s"], input=text)
+        assert result.exit_code == 0, result.stderr
+        assert result.ndjson() == plain.ndjson()
+
+
 def test_malformed_json_on_line_2_fails_and_writes_nothing(cli, tmp_path, good):
     store = tmp_path / "store"
     result = cli(["execute", "--store", store], input=ndjson(good) + "{not json\n" + ndjson(good))

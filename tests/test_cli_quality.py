@@ -163,6 +163,23 @@ def test_cli_help_has_example(cli):
     assert "gmctl quality" in result.stdout and "Examples:" in result.stdout
 
 
+def test_a_byte_order_mark_is_ignored_on_stdin_and_in_files(cli, tmp_path):
+    """Notepad and PowerShell start a UTF-8 file with a byte order mark; RFC 8259 lets a reader
+    ignore it: one record and NDJSON read as without it."""
+    records = [_record(), _record(mu=0.3)]
+    alone = [_run(cli, record).json() for record in records]
+    for text, expected in ((json.dumps(records[0]), alone[:1]),
+                           ("".join(json.dumps(r) + "\n" for r in records), alone)):
+        result = _run(cli, "\ufeff" + text)
+        assert result.exit_code == 0, result.stderr
+        assert [json.loads(line) for line in result.stdout.splitlines()] == expected
+        path = tmp_path / "contacts.json"
+        path.write_text("\ufeff" + text, encoding="utf-8")
+        result = cli(["quality", str(path)])
+        assert result.exit_code == 0, result.stderr
+        assert [json.loads(line) for line in result.stdout.splitlines()] == expected
+
+
 def test_cli_reads_ndjson_one_result_a_record_in_order(cli):
     """NDJSON (as plan prints its grasps): one result for each line, each the one that record
     alone gives; a pretty-printed record over several lines is still one record."""

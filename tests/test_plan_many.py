@@ -35,6 +35,8 @@ def test_the_object_list_is_read_with_scales_and_comments(tmp_path):
     listing = tmp_path / "objects.txt"
     listing.write_text("# objects for tonight\nbox\n\npen   # the thin one\npart.stl 0.5\n")
     assert read_object_list(listing) == [ObjectSpec("box"), ObjectSpec("pen"), ObjectSpec(str(mesh), 0.5)]
+    listing.write_text("\ufeffbox\npen\n", encoding="utf-8")  # Notepad's byte order mark: not part of a name
+    assert read_object_list(listing) == [ObjectSpec("box"), ObjectSpec("pen")]
 
 
 @pytest.mark.parametrize("text, words", [("box 1 2\n", "objects.txt:1"), ("box\npen x\n", "objects.txt:2"),

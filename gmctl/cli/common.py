@@ -12,6 +12,7 @@ import csv
 import json
 import math
 import os
+import re
 import sys
 from contextlib import contextmanager
 from pathlib import Path
@@ -277,15 +278,34 @@ def hooks(prefix: str = "") -> Hooks:
 
 
 # ------------------------------------------------------------------- input
+# A byte order mark (Notepad, PowerShell) is dropped: RFC 8259 lets a JSON reader ignore it.
+BOM = "\ufeff"
+# stdin decodes bytes that are not UTF-8 to lone surrogates (surrogateescape) instead of failing
+_UNDECODED = re.compile("[\ud800-\udfff]")
+
+
+def _not_utf8(source: str) -> InputError:
+    return InputError(f"{_name(source)} is not UTF-8 text; save it as UTF-8")
+
+
+def _decoded(text: str, source: str) -> str:
+    if _UNDECODED.search(text):
+        raise _not_utf8(source)
+    return text
+
+
 def read_text(source: str) -> str:
-    """Read a whole file, or stdin for ``-``; an unreadable file is an ``InputError``."""
-    if source == "-":
-        return sys.stdin.read()
+    """Read a whole file, or stdin for ``-`` (without a leading byte order mark); an unreadable
+    file, or one that is not UTF-8, is an ``InputError``."""
     try:
-        return Path(source).read_text(encoding="utf-8")
+        if source == "-":
+            return _decoded(sys.stdin.read(), source).removeprefix(BOM)
+        return Path(source).read_text(encoding="utf-8-sig")
     except FileNotFoundError:
         raise InputError(f"file not found: {source}") from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except UnicodeDecodeError:
+        raise _not_utf8(source) from None
+    except OSError as exc:
         raise InputError(f"cannot read {source}: {exc}") from None
 
 
@@ -378,13 +398,16 @@ def iter_ndjson(source: str, what: str = "record") -> Iterator[tuple[int, Any]]:
         stream = sys.stdin
     else:
         try:
-            stream = open(source, encoding="utf-8")
+            stream = open(source, encoding="utf-8-sig")
         except FileNotFoundError:
             raise InputError(f"file not found: {source}") from None
         except OSError as exc:
             raise InputError(f"cannot read {source}: {exc}") from None
     try:
         for number, line in enumerate(stream, start=1):
+            line = _decoded(line, source)
+            if number == 1:
+                line = line.removeprefix(BOM)  # stdin's (a file's went with utf-8-sig)
             if not line.strip():
                 continue
             try:
@@ -399,7 +422,7 @@ def iter_ndjson(source: str, what: str = "record") -> Iterator[tuple[int, Any]]:
                 raise InputError(f"line {number} of {_name(source)}: expected a JSON object ({what})")
             yield number, record
     except UnicodeDecodeError:
-        raise InputError(f"{_name(source)} is not UTF-8 text; expected NDJSON") from None
+        raise _not_utf8(source) from None
     finally:
         if stream is not sys.stdin:
             stream.close()

@@ -95,7 +95,7 @@ def read_object_list(path: str | os.PathLike) -> list[ObjectSpec]:
     """
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8-sig")  # a byte order mark is not part of a name
     except (OSError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read the object list {path}: {getattr(exc, 'strerror', None) or exc}") from None
     specs = []
