@@ -75,6 +75,17 @@ def test_a_bad_object_among_several_fails_before_planning(store):
     assert result.stdout == ""
 
 
+def test_zero_grasps_plan_nothing_and_bootstrap_no_store(tmp_path):
+    """``-n 0`` asks for nothing: no record, no bootstrap of an empty store (10 s of work), and no
+    made-up generation in the summary; a bad object is still refused."""
+    result = run_cli(["plan", "--object", "box", "--object", "pen", "-n", "0", "--store", tmp_path / "s"])
+    assert result.exit_code == 0, result.stderr
+    assert result.stdout == "" and not (tmp_path / "s").exists()
+    assert result.stderr.splitlines() == ["gmctl plan: -n 0: nothing planned on 2 object(s)"]
+    result = run_cli(["plan", "--object", "no_such_thing", "-n", "0", "--store", tmp_path / "s"])
+    assert_clean_error(result, EXIT_INPUT, "no_such_thing")
+
+
 def test_the_issue_case_rivella_kdtree_gives_ten_distinct_grasps(store):
     args = ["plan", "--object", "rivella", "-n", "10", "--heuristic", "kdtree", "--store", store]
     distinct = run_cli(args).ndjson()

@@ -174,12 +174,14 @@ def command(ctx: click.Context, object_names: tuple[str, ...], meshes: tuple[Pat
         if name in skipped:
             info(f"gmctl plan: no grasp planned on {name}: {skipped[name]}")
             continue
-        returned, valid, used, generation = tally.get(name, [0, 0, kind, -1])
-        info(f"gmctl plan: {valid}/{count} valid grasps on {name} "
-             f"(heuristic {used}, generation {generation}, seed {seed})")
+        returned, valid, used, generation = tally.get(name, [0, 0, kind, None])
+        made_by = f"heuristic {used}" + (f", generation {generation}" if generation is not None else "")
+        info(f"gmctl plan: {valid}/{count} valid grasps on {name} ({made_by}, seed {seed})")
         if returned < count:
             info(f"gmctl plan: only {returned} distinct grasps found on {name} (asked for {count}); "
                  "pass --allow-duplicates to get repeats, or more --attempts")
+    if count == 0:
+        info(f"gmctl plan: -n 0: nothing planned on {len(specs)} object(s)")
     if failed:
         shown = ", ".join(failed[:10]) + (" ..." if len(failed) > 10 else "")
         info(f"gmctl plan: no valid grasp within {attempts} attempts for grasp(s) {shown}")

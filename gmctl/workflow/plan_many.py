@@ -205,6 +205,8 @@ def plan_objects(specs: list[ObjectSpec], store_dir: str | os.PathLike, settings
     if settings.region is not None:
         for obj in objects:
             region_points(obj, settings.region)   # so does a region that misses an object
+    if settings.count == 0:
+        return   # nothing asked for: an empty store is not bootstrapped for it
     store = Store(store_dir)
     loaded: dict[str, LoadedHeuristic] = {}
     # bootstraps an empty store, once, here
