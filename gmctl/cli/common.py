@@ -329,17 +329,20 @@ def parse_json(text: str) -> Any:
         raise ValueError("nested too deeply to be a gmctl record") from None
 
 
-def read_json_text(text: str, source: str, what: str = "record") -> dict:
-    """The one JSON object ``text`` holds (read from ``source``, named in errors)."""
+def read_json_text(text: str, source: str, what: str = "record", line: int | None = None) -> dict:
+    """The one JSON object ``text`` holds, read from ``source`` (or its line ``line`` of NDJSON),
+    both named in errors."""
+    where = _name(source) if line is None else f"line {line} of {_name(source)}"
+    must = f"the input must be one JSON {what}" if line is None else f"each line must be one JSON {what}"
     try:
         record = parse_json(text)
     except json.JSONDecodeError as exc:
-        raise InputError(f"malformed JSON in {_name(source)} at line {exc.lineno} column {exc.colno}: "
-                         f"{exc.msg}; the input must be one JSON {what}") from None
+        at = f" at line {exc.lineno} column {exc.colno}" if line is None else ""
+        raise InputError(f"malformed JSON {'in' if line is None else 'on'} {where}{at}: {exc.msg}; {must}") from None
     except ValueError as exc:
-        raise InputError(f"{_name(source)}: {exc}; the input must be one JSON {what}") from None
+        raise InputError(f"{where}: {exc}; {must}") from None
     if not isinstance(record, dict):
-        raise InputError(f"{_name(source)}: expected a JSON object ({what}), got {type(record).__name__}")
+        raise InputError(f"{where}: expected a JSON object ({what}), got {type(record).__name__}")
     return record
 
 
@@ -367,18 +370,8 @@ def read_json_records(source: str, what: str = "record") -> list[tuple[int | Non
     records: list[tuple[int | None, dict]] = []
     # split at newlines only: str.splitlines would also split inside a string holding U+2028
     for number, line in enumerate(text.split("\n"), start=1):
-        if not line.strip():
-            continue
-        try:
-            record = parse_json(line)
-        except json.JSONDecodeError as exc:
-            raise InputError(f"malformed JSON on line {number} of {_name(source)}: {exc.msg}; give one JSON "
-                             f"{what}, or one a line (NDJSON)") from None
-        except ValueError as exc:
-            raise InputError(f"line {number} of {_name(source)}: {exc}; give one JSON {what} a line") from None
-        if not isinstance(record, dict):
-            raise InputError(f"line {number} of {_name(source)}: expected a JSON object ({what})")
-        records.append((number, record))
+        if line.strip():
+            records.append((number, read_json_text(line, source, what, number)))
     return records
 
 
@@ -408,19 +401,8 @@ def iter_ndjson(source: str, what: str = "record") -> Iterator[tuple[int, Any]]:
             line = _decoded(line, source)
             if number == 1:
                 line = line.removeprefix(BOM)  # stdin's (a file's went with utf-8-sig)
-            if not line.strip():
-                continue
-            try:
-                record = parse_json(line)
-            except json.JSONDecodeError as exc:
-                raise InputError(f"malformed JSON on line {number} of {_name(source)}: {exc.msg}; "
-                                 f"each line must be one JSON {what}") from None
-            except ValueError as exc:
-                raise InputError(f"line {number} of {_name(source)}: {exc}; each line must be one JSON "
-                                 f"{what}") from None
-            if not isinstance(record, dict):
-                raise InputError(f"line {number} of {_name(source)}: expected a JSON object ({what})")
-            yield number, record
+            if line.strip():
+                yield number, read_json_text(line, source, what, number)
     except UnicodeDecodeError:
         raise _not_utf8(source) from None
     finally:
