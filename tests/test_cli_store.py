@@ -129,6 +129,8 @@ def test_describe_prints_the_layout_document(cli, tmp_path):
     document = result.json()
     validate(document)
     assert {f["schema"] for f in document["files"]} == {"gmctl.generation/1", "gmctl.experiences/1"}
+    # a script that passes --json to every command gets the same document here
+    assert cli(["store", "describe", "--json", "--store", tmp_path]).json() == document
 
 
 # ---------------------------------------------------------------- store clean and the lock

@@ -194,6 +194,42 @@ def test_execute_reading_a_file_at_a_terminal(terminal_store, planned_at_a_termi
     assert records(tmp_path / "tty.ndjson") == records(plain)
 
 
+def test_ctrl_c_during_execute_leaves_whole_records_and_records_nothing(terminal_store, planned_at_a_terminal,
+                                                                          tmp_path):
+    """Ctrl-C (the terminal's SIGINT) while execute works through a file: exit 130 with one line,
+    the outcomes printed so far whole lines, and no experience batch (it is written at the end),
+    so the store is as it was."""
+    import signal
+
+    from gmctl.store import Store
+
+    *_, plan = planned_at_a_terminal
+    grasps = tmp_path / "grasps.ndjson"
+    grasps.write_text(plan.read_text() * 100)  # 300 grasps: seconds of work, cut short
+    store = Store(terminal_store)
+    before = store.experience_batches()
+    master, slave = pty.openpty()
+    with open(tmp_path / "out.ndjson", "wb") as out:
+        proc = subprocess.Popen([sys.executable, "-m", "gmctl", "execute", "--store", str(terminal_store), "-"],
+                                stdin=open(grasps, "rb"), stdout=out, stderr=slave, env=terminal_environment())
+        os.close(slave)
+        seen = bytearray()
+        deadline = time.monotonic() + 120
+        while (tmp_path / "out.ndjson").stat().st_size == 0 and proc.poll() is None and time.monotonic() < deadline:
+            if select.select([master], [], [], 0.05)[0]:
+                seen += os.read(master, 65536)
+        proc.send_signal(signal.SIGINT)
+        seen += _drain(master, [proc])
+        os.close(master)
+    terminal = seen.decode("utf-8", "replace")
+    assert proc.wait() == 130, terminal
+    assert [line for line in screen(terminal) if line.startswith("gmctl")] == ["gmctl: aborted"]
+    outcomes = records(tmp_path / "out.ndjson")  # every line parses: none was cut
+    assert 0 < len(outcomes) < 300 and all(r["schema"] == "gmctl.outcome/1" for r in outcomes)
+    assert (tmp_path / "out.ndjson").read_bytes().endswith(b"\n")
+    assert store.experience_batches() == before and store.verify().sound
+
+
 def test_report_at_a_terminal_writes_its_table_to_the_file(terminal_store, tmp_path):
     args = [["report", "--store", terminal_store]]
     codes, terminal = at_terminal(args, tmp_path / "tty.txt")

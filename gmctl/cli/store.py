@@ -87,7 +87,9 @@ def log(store_dir: Path, as_json: bool, as_csv: bool) -> None:
 
 @command.command()
 @store_option
-def describe(store_dir: Path) -> None:
+@click.option("--json", "as_json", is_flag=True, hidden=True,
+              help="Accepted for symmetry with other commands; the output is always JSON.")
+def describe(store_dir: Path, as_json: bool) -> None:
     """The store's files, groups, datasets (dtype, shape) and attributes as one JSON document.
 
     The document follows schemas/gmctl.store.v1.json, the written form of the layout.
