@@ -120,6 +120,26 @@ def test_ndjson_gives_one_record_a_line_and_exit_1_if_one_is_invalid(store):
     assert tables.exit_code == 0 and "ik of line 1 " in tables.stdout and "ik of line 3 " in tables.stdout
 
 
+def test_a_grasp_record_of_a_scaled_mesh_is_solved_on_that_mesh(store, tmp_path):
+    """plan --mesh part_mm.stl --scale 0.001 | gmctl ik -: the record's source and scale give the
+    object (ik looked the mesh's stem up as a built-in name, and failed); the same contacts on the
+    built-in box give the same result."""
+    from gmctl.objects import load_object
+
+    mesh = tmp_path / "part_mm.stl"
+    load_object("box").mesh.copy().apply_scale(1000.0).export(mesh)  # a CAD part in millimetres
+    planned = run_cli(["plan", "--mesh", mesh, "--scale", "0.001", "-n", "1", "--store", store])
+    assert planned.exit_code in (0, EXIT_FAILURE), planned.stderr
+    (grasp,) = planned.ndjson()
+    result = run_cli(["ik", "-", "--store", store, "--json"], input=json.dumps(grasp))
+    assert result.exit_code in (0, EXIT_FAILURE), result.stderr
+    solved = result.json()
+    validate(solved)
+    assert solved["object"] == "part_mm" and solved["object_checked"] is True
+    on_box = _ik(store, {**grasp, "object": "box"}).json()
+    assert {k: v for k, v in solved.items() if k != "object"} == {k: v for k, v in on_box.items() if k != "object"}
+
+
 def test_a_bad_line_names_its_line_and_bootstraps_no_empty_store(tmp_path):
     empty = tmp_path / "store"
     text = json.dumps(BOX_PINCH) + "\n" + json.dumps({**BOX_PINCH, "object": "no_such_thing"}) + "\n"

@@ -24,12 +24,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gmctl.errors import InputError
 from gmctl.objects.reference import ObjectLoader
 from gmctl.tolerances import NORMAL_MIN_NORM
+
+if TYPE_CHECKING:  # annotations only
+    from gmctl.objects import GraspObject
 
 #: Name of the record schema (``schemas/gmctl.contacts.v1.json``).
 SCHEMA = "gmctl.contacts/1"
@@ -52,7 +56,10 @@ class ContactRecord:
     mu : float or None
         Friction coefficient from the record, None when it gave none.
     object_name : str or None
-        The ``object`` field, None when the record gave a ``center``.
+        The ``object`` field's name, None when the record gave a ``center``.
+    grasp_object : GraspObject or None
+        The object it names, loaded as the record gives it (a mesh file with its scale, checked
+        against its hash); None with a ``center``.
     """
 
     positions: np.ndarray
@@ -61,6 +68,7 @@ class ContactRecord:
     torque_scale: float
     mu: float | None = None
     object_name: str | None = None
+    grasp_object: GraspObject | None = None
 
 
 def _number(value: object, where: str) -> float:
@@ -144,7 +152,7 @@ def parse_contact_record(record: dict) -> ContactRecord:
         which = "both" if has_object else "neither"
         raise InputError(f"contact record has {which} of 'object' and 'center': give exactly one "
                          "(an object name for its centre of mass, or a centre [x, y, z])")
-    object_name = None
+    object_name, grasp_object = None, None
     if has_object:
         # a name or path, or the object reference of a grasp or outcome record
         grasp_object = ObjectLoader().load(record["object"])
@@ -160,4 +168,4 @@ def parse_contact_record(record: dict) -> ContactRecord:
                 raise InputError("all contacts lie at the centre, so no torque scale follows; "
                                  "give torque_scale")
     return ContactRecord(positions=positions, normals=normals, center=center,
-                         torque_scale=torque_scale, mu=mu, object_name=object_name)
+                         torque_scale=torque_scale, mu=mu, object_name=object_name, grasp_object=grasp_object)

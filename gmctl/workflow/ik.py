@@ -15,7 +15,7 @@ import numpy as np
 from gmctl.grasp.code import grasp_code
 from gmctl.hand.model import JOINT_NAMES
 from gmctl.manifold.heuristics import load_heuristic
-from gmctl.objects import GraspObject, load_object
+from gmctl.objects import GraspObject
 from gmctl.planner.realise import realise_grasp
 from gmctl.records.contacts import parse_contact_record
 from gmctl.store import Store
@@ -48,10 +48,9 @@ class IkProblem:
 def prepare_ik(record: dict) -> IkProblem:
     """Check a contact record (``schemas/gmctl.contacts.v1.json``, as ``gmctl quality`` reads it)
     and load its object; InputError when it cannot be used."""
-    contacts = parse_contact_record(record)
-    object_name = contacts.object_name
+    contacts = parse_contact_record(record)  # loads the object as the record names it (mesh, scale, hash)
     return IkProblem(np.asarray(contacts.positions, dtype=float), np.asarray(contacts.normals, dtype=float),
-                     object_name, load_object(object_name) if object_name is not None else None)
+                     contacts.object_name, contacts.grasp_object)
 
 
 class IkSolver:
