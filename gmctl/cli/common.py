@@ -16,7 +16,7 @@ import re
 import sys
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Iterator, NoReturn
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Iterator, NoReturn
 
 import click
 import numpy as np
@@ -375,11 +375,18 @@ def read_json_records(source: str, what: str = "record") -> list[tuple[int | Non
     return records
 
 
-def on_line(line: int | None, source: str, exc: InputError) -> InputError:
-    """``exc`` with the input line it is about (``line 2 of stdin: ...``); unchanged for a single record."""
-    if line is None:
-        return exc
-    return type(exc)(f"line {line} of {_name(source)}: {exc}")
+def each_record(records: Iterable[tuple[int | None, Any]], source: str, step: Callable[[Any], Any]) -> list:
+    """``step(record)`` of every ``(line, record)`` pair (``read_json_records``), in order, all of them
+    before any is used; an ``InputError`` of a line of NDJSON names it (``line 2 of stdin: ...``)."""
+    results = []
+    for line, record in records:
+        try:
+            results.append(step(record))
+        except InputError as exc:
+            if line is None:
+                raise
+            raise type(exc)(f"line {line} of {_name(source)}: {exc}") from None
+    return results
 
 
 def iter_ndjson(source: str, what: str = "record") -> Iterator[tuple[int, Any]]:

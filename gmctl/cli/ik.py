@@ -8,16 +8,16 @@ import click
 import numpy as np
 
 from gmctl.cli.common import (
+    each_record,
     emit,
     hooks,
     json_option,
-    on_line,
     read_json_records,
     seed_option,
     store_option,
     table_console,
 )
-from gmctl.errors import EXIT_FAILURE, InputError
+from gmctl.errors import EXIT_FAILURE
 
 #: gmctl.workflow.ik.IK_HEURISTICS, written out so that --help imports no planner (a test compares).
 IK_HEURISTICS = ("forest", "kdtree")
@@ -72,21 +72,12 @@ def command(ctx: click.Context, source: str, kind: str, store_dir: Path, seed: i
     """
     from gmctl.workflow.ik import IkSolver, prepare_ik
 
-    lines, problems = [], []
-    for line, record in read_json_records(source, what="contact record"):
-        try:
-            problems.append(prepare_ik(record))
-        except InputError as exc:
-            raise on_line(line, source, exc) from None
-        lines.append(line)
+    records = read_json_records(source, what="contact record")
+    lines = [line for line, _ in records]
+    problems = each_record(records, source, prepare_ik)
     # every record checked before the heuristic is loaded: a bad one bootstraps no empty store
     solver = IkSolver(store_dir, kind, seed, hooks())
-    results = []
-    for line, problem in zip(lines, problems, strict=True):
-        try:
-            results.append(solver.solve(problem))
-        except InputError as exc:
-            raise on_line(line, source, exc) from None
+    results = each_record(zip(lines, problems, strict=True), source, solver.solve)
     for line, result in zip(lines, results, strict=True):  # all solved first: a bad record prints nothing
         if as_json:
             emit(result)

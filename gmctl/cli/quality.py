@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import click
 
-from gmctl.cli.common import FiniteFloat, emit, on_line, read_json_records
-from gmctl.errors import InputError
+from gmctl.cli.common import FiniteFloat, each_record, emit, read_json_records
 
 
 @click.command()
@@ -39,11 +38,7 @@ def command(source: str, mu: float | None, edges: int | None, as_json: bool) -> 
     """
     from gmctl.workflow.quality import quality_record
 
-    results = []
-    for line, record in read_json_records(source, what="contact record"):
-        try:
-            results.append(quality_record(record, mu=mu, edges=edges))
-        except InputError as exc:
-            raise on_line(line, source, exc) from None
+    results = each_record(read_json_records(source, what="contact record"), source,
+                          lambda record: quality_record(record, mu=mu, edges=edges))
     for result in results:  # all computed first: a bad record prints nothing
         emit(result)
