@@ -298,15 +298,14 @@ def read_text(source: str) -> str:
     """Read a whole file, or stdin for ``-`` (without a leading byte order mark); an unreadable
     file, or one that is not UTF-8, is an ``InputError``."""
     try:
-        if source == "-":
-            return _decoded(sys.stdin.read(), source).removeprefix(BOM)
-        return Path(source).read_text(encoding="utf-8-sig")
+        text = sys.stdin.read() if source == "-" else Path(source).read_text(encoding="utf-8")
     except FileNotFoundError:
         raise InputError(f"file not found: {source}") from None
     except UnicodeDecodeError:
         raise _not_utf8(source) from None
     except OSError as exc:
         raise InputError(f"cannot read {source}: {exc}") from None
+    return _decoded(text, source).removeprefix(BOM)
 
 
 def _refuse_constant(name: str) -> NoReturn:
@@ -398,7 +397,7 @@ def iter_ndjson(source: str, what: str = "record") -> Iterator[tuple[int, Any]]:
         stream = sys.stdin
     else:
         try:
-            stream = open(source, encoding="utf-8-sig")
+            stream = open(source, encoding="utf-8")
         except FileNotFoundError:
             raise InputError(f"file not found: {source}") from None
         except OSError as exc:
@@ -407,7 +406,7 @@ def iter_ndjson(source: str, what: str = "record") -> Iterator[tuple[int, Any]]:
         for number, line in enumerate(stream, start=1):
             line = _decoded(line, source)
             if number == 1:
-                line = line.removeprefix(BOM)  # stdin's (a file's went with utf-8-sig)
+                line = line.removeprefix(BOM)
             if line.strip():
                 yield number, read_json_text(line, source, what, number)
     except UnicodeDecodeError:
