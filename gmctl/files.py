@@ -40,7 +40,7 @@ def check_writable(path: Path, overwrite: bool = False) -> Path:
         raise InputError(f"{path} exists; pass --force to replace it or choose another -o")
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
-        raise InputError(f"cannot write {path}: the folder {folder} does not exist")
+        raise InputError(f"cannot write {path}: the folder {folder} does not exist; create it or choose another -o")
     return folder
 
 

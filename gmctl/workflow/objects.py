@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 
 from gmctl.errors import InputError
-from gmctl.files import write_atomic
+from gmctl.files import check_writable, write_atomic
 from gmctl.objects import GraspObject, catalogue, load_object
 
 OBJECT_SCHEMA = "gmctl.object/1"
@@ -75,11 +75,7 @@ def export_object(name_or_path: str | os.PathLike, output: str | os.PathLike, sc
     if extension not in EXPORT_EXTENSIONS:
         raise InputError(f"cannot export to '{output.suffix or output.name}': use a file name ending in "
                          f"{', '.join('.' + e for e in EXPORT_EXTENSIONS)}")
-    folder = output.parent
-    if not folder.is_dir():
-        raise InputError(f"folder {folder} does not exist; create it or choose another output path")
-    if output.exists() and not force:
-        raise InputError(f"{output} exists; pass --force to overwrite it")
+    check_writable(output, force)  # before the mesh is loaded
     obj = load_object(name_or_path, scale=scale)
     data = io.BytesIO()
     obj.mesh.export(data, file_type=extension)
