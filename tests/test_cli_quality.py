@@ -193,6 +193,29 @@ def test_cli_reads_ndjson_one_result_a_record_in_order(cli):
     assert _run(cli, json.dumps(records[1], indent=2)).json() == alone[1]
 
 
+@pytest.mark.parametrize("command", [["quality", "-"], ["ik", "-", "--json"]])
+def test_a_mesh_named_by_every_line_is_loaded_once(cli, tmp_path, monkeypatch, command, small_store_template):
+    """NDJSON of grasps on one mesh file: the mesh is loaded (and hashed) once, not once a line
+    (a fine CAD mesh costs a quarter of a second to load)."""
+    from helpers import copy_small_store
+
+    import gmctl.objects.reference as reference
+    from gmctl.objects import load_object
+
+    mesh = tmp_path / "part.stl"
+    load_object("box").mesh.export(mesh)
+    part = load_object(mesh)
+    record = _record(center=None, object={"name": part.name, "mesh_hash": part.mesh_hash, "source": str(mesh),
+                                          "scale": 1.0})
+    loads = []
+    monkeypatch.setattr(reference, "load_object", lambda *a, **k: loads.append(a) or load_object(*a, **k))
+    store = ["--store", copy_small_store(small_store_template, tmp_path / "store")] if command[0] == "ik" else []
+    result = cli([*command, *store], input="".join(json.dumps(record) + "\n" for _ in range(3)))
+    assert result.exit_code in (0, 1), result.stderr
+    assert len(result.stdout.splitlines()) == 3
+    assert loads == [(str(mesh),)]
+
+
 @pytest.mark.parametrize("bad, words", [("{not json", ["line 2", "malformed JSON"]),
                                         (json.dumps(_record(mu=-1)), ["line 2", "mu must be positive"]),
                                         ("[1, 2]", ["line 2", "expected a JSON object"])])

@@ -70,11 +70,13 @@ def command(ctx: click.Context, source: str, kind: str, store_dir: Path, seed: i
       gmctl ik - --heuristic kdtree --json < contacts.json | jq .error_after_m
       gmctl plan --object box -n 5 | gmctl ik - --json | jq .valid
     """
+    from gmctl.objects.reference import ObjectLoader
     from gmctl.workflow.ik import IkSolver, prepare_ik
 
     records = read_json_records(source, what="contact record")
     lines = [line for line, _ in records]
-    problems = each_record(records, source, prepare_ik)
+    loader = ObjectLoader()  # each record's mesh loaded once, however many lines name it
+    problems = each_record(records, source, lambda record: prepare_ik(record, loader))
     # every record checked before the heuristic is loaded: a bad one bootstraps no empty store
     solver = IkSolver(store_dir, kind, seed, hooks())
     results = each_record(zip(lines, problems, strict=True), source, solver.solve)

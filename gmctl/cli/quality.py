@@ -36,9 +36,11 @@ def command(source: str, mu: float | None, edges: int | None, as_json: bool) -> 
              "object": "ball"}' | gmctl quality --mu 0.5 | jq .q1
       gmctl plan --object box -n 5 | gmctl quality - | jq .q1
     """
+    from gmctl.objects.reference import ObjectLoader
     from gmctl.workflow.quality import quality_record
 
+    loader = ObjectLoader()  # each record's mesh loaded once, however many lines name it
     results = each_record(read_json_records(source, what="contact record"), source,
-                          lambda record: quality_record(record, mu=mu, edges=edges))
+                          lambda record: quality_record(record, mu=mu, edges=edges, loader=loader))
     for result in results:  # all computed first: a bad record prints nothing
         emit(result)

@@ -115,13 +115,16 @@ def _positive(record: dict, name: str) -> float | None:
     return value
 
 
-def parse_contact_record(record: dict) -> ContactRecord:
+def parse_contact_record(record: dict, loader: ObjectLoader | None = None) -> ContactRecord:
     """Check a contact record and turn it into arrays (format in the module docstring).
 
     Parameters
     ----------
     record : dict
         The decoded JSON object.
+    loader : ObjectLoader, optional
+        Loads the record's object; share one across the records of an input, so that each mesh
+        is loaded once (default: a new one).
 
     Returns
     -------
@@ -155,7 +158,7 @@ def parse_contact_record(record: dict) -> ContactRecord:
     object_name, grasp_object = None, None
     if has_object:
         # a name or path, or the object reference of a grasp or outcome record
-        grasp_object = ObjectLoader().load(record["object"])
+        grasp_object = (loader or ObjectLoader()).load(record["object"])
         object_name = grasp_object.name
         center = np.asarray(grasp_object.center_mass, dtype=float)
         if torque_scale is None:

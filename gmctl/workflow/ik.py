@@ -16,6 +16,7 @@ from gmctl.grasp.code import grasp_code
 from gmctl.hand.model import JOINT_NAMES
 from gmctl.manifold.heuristics import load_heuristic
 from gmctl.objects import GraspObject
+from gmctl.objects.reference import ObjectLoader
 from gmctl.planner.realise import realise_grasp
 from gmctl.records.contacts import parse_contact_record
 from gmctl.store import Store
@@ -45,10 +46,11 @@ class IkProblem:
     obj: GraspObject | None
 
 
-def prepare_ik(record: dict) -> IkProblem:
+def prepare_ik(record: dict, loader: ObjectLoader | None = None) -> IkProblem:
     """Check a contact record (``schemas/gmctl.contacts.v1.json``, as ``gmctl quality`` reads it)
-    and load its object; InputError when it cannot be used."""
-    contacts = parse_contact_record(record)  # loads the object as the record names it (mesh, scale, hash)
+    and load its object (with ``loader``: one for all records of an input, each mesh loaded once);
+    InputError when it cannot be used."""
+    contacts = parse_contact_record(record, loader)  # the object as the record names it (mesh, scale, hash)
     return IkProblem(np.asarray(contacts.positions, dtype=float), np.asarray(contacts.normals, dtype=float),
                      contacts.object_name, contacts.grasp_object)
 
