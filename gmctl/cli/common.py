@@ -24,6 +24,7 @@ import numpy as np
 if TYPE_CHECKING:
     from rich.console import Console
 
+from gmctl.cli.interrupt import raise_if_interrupted
 from gmctl.errors import EmptyInputError, InputError
 from gmctl.workflow.hooks import Hooks
 
@@ -139,6 +140,7 @@ def emit(record: dict) -> None:
     When the reader has gone (``gmctl plan ... | head``) there is no one left to work for:
     exit 0 quietly, as a well-behaved pipeline stage does.
     """
+    raise_if_interrupted()
     try:
         sys.stdout.write(to_json(record) + "\n")
         sys.stdout.flush()
@@ -239,10 +241,11 @@ def live_console() -> Iterator[Console]:
 def progress(description: str, total: int | None) -> Iterator[Callable[..., None]]:
     """A rich progress bar on stderr when it is a terminal; silent otherwise (cron).
 
-    Yields a callable ``advance(n=1)``.
+    Yields a callable ``advance(n=1)``; each step raises a Ctrl-C that a library swallowed
+    (:func:`gmctl.cli.interrupt.raise_if_interrupted`).
     """
     if QUIET["on"] or not sys.stderr.isatty():
-        yield lambda n=1: None
+        yield lambda n=1: raise_if_interrupted()
         return
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -252,7 +255,12 @@ def progress(description: str, total: int | None) -> Iterator[Callable[..., None
                                          TimeElapsedColumn(), console=out, transient=True,
                                          redirect_stdout=False, redirect_stderr=False) as bar:
         task = bar.add_task(description, total=total)
-        yield lambda n=1: bar.advance(task, n)
+
+        def advance(n: int = 1) -> None:
+            raise_if_interrupted()
+            bar.advance(task, n)
+
+        yield advance
 
 
 @contextmanager

@@ -16,6 +16,7 @@ from typing import Any
 import click
 
 from gmctl import __version__
+from gmctl.cli.interrupt import interrupted, sticky_interrupts
 from gmctl.errors import EXIT_INPUT, EXIT_INTERNAL, EXIT_USAGE, GmctlError
 
 #: name -> one-line summary (shown by ``gmctl --help`` without importing the module)
@@ -129,6 +130,14 @@ def _log_warnings_to_stderr() -> None:
         logger.addHandler(_NoteHandler(logging.WARNING))
 
 
+def _exit_if_interrupted() -> None:
+    """Exit 130 as for Ctrl-C when the error being handled followed one (a library's reaction to
+    the ``KeyboardInterrupt``), instead of calling it a bug."""
+    if interrupted():
+        click.echo("gmctl: aborted", err=True)
+        sys.exit(130)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
     from gmctl.cli.common import QUIET, debug_enabled
@@ -140,7 +149,8 @@ def main(argv: list[str] | None = None) -> int:
         warnings.simplefilter("ignore", RuntimeWarning)
     try:
         # standalone_mode=False returns the code of ctx.exit(code) instead of exiting
-        code = cli.main(args=argv, prog_name="gmctl", standalone_mode=False)
+        with sticky_interrupts():
+            code = cli.main(args=argv, prog_name="gmctl", standalone_mode=False)
         if isinstance(code, int) and code:
             sys.exit(code)
     except GmctlError as exc:
@@ -170,6 +180,7 @@ def main(argv: list[str] | None = None) -> int:
         # request too large for memory): their input, not a bug of ours
         from gmctl.cli.common import debug_enabled
 
+        _exit_if_interrupted()
         if debug_enabled():
             raise
         click.echo(f"gmctl: error: {_input_problem(exc)}; check the arguments and input files of "
@@ -178,6 +189,7 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:  # noqa: BLE001 - last line of defence: one line, no traceback
         from gmctl.cli.common import debug_enabled
 
+        _exit_if_interrupted()
         if debug_enabled():
             raise
         click.echo(f"gmctl: internal error: {type(exc).__name__}: {exc} "

@@ -1,0 +1,90 @@
+"""Ctrl-C is never lost: a SIGINT whose KeyboardInterrupt a library swallowed stops the command at
+its next step (gmctl.cli.interrupt); the pty test of test_terminal presses the key for real."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+
+import pytest
+from test_execute import ball_grasp_record
+
+import gmctl.workflow.execute
+from gmctl.cli.interrupt import interrupted, raise_if_interrupted, sticky_interrupts
+from gmctl.objects import load_object
+from gmctl.store import Store
+
+
+def _swallowed_sigint() -> None:
+    """A SIGINT to this process whose KeyboardInterrupt is caught, as trimesh's ``nearby_faces``
+    catches it (``except BaseException``) and goes on."""
+    try:
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(1)  # the handler runs (and raises) inside the sleep
+    except BaseException:  # noqa: BLE001 - what the library does
+        pass
+
+
+def test_a_swallowed_interrupt_is_raised_at_the_next_step():
+    with sticky_interrupts():
+        raise_if_interrupted()  # nothing pending: no raise
+        _swallowed_sigint()
+        assert interrupted()
+        with pytest.raises(KeyboardInterrupt):
+            raise_if_interrupted()
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    with sticky_interrupts():
+        assert not interrupted()  # a new command starts afresh
+        raise_if_interrupted()
+
+
+def test_an_ignored_sigint_stays_ignored():
+    """A parent that made gmctl ignore SIGINT (nohup, a shell's background job) is obeyed."""
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with sticky_interrupts():
+            os.kill(os.getpid(), signal.SIGINT)
+            assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+            assert not interrupted()
+            raise_if_interrupted()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+@pytest.fixture(scope="module")
+def grasps():
+    record = ball_grasp_record(load_object("ball"))
+    return "".join(json.dumps(record) + "\n" for _ in range(5))
+
+
+def test_execute_stops_after_the_grasp_whose_interrupt_a_library_swallowed(cli, tmp_path, grasps, monkeypatch):
+    executed = []
+    real = gmctl.workflow.execute.execute_grasp
+
+    def execute_and_swallow(*args, **kwargs):
+        outcome = real(*args, **kwargs)
+        executed.append(outcome)
+        if len(executed) == 2:
+            _swallowed_sigint()  # Ctrl-C while the second grasp runs, lost inside a library
+        return outcome
+
+    monkeypatch.setattr(gmctl.workflow.execute, "execute_grasp", execute_and_swallow)
+    store = tmp_path / "store"
+    result = cli(["execute", "--store", store, "-"], input=grasps)
+    assert result.exit_code == 130, result.stderr
+    assert result.stderr.strip().splitlines()[-1] == "gmctl: aborted"
+    assert len(executed) == 2 and len(result.ndjson()) == 1  # the second outcome is not printed
+    assert not Store(store).experience_batches()  # the batch is written at the end only
+
+
+def test_an_error_that_follows_an_interrupt_is_the_interrupt_not_a_bug(cli, tmp_path, grasps, monkeypatch):
+    def interrupted_then_confused(*args, **kwargs):
+        _swallowed_sigint()
+        raise TypeError("a library's reaction to the interrupt")
+
+    monkeypatch.setattr(gmctl.workflow.execute, "execute_grasp", interrupted_then_confused)
+    result = cli(["execute", "--store", tmp_path / "store", "-"], input=grasps)
+    assert result.exit_code == 130, result.stderr
+    assert "internal error" not in result.stderr and "gmctl: aborted" in result.stderr
