@@ -194,6 +194,27 @@ def test_execute_reading_a_file_at_a_terminal(terminal_store, planned_at_a_termi
     assert records(tmp_path / "tty.ndjson") == records(plain)
 
 
+def test_execute_typed_alone_at_a_terminal_says_what_to_give_instead_of_waiting(tmp_path):
+    """Nothing piped in (stdin the terminal) and no FILE: exit 2 at once naming what to give; it
+    used to wait, silent, for grasp records typed at the terminal."""
+    master, slave = pty.openpty()
+    store = tmp_path / "store"
+    proc = subprocess.Popen([sys.executable, "-m", "gmctl", "execute", "--store", str(store)],
+                            stdin=slave, stdout=slave, stderr=slave, env=terminal_environment())
+    os.close(slave)
+    try:
+        terminal = _drain(master, [proc], timeout=60).decode("utf-8", "replace")
+    finally:
+        os.close(master)
+        if proc.poll() is None:  # still waiting for input: the defect
+            proc.kill()
+    assert proc.wait() == 2, terminal
+    assert [line for line in screen(terminal) if line.startswith("gmctl")] == [
+        "gmctl: error: no input: pipe grasp records into it (gmctl plan ... | gmctl execute), give FILE, "
+        "or give - to type or paste records here (see 'gmctl execute --help')"]
+    assert not store.exists()
+
+
 def test_ctrl_c_during_execute_leaves_whole_records_and_records_nothing(terminal_store, planned_at_a_terminal,
                                                                           tmp_path):
     """Ctrl-C (the terminal's SIGINT) while execute works through a file: exit 130 with one line,

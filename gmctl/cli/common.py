@@ -302,6 +302,29 @@ def _decoded(text: str, source: str) -> str:
     return text
 
 
+def stdin_is_terminal() -> bool:
+    """Whether stdin is a terminal: a person at the keyboard, nothing piped or redirected in."""
+    return sys.stdin.isatty()
+
+
+def input_source(source: str | None, hint: str) -> str:
+    """The input a command reads: ``source`` (a file or ``-``), else stdin.
+
+    Given nothing while nothing is piped in (stdin a terminal), a command would wait silently
+    for typed input: a usage error says what to give instead (``hint``, e.g. "pipe grasp
+    records into it (gmctl plan ... | gmctl execute)"). ``-`` at a terminal reads
+    what is typed or pasted there, after a note on how to end it.
+    """
+    if source is None:
+        if stdin_is_terminal():
+            raise click.UsageError(f"no input: {hint}, give FILE, or give - to type or paste records here",
+                                   ctx=click.get_current_context(silent=True))
+        return "-"
+    if source == "-" and stdin_is_terminal():
+        info("reading records typed or pasted here, one JSON a line; Ctrl-D ends them")
+    return source
+
+
 def read_text(source: str) -> str:
     """Read a whole file, or stdin for ``-`` (without a leading byte order mark); an unreadable
     file, or one that is not UTF-8, is an ``InputError``."""

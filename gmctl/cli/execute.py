@@ -6,12 +6,12 @@ from pathlib import Path
 
 import click
 
-from gmctl.cli.common import FiniteFloat, emit, hooks, info, iter_ndjson, store_option
+from gmctl.cli.common import FiniteFloat, emit, hooks, info, input_source, iter_ndjson, store_option
 from gmctl.sim.settings import DEFAULT_LOAD_FACTOR, DEFAULT_MIN_QUALITY, DEFAULT_OPEN_BY, DEFAULT_STEP
 
 
 @click.command("execute")
-@click.argument("source", metavar="[FILE|-]", default="-")
+@click.argument("source", metavar="[FILE|-]", required=False)
 @store_option
 @click.option("--mesh", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Mesh file of a user object (its mesh_hash must match the records').")
@@ -33,7 +33,7 @@ from gmctl.sim.settings import DEFAULT_LOAD_FACTOR, DEFAULT_MIN_QUALITY, DEFAULT
               help="With --support-plane: the stable pose (default: the record's support pose, else 0).")
 @click.option("--shake", is_flag=True, help="With --support-plane --physics: also shake the lifted object.")
 @click.option("--no-record", is_flag=True, help="Judge the grasps but write nothing to the store.")
-def command(source: str, store_dir: Path, mesh: Path | None, scale: float, min_quality: float, open_by: float,
+def command(source: str | None, store_dir: Path, mesh: Path | None, scale: float, min_quality: float, open_by: float,
             step: float, physics: bool, physics_load: float, support_plane: bool, pose_index: int | None, shake: bool,
             no_record: bool) -> None:
     """Execute planned grasps in pybullet; record the successes as experiences.
@@ -80,6 +80,7 @@ def command(source: str, store_dir: Path, mesh: Path | None, scale: float, min_q
     settings = ExecuteSettings(min_quality=min_quality, open_by=open_by, step=step, physics=physics,
                                physics_settings=PhysicsSettings(load_factor=physics_load), support_plane=support_plane,
                                pose_index=pose_index, shake=shake, record=not no_record)
+    source = input_source(source, "pipe grasp records into it (gmctl plan ... | gmctl execute)")
     records = iter_ndjson(source, "grasp record (gmctl.grasp/1)")
     grasps = read_grasps(records, object_loader(mesh, scale), "stdin" if source == "-" else source)
     result = execute_grasps(grasps, store_dir, settings, lambda line, outcome: emit(outcome.to_record(line=line)),

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from gmctl.cli.common import emit, info, iter_ndjson, store_option
+from gmctl.cli.common import emit, info, input_source, iter_ndjson, store_option
 
 
 @click.group()
@@ -20,10 +20,10 @@ def command() -> None:
 
 
 @command.command()
-@click.argument("source", metavar="[FILE|-]", default="-")
+@click.argument("source", metavar="[FILE|-]", required=False)
 @store_option
 @click.option("--dry-run", is_flag=True, help="Check the records and print the summary; write nothing.")
-def add(source: str, store_dir: Path, dry_run: bool) -> None:
+def add(source: str | None, store_dir: Path, dry_run: bool) -> None:
     """Import successful grasps as NDJSON records (one gmctl.experience/1 object a line).
 
     gmctl's own records are read too: valid grasp records of gmctl plan and successful
@@ -46,6 +46,7 @@ def add(source: str, store_dir: Path, dry_run: bool) -> None:
     """
     from gmctl.workflow.experience import import_experiences
 
+    source = input_source(source, "pipe records into it (gmctl execute --no-record | gmctl experience add)")
     result = import_experiences(iter_ndjson(source, "experience record (gmctl.experience/1), grasp or outcome record"),
                                 store_dir, dry_run)
     record = result.record

@@ -9,7 +9,7 @@ from typing import Any
 
 import click
 
-from gmctl.cli.common import FiniteFloat, info, iter_ndjson, to_json
+from gmctl.cli.common import FiniteFloat, info, input_source, iter_ndjson, to_json
 from gmctl.files import check_writable, write_atomic
 from gmctl.sim.settings import DEFAULT_OPEN_BY
 
@@ -27,7 +27,7 @@ def _yaml_module() -> Any:
 
 
 @click.command("export")
-@click.argument("source", metavar="[FILE|-]", default="-")
+@click.argument("source", metavar="[FILE|-]", required=False)
 @click.option("--format", "fmt", type=click.Choice(FORMATS), default="moveit", show_default=True,
               help="jointstate: sensor_msgs/JointState messages (grasp and pre-grasp) with the palm pose, "
                    "approach and retreat; moveit: moveit_msgs/Grasp messages; csv: one row a grasp.")
@@ -47,7 +47,7 @@ def _yaml_module() -> Any:
               show_default=True, help="Desired retreat distance back along the palm normal (m).")
 @click.option("--valid-only", is_flag=True, help="Leave out grasps whose record says valid (or success) false.")
 @click.pass_context
-def command(ctx: click.Context, source: str, fmt: str, as_yaml: bool, output: Path | None, force: bool,
+def command(ctx: click.Context, source: str | None, fmt: str, as_yaml: bool, output: Path | None, force: bool,
             frame_id: str | None, open_by: float, approach_distance: float, retreat_distance: float,
             valid_only: bool) -> None:
     """Export grasps for a robot with the ROS SDH driver's joint names and order.
@@ -76,6 +76,7 @@ def command(ctx: click.Context, source: str, fmt: str, as_yaml: bool, output: Pa
         raise click.UsageError("--yaml applies to --format moveit only", ctx=ctx)
     if output is not None:
         check_writable(output, force)  # before reading and converting every record
+    source = input_source(source, "pipe grasp records into it (gmctl plan ... | gmctl export)")
     settings = export_settings(open_by, approach_distance, retreat_distance, frame_id)
     records = iter_ndjson(source, "grasp record (gmctl.grasp/1) or outcome (gmctl.outcome/1)")
     result = export_grasps(records, fmt, settings, valid_only, where="stdin" if source == "-" else source)

@@ -11,6 +11,7 @@ from gmctl.cli.common import (
     each_record,
     emit,
     hooks,
+    input_source,
     json_option,
     read_json_records,
     seed_option,
@@ -45,14 +46,14 @@ def _table(result: dict, line: int | None = None) -> None:
 
 
 @click.command()
-@click.argument("source", metavar="[FILE|-]", default="-", required=False)
+@click.argument("source", metavar="[FILE|-]", required=False)
 @click.option("--heuristic", "kind", type=click.Choice(IK_HEURISTICS), default="forest", show_default=True,
               help="Heuristic that proposes the start configuration: the forest R or the kd-tree baseline.")
 @store_option
 @seed_option
 @json_option
 @click.pass_context
-def command(ctx: click.Context, source: str, kind: str, store_dir: Path, seed: int, as_json: bool) -> None:
+def command(ctx: click.Context, source: str | None, kind: str, store_dir: Path, seed: int, as_json: bool) -> None:
     """Joints and palm pose that put the fingertips on three contacts.
 
     Reads a contact record (the format of `gmctl quality`: positions and outward normals
@@ -73,6 +74,7 @@ def command(ctx: click.Context, source: str, kind: str, store_dir: Path, seed: i
     from gmctl.objects.reference import ObjectLoader
     from gmctl.workflow.ik import IkSolver, prepare_ik
 
+    source = input_source(source, "pipe contact records into it (gmctl plan ... | gmctl ik)")
     records = read_json_records(source, what="contact record")
     lines = [line for line, _ in records]
     loader = ObjectLoader()  # each record's mesh loaded once, however many lines name it

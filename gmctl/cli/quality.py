@@ -4,18 +4,18 @@ from __future__ import annotations
 
 import click
 
-from gmctl.cli.common import FiniteFloat, each_record, emit, read_json_records
+from gmctl.cli.common import FiniteFloat, each_record, emit, input_source, read_json_records
 
 
 @click.command()
-@click.argument("source", metavar="[FILE|-]", default="-", required=False)
+@click.argument("source", metavar="[FILE|-]", required=False)
 @click.option("--mu", type=FiniteFloat(low=0, low_open=True), default=None,
               help="Friction coefficient; overrides the record's mu (default 1.0).")
 @click.option("--edges", type=click.IntRange(min=3), default=None,
               help="Edges per linearised friction cone (default 8).")
 @click.option("--json", "as_json", is_flag=True, hidden=True,
               help="Accepted for symmetry with other commands; the output is always JSON.")
-def command(source: str, mu: float | None, edges: int | None, as_json: bool) -> None:
+def command(source: str | None, mu: float | None, edges: int | None, as_json: bool) -> None:
     """Ferrari-Canny Q1 and grasp code of three contacts, one JSON record each on stdout.
 
     Reads a contact record (FILE, or stdin for -), or NDJSON of them, one a line (the
@@ -39,6 +39,7 @@ def command(source: str, mu: float | None, edges: int | None, as_json: bool) -> 
     from gmctl.objects.reference import ObjectLoader
     from gmctl.workflow.quality import quality_record
 
+    source = input_source(source, "pipe contact records into it (gmctl plan ... | gmctl quality)")
     loader = ObjectLoader()  # each record's mesh loaded once, however many lines name it
     results = each_record(read_json_records(source, what="contact record"), source,
                           lambda record: quality_record(record, mu=mu, edges=edges, loader=loader))

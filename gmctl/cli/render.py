@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import os
-import sys
 from pathlib import Path
 from typing import Any
 
 import click
 
-from gmctl.cli.common import FiniteFloat, emit, hooks, iter_ndjson
+from gmctl.cli.common import FiniteFloat, emit, hooks, input_source, iter_ndjson
 
 #: File names in an output folder (``-o DIR/``): the grasp's position in the input.
 FOLDER_PATTERN = "grasp-{n:03d}.png"
@@ -122,11 +121,9 @@ def command(ctx: click.Context, source: str | None, output: str, grid: bool, col
                                "--mesh); records carry their own support", ctx=ctx)
     if pose_index and not support_plane:
         raise click.UsageError("--pose-index needs --support-plane", ctx=ctx)
-    if source is None and not alone:
-        if sys.stdin.isatty():
-            raise click.UsageError("no input: pipe grasp records (gmctl plan ... | gmctl render -o FILE.png), "
-                                   "give FILE, or --object NAME", ctx=ctx)
-        source = "-"
+    if not alone:
+        source = input_source(source, "pipe grasp records into it (gmctl plan ... | gmctl render -o FILE.png), "
+                                      "give --object NAME to render an object alone")
     if alone:
         support = SupportSettings(pose_index=pose_index) if support_plane else None
         pictures, indices = [object_alone(object_name or mesh, scale, support)], [None]
