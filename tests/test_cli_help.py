@@ -148,3 +148,11 @@ def test_dream_presets_are_the_schedules_keys():
     from gmctl.manifold.schedule import SCHEDULES
 
     assert sorted(SCHEDULES) == sorted(PRESETS)
+
+
+@pytest.mark.parametrize("args", [[], ["store"], ["experience"]], ids=["gmctl", "store", "experience"])
+def test_a_group_typed_alone_shows_its_help_not_an_error_line(cli, args):
+    result = cli(args)
+    assert result.exit_code == 2
+    assert result.stderr.startswith("Usage: gmctl") and "Commands:" in result.stderr
+    assert "gmctl: error" not in result.stderr and result.stdout == ""

@@ -130,6 +130,10 @@ def _log_warnings_to_stderr() -> None:
         logger.addHandler(_NoteHandler(logging.WARNING))
 
 
+#: click >= 8.2 raises this for a group typed alone (8.1 printed the help itself and exited 0).
+_NO_ARGS_IS_HELP: Any = getattr(click.exceptions, "NoArgsIsHelpError", ())
+
+
 def _exit_if_interrupted() -> None:
     """Exit 130 as for Ctrl-C when the error being handled followed one (a library's reaction to
     the ``KeyboardInterrupt``), instead of calling it a bug."""
@@ -161,6 +165,11 @@ def main(argv: list[str] | None = None) -> int:
     except click.exceptions.Abort:
         click.echo("gmctl: aborted", err=True)
         sys.exit(130)
+    except _NO_ARGS_IS_HELP as exc:
+        # `gmctl` or `gmctl store` typed alone: its help (on stderr, exit 2, as click does), not
+        # an error line that starts with the whole help text
+        exc.show()
+        sys.exit(EXIT_USAGE)
     except click.ClickException as exc:
         hint = ""
         ctx = getattr(exc, "ctx", None)
