@@ -252,6 +252,8 @@ def test_missing_file_unknown_name_and_bad_scale(tmp_path):
         load_object("bottle")
     with pytest.raises(InputError, match="did you mean 'rivella'"):
         load_object("rivela")
+    with pytest.raises(InputError, match="unknown object 'BOX': did you mean 'box'"):
+        load_object("BOX")  # names are case-sensitive, but the hint is not
     for scale in (0.0, -1.0, float("nan"), float("inf")):
         with pytest.raises(InputError, match="scale"):
             load_object("box", scale=scale)

@@ -143,7 +143,8 @@ def load_object(name_or_path: str | os.PathLike, scale: float = 1.0) -> GraspObj
         path = Path(text)
         try:
             if not path.suffix and not path.exists():
-                close = difflib.get_close_matches(text, builtin_names(), n=1)
+                # compared in lower case: BOX or Rivella is a built-in name typed in capitals
+                close = difflib.get_close_matches(text.lower(), builtin_names(), n=1)
                 hint = f"did you mean {close[0]!r}? " if close else ""
                 raise InputError(f"unknown object {text[:80]!r}: {hint}use a built-in name "
                                  f"({', '.join(builtin_names())}) or the path of a mesh file "
