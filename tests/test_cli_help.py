@@ -32,6 +32,21 @@ def test_help_has_an_example(cli, path, command):
     assert "gmctl " in result.stdout.split("Example", 1)[1]
 
 
+#: Commands whose output is not JSON: export's format is --format, hand urdf writes XML.
+WITHOUT_JSON = {("export",), ("hand", "urdf")}
+
+
+@pytest.mark.parametrize("path,command", [(p, c) for p, c in _all_commands() if not isinstance(c, click.Group)],
+                         ids=lambda v: " ".join(v) if isinstance(v, tuple) else "")
+def test_every_command_accepts_json(cli, path, command):
+    """--json, typed out of habit, is never an error: a command whose output is always JSON takes
+    it (hidden from its help), the others print JSON instead of their table."""
+    names = {opt for param in command.params for opt in getattr(param, "opts", [])}
+    assert ("--json" in names) != (path in WITHOUT_JSON), f"gmctl {' '.join(path)}"
+    if path not in WITHOUT_JSON:
+        assert cli([*path, "--json", "--help"]).exit_code == 0
+
+
 def test_top_level_help_lists_every_command(cli):
     result = cli(["--help"])
     assert result.exit_code == 0

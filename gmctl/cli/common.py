@@ -37,6 +37,13 @@ def json_option(f: Callable) -> Callable:
     return click.option("--json", "as_json", is_flag=True, help="Print JSON on stdout instead of a table.")(f)
 
 
+def always_json_option(f: Callable) -> Callable:
+    """``--json`` accepted (hidden) by a command whose output is always JSON: typed out of habit
+    from the commands that print tables, it must not be an error."""
+    return click.option("--json", is_flag=True, hidden=True, expose_value=False,
+                        help="Accepted for symmetry with other commands; the output is always JSON.")(f)
+
+
 def csv_option(f: Callable) -> Callable:
     """``--csv``: print the table as CSV on stdout."""
     return click.option("--csv", "as_csv", is_flag=True, help="Print the table as CSV on stdout.")(f)

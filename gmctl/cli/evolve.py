@@ -8,7 +8,7 @@ from contextlib import contextmanager
 
 import click
 
-from gmctl.cli.common import QUIET, FiniteFloat, emit, info, live_console, seed_option, store_option
+from gmctl.cli.common import QUIET, FiniteFloat, always_json_option, emit, info, live_console, seed_option, store_option
 from gmctl.cli.plan import planner_options
 from gmctl.defaults import (
     EVOLVE_EVALUATE_ATTEMPTS,
@@ -110,6 +110,7 @@ def _progress_bar(total: int | None) -> Iterator[tuple[Callable, Callable]]:
 @click.option("--rstar-min-experiences", type=click.IntRange(min=10), default=None, metavar="N",
               help="With --rstar: fewest experiences to train R* on (default 100).")
 @planner_options
+@always_json_option
 def command(store_dir: str, seed: int, objects: str, grasps: int, grasps_range: str | None, generations: int | None, until_stable: bool, max_generations: int, introductions: tuple, preset: str,
             n_samples: int | None, beta: float | None, rho: float | None, sigma: float | None, m_max: int | None, trees: int, depth: int, physics: bool, support_plane: bool, pose_index: int, evaluate_every: int, evaluate_grasps: int, evaluate_attempts: int, evaluate_objects: str, stable_window: int,
             stable_fraction: float, rstar: bool, rstar_grasps: int, p5_objects: str, p5_grasps: int, rstar_min_experiences: int | None, iterations: int, attempts: int) -> None:

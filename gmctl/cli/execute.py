@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from gmctl.cli.common import FiniteFloat, emit, hooks, info, input_source, iter_ndjson, store_option
+from gmctl.cli.common import FiniteFloat, always_json_option, emit, hooks, info, input_source, iter_ndjson, store_option
 from gmctl.sim.settings import DEFAULT_LOAD_FACTOR, DEFAULT_MIN_QUALITY, DEFAULT_OPEN_BY, DEFAULT_STEP
 
 
@@ -33,6 +33,7 @@ from gmctl.sim.settings import DEFAULT_LOAD_FACTOR, DEFAULT_MIN_QUALITY, DEFAULT
               help="With --support-plane: the stable pose (default: the record's support pose, else 0).")
 @click.option("--shake", is_flag=True, help="With --support-plane --physics: also shake the lifted object.")
 @click.option("--no-record", is_flag=True, help="Judge the grasps but write nothing to the store.")
+@always_json_option
 def command(source: str | None, store_dir: Path, mesh: Path | None, scale: float, min_quality: float, open_by: float,
             step: float, physics: bool, physics_load: float, support_plane: bool, pose_index: int | None, shake: bool,
             no_record: bool) -> None:

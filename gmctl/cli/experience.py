@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from gmctl.cli.common import emit, info, input_source, iter_ndjson, store_option
+from gmctl.cli.common import always_json_option, emit, info, input_source, iter_ndjson, store_option
 
 
 @click.group()
@@ -23,6 +23,7 @@ def command() -> None:
 @click.argument("source", metavar="[FILE|-]", required=False)
 @store_option
 @click.option("--dry-run", is_flag=True, help="Check the records and print the summary; write nothing.")
+@always_json_option
 def add(source: str | None, store_dir: Path, dry_run: bool) -> None:
     """Import successful grasps as NDJSON records (one gmctl.experience/1 object a line).
 

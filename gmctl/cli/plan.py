@@ -10,6 +10,7 @@ import click
 
 from gmctl.cli.common import (
     FiniteFloat,
+    always_json_option,
     emit,
     info,
     planner_options,
@@ -94,6 +95,7 @@ def contact_region(ctx: click.Context, box: str | None, near: str | None, radius
 @store_option
 @seed_option
 @click.pass_context
+@always_json_option
 def command(ctx: click.Context, object_names: tuple[str, ...], meshes: tuple[Path, ...], scale: float,
             objects_from: Path | None, count: int, kind: str,
             alpha: float | None, allow_duplicates: bool, support_plane: bool, pose_index: int | None,

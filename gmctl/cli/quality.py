@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from gmctl.cli.common import FiniteFloat, each_record, emit, input_source, read_json_records
+from gmctl.cli.common import FiniteFloat, always_json_option, each_record, emit, input_source, read_json_records
 
 
 @click.command()
@@ -13,9 +13,8 @@ from gmctl.cli.common import FiniteFloat, each_record, emit, input_source, read_
               help="Friction coefficient; overrides the record's mu (default 1.0).")
 @click.option("--edges", type=click.IntRange(min=3), default=None,
               help="Edges per linearised friction cone (default 8).")
-@click.option("--json", "as_json", is_flag=True, hidden=True,
-              help="Accepted for symmetry with other commands; the output is always JSON.")
-def command(source: str | None, mu: float | None, edges: int | None, as_json: bool) -> None:
+@always_json_option
+def command(source: str | None, mu: float | None, edges: int | None) -> None:
     """Ferrari-Canny Q1 and grasp code of three contacts, one JSON record each on stdout.
 
     Reads a contact record (FILE, or stdin for -), or NDJSON of them, one a line (the

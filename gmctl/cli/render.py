@@ -8,7 +8,7 @@ from typing import Any
 
 import click
 
-from gmctl.cli.common import FiniteFloat, emit, hooks, input_source, iter_ndjson
+from gmctl.cli.common import FiniteFloat, always_json_option, emit, hooks, input_source, iter_ndjson
 
 #: File names in an output folder (``-o DIR/``): the grasp's position in the input.
 FOLDER_PATTERN = "grasp-{n:03d}.png"
@@ -81,6 +81,7 @@ def _targets(output: str, count: int, grid: bool, indices: list[int | None], ctx
 @click.option("--no-caption", is_flag=True, help="Leave out the caption band.")
 @click.option("--force", is_flag=True, help="Replace output files that exist.")
 @click.pass_context
+@always_json_option
 def command(ctx: click.Context, source: str | None, output: str, grid: bool, columns: int | None, views: int,
             size: tuple[int, int], object_name: str | None, mesh: Path | None, scale: float, support_plane: bool,
             pose_index: int | None, no_caption: bool, force: bool) -> None:

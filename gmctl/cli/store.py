@@ -6,7 +6,16 @@ from pathlib import Path
 
 import click
 
-from gmctl.cli.common import csv_option, emit, info, json_option, print_table, store_option, wait_option
+from gmctl.cli.common import (
+    always_json_option,
+    csv_option,
+    emit,
+    info,
+    json_option,
+    print_table,
+    store_option,
+    wait_option,
+)
 
 
 @click.group()
@@ -87,9 +96,8 @@ def log(store_dir: Path, as_json: bool, as_csv: bool) -> None:
 
 @command.command()
 @store_option
-@click.option("--json", "as_json", is_flag=True, hidden=True,
-              help="Accepted for symmetry with other commands; the output is always JSON.")
-def describe(store_dir: Path, as_json: bool) -> None:
+@always_json_option
+def describe(store_dir: Path) -> None:
     """The store's files, groups, datasets (dtype, shape) and attributes as one JSON document.
 
     The document follows schemas/gmctl.store.v1.json, the written form of the layout.
@@ -107,6 +115,7 @@ def describe(store_dir: Path, as_json: bool) -> None:
 @store_option
 @wait_option
 @click.option("--cache", "drop_cache", is_flag=True, help="Also delete the cache (rebuilt on demand).")
+@always_json_option
 def clean(store_dir: Path, wait_s: float, drop_cache: bool) -> None:
     """Delete leftovers of interrupted writes (.tmp-* files) whose writer is gone.
 
