@@ -170,6 +170,32 @@ def test_plan_at_a_terminal_loses_no_record(planned_at_a_terminal):
     assert seen == records(plain)
 
 
+def test_records_printed_on_the_terminal_keep_lines_of_their_own(terminal_store, planned_at_a_terminal):
+    """stdout on the terminal too (``gmctl plan`` typed with no redirection): every record is on
+    lines of its own above the progress bar; written past the bar, the first record began at the
+    end of the bar's line and the bar's text stayed glued to it."""
+    import fcntl
+    import struct
+    import termios
+
+    *_, plain = planned_at_a_terminal
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 40, 9000, 0, 0))  # a record fits a line
+    proc = subprocess.Popen([sys.executable, "-m", "gmctl", "plan", "--object", "box", "-n", "3",
+                             "--store", str(terminal_store)],
+                            stdin=subprocess.DEVNULL, stdout=slave, stderr=slave, env=terminal_environment())
+    os.close(slave)
+    terminal = _drain(master, [proc]).decode("utf-8", "replace")
+    os.close(master)
+    assert proc.wait() in (0, 1), terminal
+    display = pyte.Screen(9000, 40)
+    pyte.Stream(display).feed(terminal)
+    shown = [line.rstrip() for line in display.display if line.strip()]
+    others = [line for line in shown if not line.startswith("{")]
+    assert len(others) == 1 and others[0].startswith("gmctl plan: ") and "valid grasps on box" in others[0], shown
+    assert records("\n".join(line for line in shown if line.startswith("{"))) == records(plain)
+
+
 def test_plan_into_execute_at_a_terminal(terminal_store, tmp_path):
     pipeline = [["plan", "--object", "box", "-n", "3", "--store", terminal_store],
                 ["execute", "--store", terminal_store, "--no-record"]]

@@ -148,6 +148,10 @@ def emit(record: dict) -> None:
     exit 0 quietly, as a well-behaved pipeline stage does.
     """
     raise_if_interrupted()
+    if LIVE_CONSOLES and LIVE_CONSOLES[-1].file is sys.stdout:
+        # a live display on stdout's terminal: the record goes above it (see live_console)
+        LIVE_CONSOLES[-1].print(to_json(record), markup=False, highlight=False, emoji=False, soft_wrap=True)
+        return
     try:
         sys.stdout.write(to_json(record) + "\n")
         sys.stdout.flush()
@@ -235,8 +239,19 @@ def info(message: str) -> None:
 
 @contextmanager
 def live_console() -> Iterator[Console]:
-    """A console on stderr for a live display; ``info`` prints through it while the block runs."""
-    out = console()
+    """A console for a live display (progress bar, spinner); ``info`` and ``emit`` print through
+    it while the block runs, on a line of their own above the display.
+
+    On stderr, unless stdout is a terminal too: the display is then drawn on stdout's terminal,
+    so that the records printed meanwhile reach stdout through it (written past the display, a
+    record began at the end of the bar's line, and the bar's text stayed glued to it).
+    """
+    if sys.stdout.isatty():
+        from rich.console import Console
+
+        out = Console(file=sys.stdout)
+    else:
+        out = console()
     LIVE_CONSOLES.append(out)
     try:
         yield out
