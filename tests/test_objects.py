@@ -199,6 +199,18 @@ def test_inverted_winding_is_fixed(tmp_path):
     assert np.all(np.einsum("ij,ij->i", normals, positions - obj.center_mass) > 0)
 
 
+def test_a_mesh_of_separate_bodies_warns_that_they_are_grasped_as_one(tmp_path, caplog):
+    cube = trimesh.creation.box((0.03, 0.03, 0.03))
+    two = trimesh.util.concatenate([cube, cube.copy().apply_translation((0.1, 0.0, 0.0))])
+    path = tmp_path / "two.stl"
+    two.export(str(path))
+    with caplog.at_level(logging.WARNING, logger="gmctl.objects"):
+        load_object(path)
+        load_object("box")
+    (warning,) = [r.getMessage() for r in caplog.records if "separate bodies" in r.getMessage()]
+    assert "two.stl has 2 separate bodies" in warning and "export the part" in warning
+
+
 def test_open_mesh_warns_and_uses_the_surface_centroid(tmp_path, caplog):
     box = trimesh.creation.box((0.05, 0.05, 0.05))
     open_box = trimesh.Trimesh(box.vertices, box.faces[2:], process=False)  # one side missing

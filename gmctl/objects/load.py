@@ -252,6 +252,12 @@ def _make_object(name: str, mesh: trimesh.Trimesh, source: str, scale: float) ->
         areas = mesh.area_faces
         center = (mesh.triangles_center * areas[:, None]).sum(axis=0) / areas.sum()
         volume = None
+    bodies = int(mesh.body_count)
+    if bodies > 1:
+        # planned as one rigid object, a grasp may put its fingertips on bodies that nothing joins
+        logger.warning("mesh %s has %d separate bodies: gmctl grasps them as one rigid object, so the "
+                       "fingertips may land on different bodies; if they are not joined, export the part "
+                       "to grasp on its own", source, bodies)
     torque_scale = float(np.max(np.linalg.norm(mesh.vertices - center, axis=1)))
     return GraspObject(name=name, mesh=mesh, mesh_hash=mesh_hash(mesh), center_mass=center,
                        torque_scale=torque_scale, watertight=watertight, source=source,
