@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from helpers import assert_clean_error, assert_integer_generation_ticks, copy_small_store
 
-from gmctl.errors import EXIT_INSUFFICIENT, EXIT_LOCKED
+from gmctl.errors import EXIT_INSUFFICIENT, EXIT_LOCKED, EXIT_STORE
 from gmctl.heuristic.training import fingertip_codes
 from gmctl.schemas import validate
 from gmctl.store import Store
@@ -177,6 +177,12 @@ def test_train_refuses_too_few_experiences(small_store, cli):
     result = cli(["train", "--store", small_store])
     assert_clean_error(result, EXIT_INSUFFICIENT, "at least", "20")
     assert Store(small_store).latest_rstar() is None
+
+
+def test_train_on_a_mistyped_store_creates_nothing(cli, tmp_path):
+    result = cli(["train", "--store", tmp_path / "stroe"])
+    assert_clean_error(result, EXIT_STORE, "is not a store", "--store")
+    assert list(tmp_path.iterdir()) == []  # taking the lock made the folder and its LOCK
 
 
 def test_train_writes_a_versioned_rstar(small_store, cli):

@@ -6,6 +6,7 @@ from pathlib import Path
 
 from gmctl.heuristic.rstar import MIN_EXPERIENCES, train_rstar
 from gmctl.store import Store
+from gmctl.store.layout import require_store_folder
 from gmctl.workflow.hooks import SILENT, Hooks
 
 TRAIN_SCHEMA = "gmctl.train/1"
@@ -38,8 +39,10 @@ def train_store_rstar(store_dir: str | Path, seed: int = 0, min_experiences: int
         Too few experiences with a known r.
     LockedError
         Another writer holds the store past ``wait_s``.
+    StoreError
+        ``store_dir`` is not a folder: a mistyped --store is not made a store by taking its lock.
     """
-    store = Store(store_dir)
+    store = Store(require_store_folder(store_dir))
     with store.lock(timeout=wait_s):
         batches = store.experience_batches()
         experiences = store.load_experiences(batches)
