@@ -99,11 +99,12 @@ def test_an_absurd_scale_gives_one_line_and_no_numpy_warning(cli, tmp_path):
     assert len(result.stderr.strip().splitlines()) == 1 and "Warning" not in result.stderr
 
 
-@pytest.mark.parametrize("command", [["execute", "-"], ["quality", "-"]])
+@pytest.mark.parametrize("command", [["execute", "-"], ["quality", "-"], ["experience", "add", "-"]])
 def test_empty_input_fails_so_that_a_script_notices(cli, tmp_path, command):
-    store_args = ["--store", tmp_path / "s"] if command[0] == "execute" else []
-    result = cli([*command[:1], *store_args, *command[1:]], input="")
+    store_args = ["--store", tmp_path / "s"] if command[0] in ("execute", "experience") else []
+    result = cli([*command, *store_args], input="")
     assert_clean_error(result, 1, "stdin")
+    assert result.stdout == "" and not (tmp_path / "s").exists()
 
 
 READERS = [["quality"], ["ik"], ["execute", "--no-record"], ["experience", "add"], ["export"], ["render"]]

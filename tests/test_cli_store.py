@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from helpers import assert_clean_error
 
-from gmctl.errors import EXIT_INPUT, EXIT_LOCKED, EXIT_STORE
+from gmctl.errors import EXIT_FAILURE, EXIT_INPUT, EXIT_LOCKED, EXIT_STORE
 from gmctl.objects import load_object
 from gmctl.schemas import validate
 from gmctl.store import GenerationData, Store
@@ -216,8 +216,12 @@ def test_experience_add_from_stdin_and_empty_input(cli, tmp_path):
     result = cli(["experience", "add", "-", "--store", tmp_path], input=line + "\n")
     assert result.exit_code == 0 and result.json()["count"] == 1
     empty = cli(["experience", "add", "--store", tmp_path], input="\n")
-    assert empty.exit_code == 0
-    assert empty.json()["batch"] is None and empty.json()["count"] == 0
+    assert_clean_error(empty, EXIT_FAILURE, "no records in stdin", "gmctl execute")  # a broken upstream
+    assert empty.stdout == "" and len(Store(tmp_path).experience_batches()) == 1
+    failed = json.dumps({"schema": "gmctl.outcome/1", "success": False, "joints": JOINTS, "object": "ball"})
+    none = cli(["experience", "add", "--store", tmp_path], input=failed + "\n")
+    assert none.exit_code == 0 and none.json()["count"] == 0 and none.json()["batch"] is None
+    assert "no experience among the 1 record(s)" in none.stderr
     assert len(Store(tmp_path).experience_batches()) == 1
 
 

@@ -49,12 +49,12 @@ def add(source: str | None, store_dir: Path, dry_run: bool) -> None:
 
     source = input_source(source, "pipe records into it (gmctl execute --no-record | gmctl experience add)")
     result = import_experiences(iter_ndjson(source, "experience record (gmctl.experience/1), grasp or outcome record"),
-                                store_dir, dry_run)
+                                store_dir, dry_run, where="stdin" if source == "-" else source)
     record = result.record
     if result.skipped:
         info(f"skipped {result.skipped} record(s) that are no experience (invalid plans, failed executions)")
     if result.count == 0:
-        info("no records in the input; nothing written")
+        info(f"no experience among the {result.skipped} record(s); nothing written")
     elif dry_run:
         info(f"{result.count} experience(s) are valid; nothing written (--dry-run)")
     else:

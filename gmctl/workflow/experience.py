@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable
 
+from gmctl.errors import EmptyInputError
 from gmctl.records.importing import experience_records, records_to_batch, summarise
 from gmctl.store import Store
 
@@ -24,8 +25,8 @@ class ImportResult:
         return int(self.record["count"])
 
 
-def import_experiences(records: Iterable[tuple[int, Any]], store_dir: str | Path, dry_run: bool = False
-                       ) -> ImportResult:
+def import_experiences(records: Iterable[tuple[int, Any]], store_dir: str | Path, dry_run: bool = False,
+                       where: str = "the input") -> ImportResult:
     """Check every record (a bad one rejects all, naming its line), then write them as one batch.
 
     Parameters
@@ -36,13 +37,20 @@ def import_experiences(records: Iterable[tuple[int, Any]], store_dir: str | Path
     store_dir : path
     dry_run : bool
         Check only; write nothing.
+    where : str
+        The input's name in messages (``stdin``, a file).
 
     Raises
     ------
     InputError
         ``line N: ...`` for the first bad record (nothing written).
+    EmptyInputError
+        No record at all (a broken upstream stage of a pipeline must not pass unnoticed).
     """
     kept, skipped = experience_records(records)
+    if not kept and not skipped:
+        raise EmptyInputError(f"no records in {where}; pipe the output of gmctl execute (or gmctl plan), or "
+                              "give a FILE of experience records")
     batch = records_to_batch(kept)
     name = None
     if not dry_run:
