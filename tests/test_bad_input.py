@@ -7,12 +7,18 @@ Exit codes (README): 1 empty input, 2 wrong use of the command line (an option o
 
 from __future__ import annotations
 
+import errno
+import io
 import json
 import os
+import subprocess
+import sys
 
 import pytest
 from helpers import assert_clean_error
 from test_dream import SMALL
+
+from gmctl.errors import EXIT_INPUT, InputError
 
 GOOD_EXPERIENCE = {"joints": [0.5, 0.0, 0.3, 0.0, 0.3, 0.0, 0.3], "object": "box"}
 DEEP = "[" * 100_000 + "]" * 100_000
@@ -172,3 +178,37 @@ def box_grasp():
     from gmctl.objects import load_object
 
     return box_grasp_record(load_object("box"))
+
+
+# ------------------------------------------------------------------ an output that cannot be written
+class _FullDevice(io.StringIO):
+    """A stdout on a full disk: every write fails with ENOSPC."""
+
+    def write(self, text):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+
+def test_a_full_stdout_is_named_as_the_output_not_the_input(monkeypatch):
+    from gmctl.cli.common import emit, print_table, table_console
+
+    discarded = []
+    monkeypatch.setattr("gmctl.cli.common._discard_stdout", lambda: discarded.append(True))
+    monkeypatch.setattr(sys, "stdout", _FullDevice())
+    for write in (lambda: emit({"schema": "gmctl.x/1"}),
+                  lambda: print_table("t", ["a"], [["1"]]),
+                  lambda: print_table("t", ["a"], [["1"]], as_csv=True),
+                  lambda: table_console().print("a table's note")):
+        with pytest.raises(InputError, match="cannot write the output to stdout: No space left on device"):
+            write()
+    assert len(discarded) == 4  # the flush at exit must not fail again
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs Linux's /dev/full")
+def test_a_command_printing_to_a_full_disk_says_so_in_one_line(tmp_path):
+    with open("/dev/full", "w") as full:
+        done = subprocess.run([sys.executable, "-m", "gmctl", "hand", "--json"], stdout=full, stderr=subprocess.PIPE,
+                              text=True, env={k: v for k, v in os.environ.items() if k != "GMCTL_DEBUG"})
+    assert done.returncode == EXIT_INPUT
+    assert done.stderr.strip().splitlines() == [
+        "gmctl: error: cannot write the output to stdout: No space left on device; free space there, or "
+        "redirect stdout to another file"]

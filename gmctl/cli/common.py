@@ -16,7 +16,7 @@ import re
 import sys
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Iterable, Iterator, NoReturn
+from typing import IO, TYPE_CHECKING, Any, Callable, Iterable, Iterator, NoReturn, cast
 
 import click
 import numpy as np
@@ -148,19 +148,61 @@ def emit(record: dict) -> None:
     exit 0 quietly, as a well-behaved pipeline stage does.
     """
     raise_if_interrupted()
-    if LIVE_CONSOLES and LIVE_CONSOLES[-1].file is sys.stdout:
-        # a live display on stdout's terminal: the record goes above it (see live_console)
-        LIVE_CONSOLES[-1].print(to_json(record), markup=False, highlight=False, emoji=False, soft_wrap=True)
-        return
-    try:
+    with writing_stdout():
+        if LIVE_CONSOLES and LIVE_CONSOLES[-1].file is sys.stdout:
+            # a live display on stdout's terminal: the record goes above it (see live_console)
+            LIVE_CONSOLES[-1].print(to_json(record), markup=False, highlight=False, emoji=False, soft_wrap=True)
+            return
         sys.stdout.write(to_json(record) + "\n")
         sys.stdout.flush()
+
+
+def _discard_stdout() -> None:
+    """Point stdout at the null device: the flush at exit must not fail again."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
+
+
+@contextmanager
+def writing_stdout() -> Iterator[None]:
+    """Writing the result to stdout.
+
+    When the reader has gone (``gmctl plan ... | head``), exit 0 quietly, as a well-behaved
+    pipeline stage does. When the device fails (a full disk: ``> /dev/full``), one line says
+    that stdout could not be written (exit 3), not that the command's input was wrong.
+    """
+    try:
+        yield
     except BrokenPipeError:
-        # later flushes (at exit) must not fail again on the closed pipe
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        os.close(devnull)
+        _discard_stdout()
         raise SystemExit(0) from None
+    except OSError as exc:
+        _discard_stdout()
+        raise InputError(f"cannot write the output to stdout: {exc.strerror or exc}; free space there, "
+                         "or redirect stdout to another file") from None
+
+
+class _GuardedStdout:
+    """sys.stdout for rich's consoles of results: its writes go through :func:`writing_stdout`."""
+
+    def write(self, text: str) -> int:
+        with writing_stdout():
+            return sys.stdout.write(text)
+
+    def flush(self) -> None:
+        with writing_stdout():
+            sys.stdout.flush()
+
+    def isatty(self) -> bool:
+        return sys.stdout.isatty()
+
+    def fileno(self) -> int:
+        return sys.stdout.fileno()
+
+    @property
+    def encoding(self) -> str:
+        return getattr(sys.stdout, "encoding", None) or "utf-8"
 
 
 def console() -> Console:
@@ -178,7 +220,8 @@ def table_console() -> Console:
     """
     from rich.console import Console
 
-    return Console(file=sys.stdout, width=None if sys.stdout.isatty() else 200, soft_wrap=False)
+    # rich needs only write, flush, isatty, fileno and encoding of its file
+    return Console(file=cast(IO[str], _GuardedStdout()), width=None if sys.stdout.isatty() else 200, soft_wrap=False)
 
 
 def print_table(title: str, columns: Any, rows: Any, as_csv: bool = False, notes: Any = (), right: Any = ()) -> None:
@@ -198,10 +241,11 @@ def print_table(title: str, columns: Any, rows: Any, as_csv: bool = False, notes
         Columns to right-justify (numbers).
     """
     if as_csv:
-        writer = csv.writer(sys.stdout, lineterminator="\n")
-        writer.writerow(list(columns))
-        writer.writerows([list(row) for row in rows])
-        sys.stdout.flush()
+        with writing_stdout():
+            writer = csv.writer(sys.stdout, lineterminator="\n")
+            writer.writerow(list(columns))
+            writer.writerows([list(row) for row in rows])
+            sys.stdout.flush()
         for note in notes:
             info(note)
         return

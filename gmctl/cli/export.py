@@ -9,7 +9,7 @@ from typing import Any
 
 import click
 
-from gmctl.cli.common import FiniteFloat, info, input_source, iter_ndjson, to_json
+from gmctl.cli.common import FiniteFloat, info, input_source, iter_ndjson, to_json, writing_stdout
 from gmctl.files import check_writable, write_atomic
 from gmctl.sim.settings import DEFAULT_OPEN_BY
 
@@ -93,8 +93,9 @@ def command(ctx: click.Context, source: str | None, fmt: str, as_yaml: bool, out
     else:
         text = "".join(to_json(record) + "\n" for record in result.records)
     if output is None:
-        sys.stdout.write(text)
-        sys.stdout.flush()
+        with writing_stdout():
+            sys.stdout.write(text)
+            sys.stdout.flush()
     else:
         write_atomic(output, text.encode("utf-8"), overwrite=force)
     skipped, exported = result.left_out, len(result.grasps)

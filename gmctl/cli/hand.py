@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from gmctl.cli.common import csv_option, emit, hooks, json_option, print_table, seed_option
+from gmctl.cli.common import csv_option, emit, hooks, json_option, print_table, seed_option, writing_stdout
 from gmctl.defaults import MAX_SAMPLES
 
 
@@ -116,7 +116,8 @@ def urdf_command(output: str, force: bool) -> None:
     from gmctl.workflow.hand import urdf_text, write_urdf
 
     if output == "-":
-        click.echo(urdf_text(), nl=False)
+        with writing_stdout():
+            click.echo(urdf_text(), nl=False)
         return
     path = write_urdf(output, force)
     click.echo(f"wrote the SDH URDF to {path}", err=True)
