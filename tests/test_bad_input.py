@@ -212,3 +212,41 @@ def test_a_command_printing_to_a_full_disk_says_so_in_one_line(tmp_path):
     assert done.stderr.strip().splitlines() == [
         "gmctl: error: cannot write the output to stdout: No space left on device; free space there, or "
         "redirect stdout to another file"]
+
+
+# ------------------------------------------------------------------ streams the shell closed
+def _with_closed(redirection: str, *args: str) -> subprocess.CompletedProcess:
+    """``gmctl ARGS`` started by a shell with ``redirection`` (``<&-``, ``>&-``, ``2>&-``)."""
+    command = " ".join([sys.executable, "-m", "gmctl", *args, redirection])
+    return subprocess.run(["sh", "-c", command], capture_output=True, text=True,
+                          env={k: v for k, v in os.environ.items() if k != "GMCTL_DEBUG"})
+
+
+def test_a_closed_stdout_is_one_error_line_not_a_bug():
+    done = _with_closed(">&-", "hand", "--json")
+    assert done.returncode == EXIT_INPUT
+    assert done.stderr.strip().splitlines() == [
+        "gmctl: error: cannot write the output to stdout: it is closed; redirect it to a file, or to "
+        "/dev/null to drop the output"]
+
+
+def test_a_closed_stdin_reads_as_empty(tmp_path):
+    done = _with_closed("<&-", "quality")
+    assert done.returncode == 1 and "internal error" not in done.stderr
+    assert done.stderr.strip().splitlines() == [
+        "gmctl: error: stdin is empty; give one JSON contact record, or one a line (NDJSON)"]
+
+
+def test_a_closed_stderr_drops_the_notes_and_keeps_the_result():
+    done = _with_closed("2>&-", "hand", "--json")
+    assert done.returncode == 0 and json.loads(done.stdout)["schema"] == "gmctl.hand/1"
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self/fd"), reason="reads Linux's /proc/self/fd")
+def test_the_closed_descriptors_are_opened_on_the_null_device():
+    """No file gmctl opens can take descriptor 0, 1 or 2 (where compiled libraries print)."""
+    probe = ("import os, sys; from gmctl.cli.streams import open_closed_streams; open_closed_streams(); "
+             "sys.stderr.write(' '.join(os.path.realpath(f'/proc/self/fd/{fd}') for fd in (0, 1)))")
+    done = subprocess.run(["sh", "-c", f"{sys.executable} -c \"{probe}\" <&- >&-"], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stderr.split() == [os.devnull, os.devnull]

@@ -9,6 +9,7 @@ or a table (CSV with ``--csv``); progress displays, logs and notes go to stderr,
 from __future__ import annotations
 
 import csv
+import errno
 import json
 import math
 import os
@@ -159,8 +160,12 @@ def emit(record: dict) -> None:
 
 def _discard_stdout() -> None:
     """Point stdout at the null device: the flush at exit must not fail again."""
+    try:
+        fd = sys.stdout.fileno()
+    except (OSError, ValueError):  # no descriptor (gmctl.cli.streams.ClosedStdout, a test's buffer)
+        return
     devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, sys.stdout.fileno())
+    os.dup2(devnull, fd)
     os.close(devnull)
 
 
@@ -179,8 +184,13 @@ def writing_stdout() -> Iterator[None]:
         raise SystemExit(0) from None
     except OSError as exc:
         _discard_stdout()
-        raise InputError(f"cannot write the output to stdout: {exc.strerror or exc}; free space there, "
-                         "or redirect stdout to another file") from None
+        if exc.errno == errno.EBADF:
+            hint = "redirect it to a file, or to /dev/null to drop the output"
+        elif exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.EFBIG):
+            hint = "free space there, or redirect stdout to another file"
+        else:
+            hint = "redirect stdout to another file"
+        raise InputError(f"cannot write the output to stdout: {exc.strerror or exc}; {hint}") from None
 
 
 class _GuardedStdout:

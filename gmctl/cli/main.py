@@ -145,7 +145,9 @@ def _exit_if_interrupted() -> None:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
     from gmctl.cli.common import QUIET, debug_enabled
+    from gmctl.cli.streams import open_closed_streams
 
+    open_closed_streams()  # before anything opens a file that could take descriptor 0, 1 or 2
     QUIET["on"] = False  # one run, one setting (tests run many in one process)
     _log_warnings_to_stderr()
     if not debug_enabled():
