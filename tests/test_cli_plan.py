@@ -105,7 +105,8 @@ def test_broken_mesh_fails_cleanly(tmp_path):
 
 @pytest.mark.parametrize("args", [[], ["--object", "box", "--pose-index", "1"], ["--object", "box", "--seed", "-1"],
                                   ["--object", "box", "--heuristic", "svm"], ["--object", "box", "--attempts", "0"],
-                                  ["--object", "box", "--alpha", "nan"]])
+                                  ["--object", "box", "--alpha", "nan"],
+                                  ["--object", "box", "--alpha", "-1"]])  # it steered the search off the manifold
 def test_usage_errors(tmp_path, args):
     result = run_cli(["plan", *args, "--store", tmp_path / "s"])
     assert_clean_error(result, EXIT_USAGE)

@@ -69,8 +69,8 @@ def contact_region(ctx: click.Context, box: str | None, near: str | None, radius
 @click.option("--heuristic", "kind", type=click.Choice(KINDS), default="forest", show_default=True,
               help="forest: R of the newest generation; kdtree: the baseline of ref. [14]; rstar: R* "
                    "(objective R* alone; falls back to forest on objects R* has not seen).")
-@click.option("--alpha", type=FiniteFloat(), default=None,
-              help=f"Weight of R in Gamma = Q + alpha R (default forest {DEFAULT_ALPHA['forest']}, "
+@click.option("--alpha", type=FiniteFloat(low=0.0), default=None,
+              help=f"Weight (>= 0) of R in Gamma = Q + alpha R (default forest {DEFAULT_ALPHA['forest']}, "
                    f"kdtree {DEFAULT_ALPHA['kdtree']}; unused by rstar).")
 @click.option("--allow-duplicates", is_flag=True,
               help="Allow grasps with the same contacts (by default every grasp of an object is distinct).")
