@@ -214,6 +214,11 @@ def test_cli_bad_input(cli, tmp_path):
                        EXIT_INPUT, "disk@soon", "stable")
     assert_clean_error(cli(["evolve", "--store", tmp_path / "x", "--generations", "1", "--objects", "teapot"]),
                        EXIT_INPUT, "teapot")
+    for low_high in ("4-2", "0-3"):  # were exit 3 naming the setting grasps_range
+        assert_clean_error(cli(["evolve", "--store", tmp_path / "x", "--generations", "1", "--grasps-range", low_high]),
+                           EXIT_USAGE, "--grasps-range", "1 <= LOW <= HIGH", low_high)
+    assert_clean_error(cli(["evolve", "--store", tmp_path / "x", "--generations", "1", "--introduce", "box@3"]),
+                       EXIT_INPUT, "box:", "--objects", "--introduce")  # box is trained from the start
     assert not (tmp_path / "x").exists()
 
 

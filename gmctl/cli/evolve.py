@@ -152,8 +152,8 @@ def command(store_dir: str, seed: int, objects: str, grasps: int, grasps_range: 
     changes = {"n_samples": n_samples, "beta": beta, "rho": rho, "sigma": sigma, "m_max": m_max}
     if grasps_range is not None:
         low, _, high = grasps_range.partition("-")
-        if not (low.strip().isdigit() and high.strip().isdigit()):
-            raise click.BadParameter(f"expected LOW-HIGH, e.g. 10-30, got {grasps_range!r}",
+        if not (low.strip().isdigit() and high.strip().isdigit() and 1 <= int(low) <= int(high)):
+            raise click.BadParameter(f"expected LOW-HIGH with 1 <= LOW <= HIGH, e.g. 10-30, got {grasps_range!r}",
                                      param_hint="'--grasps-range'")
         changes["grasps_range"] = (int(low), int(high))
     try:

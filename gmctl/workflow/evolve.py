@@ -209,8 +209,10 @@ class EvolveSettings:
         if not self.objects:
             raise InputError("give at least one training object")
         trained = list(self.objects) + [i.object for i in self.introductions]
-        if len(set(trained)) != len(trained):
-            raise InputError("an object is both trained from the start and introduced, or introduced twice")
+        twice = sorted({name for name in trained if trained.count(name) > 1})
+        if twice:
+            raise InputError(f"{', '.join(twice)}: an object is either trained from the start (--objects) or "
+                             "introduced once (--introduce), not both or twice")
         for name, value, smallest in (("grasps", self.grasps, 1), ("seed", self.seed, 0),
                                       ("evaluate_every", self.evaluate_every, 0),
                                       ("evaluate_grasps", self.evaluate_grasps, 1),
