@@ -2,7 +2,8 @@
 
 The only place besides the command modules that knows click and rich.
 stdout carries the result the user asked for: JSON / NDJSON with a ``schema`` field,
-or a table (CSV with ``--csv``); progress displays, logs and notes go to stderr, and
+or a table (CSV with ``--csv``); progress displays, logs and notes go to stderr (a live
+display is drawn on stdout's terminal when stdout is one: :func:`live_console`), and
 ``-q/--quiet`` silences the notes.
 """
 
@@ -315,7 +316,8 @@ def live_console() -> Iterator[Console]:
 
 @contextmanager
 def progress(description: str, total: int | None) -> Iterator[Callable[..., None]]:
-    """A rich progress bar on stderr when it is a terminal; silent otherwise (cron).
+    """A rich progress bar when stderr is a terminal (drawn as :func:`live_console` says);
+    silent otherwise (cron).
 
     Yields a callable ``advance(n=1)``; each step raises a Ctrl-C that a library swallowed
     (:func:`gmctl.cli.interrupt.raise_if_interrupted`).
