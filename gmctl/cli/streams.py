@@ -1,7 +1,7 @@
 """stdin, stdout and stderr that a shell closed (``<&-``, ``>&-``, ``2>&-``).
 
 A closed descriptor 0, 1 or 2 is taken by the next file the process opens, a store's HDF5 file
-say, and what pybullet or numba print from compiled code (pybullet's "build time" line) would
+say, and what pybullet or numba print from compiled code (pybullet's "build time" line) could
 then be written into that file. Python also leaves ``sys.stdin``, ``sys.stdout`` or
 ``sys.stderr`` None, which every reader and writer tripped over (exit 70, "a bug"). So each
 closed one is opened on the null device before anything else: a closed stdin reads as empty
@@ -24,16 +24,17 @@ class ClosedStdout(io.TextIOBase):
     """``sys.stdout`` when the shell closed it: every write fails with EBADF (it has no
     descriptor: descriptor 1 is the null device, where a compiled library's print goes)."""
 
+    encoding = "utf-8"
+
     def write(self, text: str) -> int:
         raise OSError(errno.EBADF, CLOSED)
-
-    encoding = "utf-8"
 
     def isatty(self) -> bool:
         return False
 
 
 def _free(fd: int) -> bool:
+    """Whether descriptor ``fd`` is closed (no file holds it)."""
     try:
         os.fstat(fd)
     except OSError:
