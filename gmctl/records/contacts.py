@@ -55,8 +55,6 @@ class ContactRecord:
         L (m) that torques are divided by in Q1.
     mu : float or None
         Friction coefficient from the record, None when it gave none.
-    object_name : str or None
-        The ``object`` field's name, None when the record gave a ``center``.
     grasp_object : GraspObject or None
         The object it names, loaded as the record gives it (a mesh file with its scale, checked
         against its hash); None with a ``center``.
@@ -67,8 +65,12 @@ class ContactRecord:
     center: np.ndarray
     torque_scale: float
     mu: float | None = None
-    object_name: str | None = None
     grasp_object: GraspObject | None = None
+
+    @property
+    def object_name(self) -> str | None:
+        """The named object's name, None when the record gave a ``center``."""
+        return None if self.grasp_object is None else self.grasp_object.name
 
 
 def _number(value: object, where: str) -> float:
@@ -155,11 +157,10 @@ def parse_contact_record(record: dict, loader: ObjectLoader | None = None) -> Co
         which = "both" if has_object else "neither"
         raise InputError(f"contact record has {which} of 'object' and 'center': give exactly one "
                          "(an object name for its centre of mass, or a centre [x, y, z])")
-    object_name, grasp_object = None, None
+    grasp_object = None
     if has_object:
         # a name or path, or the object reference of a grasp or outcome record
         grasp_object = (loader or ObjectLoader()).load(record["object"])
-        object_name = grasp_object.name
         center = np.asarray(grasp_object.center_mass, dtype=float)
         if torque_scale is None:
             torque_scale = float(grasp_object.torque_scale)
@@ -171,4 +172,4 @@ def parse_contact_record(record: dict, loader: ObjectLoader | None = None) -> Co
                 raise InputError("all contacts lie at the centre, so no torque scale follows; "
                                  "give torque_scale")
     return ContactRecord(positions=positions, normals=normals, center=center,
-                         torque_scale=torque_scale, mu=mu, object_name=object_name, grasp_object=grasp_object)
+                         torque_scale=torque_scale, mu=mu, grasp_object=grasp_object)

@@ -35,14 +35,12 @@ class IkProblem:
     ----------
     positions, normals : np.ndarray, shape (3, 3)
         Contacts of finger1, thumb, finger2 and their outward normals (metres).
-    object_name : str or None
     obj : GraspObject or None
-        Its mesh, for the collision check (None: only a centre was given).
+        The record's object, for the collision check (None: only a centre was given).
     """
 
     positions: np.ndarray
     normals: np.ndarray
-    object_name: str | None
     obj: GraspObject | None
 
 
@@ -52,7 +50,7 @@ def prepare_ik(record: dict, loader: ObjectLoader | None = None) -> IkProblem:
     InputError when it cannot be used."""
     contacts = parse_contact_record(record, loader)  # the object as the record names it (mesh, scale, hash)
     return IkProblem(np.asarray(contacts.positions, dtype=float), np.asarray(contacts.normals, dtype=float),
-                     contacts.object_name, contacts.grasp_object)
+                     contacts.grasp_object)
 
 
 class IkSolver:
@@ -87,7 +85,7 @@ class IkSolver:
             "schema": IK_SCHEMA,
             **realisation.to_dict(),
             "joint_names": list(JOINT_NAMES),
-            "object": problem.object_name,
+            "object": None if problem.obj is None else problem.obj.name,
             "heuristic": self.kind,
             "generation": int(self.loaded.generation),
             "reach": float(reach[0]),
