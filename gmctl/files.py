@@ -37,7 +37,7 @@ def check_writable(path: Path, overwrite: bool = False) -> Path:
     if path.is_dir():
         raise InputError(f"{path} is a folder; give a file name for -o")
     if path.exists() and not overwrite:
-        raise InputError(f"{path} exists; pass --force to replace it or choose another -o")
+        raise _taken(path)
     folder = path.parent if str(path.parent) else Path(".")
     if not folder.is_dir():
         raise InputError(f"cannot write {path}: the folder {folder} does not exist; create it or choose another -o")
@@ -94,13 +94,17 @@ def _link_into_place(temporary: str, path: Path) -> None:
     try:
         os.link(temporary, path)
     except FileExistsError:
-        raise InputError(f"{path} exists; pass --force to replace it or choose another -o") from None
+        raise _taken(path) from None
     except OSError:  # a file system without hard links: check, then rename
         if os.path.lexists(path):
-            raise InputError(f"{path} exists; pass --force to replace it or choose another -o") from None
+            raise _taken(path) from None
         os.replace(temporary, path)
         return
     _remove(temporary)
+
+
+def _taken(path: Path) -> InputError:
+    return InputError(f"{path} exists; pass --force to replace it or choose another -o")
 
 
 def _remove(temporary: str) -> None:
