@@ -105,16 +105,23 @@ def test_an_absurd_scale_gives_one_line_and_no_numpy_warning(cli, tmp_path):
     assert len(result.stderr.strip().splitlines()) == 1 and "Warning" not in result.stderr
 
 
-@pytest.mark.parametrize("command", [["execute", "-"], ["quality", "-"], ["experience", "add", "-"]])
-def test_empty_input_fails_so_that_a_script_notices(cli, tmp_path, command):
-    store_args = ["--store", tmp_path / "s"] if command[0] in ("execute", "experience") else []
-    result = cli([*command, *store_args], input="")
-    assert_clean_error(result, 1, "stdin")
-    assert result.stdout == "" and not (tmp_path / "s").exists()
-
-
+#: Every command that reads records, and the arguments it needs besides its input.
 READERS = [["quality"], ["ik"], ["execute", "--no-record"], ["experience", "add"], ["export"], ["render"]]
 WITH_A_STORE = {"ik", "execute", "experience"}
+
+
+@pytest.mark.parametrize("command", READERS, ids=lambda c: " ".join(c[:2]))
+@pytest.mark.parametrize("via", ["file", "stdin"])
+def test_empty_input_fails_so_that_a_script_notices(cli, tmp_path, command, via):
+    """No record at all (a broken upstream stage): exit 1 from every reader, nothing written."""
+    path = tmp_path / "grasps.ndjson"
+    path.write_text("\n")
+    store_args = ["--store", tmp_path / "s"] if command[0] in WITH_A_STORE else []
+    if command[0] == "render":
+        store_args = ["-o", tmp_path / "out.png"]
+    result = cli([*command, *store_args, "-" if via == "stdin" else path], input="" if via == "stdin" else None)
+    assert_clean_error(result, 1, "stdin" if via == "stdin" else "grasps.ndjson")
+    assert result.stdout == "" and not (tmp_path / "s").exists() and not (tmp_path / "out.png").exists()
 
 
 @pytest.mark.parametrize("command", READERS, ids=lambda c: " ".join(c[:2]))

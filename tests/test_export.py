@@ -18,7 +18,7 @@ from helpers import assert_clean_error, run_cli
 from scipy.spatial.transform import Rotation
 from test_render import box_grasp_record
 
-from gmctl.errors import EXIT_INPUT, EXIT_USAGE, InputError
+from gmctl.errors import EXIT_FAILURE, EXIT_INPUT, EXIT_USAGE, InputError
 from gmctl.hand import urdf_path
 from gmctl.hand.kinematics import connect_pybullet, forward_kinematics, import_pybullet, pybullet_load_flags
 from gmctl.hand.model import JOINT_NAMES, LOWER
@@ -259,7 +259,7 @@ def test_cli_export_csv_to_a_file(tmp_path, record):
 
 
 @pytest.mark.parametrize("text, code, words", [
-    ("", EXIT_INPUT, "no grasp records"),
+    ("", EXIT_FAILURE, "no grasp records"),   # as execute: a broken upstream stage is noticed
     ("GOOD\n[1, 2]\n", EXIT_INPUT, "line 2"),
     ("{\"joints\": [0, 0, 0, 0, 0, 0, 0]}\n", EXIT_INPUT, "pose"),
 ])

@@ -15,7 +15,7 @@ import pytest
 from helpers import assert_clean_error, run_cli
 from PIL import Image
 
-from gmctl.errors import EXIT_INPUT, EXIT_USAGE, InputError
+from gmctl.errors import EXIT_FAILURE, EXIT_INPUT, EXIT_USAGE, InputError
 from gmctl.grasp.code import grasp_code
 from gmctl.hand.kinematics import forward_kinematics
 from gmctl.hand.model import JOINT_NAMES
@@ -293,16 +293,16 @@ def test_cli_existing_output_is_refused_unless_force(tmp_path, record):
     assert png(out).shape == (RenderSettings(height=80).band + 80, 200, 3)
 
 
-@pytest.mark.parametrize("text, words", [
-    ("", "no grasp records"),
-    ("GOOD\n{broken\n", "line 2"),
+@pytest.mark.parametrize("text, code, words", [
+    ("", EXIT_FAILURE, "no grasp records"),   # as execute: a broken upstream stage is noticed
+    ("GOOD\n{broken\n", EXIT_INPUT, "line 2"),
     ("{\"schema\": \"gmctl.grasp/1\", \"object\": {\"name\": \"teapot\"}, \"joints\": [0,0,0,0,0,0,0], "
-     "\"pose\": [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]}\n", "teapot"),
+     "\"pose\": [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]}\n", EXIT_INPUT, "teapot"),
 ])
-def test_cli_bad_input_writes_nothing(tmp_path, record, text, words):
+def test_cli_bad_input_writes_nothing(tmp_path, record, text, code, words):
     out = tmp_path / "x.png"
     result = run_cli(["render", "-o", out], input=text.replace("GOOD", json.dumps(record)))
-    assert_clean_error(result, EXIT_INPUT, words)
+    assert_clean_error(result, code, words)
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 

@@ -247,7 +247,7 @@ def test_export_keeps_valid_grasps_and_makes_robot_messages():
     assert kept.left_out == 1 and len(lines) == 2 and lines[0].startswith("id,index")
     joints = export_grasps(records, "jointstate", settings).records
     assert [r["schema"] for r in joints] == ["gmctl.jointstate/1"] * 2
-    with pytest.raises(InputError, match="no grasp records in grasps.ndjson"):
+    with pytest.raises(EmptyInputError, match="no grasp records in grasps.ndjson"):
         export_grasps([], "csv", settings, where="grasps.ndjson")
     with pytest.raises(InputError, match="unknown export format"):
         export_grasps(records, "yaml", settings)

@@ -91,7 +91,8 @@ def command(ctx: click.Context, source: str | None, output: str, grid: bool, col
     gmctl execute, success and reason).
 
     Reads gmctl.grasp/1 or gmctl.outcome/1 records (NDJSON) from FILE or stdin; every
-    record is checked before anything is rendered or written (exit 3 naming the line).
+    record is checked before anything is rendered or written (exit 3 naming the line;
+    exit 1 for an input without records).
     Rendering is headless (pybullet's TinyRenderer, no display, no GPU). With -o FILE.png
     and several grasps, or with --grid, all grasps go into one contact sheet. Existing files
     are refused (exit 3) unless --force. Prints one gmctl.render/1 record listing the files.

@@ -11,7 +11,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
-from gmctl.errors import InputError
+from gmctl.errors import EmptyInputError, InputError
 from gmctl.sim.export import ExportSettings, RobotGrasp, joint_state_record, moveit_record, robot_grasp, write_csv
 from gmctl.sim.settings import DEFAULT_OPEN_BY
 
@@ -60,8 +60,8 @@ class ExportResult:
 
 def read_robot_grasps(records: Iterable[tuple[int, Any]], settings: ExportSettings,
                       where: str = "the input") -> list[RobotGrasp]:
-    """Every grasp or outcome record checked first, as robot grasps (``InputError``: ``line N: ...``,
-    or an input without records)."""
+    """Every grasp or outcome record checked first, as robot grasps (``InputError``: ``line N: ...``;
+    ``EmptyInputError`` for an input without records)."""
     grasps: list[RobotGrasp] = []
     for line, record in records:
         try:
@@ -69,7 +69,7 @@ def read_robot_grasps(records: Iterable[tuple[int, Any]], settings: ExportSettin
         except InputError as exc:
             raise InputError(f"line {line}: {exc}") from None
     if not grasps:
-        raise InputError(f"no grasp records in {where}; pipe the output of gmctl plan or gmctl execute")
+        raise EmptyInputError(f"no grasp records in {where}; pipe the output of gmctl plan or gmctl execute")
     return grasps
 
 

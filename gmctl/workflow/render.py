@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from gmctl.errors import InputError
+from gmctl.errors import EmptyInputError, InputError
 from gmctl.objects import load_object
 from gmctl.objects.reference import ObjectLoader
 from gmctl.sim.render import (
@@ -56,7 +56,9 @@ def read_pictures(records: Iterable[tuple[int, Any]], loader: ObjectLoader,
     Raises
     ------
     InputError
-        ``line N: ...`` for the first malformed record, or an input without records.
+        ``line N: ...`` for the first malformed record.
+    EmptyInputError
+        An input without records (exit 1, as ``execute``: a broken upstream stage is noticed).
     """
     pictures: list[GraspPicture] = []
     indices: list[int | None] = []
@@ -71,7 +73,7 @@ def read_pictures(records: Iterable[tuple[int, Any]], loader: ObjectLoader,
         index = record.get("index")
         indices.append(index if isinstance(index, int) and not isinstance(index, bool) else None)
     if not pictures:
-        raise InputError(f"no grasp records in {where}; pipe the output of gmctl plan or gmctl execute, "
+        raise EmptyInputError(f"no grasp records in {where}; pipe the output of gmctl plan or gmctl execute, "
                          "or give --object NAME to render an object alone")
     return pictures, indices
 
