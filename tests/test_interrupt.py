@@ -40,6 +40,28 @@ def test_a_swallowed_interrupt_is_raised_at_the_next_step():
         raise_if_interrupted()
 
 
+@pytest.mark.parametrize("display", ["progress", "evolve"])
+def test_each_progress_step_raises_a_swallowed_interrupt(display):
+    """The steps of every progress display (plan's, dream's, evolve's generations) stop the
+    command; without a terminal the display is silent but its steps still check."""
+    from gmctl.cli.common import progress
+    from gmctl.cli.evolve import _progress_bar
+
+    with sticky_interrupts():
+        if display == "progress":
+            with progress("planning", 3) as advance:
+                advance()
+                _swallowed_sigint()
+                with pytest.raises(KeyboardInterrupt):
+                    advance(to=2)
+        else:
+            with _progress_bar(3) as (advance, _log):
+                advance(1)
+                _swallowed_sigint()
+                with pytest.raises(KeyboardInterrupt):
+                    advance(2)
+
+
 def test_an_ignored_sigint_stays_ignored():
     """A parent that made gmctl ignore SIGINT (nohup, a shell's background job) is obeyed."""
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)

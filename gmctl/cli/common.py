@@ -315,28 +315,33 @@ def live_console() -> Iterator[Console]:
 
 
 @contextmanager
-def progress(description: str, total: int | None) -> Iterator[Callable[..., None]]:
+def progress(description: str, total: int | None,
+             text: str = "{task.description}") -> Iterator[Callable[..., None]]:
     """A rich progress bar when stderr is a terminal (drawn as :func:`live_console` says);
     silent otherwise (cron).
 
-    Yields a callable ``advance(n=1)``; each step raises a Ctrl-C that a library swallowed
-    (:func:`gmctl.cli.interrupt.raise_if_interrupted`).
+    ``text`` is the bar's label, a rich template (``"evolving: generation {task.completed}"``).
+    Yields a callable ``advance(n=1, to=None)``: n steps on, or to step ``to``; each call raises
+    a Ctrl-C that a library swallowed (:func:`gmctl.cli.interrupt.raise_if_interrupted`).
     """
     if QUIET["on"] or not sys.stderr.isatty():
-        yield lambda n=1: raise_if_interrupted()
+        yield lambda n=1, to=None: raise_if_interrupted()
         return
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     # redirect_stdout=False: rich would otherwise capture stdout into its display, and records
     # printed meanwhile (`gmctl plan > grasps.ndjson` at a terminal) would never reach the file
-    with live_console() as out, Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+    with live_console() as out, Progress(TextColumn(text), BarColumn(), MofNCompleteColumn(),
                                          TimeElapsedColumn(), console=out, transient=True,
                                          redirect_stdout=False, redirect_stderr=False) as bar:
         task = bar.add_task(description, total=total)
 
-        def advance(n: int = 1) -> None:
+        def advance(n: int = 1, to: int | None = None) -> None:
             raise_if_interrupted()
-            bar.advance(task, n)
+            if to is None:
+                bar.advance(task, n)
+            else:
+                bar.update(task, completed=to)
 
         yield advance
 

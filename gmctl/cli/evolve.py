@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
 import click
 
-from gmctl.cli.common import QUIET, FiniteFloat, always_json_option, emit, info, live_console, seed_option, store_option
+from gmctl.cli.common import FiniteFloat, always_json_option, emit, info, progress, seed_option, store_option
 from gmctl.cli.plan import planner_options
 from gmctl.defaults import (
     EVOLVE_EVALUATE_ATTEMPTS,
@@ -34,21 +33,13 @@ def _names(text: str) -> tuple:
 
 @contextmanager
 def _progress_bar(total: int | None) -> Iterator[tuple[Callable, Callable]]:
-    """A rich bar on stderr when it is a terminal and not ``-q`` (stdout stays ours: NDJSON); else log
-    lines only.
+    """The bar of :func:`gmctl.cli.common.progress` at the newest generation; notes through
+    ``info``.
 
     Yields ``(advance(generation), log(message))``.
     """
-    if QUIET["on"] or not sys.stderr.isatty():
-        yield (lambda generation: None), info
-        return
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    with live_console() as out, Progress(TextColumn("evolving: generation {task.completed}"), BarColumn(),
-                                         MofNCompleteColumn(), TimeElapsedColumn(), console=out, transient=True,
-                                         redirect_stdout=False, redirect_stderr=False) as bar:
-        task = bar.add_task("evolve", total=total)
-        yield (lambda generation: bar.update(task, completed=generation)), info
+    with progress("evolve", total, text="evolving: generation {task.completed}") as advance:
+        yield (lambda generation: advance(to=generation)), info
 
 
 @click.command("evolve")
