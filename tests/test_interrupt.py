@@ -9,8 +9,10 @@ import signal
 import time
 
 import pytest
+from test_dream import SMALL
 from test_execute import ball_grasp_record
 
+import gmctl.workflow.dream
 import gmctl.workflow.execute
 from gmctl.cli.interrupt import interrupted, raise_if_interrupted, sticky_interrupts
 from gmctl.objects import load_object
@@ -97,8 +99,29 @@ def test_execute_stops_after_the_grasp_whose_interrupt_a_library_swallowed(cli, 
     result = cli(["execute", "--store", store, "-"], input=grasps)
     assert result.exit_code == 130, result.stderr
     assert result.stderr.strip().splitlines()[-1] == "gmctl: aborted"
-    assert len(executed) == 2 and len(result.ndjson()) == 1  # the second outcome is not printed
+    # the second outcome, finished when the key was pressed, is printed; no third grasp is tried
+    assert len(executed) == 2 and len(result.ndjson()) == 2
     assert not Store(store).experience_batches()  # the batch is written at the end only
+
+
+def test_a_generation_written_before_a_swallowed_interrupt_gets_its_record(cli, tmp_path, monkeypatch):
+    """``dream --json`` interrupted while it finishes: the generation is in the store, so its record
+    is printed (it was lost: the interrupt was raised before the record) and the exit is 130."""
+    real = gmctl.workflow.dream.dream_store
+
+    def dream_and_swallow(*args, **kwargs):
+        result = real(*args, **kwargs)
+        _swallowed_sigint()  # Ctrl-C in the last moments of the dream, lost inside a library
+        return result
+
+    monkeypatch.setattr(gmctl.workflow.dream, "dream_store", dream_and_swallow)
+    store = tmp_path / "store"
+    result = cli(["dream", "--store", store, *SMALL, "--json"])
+    assert result.exit_code == 130, result.stderr
+    assert result.stderr.strip().splitlines()[-1] == "gmctl: aborted"
+    (record,) = result.ndjson()
+    assert record["schema"] == "gmctl.dream/1" and record["generation"] == 0
+    assert Store(store).latest_generation().index == 0 and Store(store).verify().sound
 
 
 def test_an_error_that_follows_an_interrupt_is_the_interrupt_not_a_bug(cli, tmp_path, grasps, monkeypatch):

@@ -147,16 +147,18 @@ def emit(record: dict) -> None:
     """Print one record as one line of JSON on stdout, flushed (pipelines read it at once).
 
     When the reader has gone (``gmctl plan ... | head``) there is no one left to work for:
-    exit 0 quietly, as a well-behaved pipeline stage does.
+    exit 0 quietly, as a well-behaved pipeline stage does. A Ctrl-C that a library swallowed
+    stops the command here, after the record: it describes finished work (a generation that
+    dream or evolve has written is in the store), so it is printed rather than lost.
     """
-    raise_if_interrupted()
     with writing_stdout():
         if LIVE_CONSOLES and LIVE_CONSOLES[-1].file is sys.stdout:
             # a live display on stdout's terminal: the record goes above it (see live_console)
             LIVE_CONSOLES[-1].print(to_json(record), markup=False, highlight=False, emoji=False, soft_wrap=True)
-            return
-        sys.stdout.write(to_json(record) + "\n")
-        sys.stdout.flush()
+        else:
+            sys.stdout.write(to_json(record) + "\n")
+            sys.stdout.flush()
+    raise_if_interrupted()
 
 
 def _discard_stdout() -> None:
