@@ -57,12 +57,12 @@ def command(ctx: click.Context, source: str | None, fmt: str, as_yaml: bool, out
     records). For each grasp: the joint state under the names of ROS's schunk_description
     URDF, in the order of the schunk_sdh driver (sdh_knuckle_joint, sdh_thumb_2_joint,
     sdh_thumb_3_joint, sdh_finger_12_joint, sdh_finger_13_joint, sdh_finger_22_joint,
-    sdh_finger_23_joint; sdh_finger_21_joint is the mimic of the knuckle), the pre-grasp posture (fingers opened by --open-by), the
-    palm pose (sdh_palm_link in --frame), the approach along the palm normal and the
-    retreat back along it. gmctl's URDF has the same joint origins, axes and limits as
-    ROS's, so angles carry over unchanged. --format moveit prints gmctl.moveit_grasp/1
-    records whose "grasp" field is a moveit_msgs/Grasp; jointstate prints gmctl.jointstate/1
-    records; csv prints a header and one row a grasp.
+    sdh_finger_23_joint; sdh_finger_21_joint is the mimic of the knuckle), the pre-grasp
+    posture (fingers opened by --open-by), the palm pose (sdh_palm_link in --frame), the
+    approach along the palm normal and the retreat back along it. gmctl's URDF has the same
+    joint origins, axes and limits as ROS's, so angles carry over unchanged. --format moveit
+    prints gmctl.moveit_grasp/1 records whose "grasp" field is a moveit_msgs/Grasp;
+    jointstate prints gmctl.jointstate/1 records; csv prints a header and one row a grasp.
 
     \b
     Examples:

@@ -74,7 +74,7 @@ def read_pictures(records: Iterable[tuple[int, Any]], loader: ObjectLoader,
         indices.append(index if isinstance(index, int) and not isinstance(index, bool) else None)
     if not pictures:
         raise EmptyInputError(f"no grasp records in {where}; pipe the output of gmctl plan or gmctl execute, "
-                         "or give --object NAME to render an object alone")
+                              "or give --object NAME to render an object alone")
     return pictures, indices
 
 
