@@ -16,7 +16,7 @@ from gmctl.report.evaluate import (
     parse_generations,
     summarise,
 )
-from gmctl.report.paper_verdicts import p4_verdict
+from gmctl.report.paper_verdicts import NO_INTRODUCTION, p2_p3_verdicts, p4_verdict
 from gmctl.report.properties import evaluation_properties
 from gmctl.schemas import validate
 from gmctl.store import Store
@@ -259,6 +259,16 @@ def test_p2_verdicts_follow_the_slopes():
     assert verdicts["p4"] is None
     single = evaluation_properties([_record(0, "box", "forest", 0.01)], {0: []})
     assert single["p2"]["holds"] is None and single["p2"]["objects"][0]["falls"] is None
+
+
+def test_p3_without_an_introduction_says_that_objects_count_once_dreamt_of():
+    """rivella_big planned at generation 3 but never experienced (all its grasps failed): P.3 has
+    nothing to judge, and says why instead of 'no object was introduced'."""
+    experienced = {0: [], 1: ["box"], 2: ["box"], 3: ["box"]}
+    records = [_record(g, name, "forest", 0.004) for g in (0, 2) for name in ("box", "rivella_big")]
+    _, p3 = p2_p3_verdicts(records, experienced)
+    assert p3["holds"] is None and p3["ours"] == NO_INTRODUCTION
+    assert "introduced object counts once a dream has consumed its experiences" in p3["ours"]
 
 
 def test_p3_checks_earlier_objects_after_an_introduction():

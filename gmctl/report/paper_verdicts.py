@@ -67,6 +67,12 @@ def p1_verdict(series_by_store: dict, criterion: StabilityCriterion = StabilityC
             "ours": ours or "-", "paper": PAPER["p1"], "stores": stores}
 
 
+#: P.3 without an introduction to judge: an object introduced by evolve counts only once its
+#: experiences reach a dream (the quick run introduces two, whose grasps may all fail).
+NO_INTRODUCTION = ("no object experienced after the first ones (an introduced object counts once a dream "
+                   "has consumed its experiences)")
+
+
 def p2_p3_verdicts(records: list, experienced: dict) -> tuple[dict, dict]:
     """P.2 (R's epsilon falls on training and other objects) and P.3 (earlier objects' epsilon does not rise)."""
     found = evaluation_properties(records, experienced)
@@ -85,7 +91,7 @@ def p2_p3_verdicts(records: list, experienced: dict) -> tuple[dict, dict]:
           "test": f"after each introduction no earlier object's per-grasp epsilon rises (one-sided "
                   f"Mann-Whitney, p >= {ALPHA:g}) and the bootstrap CI of the rise stays within "
                   f"{1000 * p3['rise_tolerance_m']:.1f} mm",
-          "ours": "; ".join(parts) or "no object was introduced", "paper": PAPER["p3"], "detail": p3}
+          "ours": "; ".join(parts) or NO_INTRODUCTION, "paper": PAPER["p3"], "detail": p3}
     return v2, v3
 
 
