@@ -40,8 +40,7 @@ from numpy.typing import ArrayLike
 from gmctl.errors import InputError
 from gmctl.grasp.quality import DEFAULT_MU
 from gmctl.grasp.reasons import PhysicsReason
-from gmctl.hand import urdf_path
-from gmctl.hand.kinematics import connect_pybullet, import_pybullet, pybullet_joint_arrays, pybullet_load_flags
+from gmctl.hand.kinematics import connect_pybullet, import_pybullet, pybullet_joint_arrays
 from gmctl.hand.model import UPPER, validate_joints
 from gmctl.objects import ObjectOrMesh, object_mesh
 from gmctl.rotations import bullet_quaternion, pose_from_quaternion, rotation_angle
@@ -159,21 +158,7 @@ class _TableWorld(PybulletWorld):
                              physicsClientId=cid)
             self.mass = mass
             # the hand: a free body, its base held where the palm pose puts it
-            self.hand = p.loadURDF(str(urdf_path()), useFixedBase=False, flags=pybullet_load_flags(),
-                                   physicsClientId=cid)
-            dynamics = p.getDynamicsInfo(self.hand, -1, physicsClientId=cid)
-            self.hand_inertial = pose_from_quaternion(dynamics[3], dynamics[4])
-            base = support.transform @ pose @ self.hand_inertial
-            p.resetBasePositionAndOrientation(self.hand, base[:3, 3].tolist(),
-                                              bullet_quaternion(base[:3, :3]),
-                                              physicsClientId=cid)
-            joint_indices, angles = pybullet_joint_arrays(joints)
-            self.joint_indices = [int(i) for i in joint_indices]
-            for index, angle in zip(self.joint_indices, angles, strict=True):
-                p.resetJointState(self.hand, index, float(angle), 0.0, physicsClientId=cid)
-            for link in range(-1, p.getNumJoints(self.hand, physicsClientId=cid)):
-                p.changeDynamics(self.hand, link, lateralFriction=1.0, spinningFriction=0.0, rollingFriction=0.0,
-                                 physicsClientId=cid)
+            base = self.load_hand(support.transform @ pose, joints, fixed_base=False)
             self.base_start = base
             self.carrier = p.createConstraint(self.hand, -1, -1, -1, p.JOINT_FIXED, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0],
                                               base[:3, 3].tolist(),

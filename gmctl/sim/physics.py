@@ -262,6 +262,44 @@ class PybulletWorld:
                 pass
             self.cid = None
 
+    def load_hand(self, palm_pose: np.ndarray, joints: ArrayLike, *, fixed_base: bool) -> np.ndarray:
+        """Load the SDH as ``self.hand`` with its palm at ``palm_pose`` and its joints at ``joints``
+        (``self.joint_indices``), every link with neutral friction multipliers, so that the
+        object's coefficients are those of every contact.
+
+        The base is placed by its inertial frame, which pybullet's base pose means (the pitfall of
+        gmctl.sim.scene); ``self.hand_inertial`` (4, 4) is that frame in the palm's.
+
+        Parameters
+        ----------
+        palm_pose : np.ndarray, shape (4, 4)
+            The palm in the world frame.
+        joints : array_like, shape (7,)
+        fixed_base : bool
+            A fixed hand (the physics check), or a free body that a constraint carries (the lift).
+
+        Returns
+        -------
+        np.ndarray, shape (4, 4)
+            The pose the base's inertial frame was given.
+        """
+        p, cid = self.p, self.cid
+        self.hand = p.loadURDF(str(urdf_path()), useFixedBase=fixed_base, flags=pybullet_load_flags(),
+                               physicsClientId=cid)
+        inertial = p.getDynamicsInfo(self.hand, -1, physicsClientId=cid)
+        self.hand_inertial = pose_from_quaternion(inertial[3], inertial[4])
+        base = palm_pose @ self.hand_inertial
+        p.resetBasePositionAndOrientation(self.hand, base[:3, 3].tolist(), bullet_quaternion(base[:3, :3]),
+                                          physicsClientId=cid)
+        joint_indices, angles = pybullet_joint_arrays(joints)
+        self.joint_indices = [int(i) for i in joint_indices]
+        for index, angle in zip(self.joint_indices, angles, strict=True):
+            p.resetJointState(self.hand, index, float(angle), 0.0, physicsClientId=cid)
+        for link in range(-1, p.getNumJoints(self.hand, physicsClientId=cid)):
+            p.changeDynamics(self.hand, link, lateralFriction=1.0, spinningFriction=0.0, rollingFriction=0.0,
+                             physicsClientId=cid)
+        return base
+
 
 class _World(PybulletWorld):
     """One physics world: the fixed hand at the palm pose and the dynamic object."""
@@ -274,23 +312,7 @@ class _World(PybulletWorld):
             p.setPhysicsEngineParameter(fixedTimeStep=TIME_STEP, numSolverIterations=SOLVER_ITERATIONS,
                                         deterministicOverlappingPairs=1, physicsClientId=cid)
             p.setGravity(0.0, 0.0, 0.0, physicsClientId=cid)
-            # the hand, base placed by its inertial frame (the pitfall of gmctl.sim.scene)
-            self.hand = p.loadURDF(str(urdf_path()), useFixedBase=True, flags=pybullet_load_flags(),
-                                   physicsClientId=cid)
-            inertial = p.getDynamicsInfo(self.hand, -1, physicsClientId=cid)
-            local = pose_from_quaternion(inertial[3], inertial[4])
-            base = pose @ local
-            p.resetBasePositionAndOrientation(self.hand, base[:3, 3].tolist(),
-                                              bullet_quaternion(base[:3, :3]),
-                                              physicsClientId=cid)
-            joint_indices, angles = pybullet_joint_arrays(joints)
-            self.joint_indices = [int(i) for i in joint_indices]
-            for index, angle in zip(self.joint_indices, angles, strict=True):
-                p.resetJointState(self.hand, index, float(angle), 0.0, physicsClientId=cid)
-            for link in range(-1, p.getNumJoints(self.hand, physicsClientId=cid)):
-                # neutral multipliers: the object's coefficients are then those of every contact
-                p.changeDynamics(self.hand, link, lateralFriction=1.0, spinningFriction=0.0,
-                                 rollingFriction=0.0, physicsClientId=cid)
+            self.load_hand(np.asarray(pose, dtype=float), joints, fixed_base=True)
             self.joints = np.asarray(joints, dtype=float).copy()
             self.finger_torque = finger_torque
 
