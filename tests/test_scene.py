@@ -11,7 +11,7 @@ from gmctl.errors import InputError
 from gmctl.hand.kinematics import PALM_BOX, forward_kinematics
 from gmctl.hand.model import LOWER, UPPER
 from gmctl.objects import load_object
-from gmctl.sim.scene import FINGERTIP_LINKS, HandObjectScene, clear_scene_cache, get_scene
+from gmctl.sim.scene import FINGERTIP_LINKS, PREFETCH_RADIUS, HandObjectScene, clear_scene_cache, get_scene
 
 PALM_BOTTOM = PALM_BOX[0, 2]  # palm collision box bottom (z) in the palm frame
 
@@ -98,6 +98,44 @@ def test_one_query_for_the_hand_finds_what_a_query_per_link_finds():
             assert {n: d for n, d in found.items() if n in per_link} == {n: min(v)[0] for n, v in per_link.items()}
             compared += len(per_link)
     assert compared > 50   # the poses put the hand into and around the bottle
+
+
+def test_a_placement_asks_pybullet_once_for_the_check_and_the_repair(monkeypatch):
+    """The planner's contact check (radius 1e-9) and its repair (1 mm) of one placement share one
+    pybullet query (PREFETCH_RADIUS), and what each gets is what pybullet gives at its radius."""
+    scene = get_scene(load_object("rivella"))
+    p, rng = scene._p, np.random.default_rng(3)
+    direct = p.getClosestPoints
+    calls = []
+    monkeypatch.setattr(p, "getClosestPoints", lambda *a, **k: calls.append(a[2]) or direct(*a, **k))
+
+    def pybullet_at(distance):
+        points = direct(scene.hand_id, scene.object_id, distance, physicsClientId=scene.client)
+        return sorted((q[3], q[8], q[5], q[6], q[7]) for q in points)
+
+    def served(distance):
+        points = scene.closest_point_arrays(distance)
+        return sorted(zip(points.links.tolist(), points.distances.tolist(), map(tuple, points.on_hand.tolist()),
+                          map(tuple, points.on_object.tolist()), map(tuple, points.normals.tolist()), strict=True))
+
+    touching = 0
+    for k in range(30):
+        pose = np.eye(4)
+        pose[:3, :3] = Rotation.random(random_state=k).as_matrix()
+        pose[:3, 3] = rng.normal(0.0, 0.04, 3)
+        joints = rng.uniform(LOWER, UPPER)
+        scene.set_hand(joints, pose)
+        before = len(calls)
+        check, repair = served(1e-9), served(1e-3)
+        scene.set_hand(joints.copy(), pose.copy())   # placed there again (the repair does): kept
+        again = served(1e-3)
+        assert len(calls) - before == 1 and calls[-1] == PREFETCH_RADIUS
+        assert check == pybullet_at(1e-9) and repair == again == pybullet_at(1e-3)
+        touching += bool(check)
+    assert touching >= 5   # the poses put the hand into the bottle, and around it
+    scene.set_hand(np.zeros(7), _translation(0, 0, 0.6))   # moved: asked again
+    count = len(calls)
+    assert served(1e-3) == pybullet_at(1e-3) and len(calls) == count + 1
 
 
 def test_scenes_are_independent(box_scene):

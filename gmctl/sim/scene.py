@@ -69,6 +69,13 @@ CLOSE_DIRECTION = np.array([0.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
 _HULL_SLACK = 1e-9
 #: Scenes kept per process by :func:`get_scene`.
 SCENE_CACHE_SIZE = 4
+#: Every closest-point query asks pybullet for at least this radius (m), and the points of a
+#: placement are kept until the hand moves: a narrower query of the same placement is answered by
+#: the points within its radius (pybullet's point of a triangle does not depend on the radius),
+#: so the planner's repair of a hand that met the object (1 mm, gmctl.planner.realise) costs no
+#: second pybullet call after the check that found the contact (3.5 ms a call on rivella). The
+#: hand moves only through :meth:`HandObjectScene.set_hand`, which drops the points.
+PREFETCH_RADIUS = 1e-3
 
 
 def _check_joints(joints: ArrayLike) -> np.ndarray:
@@ -230,6 +237,9 @@ class HandObjectScene:
         """
         joints = _check_joints(joints)
         pose = check_pose(pose)
+        if getattr(self, "_points", None) is not None and np.array_equal(joints, self.joints) \
+                and np.array_equal(pose, self.pose):
+            return   # placed so already: the points found there stay valid
         p, cid = self._p, self.client
         indices, angles = pybullet_joint_arrays(joints)
         # one call for the 8 joints (zero velocities), as resetJointState would set each
@@ -240,6 +250,7 @@ class HandObjectScene:
                                           bullet_quaternion(base[:3, :3]), physicsClientId=cid)
         self.joints = joints.copy()
         self.pose = pose.copy()
+        self._points = None   # the closest points of the last placement: (radius, pybullet's tuples)
 
     # ------------------------------------------------------------- queries
     def link_contacts(self, distance: float = 0.0) -> dict:
@@ -315,8 +326,18 @@ class HandObjectScene:
         return points.take(np.isin(points.links, [self.link_index[name] for name in names]))
 
     def _closest_points(self, distance: float) -> tuple:
-        """pybullet's point tuples of every hand link to the object within ``distance`` (m)."""
-        return self._p.getClosestPoints(self.hand_id, self.object_id, float(distance), physicsClientId=self.client)
+        """pybullet's point tuples of every hand link to the object within ``distance`` (m).
+
+        One pybullet query of at least :data:`PREFETCH_RADIUS` per placement of the hand serves
+        every query of that placement up to its radius.
+        """
+        distance = float(distance)
+        if self._points is None or self._points[0] < distance:
+            radius = max(distance, PREFETCH_RADIUS)
+            self._points = (radius, self._p.getClosestPoints(self.hand_id, self.object_id, radius,
+                                                             physicsClientId=self.client))
+        radius, found = self._points
+        return found if radius == distance else tuple(point for point in found if point[8] <= distance)
 
     def _add_links_inside(self, found: dict) -> None:
         missing = [i for n, i in self.link_index.items() if n not in found]
