@@ -250,7 +250,8 @@ class HandObjectScene:
                                           bullet_quaternion(base[:3, :3]), physicsClientId=cid)
         self.joints = joints.copy()
         self.pose = pose.copy()
-        self._points = None   # the closest points of the last placement: (radius, pybullet's tuples)
+        # the closest points of this placement, once asked for: (radius, pybullet's tuples)
+        self._points: tuple[float, tuple] | None = None
 
     # ------------------------------------------------------------- queries
     def link_contacts(self, distance: float = 0.0) -> dict:
