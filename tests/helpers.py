@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -110,3 +111,26 @@ def assert_integer_generation_ticks(ax: Any) -> None:
     assert ticks and all(float(t).is_integer() for t in ticks), ticks
     points = {float(x) for line in ax.get_lines() for x in line.get_xdata()}
     assert all(low < x < high for x in points), (points, low, high)  # no point on or beyond the edge
+
+
+def random_placements(count: int, spread: float, rng: np.random.Generator) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """``count`` random placements of the hand around an object's origin, as the contact tests use.
+
+    Placement k: the rotation ``Rotation.random(random_state=k)``, a translation of standard
+    deviation ``spread`` (m) drawn from ``rng``, then joints drawn uniformly within the limits.
+
+    Yields
+    ------
+    joints : np.ndarray, shape (7,)
+    pose : np.ndarray, shape (4, 4)
+        The palm frame in the object frame.
+    """
+    from scipy.spatial.transform import Rotation
+
+    from gmctl.hand.model import LOWER, UPPER
+
+    for k in range(count):
+        pose = np.eye(4)
+        pose[:3, :3] = Rotation.random(random_state=k).as_matrix()
+        pose[:3, 3] = rng.normal(0.0, spread, 3)
+        yield rng.uniform(LOWER, UPPER), pose

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from helpers import random_placements
 from scipy.spatial.transform import Rotation
 
 from gmctl import tolerances
@@ -232,11 +233,7 @@ def test_the_clearance_constraints_of_a_hand_deep_in_a_fine_mesh_are_those_of_ev
     kinds = set()
     with HandObjectScene(bottle) as scene:
         compared = 0
-        for k in range(60):
-            pose = np.eye(4)
-            pose[:3, :3] = Rotation.random(random_state=k).as_matrix()
-            pose[:3, 3] = rng.normal(0.0, 0.05, 3)
-            joints = rng.uniform(LOWER, UPPER)
+        for joints, pose in random_placements(60, 0.05, rng):
             touching = realise.object_collisions(scene, joints, pose)
             if not touching:
                 continue

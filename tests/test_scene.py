@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from helpers import random_placements
 from scipy.spatial.transform import Rotation
 
 from gmctl.errors import InputError
@@ -78,11 +79,8 @@ def test_one_query_for_the_hand_finds_what_a_query_per_link_finds():
     scene = get_scene(load_object("rivella"))
     p, rng = scene._p, np.random.default_rng(8)
     compared = 0
-    for k in range(40):
-        pose = np.eye(4)
-        pose[:3, :3] = Rotation.random(random_state=k).as_matrix()
-        pose[:3, 3] = rng.normal(0.0, 0.04, 3)
-        scene.set_hand(rng.uniform(LOWER, UPPER), pose)
+    for joints, pose in random_placements(40, 0.04, rng):
+        scene.set_hand(joints, pose)
         for distance in (0.0, 0.003):
             per_link = {}
             for name, index in scene.link_index.items():
@@ -119,11 +117,7 @@ def test_a_placement_asks_pybullet_once_for_the_check_and_the_repair(monkeypatch
                           map(tuple, points.on_object.tolist()), map(tuple, points.normals.tolist()), strict=True))
 
     touching = 0
-    for k in range(30):
-        pose = np.eye(4)
-        pose[:3, :3] = Rotation.random(random_state=k).as_matrix()
-        pose[:3, 3] = rng.normal(0.0, 0.04, 3)
-        joints = rng.uniform(LOWER, UPPER)
+    for joints, pose in random_placements(30, 0.04, rng):
         scene.set_hand(joints, pose)
         before = len(calls)
         check, repair = served(1e-9), served(1e-3)
