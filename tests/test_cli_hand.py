@@ -35,7 +35,7 @@ def test_hand_table_is_the_output(cli):
     assert result.stderr == ""
     assert "finger1_distal" in result.stdout and "1.5708" in result.stdout
     rows = list(csv.reader(io.StringIO(cli(["hand", "--csv"]).stdout)))
-    assert rows[0] == ["#", "joint", "lower", "upper"] and len(rows) == 8
+    assert rows[0] == ["#", "joint", "lower (rad)", "upper (rad)"] and len(rows) == 8  # units: CSV has no title
     assert rows[2][1] == "finger1_proximal" and float(rows[2][2]) == pytest.approx(-1.5708)
 
 

@@ -34,7 +34,8 @@ def test_catalogue_table_is_the_output(cli):
     for name in builtin_names():
         assert name in result.stdout
     rows = list(csv.reader(io.StringIO(cli(["objects", "--csv"]).stdout)))
-    assert rows[0][0] == "name" and [r[0] for r in rows[1:]] == list(builtin_names())
+    assert rows[0] == ["name", "extents x y z (cm)", "dimensions (cm)", "description"]  # units: CSV has no title
+    assert [r[0] for r in rows[1:]] == list(builtin_names())
 
 
 def test_show_json_validates_and_reports_the_object(cli):

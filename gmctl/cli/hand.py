@@ -35,9 +35,11 @@ def command(ctx: click.Context, as_json: bool, as_csv: bool) -> None:
         emit(record)
         return
     rows = [(str(i), j["name"], f"{j['lower']:.4f}", f"{j['upper']:.4f}") for i, j in enumerate(record["joints"])]
-    print_table("Schunk SDH joints (rad)", ("#", "joint", "lower", "upper"), rows, as_csv,
+    # the unit in the headers too: the CSV has no title
+    columns = ("#", "joint", "lower (rad)", "upper (rad)")
+    print_table("Schunk SDH joints", columns, rows, as_csv,
                 notes=["fingertips (contacts c1, c2, c3): " + ", ".join(record["fingertips"])],
-                right=("#", "lower", "upper"))
+                right=("#", "lower (rad)", "upper (rad)"))
 
 
 @command.command("fk")

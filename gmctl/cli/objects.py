@@ -45,8 +45,8 @@ def command(ctx: click.Context, as_json: bool, as_csv: bool) -> None:
     rows = [(r["name"], " x ".join(_cm(e) for e in r["extents_m"]),
              ", ".join(f"{key} {_cm(value)}" for key, value in r["dimensions_m"].items()), r["description"])
             for r in records]
-    print_table("built-in objects (dimensions in cm)", ("name", "extents x y z", "dimensions", "description"),
-                rows, as_csv)
+    # the unit in the headers: the CSV has no title
+    print_table("built-in objects", ("name", "extents x y z (cm)", "dimensions (cm)", "description"), rows, as_csv)
 
 
 @command.command("show")
