@@ -29,7 +29,7 @@ run: $(STAMP)  ## the main job: plan, execute and dream on rivella and box in ./
 test: $(STAMP)  ## run the test suite (two workers, pytest-xdist; one module per worker at a time)
 	PYTHONDONTWRITEBYTECODE= $(BIN)/python -m pytest -n 2 --dist loadfile --no-loadscope-reorder
 
-bench: $(STAMP)  ## print the speed figures (forward kinematics, Q1, forest, dreaming, planning)
+bench: $(STAMP)  ## print the speed figures (forward kinematics, Q1, forest, dreaming, planning, the test suite)
 	$(BIN)/python -m bench
 
 lint: $(STAMP)  ## byte-compile, ruff (pyflakes, bugbear, import order) everywhere, mypy on the core

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from bench.__main__ import selected
 from bench.compare import _mixed_folder, parse_figures
 from bench.util import figure
@@ -38,3 +40,16 @@ def test_the_mixed_folder_takes_bench_from_here_and_the_rest_from_the_baseline(t
     assert (mixed / "bench").resolve() == (here / "bench").resolve()
     assert (mixed / "gmctl").resolve() == (baseline / "gmctl").resolve()
     assert (mixed / "README.md").read_text() == "old\n"
+
+
+def test_the_suite_benchmark_reads_pytest_summary_line():
+    from bench.bench_suite import outcome_counts
+
+    output = "....\n===== 3 failed, 1107 passed, 2 skipped, 1 error in 99.95s (0:01:39) =====\n"
+    assert outcome_counts(output) == {"passed": 1107, "failed": 3, "skipped": 2, "error": 1}
+    assert outcome_counts("1110 passed in 94.60s (0:01:34)\n") == {"passed": 1110, "failed": 0, "error": 0,
+                                                                   "skipped": 0}
+    # the last summary counts (a test's own output may hold such words earlier)
+    assert outcome_counts("2 passed in 1s\n... 5 passed, 2 errors in 3.0s\n")["error"] == 2
+    with pytest.raises(ValueError, match="no pytest summary"):
+        outcome_counts("collecting ... Interrupted: 1 error during collection\n")
