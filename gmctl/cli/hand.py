@@ -39,7 +39,7 @@ def command(ctx: click.Context, as_json: bool, as_csv: bool) -> None:
     columns = ("#", "joint", "lower (rad)", "upper (rad)")
     print_table("Schunk SDH joints", columns, rows, as_csv,
                 notes=["fingertips (contacts c1, c2, c3): " + ", ".join(record["fingertips"])],
-                right=("#", "lower (rad)", "upper (rad)"))
+                right=("#", *columns[2:]))
 
 
 @command.command("fk")
