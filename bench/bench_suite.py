@@ -52,8 +52,10 @@ def run() -> None:
     folder = Path.cwd()
     command = ["make", "-s", "--no-print-directory", "-o", ".venv/.installed", "test",
                f"BIN={Path(sys.executable).parent}"]
+    # bytecode kept, as on a CI machine: the baseline's make test does not clear this as main's does
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     start = time.perf_counter()
-    done = subprocess.run(command, cwd=folder, capture_output=True, text=True, env=dict(os.environ))
+    done = subprocess.run(command, cwd=folder, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - start
     try:
         counts = outcome_counts(done.stdout)
