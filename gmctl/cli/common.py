@@ -378,7 +378,7 @@ _UNDECODED = re.compile("[\ud800-\udfff]")
 
 
 def _not_utf8(source: str) -> InputError:
-    return InputError(f"{_name(source)} is not UTF-8 text; save it as UTF-8")
+    return InputError(f"{source_name(source)} is not UTF-8 text; save it as UTF-8")
 
 
 def _decoded(text: str, source: str) -> str:
@@ -447,7 +447,7 @@ def parse_json(text: str) -> Any:
 def read_json_text(text: str, source: str, what: str = "record", line: int | None = None) -> dict:
     """The one JSON object ``text`` holds, read from ``source`` (or its line ``line`` of NDJSON),
     both named in errors."""
-    where = _name(source) if line is None else f"line {line} of {_name(source)}"
+    where = source_name(source) if line is None else f"line {line} of {source_name(source)}"
     must = f"the input must be one JSON {what}" if line is None else f"each line must be one JSON {what}"
     try:
         record = parse_json(text)
@@ -472,7 +472,7 @@ def read_json_records(source: str, what: str = "record") -> list[tuple[int | Non
     """
     text = read_text(source)
     if not text.strip():
-        raise EmptyInputError(f"{_name(source)} is empty; give one JSON {what}, or one a line (NDJSON)")
+        raise EmptyInputError(f"{source_name(source)} is empty; give one JSON {what}, or one a line (NDJSON)")
     try:
         parse_json(text)
         several = False
@@ -500,7 +500,7 @@ def each_record(records: Iterable[tuple[int | None, Any]], source: str, step: Ca
         except InputError as exc:
             if line is None:
                 raise
-            raise type(exc)(f"line {line} of {_name(source)}: {exc}") from None
+            raise type(exc)(f"line {line} of {source_name(source)}: {exc}") from None
     return results
 
 
@@ -532,7 +532,8 @@ def iter_ndjson(source: str, what: str = "record") -> Iterator[tuple[int, Any]]:
             stream.close()
 
 
-def _name(source: str) -> str:
+def source_name(source: str) -> str:
+    """How messages name an input: ``stdin`` for ``-``, else the file's path as given."""
     return "stdin" if source == "-" else source
 
 

@@ -6,7 +6,17 @@ from pathlib import Path
 
 import click
 
-from gmctl.cli.common import FiniteFloat, always_json_option, emit, hooks, info, input_source, iter_ndjson, store_option
+from gmctl.cli.common import (
+    FiniteFloat,
+    always_json_option,
+    emit,
+    hooks,
+    info,
+    input_source,
+    iter_ndjson,
+    source_name,
+    store_option,
+)
 from gmctl.sim.settings import DEFAULT_LOAD_FACTOR, DEFAULT_MIN_QUALITY, DEFAULT_OPEN_BY, DEFAULT_STEP
 
 
@@ -83,7 +93,7 @@ def command(source: str | None, store_dir: Path, mesh: Path | None, scale: float
                                pose_index=pose_index, shake=shake, record=not no_record)
     source = input_source(source, "pipe grasp records into it (gmctl plan ... | gmctl execute)")
     records = iter_ndjson(source, "grasp record (gmctl.grasp/1)")
-    grasps = read_grasps(records, object_loader(mesh, scale), "stdin" if source == "-" else source)
+    grasps = read_grasps(records, object_loader(mesh, scale), source_name(source))
     result = execute_grasps(grasps, store_dir, settings, lambda line, outcome: emit(outcome.to_record(line=line)),
                             hooks())
     summary = f"{result.successes}/{len(result.outcomes)} grasps succeeded"

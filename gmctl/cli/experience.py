@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from gmctl.cli.common import always_json_option, emit, info, input_source, iter_ndjson, store_option
+from gmctl.cli.common import always_json_option, emit, info, input_source, iter_ndjson, source_name, store_option
 
 
 @click.group()
@@ -49,7 +49,7 @@ def add(source: str | None, store_dir: Path, dry_run: bool) -> None:
 
     source = input_source(source, "pipe records into it (gmctl execute --no-record | gmctl experience add)")
     result = import_experiences(iter_ndjson(source, "experience record (gmctl.experience/1), grasp or outcome record"),
-                                store_dir, dry_run, where="stdin" if source == "-" else source)
+                                store_dir, dry_run, where=source_name(source))
     record = result.record
     if result.skipped:
         info(f"skipped {result.skipped} record(s) that are no experience (invalid plans, failed executions)")

@@ -9,7 +9,7 @@ from typing import Any
 
 import click
 
-from gmctl.cli.common import FiniteFloat, info, input_source, iter_ndjson, to_json, writing_stdout
+from gmctl.cli.common import FiniteFloat, info, input_source, iter_ndjson, source_name, to_json, writing_stdout
 from gmctl.files import check_writable, write_atomic
 from gmctl.sim.settings import DEFAULT_OPEN_BY
 
@@ -79,7 +79,7 @@ def command(ctx: click.Context, source: str | None, fmt: str, as_yaml: bool, out
     source = input_source(source, "pipe grasp records into it (gmctl plan ... | gmctl export)")
     settings = export_settings(open_by, approach_distance, retreat_distance, frame_id)
     records = iter_ndjson(source, "grasp record (gmctl.grasp/1) or outcome (gmctl.outcome/1)")
-    result = export_grasps(records, fmt, settings, valid_only, where="stdin" if source == "-" else source)
+    result = export_grasps(records, fmt, settings, valid_only, where=source_name(source))
     if result.csv is not None:
         text = result.csv
     elif as_yaml:

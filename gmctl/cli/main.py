@@ -189,8 +189,6 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, OverflowError, RecursionError, MemoryError) as exc:
         # what the user gave could not be handled (a path too long, a number beyond 64 bits, a
         # request too large for memory): their input, not a bug of ours
-        from gmctl.cli.common import debug_enabled
-
         _exit_if_interrupted()
         if debug_enabled():
             raise
@@ -198,8 +196,6 @@ def main(argv: list[str] | None = None) -> int:
                    f"'gmctl {' '.join(_command_words(argv))}'", err=True)
         sys.exit(EXIT_INPUT)
     except Exception as exc:  # noqa: BLE001 - last line of defence: one line, no traceback
-        from gmctl.cli.common import debug_enabled
-
         _exit_if_interrupted()
         if debug_enabled():
             raise

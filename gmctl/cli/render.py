@@ -8,7 +8,7 @@ from typing import Any
 
 import click
 
-from gmctl.cli.common import FiniteFloat, always_json_option, emit, hooks, input_source, iter_ndjson
+from gmctl.cli.common import FiniteFloat, always_json_option, emit, hooks, input_source, iter_ndjson, source_name
 
 #: File names in an output folder (``-o DIR/``): the grasp's position in the input.
 FOLDER_PATTERN = "grasp-{n:03d}.png"
@@ -130,7 +130,7 @@ def command(ctx: click.Context, source: str | None, output: str, grid: bool, col
         support = SupportSettings(pose_index=pose_index) if support_plane else None
         pictures, indices = [object_alone(object_name or mesh, scale, support)], [None]
     else:
-        where = "stdin" if source == "-" else source
+        where = source_name(source)
         records = iter_ndjson(source, "grasp record (gmctl.grasp/1) or outcome (gmctl.outcome/1)")
         pictures, indices = read_pictures(records, object_loader(mesh, scale), where)
     job = RenderJob(paths=tuple(_targets(output, len(pictures), grid, indices, ctx)),
