@@ -209,6 +209,9 @@ class HandObjectScene:
         self._hull_planes = _hull_planes(vertices) if self._can_test_inside else None
         self.joints = np.zeros(N_JOINTS)
         self.pose = np.eye(4)
+        # the closest points of the current placement once asked for: (radius, pybullet's tuples);
+        # None until then, and before the hand is first placed
+        self._points: tuple[float, tuple] | None = None
         self.set_hand(self.joints, self.pose)
 
     # --------------------------------------------------------------- state
@@ -237,8 +240,7 @@ class HandObjectScene:
         """
         joints = _check_joints(joints)
         pose = check_pose(pose)
-        if getattr(self, "_points", None) is not None and np.array_equal(joints, self.joints) \
-                and np.array_equal(pose, self.pose):
+        if self._points is not None and np.array_equal(joints, self.joints) and np.array_equal(pose, self.pose):
             return   # placed so already: the points found there stay valid
         p, cid = self._p, self.client
         indices, angles = pybullet_joint_arrays(joints)
@@ -250,8 +252,7 @@ class HandObjectScene:
                                           bullet_quaternion(base[:3, :3]), physicsClientId=cid)
         self.joints = joints.copy()
         self.pose = pose.copy()
-        # the closest points of this placement, once asked for: (radius, pybullet's tuples)
-        self._points: tuple[float, tuple] | None = None
+        self._points = None
 
     # ------------------------------------------------------------- queries
     def link_contacts(self, distance: float = 0.0) -> dict:
